@@ -1,0 +1,376 @@
+"""Forward and analytic inverse kinematics of the PUMA-scheme arm (SPEC sections 2-3).
+
+Frames: everything here is in the arm's base frame O'x'y'z' (z' up, origin at the base
+of joint 1), in metres and radians. Zero pose: upper arm and forearm horizontal along
++y', the joint-5 axis and the tool vector b along +z', the tool vector a along +y'.
+
+Configuration K = (k1, k2, k3): k1 = 0 shoulder front, k1 = +1 or -1 shoulder back (the
+sign is the direction of the pi turn that keeps q1 in [-pi, pi]; :func:`ik` accepts
+either sign for "back"), k2 = sign of s3 (elbow), k3 = sign of q5 (wrist).
+
+Documented choices at the singular poses (SPEC section 3):
+
+- shoulder singular (wrist centre within ``SHOULDER_EPS_M`` of the z' axis): q1 is kept
+  from ``q_prev`` when given, else :class:`ShoulderSingularityError`;
+- wrist singular (``|sin q5| < WRIST_EPS``): q4 is kept from ``q_prev`` when given, else
+  :class:`WristSingularityError`;
+- out of reach (``|c3| > 1``): always :class:`UnreachableError`.
+
+No NaN ever leaves :func:`ik`: the arccos argument of (4) is clipped to [-1, 1], and
+(13)-(15) are evaluated in their equivalent atan2 forms (see :func:`_solve`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from control.errors import (
+    InputError,
+    ShoulderSingularityError,
+    UnreachableError,
+    WristSingularityError,
+)
+
+__all__ = [
+    "ArmGeometry",
+    "CONFIGURATIONS",
+    "Pose",
+    "SHOULDER_EPS_M",
+    "UNIT_TOL",
+    "WRIST_EPS",
+    "check_config",
+    "fk",
+    "ik",
+    "ik_all",
+]
+
+SHOULDER_EPS_M = 1e-9
+"""Wrist-centre distance from the z' axis below which q1 is undefined [m]."""
+WRIST_EPS = 1e-9
+"""|sin q5| below which q4 is undefined."""
+UNIT_TOL = 1e-6
+"""Tolerance on |a| = |b| = 1 and a . b = 0 for input tool frames."""
+_UNIT_TOL2 = 2.0 * UNIT_TOL  # on |a|^2 - 1, the same tolerance to first order
+_REACH_TOL = 1e-12  # |c3| up to 1 + this is clipped to 1 (rounding at full stretch)
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_HALF_PI = 0.5 * math.pi
+
+CONFIGURATIONS: tuple[tuple[int, int, int], ...] = tuple(
+    (k1, k2, k3) for k1 in (0, 1) for k2 in (1, -1) for k3 in (1, -1)
+)
+"""The eight configurations, k1 = 1 standing for "shoulder back" (either turn)."""
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """Link lengths of the PUMA-scheme arm [m].
+
+    Args:
+        L1: Height of the shoulder (joint-2 axis) above the base [m].
+        L2: Upper arm, joint-2 axis to joint-3 axis [m].
+        L3: Forearm along the wrist axis (L3~ of the RV-2FB-D scheme) [m].
+        L4: Wrist centre to the tool centre point along a [m].
+        d23: Offset of the forearm from the elbow, normal to the wrist axis [m]
+            (0 for the plain scheme, 0.05 for the RV-2FB-D).
+    """
+
+    L1: float
+    L2: float
+    L3: float
+    L4: float
+    d23: float = 0.0
+    L3e: float = field(init=False, repr=False)
+    theta: float = field(init=False, repr=False)
+    _ik_constants: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("L1", "L2", "L3", "L4", "d23"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(name, f"expected a finite length in metres, got {value!r}")
+        for name in ("L2", "L3"):
+            if getattr(self, name) <= 0.0:
+                raise InputError(name, f"expected a positive length [m], got {getattr(self, name)}")
+        if self.L4 < 0.0 or self.d23 < 0.0:
+            raise InputError("L4/d23", "expected non-negative lengths [m]")
+        # Effective forearm (20) and its angle to the wrist axis.
+        object.__setattr__(self, "L3e", math.hypot(self.d23, self.L3))
+        object.__setattr__(self, "theta", math.atan2(self.d23, self.L3))
+        # Constants of the IK's hot path, unpacked there in one step.
+        consts = (self.L1, self.L2, self.L3e, self.L4, self.theta)
+        consts += (self.L2**2 + self.L3e**2, 2.0 * self.L2 * self.L3e)  # of (4)
+        object.__setattr__(self, "_ik_constants", consts)
+
+    @property
+    def reach_m(self) -> float:
+        """Largest shoulder-to-wrist-centre distance, L2 + L3e [m]."""
+        return self.L2 + self.L3e
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Result of :func:`fk`, every vector of shape (3,) in the base frame.
+
+    Attributes:
+        r: Tool centre point [m].
+        a: Approach vector (along the joint-6 axis).
+        b: Second tool vector, in the flange plane, normal to a.
+        wrist: Wrist centre R [m].
+        elbow: Elbow W (joint-3 axis) [m].
+    """
+
+    r: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    wrist: np.ndarray
+    elbow: np.ndarray
+
+
+def fk(geom: ArmGeometry, q: Sequence[float]) -> Pose:
+    """Forward kinematics of SPEC section 2.
+
+    Args:
+        geom: Link lengths.
+        q: Joint angles q1..q6 [rad], shape (6,).
+
+    Returns:
+        The tool frame, wrist centre and elbow in the base frame.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape != (6,):
+        raise InputError("q", f"expected 6 joint angles, got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError("q", f"expected finite joint angles, got {q.tolist()}")
+    q1, q2, q3, q4, q5, q6 = q.tolist()
+    s1, c1 = math.sin(q1), math.cos(q1)
+    s2, c2 = math.sin(q2), math.cos(q2)
+    s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
+    s4, c4 = math.sin(q4), math.cos(q4)
+    s5, c5 = math.sin(q5), math.cos(q5)
+    s6, c6 = math.sin(q6), math.cos(q6)
+    u = np.array([-s1 * c2, c1 * c2, s2])
+    f = np.array([-s1 * c23, c1 * c23, s23])
+    n = np.array([s1 * s23, -c1 * s23, c23])
+    e2 = np.array([c1, s1, 0.0])
+    elbow = np.array([0.0, 0.0, geom.L1]) + geom.L2 * u
+    wrist = elbow + geom.d23 * n + geom.L3 * f
+    e5 = c4 * n + s4 * e2
+    a = c5 * f + s5 * np.cross(e5, f)
+    b = c6 * e5 + s6 * np.cross(a, e5)
+    return Pose(r=wrist + geom.L4 * a, a=a, b=b, wrist=wrist, elbow=elbow)
+
+
+def check_config(config: Sequence[int]) -> tuple[int, int, int]:
+    """Return ``config`` as a tuple (k1, k2, k3), or raise :class:`InputError`."""
+    try:
+        k1, k2, k3 = (int(k) for k in config)
+    except (TypeError, ValueError) as e:
+        raise InputError("config", f"expected three integers (k1, k2, k3), got {config!r}") from e
+    if k1 not in (-1, 0, 1) or k2 not in (-1, 1) or k3 not in (-1, 1):
+        raise InputError(
+            "config", f"expected k1 in {{0, 1, -1}} and k2, k3 in {{1, -1}}, got {config!r}"
+        )
+    return k1, k2, k3
+
+
+_VALID_CONFIGS = frozenset((k1, k2, k3) for k1 in (-1, 0, 1) for k2 in (1, -1) for k3 in (1, -1))
+
+
+def _vec3(name: str, v: object) -> list[float]:
+    if type(v) is np.ndarray and v.shape == (3,):
+        return v.tolist()
+    if isinstance(v, np.ndarray):
+        raise InputError(name, f"expected a vector of shape (3,), got shape {v.shape}")
+    try:
+        out = [float(c) for c in v]  # type: ignore[union-attr]
+    except (TypeError, ValueError) as e:
+        raise InputError(name, f"expected a vector of three numbers, got {v!r}") from e
+    if len(out) != 3:
+        raise InputError(name, f"expected a vector of three numbers, got {len(out)}")
+    return out
+
+
+def _check_frame(r: object, a: object, b: object) -> list[float]:
+    """r, a, b as nine floats, or :class:`InputError` naming what is wrong."""
+    rx, ry, rz = _vec3("r", r)
+    ax, ay, az = _vec3("a", a)
+    bx, by, bz = _vec3("b", b)
+    if not math.isfinite(rx + ry + rz + ax + ay + az + bx + by + bz):
+        for name, v in (("r", (rx, ry, rz)), ("a", (ax, ay, az)), ("b", (bx, by, bz))):
+            if not all(math.isfinite(c) for c in v):
+                raise InputError(name, f"expected finite components, got {v}")
+    na2 = ax * ax + ay * ay + az * az
+    if not -_UNIT_TOL2 < na2 - 1.0 < _UNIT_TOL2:
+        raise InputError("a", f"expected a unit vector, got |a| = {math.sqrt(na2):.9g}")
+    nb2 = bx * bx + by * by + bz * bz
+    if not -_UNIT_TOL2 < nb2 - 1.0 < _UNIT_TOL2:
+        raise InputError("b", f"expected a unit vector, got |b| = {math.sqrt(nb2):.9g}")
+    dot = ax * bx + ay * by + az * bz
+    if not -UNIT_TOL < dot < UNIT_TOL:
+        raise InputError("a, b", f"expected orthogonal tool vectors, got a . b = {dot:.9g}")
+    return [rx, ry, rz, ax, ay, az, bx, by, bz]
+
+
+def _solve(
+    geom: ArmGeometry,
+    rx: float,
+    ry: float,
+    rz: float,
+    ax: float,
+    ay: float,
+    az: float,
+    bx: float,
+    by: float,
+    bz: float,
+    k1: int,
+    k2: int,
+    k3: int,
+    q1_prev: float | None,
+    q4_prev: float | None,
+) -> tuple[float, float, float, float, float, float, int]:
+    """IK core on plain floats: q1..q6 and the actual sign of k1 (0, +1 or -1).
+
+    Written for speed in plain CPython (locals, no helper calls on the common path).
+    """
+    L1, L2, L3e, L4, theta, l2sq_plus_l3esq, two_l2_l3e = geom._ik_constants
+    atan2, sqrt = math.atan2, math.sqrt
+    Rx, Ry, Rz = rx - L4 * ax, ry - L4 * ay, rz - L4 * az
+    rho = sqrt(Rx * Rx + Ry * Ry)
+    if rho < SHOULDER_EPS_M:
+        if q1_prev is None:
+            raise ShoulderSingularityError(rho)
+        q1 = q1_prev
+        k1_turn = k1
+        s1, c1 = math.sin(q1), math.cos(q1)
+    else:
+        q1 = -atan2(Rx, Ry)  # (2), in [-pi, pi]
+        s1, c1 = -Rx / rho, Ry / rho
+        k1_turn = 0
+        if k1:
+            k1_turn = 1 if q1 <= 0.0 else -1
+            q1 += _PI * k1_turn
+            s1, c1 = -s1, -c1
+    h = Rz - L1
+    d2 = rho * rho + h * h
+    c3 = (d2 - l2sq_plus_l3esq) / two_l2_l3e  # (4)
+    if c3 > 1.0:
+        if c3 > 1.0 + _REACH_TOL:
+            raise UnreachableError(sqrt(d2), abs(L2 - L3e), L2 + L3e)
+        c3 = 1.0
+    elif c3 < -1.0:
+        if c3 < -1.0 - _REACH_TOL:
+            raise UnreachableError(sqrt(d2), abs(L2 - L3e), L2 + L3e)
+        c3 = -1.0
+    s3 = k2 * sqrt(1.0 - c3 * c3)  # (5)
+    alpha = atan2(h, rho)  # (7)
+    if k1:
+        alpha = _PI - alpha  # (8)
+    q2 = alpha - atan2(L3e * s3, L2 + L3e * c3)  # (6), (9)
+    if not -_PI <= q2 <= _PI:
+        q2 = (q2 + _PI) % _TWO_PI - _PI
+    q3 = atan2(s3, c3) - theta  # (3), (21)
+    if q3 < -_PI:
+        q3 += _TWO_PI
+
+    q23 = q2 + q3
+    s23, c23 = math.sin(q23), math.cos(q23)
+    # Components of a along f (wrist axis), e2 (joint-2 axis) and n (normal to f in the
+    # arm plane). From the FK, a = c5 f + s5 (-c4 e2 + s4 n), so a.f = c5, -a.e2 = s5 c4,
+    # a.n = s5 s4. The atan2 forms below equal (13)-(15) exactly (same value, same
+    # branch: sign(k3 k4 k5) = sign(s4), since k4 = s5 s4 c23 and sign(k5) = sign(c23);
+    # |k6| = |s6|) but keep full precision near q5 = 0 and q6 = 0, pi, where arccos loses
+    # half the digits.
+    a_f = -ax * s1 * c23 + ay * c1 * c23 + az * s23
+    a_e2 = ax * c1 + ay * s1
+    a_n = ax * s1 * s23 - ay * c1 * s23 + az * c23
+    s5_abs = sqrt(a_e2 * a_e2 + a_n * a_n)
+    q5 = k3 * atan2(s5_abs, a_f)  # (13): k3 arccos(a . f)
+    if s5_abs < WRIST_EPS:
+        if q4_prev is None:
+            raise WristSingularityError(k3 * s5_abs)
+        q4 = q4_prev
+        s4, c4 = math.sin(q4), math.cos(q4)
+    else:
+        # (14): sign(k3 k4 k5) arccos(-a.e2 / s5), with s4 = k3 a.n / |s5|, c4 likewise.
+        s4, c4 = k3 * a_n / s5_abs, -k3 * a_e2 / s5_abs
+        q4 = atan2(s4, c4)
+    # e5 = c4 n + s4 e2, n = (s1 s23, -c1 s23, c23), e2 = (c1, s1, 0)
+    ex = c4 * s1 * s23 + s4 * c1
+    ey = -c4 * c1 * s23 + s4 * s1
+    ez = c4 * c23
+    k6 = (ey * bz - ez * by) * ax + (ez * bx - ex * bz) * ay + (ex * by - ey * bx) * az
+    q6 = atan2(k6, bx * ex + by * ey + bz * ez)  # (15): sign(k6) arccos(b . e5)
+    return q1, q2, q3, q4, q5, q6, k1_turn
+
+
+def ik(
+    geom: ArmGeometry,
+    r: Sequence[float],
+    a: Sequence[float],
+    b: Sequence[float],
+    config: Sequence[int],
+    q_prev: Sequence[float] | None = None,
+) -> np.ndarray:
+    """Analytic inverse kinematics for one configuration (SPEC section 3).
+
+    Args:
+        geom: Link lengths.
+        r: Tool centre point in the base frame [m], shape (3,).
+        a: Approach unit vector, shape (3,).
+        b: Second tool unit vector, orthogonal to a, shape (3,).
+        config: K = (k1, k2, k3).
+        q_prev: Previous joint angles [rad]; used only at a singular pose, to keep q1
+            (shoulder) or q4 (wrist).
+
+    Returns:
+        q1..q6 [rad], shape (6,), each in [-pi, pi].
+
+    Raises:
+        InputError: r, a, b or config malformed (wrong shape, NaN, not orthonormal).
+        UnreachableError: the wrist centre is out of reach.
+        ShoulderSingularityError, WristSingularityError: singular pose, no q_prev.
+    """
+    frame = _check_frame(r, a, b)
+    if type(config) is not tuple or config not in _VALID_CONFIGS:
+        config = check_config(config)
+    q1_prev = q4_prev = None
+    if q_prev is not None:
+        qp = np.asarray(q_prev, dtype=float)
+        if qp.shape != (6,) or not np.all(np.isfinite(qp)):
+            raise InputError("q_prev", f"expected 6 finite joint angles, got {q_prev!r}")
+        q1_prev, q4_prev = float(qp[0]), float(qp[3])
+    q = _solve(geom, *frame, *config, q1_prev, q4_prev)
+    return np.array(q[:6])
+
+
+def ik_all(
+    geom: ArmGeometry, r: Sequence[float], a: Sequence[float], b: Sequence[float]
+) -> dict[tuple[int, int, int], np.ndarray]:
+    """Every configuration's solution of a pose.
+
+    Returns:
+        A dict from K = (k1, k2, k3) to q1..q6 [rad]; k1 is 0 (front) or the actual
+        sign of the back solution's pi turn (+1 or -1), as in the paper's (2). Empty
+        when the pose is out of reach. Configurations that are singular at this pose
+        are left out.
+
+    Raises:
+        InputError: r, a or b malformed.
+    """
+    frame = _check_frame(r, a, b)
+    out: dict[tuple[int, int, int], np.ndarray] = {}
+    for k1, k2, k3 in CONFIGURATIONS:
+        try:
+            *q, k1_turn = _solve(geom, *frame, k1, k2, k3, None, None)
+        except UnreachableError:
+            return {}
+        except (ShoulderSingularityError, WristSingularityError):
+            continue
+        out[(k1_turn, k2, k3)] = np.array(q)
+    return out

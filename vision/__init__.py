@@ -1,0 +1,3 @@
+"""Camera images of parts to tool paths (OpenCV). Built in a later issue."""
+
+__all__: list[str] = []
