@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/twincell robot scenes/robots/paper_sim_arm.toml scenes/robots/rv2fb_d.toml
+	$(BIN)/twincell run scenes/paper_sim.toml --kinematic
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -31,7 +31,6 @@ from scenes import SCENES_DIR  # noqa: E402
 from twin.robot import load_robot  # noqa: E402
 from twin.urdf import arm_urdf  # noqa: E402
 
-
 _SHIFT = np.array([0.001, 0.0, 0.0])  # dq7 of the second solve [m]
 
 
@@ -61,7 +60,7 @@ def main() -> int:
     poses = [fk(geom, q) for q in q_true]
     frames = [(p.r, p.a, p.b) for p in poses]
     configs = []
-    for p, q in zip(poses, q_true, strict=True):
+    for q in q_true:
         radial = geom.L2 * math.cos(q[1]) - geom.d23 * math.sin(q[1] + q[2])
         radial += geom.L3 * math.cos(q[1] + q[2])
         configs.append((0 if radial > 0 else 1, -1, 1))
@@ -108,10 +107,18 @@ def main() -> int:
             pb.resetJointState(body, j, rest[j], physicsClientId=cid)
         t0 = time.perf_counter()
         sol = pb.calculateInverseKinematics(
-            body, tcp, r.tolist(), quat, lowerLimits=lower, upperLimits=upper,
-            jointRanges=ranges, restPoses=rest, maxNumIterations=100,
-            residualThreshold=1e-9, physicsClientId=cid,
-        )  # fmt: skip
+            body,
+            tcp,
+            r.tolist(),
+            quat,
+            lowerLimits=lower,
+            upperLimits=upper,
+            jointRanges=ranges,
+            restPoses=rest,
+            maxNumIterations=100,
+            residualThreshold=1e-9,
+            physicsClientId=cid,
+        )
         pb_times.append(time.perf_counter() - t0)
         got = fk(geom, np.asarray(sol))
         pb_err_r.append(float(np.linalg.norm(got.r - r)))
@@ -119,9 +126,7 @@ def main() -> int:
     pb.disconnect(cid)
     t_pb = statistics.median(pb_times) * 1e6
 
-    ours_err = max(
-        float(np.linalg.norm(fk(geom, ik(*inp)).r - inp[1])) for inp in inputs[:200]
-    )
+    ours_err = max(float(np.linalg.norm(fk(geom, ik(*inp)).r - inp[1])) for inp in inputs[:200])
     print(f"robot: {robot.name}, {len(inputs)} poses, python {sys.version.split()[0]}")
     print(f"ik, one solve (6 joints, one K):        median {t_ik:8.2f} us")
     print(f"control cycle's worth (2 ik + 2 J):      median {t_cycle:8.2f} us")

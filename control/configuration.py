@@ -39,11 +39,14 @@ class ConfigChoice:
         config: K = (k1, k2, k3), k1 the actual sign of the shoulder turn at the first point.
         worst: The chosen K's worst indicator, max over J1..J4 and the points.
         scores: For every admissible K, its worst indicator.
+        spread: For every admissible K, the tie-breaker: the largest over the points of
+            the sum of every joint's normalised distance from its range centre and J2..J4.
     """
 
     config: tuple[int, int, int]
     worst: float
     scores: dict[tuple[int, int, int], float]
+    spread: dict[tuple[int, int, int], float]
 
 
 def choose_config(
@@ -63,16 +66,20 @@ def choose_config(
         q7: The redundant coordinate at those points [m] (enters J1).
 
     Returns:
-        The configuration with the lowest worst indicator (ties: the first in
-        :data:`control.kinematics.CONFIGURATIONS` order).
+        The configuration with the lowest worst indicator. Where several share it (J1 is
+        a max over joints, so configurations that differ only in joints below the worst
+        one tie), the one whose joints are, summed, farthest from their limits and from
+        the singularities wins; then the first in CONFIGURATIONS order.
 
     Raises:
         NoConfigurationError: no configuration is valid at every point.
     """
     r, a, b = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (r, a, b))
     scores: dict[tuple[int, int, int], float] = {}
+    spread: dict[tuple[int, int, int], float] = {}
     reasons: dict[tuple[int, int, int], str] = {}
-    keys: dict[tuple[int, int, int], tuple[int, int, int]] = {}
+    center = np.asarray(limits.center[:6])
+    half = np.asarray(limits.half_range[:6])
     for k in CONFIGURATIONS:
         sol = ik_batch(geom, r, a, b, k)
         if not np.all(sol.reachable):
@@ -87,12 +94,14 @@ def choose_config(
             continue
         J = indicators_batch(geom, limits, sol.q, np.full(len(r), q7))
         k1 = 0
-        if k[0]:
-            k1 = 1 if -np.arctan2(*(r[0, :2] - geom.L4 * a[0, :2])) <= 0.0 else -1
+        if k[0]:  # the actual sign of the turn at the first point, as in (2)
+            Rx, Ry = r[0, :2] - geom.L4 * a[0, :2]
+            k1 = 1 if -np.arctan2(Rx, Ry) <= 0.0 else -1
         key = (k1, k[1], k[2])
-        keys[k] = key
-        scores[key] = float(J.max())
+        scores[key] = round(float(J.max()), 12)
+        joint_sum = np.sum(np.abs(sol.q - center) / half, axis=1)
+        spread[key] = float(np.max(joint_sum + J[:, 1:].sum(axis=1)))
     if not scores:
         raise NoConfigurationError(reasons)
-    best = min(scores, key=scores.get)  # type: ignore[arg-type]
-    return ConfigChoice(config=best, worst=scores[best], scores=scores)
+    best = min(scores, key=lambda key: (scores[key], spread[key]))
+    return ConfigChoice(config=best, worst=scores[best], scores=scores, spread=spread)

@@ -26,6 +26,7 @@ from control.limits import JointLimits
 __all__ = [
     "Indicators",
     "Thresholds",
+    "indicator_values",
     "indicators",
     "indicators_batch",
     "j1_joint_limits",
@@ -116,16 +117,37 @@ def j4_boundary(geom: ArmGeometry, q3: float, limits: JointLimits) -> float:
     return 1.0 - bend / (lim + geom.theta)
 
 
+def indicator_values(
+    geom: ArmGeometry, limits: JointLimits, q: Sequence[float], q7: float | None
+) -> tuple[float, float, float, float]:
+    """(J1, J2, J3, J4) as plain floats: the control cycle's fast path of :func:`indicators`."""
+    center, half = limits.center, limits.half_range
+    q1, q2, q3, q4, q5, q6 = q
+    j1 = max(
+        abs(q1 - center[0]) / half[0],
+        abs(q2 - center[1]) / half[1],
+        abs(q3 - center[2]) / half[2],
+        abs(q4 - center[3]) / half[3],
+        abs(q5 - center[4]) / half[4],
+        abs(q6 - center[5]) / half[5],
+    )
+    if q7 is not None:
+        j7 = abs(q7 - center[6]) / half[6]
+        if j7 > j1:
+            j1 = j7
+    return (
+        j1,
+        j2_shoulder(geom, _arm_radius(geom, q2, q3)),
+        1.0 - abs(q5) / _PI,
+        j4_boundary(geom, q3, limits),
+    )
+
+
 def indicators(
     geom: ArmGeometry, limits: JointLimits, q: Sequence[float], q7: float | None
 ) -> Indicators:
     """J1..J4 at joint angles q1..q6 [rad] and the redundant q7 [m] (None: not in J1)."""
-    return Indicators(
-        J1=j1_joint_limits(q, q7, limits),
-        J2=j2_shoulder(geom, _arm_radius(geom, q[1], q[2])),
-        J3=j3_wrist(q[4]),
-        J4=j4_boundary(geom, q[2], limits),
-    )
+    return Indicators(*indicator_values(geom, limits, q, q7))
 
 
 def indicators_batch(

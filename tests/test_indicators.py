@@ -56,11 +56,11 @@ def test_j2_is_one_on_the_axis_and_zero_at_full_reach():
     R = np.array([0.0, 0.0, 1.2])
     a, b = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
     q = ik(PAPER_SIM, R + 0.15 * a + np.array([1e-7, 0, 0]), a, b, (0, -1, 1))
-    assert indicators(PAPER_SIM, PI_LIMITS, q, 0.0).J2 == pytest.approx(1.0, abs=1e-6)
+    assert pytest.approx(1.0, abs=1e-6) == indicators(PAPER_SIM, PI_LIMITS, q, 0.0).J2
     stretched = indicators(PAPER_SIM, PI_LIMITS, [0.0, 0.0, 0.0, 0.0, 1.0, 0.0], 0.0)
-    assert stretched.J2 == pytest.approx(0.0, abs=1e-12)
-    assert stretched.J4 == pytest.approx(1.0)
-    assert stretched.J3 == pytest.approx(1 - 1 / math.pi)
+    assert pytest.approx(0.0, abs=1e-12) == stretched.J2
+    assert pytest.approx(1.0) == stretched.J4
+    assert pytest.approx(1 - 1 / math.pi) == stretched.J3
 
 
 @pytest.mark.parametrize("geom", [PAPER_SIM, RV2FB], ids=["plain", "rv2fb"])

@@ -63,7 +63,13 @@ def test_wrist_singular_keeps_previous_q4(geom, q, k3, q4):
 
 
 @settings(max_examples=200, deadline=None)
-@given(geom=GEOMS, frac=st.floats(0.2, 0.9), side=st.sampled_from([1.0, -1.0]), q1=st.floats(-3.0, 3.0), q6=st.floats(-3.0, 3.0))
+@given(
+    geom=GEOMS,
+    frac=st.floats(0.2, 0.9),
+    side=st.sampled_from([1.0, -1.0]),
+    q1=st.floats(-3.0, 3.0),
+    q6=st.floats(-3.0, 3.0),
+)
 def test_shoulder_singular_keeps_previous_q1(geom, frac, side, q1, q6):
     # Tool pointing down with the wrist centre on the z' axis.
     L = geom.reach_m
@@ -104,7 +110,9 @@ GOOD = (np.array([0.3, 0.5, 0.6]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0
 
 
 @settings(max_examples=200, deadline=None)
-@given(norm=st.floats(0.0, 3.0).filter(lambda v: abs(v - 1.0) > 1e-5), which=st.sampled_from([1, 2]))
+@given(
+    norm=st.floats(0.0, 3.0).filter(lambda v: abs(v - 1.0) > 1e-5), which=st.sampled_from([1, 2])
+)
 def test_non_unit_vectors_are_named(norm, which):
     args = list(GOOD)
     args[which] = args[which] * norm

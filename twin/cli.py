@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from datetime import datetime
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -52,6 +53,76 @@ def _cmd_robot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _new_run_folder(scene_name: str) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{scene_name}-{stamp}"
+    folder, n = base, 1
+    while folder.exists():
+        n += 1
+        folder = base.with_name(f"{base.name}-{n}")
+    return folder
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    """Run a scene: the held-q7 baseline and the system, into a run folder."""
+    from twin.kinematic import CASES, initial_config, progress_bar, run_case
+    from twin.plots import plot_run
+    from twin.runlog import CaseLog, write_json
+    from twin.scene import load_scene
+
+    if not args.kinematic:
+        print(
+            "twincell: error: only --kinematic runs exist so far (the dynamic twin is not "
+            "built yet); add --kinematic",
+            file=sys.stderr,
+        )
+        return 2
+    scene = load_scene(Path(args.scene))
+    config = initial_config(scene)
+    folder = Path(args.output) if args.output else _new_run_folder(scene.name)
+    folder.mkdir(parents=True, exist_ok=True)
+    events_file = folder / "events.jsonl"
+    events_file.write_text("", encoding="utf-8")
+    c = scene.control
+    summary: dict = {
+        "format": "twincell-run/1",
+        "scene": str(scene.path),
+        "scene_name": scene.name,
+        "mode": "kinematic",
+        "config": list(config),
+        "dt_s": c.dt_s,
+        "tool_speed_m_s": c.tool_speed_m_s,
+        "thresholds": list(c.thresholds.as_tuple()),
+        "v7_m_s": c.v7_m_s,
+        "dq7_m": c.dq7_m,
+        "deadband": c.deadband,
+        "finished": False,
+        "cases": {},
+    }
+    write_json(folder / "summary.json", summary)
+    print(f"scene {scene.name}: K = {config}, run folder {folder}")
+    for case in CASES:
+        with CaseLog(folder / f"{case}.csv") as log:
+            result = run_case(scene, case, config, log, events_file, progress_bar(case))
+        summary["cases"][case] = result.summary()
+        write_json(folder / "summary.json", summary)
+        kinds = (
+            ", ".join(f"{k} x{len(v)}" for k, v in result.summary()["events_by_kind"].items())
+            or "none"
+        )
+        end = "completed" if result.completed else f"stopped at {result.stopped_at_s:.3f} s"
+        print(
+            f"  {case:<6}: {end}, {result.duration_s:.2f} s, events: {kinds}, "
+            f"q7 in [{result.q7_min_m:+.3f}, {result.q7_max_m:+.3f}] m"
+        )
+    figures = plot_run(folder, c.thresholds.as_tuple())
+    summary["finished"] = True
+    summary["figures"] = [p.name for p in figures]
+    write_json(folder / "summary.json", summary)
+    print(f"summary: {folder / 'summary.json'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twincell",
@@ -68,6 +139,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=1000, help="random poses to check (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.set_defaults(func=_cmd_robot)
+
+    p = sub.add_parser(
+        "run",
+        help="run a scene: q7 held (baseline) and q7 moved by the system",
+        description=(
+            "Run a scene twice, with q7 held (the paper's baseline) and with the relay q7 "
+            "controller, and write a run folder: held.csv and system.csv (one row per "
+            "control period), events.jsonl, summary.json and figures."
+        ),
+    )
+    p.add_argument("scene", metavar="SCENE.toml", help="scene file, e.g. scenes/paper_sim.toml")
+    p.add_argument(
+        "--kinematic",
+        action="store_true",
+        help="joints follow their references exactly (no dynamics)",
+    )
+    p.add_argument(
+        "-o", "--output", metavar="DIR", help="run folder (default: a new one under runs/)"
+    )
+    p.set_defaults(func=_cmd_run)
     return parser
 
 

@@ -41,6 +41,9 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise DataFileError(path, "", f"not valid TOML: {e}") from e
 
 
+_REQUIRED = object()
+
+
 class Table:
     """One TOML table being read: every key must be taken, or :meth:`done` complains."""
 
@@ -66,6 +69,10 @@ class Table:
             return default
         self._taken.add(key)
         return self.data[key]
+
+    def raw(self, key: str, default: Any = _REQUIRED) -> Any:
+        """The value as parsed, unchecked (for lists of tables the caller reads on)."""
+        return self._get(key, default)
 
     def table(self, key: str, required: bool = True) -> Table | None:
         value = self._get(key, _REQUIRED if required else None)
@@ -131,6 +138,3 @@ class Table:
                 f"unknown key (known here: {', '.join(sorted(self._taken)) or 'none'}); "
                 "check its spelling and its unit suffix",
             )
-
-
-_REQUIRED = object()

@@ -1,0 +1,206 @@
+"""Tool paths: parametric cubic splines through waypoints, with a smoothly interpolated
+tool orientation, pre-sampled densely in arc length for fast streaming.
+
+A :class:`SplinePath` grows while a run goes on: each :meth:`SplinePath.append` adds one
+segment (a list of waypoints), and everything before it stays exactly as it was, so a
+path given whole and the same path appended segment by segment are the same path. A
+segment is a cubic spline in chord-length parameter; its start tangent continues the
+previous segment's end tangent (C1), its far end is natural.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation, RotationSpline
+
+from control.errors import InputError
+
+__all__ = ["PathSample", "SplinePath", "Waypoints", "frame_from_ab"]
+
+_SAMPLE_STEP_M = 2e-4  # arc-length spacing of the stored samples [m]
+
+
+def frame_from_ab(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation matrices with columns (a x b, a, b), shape (..., 3, 3)."""
+    return np.stack([np.cross(a, b), a, b], axis=-1)
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """One segment's waypoints, in the path's frame.
+
+    Attributes:
+        r: Positions [m], shape (N, 3), N >= 2 (or N >= 1 when continuing a path).
+        a: Approach unit vectors, shape (N, 3).
+        b: Second tool unit vectors, orthogonal to a, shape (N, 3).
+        label: Names of the waypoints (for reports), N strings.
+    """
+
+    r: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    label: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class PathSample:
+    """The tool reference at one arc length."""
+
+    r: tuple[float, float, float]
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    s_m: float
+
+
+def _check_waypoints(w: Waypoints) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r, a, b = (np.asarray(v, dtype=float) for v in (w.r, w.a, w.b))
+    for name, v in (("r", r), ("a", a), ("b", b)):
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise InputError(f"waypoints.{name}", f"expected shape (N, 3), got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise InputError(f"waypoints.{name}", "expected finite values")
+    if not (len(r) == len(a) == len(b)):
+        raise InputError("waypoints", f"r, a, b lengths differ: {len(r)}, {len(a)}, {len(b)}")
+    if np.any(np.abs(np.linalg.norm(a, axis=1) - 1) > 1e-6) or np.any(
+        np.abs(np.linalg.norm(b, axis=1) - 1) > 1e-6
+    ):
+        raise InputError("waypoints.a/b", "expected unit vectors")
+    if np.any(np.abs(np.einsum("ij,ij->i", a, b)) > 1e-6):
+        raise InputError("waypoints.a/b", "expected a orthogonal to b at every waypoint")
+    return r, a, b
+
+
+class SplinePath:
+    """A path that grows by segments; sampled by arc length [m]."""
+
+    def __init__(self) -> None:
+        self._r: list[np.ndarray] = []
+        self._rot: list[np.ndarray] = []
+        self._s: list[np.ndarray] = []
+        self._length = 0.0
+        self._end_tangent: np.ndarray | None = None
+        self._end_r: np.ndarray | None = None
+        self._end_ab: tuple[np.ndarray, np.ndarray] | None = None
+        self._finished = False
+        self.labels: list[tuple[str, float]] = []
+        """(label, arc length [m]) of every labelled waypoint appended so far."""
+        # Flattened samples for fast streaming (pure-Python lists).
+        self.s_list: list[float] = []
+        self.r_list: list[tuple[float, float, float]] = []
+        self.a_list: list[tuple[float, float, float]] = []
+        self.b_list: list[tuple[float, float, float]] = []
+
+    @property
+    def length_m(self) -> float:
+        """Arc length appended so far [m]."""
+        return self._length
+
+    @property
+    def finished(self) -> bool:
+        """True once :meth:`finish` was called: no more segments will come."""
+        return self._finished
+
+    def finish(self) -> None:
+        """Declare the path complete (its end is then the end of the motion)."""
+        self._finished = True
+
+    def append(self, w: Waypoints) -> None:
+        """Add one segment; the first segment needs two waypoints, later ones one or more
+        (the previous end is the new segment's first point)."""
+        if self._finished:
+            raise InputError("path", "the path is finished; no segment can be appended")
+        r, a, b = _check_waypoints(w)
+        labels = list(w.label) + [""] * (len(r) - len(w.label))
+        if self._end_r is not None:
+            if np.linalg.norm(r[0] - self._end_r) < 1e-9:
+                r, a, b, labels = r[1:], a[1:], b[1:], labels[1:]
+            if len(r) == 0:
+                raise InputError("waypoints", "the segment adds no new point")
+            r = np.vstack([self._end_r, r])
+            a = np.vstack([self._end_ab[0], a])
+            b = np.vstack([self._end_ab[1], b])
+            labels = ["<continued>"] + labels
+        elif len(r) < 2:
+            raise InputError("waypoints", "the first segment needs at least two waypoints")
+        chord = np.linalg.norm(np.diff(r, axis=0), axis=1)
+        if np.any(chord < 1e-6):
+            raise InputError("waypoints.r", "two consecutive waypoints coincide")
+        u = np.concatenate([[0.0], np.cumsum(chord)])
+        if len(r) == 2 and self._end_tangent is None:
+            spline = CubicSpline(u, r, bc_type="natural")
+        else:
+            start = ((1, self._end_tangent), (2, np.zeros(3)))
+            bc = start if self._end_tangent is not None else ((2, np.zeros(3)), (2, np.zeros(3)))
+            spline = CubicSpline(u, r, bc_type=bc)
+        rot = Rotation.from_matrix(frame_from_ab(a, b))
+        rot_spline = RotationSpline(u, rot)
+        # Dense sampling in u, then resampled uniformly in arc length.
+        n_dense = max(50, int(u[-1] / (_SAMPLE_STEP_M / 4)))
+        ud = np.linspace(0.0, u[-1], n_dense)
+        rd = spline(ud)
+        sd = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rd, axis=0), axis=1))])
+        seg_len = float(sd[-1])
+        n = max(2, int(np.ceil(seg_len / _SAMPLE_STEP_M)) + 1)
+        s_uniform = np.linspace(0.0, seg_len, n)
+        u_at = np.interp(s_uniform, sd, ud)
+        r_s = spline(u_at)
+        m = rot_spline(u_at).as_matrix()
+        a_s, b_s = m[:, :, 1], m[:, :, 2]
+        offset = self._length
+        start_index = 1 if self.s_list else 0
+        self.s_list.extend((offset + s_uniform[start_index:]).tolist())
+        self.r_list.extend(map(tuple, r_s[start_index:].tolist()))
+        self.a_list.extend(map(tuple, a_s[start_index:].tolist()))
+        self.b_list.extend(map(tuple, b_s[start_index:].tolist()))
+        for lab, uk in zip(labels, u, strict=True):
+            if lab and lab != "<continued>":
+                self.labels.append((lab, offset + float(np.interp(uk, ud, sd))))
+        self._length = offset + seg_len
+        tangent = spline(u[-1], 1)
+        self._end_tangent = tangent / np.linalg.norm(tangent)
+        self._end_r = r[-1]
+        self._end_ab = (a_s[-1], b_s[-1])
+
+    def sample(self, s_m: float, hint: int = 0) -> tuple[PathSample, int]:
+        """The reference at arc length ``s_m`` (clamped to what is appended) and the index
+        of the sample below it (pass it back as ``hint`` for the next, later, call)."""
+        s_list = self.s_list
+        if not s_list:
+            raise InputError("path", "the path is empty; append a segment first")
+        last = len(s_list) - 1
+        if s_m >= s_list[last]:
+            return PathSample(
+                self.r_list[last], self.a_list[last], self.b_list[last], s_list[last]
+            ), last
+        if s_m <= 0.0:
+            return PathSample(self.r_list[0], self.a_list[0], self.b_list[0], 0.0), 0
+        i = min(max(hint, 0), last - 1)
+        if s_list[i] > s_m:
+            i = 0
+        while s_list[i + 1] < s_m:
+            i += 1
+        t = (s_m - s_list[i]) / (s_list[i + 1] - s_list[i])
+        r0, r1 = self.r_list[i], self.r_list[i + 1]
+        a0, a1 = self.a_list[i], self.a_list[i + 1]
+        b0, b1 = self.b_list[i], self.b_list[i + 1]
+        r = (r0[0] + t * (r1[0] - r0[0]), r0[1] + t * (r1[1] - r0[1]), r0[2] + t * (r1[2] - r0[2]))
+        ax, ay, az = (
+            a0[0] + t * (a1[0] - a0[0]),
+            a0[1] + t * (a1[1] - a0[1]),
+            a0[2] + t * (a1[2] - a0[2]),
+        )
+        bx, by, bz = (
+            b0[0] + t * (b1[0] - b0[0]),
+            b0[1] + t * (b1[1] - b0[1]),
+            b0[2] + t * (b1[2] - b0[2]),
+        )
+        # Re-orthonormalise (Gram-Schmidt) after the linear blend of neighbouring samples.
+        na = (ax * ax + ay * ay + az * az) ** -0.5
+        ax, ay, az = ax * na, ay * na, az * na
+        d = ax * bx + ay * by + az * bz
+        bx, by, bz = bx - d * ax, by - d * ay, bz - d * az
+        nb = (bx * bx + by * by + bz * bz) ** -0.5
+        return PathSample(r, (ax, ay, az), (bx * nb, by * nb, bz * nb), s_m), i

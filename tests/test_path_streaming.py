@@ -1,0 +1,105 @@
+"""Program device and paths: streaming equals whole, orientation stays orthonormal."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.errors import InputError
+from control.path import SplinePath, Waypoints
+from control.program_device import ProgramDevice
+
+
+def _frame(yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    a = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    return a, np.array([0.0, 0.0, 1.0])
+
+
+def _segments() -> list[Waypoints]:
+    rng = np.random.default_rng(3)
+    segs = []
+    for n in (4, 3, 2):
+        r = rng.uniform(-0.5, 0.5, (n, 3))
+        frames = [_frame(y) for y in rng.uniform(-2, 2, n)]
+        segs.append(
+            Waypoints(r, np.array([f[0] for f in frames]), np.array([f[1] for f in frames]))
+        )
+    return segs
+
+
+def _stream(arrivals: list[int]) -> list[tuple]:
+    """Run a PD where segment i is appended at period arrivals[i]."""
+    path = SplinePath()
+    pd = ProgramDevice(path, 0.5, 0.001, (0, -1, 1))
+    segs = _segments()
+    out = []
+    for k in range(60000):
+        while segs and arrivals[len(arrivals) - len(segs)] <= k:
+            path.append(segs.pop(0))
+            if not segs:
+                path.finish()
+        o = pd.step()
+        out.append((o.sample.r, o.sample.a, o.sample.b, o.dry, o.sample.s_m))
+        if o.done:
+            return out
+    raise AssertionError("the path never ended")
+
+
+def test_streamed_path_gives_the_same_references_as_whole():
+    whole = _stream([0, 0, 0])
+    streamed = _stream([0, 5, 6])  # each segment arrives before the PD needs it
+    assert len(whole) == len(streamed)
+    assert np.array_equal(np.array([w[0] for w in whole]), np.array([s[0] for s in streamed]))
+    assert np.array_equal(np.array([w[1] for w in whole]), np.array([s[1] for s in streamed]))
+
+
+def test_a_dry_path_holds_the_last_pose_and_says_so():
+    late = _stream([0, 12000, 12001])
+    dry = [i for i, row in enumerate(late) if row[3]]
+    assert dry, "the PD never reported running dry"
+    held = late[dry[0]][0]
+    assert all(late[i][0] == held for i in dry)
+    # Before and after the hold, the references are those of the whole path at the same
+    # arc length: the tool resumes where it stopped.
+    whole = SplinePath()
+    for seg in _segments():
+        whole.append(seg)
+    hint = 0
+    for r, _, _, is_dry, s_m in late:
+        if not is_dry:
+            sample, hint = whole.sample(s_m, hint)
+            assert np.allclose(r, sample.r, atol=1e-12)
+
+
+def test_constant_speed_and_orthonormal_orientation():
+    path = SplinePath()
+    for seg in _segments():
+        path.append(seg)
+    path.finish()
+    pd = ProgramDevice(path, 0.5, 0.001, (0, -1, 1))
+    pts, frames = [], []
+    while True:
+        o = pd.step()
+        pts.append(o.sample.r)
+        frames.append((o.sample.a, o.sample.b))
+        if o.done:
+            break
+    steps = np.linalg.norm(np.diff(np.array(pts), axis=0), axis=1)[:-1]
+    assert np.allclose(steps, 0.0005, rtol=2e-3)
+    a = np.array([f[0] for f in frames])
+    b = np.array([f[1] for f in frames])
+    assert np.allclose(np.linalg.norm(a, axis=1), 1.0, atol=1e-12)
+    assert np.allclose(np.einsum("ij,ij->i", a, b), 0.0, atol=1e-12)
+
+
+def test_bad_waypoints_are_named():
+    a, b = _frame(0.0)
+    with pytest.raises(InputError, match="two waypoints"):
+        SplinePath().append(Waypoints(np.zeros((1, 3)), a[None], b[None]))
+    with pytest.raises(InputError, match="orthogonal"):
+        SplinePath().append(Waypoints(np.eye(3)[:2], np.array([a, a]), np.array([a, a])))
+    path = SplinePath()
+    path.append(Waypoints(np.eye(3)[:2], np.array([a, a]), np.array([b, b])))
+    path.finish()
+    with pytest.raises(InputError, match="finished"):
+        path.append(Waypoints(np.eye(3)[:2], np.array([a, a]), np.array([b, b])))

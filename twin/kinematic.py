@@ -1,0 +1,234 @@
+"""Kinematic runs: the control cycle with joints following their references exactly.
+
+Each case (``held``: q7 fixed, the paper's baseline; ``system``: the relay moves q7)
+streams the scene's path through the program device, segment by segment as they
+arrive, and logs every period to the run folder as it goes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from control.configuration import choose_config
+from control.cycle import ControlCycle
+from control.events import Event, EventDetector
+from control.path import SplinePath
+from control.program_device import ProgramDevice
+from control.relay import Relay
+from twin.runlog import CaseLog
+from twin.scene import Scene
+
+__all__ = ["CASES", "CaseResult", "initial_config", "run_case"]
+
+CASES = ("held", "system")
+
+
+@dataclass
+class CaseResult:
+    """What one case did."""
+
+    name: str
+    completed: bool = False
+    stopped_at_s: float | None = None
+    duration_s: float = 0.0
+    s_reached_m: float = 0.0
+    path_length_m: float = 0.0
+    q7_min_m: float = math.inf
+    q7_max_m: float = -math.inf
+    dry_periods: int = 0
+    switch_periods: int = 0
+    periods: int = 0
+    max_step_ratio: float = 0.0
+    events: list[Event] = field(default_factory=list)
+
+    def summary(self) -> dict[str, object]:
+        by_kind: dict[str, list[float]] = {}
+        for e in self.events:
+            by_kind.setdefault(e.kind, []).append(round(e.time_s, 6))
+        return {
+            "completed": self.completed,
+            "stopped_at_s": self.stopped_at_s,
+            "duration_s": round(self.duration_s, 6),
+            "periods": self.periods,
+            "path_length_m": round(self.path_length_m, 6),
+            "s_reached_m": round(self.s_reached_m, 6),
+            "q7_range_m": [round(self.q7_min_m, 6), round(self.q7_max_m, 6)],
+            "q7_moving_periods": self.switch_periods,
+            "dry_periods": self.dry_periods,
+            "max_joint_step_over_speed_limit": round(self.max_step_ratio, 6),
+            "events": [e.as_dict() for e in self.events],
+            "events_by_kind": by_kind,
+        }
+
+
+def initial_config(scene: Scene, stretch_m: float = 0.05) -> tuple[int, int, int]:
+    """K from the scene, or chosen automatically over the first ``stretch_m`` of the path."""
+    if scene.control.config is not None:
+        return scene.control.config
+    path = SplinePath()
+    path.append(scene.segments[0].waypoints)
+    n = int(np.searchsorted(path.s_list, stretch_m)) + 1
+    r = scene.axis.to_base(np.asarray(path.r_list[:n]), scene.q7_start_m)
+    a = scene.axis.rotate(np.asarray(path.a_list[:n]))
+    b = scene.axis.rotate(np.asarray(path.b_list[:n]))
+    return choose_config(scene.robot.geometry, scene.limits, r, a, b, scene.q7_start_m).config
+
+
+def run_case(
+    scene: Scene,
+    case: str,
+    config: tuple[int, int, int],
+    log: CaseLog | None = None,
+    events_file: Path | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> CaseResult:
+    """Run one case kinematically; the measured q7 is its reference of the period before.
+
+    Args:
+        scene: The scene.
+        case: "held" or "system".
+        config: K for the whole run.
+        log: Where each period's row goes (None: nowhere).
+        events_file: JSON lines file to append each event to as it happens.
+        progress: Called now and then with the fraction of the path done.
+    """
+    if case not in CASES:
+        raise ValueError(f"case must be one of {CASES}, got {case!r}")
+    c = scene.control
+    robot = scene.robot
+    cycle = ControlCycle(
+        robot.geometry,
+        scene.limits,
+        c.thresholds,
+        config,
+        scene.axis,
+        Relay(c.v7_m_s, c.deadband),
+        c.dq7_m,
+        c.dt_s,
+        hold_q7=(case == "held"),
+    )
+    detector = EventDetector(scene.limits, robot.qd_max_rad_s, c.dt_s, scene.events)
+    path = SplinePath()
+    pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
+    pending = list(scene.segments)
+    total_length = _total_length(scene)
+    last_arrival = pending[-1].arrive_s
+    t_max = last_arrival + 1.5 * total_length / c.tool_speed_m_s + 10.0
+    result = CaseResult(case, path_length_m=total_length)
+    q7_meas = q7_ref = scene.q7_start_m
+    prev_q: tuple[float, ...] | None = None
+    qd_step = [v * c.dt_s for v in robot.qd_max_rad_s]
+    k = 0
+    ev_out = events_file.open("a", encoding="utf-8") if events_file else None
+    try:
+        while True:
+            t = k * c.dt_s
+            while pending and pending[0].arrive_s <= t + 1e-12:
+                path.append(pending.pop(0).waypoints)
+                if not pending:
+                    path.finish()
+            pd_out = pd.step()
+            out = cycle.step(pd_out.sample, q7_meas, q7_ref)
+            result.periods = k + 1
+            result.duration_s = t
+            result.s_reached_m = pd_out.sample.s_m
+            result.q7_min_m = min(result.q7_min_m, q7_meas)
+            result.q7_max_m = max(result.q7_max_m, q7_meas)
+            new_events: list[Event] = []
+            if out.q is None:
+                new_events.append(
+                    EventDetector.boundary(
+                        t, f"out of reach at s = {pd_out.sample.s_m:.4f} m; emergency stop"
+                    )
+                )
+            else:
+                new_events.extend(detector.update(t, out.q, q7_meas, out.J))
+                if prev_q is not None:
+                    ratio = max(
+                        abs(a - b) / m for a, b, m in zip(out.q, prev_q, qd_step, strict=True)
+                    )
+                    result.max_step_ratio = max(result.max_step_ratio, ratio)
+                prev_q = out.q
+            for e in new_events:
+                result.events.append(e)
+                if ev_out is not None:
+                    ev_out.write(json.dumps({"case": case, **e.as_dict()}) + "\n")
+                    ev_out.flush()
+            result.dry_periods += pd_out.dry
+            result.switch_periods += out.switch_on
+            if log is not None:
+                smp = pd_out.sample
+                q = out.q if out.q is not None else (math.nan,) * 6
+                log.row(
+                    [
+                        t,
+                        smp.s_m,
+                        *smp.r,
+                        *smp.a,
+                        *smp.b,
+                        *q,
+                        q7_meas,
+                        out.q7_ref_m,
+                        out.q7_velocity_m_s,
+                        *out.J,
+                        _finite(out.margin),
+                        _finite(out.margin_plus),
+                        int(out.switch_on),
+                        int(pd_out.dry),
+                    ]
+                )
+            if out.q is None:
+                result.stopped_at_s = t
+                break
+            if pd_out.done:
+                result.completed = True
+                break
+            if t > t_max:
+                result.stopped_at_s = t
+                break
+            if progress is not None and k % 500 == 0:
+                progress(pd_out.sample.s_m / total_length)
+            q7_ref = out.q7_ref_m
+            q7_meas = q7_ref  # kinematic: the axis follows its reference exactly
+            k += 1
+    finally:
+        if ev_out is not None:
+            ev_out.close()
+    if progress is not None:
+        progress(result.s_reached_m / total_length)
+    return result
+
+
+def _finite(v: float) -> float | str:
+    return v if math.isfinite(v) else "inf"
+
+
+def _total_length(scene: Scene) -> float:
+    path = SplinePath()
+    for seg in scene.segments:
+        path.append(seg.waypoints)
+    return path.length_m
+
+
+def progress_bar(label: str) -> Callable[[float], None]:
+    """A one-line progress bar on stderr (only when stderr is a terminal)."""
+    tty = sys.stderr.isatty()
+
+    def show(frac: float) -> None:
+        if not tty:
+            return
+        frac = min(max(frac, 0.0), 1.0)
+        n = int(30 * frac)
+        sys.stderr.write(f"\r  {label:<7} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%")
+        if frac >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show

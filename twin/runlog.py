@@ -1,0 +1,70 @@
+"""The run folder: time series written incrementally, events as they happen, a summary.
+
+Layout (a documented format users script against; keys and columns are only added):
+
+- ``held.csv``, ``system.csv``: one row per control period (see :data:`CSV_COLUMNS`),
+  flushed every ``FLUSH_ROWS`` rows, so an interrupted run leaves what it had;
+- ``events.jsonl``: one JSON object per event, ``case`` added, written as it happens;
+- ``summary.json``: ``cases.held`` and ``cases.system``, each with ``completed``,
+  ``events`` (``kind``, ``time_s``, ``joint`` where it applies), ``events_by_kind``,
+  ``q7_range_m`` and more; rewritten after each case, ``finished`` false until the end;
+- ``*.png``: the figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["CSV_COLUMNS", "CaseLog", "write_json"]
+
+CSV_COLUMNS = (
+    ["t_s", "s_m", "x_m", "y_m", "z_m", "ax", "ay", "az", "bx", "by", "bz"]
+    + [f"q{i}_rad" for i in range(1, 7)]
+    + ["q7_m", "q7_ref_m", "q7_vel_m_s", "J1", "J2", "J3", "J4", "margin", "margin_plus"]
+    + ["switch", "dry"]
+)
+"""Columns of the per-case CSV; x_m, y_m, z_m, a and b are the reference in the path frame."""
+
+FLUSH_ROWS = 200
+
+
+class CaseLog:
+    """Incremental CSV of one case; use as a context manager."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._file = self.path.open("w", newline="", encoding="utf-8")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(CSV_COLUMNS)
+        self._pending = 0
+
+    def row(self, values: Sequence[float | int | str]) -> None:
+        self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
+        self._pending += 1
+        if self._pending >= FLUSH_ROWS:
+            self._file.flush()
+            self._pending = 0
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.flush()
+            self._file.close()
+
+    def __enter__(self) -> CaseLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (a reader never sees half a file)."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    os.replace(tmp, path)

@@ -1,0 +1,200 @@
+"""Scene files (``scenes/*.toml``) read into a frozen :class:`Scene`.
+
+A scene names its robot file (relative to the scene file), the control settings, the
+redundant axis, the event thresholds, and the path as segments of waypoints, each with
+the time it becomes known to the program device (``arrive_s``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from control.cycle import AxisScheme
+from control.events import EventSettings
+from control.indicators import Thresholds
+from control.kinematics import check_config
+from control.limits import JointLimits
+from control.path import Waypoints
+from twin.robot import RobotDescription, load_robot
+from twin.tomlread import Table, read_toml
+
+__all__ = ["ControlSettings", "Scene", "Segment", "load_scene"]
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """Settings of the control cycle.
+
+    Attributes:
+        dt_s: Control period [s].
+        tool_speed_m_s: Tool speed along the path [m/s].
+        config: K, or None for the automatic choice at the first point.
+        thresholds: J_ith per indicator.
+        dq7_m: Block G's offset of the second IK solve [m].
+        v7_m_s: Speed of q7 while the switch is on [m/s].
+        deadband: Switch hysteresis on the margin (0: the paper's plain switch).
+    """
+
+    dt_s: float
+    tool_speed_m_s: float
+    config: tuple[int, int, int] | None
+    thresholds: Thresholds
+    dq7_m: float
+    v7_m_s: float
+    deadband: float
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Waypoints that become known to the program device at ``arrive_s`` [s]."""
+
+    arrive_s: float
+    waypoints: Waypoints
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A cell: robot, redundant axis, control settings, path."""
+
+    name: str
+    description: str
+    path: Path
+    robot: RobotDescription
+    control: ControlSettings
+    axis: AxisScheme
+    limits: JointLimits
+    q7_start_m: float
+    events: EventSettings
+    segments: tuple[Segment, ...]
+
+
+def _unit(t: Table, key: str, v: list[float]) -> np.ndarray:
+    arr = np.asarray(v)
+    n = float(np.linalg.norm(arr))
+    if abs(n - 1.0) > 1e-3:
+        raise t.error(key, f"expected a unit vector (norm 1 within 1e-3), got norm {n:.6f}")
+    return arr / n
+
+
+def _load_segment(t: Table) -> Segment:
+    arrive = t.number("arrive_s", 0.0)
+    raw = t.raw("points", None)
+    if not isinstance(raw, list) or not raw:
+        raise t.error("points", "expected a non-empty list of {label, r_m, a, b} tables")
+    r, a, b, labels = [], [], [], []
+    for j, item in enumerate(raw):
+        if not isinstance(item, dict):
+            raise t.error(f"points[{j}]", "expected a table {label, r_m, a, b}")
+        p = Table(t.path, item, f"{t.prefix}.points[{j}]")
+        labels.append(p.string("label", ""))
+        r.append(p.numbers("r_m", 3))
+        aj = _unit(p, "a", p.numbers("a", 3))
+        bj = _unit(p, "b", p.numbers("b", 3))
+        if abs(float(aj @ bj)) > 1e-3:
+            raise p.error("b", f"expected b orthogonal to a, got a . b = {float(aj @ bj):.6f}")
+        bj = bj - (aj @ bj) * aj
+        a.append(aj)
+        b.append(bj / np.linalg.norm(bj))
+        p.done()
+    t.done()
+    return Segment(arrive, Waypoints(np.array(r), np.array(a), np.array(b), tuple(labels)))
+
+
+def load_scene(path: Path) -> Scene:
+    """Read a scene file; :class:`DataFileError` names the file and any bad key."""
+    path = Path(path)
+    top = Table(path, read_toml(path))
+    name = top.string("name")
+    description = top.string("description", "")
+    robot_file = (path.parent / top.string("robot")).resolve()
+    if not robot_file.is_file():
+        raise top.error("robot", f"no robot file at {robot_file}")
+    robot = load_robot(robot_file)
+
+    c = top.table("control")
+    config_raw = c.raw("config", "auto")
+    if config_raw == "auto":
+        config = None
+    else:
+        try:
+            config = check_config(config_raw)
+        except ValueError as e:
+            raise c.error("config", f'expected "auto" or [k1, k2, k3]: {e}') from e
+    th = c.numbers("thresholds", 4)
+    control = ControlSettings(
+        dt_s=c.number("dt_s", positive=True),
+        tool_speed_m_s=c.number("tool_speed_m_s", positive=True),
+        config=config,
+        thresholds=Thresholds(*th),
+        dq7_m=c.number("dq7_m", positive=True),
+        v7_m_s=c.number("v7_m_s", positive=True),
+        deadband=c.number("deadband", 0.0),
+    )
+    if control.deadband < 0:
+        raise c.error("deadband", "expected a non-negative number")
+    c.done()
+
+    ax = top.table("axis")
+    kind = ax.string("scheme")
+    if kind not in ("rail", "conveyor"):
+        raise ax.error("scheme", f'expected "rail" or "conveyor", got {kind!r}')
+    direction = _unit(ax, "direction", ax.numbers("direction", 3))
+    q7_min, q7_max = ax.number("q7_min_m"), ax.number("q7_max_m")
+    if q7_max <= q7_min:
+        raise ax.error("q7_max_m", f"expected above q7_min_m = {q7_min}")
+    q7_start = ax.number("q7_start_m", 0.0)
+    if not q7_min <= q7_start <= q7_max:
+        raise ax.error("q7_start_m", f"expected inside [{q7_min}, {q7_max}]")
+    origin = ax.numbers("path_origin_m", 3, [0.0, 0.0, 0.0])
+    rpy = ax.numbers("path_rpy_deg", 3, [0.0, 0.0, 0.0])
+    R = Rotation.from_euler("xyz", [math.radians(v) for v in rpy]).as_matrix()
+    ax.done()
+    axis = AxisScheme(
+        kind=kind,
+        direction=tuple(direction.tolist()),
+        R_base_path=tuple(tuple(row) for row in R.tolist()),
+        p_base_path_m=tuple(origin),
+    )
+    limits = JointLimits(robot.q_min_rad + (q7_min,), robot.q_max_rad + (q7_max,))
+
+    ev = top.table("events", required=False)
+    events = EventSettings()
+    if ev is not None:
+        events = EventSettings(
+            jump_factor=ev.number("jump_factor", events.jump_factor, positive=True),
+            shoulder_J2=ev.number("shoulder_J2", events.shoulder_J2),
+            wrist_J3=ev.number("wrist_J3", events.wrist_J3),
+            limit_tol_rad=ev.number("limit_tol_rad", events.limit_tol_rad, positive=True),
+        )
+        ev.done()
+
+    p = top.table("path")
+    raw_segments = p.raw("segment", None)
+    if not isinstance(raw_segments, list) or not raw_segments:
+        raise p.error("segment", "expected one or more [[path.segment]] tables")
+    segments = tuple(
+        _load_segment(Table(path, s, f"path.segment[{i}]")) for i, s in enumerate(raw_segments)
+    )
+    p.done()
+    if any(b.arrive_s < a.arrive_s for a, b in zip(segments, segments[1:], strict=False)):
+        raise p.error("segment", "arrive_s must not decrease from one segment to the next")
+    if len(segments[0].waypoints.r) < 2:
+        raise p.error("segment[0].points", "the first segment needs at least two points")
+    top.done()
+    return Scene(
+        name=name,
+        description=description,
+        path=path,
+        robot=robot,
+        control=control,
+        axis=axis,
+        limits=limits,
+        q7_start_m=q7_start,
+        events=events,
+        segments=segments,
+    )
