@@ -1,0 +1,90 @@
+"""Benchmark of one full control cycle (PD sample, two IK solves, indicators, relay) on
+the paper_sim scene, against PyBullet's calculateInverseKinematics on the same arm in
+the same run (two of its solves would be the peer's cycle).
+
+Run: .venv/bin/python benchmarks/bench_cycle.py
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+from scipy.spatial.transform import Rotation
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from control.cycle import ControlCycle  # noqa: E402
+from control.path import SplinePath  # noqa: E402
+from control.program_device import ProgramDevice  # noqa: E402
+from control.relay import Relay  # noqa: E402
+from scenes import SCENES_DIR  # noqa: E402
+from twin.kinematic import initial_config  # noqa: E402
+from twin.scene import load_scene  # noqa: E402
+from twin.urdf import arm_urdf  # noqa: E402
+
+
+def main() -> int:
+    scene = load_scene(SCENES_DIR / "paper_sim.toml")
+    c = scene.control
+    config = initial_config(scene)
+    path = SplinePath()
+    for seg in scene.segments:
+        path.append(seg.waypoints)
+    path.finish()
+    pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
+    cycle = ControlCycle(
+        scene.robot.geometry,
+        scene.limits,
+        c.thresholds,
+        config,
+        scene.axis,
+        Relay(c.v7_m_s, c.deadband),
+        c.dq7_m,
+        c.dt_s,
+    )
+    times, refs = [], []
+    q7 = q7_ref = scene.q7_start_m
+    perf = time.perf_counter
+    while True:
+        t0 = perf()
+        out_pd = pd.step()
+        out = cycle.step(out_pd.sample, q7, q7_ref)
+        times.append(perf() - t0)
+        refs.append(out_pd.sample)
+        if out.q is None or out_pd.done:
+            break
+        q7 = q7_ref = out.q7_ref_m
+    us = np.asarray(times) * 1e6
+
+    cid = pb.connect(pb.DIRECT)
+    with tempfile.TemporaryDirectory() as tmp:
+        urdf = Path(tmp) / "arm.urdf"
+        urdf.write_text(arm_urdf(scene.robot.geometry))
+        body = pb.loadURDF(str(urdf), useFixedBase=True, physicsClientId=cid)
+    pb_times = []
+    for smp in refs[:: max(1, len(refs) // 500)]:
+        a, b = np.asarray(smp.a), np.asarray(smp.b)
+        m = np.column_stack([np.cross(a, b), a, b])
+        quat = Rotation.from_matrix(m).as_quat().tolist()
+        t0 = perf()
+        pb.calculateInverseKinematics(body, 6, list(smp.r), quat, physicsClientId=cid)
+        pb_times.append(perf() - t0)
+    pb.disconnect(cid)
+    pb_us = statistics.median(pb_times) * 1e6
+    med, p99 = float(np.median(us)), float(np.percentile(us, 99))
+    print(f"scene paper_sim, {len(us)} cycles, python {sys.version.split()[0]}")
+    print(f"full control cycle: median {med:.2f} us, p99 {p99:.2f} us, max {us.max():.1f} us")
+    print(f"against the real controller's period 7.1 ms: {7100 / p99:.0f}x headroom at p99")
+    print(f"pybullet calculateInverseKinematics (default settings): median {pb_us:.2f} us")
+    print(f"ratio: two pybullet solves / our whole cycle = {2 * pb_us / med:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
