@@ -25,7 +25,7 @@ from control.relay import Relay
 from twin.runlog import CaseLog
 from twin.scene import Scene
 
-__all__ = ["CASES", "CaseResult", "initial_config", "run_case"]
+__all__ = ["CASES", "CaseResult", "build_cycle", "initial_config", "run_case"]
 
 CASES = ("held", "system")
 
@@ -81,6 +81,23 @@ def initial_config(scene: Scene, stretch_m: float = 0.05) -> tuple[int, int, int
     return choose_config(scene.robot.geometry, scene.limits, r, a, b, scene.q7_start_m).config
 
 
+def build_cycle(scene: Scene, config: tuple[int, int, int], hold_q7: bool) -> ControlCycle:
+    """The scene's control cycle for configuration K (``hold_q7``: the baseline)."""
+    c = scene.control
+    relay = Relay(c.v7_m_s, c.deadband)
+    return ControlCycle(
+        scene.robot.geometry,
+        scene.limits,
+        c.thresholds,
+        config,
+        scene.axis,
+        relay,
+        c.dq7_m,
+        c.dt_s,
+        hold_q7=hold_q7,
+    )
+
+
 def run_case(
     scene: Scene,
     case: str,
@@ -103,17 +120,7 @@ def run_case(
         raise ValueError(f"case must be one of {CASES}, got {case!r}")
     c = scene.control
     robot = scene.robot
-    cycle = ControlCycle(
-        robot.geometry,
-        scene.limits,
-        c.thresholds,
-        config,
-        scene.axis,
-        Relay(c.v7_m_s, c.deadband),
-        c.dq7_m,
-        c.dt_s,
-        hold_q7=(case == "held"),
-    )
+    cycle = build_cycle(scene, config, hold_q7=(case == "held"))
     detector = EventDetector(scene.limits, robot.qd_max_rad_s, c.dt_s, scene.events)
     path = SplinePath()
     pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
