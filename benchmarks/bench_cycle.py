@@ -19,12 +19,10 @@ from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from control.cycle import ControlCycle  # noqa: E402
 from control.path import SplinePath  # noqa: E402
 from control.program_device import ProgramDevice  # noqa: E402
-from control.relay import Relay  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
-from twin.kinematic import initial_config  # noqa: E402
+from twin.kinematic import build_cycle, initial_config  # noqa: E402
 from twin.scene import load_scene  # noqa: E402
 from twin.urdf import arm_urdf  # noqa: E402
 
@@ -38,16 +36,7 @@ def main() -> int:
         path.append(seg.waypoints)
     path.finish()
     pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
-    cycle = ControlCycle(
-        scene.robot.geometry,
-        scene.limits,
-        c.thresholds,
-        config,
-        scene.axis,
-        Relay(c.v7_m_s, c.deadband),
-        c.dq7_m,
-        c.dt_s,
-    )
+    cycle = build_cycle(scene, config, hold_q7=False)
     times, refs = [], []
     q7 = q7_ref = scene.q7_start_m
     perf = time.perf_counter
