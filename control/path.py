@@ -77,9 +77,6 @@ class SplinePath:
     """A path that grows by segments; sampled by arc length [m]."""
 
     def __init__(self) -> None:
-        self._r: list[np.ndarray] = []
-        self._rot: list[np.ndarray] = []
-        self._s: list[np.ndarray] = []
         self._length = 0.0
         self._end_tangent: np.ndarray | None = None
         self._end_r: np.ndarray | None = None
