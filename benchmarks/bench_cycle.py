@@ -31,24 +31,26 @@ def main() -> int:
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
     c = scene.control
     config = initial_config(scene)
-    path = SplinePath()
-    for seg in scene.segments:
-        path.append(seg.waypoints)
-    path.finish()
-    pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
-    cycle = build_cycle(scene, config, hold_q7=False)
     times, refs = [], []
-    q7 = q7_ref = scene.q7_start_m
     perf = time.perf_counter
-    while True:
-        t0 = perf()
-        out_pd = pd.step()
-        out = cycle.step(out_pd.sample, q7, q7_ref)
-        times.append(perf() - t0)
-        refs.append(out_pd.sample)
-        if out.q is None or out_pd.done:
-            break
-        q7 = q7_ref = out.q7_ref_m
+    rounds = 3  # the whole path three times: one burst of the VM does not move the median
+    for _ in range(rounds):
+        path = SplinePath()
+        for seg in scene.segments:
+            path.append(seg.waypoints)
+        path.finish()
+        pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
+        cycle = build_cycle(scene, config, hold_q7=False)
+        q7 = q7_ref = scene.q7_start_m
+        while True:
+            t0 = perf()
+            out_pd = pd.step()
+            out = cycle.step(out_pd.sample, q7, q7_ref)
+            times.append(perf() - t0)
+            refs.append(out_pd.sample)
+            if out.q is None or out_pd.done:
+                break
+            q7 = q7_ref = out.q7_ref_m
     us = np.asarray(times) * 1e6
 
     cid = pb.connect(pb.DIRECT)
@@ -67,7 +69,7 @@ def main() -> int:
     pb.disconnect(cid)
     pb_us = statistics.median(pb_times) * 1e6
     med, p99 = float(np.median(us)), float(np.percentile(us, 99))
-    print(f"scene paper_sim, {len(us)} cycles, python {sys.version.split()[0]}")
+    print(f"scene paper_sim, {len(us)} cycles ({rounds} rounds), python {sys.version.split()[0]}")
     print(f"full control cycle: median {med:.2f} us, p99 {p99:.2f} us, max {us.max():.1f} us")
     print(f"against the real controller's period 7.1 ms: {7100 / p99:.0f}x headroom at p99")
     print(f"pybullet calculateInverseKinematics (default settings): median {pb_us:.2f} us")

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from control.errors import InputError, UnreachableError
-from control.indicators import Thresholds, indicator_values
+from control.indicators import Thresholds, indicator_function
 from control.kinematics import ArmGeometry, _solve, check_config
 from control.limits import JointLimits
 from control.path import PathSample
@@ -73,8 +74,7 @@ class AxisScheme:
         return np.asarray(v) @ np.asarray(self.R_base_path).T
 
 
-@dataclass(frozen=True)
-class CycleOutput:
+class CycleOutput(NamedTuple):
     """One period of the cycle.
 
     Attributes:
@@ -143,10 +143,8 @@ class ControlCycle:
         self._p = tuple(float(x) for x in axis.p_base_path_m)
         self._c = tuple(axis.sign * float(x) for x in axis.direction)
         self._q_prev: tuple[float, ...] | None = None
-
-    def _margin(self, J: tuple[float, float, float, float]) -> float:
-        t = self.thresholds
-        return max(J[0] - t[0], J[1] - t[1], J[2] - t[2], J[3] - t[3])
+        self._indicators = indicator_function(geom, limits)
+        self._q7_range = (limits.lower[6], limits.upper[6])
 
     def step(self, ref: PathSample, q7_measured_m: float, q7_ref_m: float) -> CycleOutput:
         """One period.
@@ -176,19 +174,21 @@ class ControlCycle:
         q7 = q7_measured_m
         r_base = (x0 + q7 * cx, y0 + q7 * cy, z0 + q7 * cz)
         try:
-            q = _solve(self.geom, *r_base, ax, ay, az, bx, by, bz, k1, k2, k3, q1p, q4p)[:6]
+            sol = _solve(self.geom, *r_base, ax, ay, az, bx, by, bz, k1, k2, k3, q1p, q4p)
         except UnreachableError:
             return CycleOutput(
                 None, (0.0, 0.0, 0.0, 0.0), None, math.inf, math.inf, False, 0.0, q7_ref_m, r_base
             )
+        q = sol[:6]
         self._q_prev = q
-        J = indicator_values(self.geom, self.limits, q, q7)
-        margin = self._margin(J)
+        J = self._indicators(q, q7, sol[7])
+        t0, t1, t2, t3 = self.thresholds
+        margin = max(J[0] - t0, J[1] - t1, J[2] - t2, J[3] - t3)
         if self.hold_q7:
             return CycleOutput(q, J, None, margin, math.inf, False, 0.0, q7_ref_m, r_base)
         q7p = q7 + self.dq7_m
         try:
-            qp = _solve(
+            sol = _solve(
                 self.geom,
                 x0 + q7p * cx,
                 y0 + q7p * cy,
@@ -204,13 +204,13 @@ class ControlCycle:
                 k3,
                 q[0],
                 q[3],
-            )[:6]
-            J_plus = indicator_values(self.geom, self.limits, qp, q7p)
-            margin_plus = self._margin(J_plus)
+            )
+            J_plus = self._indicators(sol[:6], q7p, sol[7])
+            margin_plus = max(J_plus[0] - t0, J_plus[1] - t1, J_plus[2] - t2, J_plus[3] - t3)
         except UnreachableError:
             J_plus, margin_plus = None, math.inf
         decision = self.relay.decide(margin, margin_plus)
-        lo, hi = self.limits.lower[6], self.limits.upper[6]
+        lo, hi = self._q7_range
         q7_next = min(max(q7_ref_m + decision.velocity_m_s * self.dt_s, lo), hi)
         return CycleOutput(
             q,

@@ -87,49 +87,58 @@ def ik_batch(
             "a, b", f"expected orthogonal vectors, row {bad} has a . b = {dot[bad]:.9g}"
         )
 
-    # Contiguous columns: the arithmetic below runs about a third faster on them.
+    # Contiguous columns: the arithmetic below runs about a third faster on them. The
+    # formulas are those of control.kinematics._solve (signed radial coordinate rs,
+    # q2 from one arctan2, q2 + q3 from the forearm's direction), on arrays.
     ax, ay, az = np.ascontiguousarray(a.T)
     bx, by, bz = np.ascontiguousarray(b.T)
     Rx, Ry, Rz = np.ascontiguousarray((r - geom.L4 * a).T)
-    rho = np.hypot(Rx, Ry)
+    rho = np.sqrt(Rx * Rx + Ry * Ry)
     shoulder = rho < SHOULDER_EPS_M
-    rho_safe = np.where(shoulder, 1.0, rho)
+    inv_rho = 1.0 / np.where(shoulder, 1.0, rho)
     q1 = -np.arctan2(Rx, Ry)
-    s1, c1 = -Rx / rho_safe, Ry / rho_safe
+    s1, c1 = -Rx * inv_rho, Ry * inv_rho
+    rs = rho
     if k1:
-        turn = np.where(q1 <= 0.0, 1.0, -1.0)
-        q1 = q1 + np.pi * turn
-        s1, c1 = -s1, -c1
+        q1 = np.where(q1 <= 0.0, q1 + np.pi, q1 - np.pi)
+        s1, c1, rs = -s1, -c1, -rho
     h = Rz - geom.L1
     L2, L3e = geom.L2, geom.L3e
-    c3 = (rho * rho + h * h - L2 * L2 - L3e * L3e) / (2.0 * L2 * L3e)
+    d2 = rs * rs + h * h
+    c3 = (d2 - (L2 * L2 + L3e * L3e)) * (0.5 / (L2 * L3e))
     reachable = np.abs(c3) <= 1.0 + 1e-12
     c3 = np.clip(c3, -1.0, 1.0)
     s3 = k2 * np.sqrt(1.0 - c3 * c3)
-    alpha = np.arctan2(h, rho)
-    if k1:
-        alpha = np.pi - alpha
-    q2 = alpha - np.arctan2(L3e * s3, L2 + L3e * c3)
-    q2 = (q2 + np.pi) % (2.0 * np.pi) - np.pi
     q3 = np.arctan2(s3, c3) - geom.theta
     q3 = np.where(q3 < -np.pi, q3 + 2.0 * np.pi, q3)
-    q23 = q2 + q3
-    s23, c23 = np.sin(q23), np.cos(q23)
-    a_f = -ax * s1 * c23 + ay * c1 * c23 + az * s23
+    X = L2 + L3e * c3
+    Y = L3e * s3
+    d2c2 = rs * X + h * Y
+    d2s2 = h * X - rs * Y
+    q2 = np.arctan2(d2s2, d2c2)
+    inv_d2 = 1.0 / np.where(d2 > 0.0, d2, 1.0)
+    fr = rs - L2 * d2c2 * inv_d2
+    fz = h - L2 * d2s2 * inv_d2
+    ct, st = np.cos(geom.theta) / L3e, np.sin(geom.theta) / L3e
+    c23 = fr * ct + fz * st
+    s23 = fz * ct - fr * st
     a_e2 = ax * c1 + ay * s1
-    a_n = ax * s1 * s23 - ay * c1 * s23 + az * c23
-    s5_abs = np.hypot(a_e2, a_n)
+    a_r = ay * c1 - ax * s1
+    a_f = a_r * c23 + az * s23
+    a_n = az * c23 - a_r * s23
+    s5_abs = np.sqrt(a_e2 * a_e2 + a_n * a_n)
     wrist = s5_abs < WRIST_EPS
     q5 = k3 * np.arctan2(s5_abs, a_f)
-    s5_safe = np.where(wrist, 1.0, s5_abs)
-    s4, c4 = k3 * a_n / s5_safe, -k3 * a_e2 / s5_safe
+    inv_s5 = k3 / np.where(wrist, 1.0, s5_abs)
+    s4, c4 = a_n * inv_s5, -a_e2 * inv_s5
     q4 = np.arctan2(s4, c4)
-    ex = c4 * s1 * s23 + s4 * c1
-    ey = -c4 * c1 * s23 + s4 * s1
-    ez = c4 * c23
-    k6 = (ey * bz - ez * by) * ax + (ez * bx - ex * bz) * ay + (ex * by - ey * bx) * az
-    q6 = np.arctan2(k6, bx * ex + by * ey + bz * ez)
+    b_e2 = bx * c1 + by * s1
+    b_r = by * c1 - bx * s1
+    b_f = b_r * c23 + bz * s23
+    b_n = bz * c23 - b_r * s23
+    s6 = b_f * (a_n * s4 - a_e2 * c4) + a_f * (b_e2 * c4 - b_n * s4)
+    q6 = np.arctan2(s6, b_n * c4 + b_e2 * s4)
     q = np.stack([q1, q2, q3, q4, q5, q6], axis=1)
-    valid = reachable & ~shoulder & ~wrist
+    valid = reachable & ~shoulder & ~wrist & (d2 > 0.0)
     q[~valid] = 0.0
     return BatchIK(q=q, reachable=reachable, shoulder_singular=shoulder, wrist_singular=wrist)

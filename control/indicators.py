@@ -15,8 +15,9 @@ Everything in [rad], [m] and the base frame.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -26,6 +27,7 @@ from control.limits import JointLimits
 __all__ = [
     "Indicators",
     "Thresholds",
+    "indicator_function",
     "indicator_values",
     "indicators",
     "indicators_batch",
@@ -53,9 +55,8 @@ class Thresholds:
         return (self.J1, self.J2, self.J3, self.J4)
 
 
-@dataclass(frozen=True)
-class Indicators:
-    """Values of J1..J4 at one pose."""
+class Indicators(NamedTuple):
+    """Values of J1..J4 at one pose (a named tuple: cheap to make in the control cycle)."""
 
     J1: float
     J2: float
@@ -117,30 +118,66 @@ def j4_boundary(geom: ArmGeometry, q3: float, limits: JointLimits) -> float:
     return 1.0 - bend / (lim + geom.theta)
 
 
+def indicator_function(
+    geom: ArmGeometry, limits: JointLimits
+) -> Callable[[Sequence[float], float | None], tuple[float, float, float, float]]:
+    """``f(q, q7, wrist_radius_m=None) -> (J1, J2, J3, J4)`` for one arm and its limits.
+
+    The control cycle's fast path: constants bound once, plain floats in and out. The
+    wrist centre's distance from z' (rho of (17)) is computed from q unless the caller
+    has it already (the IK does).
+    """
+    c1, c2, c3, c4, c5, c6, c7 = limits.center
+    h1, h2, h3, h4, h5, h6, h7 = limits.inv_half_range
+    L2, L3, d23, theta = geom.L2, geom.L3, geom.d23, geom.theta
+    inv_reach = 1.0 / geom.reach_m
+    # (23): 1 - (q3 + theta) / (q3_lim + theta), with the limit on the side of the bend
+    inv_lo, inv_hi = 1.0 / (limits.lower[2] + theta), 1.0 / (limits.upper[2] + theta)
+    ndarray, cos, sin = np.ndarray, math.cos, math.sin
+
+    def values(
+        q: Sequence[float], q7: float | None, wrist_radius_m: float | None = None
+    ) -> tuple[float, float, float, float]:
+        if type(q) is ndarray:
+            q = q.tolist()  # numpy scalars are several times slower in scalar arithmetic
+        q1, q2, q3, q4, q5, q6 = q
+        j1 = max(
+            abs(q1 - c1) * h1,
+            abs(q2 - c2) * h2,
+            abs(q3 - c3) * h3,
+            abs(q4 - c4) * h4,
+            abs(q5 - c5) * h5,
+            abs(q6 - c6) * h6,
+        )
+        if q7 is not None:
+            j7 = abs(q7 - c7) * h7
+            if j7 > j1:
+                j1 = j7
+        if wrist_radius_m is None:
+            q23 = q2 + q3
+            wrist_radius_m = abs(L2 * cos(q2) - d23 * sin(q23) + L3 * cos(q23))
+        bend = q3 + theta
+        j4 = 1.0 - bend * (inv_lo if bend <= 0.0 else inv_hi)
+        return (j1, 1.0 - wrist_radius_m * inv_reach, 1.0 - abs(q5) / _PI, j4)
+
+    return values
+
+
+_FUNCTIONS: dict[tuple[int, int], tuple[ArmGeometry, JointLimits, Callable]] = {}
+
+
 def indicator_values(
     geom: ArmGeometry, limits: JointLimits, q: Sequence[float], q7: float | None
 ) -> tuple[float, float, float, float]:
-    """(J1, J2, J3, J4) as plain floats: the control cycle's fast path of :func:`indicators`."""
-    center, half = limits.center, limits.half_range
-    q1, q2, q3, q4, q5, q6 = q
-    j1 = max(
-        abs(q1 - center[0]) / half[0],
-        abs(q2 - center[1]) / half[1],
-        abs(q3 - center[2]) / half[2],
-        abs(q4 - center[3]) / half[3],
-        abs(q5 - center[4]) / half[4],
-        abs(q6 - center[5]) / half[5],
-    )
-    if q7 is not None:
-        j7 = abs(q7 - center[6]) / half[6]
-        if j7 > j1:
-            j1 = j7
-    return (
-        j1,
-        j2_shoulder(geom, _arm_radius(geom, q2, q3)),
-        1.0 - abs(q5) / _PI,
-        j4_boundary(geom, q3, limits),
-    )
+    """(J1, J2, J3, J4) as plain floats; see :func:`indicator_function` for many calls."""
+    key = (id(geom), id(limits))
+    hit = _FUNCTIONS.get(key)
+    # The entry holds geom and limits, so their ids cannot be reused while it lives.
+    if hit is None or hit[0] is not geom or hit[1] is not limits:
+        if len(_FUNCTIONS) >= 64:
+            _FUNCTIONS.clear()
+        hit = _FUNCTIONS[key] = (geom, limits, indicator_function(geom, limits))
+    return hit[2](q, q7)
 
 
 def indicators(

@@ -103,8 +103,9 @@ class ArmGeometry:
         object.__setattr__(self, "L3e", math.hypot(self.d23, self.L3))
         object.__setattr__(self, "theta", math.atan2(self.d23, self.L3))
         # Constants of the IK's hot path, unpacked there in one step.
-        consts = (self.L1, self.L2, self.L3e, self.L4, self.theta)
-        consts += (self.L2**2 + self.L3e**2, 2.0 * self.L2 * self.L3e)  # of (4)
+        consts = (self.L1, self.L2, self.L3e, self.L4)
+        consts += (math.cos(self.theta), math.sin(self.theta), self.theta)
+        consts += (self.L2**2 + self.L3e**2, 0.5 / (self.L2 * self.L3e))  # of (4)
         object.__setattr__(self, "_ik_constants", consts)
 
     @property
@@ -183,9 +184,7 @@ _VALID_CONFIGS = frozenset((k1, k2, k3) for k1 in (-1, 0, 1) for k2 in (1, -1) f
 
 
 def _vec3(name: str, v: object) -> list[float]:
-    if type(v) is np.ndarray and v.shape == (3,):
-        return v.tolist()
-    if isinstance(v, np.ndarray):
+    if isinstance(v, np.ndarray) and v.shape != (3,):
         raise InputError(name, f"expected a vector of shape (3,), got shape {v.shape}")
     try:
         out = [float(c) for c in v]  # type: ignore[union-attr]
@@ -198,23 +197,31 @@ def _vec3(name: str, v: object) -> list[float]:
 
 def _check_frame(r: object, a: object, b: object) -> list[float]:
     """r, a, b as nine floats, or :class:`InputError` naming what is wrong."""
-    rx, ry, rz = _vec3("r", r)
-    ax, ay, az = _vec3("a", a)
-    bx, by, bz = _vec3("b", b)
-    if not math.isfinite(rx + ry + rz + ax + ay + az + bx + by + bz):
-        for name, v in (("r", (rx, ry, rz)), ("a", (ax, ay, az)), ("b", (bx, by, bz))):
-            if not all(math.isfinite(c) for c in v):
-                raise InputError(name, f"expected finite components, got {v}")
-    na2 = ax * ax + ay * ay + az * az
-    if not -_UNIT_TOL2 < na2 - 1.0 < _UNIT_TOL2:
-        raise InputError("a", f"expected a unit vector, got |a| = {math.sqrt(na2):.9g}")
-    nb2 = bx * bx + by * by + bz * bz
-    if not -_UNIT_TOL2 < nb2 - 1.0 < _UNIT_TOL2:
-        raise InputError("b", f"expected a unit vector, got |b| = {math.sqrt(nb2):.9g}")
+    try:  # the common case, three float arrays of shape (3,), at the least cost
+        rx, ry, rz = r.tolist()  # type: ignore[attr-defined]
+        ax, ay, az = a.tolist()  # type: ignore[attr-defined]
+        bx, by, bz = b.tolist()  # type: ignore[attr-defined]
+        frame = [rx, ry, rz, ax, ay, az, bx, by, bz]
+        finite = math.isfinite(rx + ry + rz + ax + ay + az + bx + by + bz)
+    except (AttributeError, TypeError, ValueError):
+        frame = _vec3("r", r) + _vec3("a", a) + _vec3("b", b)
+        rx, ry, rz, ax, ay, az, bx, by, bz = frame
+        finite = math.isfinite(rx + ry + rz + ax + ay + az + bx + by + bz)
+    if not finite:
+        for name, v in (("r", r), ("a", a), ("b", b)):
+            c = _vec3(name, v)
+            if not all(math.isfinite(x) for x in c):
+                raise InputError(name, f"expected finite components, got {c}")
+    na2 = ax * ax + ay * ay + az * az - 1.0
+    if not -_UNIT_TOL2 < na2 < _UNIT_TOL2:
+        raise InputError("a", f"expected a unit vector, got |a| = {math.sqrt(na2 + 1.0):.9g}")
+    nb2 = bx * bx + by * by + bz * bz - 1.0
+    if not -_UNIT_TOL2 < nb2 < _UNIT_TOL2:
+        raise InputError("b", f"expected a unit vector, got |b| = {math.sqrt(nb2 + 1.0):.9g}")
     dot = ax * bx + ay * by + az * bz
     if not -UNIT_TOL < dot < UNIT_TOL:
         raise InputError("a, b", f"expected orthogonal tool vectors, got a . b = {dot:.9g}")
-    return [rx, ry, rz, ax, ay, az, bx, by, bz]
+    return frame
 
 
 def _solve(
@@ -233,14 +240,20 @@ def _solve(
     k3: int,
     q1_prev: float | None,
     q4_prev: float | None,
-) -> tuple[float, float, float, float, float, float, int]:
-    """IK core on plain floats: q1..q6 and the actual sign of k1 (0, +1 or -1).
+) -> tuple[float, float, float, float, float, float, int, float]:
+    """IK core on plain floats: q1..q6, the actual sign of k1 (0, +1 or -1) and the wrist
+    centre's distance from the z' axis [m] (the rho of J2).
 
     Written for speed in plain CPython (locals, no helper calls on the common path).
+    The arm plane is worked in with the signed radial coordinate ``rs`` of the wrist
+    centre (rho in front, -rho for the shoulder-back solutions), which folds (8) into
+    (7); q2 comes from one atan2 of the difference of the angles (7) and (9), and the
+    sine and cosine of q2 + q3 from the forearm's direction, without sin or cos.
     """
-    L1, L2, L3e, L4, theta, l2sq_plus_l3esq, two_l2_l3e = geom._ik_constants
+    L1, L2, L3e, L4, cos_t, sin_t, theta, l2sq_plus_l3esq, inv_2l2l3e = geom._ik_constants
     atan2, sqrt = math.atan2, math.sqrt
-    Rx, Ry, Rz = rx - L4 * ax, ry - L4 * ay, rz - L4 * az
+    Rx = rx - L4 * ax
+    Ry = ry - L4 * ay
     rho = sqrt(Rx * Rx + Ry * Ry)
     if rho < SHOULDER_EPS_M:
         if q1_prev is None:
@@ -248,47 +261,56 @@ def _solve(
         q1 = q1_prev
         k1_turn = k1
         s1, c1 = math.sin(q1), math.cos(q1)
+        rs = Ry * c1 - Rx * s1
     else:
         q1 = -atan2(Rx, Ry)  # (2), in [-pi, pi]
-        s1, c1 = -Rx / rho, Ry / rho
+        s1 = -Rx / rho
+        c1 = Ry / rho
+        rs = rho
         k1_turn = 0
         if k1:
             k1_turn = 1 if q1 <= 0.0 else -1
             q1 += _PI * k1_turn
-            s1, c1 = -s1, -c1
-    h = Rz - L1
-    d2 = rho * rho + h * h
-    c3 = (d2 - l2sq_plus_l3esq) / two_l2_l3e  # (4)
-    if c3 > 1.0:
-        if c3 > 1.0 + _REACH_TOL:
+            s1 = -s1
+            c1 = -c1
+            rs = -rho
+    h = rz - L4 * az - L1
+    d2 = rs * rs + h * h
+    c3 = (d2 - l2sq_plus_l3esq) * inv_2l2l3e  # (4)
+    if not -1.0 <= c3 <= 1.0:
+        if not -1.0 - _REACH_TOL <= c3 <= 1.0 + _REACH_TOL:
             raise UnreachableError(sqrt(d2), abs(L2 - L3e), L2 + L3e)
-        c3 = 1.0
-    elif c3 < -1.0:
-        if c3 < -1.0 - _REACH_TOL:
-            raise UnreachableError(sqrt(d2), abs(L2 - L3e), L2 + L3e)
-        c3 = -1.0
+        c3 = 1.0 if c3 > 0.0 else -1.0
     s3 = k2 * sqrt(1.0 - c3 * c3)  # (5)
-    alpha = atan2(h, rho)  # (7)
-    if k1:
-        alpha = _PI - alpha  # (8)
-    q2 = alpha - atan2(L3e * s3, L2 + L3e * c3)  # (6), (9)
-    if not -_PI <= q2 <= _PI:
-        q2 = (q2 + _PI) % _TWO_PI - _PI
     q3 = atan2(s3, c3) - theta  # (3), (21)
     if q3 < -_PI:
         q3 += _TWO_PI
-
-    q23 = q2 + q3
-    s23, c23 = math.sin(q23), math.cos(q23)
-    # Components of a along f (wrist axis), e2 (joint-2 axis) and n (normal to f in the
-    # arm plane). From the FK, a = c5 f + s5 (-c4 e2 + s4 n), so a.f = c5, -a.e2 = s5 c4,
-    # a.n = s5 s4. The atan2 forms below equal (13)-(15) exactly (same value, same
-    # branch: sign(k3 k4 k5) = sign(s4), since k4 = s5 s4 c23 and sign(k5) = sign(c23);
-    # |k6| = |s6|) but keep full precision near q5 = 0 and q6 = 0, pi, where arccos loses
-    # half the digits.
-    a_f = -ax * s1 * c23 + ay * c1 * c23 + az * s23
+    # (6)-(9): q2 = alpha - phi, with (rs, h) = d (cos alpha, sin alpha) and
+    # (L2 + L3e c3, L3e s3) = d (cos phi, sin phi).
+    X = L2 + L3e * c3
+    Y = L3e * s3
+    d2c2 = rs * X + h * Y
+    d2s2 = h * X - rs * Y
+    q2 = atan2(d2s2, d2c2)
+    if d2 > 0.0:
+        # The forearm (offset included) runs from the elbow L2 (c2, s2) to (rs, h), at
+        # the angle q2 + q3 + theta.
+        fr = rs - L2 * d2c2 / d2
+        fz = h - L2 * d2s2 / d2
+        c23 = (fr * cos_t + fz * sin_t) / L3e
+        s23 = (fz * cos_t - fr * sin_t) / L3e
+    else:  # wrist centre on the shoulder (only when L2 = L3e): q2 is free
+        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
+    # a in the arm-plane frame: along e2 (joint-2 axis), the radial direction, z'; then
+    # along f (wrist axis) and n (normal to f in the arm plane). From the FK,
+    # a = c5 f + s5 (-c4 e2 + s4 n), so a.f = c5, -a.e2 = s5 c4, a.n = s5 s4. The atan2
+    # forms below equal (13)-(15) exactly (same value, same branch: sign(k3 k4 k5) =
+    # sign(s4), since k4 = s5 s4 c23 and sign(k5) = sign(c23); |k6| = |s6|) but keep full
+    # precision near q5 = 0 and q6 = 0, pi, where arccos loses half the digits.
     a_e2 = ax * c1 + ay * s1
-    a_n = ax * s1 * s23 - ay * c1 * s23 + az * c23
+    a_r = ay * c1 - ax * s1
+    a_f = a_r * c23 + az * s23
+    a_n = az * c23 - a_r * s23
     s5_abs = sqrt(a_e2 * a_e2 + a_n * a_n)
     q5 = k3 * atan2(s5_abs, a_f)  # (13): k3 arccos(a . f)
     if s5_abs < WRIST_EPS:
@@ -298,15 +320,18 @@ def _solve(
         s4, c4 = math.sin(q4), math.cos(q4)
     else:
         # (14): sign(k3 k4 k5) arccos(-a.e2 / s5), with s4 = k3 a.n / |s5|, c4 likewise.
-        s4, c4 = k3 * a_n / s5_abs, -k3 * a_e2 / s5_abs
+        s4 = k3 * a_n / s5_abs
+        c4 = -k3 * a_e2 / s5_abs
         q4 = atan2(s4, c4)
-    # e5 = c4 n + s4 e2, n = (s1 s23, -c1 s23, c23), e2 = (c1, s1, 0)
-    ex = c4 * s1 * s23 + s4 * c1
-    ey = -c4 * c1 * s23 + s4 * s1
-    ez = c4 * c23
-    k6 = (ey * bz - ez * by) * ax + (ez * bx - ex * bz) * ay + (ex * by - ey * bx) * az
-    q6 = atan2(k6, bx * ex + by * ey + bz * ez)  # (15): sign(k6) arccos(b . e5)
-    return q1, q2, q3, q4, q5, q6, k1_turn
+    # (15): b = c6 e5 + s6 (a x e5), e5 = c4 n + s4 e2; in the right-handed frame
+    # (f, n, e2): e5 = (0, c4, s4), a x e5 = (a.n s4 - a.e2 c4, -a.f s4, a.f c4).
+    b_e2 = bx * c1 + by * s1
+    b_r = by * c1 - bx * s1
+    b_f = b_r * c23 + bz * s23
+    b_n = bz * c23 - b_r * s23
+    s6 = b_f * (a_n * s4 - a_e2 * c4) + a_f * (b_e2 * c4 - b_n * s4)
+    q6 = atan2(s6, b_n * c4 + b_e2 * s4)
+    return q1, q2, q3, q4, q5, q6, k1_turn, rho
 
 
 def ik(
@@ -339,13 +364,13 @@ def ik(
     frame = _check_frame(r, a, b)
     if type(config) is not tuple or config not in _VALID_CONFIGS:
         config = check_config(config)
-    q1_prev = q4_prev = None
-    if q_prev is not None:
+    if q_prev is None:
+        q = _solve(geom, *frame, *config, None, None)
+    else:
         qp = np.asarray(q_prev, dtype=float)
         if qp.shape != (6,) or not np.all(np.isfinite(qp)):
             raise InputError("q_prev", f"expected 6 finite joint angles, got {q_prev!r}")
-        q1_prev, q4_prev = float(qp[0]), float(qp[3])
-    q = _solve(geom, *frame, *config, q1_prev, q4_prev)
+        q = _solve(geom, *frame, *config, float(qp[0]), float(qp[3]))
     return np.array(q[:6])
 
 
@@ -367,7 +392,7 @@ def ik_all(
     out: dict[tuple[int, int, int], np.ndarray] = {}
     for k1, k2, k3 in CONFIGURATIONS:
         try:
-            *q, k1_turn = _solve(geom, *frame, k1, k2, k3, None, None)
+            *q, k1_turn, _ = _solve(geom, *frame, k1, k2, k3, None, None)
         except UnreachableError:
             return {}
         except (ShoulderSingularityError, WristSingularityError):

@@ -26,6 +26,7 @@ class JointLimits:
     upper: tuple[float, ...]
     center: tuple[float, ...] = field(init=False, repr=False)
     half_range: tuple[float, ...] = field(init=False, repr=False)
+    inv_half_range: tuple[float, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         lower = tuple(float(v) for v in self.lower)
@@ -47,6 +48,7 @@ class JointLimits:
         object.__setattr__(
             self, "half_range", tuple(0.5 * (hi - lo) for lo, hi in zip(lower, upper, strict=True))
         )
+        object.__setattr__(self, "inv_half_range", tuple(1.0 / h for h in self.half_range))
 
     @classmethod
     def symmetric(cls, q_max_rad: float, q7_min_m: float, q7_max_m: float) -> JointLimits:

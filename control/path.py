@@ -10,7 +10,9 @@ previous segment's end tangent (C1), its far end is natural.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -45,8 +47,7 @@ class Waypoints:
     label: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
-class PathSample:
+class PathSample(NamedTuple):
     """The tool reference at one arc length."""
 
     r: tuple[float, float, float]
@@ -179,25 +180,21 @@ class SplinePath:
             i = 0
         while s_list[i + 1] < s_m:
             i += 1
-        t = (s_m - s_list[i]) / (s_list[i + 1] - s_list[i])
-        r0, r1 = self.r_list[i], self.r_list[i + 1]
-        a0, a1 = self.a_list[i], self.a_list[i + 1]
-        b0, b1 = self.b_list[i], self.b_list[i + 1]
-        r = (r0[0] + t * (r1[0] - r0[0]), r0[1] + t * (r1[1] - r0[1]), r0[2] + t * (r1[2] - r0[2]))
-        ax, ay, az = (
-            a0[0] + t * (a1[0] - a0[0]),
-            a0[1] + t * (a1[1] - a0[1]),
-            a0[2] + t * (a1[2] - a0[2]),
-        )
-        bx, by, bz = (
-            b0[0] + t * (b1[0] - b0[0]),
-            b0[1] + t * (b1[1] - b0[1]),
-            b0[2] + t * (b1[2] - b0[2]),
-        )
+        s0 = s_list[i]
+        t = (s_m - s0) / (s_list[i + 1] - s0)
+        x0, y0, z0 = self.r_list[i]
+        x1, y1, z1 = self.r_list[i + 1]
+        r = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), z0 + t * (z1 - z0))
+        x0, y0, z0 = self.a_list[i]
+        x1, y1, z1 = self.a_list[i + 1]
+        ax, ay, az = x0 + t * (x1 - x0), y0 + t * (y1 - y0), z0 + t * (z1 - z0)
+        x0, y0, z0 = self.b_list[i]
+        x1, y1, z1 = self.b_list[i + 1]
+        bx, by, bz = x0 + t * (x1 - x0), y0 + t * (y1 - y0), z0 + t * (z1 - z0)
         # Re-orthonormalise (Gram-Schmidt) after the linear blend of neighbouring samples.
-        na = (ax * ax + ay * ay + az * az) ** -0.5
+        na = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
         ax, ay, az = ax * na, ay * na, az * na
         d = ax * bx + ay * by + az * bz
         bx, by, bz = bx - d * ax, by - d * ay, bz - d * az
-        nb = (bx * bx + by * by + bz * bz) ** -0.5
+        nb = 1.0 / math.sqrt(bx * bx + by * by + bz * bz)
         return PathSample(r, (ax, ay, az), (bx * nb, by * nb, bz * nb), s_m), i

@@ -7,7 +7,7 @@ pose and the PD says so (``dry``); that is reported, not an error.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from control.errors import InputError
 from control.path import PathSample, SplinePath
@@ -15,8 +15,7 @@ from control.path import PathSample, SplinePath
 __all__ = ["PDOutput", "ProgramDevice"]
 
 
-@dataclass(frozen=True)
-class PDOutput:
+class PDOutput(NamedTuple):
     """One period's reference.
 
     Attributes:
@@ -70,4 +69,4 @@ class ProgramDevice:
                 dry = self.s_m >= end
         self.s_m = target
         sample, self._hint = path.sample(target, self._hint)
-        return PDOutput(sample=sample, dry=dry, done=done)
+        return PDOutput(sample, dry, done)

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from control.errors import InputError
 
 __all__ = ["Relay", "RelayDecision"]
 
 
-@dataclass(frozen=True)
-class RelayDecision:
+class RelayDecision(NamedTuple):
     """What the relay decided in one period.
 
     Attributes:

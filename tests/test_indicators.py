@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from control.configuration import NoConfigurationError, choose_config
+from control.errors import TwincellError
 from control.indicators import (
     Thresholds,
     indicators,
@@ -107,3 +108,27 @@ def test_choose_config_respects_limits():
     far = pose.r + np.array([0.0, 5.0, 0.0])
     with pytest.raises(NoConfigurationError, match="out of reach"):
         choose_config(RV2FB, limits, far, pose.a, pose.b)
+
+
+@pytest.mark.parametrize("geom", [PAPER_SIM, RV2FB], ids=["plain", "rv2fb"])
+def test_fast_function_with_the_ik_wrist_radius_equals_the_public_one(geom):
+    """The control cycle passes the IK's rho to J2; it must give the same J2 as q does."""
+    from control.indicators import indicator_function
+    from control.kinematics import _solve
+
+    limits = JointLimits(
+        (-3.0, -2.5, -2.9, -3.1, -2.0, -3.0, -0.5), (3.0, 2.4, 0.4, 3.1, 2.0, 3.0, 0.7)
+    )
+    values = indicator_function(geom, limits)
+    rng = np.random.default_rng(11)
+    for q_true in rng.uniform(-math.pi, math.pi, (100, 6)):
+        pose = fk(geom, q_true)
+        frame = [*pose.r.tolist(), *pose.a.tolist(), *pose.b.tolist()]
+        try:
+            sol = _solve(geom, *frame, 0, -1, 1, None, None)
+        except TwincellError:
+            continue
+        q7 = float(rng.uniform(-0.5, 0.7))
+        slow = indicators(geom, limits, sol[:6], q7).as_tuple()
+        assert np.allclose(values(sol[:6], q7, sol[7]), slow, atol=1e-12)
+        assert np.allclose(values(np.asarray(sol[:6]), q7), slow, atol=1e-12)

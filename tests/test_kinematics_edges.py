@@ -165,3 +165,14 @@ def test_geometry_rejects_bad_lengths():
         ArmGeometry(0.5, -0.5, 0.5, 0.1)
     with pytest.raises(InputError, match="L1"):
         ArmGeometry(math.nan, 0.5, 0.5, 0.1)
+
+
+def test_shapes_are_checked_per_vector():
+    """Nine numbers in the wrong places are not a frame, even though nine numbers came."""
+    with pytest.raises(InputError, match="^r: "):
+        ik(PAPER_SIM, np.zeros(9), np.zeros(0), np.zeros(0), (0, -1, 1))
+    with pytest.raises(InputError, match="^a: "):
+        ik(PAPER_SIM, GOOD[0], np.array([0.0, 1.0, 0.0, 0.0]), GOOD[2][:2], (0, -1, 1))
+    # Integer and list input is accepted like float arrays.
+    q = ik(PAPER_SIM, GOOD[0].tolist(), [int(v) for v in GOOD[1]], GOOD[2].tolist(), [0, -1, 1])
+    assert q.shape == (6,)
