@@ -46,11 +46,38 @@ def test_held_q7_meets_the_papers_sequence_and_stops(scene):
     assert res.s_reached_m < res.path_length_m
 
 
-def test_system_completes_within_q7_limits(scene):
+def test_system_has_no_event_and_completes_within_speed_and_q7_limits(scene):
     res = run_case(scene, "system", (0, -1, 1))
-    assert res.completed
+    assert res.events == []
+    assert res.completed and res.s_reached_m == pytest.approx(res.path_length_m)
+    # Every joint reference step within what the joint can move in one period.
+    assert res.max_step_ratio <= 1.0
     assert scene.limits.lower[6] <= res.q7_min_m <= res.q7_max_m <= scene.limits.upper[6]
-    assert "boundary" not in {e.kind for e in res.events}
+    assert res.q7_max_m - res.q7_min_m > 0.1  # the rail did the work
+
+
+def test_held_events_fall_at_the_designed_points(scene):
+    """Each event of the held case happens near the point the scene's comment names."""
+    from control.path import SplinePath
+
+    path = SplinePath()
+    for seg in scene.segments:
+        path.append(seg.waypoints)
+    at = {label: s / scene.control.tool_speed_m_s for label, s in path.labels}
+    res = run_case(scene, "held", (0, -1, 1))
+    first = {}
+    for e in res.events:
+        first.setdefault((e.kind, e.joint), e.time_s)
+    assert at["1"] < first[("joint_limit", 4)] < at["2"]
+    assert first[("shoulder_singularity", None)] == pytest.approx(at["3"], abs=0.1)
+    assert first[("wrist_singularity", None)] == pytest.approx(at["4"], abs=0.1)
+    q1_wrap = min(
+        e.time_s
+        for e in res.events
+        if e.kind == "joint_limit" and e.joint == 1 and e.time_s > at["4"]
+    )
+    assert q1_wrap == pytest.approx(at["5"], abs=0.1)
+    assert at["6"] <= first[("boundary", None)] < at["7"]
 
 
 def test_run_command_writes_the_documented_folder(tmp_path, capsys):
@@ -92,9 +119,9 @@ def test_bad_scene_names_file_and_key(tmp_path, capsys):
 
 
 def test_unreachable_first_point_is_refused_before_running(tmp_path, capsys):
-    text = SCENE.read_text().replace(
-        "r_m = [0.350000, 0.600000, 0.250000]", "r_m = [3.0, 3.0, 0.25]"
-    )
+    first = 'label = "1", r_m = [0.443704, 0.670278, 0.156296]'
+    assert first in SCENE.read_text()
+    text = SCENE.read_text().replace(first, 'label = "1", r_m = [3.0, 3.0, 0.25]')
     bad = tmp_path / "far.toml"
     bad.write_text(text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/'))
     assert main(["run", str(bad), "--kinematic", "-o", str(tmp_path / "r")]) == 1

@@ -29,7 +29,7 @@ GOOD = (SCENES_DIR / "robots" / "paper_sim_arm.toml").read_text()
         (("q_min_deg", "q_min"), "limits.q_min", "q_min_deg"),
         (("L1_m = 0.5", 'L1_m = "half"'), "geometry.L1_m", "finite number"),
         (("[speed]", "[speedd]"), "speed", "missing"),
-        (("qd_max_deg_s = [180.0, ", "qd_max_deg_s = ["), "speed.qd_max_deg_s", "6 numbers"),
+        (("qd_max_deg_s = [458.4, ", "qd_max_deg_s = ["), "speed.qd_max_deg_s", "6 numbers"),
     ],
 )
 def test_bad_robot_file_names_file_and_key(tmp_path, edit, key, words):

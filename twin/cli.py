@@ -110,9 +110,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
             ", ".join(f"{k} x{len(v)}" for k, v in result.summary()["events_by_kind"].items())
             or "none"
         )
-        end = "completed" if result.completed else f"stopped at {result.stopped_at_s:.3f} s"
+        end = (
+            f"completed in {result.duration_s:.2f} s"
+            if result.completed
+            else f"stopped at {result.stopped_at_s:.3f} s"
+        )
         print(
-            f"  {case:<6}: {end}, {result.duration_s:.2f} s, events: {kinds}, "
+            f"  {case:<6}: {end}, events: {kinds}, "
             f"q7 in [{result.q7_min_m:+.3f}, {result.q7_max_m:+.3f}] m"
         )
     figures = plot_run(folder, c.thresholds.as_tuple())
