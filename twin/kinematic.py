@@ -13,19 +13,20 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from control.configuration import choose_config
 from control.cycle import ControlCycle
 from control.events import Event, EventDetector
-from control.path import SplinePath
+from control.path import PathSample, SplinePath
 from control.program_device import ProgramDevice
 from control.relay import Relay
 from twin.runlog import CaseLog
 from twin.scene import Scene
 
-__all__ = ["CASES", "CaseResult", "build_cycle", "initial_config", "run_case"]
+__all__ = ["CASES", "CaseResult", "Plant", "build_cycle", "initial_config", "pd_first", "run_case"]
 
 CASES = ("held", "system")
 
@@ -47,6 +48,9 @@ class CaseResult:
     periods: int = 0
     max_step_ratio: float = 0.0
     events: list[Event] = field(default_factory=list)
+    dynamic: bool = False
+    D_max_mm: float = 0.0
+    D_sum_sq_mm2: float = 0.0
 
     def summary(self) -> dict[str, object]:
         by_kind: dict[str, list[float]] = {}
@@ -65,6 +69,9 @@ class CaseResult:
             "max_joint_step_over_speed_limit": round(self.max_step_ratio, 6),
             "events": [e.as_dict() for e in self.events],
             "events_by_kind": by_kind,
+            "dynamic": self.dynamic,
+            "D_max_mm": round(self.D_max_mm, 6),
+            "D_rms_mm": round(math.sqrt(self.D_sum_sq_mm2 / max(self.periods, 1)), 6),
         }
 
 
@@ -105,8 +112,11 @@ def run_case(
     log: CaseLog | None = None,
     events_file: Path | None = None,
     progress: Callable[[float], None] | None = None,
+    plant: Plant | None = None,
 ) -> CaseResult:
-    """Run one case kinematically; the measured q7 is its reference of the period before.
+    """Run one case: kinematically (no plant: the joints are their references, the
+    measured q7 is its reference of the period before), or on a plant (the twin), whose
+    sensors give the measured q7 and the actual arm.
 
     Args:
         scene: The scene.
@@ -115,6 +125,7 @@ def run_case(
         log: Where each period's row goes (None: nowhere).
         events_file: JSON lines file to append each event to as it happens.
         progress: Called now and then with the fraction of the path done.
+        plant: The physical cell (see :class:`Plant`), or None for a kinematic run.
     """
     if case not in CASES:
         raise ValueError(f"case must be one of {CASES}, got {case!r}")
@@ -128,8 +139,20 @@ def run_case(
     total_length = _total_length(scene)
     last_arrival = pending[-1].arrive_s
     t_max = last_arrival + 1.5 * total_length / c.tool_speed_m_s + 10.0
-    result = CaseResult(case, path_length_m=total_length)
+    result = CaseResult(case, path_length_m=total_length, dynamic=plant is not None)
     q7_meas = q7_ref = scene.q7_start_m
+    axis = scene.axis
+    R_bp = np.asarray(axis.R_base_path)
+    p_bp = np.asarray(axis.p_base_path_m)
+    c_s = axis.sign * np.asarray(axis.direction)
+    blank = [""] * 14
+    q_act: list[float] | None = None
+    if plant is not None:
+        first = cycle.step(pd_first(scene), q7_meas, q7_ref)
+        if first.q is None:
+            raise ValueError("the first point is out of reach")
+        plant.start(first.q, q7_meas)
+        cycle = build_cycle(scene, config, hold_q7=(case == "held"))
     prev_q: tuple[float, ...] | None = None
     qd_step = [v * c.dt_s for v in robot.qd_max_rad_s]
     k = 0
@@ -142,6 +165,8 @@ def run_case(
                 if not pending:
                     path.finish()
             pd_out = pd.step()
+            if plant is not None:
+                q_act, q7_meas = plant.measure()
             out = cycle.step(pd_out.sample, q7_meas, q7_ref)
             result.periods = k + 1
             result.duration_s = t
@@ -170,8 +195,16 @@ def run_case(
                     ev_out.flush()
             result.dry_periods += pd_out.dry
             result.switch_periods += out.switch_on
+            smp = pd_out.sample
+            if plant is not None and q_act is not None:
+                tcp = R_bp.T @ (plant.tcp_base() - p_bp - q7_meas * c_s)
+                D_mm = 1000.0 * math.dist(tcp.tolist(), smp.r)
+                result.D_max_mm = max(result.D_max_mm, D_mm)
+                result.D_sum_sq_mm2 += D_mm * D_mm
+                actual = [*tcp.tolist(), D_mm, *q_act, *plant.voltages(), *plant.currents()]
+            else:
+                actual = [*smp.r, 0.0, *(out.q or (math.nan,) * 6), *blank]
             if log is not None:
-                smp = pd_out.sample
                 q = out.q if out.q is not None else (math.nan,) * 6
                 log.row(
                     [
@@ -189,6 +222,7 @@ def run_case(
                         _finite(out.margin_plus),
                         int(out.switch_on),
                         int(pd_out.dry),
+                        *actual,
                     ]
                 )
             if out.q is None:
@@ -202,8 +236,11 @@ def run_case(
                 break
             if progress is not None and k % 500 == 0:
                 progress(pd_out.sample.s_m / total_length)
+            if plant is not None:
+                plant.actuate(out.q, q7_ref, out.q7_velocity_m_s)
             q7_ref = out.q7_ref_m
-            q7_meas = q7_ref  # kinematic: the axis follows its reference exactly
+            if plant is None:
+                q7_meas = q7_ref  # kinematic: the axis follows its reference exactly
             k += 1
     finally:
         if ev_out is not None:
@@ -211,6 +248,35 @@ def run_case(
     if progress is not None:
         progress(result.s_reached_m / total_length)
     return result
+
+
+class Plant(Protocol):
+    """The physical side of a run (the twin, later the hardware)."""
+
+    def start(self, q: tuple[float, ...], q7_m: float) -> None:
+        """Place the arm at q1..q6 and the axis at q7, at rest."""
+
+    def measure(self) -> tuple[list[float], float]:
+        """The sensors now: actual q1..q6 [rad] and q7 [m]."""
+
+    def actuate(self, q_ref: tuple[float, ...], q7_ref_m: float, q7_vel_m_s: float) -> None:
+        """Drive towards the references for one control period."""
+
+    def tcp_base(self) -> np.ndarray:
+        """The actual TCP in the base frame [m], as last measured."""
+
+    def voltages(self) -> list[float]:
+        """Drive voltages q1..q7 [V]."""
+
+    def currents(self) -> list[float]:
+        """Drive currents q1..q7 [A]."""
+
+
+def pd_first(scene: Scene) -> PathSample:
+    """The path's first reference (where a plant starts)."""
+    path = SplinePath()
+    path.append(scene.segments[0].waypoints)
+    return path.sample(0.0)[0]
 
 
 def _finite(v: float) -> float | str:

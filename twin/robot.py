@@ -10,7 +10,24 @@ from control.joint_map import JointMap
 from control.kinematics import ArmGeometry
 from twin.tomlread import Table, read_toml
 
-__all__ = ["RobotDescription", "load_robot"]
+__all__ = ["LinkMasses", "RobotDescription", "load_robot"]
+
+
+@dataclass(frozen=True)
+class LinkMasses:
+    """Masses and inertias of link1..link6 for the twin (the ``[links]`` table).
+
+    Attributes:
+        mass_kg: Masses of link1..link6 [kg].
+        Js_kg_m2: Inertias about each link's long axis [kg m^2].
+        Jn_kg_m2: Inertias about an axis through the centre of mass, across the link.
+        load_kg: The tool and its load, a point mass at the TCP [kg].
+    """
+
+    mass_kg: tuple[float, ...]
+    Js_kg_m2: tuple[float, ...]
+    Jn_kg_m2: tuple[float, ...]
+    load_kg: float
 
 
 @dataclass(frozen=True)
@@ -26,6 +43,7 @@ class RobotDescription:
         joint_map: Mapping to the controller's joints, for arms with a real controller.
         J_min_rad, J_max_rad: The controller's own joint ranges [rad], if known.
         path: The file it was read from.
+        links: Masses and inertias for the twin, None when the file has no ``[links]``.
     """
 
     name: str
@@ -38,6 +56,7 @@ class RobotDescription:
     J_min_rad: tuple[float, ...] | None
     J_max_rad: tuple[float, ...] | None
     path: Path
+    links: LinkMasses | None = None
 
 
 def load_robot(path: Path) -> RobotDescription:
@@ -88,6 +107,19 @@ def load_robot(path: Path) -> RobotDescription:
         )
         J_min, J_max = tuple(ctrl.angles("J_min", 6)), tuple(ctrl.angles("J_max", 6))
         ctrl.done()
+    links = None
+    lk = top.table("links", required=False)
+    if lk is not None:
+        values = {}
+        for key in ("mass_kg", "Js_kg_m2", "Jn_kg_m2"):
+            values[key] = tuple(lk.numbers(key, 6))
+            if any(v <= 0 for v in values[key]):
+                raise lk.error(key, "expected six positive numbers")
+        load = lk.number("load_kg", 0.0)
+        if load < 0:
+            raise lk.error("load_kg", "expected a non-negative mass")
+        links = LinkMasses(values["mass_kg"], values["Js_kg_m2"], values["Jn_kg_m2"], load)
+        lk.done()
     top.done()
     return RobotDescription(
         name=name,
@@ -100,4 +132,5 @@ def load_robot(path: Path) -> RobotDescription:
         J_min_rad=J_min,
         J_max_rad=J_max,
         path=path,
+        links=links,
     )

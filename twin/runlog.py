@@ -27,8 +27,15 @@ CSV_COLUMNS = (
     + [f"q{i}_rad" for i in range(1, 7)]
     + ["q7_m", "q7_ref_m", "q7_vel_m_s", "J1", "J2", "J3", "J4", "margin", "margin_plus"]
     + ["switch", "dry"]
+    + ["x_act_m", "y_act_m", "z_act_m", "D_mm"]
+    + [f"q{i}_act_rad" for i in range(1, 7)]
+    + [f"U{i}_V" for i in range(1, 8)]
+    + [f"I{i}_A" for i in range(1, 8)]
 )
-"""Columns of the per-case CSV; x_m, y_m, z_m, a and b are the reference in the path frame."""
+"""Columns of the per-case CSV; x_m, y_m, z_m, a and b are the reference in the path frame;
+``*_act`` the twin's actual TCP (path frame) and joints, D_mm their distance from the
+reference, U and I the drives' voltages and currents (empty in kinematic runs, where the
+actual equals the reference)."""
 
 FLUSH_ROWS = 200
 

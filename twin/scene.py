@@ -20,10 +20,27 @@ from control.indicators import Thresholds
 from control.kinematics import check_config
 from control.limits import JointLimits
 from control.path import Waypoints
+from twin.drives import DriveSettings
 from twin.robot import RobotDescription, load_robot
 from twin.tomlread import Table, read_toml
 
-__all__ = ["ControlSettings", "Scene", "Segment", "load_scene"]
+__all__ = ["CellSettings", "ControlSettings", "Scene", "Segment", "load_scene"]
+
+
+@dataclass(frozen=True)
+class CellSettings:
+    """What the twin needs beyond the control scene (``[drives]`` and ``[twin]``).
+
+    Attributes:
+        drives: The seven drives.
+        axis_mass_kg: Mass moved by q7 besides the arm: the rail's carriage, or the
+            conveyor's belt and part [kg].
+        physics_dt_s: Physics period [s]; the drives are integrated at it.
+    """
+
+    drives: DriveSettings
+    axis_mass_kg: float
+    physics_dt_s: float = 0.001
 
 
 @dataclass(frozen=True)
@@ -71,6 +88,7 @@ class Scene:
     q7_start_m: float
     events: EventSettings
     segments: tuple[Segment, ...]
+    twin: CellSettings | None = None
 
 
 def _unit(t: Table, key: str, v: list[float]) -> np.ndarray:
@@ -185,6 +203,7 @@ def load_scene(path: Path) -> Scene:
         raise p.error("segment", "arrive_s must not decrease from one segment to the next")
     if len(segments[0].waypoints.r) < 2:
         raise p.error("segment[0].points", "the first segment needs at least two points")
+    twin = _load_twin(top, control.dt_s)
     top.done()
     return Scene(
         name=name,
@@ -197,4 +216,34 @@ def load_scene(path: Path) -> Scene:
         q7_start_m=q7_start,
         events=events,
         segments=segments,
+        twin=twin,
     )
+
+
+def _load_twin(top: Table, dt_s: float) -> CellSettings | None:
+    d = top.table("drives", required=False)
+    if d is None:
+        return None
+    vectors = {}
+    for key in ("R_ohm", "L_H", "K_M_Nm_A", "K_w_Vs_rad", "J_E_kg_m2", "viscous", "coulomb"):
+        vectors[key] = tuple(d.numbers(key, 7))
+    scalars = {}
+    for key in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "omega_rad_s", "zeta"):
+        scalars[key] = d.number(key, positive=True)
+    try:
+        drives = DriveSettings(**vectors, **scalars, ki_per_s3=d.number("ki_per_s3", 0.0))
+    except ValueError as e:
+        raise d.error(getattr(e, "name", ""), str(e)) from e
+    d.done()
+    t = top.table("twin", required=False)
+    mass, physics_dt = 0.0, dt_s
+    if t is not None:
+        mass = t.number("axis_mass_kg", 0.0)
+        physics_dt = t.number("physics_dt_s", dt_s, positive=True)
+        t.done()
+    ratio = dt_s / physics_dt
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise top.error(
+            "twin.physics_dt_s", f"expected the control period {dt_s} s over a whole number"
+        )
+    return CellSettings(drives, mass, physics_dt)

@@ -1,0 +1,105 @@
+"""The PyBullet twin: the drive model against its differential equation, every scene in
+DIRECT mode without a PyBullet warning, and deterministic runs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from scenes import SCENES_DIR
+from twin.cell import Cell
+from twin.dynamic import TwinPlant
+from twin.kinematic import run_case
+from twin.scene import load_scene
+
+SCENE = load_scene(SCENES_DIR / "paper_sim.toml")
+POSE = (0.3, 0.4, -1.6, 0.2, 1.0, -0.3)
+
+
+def _hold_and_push(cell: Cell, joint: int, volts: float, periods: int) -> np.ndarray:
+    """Hold every joint at POSE with its controller, but drive ``joint`` open loop."""
+    drives = cell.drives
+    target = [*POSE, 0.0]
+    speeds = []
+    for _ in range(periods):
+        q, qd = cell.state()
+        M, h = cell.model(q, qd)
+        drives.control(target, [0.0] * 7, [0.0] * 7, q, qd, lambda a, M=M: (M @ a).tolist(), h)
+        drives.voltage_V[joint] = volts
+        cell.step(q, qd, M, h)
+        speeds.append(cell.state()[1][joint])
+    return np.asarray(speeds)
+
+
+def test_joint_step_response_matches_the_dc_motor_equation():
+    """Joint 1 (vertical axis, no gravity) under a 10 V step, against solve_ivp of
+    L di/dt = K_y U - R i - K_w n w, (J_link + J_E n^2) dw/dt = n K_M i - friction."""
+    s = SCENE.twin.drives
+    with Cell(SCENE, SCENE.twin) as cell:
+        cell.reset(POSE, 0.0)
+        q, qd = cell.state()
+        J_link = float(cell.model(q, qd)[0][0, 0])
+        dt = SCENE.twin.physics_dt_s
+        n_steps = 600
+        twin = _hold_and_push(cell, 0, 10.0, n_steps)
+    n, J = s.transmission[0], J_link + s.reflected_inertia[0]
+
+    def rhs(_t, y):
+        i, w = y
+        di = (s.amp_gain * 10.0 - s.R_ohm[0] * i - s.K_w_Vs_rad[0] * n * w) / s.L_H[0]
+        friction = s.viscous[0] * w + s.coulomb[0] * math.tanh(w / 1e-3)
+        return [di, (n * s.K_M_Nm_A[0] * i - friction) / J]
+
+    t = dt * np.arange(1, n_steps + 1)
+    ref = solve_ivp(rhs, (0.0, t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-9, atol=1e-12).y[1]
+    assert abs(ref[-1]) > 0.1  # the joint really moved
+    assert np.max(np.abs(twin - ref)) <= 0.02 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("path", sorted(SCENES_DIR.glob("*.toml")), ids=lambda p: p.stem)
+def test_every_scene_loads_and_steps_in_direct_mode_without_warnings(path, capfd):
+    scene = load_scene(path)
+    if scene.twin is None:
+        pytest.skip(f"{path.name} has no [drives]")
+    capfd.readouterr()
+    with Cell(scene, scene.twin) as cell:
+        cell.reset(POSE, scene.q7_start_m)
+        for _ in range(200):
+            q, qd = cell.state()
+            M, h = cell.model(q, qd)
+            cell.drives.control(
+                [*POSE, scene.q7_start_m],
+                [0.0] * 7,
+                [0.0] * 7,
+                q,
+                qd,
+                lambda a, M=M: (M @ a).tolist(),
+                h,
+            )
+            cell.step(q, qd, M, h)
+        q, _ = cell.state()
+    out = capfd.readouterr()
+    text = (out.out + out.err).lower()
+    assert "warning" not in text and "error" not in text, text
+    assert np.allclose(q[:6], POSE, atol=1e-3)  # held where it was put
+
+
+def test_two_worlds_coexist_and_runs_are_deterministic():
+    """Two cells in one process at once, the same case on each: the same numbers."""
+    results = []
+    plants = [TwinPlant(SCENE), TwinPlant(SCENE)]
+    try:
+        for plant in plants:
+            res = run_case(SCENE, "held", (0, -1, 1), plant=plant)
+            results.append((res.D_max_mm, res.D_sum_sq_mm2, res.stopped_at_s, plant.measure()))
+    finally:
+        for plant in plants:
+            plant.close()
+    assert plants[0].cell.cid != plants[1].cell.cid
+    assert results[0] == results[1]
+    D_max, _, stopped, _ = results[0]
+    # The paper's failure with q7 held: a large deviation, or the emergency stop.
+    assert D_max >= 100.0 or stopped is not None

@@ -1,0 +1,253 @@
+"""The PyBullet cell: the arm (URDF from its description, so its kinematics equal
+:func:`control.kinematics.fk`), the redundant axis as a prismatic joint (a rail under
+the base, or a conveyor carrying the part), link meshes made with trimesh, and the
+seven DC-motor drives of :mod:`twin.drives` in torque control.
+
+The rotor inertias J_E n^2 dwarf the links' (10 kg m^2 against about 1 on joint 1 of
+the paper's arm) and PyBullet has no armature term, so each period the joint-space
+model of the links (mass matrix M and bias h from PyBullet) is solved with them:
+``(M + J_r) qdd = tau_motor - friction - h``, and the torque handed to PyBullet is
+``tau_motor - friction - J_r qdd``, which makes PyBullet's own step produce that qdd.
+
+Every call passes ``physicsClientId``: several cells can live in one process.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+import trimesh
+
+from control.errors import TwincellError
+from control.kinematics import ArmGeometry
+from twin.drives import Drives
+from twin.robot import LinkMasses, RobotDescription
+from twin.scene import CellSettings, Scene
+from twin.urdf import LinkInertia, arm_urdf
+
+__all__ = ["Cell", "link_inertias", "wrap_pi"]
+
+
+def link_inertias(geom: ArmGeometry, links: LinkMasses) -> dict[str, LinkInertia]:
+    """Per URDF link: mass, centre of mass at the link's middle, principal inertias.
+
+    Link frames are parallel to the base frame at q = 0: link 1's long axis is z', the
+    upper arm's and forearm's y', the wrist links sit at the wrist centre.
+    """
+    m, js, jn = links.mass_kg, links.Js_kg_m2, links.Jn_kg_m2
+    out = {
+        "link1": LinkInertia(m[0], (0.0, 0.0, geom.L1 / 2), (jn[0], jn[0], js[0])),
+        "link2": LinkInertia(m[1], (0.0, geom.L2 / 2, 0.0), (jn[1], js[1], jn[1])),
+        "link3": LinkInertia(m[2], (0.0, geom.L3 / 2, geom.d23 / 2), (jn[2], js[2], jn[2])),
+        "link4": LinkInertia(m[3], (0.0, 0.0, 0.0), (jn[3], js[3], jn[3])),
+        "link5": LinkInertia(m[4], (0.0, 0.0, 0.0), (jn[4], jn[4], js[4])),
+        "link6": LinkInertia(m[5], (0.0, 0.0, 0.0), (jn[5], js[5], jn[5])),
+    }
+    load = max(links.load_kg, 1e-3)
+    out["tcp"] = LinkInertia(load, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4))
+    return out
+
+
+def _write_meshes(geom: ArmGeometry, folder: Path) -> dict[str, str]:
+    """Visual meshes of the links (cylinders and a base plate) as OBJ files."""
+
+    def segment(p0: tuple[float, ...], p1: tuple[float, ...], radius: float) -> trimesh.Trimesh:
+        return trimesh.creation.cylinder(radius=radius, segment=np.array([p0, p1]), sections=24)
+
+    shapes = {
+        "base": trimesh.creation.box(extents=(0.3, 0.3, 0.05)),
+        "link1": segment((0, 0, 0), (0, 0, geom.L1), 0.08),
+        "link2": segment((0, 0, 0), (0, geom.L2, 0), 0.06),
+        "link3": segment((0, 0, 0), (0, geom.L3, geom.d23), 0.05),
+        "link4": trimesh.creation.icosphere(radius=0.05),
+        "link6": segment((0, 0, 0), (0, geom.L4, 0), 0.02),
+    }
+    out = {}
+    for name, mesh in shapes.items():
+        path = folder / f"{name}.obj"
+        mesh.export(path)
+        out[name] = str(path)
+    return out
+
+
+class Cell:
+    """One PyBullet world with the arm, its axis and drives.
+
+    Args:
+        scene: The scene (robot, axis).
+        settings: Drives, axis mass, physics period.
+        gui: Open PyBullet's window (needs a display) instead of DIRECT.
+    """
+
+    def __init__(self, scene: Scene, settings: CellSettings, gui: bool = False) -> None:
+        robot: RobotDescription = scene.robot
+        if robot.links is None:
+            raise TwincellError(f"{robot.path}: the twin needs a [links] table (masses)")
+        self.scene = scene
+        self.settings = settings
+        self.geom = robot.geometry
+        self.drives = Drives(settings.drives, settings.physics_dt_s)
+        self._rail = scene.axis.kind == "rail"
+        self._c = np.asarray(scene.axis.direction, dtype=float)
+        self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self.cid < 0:
+            raise TwincellError("PyBullet could not open a window (no display?); drop --gui")
+        self._tmp = tempfile.TemporaryDirectory(prefix="twincell-")
+        folder = Path(self._tmp.name)
+        meshes = _write_meshes(self.geom, folder)
+        inertias = link_inertias(self.geom, robot.links)
+        axis_mass = max(settings.axis_mass_kg, 1e-3)
+        cid = self.cid
+        if self._rail:
+            inertias["base"] = LinkInertia(axis_mass, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+            urdf = arm_urdf(self.geom, robot.name, inertias, meshes, rail_axis=tuple(self._c))
+        else:
+            urdf = arm_urdf(self.geom, robot.name, inertias, meshes)
+        path = folder / "arm.urdf"
+        path.write_text(urdf, encoding="utf-8")
+        flags = pb.URDF_USE_INERTIA_FROM_FILE
+        self.arm = pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=cid)
+        n_arm = pb.getNumJoints(self.arm, physicsClientId=cid)
+        self._arm_joints = list(range(1, 7)) if self._rail else list(range(0, 6))
+        self._tcp_link = n_arm - 1
+        self.conveyor = None
+        if not self._rail:
+            self.conveyor = self._make_conveyor(folder, axis_mass)
+        bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
+        for body in bodies:
+            for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
+                pb.changeDynamics(
+                    body, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid
+                )
+            joints = list(range(pb.getNumJoints(body, physicsClientId=cid)))
+            pb.setJointMotorControlArray(
+                body, joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(joints), physicsClientId=cid
+            )
+        pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
+        pb.setTimeStep(settings.physics_dt_s, physicsClientId=cid)
+        self._reflected = np.diag(self.drives.reflected)
+        self._n_model = 7 if self._rail else 6
+
+    def _make_conveyor(self, folder: Path, mass: float) -> int:
+        belt = trimesh.creation.box(extents=(1.2, 0.4, 0.02))
+        belt.export(folder / "belt.obj")
+        x, y, z = self._c
+        urdf = (
+            '<?xml version="1.0"?>\n<robot name="conveyor">\n'
+            '  <link name="frame"><inertial><mass value="0"/>'
+            '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>\n'
+            f'  <link name="belt"><inertial><mass value="{mass}"/>'
+            '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>\n'
+            f'    <visual><geometry><mesh filename="{folder / "belt.obj"}"/></geometry></visual>'
+            "</link>\n"
+            '  <joint name="q7" type="prismatic"><parent link="frame"/><child link="belt"/>'
+            f'<axis xyz="{x} {y} {z}"/>'
+            '<limit lower="-100" upper="100" effort="1e6" velocity="1000"/></joint>\n'
+            "</robot>\n"
+        )
+        path = folder / "conveyor.urdf"
+        path.write_text(urdf, encoding="utf-8")
+        flags = pb.URDF_USE_INERTIA_FROM_FILE
+        return pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=self.cid)
+
+    # --- state -------------------------------------------------------------------------
+
+    def reset(self, q: tuple[float, ...], q7: float) -> None:
+        """Put the joints at q1..q6, q7 at rest and the drives at zero current."""
+        cid = self.cid
+        for j, v in zip(self._arm_joints, q, strict=True):
+            pb.resetJointState(self.arm, j, v, 0.0, physicsClientId=cid)
+        body, joint = (self.arm, 0) if self._rail else (self.conveyor, 0)
+        pb.resetJointState(body, joint, q7, 0.0, physicsClientId=cid)
+        self.drives.reset()
+
+    def state(self) -> tuple[list[float], list[float]]:
+        """Measured q1..q6, q7 and their speeds (the twin's sensors)."""
+        cid = self.cid
+        if self._rail:
+            states = pb.getJointStates(self.arm, range(7), physicsClientId=cid)
+            q = [s[0] for s in states[1:]] + [states[0][0]]
+            qd = [s[1] for s in states[1:]] + [states[0][1]]
+        else:
+            states = pb.getJointStates(self.arm, range(6), physicsClientId=cid)
+            belt = pb.getJointState(self.conveyor, 0, physicsClientId=cid)
+            q = [s[0] for s in states] + [belt[0]]
+            qd = [s[1] for s in states] + [belt[1]]
+        return q, qd
+
+    def model(self, q: list[float], qd: list[float]) -> tuple[np.ndarray, list[float]]:
+        """Joint-space mass matrix of the links (7 x 7, q1..q7 order) and the bias h."""
+        cid = self.cid
+        M = np.zeros((7, 7))
+        if self._rail:
+            order = [q[6], *q[:6]]
+            vel = [qd[6], *qd[:6]]
+            Mb = np.asarray(pb.calculateMassMatrix(self.arm, order, physicsClientId=cid))
+            hb = pb.calculateInverseDynamics(self.arm, order, vel, [0.0] * 7, physicsClientId=cid)
+            perm = [1, 2, 3, 4, 5, 6, 0]
+            M[:, :] = Mb[np.ix_(perm, perm)]
+            h = [hb[i] for i in perm]
+        else:
+            Ma = np.asarray(pb.calculateMassMatrix(self.arm, q[:6], physicsClientId=cid))
+            ha = pb.calculateInverseDynamics(
+                self.arm, q[:6], qd[:6], [0.0] * 6, physicsClientId=cid
+            )
+            M[:6, :6] = Ma
+            M[6, 6] = pb.calculateMassMatrix(self.conveyor, [q[6]], physicsClientId=cid)[0][0]
+            hc = pb.calculateInverseDynamics(
+                self.conveyor, [q[6]], [qd[6]], [0.0], physicsClientId=cid
+            )
+            h = list(ha) + [hc[0]]
+        return M, h
+
+    def tcp_base(self, q7: float) -> np.ndarray:
+        """The actual TCP in the arm's base frame [m]."""
+        pos = np.asarray(pb.getLinkState(self.arm, self._tcp_link, physicsClientId=self.cid)[4])
+        return pos - q7 * self._c if self._rail else pos
+
+    # --- one period --------------------------------------------------------------------
+
+    def step(self, q: list[float], qd: list[float], M: np.ndarray, h: list[float]) -> None:
+        """Advance the currents under the drives' voltages, then the mechanics, one period."""
+        tau_m = self.drives.advance_currents(qd)
+        fric = self.drives.friction(qd)
+        rhs = np.array(tau_m) - np.array(fric) - np.array(h)
+        qdd = np.linalg.solve(M + self._reflected, rhs)
+        tau = (rhs + np.array(h) - self._reflected @ qdd).tolist()
+        cid = self.cid
+        if self._rail:
+            pb.setJointMotorControlArray(
+                self.arm,
+                range(7),
+                pb.TORQUE_CONTROL,
+                forces=[tau[6], *tau[:6]],
+                physicsClientId=cid,
+            )
+        else:
+            pb.setJointMotorControlArray(
+                self.arm, range(6), pb.TORQUE_CONTROL, forces=tau[:6], physicsClientId=cid
+            )
+            pb.setJointMotorControl2(
+                self.conveyor, 0, pb.TORQUE_CONTROL, force=tau[6], physicsClientId=cid
+            )
+        pb.stepSimulation(physicsClientId=cid)
+
+    def close(self) -> None:
+        if pb.isConnected(self.cid):
+            pb.disconnect(self.cid)
+        self._tmp.cleanup()
+
+    def __enter__(self) -> Cell:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def wrap_pi(x: float) -> float:
+    """x into (-pi, pi]."""
+    return x - 2.0 * math.pi * math.floor((x + math.pi) / (2.0 * math.pi))

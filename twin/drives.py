@@ -1,0 +1,181 @@
+"""DC-motor drives of the seven coordinates (SPEC section 6) and their controllers.
+
+Each coordinate (q1..q6 revolute, q7 the rail or conveyor) is driven by a DC motor with
+independent excitation through a gearbox: with n the transmission (motor radians per
+joint radian, i_p; for q7 i_p / r_t, motor radians per metre),
+
+    L di/dt = K_y U - R i - K_w n dq/dt,      joint torque (or force) n K_M i,
+
+and the rotor's inertia J_E acts on the joint as J_E n^2. Friction at the joint is
+viscous plus Coulomb (smoothed over 1 mrad/s). Everything is plain Python over seven
+values: at seven elements that is several times faster than numpy.
+
+The controller (named in every run's report): computed torque with PD and integral on
+the position error, ``qdd_cmd = qdd_ref + 2 zeta w (qd_ref - qd) + w^2 (q_ref - q) +
+k_i integral``, the torque through the twin's own joint-space model (mass matrix with
+the rotor inertias, gravity and Coriolis, friction), and the voltage from the inverse
+motor model (resistance, inductance over one period, back EMF), limited to the supply.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from control.errors import InputError
+
+__all__ = ["CONTROLLER_NAME", "DriveSettings", "Drives"]
+
+CONTROLLER_NAME = "computed-torque PD + integral, inverse motor model, supply-limited"
+
+_COULOMB_SMOOTH = 1e-3  # [rad/s] or [m/s]: width of the tanh that smooths Coulomb friction
+
+
+@dataclass(frozen=True)
+class DriveSettings:
+    """Motor, gearbox, friction and controller data of the seven drives.
+
+    Attributes:
+        R_ohm, L_H, K_M_Nm_A, K_w_Vs_rad, J_E_kg_m2: Per drive q1..q7 (SPEC section 6).
+        gear_ratio: i_p, the same for all seven.
+        amp_gain: K_y of the amplifiers.
+        supply_V: The amplifiers' voltage limit [V].
+        viscous: Viscous friction at each joint [N m s/rad; N s/m for q7].
+        coulomb: Coulomb friction at each joint [N m; N for q7].
+        axis_radius_m: Radius of the q7 transmission's output (pinion or drum) [m].
+        omega_rad_s: Bandwidth w of the position loops [rad/s].
+        zeta: Damping ratio of the position loops.
+        ki_per_s3: Integral gain on the position error [1/s^3].
+    """
+
+    R_ohm: tuple[float, ...]
+    L_H: tuple[float, ...]
+    K_M_Nm_A: tuple[float, ...]
+    K_w_Vs_rad: tuple[float, ...]
+    J_E_kg_m2: tuple[float, ...]
+    gear_ratio: float
+    amp_gain: float
+    supply_V: float
+    viscous: tuple[float, ...]
+    coulomb: tuple[float, ...]
+    axis_radius_m: float
+    omega_rad_s: float
+    zeta: float
+    ki_per_s3: float
+
+    def __post_init__(self) -> None:
+        for name in ("R_ohm", "L_H", "K_M_Nm_A", "K_w_Vs_rad", "J_E_kg_m2", "viscous", "coulomb"):
+            v = getattr(self, name)
+            if len(v) != 7 or any(not math.isfinite(x) or x < 0 for x in v):
+                raise InputError(name, f"expected 7 finite non-negative values, got {v}")
+        for name in ("R_ohm", "L_H", "K_M_Nm_A"):
+            if any(x <= 0 for x in getattr(self, name)):
+                raise InputError(name, "expected 7 positive values")
+        for name in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "omega_rad_s"):
+            if not getattr(self, name) > 0:
+                raise InputError(name, f"expected a positive value, got {getattr(self, name)}")
+
+    @property
+    def transmission(self) -> tuple[float, ...]:
+        """n per drive: motor radians per joint radian (q1..q6) or per metre (q7)."""
+        return (self.gear_ratio,) * 6 + (self.gear_ratio / self.axis_radius_m,)
+
+    @property
+    def reflected_inertia(self) -> tuple[float, ...]:
+        """J_E n^2 per drive [kg m^2; kg for q7]."""
+        return tuple(j * n * n for j, n in zip(self.J_E_kg_m2, self.transmission, strict=True))
+
+
+class Drives:
+    """State (currents, integrals) and one-period update of the seven drives.
+
+    Args:
+        settings: The drive data.
+        dt_s: The physics period [s]; the electrical equation is integrated exactly
+            over it for a constant voltage and joint speed.
+    """
+
+    def __init__(self, settings: DriveSettings, dt_s: float) -> None:
+        s = settings
+        self.settings = s
+        self.dt_s = dt_s
+        n = s.transmission
+        self.torque_per_A = tuple(ni * km for ni, km in zip(n, s.K_M_Nm_A, strict=True))
+        self.emf_per_speed = tuple(ni * kw for ni, kw in zip(n, s.K_w_Vs_rad, strict=True))
+        self.reflected = s.reflected_inertia
+        self._decay = tuple(math.exp(-r * dt_s / lh) for r, lh in zip(s.R_ohm, s.L_H, strict=True))
+        self.current_A = [0.0] * 7
+        self.voltage_V = [0.0] * 7
+        self._integral = [0.0] * 7
+
+    def reset(self) -> None:
+        self.current_A = [0.0] * 7
+        self.voltage_V = [0.0] * 7
+        self._integral = [0.0] * 7
+
+    def friction(self, qd: Sequence[float]) -> list[float]:
+        """Friction torque (force) opposing the joint speeds."""
+        s = self.settings
+        return [
+            b * v + c * math.tanh(v / _COULOMB_SMOOTH)
+            for b, c, v in zip(s.viscous, s.coulomb, qd, strict=True)
+        ]
+
+    def advance_currents(self, qd: Sequence[float]) -> list[float]:
+        """Integrate L di/dt = K_y U - R i - K_w n qd over one period; returns the motor
+        torques (forces) n K_M i at its end."""
+        s = self.settings
+        ky = s.amp_gain
+        out = []
+        for j in range(7):
+            d = self._decay[j]
+            i_inf = (ky * self.voltage_V[j] - self.emf_per_speed[j] * qd[j]) / s.R_ohm[j]
+            i = self.current_A[j] * d + (1.0 - d) * i_inf
+            self.current_A[j] = i
+            out.append(self.torque_per_A[j] * i)
+        return out
+
+    def set_voltages(self, volts: Sequence[float]) -> None:
+        """Open-loop voltages (before the amplifiers' gain), limited to the supply."""
+        lim = self.settings.supply_V
+        self.voltage_V = [min(max(v, -lim), lim) for v in volts]
+
+    def control(
+        self,
+        q_ref: Sequence[float],
+        qd_ref: Sequence[float],
+        qdd_ref: Sequence[float],
+        q: Sequence[float],
+        qd: Sequence[float],
+        inertia_times: object,
+        bias: Sequence[float],
+    ) -> None:
+        """Set the seven voltages for the coming period.
+
+        Args:
+            q_ref, qd_ref, qdd_ref: References and their derivatives.
+            q, qd: Measured positions and speeds.
+            inertia_times: ``f(acc) -> M acc`` with M the joint-space mass matrix of
+                the links (rotor inertias are added here).
+            bias: Gravity and Coriolis torques h at (q, qd).
+        """
+        s = self.settings
+        w, z, ki, dt = s.omega_rad_s, s.zeta, s.ki_per_s3, self.dt_s
+        kp, kd = w * w, 2.0 * z * w
+        acc = []
+        for j in range(7):
+            e = q_ref[j] - q[j]
+            self._integral[j] += e * dt
+            acc.append(qdd_ref[j] + kd * (qd_ref[j] - qd[j]) + kp * e + ki * self._integral[j])
+        link_torque = inertia_times(acc)
+        fric = self.friction(qd)
+        volts = []
+        for j in range(7):
+            tau = link_torque[j] + self.reflected[j] * acc[j] + bias[j] + fric[j]
+            i_cmd = tau / self.torque_per_A[j]
+            # The voltage whose exact RL response over one period ends at i_cmd.
+            d = self._decay[j]
+            u = s.R_ohm[j] * (i_cmd - d * self.current_A[j]) / (1.0 - d)
+            volts.append((u + self.emf_per_speed[j] * qd[j]) / s.amp_gain)
+        self.set_voltages(volts)

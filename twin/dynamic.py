@@ -1,0 +1,77 @@
+"""The twin as the plant of a run: the cell's sensors give the measured q7 and the
+actual arm; the drives' controllers follow the control cycle's references."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from control.errors import TwincellError
+from twin.cell import Cell, wrap_pi
+from twin.scene import Scene
+
+__all__ = ["TwinPlant"]
+
+
+class TwinPlant:
+    """:class:`twin.kinematic.Plant` on a PyBullet :class:`twin.cell.Cell`.
+
+    Args:
+        scene: A scene with ``[drives]`` (its ``twin`` settings).
+        gui: Open PyBullet's window.
+    """
+
+    def __init__(self, scene: Scene, gui: bool = False) -> None:
+        if scene.twin is None:
+            raise TwincellError(
+                f"{scene.path}: a dynamic run needs the [drives] table; "
+                "add it or run with --kinematic"
+            )
+        self.cell = Cell(scene, scene.twin, gui)
+        self.dt_s = scene.control.dt_s
+        self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
+        self._q: list[float] = [0.0] * 7
+        self._qd: list[float] = [0.0] * 7
+        self._prev_ref: list[float] = [0.0] * 7
+        self._prev_qd_ref: list[float] = [0.0] * 7
+
+    def start(self, q: tuple[float, ...], q7_m: float) -> None:
+        self.cell.reset(tuple(q), q7_m)
+        self._prev_ref = [*q, q7_m]
+        self._prev_qd_ref = [0.0] * 7
+        self.measure()
+
+    def measure(self) -> tuple[list[float], float]:
+        self._q, self._qd = self.cell.state()
+        return self._q[:6], self._q[6]
+
+    def actuate(self, q_ref: tuple[float, ...] | None, q7_ref_m: float, q7_vel_m_s: float) -> None:
+        dt = self.dt_s
+        prev = self._prev_ref
+        if q_ref is None:  # emergency stop: hold where the references last were
+            q_ref = tuple(prev[:6])
+        qd_ref = [wrap_pi(q_ref[j] - prev[j]) / dt for j in range(6)] + [q7_vel_m_s]
+        qdd_ref = [(qd_ref[j] - self._prev_qd_ref[j]) / dt for j in range(6)] + [0.0]
+        self._prev_ref = [*q_ref, q7_ref_m]
+        self._prev_qd_ref = qd_ref
+        cell, drives = self.cell, self.cell.drives
+        q, qd = self._q, self._qd
+        for sub in range(self.substeps):
+            if sub:
+                q, qd = cell.state()
+            # Revolute references taken the short way round from where the joint is.
+            target = [q[j] + wrap_pi(q_ref[j] - q[j]) for j in range(6)] + [q7_ref_m]
+            M, h = cell.model(q, qd)
+            drives.control(target, qd_ref, qdd_ref, q, qd, lambda acc, M=M: (M @ acc).tolist(), h)
+            cell.step(q, qd, M, h)
+
+    def tcp_base(self) -> np.ndarray:
+        return self.cell.tcp_base(self._q[6])
+
+    def voltages(self) -> list[float]:
+        return list(self.cell.drives.voltage_V)
+
+    def currents(self) -> list[float]:
+        return list(self.cell.drives.current_A)
+
+    def close(self) -> None:
+        self.cell.close()
