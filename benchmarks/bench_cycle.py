@@ -39,7 +39,7 @@ def main() -> int:
         for seg in scene.segments:
             path.append(seg.waypoints)
         path.finish()
-        pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
+        pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
         cycle = build_cycle(scene, config, hold_q7=False)
         q7 = q7_ref = scene.q7_start_m
         while True:

@@ -22,6 +22,7 @@ from control.errors import InputError
 
 __all__ = ["PathSample", "SplinePath", "Waypoints", "frame_from_ab"]
 
+_TURN_BLEND_M = 0.05  # decay length of the turn-rate correction at joins [m]
 _SAMPLE_STEP_M = 2e-4  # arc-length spacing of the stored samples [m]
 
 
@@ -145,7 +146,10 @@ class SplinePath:
         s_uniform = np.linspace(0.0, seg_len, n)
         u_at = np.interp(s_uniform, sd, ud)
         r_s = spline(u_at)
-        m = rot_spline(u_at).as_matrix()
+        rots = rot_spline(u_at)
+        if len(self.s_list) >= 2:
+            rots = self._match_turn_rate(rots, s_uniform)
+        m = rots.as_matrix()
         a_s, b_s = m[:, :, 1], m[:, :, 2]
         offset = self._length
         start_index = 1 if self.s_list else 0
@@ -161,6 +165,28 @@ class SplinePath:
         self._end_tangent = tangent / np.linalg.norm(tangent)
         self._end_r = r[-1]
         self._end_ab = (a_s[-1], b_s[-1])
+
+    def _match_turn_rate(self, rots: Rotation, s: np.ndarray) -> Rotation:
+        """Make the tool's turn rate continuous where a segment joins the path.
+
+        Each segment's rotation spline has its own end conditions, so its turn rate per
+        metre at the join differs from the previous segment's end: a kink the drives
+        cannot follow. The new segment's orientations are corrected by a rotation
+        exp(d(s)), d(s) = dw s exp(-s / lam), with dw the rate mismatch: it leaves the
+        join itself unchanged, makes the rate there the previous one, and fades within a
+        few lam (the later waypoints keep their orientations to about 1e-3 rad or
+        better).
+        """
+        prev = [
+            frame_from_ab(np.asarray(self.a_list[i]), np.asarray(self.b_list[i])) for i in (-2, -1)
+        ]
+        r_prev = Rotation.from_matrix(np.asarray(prev))
+        ds_prev = self.s_list[-1] - self.s_list[-2]
+        w_prev = (r_prev[1] * r_prev[0].inv()).as_rotvec() / ds_prev
+        w_new = (rots[1] * rots[0].inv()).as_rotvec() / (s[1] - s[0])
+        lam = min(_TURN_BLEND_M, float(s[-1]) / 6.0)
+        delta = np.outer(s * np.exp(-s / lam), w_prev - w_new)
+        return Rotation.from_rotvec(delta) * rots
 
     def sample(self, s_m: float, hint: int = 0) -> tuple[PathSample, int]:
         """The reference at arc length ``s_m`` (clamped to what is appended) and the index

@@ -63,7 +63,8 @@ def test_held_events_fall_at_the_designed_points(scene):
     path = SplinePath()
     for seg in scene.segments:
         path.append(seg.waypoints)
-    at = {label: s / scene.control.tool_speed_m_s for label, s in path.labels}
+    c = scene.control
+    at = {label: s / c.tool_speed_m_s + c.speed_ramp_s / 2 for label, s in path.labels}
     res = run_case(scene, "held", (0, -1, 1))
     first = {}
     for e in res.events:

@@ -34,28 +34,33 @@ def _hold_and_push(cell: Cell, joint: int, volts: float, periods: int) -> np.nda
     return np.asarray(speeds)
 
 
-def test_joint_step_response_matches_the_dc_motor_equation():
-    """Joint 1 (vertical axis, no gravity) under a 10 V step, against solve_ivp of
-    L di/dt = K_y U - R i - K_w n w, (J_link + J_E n^2) dw/dt = n K_M i - friction."""
+def test_drive_step_response_matches_the_dc_motor_equation():
+    """The rail's drive (q7) under a 10 V step, against solve_ivp of
+    L di/dt = K_y U - R i - K_w n v, (m + J_E n^2) dv/dt = n K_M i - friction,
+    with m the mass the rail moves (the twin's own mass matrix) and the arm held by its
+    drives. The rotor's reflected inertia is more than the moved mass: leaving it out,
+    or getting n wrong, fails this by far."""
     s = SCENE.twin.drives
+    j = 6
     with Cell(SCENE, SCENE.twin) as cell:
         cell.reset(POSE, 0.0)
         q, qd = cell.state()
-        J_link = float(cell.model(q, qd)[0][0, 0])
+        moved = float(cell.model(q, qd)[0][j, j])
         dt = SCENE.twin.physics_dt_s
         n_steps = 600
-        twin = _hold_and_push(cell, 0, 10.0, n_steps)
-    n, J = s.transmission[0], J_link + s.reflected_inertia[0]
+        twin = _hold_and_push(cell, j, 10.0, n_steps)
+    n, J = s.transmission[j], moved + s.reflected_inertia[j]
+    assert s.reflected_inertia[j] > moved
 
     def rhs(_t, y):
-        i, w = y
-        di = (s.amp_gain * 10.0 - s.R_ohm[0] * i - s.K_w_Vs_rad[0] * n * w) / s.L_H[0]
-        friction = s.viscous[0] * w + s.coulomb[0] * math.tanh(w / 1e-3)
-        return [di, (n * s.K_M_Nm_A[0] * i - friction) / J]
+        i, v = y
+        di = (s.amp_gain * 10.0 - s.R_ohm[j] * i - s.K_w_Vs_rad[j] * n * v) / s.L_H[j]
+        friction = s.viscous[j] * v + s.coulomb[j] * math.tanh(v / 1e-3)
+        return [di, (n * s.K_M_Nm_A[j] * i - friction) / J]
 
     t = dt * np.arange(1, n_steps + 1)
     ref = solve_ivp(rhs, (0.0, t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-9, atol=1e-12).y[1]
-    assert abs(ref[-1]) > 0.1  # the joint really moved
+    assert abs(ref[-1]) > 0.1  # the axis really moved
     assert np.max(np.abs(twin - ref)) <= 0.02 * np.max(np.abs(ref))
 
 
@@ -103,3 +108,27 @@ def test_two_worlds_coexist_and_runs_are_deterministic():
     D_max, _, stopped, _ = results[0]
     # The paper's failure with q7 held: a large deviation, or the emergency stop.
     assert D_max >= 100.0 or stopped is not None
+
+
+def test_dynamic_run_command_writes_deviation_and_drive_data(tmp_path, capsys):
+    import csv
+    import json
+
+    from twin.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", str(SCENES_DIR / "paper_sim.toml"), "-o", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["mode"] == "dynamic" and summary["finished"]
+    assert summary["real_time_factor"] > 0
+    assert summary["twin"]["controller"]
+    held, system = summary["cases"]["held"], summary["cases"]["system"]
+    assert held["D_max_mm"] >= 100.0 or not held["completed"]
+    assert system["D_rms_mm"] <= system["D_max_mm"]
+    with (out / "system.csv").open() as f:
+        header = next(csv.reader(f))
+    needed = ["x_act_m", "y_act_m", "z_act_m", "D_mm", "U7_V", "I7_A", "q6_act_rad"]
+    assert set(needed) <= set(header)
+    for name in ("deviation.png", "joints_actual.png", "drives.png"):
+        assert (out / name).stat().st_size > 10_000
+    assert "real-time factor" in capsys.readouterr().out

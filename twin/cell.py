@@ -206,7 +206,10 @@ class Cell:
 
     def tcp_base(self, q7: float) -> np.ndarray:
         """The actual TCP in the arm's base frame [m]."""
-        pos = np.asarray(pb.getLinkState(self.arm, self._tcp_link, physicsClientId=self.cid)[4])
+        state = pb.getLinkState(
+            self.arm, self._tcp_link, computeForwardKinematics=True, physicsClientId=self.cid
+        )
+        pos = np.asarray(state[4])
         return pos - q7 * self._c if self._rail else pos
 
     # --- one period --------------------------------------------------------------------

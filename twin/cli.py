@@ -65,20 +65,21 @@ def _new_run_folder(scene_name: str) -> Path:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """Run a scene: the held-q7 baseline and the system, into a run folder."""
+    import time
+
     from twin.kinematic import CASES, initial_config, progress_bar, run_case
     from twin.plots import plot_run
     from twin.runlog import CaseLog, write_json
     from twin.scene import load_scene
 
-    if not args.kinematic:
-        print(
-            "twincell: error: only --kinematic runs exist so far (the dynamic twin is not "
-            "built yet); add --kinematic",
-            file=sys.stderr,
-        )
-        return 2
     scene = load_scene(Path(args.scene))
     config = initial_config(scene)
+    dynamic = not args.kinematic
+    if dynamic and scene.twin is None:
+        raise TwincellError(
+            f"{scene.path}: a dynamic run needs the scene's [drives] table; add it, "
+            "or run with --kinematic"
+        )
     folder = Path(args.output) if args.output else _new_run_folder(scene.name)
     folder.mkdir(parents=True, exist_ok=True)
     events_file = folder / "events.jsonl"
@@ -88,7 +89,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "format": "twincell-run/1",
         "scene": str(scene.path),
         "scene_name": scene.name,
-        "mode": "kinematic",
+        "mode": "dynamic" if dynamic else "kinematic",
         "config": list(config),
         "dt_s": c.dt_s,
         "tool_speed_m_s": c.tool_speed_m_s,
@@ -96,15 +97,51 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "v7_m_s": c.v7_m_s,
         "dq7_m": c.dq7_m,
         "deadband": c.deadband,
+        "speed_ramp_s": c.speed_ramp_s,
         "finished": False,
         "cases": {},
     }
+    if dynamic:
+        from twin.drives import CONTROLLER_NAME
+
+        d = scene.twin.drives
+        summary["twin"] = {
+            "controller": CONTROLLER_NAME,
+            "physics_dt_s": scene.twin.physics_dt_s,
+            "supply_V": d.supply_V,
+            "gear_ratio": d.gear_ratio,
+            "axis_radius_m": d.axis_radius_m,
+            "reflected_inertia": list(d.reflected_inertia),
+            "viscous": list(d.viscous),
+            "coulomb": list(d.coulomb),
+            "omega_rad_s": list(d.omega_rad_s),
+            "zeta": d.zeta,
+            "ki_per_s3": d.ki_per_s3,
+            "axis_mass_kg": scene.twin.axis_mass_kg,
+        }
     write_json(folder / "summary.json", summary)
     print(f"scene {scene.name}: K = {config}, run folder {folder}")
+    simulated = wall = 0.0
     for case in CASES:
-        with CaseLog(folder / f"{case}.csv") as log:
-            result = run_case(scene, case, config, log, events_file, progress_bar(case))
+        plant = None
+        if dynamic:
+            from twin.dynamic import TwinPlant
+
+            plant = TwinPlant(scene, gui=args.gui)
+        t0 = time.perf_counter()
+        try:
+            with CaseLog(folder / f"{case}.csv") as log:
+                result = run_case(
+                    scene, case, config, log, events_file, progress_bar(case), plant=plant
+                )
+        finally:
+            if plant is not None:
+                plant.close()
+        wall += time.perf_counter() - t0
+        simulated += result.duration_s
         summary["cases"][case] = result.summary()
+        if dynamic:
+            summary["real_time_factor"] = round(simulated / wall, 3)
         write_json(folder / "summary.json", summary)
         kinds = (
             ", ".join(f"{k} x{len(v)}" for k, v in result.summary()["events_by_kind"].items())
@@ -115,10 +152,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
             if result.completed
             else f"stopped at {result.stopped_at_s:.3f} s"
         )
+        deviation = (
+            f", D max {result.D_max_mm:.3f} mm rms {summary['cases'][case]['D_rms_mm']:.3f} mm"
+            if dynamic
+            else ""
+        )
         print(
             f"  {case:<6}: {end}, events: {kinds}, "
-            f"q7 in [{result.q7_min_m:+.3f}, {result.q7_max_m:+.3f}] m"
+            f"q7 in [{result.q7_min_m:+.3f}, {result.q7_max_m:+.3f}] m{deviation}"
         )
+    if dynamic:
+        print(f"  real-time factor {simulated / wall:.2f} (simulated s per wall s)")
     figures = plot_run(folder, c.thresholds.as_tuple())
     summary["finished"] = True
     summary["figures"] = [p.name for p in figures]
@@ -149,16 +193,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a scene: q7 held (baseline) and q7 moved by the system",
         description=(
             "Run a scene twice, with q7 held (the paper's baseline) and with the relay q7 "
-            "controller, and write a run folder: held.csv and system.csv (one row per "
-            "control period), events.jsonl, summary.json and figures."
+            "controller, on the PyBullet twin (DC-motor drives, the deviation D of the "
+            "actual TCP from the path), and write a run folder: held.csv and system.csv "
+            "(one row per control period), events.jsonl, summary.json and figures."
         ),
     )
     p.add_argument("scene", metavar="SCENE.toml", help="scene file, e.g. scenes/paper_sim.toml")
     p.add_argument(
         "--kinematic",
         action="store_true",
-        help="joints follow their references exactly (no dynamics)",
+        help="no twin: joints follow their references exactly (no dynamics)",
     )
+    p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     p.add_argument(
         "-o", "--output", metavar="DIR", help="run folder (default: a new one under runs/)"
     )

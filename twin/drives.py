@@ -44,7 +44,7 @@ class DriveSettings:
         viscous: Viscous friction at each joint [N m s/rad; N s/m for q7].
         coulomb: Coulomb friction at each joint [N m; N for q7].
         axis_radius_m: Radius of the q7 transmission's output (pinion or drum) [m].
-        omega_rad_s: Bandwidth w of the position loops [rad/s].
+        omega_rad_s: Bandwidth w of each position loop, q1..q7 [rad/s].
         zeta: Damping ratio of the position loops.
         ki_per_s3: Integral gain on the position error [1/s^3].
     """
@@ -60,7 +60,7 @@ class DriveSettings:
     viscous: tuple[float, ...]
     coulomb: tuple[float, ...]
     axis_radius_m: float
-    omega_rad_s: float
+    omega_rad_s: tuple[float, ...]
     zeta: float
     ki_per_s3: float
 
@@ -69,10 +69,12 @@ class DriveSettings:
             v = getattr(self, name)
             if len(v) != 7 or any(not math.isfinite(x) or x < 0 for x in v):
                 raise InputError(name, f"expected 7 finite non-negative values, got {v}")
-        for name in ("R_ohm", "L_H", "K_M_Nm_A"):
+        if len(self.omega_rad_s) != 7:
+            raise InputError("omega_rad_s", f"expected 7 values, got {self.omega_rad_s}")
+        for name in ("R_ohm", "L_H", "K_M_Nm_A", "omega_rad_s"):
             if any(x <= 0 for x in getattr(self, name)):
                 raise InputError(name, "expected 7 positive values")
-        for name in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "omega_rad_s"):
+        for name in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m"):
             if not getattr(self, name) > 0:
                 raise InputError(name, f"expected a positive value, got {getattr(self, name)}")
 
@@ -161,13 +163,16 @@ class Drives:
             bias: Gravity and Coriolis torques h at (q, qd).
         """
         s = self.settings
-        w, z, ki, dt = s.omega_rad_s, s.zeta, s.ki_per_s3, self.dt_s
-        kp, kd = w * w, 2.0 * z * w
+        z, ki, dt, lim = s.zeta, s.ki_per_s3, self.dt_s, s.supply_V
         acc = []
         for j in range(7):
+            w = s.omega_rad_s[j]
             e = q_ref[j] - q[j]
-            self._integral[j] += e * dt
-            acc.append(qdd_ref[j] + kd * (qd_ref[j] - qd[j]) + kp * e + ki * self._integral[j])
+            if abs(self.voltage_V[j]) < lim:  # no integration while saturated (anti-windup)
+                self._integral[j] += e * dt
+            acc.append(
+                qdd_ref[j] + 2.0 * z * w * (qd_ref[j] - qd[j]) + w * w * e + ki * self._integral[j]
+            )
         link_torque = inertia_times(acc)
         fric = self.friction(qd)
         volts = []

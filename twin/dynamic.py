@@ -11,6 +11,8 @@ from twin.scene import Scene
 
 __all__ = ["TwinPlant"]
 
+_Q7_VEL_FILTER_S = 0.08  # time constant of the low-pass on the q7 velocity feed-forward [s]
+
 
 class TwinPlant:
     """:class:`twin.kinematic.Plant` on a PyBullet :class:`twin.cell.Cell`.
@@ -33,11 +35,13 @@ class TwinPlant:
         self._qd: list[float] = [0.0] * 7
         self._prev_ref: list[float] = [0.0] * 7
         self._prev_qd_ref: list[float] = [0.0] * 7
+        self._q7_vel = 0.0
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         self.cell.reset(tuple(q), q7_m)
         self._prev_ref = [*q, q7_m]
         self._prev_qd_ref = [0.0] * 7
+        self._q7_vel = 0.0
         self.measure()
 
     def measure(self) -> tuple[list[float], float]:
@@ -49,7 +53,10 @@ class TwinPlant:
         prev = self._prev_ref
         if q_ref is None:  # emergency stop: hold where the references last were
             q_ref = tuple(prev[:6])
-        qd_ref = [wrap_pi(q_ref[j] - prev[j]) / dt for j in range(6)] + [q7_vel_m_s]
+        # The relay's velocity steps (often every period while it chatters), low-passed
+        # before they feed the q7 loop forward.
+        self._q7_vel += (q7_vel_m_s - self._q7_vel) * min(1.0, dt / _Q7_VEL_FILTER_S)
+        qd_ref = [wrap_pi(q_ref[j] - prev[j]) / dt for j in range(6)] + [self._q7_vel]
         qdd_ref = [(qd_ref[j] - self._prev_qd_ref[j]) / dt for j in range(6)] + [0.0]
         self._prev_ref = [*q_ref, q7_ref_m]
         self._prev_qd_ref = qd_ref

@@ -134,7 +134,7 @@ def run_case(
     cycle = build_cycle(scene, config, hold_q7=(case == "held"))
     detector = EventDetector(scene.limits, robot.qd_max_rad_s, c.dt_s, scene.events)
     path = SplinePath()
-    pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config)
+    pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
     pending = list(scene.segments)
     total_length = _total_length(scene)
     last_arrival = pending[-1].arrive_s

@@ -125,4 +125,66 @@ def plot_run(folder: Path, thresholds: tuple[float, float, float, float]) -> lis
     fig.savefig(path, dpi=110)
     plt.close(fig)
     written.append(path)
+    if any(np.isfinite(data[c].get("U1_V", np.array([np.nan]))).any() for c in data if data[c]):
+        written += _plot_twin(folder, data, events)
+    return written
+
+
+def _plot_twin(folder: Path, data: dict, events: dict) -> list[Path]:
+    """The dynamic run's figures: D (the paper's Figure 8), actual joints beside their
+    references, drive voltages and currents."""
+    written = []
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    names = {"held": "D1, q7 held", "system": "D2, with the system"}
+    for ax, case in zip(axes, ("held", "system"), strict=True):
+        cols = data[case]
+        if cols:
+            ax.plot(cols["t_s"], cols["D_mm"], lw=1.0, color="tab:blue")
+            ax.set_yscale("symlog", linthresh=0.1)
+            _mark_events(ax, events.get(case, []))
+            peak = np.nanmax(cols["D_mm"]) if np.isfinite(cols["D_mm"]).any() else np.nan
+            ax.set_title(f"Deviation of the TCP from the path, {names[case]} (max {peak:.3g} mm)")
+        ax.set_ylabel("D [mm]")
+        ax.grid(alpha=0.3, which="both")
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    path = folder / "deviation.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
+
+    cols = data["system"]
+    if cols:
+        fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+        for i, ax in enumerate(axes.flat, start=1):
+            ax.plot(cols["t_s"], np.degrees(cols[f"q{i}_rad"]), lw=1.0, label="reference")
+            ax.plot(cols["t_s"], np.degrees(cols[f"q{i}_act_rad"]), lw=0.8, ls="--", label="actual")
+            ax.set_ylabel(f"q{i} [deg]")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=8)
+        axes[0, 0].set_title("Joints with the system: reference and actual")
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
+        fig.tight_layout()
+        path = folder / "joints_actual.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+        fig, (axu, axi) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        for i in range(1, 8):
+            axu.plot(cols["t_s"], cols[f"U{i}_V"], lw=0.7, label=f"U{i}")
+            axi.plot(cols["t_s"], cols[f"I{i}_A"], lw=0.7, label=f"I{i}")
+        axu.set_title("Drive voltages and currents with the system (7: the redundant axis)")
+        axu.set_ylabel("voltage [V]")
+        axi.set_ylabel("current [A]")
+        axi.set_xlabel("time [s]")
+        for ax in (axu, axi):
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, ncol=7, loc="upper right")
+        fig.tight_layout()
+        path = folder / "drives.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
     return written

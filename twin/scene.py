@@ -55,6 +55,7 @@ class ControlSettings:
         dq7_m: Block G's offset of the second IK solve [m].
         v7_m_s: Speed of q7 while the switch is on [m/s].
         deadband: Switch hysteresis on the margin (0: the paper's plain switch).
+        speed_ramp_s: Time for the tool to reach its speed from rest at the start [s].
     """
 
     dt_s: float
@@ -64,6 +65,7 @@ class ControlSettings:
     dq7_m: float
     v7_m_s: float
     deadband: float
+    speed_ramp_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -152,7 +154,10 @@ def load_scene(path: Path) -> Scene:
         dq7_m=c.number("dq7_m", positive=True),
         v7_m_s=c.number("v7_m_s", positive=True),
         deadband=c.number("deadband", 0.0),
+        speed_ramp_s=c.number("speed_ramp_s", 0.0),
     )
+    if control.speed_ramp_s < 0:
+        raise c.error("speed_ramp_s", "expected a non-negative time [s]")
     if control.deadband < 0:
         raise c.error("deadband", "expected a non-negative number")
     c.done()
@@ -225,10 +230,11 @@ def _load_twin(top: Table, dt_s: float) -> CellSettings | None:
     if d is None:
         return None
     vectors = {}
-    for key in ("R_ohm", "L_H", "K_M_Nm_A", "K_w_Vs_rad", "J_E_kg_m2", "viscous", "coulomb"):
+    keys = ("R_ohm", "L_H", "K_M_Nm_A", "K_w_Vs_rad", "J_E_kg_m2", "viscous", "coulomb")
+    for key in (*keys, "omega_rad_s"):
         vectors[key] = tuple(d.numbers(key, 7))
     scalars = {}
-    for key in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "omega_rad_s", "zeta"):
+    for key in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "zeta"):
         scalars[key] = d.number(key, positive=True)
     try:
         drives = DriveSettings(**vectors, **scalars, ki_per_s3=d.number("ki_per_s3", 0.0))

@@ -1,0 +1,92 @@
+"""Real-time factor of the dynamic twin on a scene (both cases, with drives, control cycle,
+event detection and the CSV log), against PyBullet stepping the same world alone in the
+same run; then where the time goes (cProfile of one system case).
+
+Run: .venv/bin/python benchmarks/bench_twin.py [--scene scenes/paper_sim.toml] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pybullet as pb
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from scenes import SCENES_DIR  # noqa: E402
+from twin.dynamic import TwinPlant  # noqa: E402
+from twin.kinematic import CASES, initial_config, run_case  # noqa: E402
+from twin.runlog import CaseLog  # noqa: E402
+from twin.scene import load_scene  # noqa: E402
+
+
+def _run_both(scene, config, folder: Path) -> tuple[float, float, int]:
+    simulated = wall = 0.0
+    periods = 0
+    for case in CASES:
+        plant = TwinPlant(scene)
+        t0 = time.perf_counter()
+        with CaseLog(folder / f"{case}.csv") as log:
+            res = run_case(scene, case, config, log, plant=plant)
+        wall += time.perf_counter() - t0
+        plant.close()
+        simulated += res.duration_s
+        periods += res.periods
+    return simulated, wall, periods
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default=str(SCENES_DIR / "paper_sim.toml"))
+    parser.add_argument("--repeat", type=int, default=3, help="runs of both cases (default 3)")
+    args = parser.parse_args()
+    scene = load_scene(Path(args.scene))
+    config = initial_config(scene)
+    with tempfile.TemporaryDirectory() as tmp:
+        rtf, per_period = [], []
+        for _ in range(args.repeat):
+            simulated, wall, periods = _run_both(scene, config, Path(tmp))
+            rtf.append(simulated / wall)
+            per_period.append(wall / periods * 1e6)
+
+        # The peer: the same world stepped by PyBullet alone, no drives, no control.
+        plant = TwinPlant(scene)
+        cid = plant.cell.cid
+        n = 5000
+        t0 = time.perf_counter()
+        for _ in range(n):
+            pb.stepSimulation(physicsClientId=cid)
+        bare_us = (time.perf_counter() - t0) / n * 1e6
+        plant.close()
+
+        prof = cProfile.Profile()
+        plant = TwinPlant(scene)
+        prof.enable()
+        res = run_case(scene, "system", config, plant=plant)
+        prof.disable()
+        plant.close()
+    med_rtf, med_us = statistics.median(rtf), statistics.median(per_period)
+    print(f"scene {scene.name}: both cases, {args.repeat} runs, python {sys.version.split()[0]}")
+    print(f"real-time factor: median {med_rtf:.2f} (runs: {', '.join(f'{r:.2f}' for r in rtf)})")
+    print(f"wall time per control period: median {med_us:.1f} us")
+    print(f"pybullet stepSimulation alone, same world: {bare_us:.1f} us per step")
+    print(f"ratio whole period / bare physics step: {med_us / bare_us:.1f}x")
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(10)
+    print(f"profile of one system case ({res.periods} periods), by own time:")
+    lines = out.getvalue().splitlines()
+    start = next(i for i, line in enumerate(lines) if "ncalls" in line)
+    print("\n".join(line[:110] for line in lines[start : start + 11]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
