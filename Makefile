@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/twincell run scenes/paper_sim.toml --kinematic
+	$(BIN)/twincell run scenes/paper_sim.toml
 
 test: $(STAMP)
 	$(BIN)/ruff check .
