@@ -80,39 +80,46 @@ class EventDetector:
     _in_shoulder: bool = False
     _in_wrist: bool = False
 
+    def __post_init__(self) -> None:
+        s, lim = self.settings, self.limits
+        tol = s.limit_tol_rad
+        # Per coordinate: the band edges that count as "at the limit", whether a step of
+        # more than pi is a wrap at +-pi, and the largest step that is not a jump.
+        self._near = tuple(
+            (lo + tol, hi - tol) for lo, hi in zip(lim.lower, lim.upper, strict=True)
+        )
+        self._wraps = tuple(
+            i < 6 and _wraps_at_pi(lo, hi)
+            for i, (lo, hi) in enumerate(zip(lim.lower, lim.upper, strict=True))
+        )
+        self._allowed = tuple(s.jump_factor * v * self.dt_s for v in self.qd_max_rad_s)
+
     def update(
         self, t_s: float, q: Sequence[float], q7_m: float, J: Sequence[float]
     ) -> list[Event]:
         """Events that begin at time ``t_s`` given references q1..q6, q7 and J1..J4."""
         s = self.settings
         out: list[Event] = []
-        lo, hi, tol = self.limits.lower, self.limits.upper, s.limit_tol_rad
-        values = list(q) + [q7_m]
+        values = (*q, q7_m)
         prev = self._prev
-        for i, v in enumerate(values):
-            at = v <= lo[i] + tol or v >= hi[i] - tol
-            wrapped = False
-            if prev is not None and i < 6 and _wraps_at_pi(lo[i], hi[i]):
-                wrapped = abs(v - prev[i]) > math.pi
-            if (at and not self._at_limit[i]) or wrapped:
+        at_limit, jumping_now = self._at_limit, self._jumping
+        for i in range(7):
+            v = values[i]
+            lo, hi = self._near[i]
+            at = v <= lo or v >= hi
+            step = v - prev[i] if prev is not None else 0.0
+            wrapped = self._wraps[i] and abs(step) > math.pi
+            if (at and not at_limit[i]) or wrapped:
                 how = "wraps from one limit to the other" if wrapped else "at its limit"
                 out.append(Event("joint_limit", t_s, i + 1, f"q{i + 1} {how} ({v:+.4f})"))
-            self._at_limit[i] = at
-        if prev is not None:
-            for i in range(6):
+            at_limit[i] = at
+            if i < 6 and prev is not None:
                 # A wrap from +pi to -pi is a jump too: the joint cannot pass its limit.
-                allowed = s.jump_factor * self.qd_max_rad_s[i] * self.dt_s
-                jumping = abs(values[i] - prev[i]) > allowed
-                if jumping and not self._jumping[i]:
-                    out.append(
-                        Event(
-                            "jump",
-                            t_s,
-                            i + 1,
-                            f"q{i + 1} steps {values[i] - prev[i]:+.4f} rad in one period",
-                        )
-                    )
-                self._jumping[i] = jumping
+                jumping = abs(step) > self._allowed[i]
+                if jumping and not jumping_now[i]:
+                    detail = f"q{i + 1} steps {step:+.4f} rad in one period"
+                    out.append(Event("jump", t_s, i + 1, detail))
+                jumping_now[i] = jumping
         shoulder = J[1] >= s.shoulder_J2
         if shoulder and not self._in_shoulder:
             out.append(Event("shoulder_singularity", t_s, None, f"J2 = {J[1]:.4f}"))
@@ -121,7 +128,7 @@ class EventDetector:
         if wrist and not self._in_wrist:
             out.append(Event("wrist_singularity", t_s, None, f"J3 = {J[2]:.4f}, q5 = {q[4]:+.4f}"))
         self._in_wrist = wrist
-        self._prev = tuple(values)
+        self._prev = values
         return out
 
     @staticmethod

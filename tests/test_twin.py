@@ -28,7 +28,7 @@ def _hold_and_push(cell: Cell, joint: int, volts: float, periods: int) -> np.nda
         q, qd = cell.state()
         M, h = cell.model(q, qd)
         drives.control(target, [0.0] * 7, [0.0] * 7, q, qd, lambda a, M=M: (M @ a).tolist(), h)
-        drives.voltage_V[joint] = volts
+        drives.override_voltage(joint, volts)
         cell.step(q, qd, M, h)
         speeds.append(cell.state()[1][joint])
     return np.asarray(speeds)

@@ -25,11 +25,16 @@ import trimesh
 from control.errors import TwincellError
 from control.kinematics import ArmGeometry
 from twin.drives import Drives
+from twin.parts import part_mesh
 from twin.robot import LinkMasses, RobotDescription
 from twin.scene import CellSettings, Scene
 from twin.urdf import LinkInertia, arm_urdf
 
 __all__ = ["Cell", "link_inertias", "wrap_pi"]
+
+_PERM = np.array([1, 2, 3, 4, 5, 6, 0])  # PyBullet's joint order (q7 first) to q1..q7
+_ZEROS7 = [0.0] * 7
+_TWO_PI = 2.0 * math.pi
 
 
 def link_inertias(geom: ArmGeometry, links: LinkMasses) -> dict[str, LinkInertia]:
@@ -115,8 +120,16 @@ class Cell:
         self._arm_joints = list(range(1, 7)) if self._rail else list(range(0, 6))
         self._tcp_link = n_arm - 1
         self.conveyor = None
+        self.part_body = None
+        placed = scene.part
+        part_obj = None
+        if placed is not None:
+            part_obj = folder / "part.obj"
+            part_mesh(placed.part).export(part_obj)
         if not self._rail:
-            self.conveyor = self._make_conveyor(folder, axis_mass)
+            self.conveyor = self._make_conveyor(folder, axis_mass, part_obj)
+        elif placed is not None:
+            self.part_body = self._make_static_part(part_obj)
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
         for body in bodies:
             for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
@@ -132,27 +145,97 @@ class Cell:
         self._reflected = np.diag(self.drives.reflected)
         self._n_model = 7 if self._rail else 6
 
-    def _make_conveyor(self, folder: Path, mass: float) -> int:
+    def _part_pose(self) -> tuple[list[float], list[float]]:
+        placed = self.scene.part
+        if placed is None:
+            return [0.0, 0.6, 0.0], [0.0, 0.0, 0.0, 1.0]
+        yaw = placed.yaw_rad
+        quat = [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+        return list(placed.position_m), quat
+
+    def _make_static_part(self, mesh_file: Path) -> int:
+        """The part on a fixed table beside the rail (it does not move)."""
+        cid = self.cid
+        part = self.scene.part.part
+        pos, quat = self._part_pose()
+        vis = pb.createVisualShape(
+            pb.GEOM_MESH, fileName=str(mesh_file), rgbaColor=list(part.colour), physicsClientId=cid
+        )
+        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(mesh_file), physicsClientId=cid)
+        return pb.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=col,
+            baseVisualShapeIndex=vis,
+            basePosition=pos,
+            baseOrientation=quat,
+            physicsClientId=cid,
+        )
+
+    def _make_conveyor(self, folder: Path, mass: float, part_obj: Path | None) -> int:
+        """The belt (a prismatic joint along the axis) with the part on it. The conveyor's
+        frame sits at the part's place, the belt's top at the part's bottom."""
         belt = trimesh.creation.box(extents=(1.2, 0.4, 0.02))
+        belt.apply_translation((0.0, 0.0, -0.01))
         belt.export(folder / "belt.obj")
         x, y, z = self._c
+        part_link = ""
+        if part_obj is not None:
+            part = self.scene.part.part
+            r, g, b, a = part.colour
+            yaw = self.scene.part.yaw_rad
+            part_link = (
+                f'  <link name="part"><inertial><mass value="{part.mass_kg}"/>'
+                '<inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>\n'
+                f'    <visual><geometry><mesh filename="{part_obj}"/></geometry>'
+                f'<material name="part"><color rgba="{r} {g} {b} {a}"/></material></visual>'
+                "</link>\n"
+                '  <joint name="part_on_belt" type="fixed"><parent link="belt"/>'
+                f'<child link="part"/><origin rpy="0 0 {yaw}"/></joint>\n'
+            )
         urdf = (
             '<?xml version="1.0"?>\n<robot name="conveyor">\n'
             '  <link name="frame"><inertial><mass value="0"/>'
             '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>\n'
             f'  <link name="belt"><inertial><mass value="{mass}"/>'
             '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>\n'
-            f'    <visual><geometry><mesh filename="{folder / "belt.obj"}"/></geometry></visual>'
+            f'    <visual><geometry><mesh filename="{folder / "belt.obj"}"/></geometry>'
+            '<material name="belt"><color rgba="0.15 0.15 0.15 1"/></material></visual>'
             "</link>\n"
             '  <joint name="q7" type="prismatic"><parent link="frame"/><child link="belt"/>'
             f'<axis xyz="{x} {y} {z}"/>'
             '<limit lower="-100" upper="100" effort="1e6" velocity="1000"/></joint>\n'
-            "</robot>\n"
+            + part_link
+            + "</robot>\n"
         )
         path = folder / "conveyor.urdf"
         path.write_text(urdf, encoding="utf-8")
         flags = pb.URDF_USE_INERTIA_FROM_FILE
-        return pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=self.cid)
+        pos, _ = self._part_pose()
+        return pb.loadURDF(
+            str(path), basePosition=pos, useFixedBase=True, flags=flags, physicsClientId=self.cid
+        )
+
+    def render(self) -> np.ndarray:
+        """The scene's camera image now, (height, width, 3) uint8 RGB (PyBullet's
+        TinyRenderer, so it works headless)."""
+        cam = self.scene.camera
+        if cam is None:
+            raise TwincellError(f"{self.scene.path}: the scene has no [camera]")
+        cid = self.cid
+        view = pb.computeViewMatrix(cam.position_m, cam.target_m, cam.up, physicsClientId=cid)
+        proj = pb.computeProjectionMatrixFOV(
+            cam.fov_deg, cam.width_px / cam.height_px, 0.01, 10.0, physicsClientId=cid
+        )
+        _, _, rgba, _, _ = pb.getCameraImage(
+            cam.width_px,
+            cam.height_px,
+            view,
+            proj,
+            renderer=pb.ER_TINY_RENDERER,
+            physicsClientId=cid,
+        )
+        img = np.asarray(rgba, dtype=np.uint8).reshape(cam.height_px, cam.width_px, 4)
+        return img[:, :, :3].copy()
 
     # --- state -------------------------------------------------------------------------
 
@@ -182,20 +265,19 @@ class Cell:
     def model(self, q: list[float], qd: list[float]) -> tuple[np.ndarray, list[float]]:
         """Joint-space mass matrix of the links (7 x 7, q1..q7 order) and the bias h."""
         cid = self.cid
-        M = np.zeros((7, 7))
         if self._rail:
             order = [q[6], *q[:6]]
             vel = [qd[6], *qd[:6]]
-            Mb = np.asarray(pb.calculateMassMatrix(self.arm, order, physicsClientId=cid))
-            hb = pb.calculateInverseDynamics(self.arm, order, vel, [0.0] * 7, physicsClientId=cid)
-            perm = [1, 2, 3, 4, 5, 6, 0]
-            M[:, :] = Mb[np.ix_(perm, perm)]
-            h = [hb[i] for i in perm]
+            Mb = np.array(pb.calculateMassMatrix(self.arm, order, physicsClientId=cid))
+            hb = pb.calculateInverseDynamics(self.arm, order, vel, _ZEROS7, physicsClientId=cid)
+            M = Mb[_PERM][:, _PERM]
+            h = [*hb[1:], hb[0]]
         else:
             Ma = np.asarray(pb.calculateMassMatrix(self.arm, q[:6], physicsClientId=cid))
             ha = pb.calculateInverseDynamics(
                 self.arm, q[:6], qd[:6], [0.0] * 6, physicsClientId=cid
             )
+            M = np.zeros((7, 7))
             M[:6, :6] = Ma
             M[6, 6] = pb.calculateMassMatrix(self.conveyor, [q[6]], physicsClientId=cid)[0][0]
             hc = pb.calculateInverseDynamics(
@@ -215,12 +297,23 @@ class Cell:
     # --- one period --------------------------------------------------------------------
 
     def step(self, q: list[float], qd: list[float], M: np.ndarray, h: list[float]) -> None:
-        """Advance the currents under the drives' voltages, then the mechanics, one period."""
-        tau_m = self.drives.advance_currents(qd)
-        fric = self.drives.friction(qd)
-        rhs = np.array(tau_m) - np.array(fric) - np.array(h)
-        qdd = np.linalg.solve(M + self._reflected, rhs)
-        tau = (rhs + np.array(h) - self._reflected @ qdd).tolist()
+        """Advance the currents under the drives' voltages, then the mechanics, one period.
+
+        When no amplifier saturated, the currents end exactly at what the controller
+        commanded for its acceleration through this same model, so that acceleration is
+        the solution of (M + J_r) qdd = tau_m - friction - h and the solve is skipped.
+        """
+        drives = self.drives
+        tau_m = drives.advance_currents(qd)
+        fric = drives.last_friction if drives.commanded_acc is not None else drives.friction(qd)
+        drive = [t - f for t, f in zip(tau_m, fric, strict=True)]
+        if drives.commanded_acc is not None and not drives.saturated:
+            qdd = drives.commanded_acc
+        else:
+            rhs = np.array([d - b for d, b in zip(drive, h, strict=True)])
+            qdd = np.linalg.solve(M + self._reflected, rhs).tolist()
+        jr = drives.reflected
+        tau = [d - jr[j] * qdd[j] for j, d in enumerate(drive)]
         cid = self.cid
         if self._rail:
             pb.setJointMotorControlArray(
@@ -252,5 +345,5 @@ class Cell:
 
 
 def wrap_pi(x: float) -> float:
-    """x into (-pi, pi]."""
-    return x - 2.0 * math.pi * math.floor((x + math.pi) / (2.0 * math.pi))
+    """x into [-pi, pi] (the nearest multiple of 2 pi taken off)."""
+    return math.remainder(x, _TWO_PI)

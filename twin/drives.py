@@ -110,11 +110,16 @@ class Drives:
         self.current_A = [0.0] * 7
         self.voltage_V = [0.0] * 7
         self._integral = [0.0] * 7
+        self.commanded_acc: list[float] | None = None
+        self.saturated = False
+        self.last_friction: list[float] = [0.0] * 7
 
     def reset(self) -> None:
         self.current_A = [0.0] * 7
         self.voltage_V = [0.0] * 7
         self._integral = [0.0] * 7
+        self.commanded_acc = None
+        self.saturated = False
 
     def friction(self, qd: Sequence[float]) -> list[float]:
         """Friction torque (force) opposing the joint speeds."""
@@ -142,6 +147,14 @@ class Drives:
         """Open-loop voltages (before the amplifiers' gain), limited to the supply."""
         lim = self.settings.supply_V
         self.voltage_V = [min(max(v, -lim), lim) for v in volts]
+        self.commanded_acc = None
+
+    def override_voltage(self, joint: int, volts: float) -> None:
+        """Drive one coordinate (0-based) open loop for the coming period; the others keep
+        what :meth:`control` set. The commanded accelerations no longer hold."""
+        lim = self.settings.supply_V
+        self.voltage_V[joint] = min(max(volts, -lim), lim)
+        self.commanded_acc = None
 
     def control(
         self,
@@ -161,26 +174,39 @@ class Drives:
             inertia_times: ``f(acc) -> M acc`` with M the joint-space mass matrix of
                 the links (rotor inertias are added here).
             bias: Gravity and Coriolis torques h at (q, qd).
+
+        Afterwards ``commanded_acc`` holds the accelerations asked for and ``saturated``
+        says whether any voltage hit the supply (then they are not reached exactly).
         """
         s = self.settings
         z, ki, dt, lim = s.zeta, s.ki_per_s3, self.dt_s, s.supply_V
+        integral, volts_now = self._integral, self.voltage_V
         acc = []
         for j in range(7):
             w = s.omega_rad_s[j]
             e = q_ref[j] - q[j]
-            if abs(self.voltage_V[j]) < lim:  # no integration while saturated (anti-windup)
-                self._integral[j] += e * dt
+            if -lim < volts_now[j] < lim:  # no integration while saturated (anti-windup)
+                integral[j] += e * dt
             acc.append(
-                qdd_ref[j] + 2.0 * z * w * (qd_ref[j] - qd[j]) + w * w * e + ki * self._integral[j]
+                qdd_ref[j] + 2.0 * z * w * (qd_ref[j] - qd[j]) + w * w * e + ki * integral[j]
             )
         link_torque = inertia_times(acc)
-        fric = self.friction(qd)
+        fric = self.last_friction = self.friction(qd)
+        R, decay, ky = s.R_ohm, self._decay, s.amp_gain
+        refl, kt, emf, cur = self.reflected, self.torque_per_A, self.emf_per_speed, self.current_A
         volts = []
+        saturated = False
         for j in range(7):
-            tau = link_torque[j] + self.reflected[j] * acc[j] + bias[j] + fric[j]
-            i_cmd = tau / self.torque_per_A[j]
+            tau = link_torque[j] + refl[j] * acc[j] + bias[j] + fric[j]
+            i_cmd = tau / kt[j]
             # The voltage whose exact RL response over one period ends at i_cmd.
-            d = self._decay[j]
-            u = s.R_ohm[j] * (i_cmd - d * self.current_A[j]) / (1.0 - d)
-            volts.append((u + self.emf_per_speed[j] * qd[j]) / s.amp_gain)
-        self.set_voltages(volts)
+            d = decay[j]
+            u = (R[j] * (i_cmd - d * cur[j]) / (1.0 - d) + emf[j] * qd[j]) / ky
+            if u > lim:
+                u, saturated = lim, True
+            elif u < -lim:
+                u, saturated = -lim, True
+            volts.append(u)
+        self.voltage_V = volts
+        self.commanded_acc = acc
+        self.saturated = saturated

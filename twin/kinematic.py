@@ -142,9 +142,9 @@ def run_case(
     result = CaseResult(case, path_length_m=total_length, dynamic=plant is not None)
     q7_meas = q7_ref = scene.q7_start_m
     axis = scene.axis
-    R_bp = np.asarray(axis.R_base_path)
-    p_bp = np.asarray(axis.p_base_path_m)
-    c_s = axis.sign * np.asarray(axis.direction)
+    R_cols = [tuple(float(axis.R_base_path[i][j]) for i in range(3)) for j in range(3)]
+    px, py, pz = (float(v) for v in axis.p_base_path_m)
+    cx, cy, cz = (axis.sign * float(v) for v in axis.direction)
     blank = [""] * 14
     q_act: list[float] | None = None
     if plant is not None:
@@ -154,7 +154,7 @@ def run_case(
         plant.start(first.q, q7_meas)
         cycle = build_cycle(scene, config, hold_q7=(case == "held"))
     prev_q: tuple[float, ...] | None = None
-    qd_step = [v * c.dt_s for v in robot.qd_max_rad_s]
+    inv_step = [1.0 / (v * c.dt_s) for v in robot.qd_max_rad_s]
     k = 0
     ev_out = events_file.open("a", encoding="utf-8") if events_file else None
     try:
@@ -183,10 +183,11 @@ def run_case(
             else:
                 new_events.extend(detector.update(t, out.q, q7_meas, out.J))
                 if prev_q is not None:
-                    ratio = max(
-                        abs(a - b) / m for a, b, m in zip(out.q, prev_q, qd_step, strict=True)
-                    )
-                    result.max_step_ratio = max(result.max_step_ratio, ratio)
+                    q_now = out.q
+                    for j in range(6):
+                        ratio = abs(q_now[j] - prev_q[j]) * inv_step[j]
+                        if ratio > result.max_step_ratio:
+                            result.max_step_ratio = ratio
                 prev_q = out.q
             for e in new_events:
                 result.events.append(e)
@@ -197,11 +198,16 @@ def run_case(
             result.switch_periods += out.switch_on
             smp = pd_out.sample
             if plant is not None and q_act is not None:
-                tcp = R_bp.T @ (plant.tcp_base() - p_bp - q7_meas * c_s)
-                D_mm = 1000.0 * math.dist(tcp.tolist(), smp.r)
+                # The actual TCP in the path frame: R^T (TCP_base - p - s q7 c).
+                bx, by, bz = plant.tcp_base().tolist()
+                bx -= px + q7_meas * cx
+                by -= py + q7_meas * cy
+                bz -= pz + q7_meas * cz
+                tcp = [Rt[0] * bx + Rt[1] * by + Rt[2] * bz for Rt in R_cols]
+                D_mm = 1000.0 * math.dist(tcp, smp.r)
                 result.D_max_mm = max(result.D_max_mm, D_mm)
                 result.D_sum_sq_mm2 += D_mm * D_mm
-                actual = [*tcp.tolist(), D_mm, *q_act, *plant.voltages(), *plant.currents()]
+                actual = [*tcp, D_mm, *q_act, *plant.voltages(), *plant.currents()]
             else:
                 actual = [*smp.r, 0.0, *(out.q or (math.nan,) * 6), *blank]
             if log is not None:

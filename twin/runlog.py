@@ -49,9 +49,15 @@ class CaseLog:
         self._writer = csv.writer(self._file)
         self._writer.writerow(CSV_COLUMNS)
         self._pending = 0
+        # One format for a whole row of numbers: several times faster than a value at
+        # a time, which matters at a row per millisecond of simulation.
+        self._fmt = ",".join(["%.9g"] * len(CSV_COLUMNS)) + "\r\n"
 
     def row(self, values: Sequence[float | int | str]) -> None:
-        self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
+        try:
+            self._file.write(self._fmt % tuple(values))
+        except TypeError:  # strings (empty cells) among the numbers, or a short row
+            self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
         self._pending += 1
         if self._pending >= FLUSH_ROWS:
             self._file.flush()

@@ -21,10 +21,49 @@ from control.kinematics import check_config
 from control.limits import JointLimits
 from control.path import Waypoints
 from twin.drives import DriveSettings
+from twin.parts import Part, load_part
 from twin.robot import RobotDescription, load_robot
 from twin.tomlread import Table, read_toml
 
-__all__ = ["CellSettings", "ControlSettings", "Scene", "Segment", "load_scene"]
+__all__ = [
+    "CameraSettings",
+    "CellSettings",
+    "ControlSettings",
+    "PlacedPart",
+    "Scene",
+    "Segment",
+    "load_scene",
+]
+
+
+@dataclass(frozen=True)
+class PlacedPart:
+    """The scene's part (``[part]``): its file and where its frame sits in the base frame
+    at q7 = 0 (on a conveyor it rides with the belt).
+
+    Attributes:
+        part: The part.
+        position_m: Origin of the part's frame [m].
+        yaw_rad: Rotation of the part about z' [rad].
+    """
+
+    part: Part
+    position_m: tuple[float, float, float]
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class CameraSettings:
+    """The cell's camera (``[camera]``), a pinhole looking from ``position_m`` at
+    ``target_m`` (base frame at q7 = 0), with its vertical field of view and image size.
+    """
+
+    position_m: tuple[float, float, float]
+    target_m: tuple[float, float, float]
+    up: tuple[float, float, float]
+    fov_deg: float
+    width_px: int
+    height_px: int
 
 
 @dataclass(frozen=True)
@@ -91,6 +130,8 @@ class Scene:
     events: EventSettings
     segments: tuple[Segment, ...]
     twin: CellSettings | None = None
+    part: PlacedPart | None = None
+    camera: CameraSettings | None = None
 
 
 def _unit(t: Table, key: str, v: list[float]) -> np.ndarray:
@@ -209,6 +250,35 @@ def load_scene(path: Path) -> Scene:
     if len(segments[0].waypoints.r) < 2:
         raise p.error("segment[0].points", "the first segment needs at least two points")
     twin = _load_twin(top, control.dt_s)
+    placed = camera = None
+    pt = top.table("part", required=False)
+    if pt is not None:
+        part_file = (path.parent / pt.string("file")).resolve()
+        if not part_file.is_file():
+            raise pt.error("file", f"no part file at {part_file}")
+        placed = PlacedPart(
+            load_part(part_file),
+            tuple(pt.numbers("position_m", 3)),
+            math.radians(pt.number("yaw_deg", 0.0)),
+        )
+        pt.done()
+    cam = top.table("camera", required=False)
+    if cam is not None:
+        size = cam.numbers("size_px", 2)
+        if any(v < 16 or v != int(v) for v in size):
+            raise cam.error("size_px", f"expected two whole numbers of at least 16, got {size}")
+        fov = cam.number("fov_deg", positive=True)
+        if fov >= 170:
+            raise cam.error("fov_deg", "expected a field of view below 170 deg")
+        camera = CameraSettings(
+            tuple(cam.numbers("position_m", 3)),
+            tuple(cam.numbers("target_m", 3)),
+            tuple(cam.numbers("up", 3, [0.0, 1.0, 0.0])),
+            fov,
+            int(size[0]),
+            int(size[1]),
+        )
+        cam.done()
     top.done()
     return Scene(
         name=name,
@@ -222,6 +292,8 @@ def load_scene(path: Path) -> Scene:
         events=events,
         segments=segments,
         twin=twin,
+        part=placed,
+        camera=camera,
     )
 
 

@@ -1,0 +1,94 @@
+"""The part in the twin: its extruded mesh, seen by the scene's camera, carried by the
+conveyor's belt."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scenes import SCENES_DIR
+from twin.cell import Cell
+from twin.parts import load_part, part_mesh
+from twin.scene import load_scene
+from twin.tomlread import DataFileError
+
+PART = SCENES_DIR / "parts" / "bracket.toml"
+HEIGHT_M = 0.6  # the camera above the part's bottom
+FOV_DEG = 40.0
+SIZE = (640, 480)
+
+
+def _scene(tmp_path, scheme: str):
+    text = (SCENES_DIR / "paper_sim.toml").read_text()
+    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = text.replace('scheme = "rail"', f'scheme = "{scheme}"')
+    text += f"""
+[part]
+file = "{PART}"
+position_m = [-0.8, 0.8, 0.0]
+yaw_deg = 0.0
+
+[camera]
+position_m = [-0.8, 0.8, {HEIGHT_M}]
+target_m = [-0.8, 0.8, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_deg = {FOV_DEG}
+size_px = [{SIZE[0]}, {SIZE[1]}]
+"""
+    path = tmp_path / f"{scheme}.toml"
+    path.write_text(text)
+    return load_scene(path)
+
+
+def _part_pixels(img: np.ndarray) -> np.ndarray:
+    """Mask of the part's orange."""
+    r, g, b = (img[:, :, k].astype(int) for k in range(3))
+    return (r > 150) & (g > 60) & (g < 170) & (b < 80)
+
+
+def test_part_mesh_is_the_outline_extruded():
+    part = load_part(PART)
+    mesh = part_mesh(part)
+    assert mesh.is_watertight
+    assert mesh.volume == pytest.approx(part.polygon.area * part.thickness_m, rel=1e-9)
+    assert mesh.bounds[1][2] == pytest.approx(part.thickness_m)
+
+
+def test_camera_sees_the_part_at_its_size(tmp_path):
+    scene = _scene(tmp_path, "rail")
+    part = scene.part.part
+    with Cell(scene, scene.twin) as cell:
+        img = cell.render()
+    assert img.shape == (SIZE[1], SIZE[0], 3) and img.dtype == np.uint8
+    mask = _part_pixels(img)
+    # Pixels per metre on the part's top face, from the pinhole model.
+    px_per_m = (SIZE[1] / 2) / ((HEIGHT_M - part.thickness_m) * math.tan(math.radians(FOV_DEG / 2)))
+    expected = part.polygon.area * px_per_m**2
+    assert mask.sum() == pytest.approx(expected, rel=0.06)
+    # The hole shows the floor, not the part: its centre (-20, -20) mm in the part frame.
+    cy, cx = SIZE[1] / 2, SIZE[0] / 2
+    hole = (int(round(cy + 0.02 * px_per_m)), int(round(cx - 0.02 * px_per_m)))
+    assert not mask[hole] and mask[int(cy), int(cx)]
+
+
+def test_conveyor_carries_the_part(tmp_path):
+    scene = _scene(tmp_path, "conveyor")
+    part = scene.part.part
+    px_per_m = (SIZE[1] / 2) / ((HEIGHT_M - part.thickness_m) * math.tan(math.radians(FOV_DEG / 2)))
+    with Cell(scene, scene.twin) as cell:
+        cell.reset((0.0,) * 6, 0.0)
+        before = np.argwhere(_part_pixels(cell.render())).mean(axis=0)
+        cell.reset((0.0,) * 6, 0.1)  # the belt 0.1 m along +x
+        after = np.argwhere(_part_pixels(cell.render())).mean(axis=0)
+    assert after[1] - before[1] == pytest.approx(0.1 * px_per_m, rel=0.03)
+    assert abs(after[0] - before[0]) < 1.0
+
+
+def test_bad_part_file_names_the_key(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nthickness_m = 0.01\noutline_mm = [[0.0, 0.0], [1.0, 1.0]]\n')
+    with pytest.raises(DataFileError) as err:
+        load_part(bad)
+    assert err.value.key == "outline_mm"
