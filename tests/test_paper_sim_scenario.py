@@ -77,7 +77,8 @@ def test_held_events_fall_at_the_designed_points(scene):
         for e in res.events
         if e.kind == "joint_limit" and e.joint == 1 and e.time_s > at["4"]
     )
-    assert q1_wrap == pytest.approx(at["5"], abs=0.1)
+    # The wrist centre crosses x = 0 a few centimetres after the tool passes point 5.
+    assert q1_wrap == pytest.approx(at["5"], abs=0.2)
     assert at["6"] <= first[("boundary", None)] < at["7"]
 
 

@@ -123,7 +123,11 @@ def test_dynamic_run_command_writes_deviation_and_drive_data(tmp_path, capsys):
     assert summary["real_time_factor"] > 0
     assert summary["twin"]["controller"]
     held, system = summary["cases"]["held"], summary["cases"]["system"]
+    # The paper's result (SPEC section 7): with q7 held the arm fails (D1 >= 100 mm or
+    # the emergency stop); with the system, no event, path completed, D2 <= 0.65 mm.
     assert held["D_max_mm"] >= 100.0 or not held["completed"]
+    assert system["completed"] and system["events"] == []
+    assert system["D_max_mm"] <= 0.65
     assert system["D_rms_mm"] <= system["D_max_mm"]
     with (out / "system.csv").open() as f:
         header = next(csv.reader(f))

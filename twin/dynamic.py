@@ -11,7 +11,7 @@ from twin.scene import Scene
 
 __all__ = ["TwinPlant"]
 
-_Q7_VEL_FILTER_S = 0.08  # time constant of the low-pass on the q7 velocity feed-forward [s]
+_Q7_VEL_FILTER_S = 0.15  # time constant of the low-pass on the q7 velocity feed-forward [s]
 
 
 class TwinPlant:
