@@ -62,11 +62,15 @@ class TwinPlant:
         self._prev_qd_ref = qd_ref
         cell, drives = self.cell, self.cell.drives
         q, qd = self._q, self._qd
+        h_dt = dt / self.substeps
         for sub in range(self.substeps):
             if sub:
                 q, qd = cell.state()
-            # Revolute references taken the short way round from where the joint is.
-            target = [q[j] + wrap_pi(q_ref[j] - q[j]) for j in range(6)] + [q7_ref_m]
+            # Between control periods the references run on at their speeds; revolute
+            # ones are taken the short way round from where the joint is.
+            ahead = sub * h_dt
+            target = [q[j] + wrap_pi(q_ref[j] + qd_ref[j] * ahead - q[j]) for j in range(6)]
+            target.append(q7_ref_m + qd_ref[6] * ahead)
             M, h = cell.model(q, qd)
             drives.control(target, qd_ref, qdd_ref, q, qd, lambda acc, M=M: (M @ acc).tolist(), h)
             cell.step(q, qd, M, h)
