@@ -1,0 +1,116 @@
+"""Part contours from images the twin renders of parts of known geometry, with noise, blur
+and uneven light added: the extracted contour against the true outline, in millimetres."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from shapely.geometry import Point
+
+from scenes import SCENES_DIR
+from twin.cell import Cell
+from twin.scene import load_scene
+from vision import (
+    CalibrationError,
+    CameraModel,
+    NoPartError,
+    PartCutError,
+    VisionError,
+    find_part_contours,
+)
+
+SIZE = (1280, 960)
+HEIGHT_M = 0.5
+FOV_DEG = 38.0
+
+
+def _scene(tmp_path, part: str, position=(-0.8, 0.8), yaw_deg=17.0):
+    text = (SCENES_DIR / "paper_sim.toml").read_text()
+    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = text.replace('scheme = "rail"', 'scheme = "conveyor"')
+    text += f"""
+[part]
+file = "{SCENES_DIR / "parts" / part}.toml"
+position_m = [{position[0]}, {position[1]}, 0.0]
+yaw_deg = {yaw_deg}
+
+[camera]
+position_m = [-0.78, 0.81, {HEIGHT_M}]
+target_m = [-0.78, 0.81, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_deg = {FOV_DEG}
+size_px = [{SIZE[0]}, {SIZE[1]}]
+"""
+    path = tmp_path / f"{part}.toml"
+    path.write_text(text)
+    return load_scene(path)
+
+
+def _render(scene) -> np.ndarray:
+    with Cell(scene, scene.twin) as cell:
+        cell.reset((0.3, 0.5, -1.5, 0.0, 1.0, 0.0), 0.0)
+        return cell.render()[:, :, ::-1].copy()  # BGR, as OpenCV reads images
+
+
+def _spoil(bgr: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A light gradient (0.6 to 1.25 across, 1.1 to 0.9 down), blur and sensor noise."""
+    g = bgr.astype(np.float32)
+    h, w = g.shape[:2]
+    ramp = np.linspace(0.6, 1.25, w, dtype=np.float32)[None, :, None]
+    ramp = ramp * np.linspace(1.1, 0.9, h, dtype=np.float32)[:, None, None]
+    g = cv2.GaussianBlur(g * ramp, (0, 0), 1.2)
+    g += rng.normal(0.0, 6.0, g.shape).astype(np.float32)
+    return np.clip(g, 0, 255).astype(np.uint8)
+
+
+def _errors_mm(scene, contour_px: np.ndarray) -> np.ndarray:
+    placed = scene.part
+    cam = CameraModel.look_at(
+        scene.camera.position_m, scene.camera.target_m, scene.camera.up, FOV_DEG, SIZE
+    )
+    pts = cam.pixels_to_plane(contour_px, placed.part.thickness_m)
+    c, s = math.cos(-placed.yaw_rad), math.sin(-placed.yaw_rad)
+    d = pts[:, :2] - np.asarray(placed.position_m[:2])
+    local = np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]])
+    ring = placed.part.polygon.exterior
+    return np.array([ring.distance(Point(x, y)) for x, y in local]) * 1000.0
+
+
+@pytest.mark.parametrize("part", ["bracket", "lplate", "cam"])
+def test_contour_within_half_a_millimetre_on_spoiled_renders(tmp_path, part):
+    scene = _scene(tmp_path, part)
+    bgr = _spoil(_render(scene), np.random.default_rng(3))
+    for image in (bgr, 255 - bgr, cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)):  # either polarity
+        contours = find_part_contours(image)
+        assert len(contours) == 1 and contours[0].shape[1] == 2
+        err = _errors_mm(scene, contours[0])
+        assert err.mean() <= 0.5 and err.max() <= 1.5, (err.mean(), err.max())
+
+
+def test_several_parts_come_largest_first(tmp_path):
+    a = _render(_scene(tmp_path, "bracket", position=(-0.86, 0.81), yaw_deg=0.0))
+    b = _render(_scene(tmp_path, "lplate", position=(-0.68, 0.81), yaw_deg=0.0))
+    both = np.where(b.sum(axis=2, keepdims=True) > a.sum(axis=2, keepdims=True), b, a)
+    contours = find_part_contours(both)
+    assert len(contours) == 2
+    areas = [cv2.contourArea(c.astype(np.float32)) for c in contours]
+    assert areas[0] > areas[1]
+
+
+def test_clear_errors(tmp_path):
+    belt = np.full((480, 640, 3), 40, np.uint8)
+    with pytest.raises(NoPartError, match="no part in view"):
+        find_part_contours(belt)
+    cut = belt.copy()
+    cut[200:300, 600:640] = 220  # a part running off the right edge
+    with pytest.raises(PartCutError, match="border"):
+        find_part_contours(cut)
+    for not_image in ("image.png", np.zeros((4, 4)), np.zeros((10, 10, 2)), None):
+        with pytest.raises(VisionError):
+            find_part_contours(not_image)
+    cam = CameraModel.look_at((0, 0, 1), (0, 0, 0), (0, 1, 0), 40.0, (640, 480))
+    with pytest.raises(CalibrationError, match="640 x 480"):
+        cam.check_image(np.zeros((960, 1280, 3), np.uint8))
