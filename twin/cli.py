@@ -171,6 +171,60 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plan(args: argparse.Namespace) -> int:
+    """Camera images to tool paths: a path file and an overlay per image."""
+    import cv2
+
+    from twin.scene import load_scene
+    from vision.camera import CameraModel
+    from vision.plan import plan_image, write_overlay, write_path_file
+    from vision.toolpath import ToolPathSettings
+
+    scene = load_scene(Path(args.scene))
+    cam = scene.camera
+    if cam is None:
+        raise TwincellError(f"{scene.path}: the scene has no [camera]; plan needs one")
+    camera = CameraModel.look_at(
+        cam.position_m, cam.target_m, cam.up, cam.fov_deg, (cam.width_px, cam.height_px)
+    )
+    if args.z_mm is not None:
+        z_top = args.z_mm / 1000.0
+    elif scene.part is not None:
+        z_top = scene.part.position_m[2] + scene.part.part.thickness_m
+    else:
+        raise TwincellError(
+            f"{scene.path}: no [part] to take the top face's height from; give --z-mm"
+        )
+    settings = ToolPathSettings(
+        offset_m=args.offset_mm / 1000.0,
+        pieces=args.pieces,
+        tilt_deg=args.tilt_deg,
+        height_m=args.height_mm / 1000.0,
+        approach_m=args.approach_mm / 1000.0,
+    )
+    out = Path(args.output)
+    single = len(args.images) == 1 and out.suffix == ".json"
+    if not single:
+        out.mkdir(parents=True, exist_ok=True)
+    for name in args.images:
+        image = cv2.imread(name, cv2.IMREAD_COLOR)
+        if image is None:
+            raise TwincellError(f"{name}: not an image OpenCV can read")
+        contour_px, contour_m, segments = plan_image(image, camera, z_top, settings)
+        target = out if single else out / f"{Path(name).stem}.path.json"
+        source = {"image": str(name), "scene": str(scene.path)}
+        write_path_file(target, segments, contour_m, settings, source)
+        overlay = target.with_name(
+            target.name.replace(".path.json", "").replace(".json", "") + ".overlay.png"
+        )
+        write_overlay(overlay, image, camera, contour_px, segments)
+        n = len(segments[1].r) - 1
+        print(
+            f"{name}: contour of {len(contour_px)} points, {n} spline pieces -> {target}, {overlay}"
+        )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twincell",
@@ -209,6 +263,33 @@ def build_parser() -> argparse.ArgumentParser:
         "-o", "--output", metavar="DIR", help="run folder (default: a new one under runs/)"
     )
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "plan",
+        help="camera images of parts to tool paths",
+        description=(
+            "Find the largest part in each image, map its contour to metres with the "
+            "scene's camera, and write the tool path (a twincell-path/1 JSON file: the "
+            "approach, the closed contour as spline knots with the tool's a and b, the "
+            "return) and an overlay image with the contour and the path drawn on it."
+        ),
+    )
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="camera images (PNG, JPEG, ...)")
+    p.add_argument("--scene", required=True, help="scene with the [camera] (and [part]) used")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="PATH",
+        help="a .json file for one image, else a folder (IMAGE.path.json, IMAGE.overlay.png)",
+    )
+    p.add_argument("--offset-mm", type=float, default=0.0, help="tool from the edge, out + (0)")
+    p.add_argument("--pieces", type=int, default=39, help="spline pieces of the contour (39)")
+    p.add_argument("--tilt-deg", type=float, default=0.0, help="tool tilt across the path (0)")
+    p.add_argument("--height-mm", type=float, default=0.0, help="tool above the top face (0)")
+    p.add_argument("--approach-mm", type=float, default=50.0, help="approach height (50)")
+    p.add_argument("--z-mm", type=float, help="top face height (default: from the scene's part)")
+    p.set_defaults(func=_cmd_plan)
     return parser
 
 

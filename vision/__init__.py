@@ -11,8 +11,11 @@ from vision.contours import (
     find_part_contours,
     part_mask,
 )
+from vision.plan import PATH_FORMAT, load_path_file, plan_image, write_path_file
+from vision.toolpath import ToolPathSettings, tool_path
 
 __all__ = [
+    "PATH_FORMAT",
     "CalibrationError",
     "CameraModel",
     "ContourSettings",
@@ -22,4 +25,9 @@ __all__ = [
     "calibrate_chessboard",
     "find_part_contours",
     "part_mask",
+    "ToolPathSettings",
+    "load_path_file",
+    "plan_image",
+    "tool_path",
+    "write_path_file",
 ]

@@ -93,6 +93,15 @@ class CameraModel:
             raise CalibrationError("the part's plane is behind the camera")
         return self.p_cell_cam_m + t[:, None] * rays
 
+    def project(self, points_m: np.ndarray) -> np.ndarray:
+        """Cell-frame points (N, 3) [m] to image points (N, 2) [px]."""
+        pts = np.asarray(points_m, dtype=np.float64).reshape(-1, 3)
+        R_cam_cell = self.R_cell_cam.T
+        rvec, _ = cv2.Rodrigues(R_cam_cell)
+        tvec = -R_cam_cell @ self.p_cell_cam_m
+        px, _ = cv2.projectPoints(pts, rvec, tvec, self.K, self.dist)
+        return px.reshape(-1, 2)
+
     def to_dict(self) -> dict[str, object]:
         """For saving in a scene or calibration file."""
         return {

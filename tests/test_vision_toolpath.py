@@ -1,0 +1,118 @@
+"""Tool paths from contours, the path file, and the plan command on a twin render."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+from shapely.geometry import Point, Polygon
+
+from control.path import SplinePath
+from control.program_device import ProgramDevice
+from scenes import SCENES_DIR
+from twin.cell import Cell
+from twin.cli import main
+from twin.scene import load_scene
+from vision import VisionError
+from vision.plan import load_path_file
+from vision.toolpath import ToolPathSettings, tool_path
+
+SQUARE = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
+
+
+def test_offset_knots_lie_on_the_offset_curve_with_an_orthonormal_tool_frame():
+    st = ToolPathSettings(offset_m=0.005, pieces=39, tilt_deg=10.0, approach_m=0.05)
+    # a clockwise, densely sampled square: the path must still run counter-clockwise
+    dense = np.vstack([np.linspace(SQUARE[i], SQUARE[(i + 1) % 4], 50) for i in range(4)])
+    approach, contour, ret = tool_path(dense[::-1], 0.02, st)
+    r, a, b = contour.r[:-1], contour.a[:-1], contour.b[:-1]
+    assert len(r) == 39 and np.allclose(contour.r[-1], contour.r[0])
+    square = Polygon(SQUARE)
+    dist = np.array([square.exterior.distance(Point(x, y)) for x, y, _ in r])
+    assert np.allclose(dist, 0.005, atol=2e-4)  # simplification tolerance 0.1 mm
+    assert np.allclose(r[:, 2], 0.02)
+    assert np.allclose(np.linalg.norm(a, axis=1), 1) and np.allclose(np.linalg.norm(b, axis=1), 1)
+    assert np.allclose(np.einsum("ij,ij->i", a, b), 0, atol=1e-12)
+    assert np.allclose(a[:, 2], -math.cos(math.radians(10.0)))
+    ahead = np.roll(r, -1, axis=0) - r
+    assert np.all(np.einsum("ij,ij->i", ahead, b) > 0)  # b along the travel
+    x, y = r[:, 0] - 0.05, r[:, 1] - 0.05
+    assert np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0  # counter-clockwise
+    # the tool tip leans out of the part when tilted
+    assert (
+        all(square.contains(Point(*(p[:2] - 0.01 * q[:2]))) for p, q in zip(r, a, strict=True))
+        is False
+    )
+    assert np.allclose(approach.r[0], r[0] + [0, 0, 0.05]) and np.allclose(ret.r[-1], approach.r[0])
+
+
+def test_a_degenerate_contour_is_refused():
+    with pytest.raises(VisionError, match="no area"):
+        tool_path(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]]), 0.0)
+    with pytest.raises(VisionError, match="leaves no single contour"):
+        tool_path(SQUARE, 0.0, ToolPathSettings(offset_m=-0.06))
+
+
+def _scene_file(tmp_path):
+    text = (SCENES_DIR / "paper_sim.toml").read_text()
+    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = text.replace('scheme = "rail"', 'scheme = "conveyor"')
+    text += f"""
+[part]
+file = "{SCENES_DIR / "parts" / "cam"}.toml"
+position_m = [-0.8, 0.8, 0.0]
+yaw_deg = 30.0
+
+[camera]
+position_m = [-0.78, 0.81, 0.5]
+target_m = [-0.78, 0.81, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_deg = 38.0
+size_px = [1280, 960]
+"""
+    path = tmp_path / "plan.toml"
+    path.write_text(text)
+    return path
+
+
+def test_plan_command_writes_a_path_the_program_device_streams(tmp_path, capsys):
+    scene_path = _scene_file(tmp_path)
+    scene = load_scene(scene_path)
+    with Cell(scene, scene.twin) as cell:
+        cell.reset((0.3, 0.5, -1.5, 0.0, 1.0, 0.0), 0.0)
+        image = cell.render()[:, :, ::-1]
+    img_path = tmp_path / "view.png"
+    cv2.imwrite(str(img_path), image)
+    out = tmp_path / "cam.json"
+    argv = ["plan", str(img_path), "--scene", str(scene_path), "-o", str(out), "--offset-mm", "2"]
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    assert data["format"] == "twincell-path/1" and len(data["segments"]) == 3
+    assert (tmp_path / "cam.overlay.png").stat().st_size > 10_000
+    # The knots are 2 mm outside the true outline (the part frame: position, yaw).
+    segments = load_path_file(out)
+    knots = segments[1].r[:-1]
+    c, s = math.cos(-math.radians(30.0)), math.sin(-math.radians(30.0))
+    d = knots[:, :2] - [-0.8, 0.8]
+    local = np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]])
+    ring = scene.part.part.polygon.exterior
+    dist_mm = np.array([ring.distance(Point(x, y)) for x, y in local]) * 1000
+    assert np.all(np.abs(dist_mm - 2.0) < 1.0)
+    # The program device streams it to the end.
+    path = SplinePath()
+    for w in segments:
+        path.append(w)
+    path.finish()
+    pd = ProgramDevice(path, 0.05, 0.01, (0, -1, 1))
+    for _ in range(100_000):
+        if pd.step().done:
+            break
+    assert pd.s_m == pytest.approx(path.length_m)
+    # A file that is not an image is a clear error.
+    bad = tmp_path / "bad.png"
+    bad.write_text("not an image")
+    assert main(["plan", str(bad), "--scene", str(scene_path), "-o", str(tmp_path / "x.json")]) == 1
+    assert "not an image" in capsys.readouterr().err

@@ -1,0 +1,113 @@
+"""From camera images to path files: contour, tool path, an overlay for a person to check.
+
+The path file (JSON, ``format`` = ``twincell-path/1``) holds the frame it is in, its
+source, the settings, the contour and the segments (each a list of ``{label, r_m, a,
+b}``), ready to be appended to a program device's path.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from control.path import Waypoints
+from vision.camera import CameraModel
+from vision.contours import VisionError, find_part_contours
+from vision.toolpath import ToolPathSettings, tool_path
+
+__all__ = ["PATH_FORMAT", "load_path_file", "plan_image", "write_overlay", "write_path_file"]
+
+PATH_FORMAT = "twincell-path/1"
+
+
+def plan_image(
+    image: np.ndarray, camera: CameraModel, z_top_m: float, settings: ToolPathSettings
+) -> tuple[np.ndarray, np.ndarray, list[Waypoints]]:
+    """The largest part's contour in pixels and in metres, and its tool path."""
+    camera.check_image(image)
+    contour_px = find_part_contours(image)[0]
+    contour_m = camera.pixels_to_plane(contour_px, z_top_m)
+    return contour_px, contour_m, tool_path(contour_m, z_top_m, settings)
+
+
+def write_path_file(
+    path: Path,
+    segments: list[Waypoints],
+    contour_m: np.ndarray,
+    settings: ToolPathSettings,
+    source: dict[str, str],
+) -> None:
+    data = {
+        "format": PATH_FORMAT,
+        "frame": "cell: the arm's base frame at q7 = 0, metres",
+        "source": source,
+        "settings": asdict(settings),
+        "contour_m": np.round(contour_m, 7).tolist(),
+        "segments": [
+            {
+                "points": [
+                    {
+                        "label": w.label[i] if i < len(w.label) else "",
+                        "r_m": np.round(w.r[i], 7).tolist(),
+                        "a": np.round(w.a[i], 9).tolist(),
+                        "b": np.round(w.b[i], 9).tolist(),
+                    }
+                    for i in range(len(w.r))
+                ]
+            }
+            for w in segments
+        ],
+    }
+    Path(path).write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+
+
+def load_path_file(path: Path) -> list[Waypoints]:
+    """The segments of a path file, as :class:`control.path.Waypoints`."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as e:
+        raise VisionError(f"{path}: cannot read the path file ({e})") from e
+    if data.get("format") != PATH_FORMAT:
+        raise VisionError(f"{path}: expected format {PATH_FORMAT!r}, got {data.get('format')!r}")
+    out = []
+    for seg in data["segments"]:
+        pts = seg["points"]
+        out.append(
+            Waypoints(
+                np.array([p["r_m"] for p in pts]),
+                np.array([p["a"] for p in pts]),
+                np.array([p["b"] for p in pts]),
+                tuple(p["label"] for p in pts),
+            )
+        )
+    return out
+
+
+def write_overlay(
+    path: Path,
+    image: np.ndarray,
+    camera: CameraModel,
+    contour_px: np.ndarray,
+    segments: list[Waypoints],
+) -> None:
+    """The image with the detected contour (green) and the tool path (red, its knots
+    as dots, the start ringed) drawn on it."""
+    out = image.copy() if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    c = np.round(contour_px).astype(np.int32).reshape(-1, 1, 2)
+    cv2.polylines(out, [c], True, (0, 220, 0), 1, cv2.LINE_AA)
+    knots = segments[1].r
+    px = camera.project(knots)
+    cv2.polylines(out, [np.round(px).astype(np.int32).reshape(-1, 1, 2)], True, (0, 0, 255), 1)
+    for x, y in px:
+        cv2.circle(out, (round(x), round(y)), 2, (0, 0, 255), -1)
+    x0, y0 = px[0]
+    cv2.circle(out, (round(x0), round(y0)), 7, (0, 0, 255), 1)
+    cv2.putText(
+        out, "start", (round(x0) + 9, round(y0) - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 255), 1
+    )
+    if not cv2.imwrite(str(path), out):
+        raise VisionError(f"cannot write the overlay image {path}")

@@ -1,0 +1,108 @@
+"""A tool path along a part's contour: the tool's offset from the edge, a closed path of
+parametric cubic splines through evenly spaced knots (the paper's experiment used 39
+pieces), the tool's orientation along it, an approach from above and a return.
+
+Frames: the contour comes in the cell frame (metres, z up) on the part's top face; the
+path is in the same frame, ready for the program device (``control.path.Waypoints``).
+The tool vector a is the tool axis, pointing down at the part and tilted by
+``tilt_deg`` across the path (positive: its tip leans out of the part); b runs along the
+path's tangent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+
+from control.path import Waypoints
+from vision.contours import VisionError
+
+__all__ = ["ToolPathSettings", "tool_path"]
+
+
+@dataclass(frozen=True)
+class ToolPathSettings:
+    """How the tool follows the contour.
+
+    Attributes:
+        offset_m: Tool centre from the edge, outward positive [m].
+        pieces: Spline pieces of the closed contour.
+        tilt_deg: Tilt of the tool axis from the vertical, across the path [deg].
+        height_m: Tool centre above the part's top face [m].
+        approach_m: Height of the approach and return point above the start [m].
+        simplify_m: Tolerance of the contour's simplification before offsetting [m].
+    """
+
+    offset_m: float = 0.0
+    pieces: int = 39
+    tilt_deg: float = 0.0
+    height_m: float = 0.0
+    approach_m: float = 0.05
+    simplify_m: float = 1e-4
+
+
+def _closed_spline(ring: np.ndarray, pieces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Knots evenly spaced in arc length on a closed ring, and the unit tangents there of
+    the periodic cubic spline through them."""
+    seg = np.linalg.norm(np.diff(ring, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    total = s[-1]
+    u = np.linspace(0.0, total, pieces + 1)
+    knots = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
+    knots[-1] = knots[0]
+    spline = CubicSpline(u, knots, bc_type="periodic")
+    d = spline(u[:-1], 1)
+    return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def tool_path(
+    contour_m: np.ndarray, z_m: float, settings: ToolPathSettings | None = None
+) -> list[Waypoints]:
+    """The approach, the contour and the return, as three segments for the program device.
+
+    Args:
+        contour_m: The part's outer contour on its top face, (N, 2) or (N, 3), cell
+            frame [m].
+        z_m: Height of the part's top face [m].
+        settings: Offset, pieces, tilt, heights.
+
+    Raises:
+        VisionError: a contour too small or degenerate for a path, or an offset that
+            leaves nothing.
+    """
+    st = settings or ToolPathSettings()
+    pts = np.asarray(contour_m, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3) or len(pts) < 3:
+        raise VisionError(f"expected a contour of shape (N, 2) or (N, 3), got {pts.shape}")
+    if st.pieces < 4:
+        raise VisionError(f"expected at least 4 spline pieces, got {st.pieces}")
+    # Simplified first (a pixel contour has a point per pixel), then repaired where it
+    # touches itself.
+    poly = Polygon(pts[:, :2]).simplify(st.simplify_m, preserve_topology=False).buffer(0)
+    if poly.geom_type != "Polygon" or poly.area < 1e-8:
+        raise VisionError("the contour encloses no area; no tool path")
+    if st.offset_m:
+        poly = poly.buffer(st.offset_m, join_style="round", quad_segs=8)
+        if poly.is_empty or poly.geom_type != "Polygon":
+            raise VisionError(f"an offset of {st.offset_m * 1000:.1f} mm leaves no single contour")
+    ring = np.asarray(orient(poly, 1.0).exterior.coords)  # counter-clockwise from above
+    knots, tangents = _closed_spline(ring, st.pieces)
+    z = z_m + st.height_m
+    tilt = math.radians(st.tilt_deg)
+    outward = np.column_stack([tangents[:, 1], -tangents[:, 0], np.zeros(len(tangents))])
+    b = np.column_stack([tangents, np.zeros(len(tangents))])
+    a = np.tile([0.0, 0.0, -math.cos(tilt)], (len(b), 1)) + math.sin(tilt) * outward
+    r = np.column_stack([knots, np.full(len(knots), z)])
+    labels = tuple(f"c{i}" for i in range(len(knots)))
+    above = r[0] + [0.0, 0.0, st.approach_m]
+    approach = Waypoints(np.array([above, r[0]]), a[[0, 0]], b[[0, 0]], ("approach", "start"))
+    contour = Waypoints(
+        np.vstack([r, r[:1]]), np.vstack([a, a[:1]]), np.vstack([b, b[:1]]), labels + ("end",)
+    )
+    ret = Waypoints(np.array([r[0], above]), a[[0, 0]], b[[0, 0]], ("", "return"))
+    return [approach, contour, ret]
