@@ -176,7 +176,6 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     import cv2
 
     from twin.scene import load_scene
-    from vision.camera import CameraModel
     from vision.plan import plan_image, write_overlay, write_path_file
     from vision.toolpath import ToolPathSettings
 
@@ -184,9 +183,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     cam = scene.camera
     if cam is None:
         raise TwincellError(f"{scene.path}: the scene has no [camera]; plan needs one")
-    camera = CameraModel.look_at(
-        cam.position_m, cam.target_m, cam.up, cam.fov_deg, (cam.width_px, cam.height_px)
-    )
+    camera = cam.model()
     if args.z_mm is not None:
         z_top = args.z_mm / 1000.0
     elif scene.part is not None:
@@ -222,6 +219,34 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(
             f"{name}: contour of {len(contour_px)} points, {n} spline pieces -> {target}, {overlay}"
         )
+    return 0
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    """Chessboard views to a camera calibration file."""
+    import cv2
+
+    from vision.camera import calibrate_chessboard, write_calibration
+
+    try:
+        cols, rows = (int(v) for v in args.pattern.lower().split("x"))
+    except ValueError as e:
+        raise TwincellError(
+            f"--pattern: expected COLSxROWS inner corners, e.g. 9x6, got {args.pattern!r}"
+        ) from e
+    images = []
+    for name in args.images:
+        img = cv2.imread(name, cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise TwincellError(f"{name}: not an image OpenCV can read")
+        images.append(img)
+    K, dist, rms, used = calibrate_chessboard(images, (cols, rows), args.square_mm / 1000.0)
+    size = (images[0].shape[1], images[0].shape[0])
+    write_calibration(Path(args.output), K, dist, size, rms, used)
+    print(
+        f"calibrated on {used} of {len(images)} views: fx {K[0, 0]:.1f} fy {K[1, 1]:.1f} "
+        f"cx {K[0, 2]:.1f} cy {K[1, 2]:.1f} px, reprojection {rms:.3f} px -> {args.output}"
+    )
     return 0
 
 
@@ -290,6 +315,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--approach-mm", type=float, default=50.0, help="approach height (50)")
     p.add_argument("--z-mm", type=float, help="top face height (default: from the scene's part)")
     p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser(
+        "calibrate",
+        help="camera intrinsics from chessboard views",
+        description=(
+            "Calibrate a camera from views of a chessboard (OpenCV) and write the file a "
+            'scene\'s [camera] names with calibration = "FILE".'
+        ),
+    )
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="views of the board (3 or more)")
+    p.add_argument("--pattern", required=True, help="inner corners per row x column, e.g. 9x6")
+    p.add_argument("--square-mm", type=float, required=True, help="side of a square [mm]")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.toml", help="calibration file")
+    p.set_defaults(func=_cmd_calibrate)
     return parser
 
 

@@ -24,6 +24,7 @@ from twin.drives import DriveSettings
 from twin.parts import Part, load_part
 from twin.robot import RobotDescription, load_robot
 from twin.tomlread import Table, read_toml
+from vision.camera import CameraModel
 
 __all__ = [
     "CameraSettings",
@@ -64,6 +65,24 @@ class CameraSettings:
     fov_deg: float
     width_px: int
     height_px: int
+    K: tuple[tuple[float, ...], ...] | None = None
+    dist: tuple[float, ...] | None = None
+
+    def model(self) -> CameraModel:
+        """The camera model: calibrated intrinsics when the scene names a calibration
+        file (a real camera), else the ideal pinhole of the field of view (the twin's)."""
+        ideal = CameraModel.look_at(
+            self.position_m, self.target_m, self.up, self.fov_deg, (self.width_px, self.height_px)
+        )
+        if self.K is None:
+            return ideal
+        return CameraModel(
+            np.asarray(self.K, dtype=float),
+            np.asarray(self.dist, dtype=float),
+            ideal.size_px,
+            ideal.R_cell_cam,
+            ideal.p_cell_cam_m,
+        )
 
 
 @dataclass(frozen=True)
@@ -270,6 +289,9 @@ def load_scene(path: Path) -> Scene:
         fov = cam.number("fov_deg", positive=True)
         if fov >= 170:
             raise cam.error("fov_deg", "expected a field of view below 170 deg")
+        K = dist = None
+        if cam.raw("calibration", None) is not None:
+            K, dist = _load_calibration(cam, path.parent, (int(size[0]), int(size[1])))
         camera = CameraSettings(
             tuple(cam.numbers("position_m", 3)),
             tuple(cam.numbers("target_m", 3)),
@@ -277,6 +299,8 @@ def load_scene(path: Path) -> Scene:
             fov,
             int(size[0]),
             int(size[1]),
+            K,
+            dist,
         )
         cam.done()
     top.done()
@@ -295,6 +319,33 @@ def load_scene(path: Path) -> Scene:
         part=placed,
         camera=camera,
     )
+
+
+def _load_calibration(
+    cam: Table, folder: Path, size: tuple[int, int]
+) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
+    """K and distortion from the calibration file the scene's camera names."""
+    file = (folder / cam.string("calibration")).resolve()
+    if not file.is_file():
+        raise cam.error("calibration", f"no calibration file at {file}")
+    t = Table(file, read_toml(file))
+    K = t.raw("K", None)
+    if not (
+        isinstance(K, list) and len(K) == 3 and all(isinstance(r, list) and len(r) == 3 for r in K)
+    ):
+        raise t.error("K", "expected a 3 x 3 matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
+    dist = t.numbers("dist", 5)
+    calib_size = tuple(int(v) for v in t.numbers("size_px", 2))
+    t.number("rms_px", 0.0)
+    t.number("images", 0.0)
+    t.done()
+    if calib_size != size:
+        raise cam.error(
+            "calibration",
+            f"{file.name} is for {calib_size[0]} x {calib_size[1]} px images, the camera "
+            f"gives {size[0]} x {size[1]} px; calibrate in this camera mode",
+        )
+    return tuple(tuple(float(v) for v in row) for row in K), tuple(dist)
 
 
 def _load_twin(top: Table, dt_s: float) -> CellSettings | None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from vision.contours import VisionError
 
-__all__ = ["CalibrationError", "CameraModel", "calibrate_chessboard"]
+__all__ = ["CalibrationError", "CameraModel", "calibrate_chessboard", "write_calibration"]
 
 
 class CalibrationError(VisionError):
@@ -131,7 +131,7 @@ class CameraModel:
 
 def calibrate_chessboard(
     images: Sequence[np.ndarray], pattern: tuple[int, int], square_m: float
-) -> tuple[np.ndarray, np.ndarray, float]:
+) -> tuple[np.ndarray, np.ndarray, float, int]:
     """Intrinsics and distortion from chessboard views (OpenCV's calibrateCamera).
 
     Args:
@@ -140,7 +140,8 @@ def calibrate_chessboard(
         square_m: Side of a square [m].
 
     Returns:
-        K (3, 3), the distortion (5,), and the RMS reprojection error [px].
+        K (3, 3), the distortion (5,), the RMS reprojection error [px] and the number of
+        views the board was found in.
     """
     obj = np.zeros((pattern[0] * pattern[1], 3), np.float32)
     obj[:, :2] = np.mgrid[0 : pattern[0], 0 : pattern[1]].T.reshape(-1, 2) * square_m
@@ -164,4 +165,26 @@ def calibrate_chessboard(
             f"{len(obj_pts)} of {len(images)} images; at least 3 are needed"
         )
     rms, K, dist, _, _ = cv2.calibrateCamera(obj_pts, img_pts, size, None, None)
-    return K, dist.ravel()[:5], float(rms)
+    return K, dist.ravel()[:5], float(rms), len(obj_pts)
+
+
+def write_calibration(
+    path: Path,
+    K: np.ndarray,
+    dist: np.ndarray,
+    size_px: tuple[int, int],
+    rms_px: float,
+    images: int,
+) -> None:
+    """Save a calibration as the TOML file a scene's ``[camera] calibration`` names."""
+    rows = ", ".join("[" + ", ".join(f"{v:.9g}" for v in row) + "]" for row in np.asarray(K))
+    coeffs = ", ".join(f"{v:.9g}" for v in np.asarray(dist).ravel()[:5])
+    text = (
+        "# Camera calibration written by twincell calibrate (OpenCV calibrateCamera).\n"
+        f"size_px = [{int(size_px[0])}, {int(size_px[1])}]\n"
+        f"K = [{rows}]\n"
+        f"dist = [{coeffs}]  # k1 k2 p1 p2 k3\n"
+        f"rms_px = {rms_px:.6g}  # reprojection error\n"
+        f"images = {int(images)}\n"
+    )
+    Path(path).write_text(text, encoding="utf-8")
