@@ -75,6 +75,10 @@ class TwinPlant:
             drives.control(target, qd_ref, qdd_ref, q, qd, lambda acc, M=M: (M @ acc).tolist(), h)
             cell.step(q, qd, M, h)
 
+    def render(self) -> np.ndarray:
+        """The scene camera's image now, BGR (as OpenCV's)."""
+        return self.cell.render()[:, :, ::-1].copy()
+
     def tcp_base(self) -> np.ndarray:
         return self.cell.tcp_base(self._q[6])
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from control.configuration import choose_config
 from control.cycle import ControlCycle
+from control.errors import TwincellError
 from control.events import Event, EventDetector
 from control.path import PathSample, SplinePath
 from control.program_device import ProgramDevice
@@ -51,6 +52,7 @@ class CaseResult:
     dynamic: bool = False
     D_max_mm: float = 0.0
     D_sum_sq_mm2: float = 0.0
+    capture: object | None = None
 
     def summary(self) -> dict[str, object]:
         by_kind: dict[str, list[float]] = {}
@@ -72,6 +74,7 @@ class CaseResult:
             "dynamic": self.dynamic,
             "D_max_mm": round(self.D_max_mm, 6),
             "D_rms_mm": round(math.sqrt(self.D_sum_sq_mm2 / max(self.periods, 1)), 6),
+            "capture": self.capture.summary() if self.capture is not None else None,
         }
 
 
@@ -139,6 +142,12 @@ def run_case(
     total_length = _total_length(scene)
     last_arrival = pending[-1].arrive_s
     t_max = last_arrival + 1.5 * total_length / c.tool_speed_m_s + 10.0
+    capture = None
+    if scene.vision is not None:
+        from twin.capture import Capture
+
+        capture = Capture(scene)
+        t_max = max(t_max, capture.time_s + 10.0)
     result = CaseResult(case, path_length_m=total_length, dynamic=plant is not None)
     q7_meas = q7_ref = scene.q7_start_m
     axis = scene.axis
@@ -150,7 +159,7 @@ def run_case(
     if plant is not None:
         first = cycle.step(pd_first(scene), q7_meas, q7_ref)
         if first.q is None:
-            raise ValueError("the first point is out of reach")
+            raise TwincellError(f"{scene.path}: the first point is out of reach")
         plant.start(first.q, q7_meas)
         cycle = build_cycle(scene, config, hold_q7=(case == "held"))
     prev_q: tuple[float, ...] | None = None
@@ -162,8 +171,24 @@ def run_case(
             t = k * c.dt_s
             while pending and pending[0].arrive_s <= t + 1e-12:
                 path.append(pending.pop(0).waypoints)
+                if not pending and capture is None:
+                    path.finish()
+            if capture is not None and t >= capture.time_s - 1e-12:
+                shot = capture.take(
+                    _camera_image(scene, plant, prev_q, q7_meas),
+                    t,
+                    q7_meas,
+                    log.path.parent if log is not None else None,
+                    case,
+                )
+                for w in shot.segments:
+                    path.append(w)
                 if not pending:
                     path.finish()
+                result.capture = shot
+                total_length = result.path_length_m = path.length_m
+                t_max = max(t_max, t + 1.5 * total_length / c.tool_speed_m_s + 10.0)
+                capture = None
             pd_out = pd.step()
             if plant is not None:
                 q_act, q7_meas = plant.measure()
@@ -276,6 +301,23 @@ class Plant(Protocol):
 
     def currents(self) -> list[float]:
         """Drive currents q1..q7 [A]."""
+
+
+def _camera_image(
+    scene: Scene, plant: Plant | None, q: tuple[float, ...] | None, q7_m: float
+) -> np.ndarray:
+    """The camera's BGR image now: the plant's own when it has one, else a twin cell put
+    at the references (a kinematic run)."""
+    render = getattr(plant, "render", None)
+    if render is not None:
+        return render()
+    if scene.twin is None:
+        raise TwincellError(f"{scene.path}: the camera needs the twin's [drives] to render")
+    from twin.cell import Cell
+
+    with Cell(scene, scene.twin) as cell:
+        cell.reset(q if q is not None else (0.0,) * 6, q7_m)
+        return cell.render()[:, :, ::-1].copy()
 
 
 def pd_first(scene: Scene) -> PathSample:

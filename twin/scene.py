@@ -31,6 +31,7 @@ __all__ = [
     "CellSettings",
     "ControlSettings",
     "PlacedPart",
+    "VisionSettings",
     "Scene",
     "Segment",
     "load_scene",
@@ -51,6 +52,25 @@ class PlacedPart:
     part: Part
     position_m: tuple[float, float, float]
     yaw_rad: float
+
+
+@dataclass(frozen=True)
+class VisionSettings:
+    """The camera in the loop (``[vision]``): when the picture is taken and how the tool
+    follows the part's contour.
+
+    Attributes:
+        capture_s: When the image is taken [s]; the path it gives arrives then.
+        offset_m, pieces, tilt_deg, height_m, approach_m: See
+            :class:`vision.toolpath.ToolPathSettings`.
+    """
+
+    capture_s: float
+    offset_m: float = 0.0
+    pieces: int = 39
+    tilt_deg: float = 0.0
+    height_m: float = 0.0
+    approach_m: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -151,6 +171,7 @@ class Scene:
     twin: CellSettings | None = None
     part: PlacedPart | None = None
     camera: CameraSettings | None = None
+    vision: VisionSettings | None = None
 
 
 def _unit(t: Table, key: str, v: list[float]) -> np.ndarray:
@@ -303,6 +324,23 @@ def load_scene(path: Path) -> Scene:
             dist,
         )
         cam.done()
+    vision = None
+    vt = top.table("vision", required=False)
+    if vt is not None:
+        if placed is None or camera is None:
+            raise vt.error("", "a camera-made path needs the scene's [part] and [camera]")
+        pieces = vt.number("pieces", 39)
+        if pieces < 4 or pieces != int(pieces):
+            raise vt.error("pieces", f"expected a whole number of at least 4, got {pieces}")
+        vision = VisionSettings(
+            capture_s=vt.number("capture_s", 0.0),
+            offset_m=vt.number("offset_mm", 0.0) / 1000.0,
+            pieces=int(pieces),
+            tilt_deg=vt.number("tilt_deg", 0.0),
+            height_m=vt.number("height_mm", 0.0) / 1000.0,
+            approach_m=vt.number("approach_mm", 50.0) / 1000.0,
+        )
+        vt.done()
     top.done()
     return Scene(
         name=name,
@@ -318,6 +356,7 @@ def load_scene(path: Path) -> Scene:
         twin=twin,
         part=placed,
         camera=camera,
+        vision=vision,
     )
 
 

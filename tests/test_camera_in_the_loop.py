@@ -1,0 +1,84 @@
+"""The camera in the loop: the path of the part on the conveyor is not known until the
+camera takes its picture; the program device gets it then and the arm follows it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import Point
+
+from scenes import SCENES_DIR
+from twin.kinematic import run_case
+from twin.runlog import CaseLog
+from twin.scene import load_scene
+
+HOME = """
+[path]
+[[path.segment]]
+arrive_s = 0.0
+points = [
+  { label = "home", r_m = [0.40, 0.35, 0.35], a = [0.0, 0.0, -1.0], b = [1.0, 0.0, 0.0] },
+  { label = "wait", r_m = [0.25, 0.50, 0.25], a = [0.0, 0.0, -1.0], b = [1.0, 0.0, 0.0] },
+]
+"""
+
+
+def _scene(tmp_path, capture_s: float, q7_start_m: float = 0.0):
+    text = (SCENES_DIR / "paper_sim.toml").read_text()
+    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = text.replace('scheme = "rail"', 'scheme = "conveyor"')
+    # Contours are followed slowly (the paper's experiment: 25 mm/s).
+    text = text.replace("tool_speed_m_s = 0.5 ", "tool_speed_m_s = 0.05")
+    text = text.replace("q7_start_m = 0.0", f"q7_start_m = {q7_start_m}")
+    text = text[: text.index("[path]")] + HOME
+    text += f"""
+[part]
+file = "{SCENES_DIR / "parts" / "lplate"}.toml"
+position_m = [0.0, 0.75, 0.0]
+yaw_deg = 10.0
+
+[camera]
+position_m = [0.0, 0.75, 0.45]
+target_m = [0.0, 0.75, 0.0]
+up = [0.0, 1.0, 0.0]
+fov_deg = 40.0
+size_px = [1280, 960]
+
+[vision]
+capture_s = {capture_s}
+offset_mm = 2.0
+approach_mm = 40.0
+"""
+    path = tmp_path / "loop.toml"
+    path.write_text(text)
+    return load_scene(path)
+
+
+@pytest.mark.parametrize("q7_start_m", [0.0, 0.04])
+def test_path_arrives_with_the_picture_and_is_followed(tmp_path, q7_start_m):
+    """With the belt away from its zero when the picture is taken, the path still lands
+    on the part: it is carried into the part's frame (the path frame) by q7."""
+    scene = _scene(tmp_path, capture_s=5.0, q7_start_m=q7_start_m)
+    # q7 held: the conveyor stands still while the arm waits, so the part stays in view.
+    with CaseLog(tmp_path / "held.csv") as log:
+        res = run_case(scene, "held", (0, -1, 1), log=log)
+    shot = res.capture
+    assert shot is not None and shot.time_s == pytest.approx(5.0)
+    assert (tmp_path / "held_camera.png").is_file()
+    assert (tmp_path / "held_camera_overlay.png").is_file()
+    assert res.completed
+    # b along the tangent turns the tool a full turn about a over a closed contour, so q6
+    # passes its +-pi limit once; nothing else may happen.
+    assert {e.joint for e in res.events} <= {6}
+    # Before the picture the device had only the home move; it ran dry waiting.
+    assert res.dry_periods > 0
+    # What the tool followed: 2 mm outside the part's true outline.
+    rows = np.genfromtxt(tmp_path / "held.csv", delimiter=",", names=True)
+    contour = (rows["t_s"] > 5.0) & (np.abs(rows["z_m"] - 0.008) < 1e-6)
+    assert contour.sum() > 100
+    yaw = np.radians(10.0)
+    x, y = rows["x_m"][contour], rows["y_m"][contour] - 0.75
+    local = np.column_stack([np.cos(yaw) * x + np.sin(yaw) * y, -np.sin(yaw) * x + np.cos(yaw) * y])
+    ring = scene.part.part.polygon.exterior
+    dist_mm = np.array([ring.distance(Point(px, py)) for px, py in local]) * 1000
+    assert np.median(dist_mm) == pytest.approx(2.0, abs=0.5)

@@ -1,0 +1,93 @@
+"""The camera in the loop: at the scene's capture time the cell's camera takes an image of
+the part, the vision pipeline turns it into a tool path, and the program device gets
+that path then, not before (trajectories unknown in advance)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from control.errors import TwincellError
+from control.path import Waypoints
+from twin.scene import Scene
+from vision.plan import plan_image, write_overlay
+from vision.toolpath import ToolPathSettings
+
+__all__ = ["Capture", "CaptureResult"]
+
+
+@dataclass(frozen=True)
+class CaptureResult:
+    """What one capture gave.
+
+    Attributes:
+        time_s: When the image was taken [s].
+        q7_m: The axis position then [m].
+        contour_points: Points of the part's contour found.
+        segments: The tool path in the path frame, for the program device.
+        image: Where the image was saved (None when not saved).
+    """
+
+    time_s: float
+    q7_m: float
+    contour_points: int
+    segments: list[Waypoints]
+    image: Path | None
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "time_s": round(self.time_s, 6),
+            "q7_m": round(self.q7_m, 6),
+            "contour_points": self.contour_points,
+            "spline_pieces": len(self.segments[1].r) - 1,
+            "image": self.image.name if self.image else None,
+        }
+
+
+class Capture:
+    """Takes the scene's picture and plans its path.
+
+    Args:
+        scene: A scene with ``[vision]``, ``[camera]`` and ``[part]``.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        if scene.vision is None or scene.camera is None or scene.part is None:
+            raise TwincellError(
+                f"{scene.path}: a camera-made path needs [vision], [camera], [part]"
+            )
+        v = scene.vision
+        self.scene = scene
+        self.time_s = v.capture_s
+        self.settings = ToolPathSettings(
+            offset_m=v.offset_m,
+            pieces=v.pieces,
+            tilt_deg=v.tilt_deg,
+            height_m=v.height_m,
+            approach_m=v.approach_m,
+        )
+        self.camera = scene.camera.model()
+        self.z_top_m = scene.part.position_m[2] + scene.part.part.thickness_m
+
+    def take(
+        self, image: np.ndarray, t_s: float, q7_m: float, folder: Path | None, tag: str
+    ) -> CaptureResult:
+        """Plan the path from ``image`` (BGR) taken at ``t_s`` with the axis at ``q7_m``."""
+        contour_px, _, cell_segments = plan_image(image, self.camera, self.z_top_m, self.settings)
+        axis = self.scene.axis
+        R = np.asarray(axis.R_base_path)
+        shift = np.asarray(axis.p_base_path_m, dtype=float)
+        if axis.kind == "conveyor":  # the part has ridden q7 along the belt
+            shift = shift + q7_m * np.asarray(axis.direction)
+        segments = [Waypoints((w.r - shift) @ R, w.a @ R, w.b @ R, w.label) for w in cell_segments]
+        saved = None
+        if folder is not None:
+            saved = folder / f"{tag}_camera.png"
+            cv2.imwrite(str(saved), image)
+            write_overlay(
+                folder / f"{tag}_camera_overlay.png", image, self.camera, contour_px, cell_segments
+            )
+        return CaptureResult(t_s, q7_m, len(contour_px), segments, saved)
