@@ -64,16 +64,15 @@ class ContourSettings:
         light_blur_frac: Size of the blur that estimates the light, as a fraction of the
             image's larger side.
         denoise_px: Gaussian sigma of the denoising [px].
-        morph_px: Size of an opening and closing of the mask [px], 0 for none: the
-            denoising, the area test and the sub-pixel step already cover what they
-            would (specks, pinholes, ragged edges) at a third of the time.
+        morph_px: Size of the opening and closing of each part's mask [px] (specks,
+            pinholes and ragged edges), 0 for none.
     """
 
     min_area_px: float = 400.0
     min_solidity: float = 0.5
     light_blur_frac: float = 0.25
     denoise_px: float = 1.0
-    morph_px: int = 0
+    morph_px: int = 3
 
 
 def _grey(image: object) -> np.ndarray:
@@ -129,11 +128,25 @@ def part_mask(
         mask = cv2.bitwise_not(mask)
         flat = cv2.bitwise_not(flat)
         level = 255.0 - level
-    if s.morph_px > 1:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (s.morph_px, s.morph_px))
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, k)
     return mask, flat, level
+
+
+def _cleaned(mask: np.ndarray, bbox: tuple[int, int, int, int], px: int) -> np.ndarray | None:
+    """An opening and a closing of the mask around one part (its box and a margin: a
+    tenth of the cost of doing it on the whole image), and the part's outer contour
+    found again there, in image pixels."""
+    x, y, bw, bh = bbox
+    m = px + 2
+    h, w = mask.shape
+    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + bw + m, w), min(y + bh + m, h)
+    crop = mask[y0:y1, x0:x1]
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (px, px))
+    crop = cv2.morphologyEx(cv2.morphologyEx(crop, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
+    found, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not found:
+        return None
+    best = max(found, key=cv2.contourArea)
+    return best[:, 0, :] + (x0, y0)
 
 
 def _refine(contour: np.ndarray, flat: np.ndarray, level: float) -> np.ndarray:
@@ -206,7 +219,12 @@ def find_part_contours(
         x, y, bw, bh = cv2.boundingRect(c)
         if x <= 0 or y <= 0 or x + bw >= w or y + bh >= h:
             raise PartCutError((x, y, bw, bh))
-        parts.append((area, c[:, 0, :]))
+        pts = c[:, 0, :]
+        if s.morph_px > 1:
+            pts = _cleaned(mask, (x, y, bw, bh), s.morph_px)
+            if pts is None:
+                continue
+        parts.append((area, pts))
     if not parts:
         raise NoPartError(
             "no part in view: nothing differs from the belt by more than noise "
