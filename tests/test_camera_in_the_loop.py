@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from scenes import SCENES_DIR
 from twin.kinematic import run_case
 from twin.runlog import CaseLog
 from twin.scene import load_scene
+
+from .cellscenes import part_scene_text, write_scene
 
 HOME = """
 [path]
@@ -24,34 +25,27 @@ points = [
 
 
 def _scene(tmp_path, capture_s: float, q7_start_m: float = 0.0):
-    text = (SCENES_DIR / "paper_sim.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
-    text = text.replace('scheme = "rail"', 'scheme = "conveyor"')
-    # Contours are followed slowly (the paper's experiment: 25 mm/s).
-    text = text.replace("tool_speed_m_s = 0.5 ", "tool_speed_m_s = 0.05")
-    text = text.replace("q7_start_m = 0.0", f"q7_start_m = {q7_start_m}")
-    text = text[: text.index("[path]")] + HOME
+    text = part_scene_text(
+        "lplate",
+        position=(0.0, 0.75, 0.0),
+        yaw_deg=10.0,
+        camera_at=(0.0, 0.75),
+        camera_height_m=0.45,
+        size_px=(1280, 960),
+        path=HOME,
+        # Contours are followed slowly (the paper's experiment: 25 mm/s).
+        replace={
+            "tool_speed_m_s = 0.5 ": "tool_speed_m_s = 0.05",
+            "q7_start_m = 0.0": f"q7_start_m = {q7_start_m}",
+        },
+    )
     text += f"""
-[part]
-file = "{SCENES_DIR / "parts" / "lplate"}.toml"
-position_m = [0.0, 0.75, 0.0]
-yaw_deg = 10.0
-
-[camera]
-position_m = [0.0, 0.75, 0.45]
-target_m = [0.0, 0.75, 0.0]
-up = [0.0, 1.0, 0.0]
-fov_deg = 40.0
-size_px = [1280, 960]
-
 [vision]
 capture_s = {capture_s}
 offset_mm = 2.0
 approach_mm = 40.0
 """
-    path = tmp_path / "loop.toml"
-    path.write_text(text)
-    return load_scene(path)
+    return load_scene(write_scene(tmp_path, "loop", text))
 
 
 @pytest.mark.parametrize("q7_start_m", [0.0, 0.04])

@@ -14,6 +14,8 @@ from twin.parts import load_part, part_mesh
 from twin.scene import load_scene
 from twin.tomlread import DataFileError
 
+from .cellscenes import part_scene_text, write_scene
+
 PART = SCENES_DIR / "parts" / "bracket.toml"
 HEIGHT_M = 0.6  # the camera above the part's bottom
 FOV_DEG = 40.0
@@ -21,25 +23,10 @@ SIZE = (640, 480)
 
 
 def _scene(tmp_path, scheme: str):
-    text = (SCENES_DIR / "paper_sim.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
-    text = text.replace('scheme = "rail"', f'scheme = "{scheme}"')
-    text += f"""
-[part]
-file = "{PART}"
-position_m = [-0.8, 0.8, 0.0]
-yaw_deg = 0.0
-
-[camera]
-position_m = [-0.8, 0.8, {HEIGHT_M}]
-target_m = [-0.8, 0.8, 0.0]
-up = [0.0, 1.0, 0.0]
-fov_deg = {FOV_DEG}
-size_px = [{SIZE[0]}, {SIZE[1]}]
-"""
-    path = tmp_path / f"{scheme}.toml"
-    path.write_text(text)
-    return load_scene(path)
+    text = part_scene_text(
+        "bracket", scheme=scheme, camera_height_m=HEIGHT_M, fov_deg=FOV_DEG, size_px=SIZE
+    )
+    return load_scene(write_scene(tmp_path, scheme, text))
 
 
 def _part_pixels(img: np.ndarray) -> np.ndarray:

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from scenes import SCENES_DIR
 from twin.cell import Cell
 from twin.scene import load_scene
 from vision import (
@@ -22,31 +21,24 @@ from vision import (
     find_part_contours,
 )
 
+from .cellscenes import part_scene_text, write_scene
+
 SIZE = (1280, 960)
 HEIGHT_M = 0.5
 FOV_DEG = 38.0
 
 
 def _scene(tmp_path, part: str, position=(-0.8, 0.8), yaw_deg=17.0):
-    text = (SCENES_DIR / "paper_sim.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
-    text = text.replace('scheme = "rail"', 'scheme = "conveyor"')
-    text += f"""
-[part]
-file = "{SCENES_DIR / "parts" / part}.toml"
-position_m = [{position[0]}, {position[1]}, 0.0]
-yaw_deg = {yaw_deg}
-
-[camera]
-position_m = [-0.78, 0.81, {HEIGHT_M}]
-target_m = [-0.78, 0.81, 0.0]
-up = [0.0, 1.0, 0.0]
-fov_deg = {FOV_DEG}
-size_px = [{SIZE[0]}, {SIZE[1]}]
-"""
-    path = tmp_path / f"{part}.toml"
-    path.write_text(text)
-    return load_scene(path)
+    text = part_scene_text(
+        part,
+        position=(position[0], position[1], 0.0),
+        yaw_deg=yaw_deg,
+        camera_at=(-0.78, 0.81),
+        camera_height_m=HEIGHT_M,
+        fov_deg=FOV_DEG,
+        size_px=SIZE,
+    )
+    return load_scene(write_scene(tmp_path, part, text))
 
 
 def _render(scene) -> np.ndarray:

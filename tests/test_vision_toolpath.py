@@ -12,13 +12,14 @@ from shapely.geometry import Point, Polygon
 
 from control.path import SplinePath
 from control.program_device import ProgramDevice
-from scenes import SCENES_DIR
 from twin.cell import Cell
 from twin.cli import main
 from twin.scene import load_scene
 from vision import VisionError
 from vision.plan import load_path_file
 from vision.toolpath import ToolPathSettings, tool_path
+
+from .cellscenes import part_scene_text, write_scene
 
 SQUARE = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
 
@@ -57,25 +58,15 @@ def test_a_degenerate_contour_is_refused():
 
 
 def _scene_file(tmp_path):
-    text = (SCENES_DIR / "paper_sim.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
-    text = text.replace('scheme = "rail"', 'scheme = "conveyor"')
-    text += f"""
-[part]
-file = "{SCENES_DIR / "parts" / "cam"}.toml"
-position_m = [-0.8, 0.8, 0.0]
-yaw_deg = 30.0
-
-[camera]
-position_m = [-0.78, 0.81, 0.5]
-target_m = [-0.78, 0.81, 0.0]
-up = [0.0, 1.0, 0.0]
-fov_deg = 38.0
-size_px = [1280, 960]
-"""
-    path = tmp_path / "plan.toml"
-    path.write_text(text)
-    return path
+    text = part_scene_text(
+        "cam",
+        yaw_deg=30.0,
+        camera_at=(-0.78, 0.81),
+        camera_height_m=0.5,
+        fov_deg=38.0,
+        size_px=(1280, 960),
+    )
+    return write_scene(tmp_path, "plan", text)
 
 
 def test_plan_command_writes_a_path_the_program_device_streams(tmp_path, capsys):
