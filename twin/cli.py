@@ -167,7 +167,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     summary["finished"] = True
     summary["figures"] = [p.name for p in figures]
     write_json(folder / "summary.json", summary)
+    from twin.report import inspect_run
+
     print(f"summary: {folder / 'summary.json'}")
+    print(f"report: {inspect_run(folder)}")
+    return 0
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    """The contour-tracking report of a run folder."""
+    from twin.report import inspect_run
+
+    print(f"report: {inspect_run(Path(args.folder))}")
     return 0
 
 
@@ -315,6 +326,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--approach-mm", type=float, default=50.0, help="approach height (50)")
     p.add_argument("--z-mm", type=float, help="top face height (default: from the scene's part)")
     p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser(
+        "inspect",
+        help="the contour-tracking report of a run folder",
+        description=(
+            "Make report.html in a run folder: the tool path coloured by its deviation D, "
+            "D along the arc length for both cases, the joints with their limits, and the "
+            "run's other figures, embedded in one page (PNG copies beside it). Works on "
+            "an interrupted run with what was logged."
+        ),
+    )
+    p.add_argument("folder", metavar="RUN_FOLDER", help="a folder twincell run wrote")
+    p.set_defaults(func=_cmd_inspect)
 
     p = sub.add_parser(
         "calibrate",

@@ -1,0 +1,211 @@
+"""The contour-tracking report of a run folder: one self-contained HTML page (figures
+embedded) and the figures as PNG, made from the folder's CSV files, so it works on an
+interrupted run too (with what was logged up to the stop)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from control.errors import TwincellError  # noqa: E402
+from twin.plots import _events, _read_csv  # noqa: E402
+
+__all__ = ["inspect_run"]
+
+_CASES = ("held", "system")
+
+
+def _limits(summary: dict) -> tuple[list[float], list[float]] | None:
+    """q1..q6 limits [rad], from the run's scene file when it is still there."""
+    from twin.scene import load_scene
+
+    try:
+        scene = load_scene(Path(summary["scene"]))
+    except (KeyError, OSError, TwincellError):
+        return None
+    return list(scene.limits.lower[:6]), list(scene.limits.upper[:6])
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _path_figure(folder: Path, data: dict) -> Path | None:
+    """Reference path and actual tool path in the path frame, the deviation coloured."""
+    cases = [c for c in _CASES if data[c] and np.isfinite(data[c].get("D_mm", [np.nan])).any()]
+    if not cases:
+        return None
+    fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 5.5), squeeze=False)
+    for ax, case in zip(axes[0], cases, strict=True):
+        cols = data[case]
+        ax.plot(cols["x_m"] * 1000, cols["y_m"] * 1000, color="0.6", lw=1.0, label="reference")
+        D = np.nan_to_num(cols["D_mm"], nan=0.0)
+        top = max(float(np.percentile(D, 99)), 0.05)
+        sc = ax.scatter(
+            cols["x_act_m"] * 1000,
+            cols["y_act_m"] * 1000,
+            c=np.clip(D, 0, top),
+            s=2,
+            cmap="viridis",
+            vmin=0.0,
+            vmax=top,
+            label="actual TCP",
+        )
+        fig.colorbar(sc, ax=ax, label="D [mm] (clipped at its 99th percentile)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x [mm] (path frame)")
+        ax.set_ylabel("y [mm]")
+        ax.set_title(f"{case}: tool path coloured by its deviation")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    return _save(fig, folder / "report_path.png")
+
+
+def _deviation_figure(folder: Path, data: dict, events: dict) -> Path | None:
+    cases = [c for c in _CASES if data[c] and np.isfinite(data[c].get("D_mm", [np.nan])).any()]
+    if not cases:
+        return None
+    fig, axes = plt.subplots(len(cases), 1, figsize=(10, 3.2 * len(cases)), squeeze=False)
+    for ax, case in zip(axes[:, 0], cases, strict=True):
+        cols = data[case]
+        ax.plot(cols["s_m"] * 1000, cols["D_mm"], lw=1.0)
+        ax.set_yscale("symlog", linthresh=0.1)
+        ax.set_xlabel("arc length along the path [mm]")
+        ax.set_ylabel("D [mm]")
+        ax.set_title(f"{case}: deviation along the path")
+        ax.grid(alpha=0.3, which="both")
+        # events at their arc length
+        t, s = cols["t_s"], cols["s_m"]
+        for e in events.get(case, []):
+            if e["kind"] != "jump":
+                ax.axvline(
+                    float(np.interp(e["time_s"], t, s)) * 1000, color="tab:red", lw=0.6, ls="--"
+                )
+    return _save(fig, folder / "report_deviation.png")
+
+
+def _joints_figure(folder: Path, data: dict, events: dict, limits) -> Path | None:
+    cols = data["system"] or data["held"]
+    if not cols:
+        return None
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for i, ax in enumerate(axes.flat, start=1):
+        for case, style in (("held", ":"), ("system", "-")):
+            c = data[case]
+            if c:
+                ax.plot(c["t_s"], np.degrees(c[f"q{i}_rad"]), ls=style, lw=1.0, label=case)
+        if limits is not None:
+            for v in (limits[0][i - 1], limits[1][i - 1]):
+                ax.axhline(np.degrees(v), color="tab:red", lw=0.8)
+        ax.set_ylabel(f"q{i} [deg]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    axes[0, 0].set_title("Joint references and their limits (red)")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    return _save(fig, folder / "report_joints.png")
+
+
+def _embed(path: Path) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(path.name)}">'
+
+
+def inspect_run(folder: Path) -> Path:
+    """Write ``report.html`` (and its figures as PNG) into the run folder; returns its path.
+
+    Raises:
+        TwincellError: the folder is not a run folder.
+    """
+    folder = Path(folder)
+    summary_path = folder / "summary.json"
+    if not summary_path.is_file():
+        raise TwincellError(f"{folder}: not a run folder (no summary.json)")
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    data = {
+        c: (_read_csv(folder / f"{c}.csv") if (folder / f"{c}.csv").is_file() else {})
+        for c in _CASES
+    }
+    events = _events(folder)
+    limits = _limits(summary)
+    figures = [
+        f
+        for f in (
+            _path_figure(folder, data),
+            _deviation_figure(folder, data, events),
+            _joints_figure(folder, data, events, limits),
+        )
+        if f is not None
+    ]
+    existing = [folder / n for n in summary.get("figures", []) if (folder / n).is_file()]
+    camera = sorted(folder.glob("*_camera_overlay.png"))
+    rows = []
+    for case in _CASES:
+        c = summary.get("cases", {}).get(case)
+        if c is None:
+            rows.append(
+                f"<tr><td>{case}</td><td colspan=6>not run (interrupted before it)</td></tr>"
+            )
+            continue
+        kinds = (
+            ", ".join(f"{k} x{len(v)}" for k, v in c.get("events_by_kind", {}).items()) or "none"
+        )
+        end = "completed" if c.get("completed") else f"stopped at {c.get('stopped_at_s')} s"
+        rows.append(
+            "<tr>"
+            + "".join(
+                f"<td>{html.escape(str(v))}</td>"
+                for v in (
+                    case,
+                    end,
+                    c.get("D_max_mm", ""),
+                    c.get("D_rms_mm", ""),
+                    c.get("q7_range_m", ""),
+                    kinds,
+                )
+            )
+            + "</tr>"
+        )
+    state = (
+        "finished" if summary.get("finished") else "interrupted: the report shows what was logged"
+    )
+    twin = summary.get("twin", {})
+    name = html.escape(str(summary.get("scene_name", "")))
+    scene_file = html.escape(str(summary.get("scene", "")))
+    mode = html.escape(str(summary.get("mode", "")))
+    controller = html.escape(str(twin.get("controller", "none (kinematic run)")))
+    header = "".join(
+        f"<th>{h}</th>"
+        for h in ("case", "end", "D max [mm]", "D rms [mm]", "q7 range [m]", "events")
+    )
+    page = f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>twincell report: {name}</title>
+<style>body {{ font-family: sans-serif; max-width: 1150px; margin: 2em auto; }}
+table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: 4px 8px; }}
+img {{ max-width: 100%; margin: 1em 0; }}</style></head><body>
+<h1>Contour tracking: {name}</h1>
+<p>Scene <code>{scene_file}</code>, mode {mode},
+K = {summary.get("config")}, thresholds {summary.get("thresholds")}, v7 {summary.get("v7_m_s")} m/s,
+deadband {summary.get("deadband")}; run {html.escape(state)}.</p>
+<p>Controller: {controller};
+supply {twin.get("supply_V", "-")} V; real-time factor {summary.get("real_time_factor", "-")}.</p>
+<table><tr>{header}</tr>
+{"".join(rows)}</table>
+{"".join(_embed(p) for p in camera)}
+{"".join(_embed(p) for p in figures + existing)}
+</body></html>
+"""
+    out = folder / "report.html"
+    out.write_text(page, encoding="utf-8")
+    return out
