@@ -1,0 +1,165 @@
+"""An emulator of the CR750-D in real-time external control: a UDP server that answers
+MXT packets as the controller does, with faults tests can switch on.
+
+What it models: the start / move / end sequence; joint targets checked against the
+controller's joint ranges and against what a joint can move in one period (an alarm
+stops it: it answers no more, as the real controller drops out of the mode); a servo lag
+(first order) between the commanded and the feedback joints; the packet counter. The
+reply carries the request's ``ccount`` back, so the client can match replies to requests
+(our convention, documented with the client).
+
+Faults: every n-th reply lost, replies late by a delay, a joint stuck where it is, an
+offset on a joint's feedback (a bad calibration).
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from hardware.mxt import (
+    CMD_END,
+    CMD_MOVE,
+    CMD_NONE,
+    TYPE_JOINT,
+    MxtPacket,
+    PacketError,
+    joints_to_dat,
+)
+
+__all__ = ["EmulatorFaults", "MelfaEmulator"]
+
+
+@dataclass
+class EmulatorFaults:
+    """Faults to inject (change them while it runs).
+
+    Attributes:
+        drop_every: Lose every n-th reply (0: none).
+        late_s: Delay every reply by this [s].
+        stuck_joint: Index 0..5 of a joint whose feedback no longer moves (None: none).
+        offset_rad: Offsets added to the feedback joints [rad].
+    """
+
+    drop_every: int = 0
+    late_s: float = 0.0
+    stuck_joint: int | None = None
+    offset_rad: list[float] = field(default_factory=lambda: [0.0] * 6)
+
+
+class MelfaEmulator:
+    """The controller on 127.0.0.1 (a background thread); use as a context manager.
+
+    Args:
+        J_start_rad: Joint positions at power-up [rad].
+        J_min_rad, J_max_rad: The controller's joint ranges [rad].
+        qd_max_rad_s: Joint speeds [rad/s]; a target further than speed x period from
+            the last one is an alarm.
+        period_s: The controller's period [s] (7.1 ms on the CR750).
+        lag_s: Time constant of the servo lag [s].
+        port: UDP port (0: any free one; see :attr:`address`).
+    """
+
+    def __init__(
+        self,
+        J_start_rad: Sequence[float],
+        J_min_rad: Sequence[float],
+        J_max_rad: Sequence[float],
+        qd_max_rad_s: Sequence[float],
+        period_s: float = 0.0071,
+        lag_s: float = 0.01,
+        port: int = 0,
+    ) -> None:
+        self.J = list(J_start_rad)
+        self.J_cmd = list(J_start_rad)
+        self.J_min, self.J_max = list(J_min_rad), list(J_max_rad)
+        self.step_max = [v * period_s * 1.05 for v in qd_max_rad_s]
+        self.period_s = period_s
+        self._blend = 1.0 - math.exp(-period_s / lag_s) if lag_s > 0 else 1.0
+        self.faults = EmulatorFaults()
+        self.alarm: str | None = None
+        self.active = False
+        self.received = self.replied = self.dropped = self.garbage = 0
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(("127.0.0.1", port))
+        self._sock.settimeout(0.05)
+        self.address = self._sock.getsockname()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name="melfa-emulator", daemon=True)
+
+    def __enter__(self) -> MelfaEmulator:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
+        self._sock.close()
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, peer = self._sock.recvfrom(2048)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            self.received += 1
+            try:
+                packet = MxtPacket.decode(data)
+            except PacketError:
+                self.garbage += 1
+                continue
+            reply = self._handle(packet)
+            if reply is None:
+                continue
+            f = self.faults
+            if f.drop_every and self.received % f.drop_every == 0:
+                self.dropped += 1
+                continue
+            if f.late_s > 0:
+                time.sleep(f.late_s)
+            try:
+                self._sock.sendto(reply.encode(), peer)
+                self.replied += 1
+            except OSError:
+                return
+
+    def _handle(self, p: MxtPacket) -> MxtPacket | None:
+        if self.alarm is not None:
+            return None  # an alarm ends real-time control: nothing answers any more
+        if p.command == CMD_MOVE and p.send_type == TYPE_JOINT:
+            target = list(p.joints()[:6])
+            for j in range(6):
+                if not self.J_min[j] <= target[j] <= self.J_max[j]:
+                    self.alarm = f"J{j + 1} target {target[j]:+.4f} rad outside its range"
+                    return None
+                if abs(target[j] - self.J_cmd[j]) > self.step_max[j]:
+                    self.alarm = f"J{j + 1} target jumps {target[j] - self.J_cmd[j]:+.4f} rad"
+                    return None
+            self.J_cmd = target
+            self.active = True
+        elif p.command == CMD_END:
+            self.active = False
+        elif p.command != CMD_NONE:
+            return None
+        stuck = self.faults.stuck_joint
+        for j in range(6):
+            if j != stuck:
+                self.J[j] += (self.J_cmd[j] - self.J[j]) * self._blend
+        fb = [v + o for v, o in zip(self.J, self.faults.offset_rad, strict=True)]
+        return MxtPacket(
+            command=p.command,
+            send_type=p.recv_type,
+            recv_type=p.recv_type,
+            dat=joints_to_dat(fb),
+            ccount=p.ccount,
+        )

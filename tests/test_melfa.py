@@ -1,0 +1,144 @@
+"""The MXT packet, the PC-side link and the controller emulator, over real UDP on
+127.0.0.1 (every loop bounded)."""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hardware.melfa import LinkLostError, MelfaLink
+from hardware.melfa_emulator import MelfaEmulator
+from hardware.mxt import (
+    CMD_MOVE,
+    PACKET_SIZE,
+    TYPE_FB_JOINT,
+    TYPE_JOINT,
+    MxtPacket,
+    PacketError,
+    joints_to_dat,
+)
+
+J0 = [0.1, 0.2, 1.0, 0.0, 0.5, 0.0]
+J_MIN = [math.radians(v) for v in (-240, -120, 0, -200, -120, -360)]
+J_MAX = [math.radians(v) for v in (240, 120, 160, 200, 120, 360)]
+SPEEDS = [math.radians(v) for v in (300, 150, 300, 450, 450, 720)]  # RV-2FR, SPEC 8
+
+
+def _emulator(**kw) -> MelfaEmulator:
+    return MelfaEmulator(J0, J_MIN, J_MAX, SPEEDS, **kw)
+
+
+def test_packet_layout_is_the_controllers():
+    p = MxtPacket(
+        command=CMD_MOVE,
+        send_type=TYPE_JOINT,
+        recv_type=TYPE_FB_JOINT,
+        tcount=0x0102,
+        ccount=0x11223344,
+        dat=joints_to_dat([1.5, -2.0]),
+        slots=((8, 0, bytes(40)), (0, 0, bytes(40)), (11, 7, bytes(range(40)))),
+    )
+    raw = p.encode()
+    assert len(raw) == PACKET_SIZE == 196
+    assert raw[0:2] == b"\x01\x00" and raw[2:4] == b"\x02\x00" and raw[4:6] == b"\x08\x00"
+    assert struct.unpack_from("<2f", raw, 8) == (1.5, -2.0)
+    assert raw[58:60] == b"\x02\x01" and raw[60:64] == b"\x44\x33\x22\x11"
+    assert raw[64:66] == b"\x08\x00" and raw[152:154] == b"\x0b\x00" and raw[154:156] == b"\x07\x00"
+    assert raw[156:196] == bytes(range(40))
+    assert MxtPacket.decode(raw) == p
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.sampled_from([0, 1, 255]),
+    st.integers(0, 11),
+    st.integers(0, 11),
+    st.lists(st.floats(-10, 10, width=32), min_size=8, max_size=8),
+    st.integers(0, 2**32 - 1),
+)
+def test_packets_round_trip(cmd, send_type, recv_type, joints, ccount):
+    p = MxtPacket(cmd, send_type, recv_type, dat=joints_to_dat(joints), ccount=ccount)
+    q = MxtPacket.decode(p.encode())
+    assert q == p and list(q.joints()) == joints
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.binary(min_size=0, max_size=400))
+def test_garbage_never_crashes_the_decoder(data):
+    """Any bytes: a PacketError, or a packet that encodes back to exactly those bytes."""
+    try:
+        packet = MxtPacket.decode(data)
+    except PacketError:
+        return
+    assert packet.encode() == data
+
+
+def test_link_follows_the_emulator_and_counts_lost_packets():
+    with _emulator() as emu, MelfaLink(*emu.address) as link:
+        assert link.start() == pytest.approx(J0, abs=1e-6)
+        for k in range(150):
+            fb = link.move([J0[0] + 0.001 * k, *J0[1:]])
+        assert fb[0] == pytest.approx(J0[0] + 0.149, abs=0.005)  # the servo lags a little
+        assert link.stats.lost == 0 and link.stats.received == 151
+        emu.faults.drop_every = 4
+        for _ in range(40):
+            link.move(fb)
+        assert link.stats.lost == 10
+        # Garbage sent to the emulator does not stop it.
+        emu.faults.drop_every = 0
+        link._sock.sendto(b"\x00" * 17, emu.address)
+        assert link.move(fb) is not None
+        assert emu.garbage == 1
+
+
+def test_late_replies_are_counted_and_skipped():
+    with _emulator() as emu, MelfaLink(*emu.address) as link:
+        link.start()
+        emu.faults.late_s = 3 * 0.0071  # beyond the two-period wait
+        assert link.move(J0) is None
+        emu.faults.late_s = 0.0
+        for _ in range(5):
+            link.move(J0)
+        assert link.stats.late >= 1 and link.stats.lost >= 1
+
+
+def test_replies_from_another_address_are_ignored():
+    with _emulator() as emu, MelfaLink(*emu.address) as link:
+        link.start()
+        stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        stranger.bind(("127.0.0.1", 0))
+        try:
+            fake = MxtPacket(command=1, recv_type=TYPE_FB_JOINT, dat=joints_to_dat([9.0] * 6))
+            for _ in range(3):
+                stranger.sendto(fake.encode(), link.local)
+            fb = link.move(J0)
+        finally:
+            stranger.close()
+        assert fb is not None and abs(fb[0] - 9.0) > 1
+        assert link.stats.foreign == 3
+
+
+def test_a_jump_alarms_the_controller_and_the_link_ends_safely():
+    with _emulator() as emu, MelfaLink(*emu.address, max_lost=5) as link:
+        link.start()
+        with pytest.raises(LinkLostError, match="lost in a row"):
+            for _ in range(10):
+                link.move([J0[0] + 0.5, *J0[1:]])  # 0.5 rad in one period
+        assert emu.alarm is not None and "jumps" in emu.alarm
+        assert link.ended
+
+
+def test_stuck_joint_and_offset_show_in_the_feedback():
+    with _emulator(lag_s=0.0) as emu, MelfaLink(*emu.address) as link:
+        link.start()
+        emu.faults.stuck_joint = 1
+        emu.faults.offset_rad = [0.0, 0.0, 0.0, 0.01, 0.0, 0.0]
+        target = [J0[0], J0[1] + 0.002, *J0[2:]]
+        fb = link.move(target)
+        assert fb[1] == pytest.approx(J0[1], abs=1e-6)  # stuck where it was
+        assert fb[3] == pytest.approx(J0[3] + 0.01, abs=1e-6)  # a bad calibration
