@@ -142,3 +142,21 @@ def test_stuck_joint_and_offset_show_in_the_feedback():
         fb = link.move(target)
         assert fb[1] == pytest.approx(J0[1], abs=1e-6)  # stuck where it was
         assert fb[3] == pytest.approx(J0[3] + 0.01, abs=1e-6)  # a bad calibration
+
+
+def test_period_clock_counts_a_stall_as_missed_and_recovers():
+    """A cycle that overruns by three periods is a missed period, and the next deadlines
+    are laid from where the loop picked up (it does not try to catch up)."""
+    import time
+
+    from hardware.clock import PeriodClock
+
+    clock = PeriodClock(0.002)
+    clock.start()
+    for k in range(6):
+        if k == 2:
+            time.sleep(0.006)  # a stall of three periods
+        clock.wait()
+    assert clock.missed >= 1 and clock.cycle == 6
+    assert len(clock.starts) == 7
+    assert any(c == 3 for c, _ in clock.late)
