@@ -1,0 +1,224 @@
+"""The twin's tables of a scene file: the drives (``[drives]``, ``[twin]``), the part
+(``[part]``), the camera (``[camera]``, with an optional calibration file) and the
+camera in the loop (``[vision]``), read into frozen dataclasses."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from twin.drives import DriveSettings
+from twin.parts import Part, load_part
+from twin.tomlread import Table, read_toml
+from vision.camera import CameraModel
+
+__all__ = ["CameraSettings", "CellSettings", "PlacedPart", "VisionSettings"]
+
+
+@dataclass(frozen=True)
+class PlacedPart:
+    """The scene's part (``[part]``): its file and where its frame sits in the base frame
+    at q7 = 0 (on a conveyor it rides with the belt).
+
+    Attributes:
+        part: The part.
+        position_m: Origin of the part's frame [m].
+        yaw_rad: Rotation of the part about z' [rad].
+    """
+
+    part: Part
+    position_m: tuple[float, float, float]
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class VisionSettings:
+    """The camera in the loop (``[vision]``): when the picture is taken and how the tool
+    follows the part's contour.
+
+    Attributes:
+        capture_s: When the image is taken [s]; the path it gives arrives then.
+        offset_m, pieces, tilt_deg, height_m, approach_m: See
+            :class:`vision.toolpath.ToolPathSettings`.
+    """
+
+    capture_s: float
+    offset_m: float = 0.0
+    pieces: int = 39
+    tilt_deg: float = 0.0
+    height_m: float = 0.0
+    approach_m: float = 0.05
+
+
+@dataclass(frozen=True)
+class CameraSettings:
+    """The cell's camera (``[camera]``), a pinhole looking from ``position_m`` at
+    ``target_m`` (base frame at q7 = 0), with its vertical field of view and image size.
+    """
+
+    position_m: tuple[float, float, float]
+    target_m: tuple[float, float, float]
+    up: tuple[float, float, float]
+    fov_deg: float
+    width_px: int
+    height_px: int
+    K: tuple[tuple[float, ...], ...] | None = None
+    dist: tuple[float, ...] | None = None
+
+    def model(self) -> CameraModel:
+        """The camera model: calibrated intrinsics when the scene names a calibration
+        file (a real camera), else the ideal pinhole of the field of view (the twin's)."""
+        ideal = CameraModel.look_at(
+            self.position_m, self.target_m, self.up, self.fov_deg, (self.width_px, self.height_px)
+        )
+        if self.K is None:
+            return ideal
+        return CameraModel(
+            np.asarray(self.K, dtype=float),
+            np.asarray(self.dist, dtype=float),
+            ideal.size_px,
+            ideal.R_cell_cam,
+            ideal.p_cell_cam_m,
+        )
+
+
+@dataclass(frozen=True)
+class CellSettings:
+    """What the twin needs beyond the control scene (``[drives]`` and ``[twin]``).
+
+    Attributes:
+        drives: The seven drives.
+        axis_mass_kg: Mass moved by q7 besides the arm: the rail's carriage, or the
+            conveyor's belt and part [kg].
+        physics_dt_s: Physics period [s]; the drives are integrated at it.
+    """
+
+    drives: DriveSettings
+    axis_mass_kg: float
+    physics_dt_s: float = 0.001
+
+
+def _load_part(top: Table, folder: Path) -> PlacedPart | None:
+    pt = top.table("part", required=False)
+    if pt is None:
+        return None
+    part_file = (folder / pt.string("file")).resolve()
+    if not part_file.is_file():
+        raise pt.error("file", f"no part file at {part_file}")
+    placed = PlacedPart(
+        load_part(part_file),
+        tuple(pt.numbers("position_m", 3)),
+        math.radians(pt.number("yaw_deg", 0.0)),
+    )
+    pt.done()
+    return placed
+
+
+def _load_camera(top: Table, folder: Path) -> CameraSettings | None:
+    cam = top.table("camera", required=False)
+    if cam is None:
+        return None
+    size = cam.numbers("size_px", 2)
+    if any(v < 16 or v != int(v) for v in size):
+        raise cam.error("size_px", f"expected two whole numbers of at least 16, got {size}")
+    fov = cam.number("fov_deg", positive=True)
+    if fov >= 170:
+        raise cam.error("fov_deg", "expected a field of view below 170 deg")
+    K = dist = None
+    if cam.raw("calibration", None) is not None:
+        K, dist = _load_calibration(cam, folder, (int(size[0]), int(size[1])))
+    camera = CameraSettings(
+        tuple(cam.numbers("position_m", 3)),
+        tuple(cam.numbers("target_m", 3)),
+        tuple(cam.numbers("up", 3, [0.0, 1.0, 0.0])),
+        fov,
+        int(size[0]),
+        int(size[1]),
+        K,
+        dist,
+    )
+    cam.done()
+    return camera
+
+
+def _load_vision(
+    top: Table, placed: PlacedPart | None, camera: CameraSettings | None
+) -> VisionSettings | None:
+    vt = top.table("vision", required=False)
+    if vt is None:
+        return None
+    if placed is None or camera is None:
+        raise vt.error("", "a camera-made path needs the scene's [part] and [camera]")
+    pieces = vt.number("pieces", 39)
+    if pieces < 4 or pieces != int(pieces):
+        raise vt.error("pieces", f"expected a whole number of at least 4, got {pieces}")
+    vision = VisionSettings(
+        capture_s=vt.number("capture_s", 0.0),
+        offset_m=vt.number("offset_mm", 0.0) / 1000.0,
+        pieces=int(pieces),
+        tilt_deg=vt.number("tilt_deg", 0.0),
+        height_m=vt.number("height_mm", 0.0) / 1000.0,
+        approach_m=vt.number("approach_mm", 50.0) / 1000.0,
+    )
+    vt.done()
+    return vision
+
+
+def _load_calibration(
+    cam: Table, folder: Path, size: tuple[int, int]
+) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
+    """K and distortion from the calibration file the scene's camera names."""
+    file = (folder / cam.string("calibration")).resolve()
+    if not file.is_file():
+        raise cam.error("calibration", f"no calibration file at {file}")
+    t = Table(file, read_toml(file))
+    K = t.raw("K", None)
+    if not (
+        isinstance(K, list) and len(K) == 3 and all(isinstance(r, list) and len(r) == 3 for r in K)
+    ):
+        raise t.error("K", "expected a 3 x 3 matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
+    dist = t.numbers("dist", 5)
+    calib_size = tuple(int(v) for v in t.numbers("size_px", 2))
+    t.number("rms_px", 0.0)
+    t.number("images", 0.0)
+    t.done()
+    if calib_size != size:
+        raise cam.error(
+            "calibration",
+            f"{file.name} is for {calib_size[0]} x {calib_size[1]} px images, the camera "
+            f"gives {size[0]} x {size[1]} px; calibrate in this camera mode",
+        )
+    return tuple(tuple(float(v) for v in row) for row in K), tuple(dist)
+
+
+def _load_twin(top: Table, dt_s: float) -> CellSettings | None:
+    d = top.table("drives", required=False)
+    if d is None:
+        return None
+    vectors = {}
+    keys = ("R_ohm", "L_H", "K_M_Nm_A", "K_w_Vs_rad", "J_E_kg_m2", "viscous", "coulomb")
+    for key in (*keys, "omega_rad_s"):
+        vectors[key] = tuple(d.numbers(key, 7))
+    scalars = {}
+    for key in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "zeta"):
+        scalars[key] = d.number(key, positive=True)
+    try:
+        drives = DriveSettings(**vectors, **scalars, ki_per_s3=d.number("ki_per_s3", 0.0))
+    except ValueError as e:
+        raise d.error(getattr(e, "name", ""), str(e)) from e
+    d.done()
+    t = top.table("twin", required=False)
+    mass, physics_dt = 0.0, dt_s
+    if t is not None:
+        mass = t.number("axis_mass_kg", 0.0)
+        physics_dt = t.number("physics_dt_s", dt_s, positive=True)
+        t.done()
+    ratio = dt_s / physics_dt
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise top.error(
+            "twin.physics_dt_s", f"expected the control period {dt_s} s over a whole number"
+        )
+    return CellSettings(drives, mass, physics_dt)
