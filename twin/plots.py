@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_run"]
+__all__ = ["plot_run", "save_figure"]
 
 _EVENT_COLOURS = {
     "joint_limit": "tab:red",
@@ -23,6 +23,14 @@ _EVENT_COLOURS = {
     "wrist_singularity": "tab:brown",
     "boundary": "black",
 }
+
+
+def save_figure(fig: plt.Figure, path: Path) -> Path:
+    """Lay out, write (110 dpi) and close a figure; returns its path."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _read_csv(path: Path) -> dict[str, np.ndarray]:
@@ -85,11 +93,7 @@ def plot_run(folder: Path, thresholds: tuple[float, float, float, float]) -> lis
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, ncol=4)
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    path = folder / "joints.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, folder / "joints.png"))
 
     cols = data["system"]
     fig, (ax7, axj) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
@@ -147,11 +151,7 @@ def _plot_twin(folder: Path, data: dict, events: dict) -> list[Path]:
         ax.set_ylabel("D [mm]")
         ax.grid(alpha=0.3, which="both")
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    path = folder / "deviation.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, folder / "deviation.png"))
 
     cols = data["system"]
     if cols:
@@ -165,11 +165,7 @@ def _plot_twin(folder: Path, data: dict, events: dict) -> list[Path]:
         axes[0, 0].set_title("Joints with the system: reference and actual")
         for ax in axes[-1]:
             ax.set_xlabel("time [s]")
-        fig.tight_layout()
-        path = folder / "joints_actual.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, folder / "joints_actual.png"))
 
         fig, (axu, axi) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
         for i in range(1, 8):
@@ -182,9 +178,5 @@ def _plot_twin(folder: Path, data: dict, events: dict) -> list[Path]:
         for ax in (axu, axi):
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, ncol=7, loc="upper right")
-        fig.tight_layout()
-        path = folder / "drives.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, folder / "drives.png"))
     return written

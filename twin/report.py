@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from control.errors import TwincellError  # noqa: E402
-from twin.plots import _events, _read_csv  # noqa: E402
+from twin.plots import _events, _read_csv, save_figure  # noqa: E402
 
 __all__ = ["inspect_run"]
 
@@ -32,13 +32,6 @@ def _limits(summary: dict) -> tuple[list[float], list[float]] | None:
     except (KeyError, OSError, TwincellError):
         return None
     return list(scene.limits.lower[:6]), list(scene.limits.upper[:6])
-
-
-def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def _path_figure(folder: Path, data: dict) -> Path | None:
@@ -69,7 +62,7 @@ def _path_figure(folder: Path, data: dict) -> Path | None:
         ax.set_title(f"{case}: tool path coloured by its deviation")
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
-    return _save(fig, folder / "report_path.png")
+    return save_figure(fig, folder / "report_path.png")
 
 
 def _deviation_figure(folder: Path, data: dict, events: dict) -> Path | None:
@@ -92,7 +85,7 @@ def _deviation_figure(folder: Path, data: dict, events: dict) -> Path | None:
                 ax.axvline(
                     float(np.interp(e["time_s"], t, s)) * 1000, color="tab:red", lw=0.6, ls="--"
                 )
-    return _save(fig, folder / "report_deviation.png")
+    return save_figure(fig, folder / "report_deviation.png")
 
 
 def _joints_figure(folder: Path, data: dict, events: dict, limits) -> Path | None:
@@ -114,7 +107,7 @@ def _joints_figure(folder: Path, data: dict, events: dict, limits) -> Path | Non
     axes[0, 0].set_title("Joint references and their limits (red)")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    return _save(fig, folder / "report_joints.png")
+    return save_figure(fig, folder / "report_joints.png")
 
 
 def _embed(path: Path) -> str:
