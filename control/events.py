@@ -6,7 +6,9 @@
   what its speed allows (a reversal or flip); consecutive jumping periods are one event;
 - ``shoulder_singularity``: J2 reaches ``shoulder_J2`` (the wrist centre near z');
 - ``wrist_singularity``: J3 reaches ``wrist_J3`` (q5 near 0);
-- ``boundary``: the pose is out of reach at the measured q7; the emergency stop.
+- ``boundary``: the pose is out of reach at the measured q7; the emergency stop;
+- ``safe_stop``: the plant ended the motion itself (in lockstep: the robot diverged from
+  the twin, or its link was lost); the detail says why.
 
 Each is reported once on entry; it can be reported again after the condition has ended.
 """
@@ -21,7 +23,14 @@ from control.limits import JointLimits
 
 __all__ = ["EVENT_KINDS", "Event", "EventDetector", "EventSettings"]
 
-EVENT_KINDS = ("joint_limit", "jump", "shoulder_singularity", "wrist_singularity", "boundary")
+EVENT_KINDS = (
+    "joint_limit",
+    "jump",
+    "shoulder_singularity",
+    "wrist_singularity",
+    "boundary",
+    "safe_stop",
+)
 
 
 @dataclass(frozen=True)

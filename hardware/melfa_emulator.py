@@ -43,12 +43,15 @@ class EmulatorFaults:
         late_s: Delay every reply by this [s].
         stuck_joint: Index 0..5 of a joint whose feedback no longer moves (None: none).
         offset_rad: Offsets added to the feedback joints [rad].
+        after_packets: The faults act only once this many packets have come in (so a
+            test can place a fault in the middle of a run, deterministically).
     """
 
     drop_every: int = 0
     late_s: float = 0.0
     stuck_joint: int | None = None
     offset_rad: list[float] = field(default_factory=lambda: [0.0] * 6)
+    after_packets: int = 0
 
 
 class MelfaEmulator:
@@ -122,10 +125,12 @@ class MelfaEmulator:
             if reply is None:
                 continue
             f = self.faults
-            if f.drop_every and self.received % f.drop_every == 0:
+            if self.received <= f.after_packets:
+                pass
+            elif f.drop_every and self.received % f.drop_every == 0:
                 self.dropped += 1
                 continue
-            if f.late_s > 0:
+            if f.late_s > 0 and self.received > f.after_packets:
                 time.sleep(f.late_s)
             try:
                 self._sock.sendto(reply.encode(), peer)
@@ -151,11 +156,13 @@ class MelfaEmulator:
             self.active = False
         elif p.command != CMD_NONE:
             return None
-        stuck = self.faults.stuck_joint
+        faulty = self.received > self.faults.after_packets
+        stuck = self.faults.stuck_joint if faulty else None
         for j in range(6):
             if j != stuck:
                 self.J[j] += (self.J_cmd[j] - self.J[j]) * self._blend
-        fb = [v + o for v, o in zip(self.J, self.faults.offset_rad, strict=True)]
+        offset = self.faults.offset_rad if faulty else [0.0] * 6
+        fb = [v + o for v, o in zip(self.J, offset, strict=True)]
         return MxtPacket(
             command=p.command,
             send_type=p.recv_type,

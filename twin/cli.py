@@ -122,9 +122,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     write_json(folder / "summary.json", summary)
     print(f"scene {scene.name}: K = {config}, run folder {folder}")
     simulated = wall = 0.0
-    for case in CASES:
+    cases = CASES
+    if args.robot:
+        if not dynamic:
+            raise TwincellError("--robot needs the twin: drop --kinematic")
+        # On the robot only the system case runs (the held case drives the arm into its
+        # limits by design); it runs in lockstep with the twin.
+        cases = ("system",)
+        summary["robot"] = args.robot
+    for case in cases:
         plant = None
-        if dynamic:
+        if args.robot:
+            plant = _lockstep_plant(scene, args.robot)
+        elif dynamic:
             from twin.dynamic import TwinPlant
 
             plant = TwinPlant(scene, gui=args.gui)
@@ -140,6 +150,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         wall += time.perf_counter() - t0
         simulated += result.duration_s
         summary["cases"][case] = result.summary()
+        if args.robot:
+            summary["cases"][case]["lockstep"] = plant.report()
         if dynamic:
             summary["real_time_factor"] = round(simulated / wall, 3)
         write_json(folder / "summary.json", summary)
@@ -172,6 +184,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"summary: {folder / 'summary.json'}")
     print(f"report: {inspect_run(folder)}")
     return 0
+
+
+def _lockstep_plant(scene, uri: str):
+    """The robot named by ``--robot`` (melfa://HOST:PORT, or emulator) with the twin."""
+    from hardware.melfa import MelfaLink
+    from twin.lockstep import LockstepPlant, emulator_for
+
+    if uri == "emulator":
+        emulator = emulator_for(scene)
+        link = MelfaLink(*emulator.address, period_s=scene.control.dt_s)
+        return LockstepPlant(scene, link, emulator=emulator)
+    if not uri.startswith("melfa://") or ":" not in uri[8:]:
+        raise TwincellError(f"--robot: expected melfa://HOST:PORT or emulator, got {uri!r}")
+    host, port = uri[8:].rsplit(":", 1)
+    return LockstepPlant(scene, MelfaLink(host, int(port), period_s=scene.control.dt_s))
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
@@ -295,6 +322,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="no twin: joints follow their references exactly (no dynamics)",
     )
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    p.add_argument(
+        "--robot",
+        metavar="URI",
+        help=(
+            "drive a real robot in lockstep with the twin: melfa://HOST:PORT (a CR750-D in "
+            "real-time mode, see README), or 'emulator' (one started here); the system "
+            "case only"
+        ),
+    )
     p.add_argument(
         "-o", "--output", metavar="DIR", help="run folder (default: a new one under runs/)"
     )

@@ -155,6 +155,8 @@ def run_case(
     px, py, pz = (float(v) for v in axis.p_base_path_m)
     cx, cy, cz = (axis.sign * float(v) for v in axis.direction)
     blank = [""] * 14
+    no_robot = [""] * 8
+    robot_row = getattr(plant, "robot_row", None)
     q_act: list[float] | None = None
     if plant is not None:
         first = cycle.step(pd_first(scene), q7_meas, q7_ref)
@@ -233,8 +235,9 @@ def run_case(
                 result.D_max_mm = max(result.D_max_mm, D_mm)
                 result.D_sum_sq_mm2 += D_mm * D_mm
                 actual = [*tcp, D_mm, *q_act, *plant.voltages(), *plant.currents()]
+                actual += robot_row() if robot_row is not None else no_robot
             else:
-                actual = [*smp.r, 0.0, *(out.q or (math.nan,) * 6), *blank]
+                actual = [*smp.r, 0.0, *(out.q or (math.nan,) * 6), *blank, *no_robot]
             if log is not None:
                 q = out.q if out.q is not None else (math.nan,) * 6
                 log.row(
@@ -269,6 +272,15 @@ def run_case(
                 progress(pd_out.sample.s_m / total_length)
             if plant is not None:
                 plant.actuate(out.q, q7_ref, out.q7_velocity_m_s)
+                reason = getattr(plant, "stop_reason", None)
+                if reason is not None:
+                    e = Event("safe_stop", t, None, reason)
+                    result.events.append(e)
+                    if ev_out is not None:
+                        ev_out.write(json.dumps({"case": case, **e.as_dict()}) + "\n")
+                        ev_out.flush()
+                    result.stopped_at_s = t
+                    break
             q7_ref = out.q7_ref_m
             if plant is None:
                 q7_meas = q7_ref  # kinematic: the axis follows its reference exactly

@@ -22,6 +22,7 @@ _EVENT_COLOURS = {
     "shoulder_singularity": "tab:purple",
     "wrist_singularity": "tab:brown",
     "boundary": "black",
+    "safe_stop": "tab:pink",
 }
 
 
@@ -76,7 +77,10 @@ def plot_run(folder: Path, thresholds: tuple[float, float, float, float]) -> lis
     """Write the figures of the run in ``folder``; returns their paths."""
     folder = Path(folder)
     events = _events(folder)
-    data = {c: _read_csv(folder / f"{c}.csv") for c in ("held", "system")}
+    data = {
+        c: _read_csv(folder / f"{c}.csv") if (folder / f"{c}.csv").is_file() else {}
+        for c in ("held", "system")
+    }
     written = []
 
     fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
@@ -91,7 +95,8 @@ def plot_run(folder: Path, thresholds: tuple[float, float, float, float]) -> lis
         ax.set_ylabel("angle [deg]")
         ax.set_ylim(-200, 200)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7, ncol=4)
+        if cols:
+            ax.legend(loc="upper right", fontsize=7, ncol=4)
     axes[-1].set_xlabel("time [s]")
     written.append(save_figure(fig, folder / "joints.png"))
 
