@@ -15,7 +15,6 @@ start outside the joint limits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from hardware.melfa import LinkLostError, MelfaLink
 from hardware.melfa_emulator import MelfaEmulator
 from twin.dynamic import TwinPlant
 from twin.scene import Scene
+from twin.scene_twin import DivergenceSettings
 
 __all__ = ["DivergenceSettings", "LockstepPlant", "StartError", "emulator_for"]
 
@@ -53,23 +53,6 @@ class StartError(TwincellError):
     """The robot cannot be brought to the path's start safely."""
 
 
-@dataclass(frozen=True)
-class DivergenceSettings:
-    """Thresholds of the divergence monitor (robot against twin).
-
-    Attributes:
-        warn_rad, stop_rad: Largest joint difference that warns, that stops [rad].
-        warn_tcp_m, stop_tcp_m: TCP distance between their kinematics that warns, stops [m].
-        bring_speed_frac: Fraction of the joints' speeds used to reach the path's start.
-    """
-
-    warn_rad: float = 0.005
-    stop_rad: float = 0.03
-    warn_tcp_m: float = 0.002
-    stop_tcp_m: float = 0.01
-    bring_speed_frac: float = 0.2
-
-
 class LockstepPlant:
     """The robot and the twin as one plant of :func:`twin.kinematic.run_case`.
 
@@ -90,7 +73,7 @@ class LockstepPlant:
         self.scene = scene
         self.link = link
         self.emulator = emulator
-        self.settings = settings or DivergenceSettings()
+        self.settings = settings or scene.lockstep or DivergenceSettings()
         self.map = scene.robot.joint_map
         self.twin = TwinPlant(scene)
         self.clock = PeriodClock(scene.control.dt_s)

@@ -24,9 +24,11 @@ from twin.robot import RobotDescription, load_robot
 from twin.scene_twin import (
     CameraSettings,
     CellSettings,
+    DivergenceSettings,
     PlacedPart,
     VisionSettings,
     _load_camera,
+    _load_lockstep,
     _load_part,
     _load_twin,
     _load_vision,
@@ -37,6 +39,7 @@ __all__ = [
     "CameraSettings",
     "CellSettings",
     "ControlSettings",
+    "DivergenceSettings",
     "PlacedPart",
     "VisionSettings",
     "Scene",
@@ -96,6 +99,7 @@ class Scene:
     part: PlacedPart | None = None
     camera: CameraSettings | None = None
     vision: VisionSettings | None = None
+    lockstep: DivergenceSettings | None = None
 
 
 def _unit(t: Table, key: str, v: list[float]) -> np.ndarray:
@@ -217,6 +221,7 @@ def load_scene(path: Path) -> Scene:
     placed = _load_part(top, path.parent)
     camera = _load_camera(top, path.parent)
     vision = _load_vision(top, placed, camera)
+    lockstep = _load_lockstep(top)
     top.done()
     return Scene(
         name=name,
@@ -233,4 +238,5 @@ def load_scene(path: Path) -> Scene:
         part=placed,
         camera=camera,
         vision=vision,
+        lockstep=lockstep,
     )

@@ -15,7 +15,7 @@ from twin.parts import Part, load_part
 from twin.tomlread import Table, read_toml
 from vision.camera import CameraModel
 
-__all__ = ["CameraSettings", "CellSettings", "PlacedPart", "VisionSettings"]
+__all__ = ["CameraSettings", "CellSettings", "DivergenceSettings", "PlacedPart", "VisionSettings"]
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,43 @@ class CellSettings:
     drives: DriveSettings
     axis_mass_kg: float
     physics_dt_s: float = 0.001
+
+
+@dataclass(frozen=True)
+class DivergenceSettings:
+    """Thresholds of the divergence monitor (robot against twin).
+
+    Attributes:
+        warn_rad, stop_rad: Largest joint difference that warns, that stops [rad].
+        warn_tcp_m, stop_tcp_m: TCP distance between their kinematics that warns, stops [m].
+        bring_speed_frac: Fraction of the joints' speeds used to reach the path's start.
+    """
+
+    warn_rad: float = 0.005
+    stop_rad: float = 0.03
+    warn_tcp_m: float = 0.002
+    stop_tcp_m: float = 0.01
+    bring_speed_frac: float = 0.2
+
+
+def _load_lockstep(top: Table) -> DivergenceSettings | None:
+    t = top.table("lockstep", required=False)
+    if t is None:
+        return None
+    d = DivergenceSettings()
+    out = DivergenceSettings(
+        warn_rad=math.radians(t.number("warn_deg", math.degrees(d.warn_rad), positive=True)),
+        stop_rad=math.radians(t.number("stop_deg", math.degrees(d.stop_rad), positive=True)),
+        warn_tcp_m=t.number("warn_tcp_mm", d.warn_tcp_m * 1000.0, positive=True) / 1000.0,
+        stop_tcp_m=t.number("stop_tcp_mm", d.stop_tcp_m * 1000.0, positive=True) / 1000.0,
+        bring_speed_frac=t.number("bring_speed_frac", d.bring_speed_frac, positive=True),
+    )
+    if out.stop_rad <= out.warn_rad or out.stop_tcp_m <= out.warn_tcp_m:
+        raise t.error("", "expected the stop thresholds above the warning ones")
+    if out.bring_speed_frac > 1.0:
+        raise t.error("bring_speed_frac", "expected a fraction of the joints' speeds, at most 1")
+    t.done()
+    return out
 
 
 def _load_part(top: Table, folder: Path) -> PlacedPart | None:
