@@ -77,6 +77,30 @@ def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
     assert len(rows) == res.periods and float(rows[-1]["div_rad"]) > plant.settings.warn_rad
 
 
+def test_the_report_shows_the_divergence(scene, tmp_path):
+    import json
+
+    from twin.cli import main
+
+    out = tmp_path / "run"
+    argv = ["run", str(scene.path), "--robot", "emulator", "--held", "-o", str(out)]
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "lockstep" in summary["cases"]["system"] and "lockstep" not in summary["cases"]["held"]
+    assert (out / "report_divergence.png").stat().st_size > 10_000
+    assert "report_divergence.png" in (out / "report.html").read_text()
+
+
+def test_a_feedback_offset_stops_the_motion_safely(scene, tmp_path):
+    emulator = emulator_for(scene)
+    emulator.faults.offset_rad = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # a bad calibration of J4
+    emulator.faults.after_packets = 500
+    res, plant, rows = _run(scene, tmp_path, emulator)
+    stops = [e for e in res.events if e.kind == "safe_stop"]
+    assert stops and "diverge" in stops[0].detail
+    assert plant.link.stats.sent - 500 <= 10  # a step fault is seen at once
+
+
 def test_a_lost_link_stops_the_motion_safely(scene, tmp_path):
     emulator = emulator_for(scene)
     emulator.faults.drop_every = 1

@@ -128,11 +128,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise TwincellError("--robot needs the twin: drop --kinematic")
         # On the robot only the system case runs (the held case drives the arm into its
         # limits by design); it runs in lockstep with the twin.
-        cases = ("system",)
+        cases = ("held", "system") if args.held else ("system",)
         summary["robot"] = args.robot
     for case in cases:
         plant = None
-        if args.robot:
+        if args.robot and case == "system":
             plant = _lockstep_plant(scene, args.robot)
         elif dynamic:
             from twin.dynamic import TwinPlant
@@ -150,7 +150,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         wall += time.perf_counter() - t0
         simulated += result.duration_s
         summary["cases"][case] = result.summary()
-        if args.robot:
+        if args.robot and case == "system":
             summary["cases"][case]["lockstep"] = plant.report()
         if dynamic:
             summary["real_time_factor"] = round(simulated / wall, 3)
@@ -330,6 +330,11 @@ def build_parser() -> argparse.ArgumentParser:
             "real-time mode, see README), or 'emulator' (one started here); the system "
             "case only"
         ),
+    )
+    p.add_argument(
+        "--held",
+        action="store_true",
+        help="with --robot: also run the held-q7 case, in the twin alone",
     )
     p.add_argument(
         "-o", "--output", metavar="DIR", help="run folder (default: a new one under runs/)"

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from control.errors import TwincellError  # noqa: E402
-from twin.plots import _events, _read_csv, save_figure  # noqa: E402
+from twin.plots import _events, _mark_events, _read_csv, save_figure  # noqa: E402
 
 __all__ = ["inspect_run"]
 
@@ -110,6 +110,24 @@ def _joints_figure(folder: Path, data: dict, events: dict, limits) -> Path | Non
     return save_figure(fig, folder / "report_joints.png")
 
 
+def _divergence_figure(folder: Path, data: dict, events: dict) -> Path | None:
+    """Robot against twin in lockstep: the largest joint difference and the TCP distance."""
+    cols = data["system"]
+    if not cols or not np.isfinite(cols.get("div_rad", [np.nan])).any():
+        return None
+    fig, (axq, axt) = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    axq.plot(cols["t_s"], np.degrees(cols["div_rad"]), lw=1.0)
+    axq.set_ylabel("largest joint difference [deg]")
+    axq.set_title("Robot against twin (lockstep)")
+    axt.plot(cols["t_s"], cols["div_tcp_mm"], lw=1.0, color="tab:orange")
+    axt.set_ylabel("TCP distance [mm]")
+    axt.set_xlabel("time [s]")
+    for ax in (axq, axt):
+        ax.grid(alpha=0.3)
+        _mark_events(ax, events.get("system", []))
+    return save_figure(fig, folder / "report_divergence.png")
+
+
 def _embed(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(path.name)}">'
@@ -138,6 +156,7 @@ def inspect_run(folder: Path) -> Path:
             _path_figure(folder, data),
             _deviation_figure(folder, data, events),
             _joints_figure(folder, data, events, limits),
+            _divergence_figure(folder, data, events),
         )
         if f is not None
     ]
