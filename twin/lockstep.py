@@ -14,6 +14,7 @@ start outside the joint limits.
 
 from __future__ import annotations
 
+import gc
 import math
 
 import numpy as np
@@ -90,6 +91,11 @@ class LockstepPlant:
     # --- Plant ---------------------------------------------------------------------
 
     def start(self, q_start: tuple[float, ...], q7_m: float) -> None:
+        # The cyclic garbage collector's pauses (tens of ms on a full collection) would
+        # miss periods; reference counting frees what the loop makes, so it is off for
+        # the run and back on at close().
+        gc.collect()
+        gc.disable()
         J_now = self.link.start()
         q_now = self.map.to_model(J_now).tolist()
         lo, hi = self.scene.robot.q_min_rad, self.scene.robot.q_max_rad
@@ -222,6 +228,7 @@ class LockstepPlant:
         }
 
     def close(self) -> None:
+        gc.enable()
         if not self.link.ended:
             self.link.end()
         self.link.close()
