@@ -158,6 +158,12 @@ def run_case(
     no_robot = [""] * 8
     robot_row = getattr(plant, "robot_row", None)
     q_act: list[float] | None = None
+    # The segments known from the start are prepared before the plant starts: building
+    # their splines takes a few ms, more than a real-time period has to spare.
+    while pending and pending[0].arrive_s <= 1e-12:
+        path.append(pending.pop(0).waypoints)
+        if not pending and capture is None:
+            path.finish()
     if plant is not None:
         first = cycle.step(pd_first(scene), q7_meas, q7_ref)
         if first.q is None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import gc
 import math
+import sys
 
 import numpy as np
 
@@ -74,6 +75,7 @@ class LockstepPlant:
         self.scene = scene
         self.link = link
         self.emulator = emulator
+        self._switch: float | None = None
         self.settings = settings or scene.lockstep or DivergenceSettings()
         self.map = scene.robot.joint_map
         self.twin = TwinPlant(scene)
@@ -96,6 +98,11 @@ class LockstepPlant:
         # the run and back on at close().
         gc.collect()
         gc.disable()
+        if self.emulator is not None:
+            # The emulator is a thread of this process: let it have the interpreter
+            # within 0.2 ms, not the default 5, or its replies wait on our computing.
+            self._switch = sys.getswitchinterval()
+            sys.setswitchinterval(2e-4)
         J_now = self.link.start()
         q_now = self.map.to_model(J_now).tolist()
         lo, hi = self.scene.robot.q_min_rad, self.scene.robot.q_max_rad
@@ -229,6 +236,8 @@ class LockstepPlant:
 
     def close(self) -> None:
         gc.enable()
+        if self._switch is not None:
+            sys.setswitchinterval(self._switch)
         if not self.link.ended:
             self.link.end()
         self.link.close()
