@@ -94,9 +94,13 @@ class MelfaEmulator:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="melfa-emulator", daemon=True)
 
-    def __enter__(self) -> MelfaEmulator:
+    def start(self) -> MelfaEmulator:
+        """Start answering (a background thread); returns itself."""
         self._thread.start()
         return self
+
+    def __enter__(self) -> MelfaEmulator:
+        return self.start()
 
     def __exit__(self, *exc: object) -> None:
         self.close()

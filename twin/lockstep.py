@@ -34,7 +34,7 @@ __all__ = ["DivergenceSettings", "LockstepPlant", "StartError", "emulator_for"]
 
 def emulator_for(scene: Scene) -> MelfaEmulator:
     """An emulator of the scene's robot's controller (its joint ranges and speeds),
-    started, standing in the controller's zero pose clamped into its ranges."""
+    started, the arm standing at the middle of the model's joint limits."""
     robot = scene.robot
     if robot.joint_map is None or robot.J_min_rad is None:
         raise TwincellError(f"{robot.path}: no [controller] table to emulate")
@@ -44,8 +44,7 @@ def emulator_for(scene: Scene) -> MelfaEmulator:
     emu = MelfaEmulator(
         J_home, robot.J_min_rad, robot.J_max_rad, robot.qd_max_rad_s, period_s=scene.control.dt_s
     )
-    emu.__enter__()
-    return emu
+    return emu.start()
 
 
 _SETTLE_S = 0.5  # held at the path's start before the path begins [s]
