@@ -48,6 +48,10 @@ class TwinPlant:
         self._q, self._qd = self.cell.state()
         return self._q[:6], self._q[6]
 
+    def last_q(self) -> list[float]:
+        """q1..q6 as last measured [rad] (no new reading)."""
+        return self._q[:6]
+
     def actuate(self, q_ref: tuple[float, ...] | None, q7_ref_m: float, q7_vel_m_s: float) -> None:
         dt = self.dt_s
         prev = self._prev_ref

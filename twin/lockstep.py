@@ -128,10 +128,11 @@ class LockstepPlant:
             u = min(k / n, 1.0)
             s = u * u * (3.0 - 2.0 * u)  # smoothstep: starts and ends at rest
             q = tuple(q_now[j] + s * (q_start[j] - q_now[j]) for j in range(6))
+            q_twin, _ = self.twin.measure()  # now, when the robot's reply is read too
             self._send(q)
             self.twin.actuate(q, q7_m, 0.0)
             # The servo's lag shows while the joints move fast: only stop thresholds here.
-            self._compare(warn=False)
+            self._compare(q_twin, warn=False)
             self.clock.wait()
             if self.stop_reason:
                 raise StartError(f"while bringing the robot to the start: {self.stop_reason}")
@@ -141,10 +142,13 @@ class LockstepPlant:
         return self.twin.measure()
 
     def actuate(self, q_ref: tuple[float, ...] | None, q7_ref_m: float, q7_vel_m_s: float) -> None:
+        # The twin as measured at this period's start, the robot as its reply to this
+        # period's command reports it: the same instant, give or take the link.
+        q_twin = self.twin.last_q()
         if self.stop_reason is None:
             self._send(q_ref if q_ref is not None else tuple(self.map.to_model(self._last_J)))
         self.twin.actuate(q_ref, q7_ref_m, q7_vel_m_s)
-        self._compare()
+        self._compare(q_twin)
         self.clock.wait()
 
     def tcp_base(self) -> np.ndarray:
@@ -193,10 +197,9 @@ class LockstepPlant:
                         break
                 self.link.end()
 
-    def _compare(self, warn: bool = True) -> None:
+    def _compare(self, q_twin: list[float], warn: bool = True) -> None:
         if self._robot_q is None:
             return
-        q_twin, _ = self.twin.measure()
         diff = max(abs(a - b) for a, b in zip(self._robot_q, q_twin, strict=True))
         geom = self.scene.robot.geometry
         tcp = float(np.linalg.norm(fk(geom, self._robot_q).r - fk(geom, q_twin).r))
