@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hardware.melfa import MelfaLink  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
-from twin.kinematic import run_case  # noqa: E402
+from twin.kinematic import initial_config, run_case  # noqa: E402
 from twin.lockstep import LockstepPlant, emulator_for  # noqa: E402
 from twin.scene import load_scene  # noqa: E402
 
@@ -60,7 +60,7 @@ def main() -> int:
         plant = LockstepPlant(scene, link, emulator=emulator)
         t0 = time.perf_counter()
         try:
-            res = run_case(scene, "system", (0, -1, 1), plant=plant)
+            res = run_case(scene, "system", initial_config(scene), plant=plant)
         finally:
             plant.close()
         wall = time.perf_counter() - t0

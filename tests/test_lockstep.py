@@ -13,7 +13,7 @@ import pytest
 from hardware.melfa import MelfaLink
 from hardware.melfa_emulator import MelfaEmulator
 from scenes import SCENES_DIR
-from twin.kinematic import run_case
+from twin.kinematic import initial_config, run_case
 from twin.lockstep import LockstepPlant, StartError, emulator_for
 from twin.runlog import CaseLog
 from twin.scene import load_scene
@@ -43,7 +43,7 @@ def _run(scene, tmp_path, emulator):
     plant = LockstepPlant(scene, link, emulator=emulator)
     try:
         with CaseLog(tmp_path / "system.csv") as log:
-            res = run_case(scene, "system", (0, -1, 1), log=log, plant=plant)
+            res = run_case(scene, "system", initial_config(scene), log=log, plant=plant)
     finally:
         plant.close()
     with (tmp_path / "system.csv").open() as f:
@@ -120,6 +120,6 @@ def test_a_start_outside_the_limits_is_refused(scene):
         plant = LockstepPlant(scene, link)
         try:
             with pytest.raises(StartError, match="q2 = -60.0 deg"):
-                run_case(scene, "system", (0, -1, 1), plant=plant)
+                run_case(scene, "system", initial_config(scene), plant=plant)
         finally:
             plant.close()

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from scenes import SCENES_DIR
 from twin.cell import Cell
 from twin.dynamic import TwinPlant
-from twin.kinematic import run_case
+from twin.kinematic import initial_config, run_case
 from twin.scene import load_scene
 
 SCENE = load_scene(SCENES_DIR / "paper_sim.toml")
@@ -136,3 +136,27 @@ def test_dynamic_run_command_writes_deviation_and_drive_data(tmp_path, capsys):
     for name in ("deviation.png", "joints_actual.png", "drives.png"):
         assert (out / name).stat().st_size > 10_000
     assert "real-time factor" in capsys.readouterr().out
+
+
+def test_the_conveyors_pi_controller_tracks_q7(tmp_path):
+    """rv2fb_demo drives its conveyor with the paper's PI (kp = 10000 V/m, kI = 300):
+    the belt follows the relay's q7 reference within a couple of millimetres."""
+    import csv
+
+    from twin.runlog import CaseLog
+
+    scene = load_scene(SCENES_DIR / "rv2fb_demo.toml")
+    assert scene.twin.drives.q7_pi == (10000.0, 300.0)
+    plant = TwinPlant(scene)
+    try:
+        with CaseLog(tmp_path / "system.csv") as log:
+            res = run_case(scene, "system", initial_config(scene), log=log, plant=plant)
+    finally:
+        plant.close()
+    assert res.completed and res.events == []
+    with (tmp_path / "system.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    q7 = np.array([float(r["q7_m"]) for r in rows])
+    ref = np.array([float(r["q7_ref_m"]) for r in rows])
+    assert np.ptp(ref) > 0.05  # the conveyor did move
+    assert np.abs(q7[1:] - ref[:-1]).max() < 0.002

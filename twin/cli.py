@@ -102,11 +102,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "cases": {},
     }
     if dynamic:
-        from twin.drives import CONTROLLER_NAME
+        from twin.drives import CONTROLLER_NAME, Q7_PI_NAME
 
         d = scene.twin.drives
         summary["twin"] = {
-            "controller": CONTROLLER_NAME,
+            "controller": CONTROLLER_NAME + (f"; {Q7_PI_NAME}, {d.q7_pi}" if d.q7_pi else ""),
             "physics_dt_s": scene.twin.physics_dt_s,
             "supply_V": d.supply_V,
             "gear_ratio": d.gear_ratio,

@@ -25,9 +25,10 @@ from dataclasses import dataclass
 
 from control.errors import InputError
 
-__all__ = ["CONTROLLER_NAME", "DriveSettings", "Drives"]
+__all__ = ["CONTROLLER_NAME", "Q7_PI_NAME", "DriveSettings", "Drives"]
 
 CONTROLLER_NAME = "computed-torque PD + integral, inverse motor model, supply-limited"
+Q7_PI_NAME = "q7: PI on the position error, U7 = kp e7 + kI integral(e7)"
 
 _COULOMB_SMOOTH = 1e-3  # [rad/s] or [m/s]: width of the tanh that smooths Coulomb friction
 
@@ -47,6 +48,9 @@ class DriveSettings:
         omega_rad_s: Bandwidth w of each position loop, q1..q7 [rad/s].
         zeta: Damping ratio of the position loops.
         ki_per_s3: Integral gain on the position error [1/s^3].
+        q7_pi: (kp [V/m], kI [V/(m s)]) to drive q7 with a plain PI on its position
+            error instead, U7 = kp e7 + kI integral(e7) (the paper's conveyor: 10000,
+            300); None for the computed torque.
     """
 
     R_ohm: tuple[float, ...]
@@ -63,6 +67,7 @@ class DriveSettings:
     omega_rad_s: tuple[float, ...]
     zeta: float
     ki_per_s3: float
+    q7_pi: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name in ("R_ohm", "L_H", "K_M_Nm_A", "K_w_Vs_rad", "J_E_kg_m2", "viscous", "coulomb"):
@@ -207,6 +212,13 @@ class Drives:
             elif u < -lim:
                 u, saturated = -lim, True
             volts.append(u)
+        if s.q7_pi is not None:
+            # The paper's conveyor controller, U7 = kp e7 + kI integral(e7), in place of
+            # the computed torque: its acceleration is no longer the commanded one.
+            kp7, ki7 = s.q7_pi
+            u = kp7 * (q_ref[6] - q[6]) + ki7 * integral[6]
+            volts[6] = min(max(u, -lim), lim)
+            saturated = True  # so the step solves the dynamics instead of trusting acc
         self.voltage_V = volts
         self.commanded_acc = acc
         self.saturated = saturated

@@ -243,7 +243,16 @@ def _load_twin(top: Table, dt_s: float) -> CellSettings | None:
     for key in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "zeta"):
         scalars[key] = d.number(key, positive=True)
     try:
-        drives = DriveSettings(**vectors, **scalars, ki_per_s3=d.number("ki_per_s3", 0.0))
+        pi = d.raw("q7_pi", None)
+        q7_pi = None
+        if pi is not None:
+            kp, ki = d.numbers("q7_pi", 2)
+            if kp <= 0 or ki < 0:
+                raise d.error("q7_pi", f"expected [kp > 0, kI >= 0], got {[kp, ki]}")
+            q7_pi = (kp, ki)
+        drives = DriveSettings(
+            **vectors, **scalars, ki_per_s3=d.number("ki_per_s3", 0.0), q7_pi=q7_pi
+        )
     except ValueError as e:
         raise d.error(getattr(e, "name", ""), str(e)) from e
     d.done()
