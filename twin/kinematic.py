@@ -21,13 +21,13 @@ from control.configuration import choose_config
 from control.cycle import ControlCycle
 from control.errors import TwincellError
 from control.events import Event, EventDetector
-from control.path import PathSample, SplinePath
+from control.path import SplinePath
 from control.program_device import ProgramDevice
 from control.relay import Relay
 from twin.runlog import CaseLog
 from twin.scene import Scene
 
-__all__ = ["CASES", "CaseResult", "Plant", "build_cycle", "initial_config", "pd_first", "run_case"]
+__all__ = ["CASES", "CaseResult", "Plant", "build_cycle", "initial_config", "run_case"]
 
 CASES = ("held", "system")
 
@@ -158,14 +158,20 @@ def run_case(
     no_robot = [""] * 8
     robot_row = getattr(plant, "robot_row", None)
     q_act: list[float] | None = None
+
+    def admit(t_s: float) -> None:
+        """Append the segments that have arrived by ``t_s``; finish the path after the
+        last (unless the camera's path is still to come)."""
+        while pending and pending[0].arrive_s <= t_s + 1e-12:
+            path.append(pending.pop(0).waypoints)
+            if not pending and capture is None:
+                path.finish()
+
     # The segments known from the start are prepared before the plant starts: building
     # their splines takes a few ms, more than a real-time period has to spare.
-    while pending and pending[0].arrive_s <= 1e-12:
-        path.append(pending.pop(0).waypoints)
-        if not pending and capture is None:
-            path.finish()
+    admit(0.0)
     if plant is not None:
-        first = cycle.step(pd_first(scene), q7_meas, q7_ref)
+        first = cycle.step(path.sample(0.0)[0], q7_meas, q7_ref)
         if first.q is None:
             raise TwincellError(f"{scene.path}: the first point is out of reach")
         plant.start(first.q, q7_meas)
@@ -177,10 +183,7 @@ def run_case(
     try:
         while True:
             t = k * c.dt_s
-            while pending and pending[0].arrive_s <= t + 1e-12:
-                path.append(pending.pop(0).waypoints)
-                if not pending and capture is None:
-                    path.finish()
+            admit(t)
             if capture is not None and t >= capture.time_s - 1e-12:
                 shot = capture.take(
                     _camera_image(scene, plant, prev_q, q7_meas),
@@ -336,13 +339,6 @@ def _camera_image(
     with Cell(scene, scene.twin) as cell:
         cell.reset(q if q is not None else (0.0,) * 6, q7_m)
         return cell.render()[:, :, ::-1].copy()
-
-
-def pd_first(scene: Scene) -> PathSample:
-    """The path's first reference (where a plant starts)."""
-    path = SplinePath()
-    path.append(scene.segments[0].waypoints)
-    return path.sample(0.0)[0]
 
 
 def _finite(v: float) -> float | str:
