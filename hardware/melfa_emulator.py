@@ -129,12 +129,11 @@ class MelfaEmulator:
             if reply is None:
                 continue
             f = self.faults
-            if self.received <= f.after_packets:
-                pass
-            elif f.drop_every and self.received % f.drop_every == 0:
+            faulty = self.received > f.after_packets
+            if faulty and f.drop_every and self.received % f.drop_every == 0:
                 self.dropped += 1
                 continue
-            if f.late_s > 0 and self.received > f.after_packets:
+            if faulty and f.late_s > 0:
                 time.sleep(f.late_s)
             try:
                 self._sock.sendto(reply.encode(), peer)

@@ -62,18 +62,28 @@ def test_fault_free_lockstep_completes_under_the_warning(scene, tmp_path):
     assert np.abs(robot_q - twin_q).max() < plant.settings.warn_rad
 
 
-def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
+# The move to the start and the settling take about 390 packets, the path 354 more: a
+# fault from packet 500 on comes a hundred periods into the path.
+FAULT_AT = 500
+
+
+def _faulted_run(scene, tmp_path, **faults):
+    """A lockstep run with the emulator's faults switched on from FAULT_AT; also the
+    safe-stop events it ended with."""
     emulator = emulator_for(scene)
-    emulator.faults.stuck_joint = 0
-    # The move to the start and the settling take about 390 packets, the path 354 more:
-    # the fault comes a hundred periods into the path.
-    emulator.faults.after_packets = 500
+    for name, value in faults.items():
+        setattr(emulator.faults, name, value)
+    emulator.faults.after_packets = FAULT_AT
     res, plant, rows = _run(scene, tmp_path, emulator)
-    stops = [e for e in res.events if e.kind == "safe_stop"]
+    return res, plant, rows, [e for e in res.events if e.kind == "safe_stop"]
+
+
+def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
+    res, plant, rows, stops = _faulted_run(scene, tmp_path, stuck_joint=0)
     assert stops and "diverge" in stops[0].detail and not res.completed
     assert plant.link.ended
     # Found within a bounded number of periods of the fault, and logged up to the stop.
-    assert plant.link.stats.sent - 500 <= 150
+    assert plant.link.stats.sent - FAULT_AT <= 150
     assert len(rows) == res.periods and float(rows[-1]["div_rad"]) > plant.settings.warn_rad
 
 
@@ -92,21 +102,14 @@ def test_the_report_shows_the_divergence(scene, tmp_path):
 
 
 def test_a_feedback_offset_stops_the_motion_safely(scene, tmp_path):
-    emulator = emulator_for(scene)
-    emulator.faults.offset_rad = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # a bad calibration of J4
-    emulator.faults.after_packets = 500
-    res, plant, rows = _run(scene, tmp_path, emulator)
-    stops = [e for e in res.events if e.kind == "safe_stop"]
+    offset = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # a bad calibration of J4
+    res, plant, rows, stops = _faulted_run(scene, tmp_path, offset_rad=offset)
     assert stops and "diverge" in stops[0].detail
-    assert plant.link.stats.sent - 500 <= 10  # a step fault is seen at once
+    assert plant.link.stats.sent - FAULT_AT <= 10  # a step fault is seen at once
 
 
 def test_a_lost_link_stops_the_motion_safely(scene, tmp_path):
-    emulator = emulator_for(scene)
-    emulator.faults.drop_every = 1
-    emulator.faults.after_packets = 500
-    res, plant, rows = _run(scene, tmp_path, emulator)
-    stops = [e for e in res.events if e.kind == "safe_stop"]
+    res, plant, rows, stops = _faulted_run(scene, tmp_path, drop_every=1)
     assert stops and "lost in a row" in stops[0].detail
     assert len(rows) == res.periods
 

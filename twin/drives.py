@@ -180,8 +180,9 @@ class Drives:
                 the links (rotor inertias are added here).
             bias: Gravity and Coriolis torques h at (q, qd).
 
-        Afterwards ``commanded_acc`` holds the accelerations asked for and ``saturated``
-        says whether any voltage hit the supply (then they are not reached exactly).
+        Afterwards ``commanded_acc`` holds the accelerations asked for (None when q7 runs
+        on the PI, whose acceleration is not commanded) and ``saturated`` says whether any
+        voltage hit the supply (then they are not reached exactly).
         """
         s = self.settings
         z, ki, dt, lim = s.zeta, s.ki_per_s3, self.dt_s, s.supply_V
@@ -218,7 +219,9 @@ class Drives:
             kp7, ki7 = s.q7_pi
             u = kp7 * (q_ref[6] - q[6]) + ki7 * integral[6]
             volts[6] = min(max(u, -lim), lim)
-            saturated = True  # so the step solves the dynamics instead of trusting acc
+            saturated = saturated or abs(u) >= lim
         self.voltage_V = volts
-        self.commanded_acc = acc
+        # Under the PI, q7's acceleration is not the commanded one: no accelerations to
+        # trust, so the step solves the dynamics.
+        self.commanded_acc = acc if s.q7_pi is None else None
         self.saturated = saturated
