@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint format clean
+.PHONY: run test lint format clean firmware conveyor-sim
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,7 +16,15 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/twincell run scenes/paper_sim.toml
 
-test: $(STAMP)
+# The conveyor's firmware (.elf, .hex) and its emulator, in build/firmware/: Debian's
+# gcc-avr, avr-libc, arduino-core-avr, simavr, libsimavr-dev, libsimavrparts1, libelf-dev.
+firmware:
+	$(MAKE) -s -C hardware/conveyor_firmware BUILD=$(CURDIR)/build/firmware
+
+conveyor-sim:
+	$(MAKE) -s -C hardware/conveyor_sim BUILD=$(CURDIR)/build/firmware
+
+test: $(STAMP) firmware conveyor-sim
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest -q

@@ -123,17 +123,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"scene {scene.name}: K = {config}, run folder {folder}")
     simulated = wall = 0.0
     cases = CASES
-    if args.robot:
+    hardware = bool(args.robot or args.conveyor)
+    if hardware:
         if not dynamic:
-            raise TwincellError("--robot needs the twin: drop --kinematic")
-        # On the robot only the system case runs (the held case drives the arm into its
+            raise TwincellError("--robot and --conveyor need the twin: drop --kinematic")
+        # On hardware only the system case runs (the held case drives the arm into its
         # limits by design); it runs in lockstep with the twin.
         cases = ("held", "system") if args.held else ("system",)
         summary["robot"] = args.robot
+        summary["conveyor"] = args.conveyor
     for case in cases:
         plant = None
-        if args.robot and case == "system":
-            plant = _lockstep_plant(scene, args.robot)
+        if hardware and case == "system":
+            plant = _lockstep_plant(scene, args.robot, args.conveyor)
         elif dynamic:
             from twin.dynamic import TwinPlant
 
@@ -150,7 +152,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         wall += time.perf_counter() - t0
         simulated += result.duration_s
         summary["cases"][case] = result.summary()
-        if args.robot and case == "system":
+        if hardware and case == "system":
             summary["cases"][case]["lockstep"] = plant.report()
         if dynamic:
             summary["real_time_factor"] = round(simulated / wall, 3)
@@ -186,19 +188,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _lockstep_plant(scene, uri: str):
-    """The robot named by ``--robot`` (melfa://HOST:PORT, or emulator) with the twin."""
+def _lockstep_plant(scene, robot_uri: str | None, conveyor_uri: str | None):
+    """The robot named by ``--robot`` (melfa://HOST:PORT, or emulator) and the conveyor
+    named by ``--conveyor`` (serial://DEVICE?baud=N, or emulator), with the twin."""
+    from hardware.conveyor import ConveyorLink, parse_serial_uri
     from hardware.melfa import MelfaLink
-    from twin.lockstep import LockstepPlant, emulator_for
+    from twin.lockstep import LockstepPlant, conveyor_emulator_for, emulator_for
 
-    if uri == "emulator":
-        emulator = emulator_for(scene)
-        link = MelfaLink(*emulator.address, period_s=scene.control.dt_s)
-        return LockstepPlant(scene, link, emulator=emulator)
-    if not uri.startswith("melfa://") or ":" not in uri[8:]:
-        raise TwincellError(f"--robot: expected melfa://HOST:PORT or emulator, got {uri!r}")
-    host, port = uri[8:].rsplit(":", 1)
-    return LockstepPlant(scene, MelfaLink(host, int(port), period_s=scene.control.dt_s))
+    dt = scene.control.dt_s
+    link = emulator = conveyor = belt = None
+    try:
+        if robot_uri == "emulator":
+            emulator = emulator_for(scene)
+            link = MelfaLink(*emulator.address, period_s=dt)
+        elif robot_uri is not None:
+            if not robot_uri.startswith("melfa://") or ":" not in robot_uri[8:]:
+                raise TwincellError(
+                    f"--robot: expected melfa://HOST:PORT or emulator, got {robot_uri!r}"
+                )
+            host, port = robot_uri[8:].rsplit(":", 1)
+            link = MelfaLink(host, int(port), period_s=dt)
+        if conveyor_uri == "emulator":
+            belt = conveyor_emulator_for(scene)
+            conveyor = ConveyorLink(belt.port, period_s=dt)
+        elif conveyor_uri is not None:
+            device, baud = parse_serial_uri(conveyor_uri)
+            conveyor = ConveyorLink(device, baud, period_s=dt)
+        return LockstepPlant(
+            scene, link, emulator=emulator, conveyor=conveyor, conveyor_emulator=belt
+        )
+    except BaseException:
+        for thing in (emulator, belt):
+            if thing is not None:
+                thing.close()
+        raise
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
@@ -332,9 +355,18 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     p.add_argument(
+        "--conveyor",
+        metavar="URI",
+        help=(
+            "drive the conveyor board in lockstep with the twin: serial:///dev/ttyUSB0"
+            "?baud=115200 (an Arduino Nano with hardware/conveyor_firmware), or 'emulator' "
+            "(that firmware on an emulated board, started here); with or without --robot"
+        ),
+    )
+    p.add_argument(
         "--held",
         action="store_true",
-        help="with --robot: also run the held-q7 case, in the twin alone",
+        help="with --robot or --conveyor: also run the held-q7 case, in the twin alone",
     )
     p.add_argument(
         "-o", "--output", metavar="DIR", help="run folder (default: a new one under runs/)"

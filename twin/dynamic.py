@@ -52,6 +52,10 @@ class TwinPlant:
         """q1..q6 as last measured [rad] (no new reading)."""
         return self._q[:6]
 
+    def last_q7(self) -> float:
+        """q7 as last measured [m] (no new reading)."""
+        return self._q[6]
+
     def actuate(self, q_ref: tuple[float, ...] | None, q7_ref_m: float, q7_vel_m_s: float) -> None:
         dt = self.dt_s
         prev = self._prev_ref

@@ -155,7 +155,7 @@ def run_case(
     px, py, pz = (float(v) for v in axis.p_base_path_m)
     cx, cy, cz = (axis.sign * float(v) for v in axis.direction)
     blank = [""] * 14
-    no_robot = [""] * 8
+    no_robot = [""] * 10
     robot_row = getattr(plant, "robot_row", None)
     q_act: list[float] | None = None
 

@@ -103,12 +103,14 @@ class CellSettings:
 
 @dataclass(frozen=True)
 class DivergenceSettings:
-    """Thresholds of the divergence monitor (robot against twin).
+    """Thresholds of the divergence monitor (robot and conveyor against the twin).
 
     Attributes:
         warn_rad, stop_rad: Largest joint difference that warns, that stops [rad].
         warn_tcp_m, stop_tcp_m: TCP distance between their kinematics that warns, stops [m].
         bring_speed_frac: Fraction of the joints' speeds used to reach the path's start.
+        warn_q7_m, stop_q7_m: Distance between the conveyor board's q7 and the twin's
+            that warns, that stops [m].
     """
 
     warn_rad: float = 0.005
@@ -116,6 +118,8 @@ class DivergenceSettings:
     warn_tcp_m: float = 0.002
     stop_tcp_m: float = 0.01
     bring_speed_frac: float = 0.2
+    warn_q7_m: float = 0.001
+    stop_q7_m: float = 0.005
 
 
 def _load_lockstep(top: Table) -> DivergenceSettings | None:
@@ -129,8 +133,14 @@ def _load_lockstep(top: Table) -> DivergenceSettings | None:
         warn_tcp_m=t.number("warn_tcp_mm", d.warn_tcp_m * 1000.0, positive=True) / 1000.0,
         stop_tcp_m=t.number("stop_tcp_mm", d.stop_tcp_m * 1000.0, positive=True) / 1000.0,
         bring_speed_frac=t.number("bring_speed_frac", d.bring_speed_frac, positive=True),
+        warn_q7_m=t.number("warn_q7_mm", d.warn_q7_m * 1000.0, positive=True) / 1000.0,
+        stop_q7_m=t.number("stop_q7_mm", d.stop_q7_m * 1000.0, positive=True) / 1000.0,
     )
-    if out.stop_rad <= out.warn_rad or out.stop_tcp_m <= out.warn_tcp_m:
+    if (
+        out.stop_rad <= out.warn_rad
+        or out.stop_tcp_m <= out.warn_tcp_m
+        or out.stop_q7_m <= out.warn_q7_m
+    ):
         raise t.error("", "expected the stop thresholds above the warning ones")
     if out.bring_speed_frac > 1.0:
         raise t.error("bring_speed_frac", "expected a fraction of the joints' speeds, at most 1")

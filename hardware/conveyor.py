@@ -1,0 +1,313 @@
+"""The PC side of the conveyor board (an Arduino Nano closing the belt's PI loop, SPEC
+section 9), over a serial port with pyserial.
+
+:meth:`ConveyorLink.start` opens the port, waits for the board's boot line (opening the
+port resets a Nano through DTR), checks the protocol's version, sets the position limits
+and enables the motor. Then :meth:`ConveyorLink.command` every period: it reads the
+state lines that arrived (without waiting) and sends the next reference, so a reply is at
+most a period old and the serial line's time overlaps the period's computing. The board's
+frame starts where it booted (an incremental encoder); the link adds the offset that puts
+the belt at the q7 it was told at start.
+
+A board that resets mid-run (a boot line), falls silent, or disappears (the port fails)
+raises :class:`ConveyorResetError` or :class:`ConveyorLostError`; a fault the board
+reports (watchdog, limits) :class:`ConveyorFaultError`. The board stops its own motor in
+each case; the link also sends a disable where it still can.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass
+from urllib.parse import parse_qs, urlparse
+
+from control.errors import TwincellError
+from hardware.conveyor_protocol import (
+    PROTOCOL_VERSION,
+    BoardState,
+    ProtocolError,
+    flag_names,
+    frame,
+    parse_line,
+    parse_state,
+)
+
+__all__ = [
+    "ConveyorError",
+    "ConveyorFaultError",
+    "ConveyorLink",
+    "ConveyorLostError",
+    "ConveyorResetError",
+    "ConveyorStats",
+    "parse_serial_uri",
+]
+
+
+class ConveyorError(TwincellError):
+    """The conveyor board cannot be used, or stopped being usable."""
+
+
+class ConveyorLostError(ConveyorError):
+    """No valid reply from the board for too long, or the port failed."""
+
+
+class ConveyorResetError(ConveyorError):
+    """The board reset during the run (its boot line arrived)."""
+
+
+class ConveyorFaultError(ConveyorError):
+    """The board reports a fault that stopped its motor."""
+
+    def __init__(self, message: str, flags: int):
+        super().__init__(message)
+        self.flags = flags
+
+
+@dataclass
+class ConveyorStats:
+    """Counters of the link's health."""
+
+    sent: int = 0
+    states: int = 0
+    refused: int = 0  # E lines from the board
+    garbage: int = 0  # lines that did not parse
+    stale: int = 0  # periods that ended with no new state
+
+
+def parse_serial_uri(uri: str) -> tuple[str, int]:
+    """``serial:///dev/ttyUSB0?baud=115200`` (or a bare device path) to (port, baud)."""
+    if not uri.startswith("serial://"):
+        if uri.startswith("/"):
+            return uri, 115200
+        raise ConveyorError(
+            f"expected serial:///dev/ttyUSB0?baud=115200 or a device path, got {uri!r}"
+        )
+    u = urlparse(uri)
+    query = parse_qs(u.query)
+    unknown = set(query) - {"baud"}
+    if unknown or not u.path:
+        raise ConveyorError(f"{uri!r}: expected serial://DEVICE?baud=N")
+    try:
+        baud = int(query.get("baud", ["115200"])[0])
+    except ValueError:
+        raise ConveyorError(f"{uri!r}: baud must be an integer") from None
+    return u.path, baud
+
+
+class ConveyorLink:
+    """A serial link to the conveyor board (real, or the emulated one's pty).
+
+    Args:
+        port: The serial device (``/dev/ttyUSB0``, a pty's path).
+        baud: Its speed (the firmware's: 115200).
+        period_s: The period at which :meth:`command` will be called [s].
+        ready_timeout_s: How long to wait for the boot line after opening [s] (a Nano's
+            bootloader takes about 1.5 s).
+        lost_after_s: No valid state for this long while running: the board is lost [s].
+    """
+
+    def __init__(
+        self,
+        port: str,
+        baud: int = 115200,
+        period_s: float = 0.0071,
+        ready_timeout_s: float = 4.0,
+        lost_after_s: float = 0.15,
+    ) -> None:
+        self.port = port
+        self.baud = baud
+        self.period_s = period_s
+        self.ready_timeout_s = ready_timeout_s
+        self.lost_after_s = lost_after_s
+        self.stats = ConveyorStats()
+        self.version: str | None = None
+        self.offset_m = 0.0
+        self.state: BoardState | None = None
+        self.log: list[str] = []  # what went wrong, one line each, for the run's record
+        self._serial = None
+        self._buf = b""
+        self._seq = 0
+        self._last_state_t = 0.0
+        self._running = False
+
+    # --- set-up ------------------------------------------------------------------
+
+    def open(self) -> str:
+        """Opens the port and waits for the board; returns its version string."""
+        import serial
+
+        try:
+            self._serial = serial.Serial(self.port, self.baud, timeout=0, write_timeout=0.5)
+        except (serial.SerialException, OSError) as e:
+            raise ConveyorLostError(f"cannot open the conveyor's port {self.port}: {e}") from e
+        deadline = time.monotonic() + self.ready_timeout_s
+        fields = self._wait_line(lambda f: f[0] == "B", deadline)
+        if fields is None:
+            # A board that did not reset on opening (no DTR) is asked directly.
+            fields = self._request("V", lambda f: f[0] == "V")
+        if fields is None:
+            raise ConveyorLostError(
+                f"no conveyor board answers on {self.port} within {self.ready_timeout_s:.1f} s "
+                "(wrong port or baud rate, or no twincell firmware on it)"
+            )
+        if len(fields) != 4 or fields[3] != str(PROTOCOL_VERSION):
+            raise ConveyorError(
+                f"the board on {self.port} speaks {','.join(fields)}; this driver speaks "
+                f"protocol {PROTOCOL_VERSION}: flash hardware/conveyor_firmware (make firmware)"
+            )
+        self.version = f"{fields[1]} {fields[2]}"
+        return self.version
+
+    def start(self, q7_m: float, q7_min_m: float, q7_max_m: float) -> float:
+        """Opens (if needed), takes the belt's present position as ``q7_m``, sets the
+        limits, clears old faults and enables the motor. Returns the measured q7 [m]."""
+        if self._serial is None:
+            self.open()
+        st = self._state_now()
+        self.offset_m = q7_m - st.pos_m
+        lo = round((q7_min_m - self.offset_m) * 1e6)
+        hi = round((q7_max_m - self.offset_m) * 1e6)
+        for body in ("E0", "C", f"L,{lo},{hi}", "E1"):
+            reply = self._request(body, lambda f: f[0] in ("K", "E"))
+            if reply is None or reply[0] != "K":
+                raise ConveyorError(f"the conveyor board refused {body!r}: {reply}")
+        self._running = True
+        self._last_state_t = time.monotonic()
+        return st.pos_m + self.offset_m
+
+    # --- the run -----------------------------------------------------------------
+
+    def command(self, q7_ref_m: float) -> BoardState | None:
+        """Reads what the board sent since the last call, then sends the next
+        reference [m]. Returns the newest state (None before the first)."""
+        now = time.monotonic()
+        self._read_available()
+        if self.state is not None and self.state.faults:
+            self._halt()
+            raise ConveyorFaultError(
+                f"the conveyor board stopped its motor: {', '.join(flag_names(self.state.faults))}",
+                self.state.flags,
+            )
+        if now - self._last_state_t > self.lost_after_s:
+            self._halt()
+            raise ConveyorLostError(
+                f"no state from the conveyor board for {1000 * (now - self._last_state_t):.0f} "
+                f"ms (lost after {1000 * self.lost_after_s:.0f} ms)"
+            )
+        self._seq = (self._seq + 1) % 65536
+        self._write(f"R,{self._seq},{round((q7_ref_m - self.offset_m) * 1e6)}")
+        return self.state
+
+    def q7_m(self) -> float | None:
+        """The newest measured q7 [m]."""
+        return None if self.state is None else self.state.pos_m + self.offset_m
+
+    def stop(self) -> None:
+        """Disables the motor (best effort: the board stops by itself when silent)."""
+        self._halt()
+
+    def close(self) -> None:
+        if self._serial is not None:
+            self._halt()
+            self._serial.close()
+            self._serial = None
+
+    # --- lines -------------------------------------------------------------------
+
+    def _halt(self) -> None:
+        if self._serial is None:
+            return
+        self._running = False
+        with contextlib.suppress(ConveyorLostError):  # gone: it stops by itself
+            self._write("E0")
+
+    def _write(self, body: str) -> None:
+        import serial
+
+        try:
+            self._serial.write(frame(body))
+        except (serial.SerialException, OSError) as e:
+            raise ConveyorLostError(f"the conveyor's port failed: {e}") from e
+        self.stats.sent += 1
+
+    def _lines(self):
+        """Complete lines received so far, parsed; bad ones counted and skipped."""
+        import serial
+
+        try:
+            data = self._serial.read(4096)
+        except (serial.SerialException, OSError) as e:
+            raise ConveyorLostError(f"the conveyor's port failed: {e}") from e
+        self._buf += data
+        while b"\n" in self._buf:
+            line, self._buf = self._buf.split(b"\n", 1)
+            try:
+                fields = parse_line(line)
+            except ProtocolError as e:
+                self.stats.garbage += 1
+                self.log.append(str(e))
+                continue
+            yield line, fields
+        if len(self._buf) > 256:  # no newline in a long stretch: noise
+            self.stats.garbage += 1
+            self._buf = b""
+
+    def _handle(self, line: bytes, fields: list[str]) -> None:
+        kind = fields[0]
+        if kind == "S":
+            try:
+                st = parse_state(fields, line)
+            except ProtocolError as e:
+                self.stats.garbage += 1
+                self.log.append(str(e))
+                return
+            if self.state is not None and st.t_ms < self.state.t_ms:
+                raise self._reset(f"its uptime went back from {self.state.t_ms} to {st.t_ms} ms")
+            self.state = st
+            self.stats.states += 1
+            self._last_state_t = time.monotonic()
+        elif kind == "B" and self._running:
+            raise self._reset("its boot line arrived")
+        elif kind == "E":
+            self.stats.refused += 1
+            self.log.append(f"the board refused a line: {','.join(fields)}")
+
+    def _reset(self, why: str) -> ConveyorResetError:
+        self._running = False
+        self.state = None
+        self.log.append(f"the conveyor board reset: {why}")
+        return ConveyorResetError(
+            f"the conveyor board reset during the run ({why}); its motor is stopped and its "
+            "position lost: home the belt and start again"
+        )
+
+    def _read_available(self) -> None:
+        for line, fields in self._lines():
+            self._handle(line, fields)
+
+    def _wait_line(self, accept, deadline: float) -> list[str] | None:
+        while time.monotonic() < deadline:
+            for line, fields in self._lines():
+                if accept(fields):
+                    return fields
+                self._handle(line, fields)
+            time.sleep(0.002)
+        return None
+
+    def _request(self, body: str, accept, tries: int = 3) -> list[str] | None:
+        """Sends ``body`` and waits for the reply ``accept`` takes, a few times."""
+        for _ in range(tries):
+            self._write(body)
+            fields = self._wait_line(accept, time.monotonic() + 0.25)
+            if fields is not None:
+                return fields
+        return None
+
+    def _state_now(self) -> BoardState:
+        fields = self._request("S", lambda f: f[0] == "S")
+        if fields is None:
+            raise ConveyorLostError(f"the conveyor board on {self.port} does not report its state")
+        st = parse_state(fields)
+        self.state = st
+        return st

@@ -1,0 +1,224 @@
+"""The conveyor board without the hardware: the real firmware image on an emulated
+ATmega328P (``conveyor_sim``, built on simavr), with a model of the driver, motor, belt
+and encoder on its pins, and its UART behind a pty that :class:`ConveyorLink` opens
+like the Nano's USB port.
+
+The firmware and the emulator are built by ``make firmware conveyor-sim`` (Debian's
+gcc-avr, avr-libc, arduino-core-avr, simavr, libsimavr-dev, libelf-dev);
+:func:`ensure_built` runs it when the programs are missing or older than their sources.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+from hardware.conveyor import ConveyorError
+
+__all__ = ["BeltModel", "BeltTruth", "ConveyorEmulator", "ensure_built"]
+
+_ROOT = Path(__file__).resolve().parent.parent
+BUILD = _ROOT / "build" / "firmware"
+FIRMWARE_ELF = BUILD / "conveyor_firmware.elf"
+SIM = BUILD / "conveyor_sim"
+_SOURCES = [
+    _ROOT / "hardware" / "conveyor_firmware" / "conveyor_firmware.ino",
+    _ROOT / "hardware" / "conveyor_firmware" / "config.h",
+    _ROOT / "hardware" / "conveyor_sim" / "conveyor_sim.c",
+]
+_APT = (
+    "apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev "
+    "libsimavrparts1 libelf-dev"
+)
+
+
+def ensure_built() -> None:
+    """Builds the firmware and the emulator when missing or out of date."""
+    newest = max(p.stat().st_mtime for p in _SOURCES)
+    if all(p.exists() and p.stat().st_mtime >= newest for p in (FIRMWARE_ELF, SIM)):
+        return
+    r = subprocess.run(
+        ["make", "-s", "-C", str(_ROOT), "firmware", "conveyor-sim"],
+        capture_output=True,
+        text=True,
+    )
+    if r.returncode != 0:
+        raise ConveyorError(
+            f"building the conveyor firmware and its emulator failed:\n{r.stdout}{r.stderr}\n"
+            f"They need Debian's packages: {_APT}"
+        )
+
+
+@dataclass(frozen=True)
+class BeltModel:
+    """The emulated drive: MD30B, gear motor, belt drum, belt and part.
+
+    Attributes:
+        R_ohm, L_H: Armature resistance [Ohm] and inductance [H].
+        K_M_Nm_A, K_w_Vs_rad: Torque and back-EMF constants of the motor.
+        J_E_kg_m2: Rotor inertia [kg m^2] (seen at the belt as J_E n^2 / r^2).
+        gear_ratio: Gearbox ratio n.
+        radius_m: Drum radius [m].
+        mass_kg: Belt and part [kg].
+        viscous_N_s_m, coulomb_N: Friction at the belt.
+        supply_V: The driver's supply [V] (the firmware scales its PWM by 24 V).
+    """
+
+    # Our estimates for the Nidec 404.603 (24 V, 2 A, 1 Nm; no published motor
+    # constants): a small DC motor behind a 100:1 gearbox, 0.19 m/s at the belt with no
+    # load at 24 V, 6 A stall. The twin's rv2fb scenes give q7 the same numbers.
+    R_ohm: float = 4.0
+    L_H: float = 0.002
+    K_M_Nm_A: float = 0.025
+    K_w_Vs_rad: float = 0.025
+    J_E_kg_m2: float = 3e-6
+    gear_ratio: float = 100.0
+    radius_m: float = 0.02
+    mass_kg: float = 5.0
+    viscous_N_s_m: float = 20.0
+    coulomb_N: float = 5.0
+    supply_V: float = 24.0
+
+    def args(self) -> list[str]:
+        pairs = [
+            ("--R", self.R_ohm),
+            ("--L", self.L_H),
+            ("--KM", self.K_M_Nm_A),
+            ("--Kw", self.K_w_Vs_rad),
+            ("--JE", self.J_E_kg_m2),
+            ("--gear", self.gear_ratio),
+            ("--radius", self.radius_m),
+            ("--mass", self.mass_kg),
+            ("--viscous", self.viscous_N_s_m),
+            ("--coulomb", self.coulomb_N),
+            ("--supply", self.supply_V),
+        ]
+        return [s for k, v in pairs for s in (k, repr(float(v)))]
+
+
+class BeltTruth(NamedTuple):
+    """The emulated belt as the model has it (not as the firmware measures it)."""
+
+    t_s: float  # emulated time since power-on [s]
+    x_m: float  # belt position [m]
+    v_m_s: float  # belt speed [m/s]
+    U_V: float  # the driver's output voltage [V]
+    i_A: float  # motor current [A]
+    counts: int  # the count the encoder's pins show
+
+
+class ConveyorEmulator:
+    """The emulated conveyor board as a child process.
+
+    Args:
+        belt: The model of the drive.
+        speed: Emulated seconds per wall second (1: real time, as lockstep needs; 0: as
+            fast as the machine runs).
+        x0_m: Where the belt stands at power-on [m].
+        report_ms: How often the model's truth is reported [ms of emulated time].
+    """
+
+    def __init__(
+        self,
+        belt: BeltModel | None = None,
+        speed: float = 1.0,
+        x0_m: float = 0.0,
+        report_ms: float = 5.0,
+    ) -> None:
+        self.belt = belt or BeltModel()
+        self.speed = speed
+        self.x0_m = x0_m
+        self.report_ms = report_ms
+        self.port: str | None = None
+        self.resets: list[tuple[float, str]] = []
+        self.history: list[BeltTruth] = []
+        self._truth: BeltTruth | None = None
+        self._proc: subprocess.Popen | None = None
+        self._reader: threading.Thread | None = None
+        self._pty_ready = threading.Event()
+        self._lock = threading.Lock()
+
+    def start(self) -> ConveyorEmulator:
+        """Builds (if needed), starts the emulator and waits for its pty."""
+        ensure_built()
+        cmd = [
+            str(SIM),
+            str(FIRMWARE_ELF),
+            "--speed",
+            repr(float(self.speed)),
+            "--x0",
+            repr(float(self.x0_m)),
+            "--report-ms",
+            repr(float(self.report_ms)),
+            *self.belt.args(),
+        ]
+        self._proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1
+        )
+        self._reader = threading.Thread(target=self._read, name="conveyor_sim", daemon=True)
+        self._reader.start()
+        if not self._pty_ready.wait(10.0):
+            err = self._stop_process()
+            raise ConveyorError(f"the conveyor emulator did not start: {err}")
+        return self
+
+    def truth(self) -> BeltTruth | None:
+        """The newest report of the model."""
+        with self._lock:
+            return self._truth
+
+    def reset_board(self) -> None:
+        """Resets the emulated MCU, as a brown-out or a watchdog would mid-run."""
+        if self._proc is not None:
+            self._proc.send_signal(signal.SIGUSR1)
+
+    def unplug(self) -> None:
+        """The board disappears: the emulator ends and its pty with it."""
+        if self._proc is not None:
+            self._proc.kill()
+            self._proc.wait(5.0)
+
+    def close(self) -> None:
+        self._stop_process()
+
+    def __enter__(self) -> ConveyorEmulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _stop_process(self) -> str:
+        if self._proc is None:
+            return ""
+        if self._proc.poll() is None:
+            self._proc.terminate()
+            try:
+                self._proc.wait(5.0)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait(5.0)
+        err = self._proc.stderr.read() if self._proc.stderr else ""
+        self._proc = None
+        return err.strip()
+
+    def _read(self) -> None:
+        assert self._proc is not None and self._proc.stdout is not None
+        for line in self._proc.stdout:
+            parts = line.split()
+            if not parts:
+                continue
+            if parts[0] == "M" and len(parts) == 7:
+                t, x, v, u, i = (float(s) for s in parts[1:6])
+                tr = BeltTruth(t, x, v, u, i, int(parts[6]))
+                with self._lock:
+                    self._truth = tr
+                    self.history.append(tr)
+            elif parts[0] == "PTY" and len(parts) == 2:
+                self.port = parts[1]
+                self._pty_ready.set()
+            elif parts[0] == "RESET" and len(parts) >= 3:
+                self.resets.append((float(parts[1]), " ".join(parts[2:])))

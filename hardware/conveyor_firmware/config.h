@@ -1,0 +1,42 @@
+// twincell conveyor firmware: the numbers of the cell it drives.
+// Units at this edge: micrometres, milliseconds, volts; the host converts to metres.
+#pragma once
+
+#define FW_NAME "twincell-conveyor"
+#define FW_VERSION "1.0.0"
+#define PROTOCOL_VERSION 1
+
+#define SERIAL_BAUD 115200UL
+
+// Pins (Arduino Nano). Encoder channels on the two external-interrupt pins.
+#define PIN_ENC_A 2    // PD2, INT0
+#define PIN_ENC_B 3    // PD3, INT1
+#define PIN_DIR 8      // PB0 -> MD30B DIR
+#define PIN_PWM 9      // PB1 = OC1A -> MD30B PWM
+
+// PWM: Timer1 fast PWM with TOP = ICR1; 16 MHz / (PWM_TOP + 1) = 20 kHz, the MD30B's
+// highest PWM frequency (Cytron's datasheet).
+#define PWM_TOP 799
+
+// The drive (SPEC section 9): E38S6 encoder, 600 pulses per revolution read in
+// quadrature, on the belt's drum; MD30B supply.
+#define COUNTS_PER_REV 2400L
+#define DRUM_RADIUS_UM 20000.0f   // ours: the twin's q7 transmission ([drives] axis_radius_m)
+#define SUPPLY_V 24.0f            // the Nidec 404.603's rated voltage (MD30B takes 10-30 V)
+
+// The paper's PI (section 6): U7 = kp e7 + kI integral(e7), e7 in metres, U7 in volts.
+#define KP_V_PER_M 10000.0f
+#define KI_V_PER_M_S 300.0f
+#define INTEGRAL_LIMIT_M_S 0.08f  // anti-windup: |kI * integral| stays within SUPPLY_V
+
+// Safety (ours). The position limits can be set by the host (LIM) while disabled.
+#define DEFAULT_MIN_UM (-300000L)  // SPEC section 7: q7 in [-0.3, 0.4] m
+#define DEFAULT_MAX_UM (400000L)
+#define LIMIT_MARGIN_UM 5000L       // measured position past a limit by this: fault
+#define REF_SPEED_UM_S 100000.0f    // the reference is slewed at most this fast (12.5 mm/s nominal)
+#define SPEED_FAULT_UM_S 150000L    // measured speed above this: fault
+#define WATCHDOG_MS 200UL           // no valid command for this long while enabled: stop
+
+#define CONTROL_PERIOD_US 1000UL    // the PI runs at 1 kHz
+#define SPEED_WINDOW_MS 10          // speed from the counts over this window
+#define LINE_MAX 40                 // longest accepted line, without the newline

@@ -1,0 +1,385 @@
+// twincell conveyor firmware for the Arduino Nano (ATmega328P, 16 MHz).
+//
+// Reads the belt's encoder in quadrature on both external interrupts, closes the
+// paper's PI position loop (U7 = kp e7 + kI integral e7, with anti-windup) at 1 kHz,
+// drives the Cytron MD30B with PWM (Timer1, 20 kHz) and direction, and talks to the PC
+// over the serial port in checksummed lines (protocol.md). The motor stops when the host
+// falls silent, when the belt leaves its limits or runs too fast; a step in the
+// reference is run as a ramp at the speed limit.
+
+#include <Arduino.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "config.h"
+
+// --- encoder -------------------------------------------------------------------------
+
+// Quadrature: state = A | B << 1 runs 0, 1, 3, 2 forward. Index: previous state * 4 +
+// new state; 0 for no change, 2 marks an impossible step (both channels changed).
+static const int8_t QDEC[16] = {0, 1, -1, 2, -1, 0, 2, 1, 1, 2, 0, -1, 2, -1, 1, 0};
+
+static volatile int32_t enc_counts = 0;
+static volatile uint8_t enc_state = 0;
+static volatile uint8_t enc_error = 0;
+
+static void encoder_isr() {
+  uint8_t s = (PIND >> 2) & 0x03;  // A on PD2, B on PD3
+  int8_t d = QDEC[(enc_state << 2) | s];
+  if (d == 2) {
+    enc_error = 1;
+  } else {
+    enc_counts += d;
+  }
+  enc_state = s;
+}
+
+static int32_t read_counts() {
+  noInterrupts();
+  int32_t c = enc_counts;
+  interrupts();
+  return c;
+}
+
+static const float UM_PER_COUNT = 2.0f * 3.14159265f * DRUM_RADIUS_UM / COUNTS_PER_REV;
+
+// --- state ---------------------------------------------------------------------------
+
+enum {
+  FLAG_ENABLED = 1,
+  FLAG_WATCHDOG = 2,
+  FLAG_POSITION = 4,
+  FLAG_SPEED = 8,
+  FLAG_ENCODER = 16,
+  FLAG_SATURATED = 32,
+};
+static const uint8_t STOP_FAULTS = FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED;
+
+static uint8_t flags = 0;
+static bool enabled = false;
+static int32_t min_um = DEFAULT_MIN_UM, max_um = DEFAULT_MAX_UM;
+static int32_t ref_um = 0;    // the host's reference
+static float cmd_um = 0.0f;   // the loop's: the reference slewed at REF_SPEED_UM_S
+static uint16_t ref_seq = 0;
+static float integral_m_s = 0.0f;
+static int16_t pwm_permille = 0;
+static int32_t pos_um = 0;
+static int32_t speed_um_s = 0;
+static unsigned long last_valid_ms = 0;
+
+// --- motor output --------------------------------------------------------------------
+
+static void pwm_setup() {
+  pinMode(PIN_DIR, OUTPUT);
+  pinMode(PIN_PWM, OUTPUT);
+  digitalWrite(PIN_DIR, LOW);
+  digitalWrite(PIN_PWM, LOW);
+  // Timer1, mode 14: fast PWM, TOP = ICR1, no prescaler; OC1A disconnected until used.
+  TCCR1A = _BV(WGM11);
+  TCCR1B = _BV(WGM13) | _BV(WGM12) | _BV(CS10);
+  ICR1 = PWM_TOP;
+  OCR1A = 0;
+}
+
+// duty in [-1, 1]; 0 holds the PWM pin low (no glitch of fast PWM at OCR1A = 0).
+static void motor_write(float duty) {
+  if (duty > 1.0f) duty = 1.0f;
+  if (duty < -1.0f) duty = -1.0f;
+  digitalWrite(PIN_DIR, duty < 0.0f ? HIGH : LOW);
+  uint16_t ocr = (uint16_t)(fabs(duty) * (PWM_TOP + 1) + 0.5f);
+  if (ocr == 0) {
+    TCCR1A &= ~_BV(COM1A1);
+    PORTB &= ~_BV(PORTB1);
+  } else {
+    if (ocr > PWM_TOP) ocr = PWM_TOP + 1;  // OCR1A > TOP: constantly high
+    OCR1A = ocr;
+    TCCR1A |= _BV(COM1A1);
+  }
+  pwm_permille = (int16_t)(duty * 1000.0f + (duty < 0.0f ? -0.5f : 0.5f));
+}
+
+static void stop_motor() {
+  enabled = false;
+  integral_m_s = 0.0f;
+  flags &= ~(FLAG_ENABLED | FLAG_SATURATED);
+  motor_write(0.0f);
+}
+
+static void fault(uint8_t f) {
+  flags |= f;
+  stop_motor();
+}
+
+// --- control -------------------------------------------------------------------------
+
+static int32_t speed_hist[SPEED_WINDOW_MS];
+static uint8_t speed_idx = 0;
+
+static void control_step() {
+  int32_t counts = read_counts();
+  pos_um = (int32_t)(counts * UM_PER_COUNT);
+  // speed over the last SPEED_WINDOW_MS control periods
+  int32_t old = speed_hist[speed_idx];
+  speed_hist[speed_idx] = pos_um;
+  speed_idx = (speed_idx + 1) % SPEED_WINDOW_MS;
+  speed_um_s = (pos_um - old) * (1000L / SPEED_WINDOW_MS);
+  if (enc_error) flags |= FLAG_ENCODER;
+
+  if (!enabled) return;
+  if (millis() - last_valid_ms > WATCHDOG_MS) {
+    fault(FLAG_WATCHDOG);
+    return;
+  }
+  if (pos_um < min_um - LIMIT_MARGIN_UM || pos_um > max_um + LIMIT_MARGIN_UM) {
+    fault(FLAG_POSITION);
+    return;
+  }
+  if (speed_um_s > SPEED_FAULT_UM_S || speed_um_s < -SPEED_FAULT_UM_S) {
+    fault(FLAG_SPEED);
+    return;
+  }
+  // A step in the reference becomes a ramp at REF_SPEED_UM_S (the speed limit).
+  const float max_step = REF_SPEED_UM_S * (CONTROL_PERIOD_US * 1e-6f);
+  float d = ref_um - cmd_um;
+  if (d > max_step) d = max_step;
+  if (d < -max_step) d = -max_step;
+  cmd_um += d;
+  float e_m = (cmd_um - pos_um) * 1e-6f;
+  float u = KP_V_PER_M * e_m + KI_V_PER_M_S * integral_m_s;
+  bool saturated = u >= SUPPLY_V || u <= -SUPPLY_V;
+  // Anti-windup: integrate only while the output is inside the supply, or when the
+  // error drives it back in.
+  if (!saturated || (u > 0.0f) != (e_m > 0.0f)) {
+    integral_m_s += e_m * (CONTROL_PERIOD_US * 1e-6f);
+    if (integral_m_s > INTEGRAL_LIMIT_M_S) integral_m_s = INTEGRAL_LIMIT_M_S;
+    if (integral_m_s < -INTEGRAL_LIMIT_M_S) integral_m_s = -INTEGRAL_LIMIT_M_S;
+  }
+  if (saturated) {
+    flags |= FLAG_SATURATED;
+  } else {
+    flags &= ~FLAG_SATURATED;
+  }
+  motor_write(u / SUPPLY_V);
+}
+
+// --- serial lines --------------------------------------------------------------------
+
+static char out_buf[LINE_MAX + 8];
+
+static uint8_t checksum(const char* s, size_t n) {
+  uint8_t c = 0;
+  for (size_t i = 0; i < n; i++) c ^= (uint8_t)s[i];
+  return c;
+}
+
+static const char HEX_DIGITS[] = "0123456789ABCDEF";
+
+// Sends out_buf[0..n) as one framed line.
+static void send_body(size_t n) {
+  uint8_t c = checksum(out_buf, n);
+  out_buf[n++] = '*';
+  out_buf[n++] = HEX_DIGITS[c >> 4];
+  out_buf[n++] = HEX_DIGITS[c & 0x0F];
+  out_buf[n++] = '\n';
+  Serial.write((const uint8_t*)out_buf, n);
+}
+
+static size_t put_str(size_t n, const char* s) {
+  while (*s && n < LINE_MAX) out_buf[n++] = *s++;
+  return n;
+}
+
+static size_t put_int(size_t n, long v) {
+  char tmp[12];
+  ltoa(v, tmp, 10);
+  out_buf[n++] = ',';
+  return put_str(n, tmp);
+}
+
+static void send_ok(const char* what) {
+  size_t n = put_str(0, "K,");
+  send_body(put_str(n, what));
+}
+
+static void send_error(const char* code) {
+  size_t n = put_str(0, "E,");
+  send_body(put_str(n, code));
+}
+
+static void send_version(const char* tag) {
+  size_t n = put_str(0, tag);
+  n = put_str(n, "," FW_NAME "," FW_VERSION);
+  send_body(put_int(n, PROTOCOL_VERSION));
+}
+
+static void send_state() {
+  size_t n = put_str(0, "S");
+  n = put_int(n, ref_seq);
+  n = put_int(n, (long)millis());
+  n = put_int(n, pos_um);
+  n = put_int(n, speed_um_s);
+  n = put_int(n, pwm_permille);
+  send_body(put_int(n, flags));
+}
+
+// Splits body at commas into at most max_fields fields; returns the count.
+static uint8_t split(char* body, char** fields, uint8_t max_fields) {
+  uint8_t k = 0;
+  fields[k++] = body;
+  for (char* p = body; *p; p++) {
+    if (*p == ',') {
+      if (k == max_fields) return max_fields + 1;
+      *p = '\0';
+      fields[k++] = p + 1;
+    }
+  }
+  return k;
+}
+
+// A decimal integer with an optional sign, within [lo, hi]; false when not.
+static bool parse_int(const char* s, long lo, long hi, long* out) {
+  if (*s == '\0') return false;
+  const char* p = s;
+  if (*p == '-') p++;
+  if (*p == '\0' || strlen(p) > 9) return false;
+  for (const char* q = p; *q; q++)
+    if (*q < '0' || *q > '9') return false;
+  long v = atol(s);
+  if (v < lo || v > hi) return false;
+  *out = v;
+  return true;
+}
+
+static void handle_line(char* line, size_t len) {
+  char* star = (char*)memchr(line, '*', len);
+  if (star == NULL || star + 3 != line + len) {
+    send_error("SYN");
+    return;
+  }
+  const char* hx = star + 1;
+  const char* h1 = strchr(HEX_DIGITS, hx[0]);
+  const char* h2 = strchr(HEX_DIGITS, hx[1]);
+  if (hx[0] == '\0' || hx[1] == '\0' || h1 == NULL || h2 == NULL) {
+    send_error("SYN");
+    return;
+  }
+  uint8_t want = (uint8_t)(((h1 - HEX_DIGITS) << 4) | (h2 - HEX_DIGITS));
+  size_t body_len = star - line;
+  if (checksum(line, body_len) != want) {
+    send_error("CHK");
+    return;
+  }
+  *star = '\0';
+  char* f[4];
+  uint8_t nf = split(line, f, 3);
+  long a, b;
+  if (strcmp(f[0], "S") == 0 && nf == 1) {
+    send_state();
+  } else if (strcmp(f[0], "R") == 0) {
+    if (nf != 3 || !parse_int(f[1], 0, 65535L, &a) || !parse_int(f[2], -999999999L, 999999999L, &b)) {
+      send_error("SYN");
+      return;
+    }
+    if (b < min_um || b > max_um) {
+      send_error("RNG");
+      return;
+    }
+    ref_seq = (uint16_t)a;
+    ref_um = b;
+    last_valid_ms = millis();
+    send_state();
+  } else if (strcmp(f[0], "E1") == 0 && nf == 1) {
+    if (flags & STOP_FAULTS) {
+      send_error("STA");
+      return;
+    }
+    ref_um = pos_um;
+    cmd_um = pos_um;
+    integral_m_s = 0.0f;
+    enabled = true;
+    flags |= FLAG_ENABLED;
+    last_valid_ms = millis();
+    send_ok("E1");
+  } else if (strcmp(f[0], "E0") == 0 && nf == 1) {
+    stop_motor();
+    send_ok("E0");
+  } else if (strcmp(f[0], "C") == 0 && nf == 1) {
+    if (enabled) {
+      send_error("STA");
+      return;
+    }
+    flags &= ~(STOP_FAULTS | FLAG_ENCODER);
+    enc_error = 0;
+    send_ok("C");
+  } else if (strcmp(f[0], "L") == 0) {
+    if (nf != 3 || !parse_int(f[1], -999999999L, 999999999L, &a) ||
+        !parse_int(f[2], -999999999L, 999999999L, &b)) {
+      send_error("SYN");
+      return;
+    }
+    if (a >= b) {
+      send_error("RNG");
+      return;
+    }
+    if (enabled) {
+      send_error("STA");
+      return;
+    }
+    min_um = a;
+    max_um = b;
+    send_ok("L");
+  } else if (strcmp(f[0], "V") == 0 && nf == 1) {
+    send_version("V");
+  } else {
+    send_error(nf > 3 ? "SYN" : "CMD");
+  }
+}
+
+static char line_buf[LINE_MAX + 1];
+static size_t line_len = 0;
+static bool line_overflow = false;
+
+static void poll_serial() {
+  while (Serial.available() > 0) {
+    int c = Serial.read();
+    if (c == '\n') {
+      if (line_len > 0 && line_buf[line_len - 1] == '\r') line_len--;
+      if (line_overflow) {
+        send_error("LEN");
+      } else if (line_len > 0) {
+        line_buf[line_len] = '\0';
+        handle_line(line_buf, line_len);
+      }
+      line_len = 0;
+      line_overflow = false;
+    } else if (line_len < LINE_MAX) {
+      line_buf[line_len++] = (char)c;
+    } else {
+      line_overflow = true;
+    }
+  }
+}
+
+// --- Arduino -------------------------------------------------------------------------
+
+static unsigned long next_control_us = 0;
+
+void setup() {
+  pwm_setup();
+  pinMode(PIN_ENC_A, INPUT_PULLUP);
+  pinMode(PIN_ENC_B, INPUT_PULLUP);
+  enc_state = (PIND >> 2) & 0x03;
+  attachInterrupt(digitalPinToInterrupt(PIN_ENC_A), encoder_isr, CHANGE);
+  attachInterrupt(digitalPinToInterrupt(PIN_ENC_B), encoder_isr, CHANGE);
+  Serial.begin(SERIAL_BAUD);
+  send_version("B");
+  next_control_us = micros();
+}
+
+void loop() {
+  poll_serial();
+  if ((long)(micros() - next_control_us) >= 0) {
+    next_control_us += CONTROL_PERIOD_US;
+    control_step();
+  }
+}
