@@ -3,14 +3,39 @@
 The robot: the CR750-D's real-time external control packet (:mod:`hardware.mxt`), the
 PC side of the link (:class:`MelfaLink`), an emulator of the controller
 (:class:`MelfaEmulator`), and the MELFA-BASIC program that puts the controller into the
-mode (``hardware/melfa_program/TWINCELL.prg``)."""
+mode (``hardware/melfa_program/TWINCELL.prg``).
 
+The conveyor: the Arduino Nano's firmware (``hardware/conveyor_firmware/``, its protocol
+in ``protocol.md`` there), the PC side (:class:`ConveyorLink`), and the firmware on an
+emulated board (:class:`ConveyorEmulator`, ``hardware/conveyor_sim/``)."""
+
+from hardware.conveyor import (
+    ConveyorError,
+    ConveyorFaultError,
+    ConveyorLink,
+    ConveyorLostError,
+    ConveyorResetError,
+    ConveyorStats,
+    parse_serial_uri,
+)
+from hardware.conveyor_emulator import BeltModel, BeltTruth, ConveyorEmulator
+from hardware.conveyor_protocol import BoardState, ProtocolError
 from hardware.melfa import LinkLostError, LinkStats, MelfaLink
 from hardware.melfa_emulator import EmulatorFaults, MelfaEmulator
 from hardware.mxt import PACKET_SIZE, MxtPacket, PacketError
 
 __all__ = [
     "PACKET_SIZE",
+    "BeltModel",
+    "BeltTruth",
+    "BoardState",
+    "ConveyorEmulator",
+    "ConveyorError",
+    "ConveyorFaultError",
+    "ConveyorLink",
+    "ConveyorLostError",
+    "ConveyorResetError",
+    "ConveyorStats",
     "EmulatorFaults",
     "LinkLostError",
     "LinkStats",
@@ -18,4 +43,6 @@ __all__ = [
     "MelfaLink",
     "MxtPacket",
     "PacketError",
+    "ProtocolError",
+    "parse_serial_uri",
 ]

@@ -181,6 +181,8 @@ class ConveyorEmulator:
         if self._proc is not None:
             self._proc.kill()
             self._proc.wait(5.0)
+            if self._reader is not None:
+                self._reader.join(5.0)
 
     def close(self) -> None:
         self._stop_process()
@@ -201,7 +203,12 @@ class ConveyorEmulator:
             except subprocess.TimeoutExpired:
                 self._proc.kill()
                 self._proc.wait(5.0)
+        if self._reader is not None:
+            self._reader.join(5.0)  # it ends at the pipe's end
         err = self._proc.stderr.read() if self._proc.stderr else ""
+        for pipe in (self._proc.stdout, self._proc.stderr):
+            if pipe is not None:
+                pipe.close()
         self._proc = None
         return err.strip()
 

@@ -129,4 +129,4 @@ def parse_state(fields: list[str], line: bytes = b"") -> BoardState:
         seq, t_ms, pos, speed, pwm, flags = (int(f) for f in fields[1:])
     except ValueError:
         raise ProtocolError(line, "a state field is not an integer") from None
-    return BoardState(seq, t_ms, pos * 1e-6, speed * 1e-6, pwm * 1e-3, flags)
+    return BoardState(seq, t_ms, pos / 1e6, speed / 1e6, pwm / 1e3, flags)

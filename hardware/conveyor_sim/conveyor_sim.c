@@ -263,7 +263,7 @@ static void pty_poll(void) {
 		if (n <= 0) break;
 		if (buf[0] != TIOCPKT_DATA) {
 			/* a control packet: the client flushed the port (open, reset_input_buffer) */
-			if (buf[0] & (TIOCPKT_FLUSHREAD | TIOCPKT_FLUSHWRITE)) {
+			if (buf[0] & TIOCPKT_FLUSHREAD) { /* tcflush(TCIFLUSH): what open() does */
 				tx_len = 0;
 				mcu_reset("port opened");
 			}

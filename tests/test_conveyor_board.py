@@ -1,0 +1,179 @@
+"""The conveyor's real firmware on the emulated ATmega328P (simavr), its real protocol
+over a real pty, and the real driver, together; the belt's truth comes from the
+emulator's model. Runs in real time, as the board would."""
+
+import random
+import time
+
+import pytest
+
+from hardware.conveyor import (
+    ConveyorFaultError,
+    ConveyorLink,
+    ConveyorLostError,
+    ConveyorResetError,
+)
+from hardware.conveyor_emulator import ConveyorEmulator
+from hardware.conveyor_protocol import FLAG_WATCHDOG, frame, parse_line, parse_state
+
+DT = 0.0071  # the lockstep's period [s]
+M_PER_COUNT = 2 * 3.141592653589793 * 0.02 / 2400  # the firmware's drum and encoder
+
+
+@pytest.fixture
+def board():
+    emu = ConveyorEmulator(report_ms=2.0).start()
+    link = ConveyorLink(emu.port, period_s=DT)
+    yield emu, link
+    link.close()
+    emu.close()
+
+
+def drive(link, emu, ref_of_t, duration_s):
+    """Sends ``ref_of_t(t)`` every period for ``duration_s``; rows of (t, ref, measured
+    q7 as the link has it, the model's belt position)."""
+    rows = []
+    t0 = time.monotonic()
+    for k in range(round(duration_s / DT)):
+        t = k * DT
+        link.command(ref_of_t(t))
+        truth = emu.truth()
+        rows.append((t, ref_of_t(t), link.q7_m(), truth.x_m if truth else None))
+        pause = t0 + (k + 1) * DT - time.monotonic()
+        if pause > 0:
+            time.sleep(pause)
+    return rows
+
+
+def test_boot_line_version_and_start(board):
+    emu, link = board
+    assert link.open() == "twincell-conveyor 1.0.0"
+    # opening the port reset the board, as the Nano's DTR does
+    assert [cause for _, cause in emu.resets] == ["power on", "port opened"]
+    assert link.start(0.1, -0.3, 0.4) == pytest.approx(0.1)
+    assert link.offset_m == pytest.approx(0.1)
+
+
+def test_step_is_run_at_the_speed_limit_and_settles(board):
+    emu, link = board
+    link.start(0.0, -0.3, 0.4)
+    rows = drive(link, emu, lambda t: 0.010 if t >= 0.1 else 0.0, 1.2)
+    # the board slews a step at 100 mm/s: 10 mm take 0.1 s, settled well within 0.5 s
+    late = [r for r in rows if r[0] >= 0.6]
+    assert all(abs(meas - 0.010) <= 2 * M_PER_COUNT for _, _, meas, _ in late)
+    assert all(abs(x - 0.010) <= 0.3e-3 for *_, x in late)
+    peak = max(x for *_, x in rows)
+    assert peak < 0.0115  # overshoot under 15 %
+    # the position read through the protocol is the model's belt to within a count
+    assert abs(late[-1][2] - late[-1][3]) <= 1.5 * M_PER_COUNT
+
+
+def test_ramp_at_the_cells_speed_is_tracked(board):
+    """12.5 mm/s, the paper's conveyor speed, for 2 s."""
+    emu, link = board
+    link.start(0.0, -0.3, 0.4)
+    v = 0.0125
+    rows = drive(link, emu, lambda t: v * max(0.0, t - 0.1), 2.2)
+    moving = [r for r in rows if r[0] >= 0.4]
+    err_meas = max(abs(ref - meas) for _, ref, meas, _ in moving)
+    err_true = max(abs(ref - x) for _, ref, _, x in moving)
+    # The PI's following error: (back EMF + friction) / kp = 0.17 mm at 12.5 mm/s (its
+    # integral takes it away with kp / kI = 33 s); as read, a reply is up to a period
+    # old (0.09 mm) and a count (0.05 mm) coarse.
+    print(f"ramp: largest error {err_true * 1e3:.3f} mm true, {err_meas * 1e3:.3f} mm as read")
+    assert err_true < 0.3e-3
+    assert err_meas < 0.4e-3
+    assert rows[-1][3] == pytest.approx(rows[-1][1], abs=0.3e-3)
+
+
+def test_host_silence_stops_the_motor_within_the_watchdog(board):
+    emu, link = board
+    link.start(0.0, -0.3, 0.4)
+    drive(link, emu, lambda t: 0.02 * min(t, 0.4), 0.4)  # moving at 20 mm/s
+    last_command = emu.truth().t_s
+    time.sleep(0.6)  # silence
+    history = list(emu.history)
+    after = [h for h in history if h.t_s > last_command]
+    stopped = next(h.t_s for h in after if h.U_V == 0.0)
+    assert stopped - last_command < 0.2 + 0.03  # watchdog 200 ms, plus a period or so
+    assert abs(history[-1].v_m_s) < 1e-3
+    # the next reply carries the flag: the period after that, the link says so
+    with pytest.raises(ConveyorFaultError, match="watchdog") as e:
+        drive(link, emu, lambda t: 0.0, 0.2)
+    assert e.value.flags & FLAG_WATCHDOG
+
+
+def _exchange(ser, line, timeout_s=0.5):
+    ser.write(line)
+    deadline = time.monotonic() + timeout_s
+    buf = b""
+    while b"\n" not in buf and time.monotonic() < deadline:
+        buf += ser.read(64)
+    return buf
+
+
+def test_fuzzed_lines_never_move_the_motor(board):
+    """Random bytes, valid bodies with bad checksums, overlong lines, references out of
+    range: each is answered with an E line and nothing moves. The board stays enabled
+    (valid references to where it stands keep its watchdog fed)."""
+    emu, link = board
+    link.start(0.0, -0.3, 0.4)
+    ser = link._serial
+    rng = random.Random(8)
+    alphabet = bytes(range(1, 128)).replace(b"\n", b"")
+    bad_lines = []
+    for k in range(160):
+        kind = k % 4
+        if kind == 0:  # noise
+            bad_lines.append(bytes(rng.choice(alphabet) for _ in range(rng.randint(1, 38))))
+        elif kind == 1:  # a valid reference far away, one byte changed
+            good = bytearray(frame(f"R,{k},{rng.randint(-300000, 400000)}")[:-1])
+            i = rng.randrange(len(good))
+            good[i] = rng.choice([c for c in alphabet if c != good[i]])
+            bad_lines.append(bytes(good))
+        elif kind == 2:  # overlong
+            bad_lines.append(b"R,1," + b"1" * rng.randint(40, 60) + b"*00")
+        else:  # well framed, not acceptable
+            body = rng.choice(["R,1,500000", "R,70000,0", "L,5,1", "R,1", "Q", "R,1,0,0", "C"])
+            bad_lines.append(frame(body)[:-1])
+    x0 = emu.truth().x_m
+    n0 = len(emu.history)
+    replies = []
+    for n, bad in enumerate(bad_lines):
+        line = bad.rstrip(b"\r") + b"\n"
+        if not bad.rstrip(b"\r"):
+            continue
+        replies.append((bad, _exchange(ser, line)))
+        if n % 5 == 0:
+            reply = _exchange(ser, frame(f"R,{n},0"))
+            assert parse_line(reply)[0] == "S"
+    for bad, reply in replies:
+        fields = parse_line(reply)
+        assert fields[0] == "E", (bad, reply)
+    state = parse_state(parse_line(_exchange(ser, frame("S"))))
+    assert state.enabled and not state.faults
+    during = emu.history[n0:]
+    assert len(during) > 100
+    assert max(abs(h.x_m - x0) for h in during) < 2 * M_PER_COUNT
+    assert max(abs(h.U_V) for h in during) < 1.0
+
+
+def test_a_reset_mid_run_is_detected_and_the_motor_is_stopped(board):
+    emu, link = board
+    link.start(0.0, -0.3, 0.4)
+    drive(link, emu, lambda t: 0.0125 * t, 0.3)
+    emu.reset_board()
+    with pytest.raises(ConveyorResetError):
+        drive(link, emu, lambda t: 0.004 + 0.0125 * t, 1.0)
+    time.sleep(0.05)
+    assert emu.truth().U_V == 0.0
+    assert emu.resets[-1][1] == "signal"
+
+
+def test_a_board_that_disappears_is_detected(board):
+    emu, link = board
+    link.start(0.0, -0.3, 0.4)
+    drive(link, emu, lambda t: 0.0, 0.1)
+    emu.unplug()
+    with pytest.raises(ConveyorLostError):
+        drive(link, emu, lambda t: 0.0, 1.0)

@@ -1,0 +1,107 @@
+"""Lockstep with the conveyor board: the real firmware on the emulated board over a pty,
+with and without the emulated robot (UDP on 127.0.0.1), against the twin."""
+
+from __future__ import annotations
+
+import csv
+import threading
+
+import pytest
+
+from hardware.conveyor import ConveyorLink
+from hardware.melfa import MelfaLink
+from scenes import SCENES_DIR
+from twin.kinematic import initial_config, run_case
+from twin.lockstep import LockstepPlant, conveyor_emulator_for, emulator_for
+from twin.runlog import CaseLog
+from twin.scene import load_scene
+
+
+def _run(scene, tmp_path, plant, during=None):
+    try:
+        with CaseLog(tmp_path / "system.csv") as log:
+            res = run_case(scene, "system", initial_config(scene), log=log, plant=plant)
+    finally:
+        plant.close()
+    with (tmp_path / "system.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    return res, rows
+
+
+def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
+    """rv2fb_demo's whole path: the relay moves the belt 0.13 m; the board follows it and
+    the twin's belt agrees with the board's to well under the warning."""
+    scene = load_scene(SCENES_DIR / "rv2fb_demo.toml")
+    robot = emulator_for(scene)
+    belt = conveyor_emulator_for(scene)
+    plant = LockstepPlant(
+        scene,
+        MelfaLink(*robot.address, period_s=scene.control.dt_s),
+        emulator=robot,
+        conveyor=ConveyorLink(belt.port, period_s=scene.control.dt_s),
+        conveyor_emulator=belt,
+    )
+    res, rows = _run(scene, tmp_path, plant)
+    assert res.completed and res.events == []
+    assert plant.stop_reason is None and plant.warnings == 0
+    assert res.q7_min_m < -0.1  # the conveyor really moved
+    board_q7 = [float(r["q7_conveyor_m"]) for r in rows]
+    assert min(board_q7) < -0.1
+    # the cycle was fed the board's q7 (the twin's belt is elsewhere by a little)
+    assert all(float(r["q7_m"]) == q for r, q in zip(rows, board_q7, strict=True))
+    assert max(float(r["div_q7_mm"]) for r in rows) < plant.settings.warn_q7_m * 1000
+    report = plant.report()
+    assert report["conveyor"]["garbage"] == 0 and report["conveyor"]["refused"] == 0
+    assert report["packets"]["lost"] == 0
+
+
+@pytest.fixture(scope="module")
+def short_scene(tmp_path_factory):
+    text = (SCENES_DIR / "rv2fb_demo.toml").read_text()
+    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    path = tmp_path_factory.mktemp("conveyor") / "demo.toml"
+    path.write_text(text)
+    return load_scene(path)
+
+
+@pytest.mark.parametrize("fault", ["unplug", "reset_board"])
+def test_a_board_lost_mid_run_stops_the_motion_safely(short_scene, tmp_path, fault):
+    """The conveyor alone (no robot): the board disappears or resets 2 s in; the run
+    ends in a safe stop that says why, and the log holds every period up to it."""
+    scene = short_scene
+    belt = conveyor_emulator_for(scene)
+    plant = LockstepPlant(
+        scene,
+        None,
+        conveyor=ConveyorLink(belt.port, period_s=scene.control.dt_s),
+        conveyor_emulator=belt,
+    )
+    timer = threading.Timer(2.0, getattr(belt, fault))
+    timer.start()
+    try:
+        res, rows = _run(scene, tmp_path, plant)
+    finally:
+        timer.cancel()
+    assert not res.completed
+    assert "the conveyor" in plant.stop_reason
+    assert ("reset" if fault == "reset_board" else "port failed") in plant.stop_reason
+    stops = [e for e in res.events if e.kind == "safe_stop"]
+    assert len(stops) == 1
+    assert len(rows) == res.periods
+    assert float(rows[-1]["t_s"]) == pytest.approx(stops[0].time_s, abs=scene.control.dt_s)
+    assert 1.0 < stops[0].time_s < 2.5  # 2 s after the start, less the settling
+
+
+def test_the_command_line_refuses_a_conveyor_on_a_rail_cell(tmp_path, capsys):
+    from twin.cli import main
+
+    code = main(
+        ["run", str(SCENES_DIR / "paper_sim.toml"), "--conveyor", "emulator", "-o", str(tmp_path)]
+    )
+    assert code == 1
+    assert "a rail, not a conveyor" in capsys.readouterr().err
+    code = main(
+        ["run", str(SCENES_DIR / "rv2fb_demo.toml"), "--conveyor", "tcp://x", "-o", str(tmp_path)]
+    )
+    assert code == 1
+    assert "expected serial://" in capsys.readouterr().err
