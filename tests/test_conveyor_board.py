@@ -69,21 +69,39 @@ def test_step_is_run_at_the_speed_limit_and_settles(board):
 
 
 def test_ramp_at_the_cells_speed_is_tracked(board):
-    """12.5 mm/s, the paper's conveyor speed, for 2 s."""
+    """12.5 mm/s, the paper's conveyor speed, for 2 s. Each state line names the last
+    reference the board had (its seq): the error is taken against that one, so the
+    host's timing does not enter it."""
     emu, link = board
     link.start(0.0, -0.3, 0.4)
     v = 0.0125
-    rows = drive(link, emu, lambda t: v * max(0.0, t - 0.1), 2.2)
-    moving = [r for r in rows if r[0] >= 0.4]
-    err_meas = max(abs(ref - meas) for _, ref, meas, _ in moving)
-    err_true = max(abs(ref - x) for _, ref, _, x in moving)
+    sent = {}
+    states = []
+    t0 = time.monotonic()
+    for k in range(round(2.2 / DT)):
+        ref = v * max(0.0, k * DT - 0.1)
+        st = link.command(ref)
+        sent[link._seq] = ref
+        if st is not None and k * DT >= 0.4:
+            states.append(st)
+        pause = t0 + (k + 1) * DT - time.monotonic()
+        if pause > 0:
+            time.sleep(pause)
+    assert len(states) > 200
+    errors = [sent[st.seq] - (st.pos_m + link.offset_m) for st in states]
     # The PI's following error: (back EMF + friction) / kp = 0.17 mm at 12.5 mm/s (its
-    # integral takes it away with kp / kI = 33 s); as read, a reply is up to a period
-    # old (0.09 mm) and a count (0.05 mm) coarse.
-    print(f"ramp: largest error {err_true * 1e3:.3f} mm true, {err_meas * 1e3:.3f} mm as read")
-    assert err_true < 0.3e-3
-    assert err_meas < 0.4e-3
-    assert rows[-1][3] == pytest.approx(rows[-1][1], abs=0.3e-3)
+    # integral takes it away with kp / kI = 33 s), and a count (0.05 mm): 0.19-0.26 mm
+    # here. Bounded at 0.4 mm: on a loaded machine the emulator runs behind the wall
+    # clock, and the board sees the host's ramp as a steeper one (0.30 mm seen).
+    print(f"ramp: error {1e3 * min(errors):.3f} to {1e3 * max(errors):.3f} mm")
+    assert 0.0 < max(errors) < 0.4e-3
+    assert min(errors) > -0.1e-3  # it never runs ahead
+    # held at the end: the belt itself (the model's truth) is where the board says
+    end = sent[link._seq]
+    rows = drive(link, emu, lambda t: end, 0.5)
+    _, _, measured, x = rows[-1]
+    assert abs(x - measured) <= 1.5 * M_PER_COUNT
+    assert abs(x - end) < 0.2e-3
 
 
 def test_host_silence_stops_the_motor_within_the_watchdog(board):

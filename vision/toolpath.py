@@ -5,8 +5,12 @@ pieces), the tool's orientation along it, an approach from above and a return.
 Frames: the contour comes in the cell frame (metres, z up) on the part's top face; the
 path is in the same frame, ready for the program device (``control.path.Waypoints``).
 The tool vector a is the tool axis, pointing down at the part and tilted by
-``tilt_deg`` across the path (positive: its tip leans out of the part); b runs along the
-path's tangent.
+``tilt_deg`` across the path (positive: its tip leans out of the part). b either runs
+along the path's tangent (``b_mode = "tangent"``: the tool turns once about a over a
+closed contour, which a wrist joint with a 360-degree range cannot follow without
+reaching a limit) or keeps one direction in the cell frame (``"fixed"``, at
+``b_azimuth_deg``, made perpendicular to a): for a tool symmetric about its axis (a
+deburring spindle, a pen) the roll is free, and a fixed one needs no wrist turn.
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ class ToolPathSettings:
         height_m: Tool centre above the part's top face [m].
         approach_m: Height of the approach and return point above the start [m].
         simplify_m: Tolerance of the contour's simplification before offsetting [m].
+        b_mode: "tangent" (b along the path) or "fixed" (b at ``b_azimuth_deg``).
+        b_azimuth_deg: Direction of a fixed b in the cell frame's x-y plane, from x [deg].
     """
 
     offset_m: float = 0.0
@@ -44,6 +50,15 @@ class ToolPathSettings:
     height_m: float = 0.0
     approach_m: float = 0.05
     simplify_m: float = 1e-4
+    b_mode: str = "tangent"
+    b_azimuth_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.b_mode not in B_MODES:
+            raise ValueError(f"b_mode must be one of {B_MODES}, got {self.b_mode!r}")
+
+
+B_MODES = ("tangent", "fixed")
 
 
 def _closed_spline(ring: np.ndarray, pieces: int) -> tuple[np.ndarray, np.ndarray]:
@@ -95,8 +110,17 @@ def tool_path(
     z = z_m + st.height_m
     tilt = math.radians(st.tilt_deg)
     outward = np.column_stack([tangents[:, 1], -tangents[:, 0], np.zeros(len(tangents))])
-    b = np.column_stack([tangents, np.zeros(len(tangents))])
-    a = np.tile([0.0, 0.0, -math.cos(tilt)], (len(b), 1)) + math.sin(tilt) * outward
+    a = np.tile([0.0, 0.0, -math.cos(tilt)], (len(knots), 1)) + math.sin(tilt) * outward
+    if st.b_mode == "tangent":
+        b = np.column_stack([tangents, np.zeros(len(tangents))])
+    else:
+        az = math.radians(st.b_azimuth_deg)
+        d = np.array([math.cos(az), math.sin(az), 0.0])
+        b = d - (a @ d)[:, None] * a
+        norm = np.linalg.norm(b, axis=1)
+        if norm.min() < 1e-6:
+            raise VisionError("a fixed b along the tool axis: choose another b_azimuth_deg")
+        b /= norm[:, None]
     r = np.column_stack([knots, np.full(len(knots), z)])
     labels = tuple(f"c{i}" for i in range(len(knots)))
     above = r[0] + [0.0, 0.0, st.approach_m]
