@@ -29,6 +29,8 @@ class CaptureResult:
         contour_points: Points of the part's contour found.
         segments: The tool path in the path frame, for the program device.
         image: Where the image was saved (None when not saved).
+        part_index: Which of the scene's parts (0: the first).
+        part_name: Its name.
     """
 
     time_s: float
@@ -36,9 +38,13 @@ class CaptureResult:
     contour_points: int
     segments: list[Waypoints]
     image: Path | None
+    part_index: int = 0
+    part_name: str = ""
 
     def summary(self) -> dict[str, object]:
         return {
+            "part": self.part_index + 1,
+            "part_name": self.part_name,
             "time_s": round(self.time_s, 6),
             "q7_m": round(self.q7_m, 6),
             "contour_points": self.contour_points,
@@ -52,25 +58,33 @@ class Capture:
 
     Args:
         scene: A scene with ``[vision]``, ``[camera]`` and ``[part]``.
+        index: Which of the scene's parts (0: the first); it is photographed
+            ``[vision] capture_s`` after its arrival.
     """
 
-    def __init__(self, scene: Scene) -> None:
-        if scene.vision is None or scene.camera is None or scene.part is None:
+    def __init__(self, scene: Scene, index: int = 0) -> None:
+        if scene.vision is None or scene.camera is None or not scene.parts:
             raise TwincellError(
                 f"{scene.path}: a camera-made path needs [vision], [camera], [part]"
             )
         v = scene.vision
+        placed = scene.parts[index]
         self.scene = scene
-        self.time_s = v.capture_s
+        self.index = index
+        self.time_s = placed.arrive_s + v.capture_s
         self.settings = ToolPathSettings(
             offset_m=v.offset_m,
             pieces=v.pieces,
             tilt_deg=v.tilt_deg,
             height_m=v.height_m,
             approach_m=v.approach_m,
+            b_mode=v.b_mode,
+            b_azimuth_deg=v.b_azimuth_deg,
         )
         self.camera = scene.camera.model()
-        self.z_top_m = scene.part.position_m[2] + scene.part.part.thickness_m
+        self.z_top_m = placed.position_m[2] + placed.part.thickness_m
+        # one part: "held_camera.png"; several: "held_part2_camera.png"
+        self.tag = "" if len(scene.parts) == 1 else f"_part{index + 1}"
 
     def take(
         self, image: np.ndarray, t_s: float, q7_m: float, folder: Path | None, tag: str
@@ -85,9 +99,14 @@ class Capture:
         segments = [Waypoints((w.r - shift) @ R, w.a @ R, w.b @ R, w.label) for w in cell_segments]
         saved = None
         if folder is not None:
-            saved = folder / f"{tag}_camera.png"
+            saved = folder / f"{tag}{self.tag}_camera.png"
             cv2.imwrite(str(saved), image)
             write_overlay(
-                folder / f"{tag}_camera_overlay.png", image, self.camera, contour_px, cell_segments
+                folder / f"{tag}{self.tag}_camera_overlay.png",
+                image,
+                self.camera,
+                contour_px,
+                cell_segments,
             )
-        return CaptureResult(t_s, q7_m, len(contour_px), segments, saved)
+        name = self.scene.parts[self.index].part.name
+        return CaptureResult(t_s, q7_m, len(contour_px), segments, saved, self.index, name)

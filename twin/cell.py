@@ -28,12 +28,14 @@ from twin.drives import Drives
 from twin.parts import part_mesh
 from twin.robot import LinkMasses, RobotDescription
 from twin.scene import CellSettings, Scene
+from twin.scene_twin import PlacedPart
 from twin.urdf import LinkInertia, arm_urdf
 
 __all__ = ["Cell", "link_inertias", "wrap_pi"]
 
 _PERM = np.array([1, 2, 3, 4, 5, 6, 0])  # PyBullet's joint order (q7 first) to q1..q7
 _ZEROS7 = [0.0] * 7
+_HIDDEN_Z_M = -20.0  # where the parts not in the cell wait, out of every view
 _TWO_PI = 2.0 * math.pi
 
 
@@ -120,16 +122,15 @@ class Cell:
         self._arm_joints = list(range(1, 7)) if self._rail else list(range(0, 6))
         self._tcp_link = n_arm - 1
         self.conveyor = None
-        self.part_body = None
-        placed = scene.part
-        part_obj = None
-        if placed is not None:
-            part_obj = folder / "part.obj"
-            part_mesh(placed.part).export(part_obj)
         if not self._rail:
-            self.conveyor = self._make_conveyor(folder, axis_mass, part_obj)
-        elif placed is not None:
-            self.part_body = self._make_static_part(part_obj)
+            self.conveyor = self._make_conveyor(folder, axis_mass)
+        # The parts: bodies without mass or collision (the belt's mass includes them),
+        # put where they are each time the camera looks; one in the cell at a time.
+        self.part_bodies = [
+            self._make_part_body(folder / f"part{i}.obj", placed)
+            for i, placed in enumerate(scene.parts)
+        ]
+        self.present_part: int | None = 0 if scene.parts else None
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
         for body in bodies:
             for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
@@ -145,53 +146,47 @@ class Cell:
         self._reflected = np.diag(self.drives.reflected)
         self._n_model = 7 if self._rail else 6
 
-    def _part_pose(self) -> tuple[list[float], list[float]]:
-        placed = self.scene.part
-        if placed is None:
-            return [0.0, 0.6, 0.0], [0.0, 0.0, 0.0, 1.0]
-        yaw = placed.yaw_rad
-        quat = [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
-        return list(placed.position_m), quat
-
-    def _make_static_part(self, mesh_file: Path) -> int:
-        """The part on a fixed table beside the rail (it does not move)."""
+    def _make_part_body(self, mesh_file: Path, placed: PlacedPart) -> int:
         cid = self.cid
-        part = self.scene.part.part
-        pos, quat = self._part_pose()
+        part_mesh(placed.part).export(mesh_file)
         vis = pb.createVisualShape(
-            pb.GEOM_MESH, fileName=str(mesh_file), rgbaColor=list(part.colour), physicsClientId=cid
+            pb.GEOM_MESH,
+            fileName=str(mesh_file),
+            rgbaColor=list(placed.part.colour),
+            physicsClientId=cid,
         )
-        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(mesh_file), physicsClientId=cid)
         return pb.createMultiBody(
             baseMass=0.0,
-            baseCollisionShapeIndex=col,
             baseVisualShapeIndex=vis,
-            basePosition=pos,
-            baseOrientation=quat,
+            basePosition=[0.0, 0.0, _HIDDEN_Z_M],
             physicsClientId=cid,
         )
 
-    def _make_conveyor(self, folder: Path, mass: float, part_obj: Path | None) -> int:
-        """The belt (a prismatic joint along the axis) with the part on it. The conveyor's
-        frame sits at the part's place, the belt's top at the part's bottom."""
+    def show_part(self, index: int | None) -> None:
+        """Which of the scene's parts is in the cell (None: none)."""
+        self.present_part = index
+
+    def place_parts(self, q7: float) -> None:
+        """The present part where it is with the axis at q7 (on the belt it rides along),
+        the others out of sight."""
+        cid = self.cid
+        for i, (body, placed) in enumerate(zip(self.part_bodies, self.scene.parts, strict=True)):
+            pos = np.asarray(placed.position_m, dtype=float)
+            if not self._rail:
+                pos = pos + q7 * self._c
+            if i != self.present_part:
+                pos = np.array([0.0, 0.0, _HIDDEN_Z_M])
+            yaw = placed.yaw_rad
+            quat = [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
+            pb.resetBasePositionAndOrientation(body, pos.tolist(), quat, physicsClientId=cid)
+
+    def _make_conveyor(self, folder: Path, mass: float) -> int:
+        """The belt (a prismatic joint along the axis). The conveyor's frame sits at the
+        first part's place, the belt's top at its bottom."""
         belt = trimesh.creation.box(extents=(1.2, 0.4, 0.02))
         belt.apply_translation((0.0, 0.0, -0.01))
         belt.export(folder / "belt.obj")
         x, y, z = self._c
-        part_link = ""
-        if part_obj is not None:
-            part = self.scene.part.part
-            r, g, b, a = part.colour
-            yaw = self.scene.part.yaw_rad
-            part_link = (
-                f'  <link name="part"><inertial><mass value="{part.mass_kg}"/>'
-                '<inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>\n'
-                f'    <visual><geometry><mesh filename="{part_obj}"/></geometry>'
-                f'<material name="part"><color rgba="{r} {g} {b} {a}"/></material></visual>'
-                "</link>\n"
-                '  <joint name="part_on_belt" type="fixed"><parent link="belt"/>'
-                f'<child link="part"/><origin rpy="0 0 {yaw}"/></joint>\n'
-            )
         urdf = (
             '<?xml version="1.0"?>\n<robot name="conveyor">\n'
             '  <link name="frame"><inertial><mass value="0"/>'
@@ -204,13 +199,12 @@ class Cell:
             '  <joint name="q7" type="prismatic"><parent link="frame"/><child link="belt"/>'
             f'<axis xyz="{x} {y} {z}"/>'
             '<limit lower="-100" upper="100" effort="1e6" velocity="1000"/></joint>\n'
-            + part_link
             + "</robot>\n"
         )
         path = folder / "conveyor.urdf"
         path.write_text(urdf, encoding="utf-8")
         flags = pb.URDF_USE_INERTIA_FROM_FILE
-        pos, _ = self._part_pose()
+        pos = list(self.scene.parts[0].position_m) if self.scene.parts else [0.0, 0.6, 0.0]
         return pb.loadURDF(
             str(path), basePosition=pos, useFixedBase=True, flags=flags, physicsClientId=self.cid
         )
@@ -222,6 +216,8 @@ class Cell:
         if cam is None:
             raise TwincellError(f"{self.scene.path}: the scene has no [camera]")
         cid = self.cid
+        body, joint = (self.arm, 0) if self._rail else (self.conveyor, 0)
+        self.place_parts(pb.getJointState(body, joint, physicsClientId=cid)[0])
         view = pb.computeViewMatrix(cam.position_m, cam.target_m, cam.up, physicsClientId=cid)
         proj = pb.computeProjectionMatrixFOV(
             cam.fov_deg, cam.width_px / cam.height_px, 0.01, 10.0, physicsClientId=cid

@@ -29,6 +29,7 @@ class TwinPlant:
                 "add it or run with --kinematic"
             )
         self.cell = Cell(scene, scene.twin, gui)
+        self.gui = gui
         self.dt_s = scene.control.dt_s
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
@@ -82,6 +83,12 @@ class TwinPlant:
             M, h = cell.model(q, qd)
             drives.control(target, qd_ref, qdd_ref, q, qd, lambda acc, M=M: (M @ acc).tolist(), h)
             cell.step(q, qd, M, h)
+        if self.gui:  # the window shows the part riding the belt
+            cell.place_parts(cell.state()[0][6])
+
+    def show_part(self, index: int | None) -> None:
+        """Which of the scene's parts is in the cell (None: none)."""
+        self.cell.show_part(index)
 
     def render(self) -> np.ndarray:
         """The scene camera's image now, BGR (as OpenCV's)."""

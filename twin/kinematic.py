@@ -7,6 +7,7 @@ arrive, and logs every period to the run folder as it goes.
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 import sys
@@ -52,7 +53,36 @@ class CaseResult:
     dynamic: bool = False
     D_max_mm: float = 0.0
     D_sum_sq_mm2: float = 0.0
-    capture: object | None = None
+    captures: list = field(default_factory=list)  # twin.capture.CaptureResult, in order
+    # per part's contour: [part index, s start, s end, D max, sum of D^2, samples]
+    contours: list[list] = field(default_factory=list)
+
+    @property
+    def capture(self):
+        """The first capture (None without a camera)."""
+        return self.captures[0] if self.captures else None
+
+    def contour_figures(self) -> dict[str, object]:
+        """D over the stretches where the tool is on a part's contour [mm]: all of them,
+        and each part's (None without a contour, or where it was never reached)."""
+        per_part = []
+        n_all, sq_all, mx_all = 0, 0.0, 0.0
+        for index, s0, s1, mx, sq, n in self.contours:
+            per_part.append(
+                {
+                    "part": index + 1,
+                    "s_m": [round(s0, 6), round(s1, 6)],
+                    "samples": n,
+                    "D_contour_max_mm": round(mx, 6) if n else None,
+                    "D_contour_rms_mm": round(math.sqrt(sq / n), 6) if n else None,
+                }
+            )
+            n_all, sq_all, mx_all = n_all + n, sq_all + sq, max(mx_all, mx)
+        return {
+            "D_contour_max_mm": round(mx_all, 6) if n_all else None,
+            "D_contour_rms_mm": round(math.sqrt(sq_all / n_all), 6) if n_all else None,
+            "contours": per_part,
+        }
 
     def summary(self) -> dict[str, object]:
         by_kind: dict[str, list[float]] = {}
@@ -74,7 +104,9 @@ class CaseResult:
             "dynamic": self.dynamic,
             "D_max_mm": round(self.D_max_mm, 6),
             "D_rms_mm": round(math.sqrt(self.D_sum_sq_mm2 / max(self.periods, 1)), 6),
+            **self.contour_figures(),
             "capture": self.capture.summary() if self.capture is not None else None,
+            "captures": [c.summary() for c in self.captures],
         }
 
 
@@ -142,12 +174,18 @@ def run_case(
     total_length = _total_length(scene)
     last_arrival = pending[-1].arrive_s
     t_max = last_arrival + 1.5 * total_length / c.tool_speed_m_s + 10.0
-    capture = None
+    captures = []
     if scene.vision is not None:
         from twin.capture import Capture
 
-        capture = Capture(scene)
-        t_max = max(t_max, capture.time_s + 10.0)
+        # each part is photographed after it arrives; its path arrives then
+        captures = [Capture(scene, i) for i in range(len(scene.parts))]
+        t_max = max(t_max, captures[-1].time_s + 10.0)
+    arrivals = [p.arrive_s for p in scene.parts]
+    present: int | None = 0 if arrivals and arrivals[0] <= 0.0 else None
+    show_part = getattr(plant, "show_part", None)
+    if show_part is not None:
+        show_part(present)
     result = CaseResult(case, path_length_m=total_length, dynamic=plant is not None)
     q7_meas = q7_ref = scene.q7_start_m
     axis = scene.axis
@@ -164,7 +202,7 @@ def run_case(
         last (unless the camera's path is still to come)."""
         while pending and pending[0].arrive_s <= t_s + 1e-12:
             path.append(pending.pop(0).waypoints)
-            if not pending and capture is None:
+            if not pending and not captures:
                 path.finish()
 
     # The segments known from the start are prepared before the plant starts: building
@@ -184,22 +222,32 @@ def run_case(
         while True:
             t = k * c.dt_s
             admit(t)
-            if capture is not None and t >= capture.time_s - 1e-12:
-                shot = capture.take(
-                    _camera_image(scene, plant, prev_q, q7_meas),
+            if len(arrivals) > 1 or present is None:
+                now = bisect.bisect_right(arrivals, t + 1e-12) - 1
+                if now >= 0 and now != present:  # the next part arrives, the last leaves
+                    present = now
+                    if show_part is not None:
+                        show_part(now)
+            while captures and t >= captures[0].time_s - 1e-12:
+                cap = captures.pop(0)
+                shot = cap.take(
+                    _camera_image(scene, plant, prev_q, q7_meas, cap.index),
                     t,
                     q7_meas,
                     log.path.parent if log is not None else None,
                     case,
                 )
-                for w in shot.segments:
-                    path.append(w)
-                if not pending:
+                approach, contour, ret = shot.segments
+                path.append(approach)
+                s0 = path.length_m
+                path.append(contour)
+                result.contours.append([cap.index, s0, path.length_m, 0.0, 0.0, 0])
+                path.append(ret)
+                if not pending and not captures:
                     path.finish()
-                result.capture = shot
+                result.captures.append(shot)
                 total_length = result.path_length_m = path.length_m
                 t_max = max(t_max, t + 1.5 * total_length / c.tool_speed_m_s + 10.0)
-                capture = None
             pd_out = pd.step()
             if plant is not None:
                 q_act, q7_meas = plant.measure()
@@ -243,6 +291,11 @@ def run_case(
                 D_mm = 1000.0 * math.dist(tcp, smp.r)
                 result.D_max_mm = max(result.D_max_mm, D_mm)
                 result.D_sum_sq_mm2 += D_mm * D_mm
+                for st in result.contours:
+                    if st[1] <= smp.s_m <= st[2]:
+                        st[3] = max(st[3], D_mm)
+                        st[4] += D_mm * D_mm
+                        st[5] += 1
                 actual = [*tcp, D_mm, *q_act, *plant.voltages(), *plant.currents()]
                 actual += robot_row() if robot_row is not None else no_robot
             else:
@@ -266,6 +319,7 @@ def run_case(
                         int(out.switch_on),
                         int(pd_out.dry),
                         *actual,
+                        _on_contour(result.contours, smp.s_m),
                     ]
                 )
             if out.q is None:
@@ -324,13 +378,22 @@ class Plant(Protocol):
         """Drive currents q1..q7 [A]."""
 
 
+def _on_contour(contours: list[list], s_m: float) -> int:
+    """The number (from 1) of the part whose contour the arc length s_m is on, else 0."""
+    for st in contours:
+        if st[1] <= s_m <= st[2]:
+            return st[0] + 1
+    return 0
+
+
 def _camera_image(
-    scene: Scene, plant: Plant | None, q: tuple[float, ...] | None, q7_m: float
+    scene: Scene, plant: Plant | None, q: tuple[float, ...] | None, q7_m: float, part: int
 ) -> np.ndarray:
-    """The camera's BGR image now: the plant's own when it has one, else a twin cell put
-    at the references (a kinematic run)."""
+    """The camera's BGR image now, of part ``part`` in the cell: the plant's own when it
+    has one, else a twin cell put at the references (a kinematic run)."""
     render = getattr(plant, "render", None)
     if render is not None:
+        getattr(plant, "show_part", lambda i: None)(part)
         return render()
     if scene.twin is None:
         raise TwincellError(f"{scene.path}: the camera needs the twin's [drives] to render")
@@ -338,6 +401,7 @@ def _camera_image(
 
     with Cell(scene, scene.twin) as cell:
         cell.reset(q if q is not None else (0.0,) * 6, q7_m)
+        cell.show_part(part)
         return cell.render()[:, :, ::-1].copy()
 
 

@@ -251,6 +251,9 @@ class LockstepPlant:
     def render(self) -> np.ndarray:
         return self.twin.render()
 
+    def show_part(self, index: int | None) -> None:
+        self.twin.show_part(index)
+
     # --- the devices -------------------------------------------------------------------
 
     def _send(self, q: tuple[float, ...]) -> None:

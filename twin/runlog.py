@@ -33,6 +33,7 @@ CSV_COLUMNS = (
     + [f"I{i}_A" for i in range(1, 8)]
     + [f"q{i}_robot_rad" for i in range(1, 7)]
     + ["div_rad", "div_tcp_mm", "q7_conveyor_m", "div_q7_mm"]
+    + ["contour_part"]
 )
 """Columns of the per-case CSV; x_m, y_m, z_m, a and b are the reference in the path frame;
 ``*_act`` the twin's actual TCP (path frame) and joints, D_mm their distance from the
@@ -40,7 +41,8 @@ reference, U and I the drives' voltages and currents (empty in kinematic runs, w
 actual equals the reference); ``*_robot`` the real robot's feedback in lockstep, with
 ``div_rad`` its largest joint difference from the twin and ``div_tcp_mm`` their TCP
 distance, ``q7_conveyor_m`` the conveyor board's measured q7 and ``div_q7_mm`` its
-distance from the twin's (empty where there is no such hardware)."""
+distance from the twin's (empty where there is no such hardware); ``contour_part`` the
+number (from 1) of the part whose contour the reference is on, 0 elsewhere."""
 
 FLUSH_ROWS = 200
 

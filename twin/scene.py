@@ -29,7 +29,7 @@ from twin.scene_twin import (
     VisionSettings,
     _load_camera,
     _load_lockstep,
-    _load_part,
+    _load_parts,
     _load_twin,
     _load_vision,
 )
@@ -96,7 +96,8 @@ class Scene:
     events: EventSettings
     segments: tuple[Segment, ...]
     twin: CellSettings | None = None
-    part: PlacedPart | None = None
+    part: PlacedPart | None = None  # the first of parts
+    parts: tuple[PlacedPart, ...] = ()
     camera: CameraSettings | None = None
     vision: VisionSettings | None = None
     lockstep: DivergenceSettings | None = None
@@ -218,9 +219,9 @@ def load_scene(path: Path) -> Scene:
     if len(segments[0].waypoints.r) < 2:
         raise p.error("segment[0].points", "the first segment needs at least two points")
     twin = _load_twin(top, control.dt_s)
-    placed = _load_part(top, path.parent)
+    parts = _load_parts(top, path.parent)
     camera = _load_camera(top, path.parent)
-    vision = _load_vision(top, placed, camera)
+    vision = _load_vision(top, parts, camera)
     lockstep = _load_lockstep(top)
     top.done()
     return Scene(
@@ -235,7 +236,8 @@ def load_scene(path: Path) -> Scene:
         events=events,
         segments=segments,
         twin=twin,
-        part=placed,
+        part=parts[0] if parts else None,
+        parts=parts,
         camera=camera,
         vision=vision,
         lockstep=lockstep,

@@ -14,24 +14,29 @@ from twin.drives import DriveSettings
 from twin.parts import Part, load_part
 from twin.tomlread import Table, read_toml
 from vision.camera import CameraModel
+from vision.toolpath import B_MODES
 
 __all__ = ["CameraSettings", "CellSettings", "DivergenceSettings", "PlacedPart", "VisionSettings"]
 
 
 @dataclass(frozen=True)
 class PlacedPart:
-    """The scene's part (``[part]``): its file and where its frame sits in the base frame
-    at q7 = 0 (on a conveyor it rides with the belt).
+    """One of the scene's parts (``[part]``, or each ``[[part]]``): its file, where its
+    frame sits in the base frame at q7 = 0 (on a conveyor it rides with the belt), and
+    when it arrives.
 
     Attributes:
         part: The part.
         position_m: Origin of the part's frame [m].
         yaw_rad: Rotation of the part about z' [rad].
+        arrive_s: When it is put in its place [s]; it is taken away when the next part
+            arrives (the production chain: one part in the cell at a time).
     """
 
     part: Part
     position_m: tuple[float, float, float]
     yaw_rad: float
+    arrive_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -40,8 +45,9 @@ class VisionSettings:
     follows the part's contour.
 
     Attributes:
-        capture_s: When the image is taken [s]; the path it gives arrives then.
-        offset_m, pieces, tilt_deg, height_m, approach_m: See
+        capture_s: When the image is taken, after the part's arrival [s]; the path it
+            gives arrives then.
+        offset_m, pieces, tilt_deg, height_m, approach_m, b_mode, b_azimuth_deg: See
             :class:`vision.toolpath.ToolPathSettings`.
     """
 
@@ -51,6 +57,8 @@ class VisionSettings:
     tilt_deg: float = 0.0
     height_m: float = 0.0
     approach_m: float = 0.05
+    b_mode: str = "tangent"
+    b_azimuth_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -148,20 +156,35 @@ def _load_lockstep(top: Table) -> DivergenceSettings | None:
     return out
 
 
-def _load_part(top: Table, folder: Path) -> PlacedPart | None:
-    pt = top.table("part", required=False)
-    if pt is None:
-        return None
-    part_file = (folder / pt.string("file")).resolve()
-    if not part_file.is_file():
-        raise pt.error("file", f"no part file at {part_file}")
-    placed = PlacedPart(
-        load_part(part_file),
-        tuple(pt.numbers("position_m", 3)),
-        math.radians(pt.number("yaw_deg", 0.0)),
-    )
-    pt.done()
-    return placed
+def _load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
+    """``[part]`` (one part) or ``[[part]]`` (several, one after another)."""
+    raw = top.raw("part", None)
+    if raw is None:
+        return ()
+    if isinstance(raw, dict):
+        tables = [Table(top.path, raw, "part")]
+    elif isinstance(raw, list) and raw and all(isinstance(t, dict) for t in raw):
+        tables = [Table(top.path, t, f"part[{i}]") for i, t in enumerate(raw)]
+    else:
+        raise top.error("part", "expected a [part] table or [[part]] tables")
+    parts = []
+    for pt in tables:
+        part_file = (folder / pt.string("file")).resolve()
+        if not part_file.is_file():
+            raise pt.error("file", f"no part file at {part_file}")
+        arrive = pt.number("arrive_s", 0.0)
+        if arrive < 0 or (parts and arrive <= parts[-1].arrive_s):
+            raise pt.error("arrive_s", "expected arrival times from 0 on, each after the last")
+        parts.append(
+            PlacedPart(
+                load_part(part_file),
+                tuple(pt.numbers("position_m", 3)),
+                math.radians(pt.number("yaw_deg", 0.0)),
+                arrive,
+            )
+        )
+        pt.done()
+    return tuple(parts)
 
 
 def _load_camera(top: Table, folder: Path) -> CameraSettings | None:
@@ -192,12 +215,12 @@ def _load_camera(top: Table, folder: Path) -> CameraSettings | None:
 
 
 def _load_vision(
-    top: Table, placed: PlacedPart | None, camera: CameraSettings | None
+    top: Table, parts: tuple[PlacedPart, ...], camera: CameraSettings | None
 ) -> VisionSettings | None:
     vt = top.table("vision", required=False)
     if vt is None:
         return None
-    if placed is None or camera is None:
+    if not parts or camera is None:
         raise vt.error("", "a camera-made path needs the scene's [part] and [camera]")
     pieces = vt.number("pieces", 39)
     if pieces < 4 or pieces != int(pieces):
@@ -209,7 +232,11 @@ def _load_vision(
         tilt_deg=vt.number("tilt_deg", 0.0),
         height_m=vt.number("height_mm", 0.0) / 1000.0,
         approach_m=vt.number("approach_mm", 50.0) / 1000.0,
+        b_mode=vt.string("b_mode", "tangent"),
+        b_azimuth_deg=vt.number("b_azimuth_deg", 0.0),
     )
+    if vision.b_mode not in B_MODES:
+        raise vt.error("b_mode", f"expected one of {', '.join(B_MODES)}, got {vision.b_mode!r}")
     vt.done()
     return vision
 
