@@ -76,3 +76,89 @@ def test_path_arrives_with_the_picture_and_is_followed(tmp_path, q7_start_m):
     ring = scene.part.part.polygon.exterior
     dist_mm = np.array([ring.distance(Point(px, py)) for px, py in local]) * 1000
     assert np.median(dist_mm) == pytest.approx(2.0, abs=0.5)
+
+
+def _two_part_scene(tmp_path, second_arrives_s: float = 40.0):
+    """lplate first, then cam (arriving at ``second_arrives_s``), both put at the same
+    place under the camera; b fixed, so the wrist need not turn with the contour."""
+    text = part_scene_text(
+        "lplate",
+        position=(0.0, 0.75, 0.0),
+        yaw_deg=10.0,
+        camera_at=(0.0, 0.75),
+        camera_height_m=0.45,
+        size_px=(1280, 960),
+        path=HOME
+        + f"""[[path.segment]]
+arrive_s = {second_arrives_s + 0.1}
+points = [
+  {{ label = "wait again", r_m = [0.25, 0.50, 0.30], a = [0.0, 0.0, -1.0], b = [1.0, 0.0, 0.0] }},
+]
+""",
+        replace={"tool_speed_m_s = 0.5 ": "tool_speed_m_s = 0.05"},
+    )
+    from scenes import SCENES_DIR
+
+    text = text.replace("[part]\n", "[[part]]\n")
+    text += f"""
+[[part]]
+file = "{SCENES_DIR / "parts" / "cam"}.toml"
+position_m = [0.0, 0.75, 0.0]
+yaw_deg = -20.0
+arrive_s = {second_arrives_s}
+
+[vision]
+capture_s = 5.0
+offset_mm = 2.0
+approach_mm = 40.0
+b_mode = "fixed"
+b_azimuth_deg = 90.0
+start_near_mm = [0.0, 600.0]
+"""
+    return load_scene(write_scene(tmp_path, "two_parts", text))
+
+
+def test_parts_one_after_another_each_get_their_own_path(tmp_path):
+    """q7 held (the parts stay where they were put, in the camera's view, whenever the
+    picture is taken)."""
+    scene = _two_part_scene(tmp_path)
+    assert [p.part.name for p in scene.parts] == ["lplate", "cam"]
+    with CaseLog(tmp_path / "held.csv") as log:
+        res = run_case(scene, "held", (0, -1, 1), log=log)
+    assert res.completed
+    assert [c.part_index for c in res.captures] == [0, 1]
+    assert [c.time_s for c in res.captures] == pytest.approx([5.0, 45.0])
+    for n in (1, 2):
+        assert (tmp_path / f"held_part{n}_camera.png").is_file()
+        assert (tmp_path / f"held_part{n}_camera_overlay.png").is_file()
+    # b fixed: no wrist turn over the contours, so no event at all
+    assert res.events == []
+    figures = res.summary()
+    assert [c["part"] for c in figures["contours"]] == [1, 2]
+    rows = np.genfromtxt(tmp_path / "held.csv", delimiter=",", names=True)
+    for n, placed in zip((1, 2), scene.parts, strict=True):
+        on = rows["contour_part"] == n
+        assert on.sum() > 100
+        # each contour lies 2 mm outside its own part (both were put at the same place)
+        yaw = placed.yaw_rad
+        x, y = rows["x_m"][on], rows["y_m"][on] - 0.75
+        local = np.column_stack(
+            [np.cos(yaw) * x + np.sin(yaw) * y, -np.sin(yaw) * x + np.cos(yaw) * y]
+        )
+        ring = placed.part.polygon.exterior
+        dist_mm = np.array([ring.distance(Point(px, py)) for px, py in local]) * 1000
+        assert np.median(dist_mm) == pytest.approx(2.0, abs=0.5)
+        # the contour starts where the scene asked: nearest (0, 0.6) in the cell
+        first = np.argmax(on)
+        assert rows["y_m"][first] < 0.75
+    # the second part's path came when it arrived, not before
+    assert rows["t_s"][np.argmax(rows["contour_part"] == 2)] > 45.0
+
+
+def test_arrivals_must_come_one_after_another(tmp_path):
+    from twin.tomlread import DataFileError
+
+    scene = _two_part_scene(tmp_path)
+    bad = scene.path.read_text().replace("arrive_s = 40.0\n", "arrive_s = 0.0\n", 1)
+    with pytest.raises(DataFileError, match=r"part\[1\]\.arrive_s"):
+        load_scene(write_scene(tmp_path, "bad", bad))

@@ -24,6 +24,25 @@ from .cellscenes import part_scene_text, write_scene
 SQUARE = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
 
 
+
+def test_fixed_b_keeps_its_direction_and_the_contour_starts_where_asked():
+    st = ToolPathSettings(
+        pieces=39, tilt_deg=15.0, b_mode="fixed", b_azimuth_deg=30.0, start_near_m=(0.2, 0.05)
+    )
+    _, contour, _ = tool_path(SQUARE, 0.0, st)
+    r, a, b = contour.r[:-1], contour.a[:-1], contour.b[:-1]
+    assert np.allclose(np.einsum("ij,ij->i", a, b), 0, atol=1e-12)
+    assert np.allclose(np.linalg.norm(b, axis=1), 1)
+    # b is the fixed direction made perpendicular to a: its azimuth stays near 30 deg
+    # (a tilts 15 deg, so the projection turns it by a little) and never turns round
+    az = np.degrees(np.arctan2(b[:, 1], b[:, 0]))
+    assert np.all(np.abs(az - 30.0) < 6.0)
+    # the first knot is the contour's point nearest (0.2, 0.05): the middle of x = 0.1
+    assert np.allclose(r[0, :2], [0.1, 0.05], atol=1e-9)
+    # a b along the tool axis cannot be made perpendicular to it
+    with pytest.raises(ValueError):
+        ToolPathSettings(b_mode="sideways")
+
 def test_offset_knots_lie_on_the_offset_curve_with_an_orthonormal_tool_frame():
     st = ToolPathSettings(offset_m=0.005, pieces=39, tilt_deg=10.0, approach_m=0.05)
     # a clockwise, densely sampled square: the path must still run counter-clockwise

@@ -31,6 +31,7 @@ class CaptureResult:
         image: Where the image was saved (None when not saved).
         part_index: Which of the scene's parts (0: the first).
         part_name: Its name.
+        q7_arrive_m: The axis position when the part arrived [m].
     """
 
     time_s: float
@@ -40,11 +41,13 @@ class CaptureResult:
     image: Path | None
     part_index: int = 0
     part_name: str = ""
+    q7_arrive_m: float = 0.0
 
     def summary(self) -> dict[str, object]:
         return {
             "part": self.part_index + 1,
             "part_name": self.part_name,
+            "q7_arrive_m": round(self.q7_arrive_m, 6),
             "time_s": round(self.time_s, 6),
             "q7_m": round(self.q7_m, 6),
             "contour_points": self.contour_points,
@@ -80,6 +83,7 @@ class Capture:
             approach_m=v.approach_m,
             b_mode=v.b_mode,
             b_azimuth_deg=v.b_azimuth_deg,
+            start_near_m=v.start_near_m,
         )
         self.camera = scene.camera.model()
         self.z_top_m = placed.position_m[2] + placed.part.thickness_m

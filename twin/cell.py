@@ -131,6 +131,7 @@ class Cell:
             for i, placed in enumerate(scene.parts)
         ]
         self.present_part: int | None = 0 if scene.parts else None
+        self._q7_arrive = scene.q7_start_m
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
         for body in bodies:
             for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
@@ -162,9 +163,12 @@ class Cell:
             physicsClientId=cid,
         )
 
-    def show_part(self, index: int | None) -> None:
-        """Which of the scene's parts is in the cell (None: none)."""
+    def show_part(self, index: int | None, q7_m: float | None = None) -> None:
+        """Part ``index`` arrives (None: no part in the cell). It is put at its
+        ``position_m`` with the axis at ``q7_m`` (default: where q7 starts); on a conveyor
+        it rides the belt from there."""
         self.present_part = index
+        self._q7_arrive = self.scene.q7_start_m if q7_m is None else q7_m
 
     def place_parts(self, q7: float) -> None:
         """The present part where it is with the axis at q7 (on the belt it rides along),
@@ -173,7 +177,7 @@ class Cell:
         for i, (body, placed) in enumerate(zip(self.part_bodies, self.scene.parts, strict=True)):
             pos = np.asarray(placed.position_m, dtype=float)
             if not self._rail:
-                pos = pos + q7 * self._c
+                pos = pos + (q7 - self._q7_arrive) * self._c
             if i != self.present_part:
                 pos = np.array([0.0, 0.0, _HIDDEN_Z_M])
             yaw = placed.yaw_rad

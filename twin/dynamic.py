@@ -86,9 +86,9 @@ class TwinPlant:
         if self.gui:  # the window shows the part riding the belt
             cell.place_parts(cell.state()[0][6])
 
-    def show_part(self, index: int | None) -> None:
-        """Which of the scene's parts is in the cell (None: none)."""
-        self.cell.show_part(index)
+    def show_part(self, index: int | None, q7_m: float | None = None) -> None:
+        """Part ``index`` arrives, the axis at ``q7_m`` (see :meth:`Cell.show_part`)."""
+        self.cell.show_part(index, q7_m)
 
     def render(self) -> np.ndarray:
         """The scene camera's image now, BGR (as OpenCV's)."""

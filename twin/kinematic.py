@@ -8,6 +8,7 @@ arrive, and logs every period to the run folder as it goes.
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import json
 import math
 import sys
@@ -183,9 +184,10 @@ def run_case(
         t_max = max(t_max, captures[-1].time_s + 10.0)
     arrivals = [p.arrive_s for p in scene.parts]
     present: int | None = 0 if arrivals and arrivals[0] <= 0.0 else None
+    arrived_q7 = [scene.q7_start_m] * len(arrivals)  # q7 when each part arrived
     show_part = getattr(plant, "show_part", None)
     if show_part is not None:
-        show_part(present)
+        show_part(present, scene.q7_start_m)
     result = CaseResult(case, path_length_m=total_length, dynamic=plant is not None)
     q7_meas = q7_ref = scene.q7_start_m
     axis = scene.axis
@@ -226,17 +228,19 @@ def run_case(
                 now = bisect.bisect_right(arrivals, t + 1e-12) - 1
                 if now >= 0 and now != present:  # the next part arrives, the last leaves
                     present = now
+                    arrived_q7[now] = q7_meas
                     if show_part is not None:
-                        show_part(now)
+                        show_part(now, q7_meas)
             while captures and t >= captures[0].time_s - 1e-12:
                 cap = captures.pop(0)
                 shot = cap.take(
-                    _camera_image(scene, plant, prev_q, q7_meas, cap.index),
+                    _camera_image(scene, plant, prev_q, q7_meas, cap.index, arrived_q7[cap.index]),
                     t,
                     q7_meas,
                     log.path.parent if log is not None else None,
                     case,
                 )
+                shot = dataclasses.replace(shot, q7_arrive_m=arrived_q7[cap.index])
                 approach, contour, ret = shot.segments
                 path.append(approach)
                 s0 = path.length_m
@@ -387,13 +391,18 @@ def _on_contour(contours: list[list], s_m: float) -> int:
 
 
 def _camera_image(
-    scene: Scene, plant: Plant | None, q: tuple[float, ...] | None, q7_m: float, part: int
+    scene: Scene,
+    plant: Plant | None,
+    q: tuple[float, ...] | None,
+    q7_m: float,
+    part: int,
+    q7_arrive_m: float,
 ) -> np.ndarray:
-    """The camera's BGR image now, of part ``part`` in the cell: the plant's own when it
-    has one, else a twin cell put at the references (a kinematic run)."""
+    """The camera's BGR image now, of part ``part`` in the cell (arrived with the axis at
+    ``q7_arrive_m``): the plant's own when it has one, else a twin cell put at the
+    references (a kinematic run)."""
     render = getattr(plant, "render", None)
     if render is not None:
-        getattr(plant, "show_part", lambda i: None)(part)
         return render()
     if scene.twin is None:
         raise TwincellError(f"{scene.path}: the camera needs the twin's [drives] to render")
@@ -401,7 +410,7 @@ def _camera_image(
 
     with Cell(scene, scene.twin) as cell:
         cell.reset(q if q is not None else (0.0,) * 6, q7_m)
-        cell.show_part(part)
+        cell.show_part(part, q7_arrive_m)
         return cell.render()[:, :, ::-1].copy()
 
 

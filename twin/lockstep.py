@@ -251,8 +251,8 @@ class LockstepPlant:
     def render(self) -> np.ndarray:
         return self.twin.render()
 
-    def show_part(self, index: int | None) -> None:
-        self.twin.show_part(index)
+    def show_part(self, index: int | None, q7_m: float | None = None) -> None:
+        self.twin.show_part(index, q7_m)
 
     # --- the devices -------------------------------------------------------------------
 

@@ -23,15 +23,121 @@ __all__ = ["inspect_run"]
 _CASES = ("held", "system")
 
 
-def _limits(summary: dict) -> tuple[list[float], list[float]] | None:
-    """q1..q6 limits [rad], from the run's scene file when it is still there."""
+def _scene(summary: dict):
+    """The run's scene, when its file is still there (else None)."""
     from twin.scene import load_scene
 
     try:
-        scene = load_scene(Path(summary["scene"]))
+        return load_scene(Path(summary["scene"]))
     except (KeyError, OSError, TwincellError):
         return None
+
+
+def _limits(scene) -> tuple[list[float], list[float]] | None:
+    """q1..q6 limits [rad]."""
+    if scene is None:
+        return None
     return list(scene.limits.lower[:6]), list(scene.limits.upper[:6])
+
+
+def _outline_path_frame(scene, index: int, q7_arrive_m: float) -> np.ndarray | None:
+    """Part ``index``'s outline in the path frame [m], closed; on a conveyor it arrived
+    at its place with the belt at ``q7_arrive_m``."""
+    if scene is None or index >= len(scene.parts):
+        return None
+    placed = scene.parts[index]
+    ring = np.asarray(placed.part.polygon.exterior.coords)
+    c, s = np.cos(placed.yaw_rad), np.sin(placed.yaw_rad)
+    xy = ring @ np.array([[c, s], [-s, c]]) + np.asarray(placed.position_m[:2])
+    base = np.column_stack([xy, np.full(len(xy), placed.position_m[2])])
+    R = np.asarray(scene.axis.R_base_path)
+    shift = np.asarray(scene.axis.p_base_path_m, dtype=float)
+    if scene.axis.kind == "conveyor":
+        shift = shift + q7_arrive_m * np.asarray(scene.axis.direction)
+    return (base - shift) @ R
+
+
+def _q7_arrive(summary: dict, part: int) -> float:
+    """The belt's q7 when part ``part`` (from 1) arrived, from the run's captures."""
+    for case in ("system", "held"):
+        for cap in summary.get("cases", {}).get(case, {}).get("captures", []):
+            if cap.get("part") == part:
+                return float(cap.get("q7_arrive_m", 0.0))
+    return 0.0
+
+
+def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Path]:
+    """Per part: its outline, the reference contour and the actual tool along it with the
+    deviation magnified and coloured (left), and D along the contour's arc length for
+    both cases (right)."""
+    parts = set()
+    for case in _CASES:
+        cols = data[case]
+        if cols and "contour_part" in cols and "D_mm" in cols:
+            parts |= {int(v) for v in cols["contour_part"] if np.isfinite(v) and v > 0}
+    out = []
+    for n in sorted(parts):
+        fig, (axp, axd) = plt.subplots(1, 2, figsize=(13, 5.2))
+        outline = _outline_path_frame(scene, n - 1, _q7_arrive(summary, n))
+        if outline is not None:
+            axp.fill(outline[:, 0] * 1000, outline[:, 1] * 1000, color="0.88", label="part")
+        D_all = []
+        for case in _CASES:
+            cols = data[case]
+            if not cols or "contour_part" not in cols:
+                continue
+            on = cols["contour_part"] == n
+            if on.any():
+                D_all.append(np.nan_to_num(cols["D_mm"][on]))
+        top = max([float(np.max(d)) for d in D_all if len(d)] + [0.05])
+        # a deviation magnified so that the largest shows as 5 % of the part's size
+        drawn = False
+        for case, marker in (("system", "o"), ("held", "x")):
+            cols = data[case]
+            if not cols or "contour_part" not in cols:
+                continue
+            on = cols["contour_part"] == n
+            if not on.any():
+                continue
+            rx, ry = cols["x_m"][on] * 1000, cols["y_m"][on] * 1000
+            ax_, ay_ = cols["x_act_m"][on] * 1000, cols["y_act_m"][on] * 1000
+            D = np.nan_to_num(cols["D_mm"][on])
+            size = max(np.ptp(rx), np.ptp(ry), 1.0)
+            gain = 0.05 * size / top
+            if not drawn:
+                drawn = True
+                axp.plot(rx, ry, color="k", lw=0.8, label="reference contour")
+            sc = axp.scatter(
+                rx + gain * (ax_ - rx),
+                ry + gain * (ay_ - ry),
+                c=D,
+                s=3 if case == "system" else 6,
+                marker=marker,
+                cmap="viridis",
+                vmin=0.0,
+                vmax=top,
+                label=f"{case}: actual, deviation x{gain:.0f}",
+            )
+            s = cols["s_m"][on]
+            axd.plot((s - s[0]) * 1000, D, lw=1.0, label=case)
+        if not drawn:
+            plt.close(fig)
+            continue
+        fig.colorbar(sc, ax=axp, label="D [mm]")
+        axp.set_aspect("equal", adjustable="datalim")
+        axp.set_xlabel("x [mm] (path frame)")
+        axp.set_ylabel("y [mm]")
+        axp.set_title(f"part {n}: the tool on its contour")
+        axp.legend(loc="upper right", fontsize=8)
+        axp.grid(alpha=0.3)
+        axd.set_xlabel("arc length along the contour [mm]")
+        axd.set_ylabel("D [mm]")
+        axd.set_yscale("symlog", linthresh=0.1)
+        axd.set_title(f"part {n}: deviation along the contour")
+        axd.legend(fontsize=8)
+        axd.grid(alpha=0.3, which="both")
+        out.append(save_figure(fig, folder / f"report_contour_part{n}.png"))
+    return out
 
 
 def _path_figure(folder: Path, data: dict) -> Path | None:
@@ -149,8 +255,10 @@ def inspect_run(folder: Path) -> Path:
         for c in _CASES
     }
     events = _events(folder)
-    limits = _limits(summary)
-    figures = [
+    scene = _scene(summary)
+    limits = _limits(scene)
+    contour_figures = _contour_figures(folder, data, scene, summary)
+    figures = contour_figures + [
         f
         for f in (
             _path_figure(folder, data),
@@ -167,7 +275,7 @@ def inspect_run(folder: Path) -> Path:
         c = summary.get("cases", {}).get(case)
         if c is None:
             rows.append(
-                f"<tr><td>{case}</td><td colspan=6>not run (interrupted before it)</td></tr>"
+                f"<tr><td>{case}</td><td colspan=7>not run (interrupted before it)</td></tr>"
             )
             continue
         kinds = (
@@ -183,6 +291,8 @@ def inspect_run(folder: Path) -> Path:
                     end,
                     c.get("D_max_mm", ""),
                     c.get("D_rms_mm", ""),
+                    c.get("D_contour_max_mm", ""),
+                    c.get("D_contour_rms_mm", ""),
                     c.get("q7_range_m", ""),
                     kinds,
                 )
@@ -199,7 +309,16 @@ def inspect_run(folder: Path) -> Path:
     controller = html.escape(str(twin.get("controller", "none (kinematic run)")))
     header = "".join(
         f"<th>{h}</th>"
-        for h in ("case", "end", "D max [mm]", "D rms [mm]", "q7 range [m]", "events")
+        for h in (
+            "case",
+            "end",
+            "D max [mm]",
+            "D rms [mm]",
+            "D on the contour, max [mm]",
+            "D on the contour, rms [mm]",
+            "q7 range [m]",
+            "events",
+        )
     )
     page = f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>twincell report: {name}</title>

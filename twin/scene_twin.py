@@ -21,13 +21,14 @@ __all__ = ["CameraSettings", "CellSettings", "DivergenceSettings", "PlacedPart",
 
 @dataclass(frozen=True)
 class PlacedPart:
-    """One of the scene's parts (``[part]``, or each ``[[part]]``): its file, where its
-    frame sits in the base frame at q7 = 0 (on a conveyor it rides with the belt), and
-    when it arrives.
+    """One of the scene's parts (``[part]``, or each ``[[part]]``): its file, where it is
+    put, and when.
 
     Attributes:
         part: The part.
-        position_m: Origin of the part's frame [m].
+        position_m: Origin of the part's frame when it arrives, in the base frame at
+            q7 = 0 [m]: on a table beside a rail it stays there; on a conveyor it is put
+            there (under the camera) whatever the belt's q7, and rides the belt after.
         yaw_rad: Rotation of the part about z' [rad].
         arrive_s: When it is put in its place [s]; it is taken away when the next part
             arrives (the production chain: one part in the cell at a time).
@@ -47,8 +48,8 @@ class VisionSettings:
     Attributes:
         capture_s: When the image is taken, after the part's arrival [s]; the path it
             gives arrives then.
-        offset_m, pieces, tilt_deg, height_m, approach_m, b_mode, b_azimuth_deg: See
-            :class:`vision.toolpath.ToolPathSettings`.
+        offset_m, pieces, tilt_deg, height_m, approach_m, b_mode, b_azimuth_deg,
+            start_near_m: See :class:`vision.toolpath.ToolPathSettings`.
     """
 
     capture_s: float
@@ -59,6 +60,7 @@ class VisionSettings:
     approach_m: float = 0.05
     b_mode: str = "tangent"
     b_azimuth_deg: float = 0.0
+    start_near_m: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -234,6 +236,11 @@ def _load_vision(
         approach_m=vt.number("approach_mm", 50.0) / 1000.0,
         b_mode=vt.string("b_mode", "tangent"),
         b_azimuth_deg=vt.number("b_azimuth_deg", 0.0),
+        start_near_m=(
+            tuple(v / 1000.0 for v in vt.numbers("start_near_mm", 2))
+            if vt.has("start_near_mm")
+            else None
+        ),
     )
     if vision.b_mode not in B_MODES:
         raise vt.error("b_mode", f"expected one of {', '.join(B_MODES)}, got {vision.b_mode!r}")

@@ -42,6 +42,8 @@ class ToolPathSettings:
         simplify_m: Tolerance of the contour's simplification before offsetting [m].
         b_mode: "tangent" (b along the path) or "fixed" (b at ``b_azimuth_deg``).
         b_azimuth_deg: Direction of a fixed b in the cell frame's x-y plane, from x [deg].
+        start_near_m: The contour starts at its point nearest this (x, y) of the cell
+            frame [m]; None: wherever the contour's first point happens to be.
     """
 
     offset_m: float = 0.0
@@ -52,6 +54,7 @@ class ToolPathSettings:
     simplify_m: float = 1e-4
     b_mode: str = "tangent"
     b_azimuth_deg: float = 0.0
+    start_near_m: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.b_mode not in B_MODES:
@@ -59,6 +62,22 @@ class ToolPathSettings:
 
 
 B_MODES = ("tangent", "fixed")
+
+
+def _start_at(ring: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """The closed ring (last point = first) begun at its point nearest ``point``."""
+    a, b = ring[:-1], ring[1:]
+    d = b - a
+    u = np.clip(
+        np.einsum("ij,ij->i", point - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-30), 0, 1
+    )
+    foot = a + u[:, None] * d
+    k = int(np.argmin(np.linalg.norm(foot - point, axis=1)))
+    start = foot[k]
+    body = np.vstack([[start], ring[k + 1 : -1], ring[: k + 1]])
+    if np.linalg.norm(body[1] - start) < 1e-12:  # it fell on a vertex
+        body = body[1:]
+    return np.vstack([body, body[:1]])
 
 
 def _closed_spline(ring: np.ndarray, pieces: int) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +125,8 @@ def tool_path(
         if poly.is_empty or poly.geom_type != "Polygon":
             raise VisionError(f"an offset of {st.offset_m * 1000:.1f} mm leaves no single contour")
     ring = np.asarray(orient(poly, 1.0).exterior.coords)  # counter-clockwise from above
+    if st.start_near_m is not None:
+        ring = _start_at(ring, np.asarray(st.start_near_m, dtype=float))
     knots, tangents = _closed_spline(ring, st.pieces)
     z = z_m + st.height_m
     tilt = math.radians(st.tilt_deg)
