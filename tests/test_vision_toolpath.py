@@ -24,7 +24,6 @@ from .cellscenes import part_scene_text, write_scene
 SQUARE = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
 
 
-
 def test_fixed_b_keeps_its_direction_and_the_contour_starts_where_asked():
     st = ToolPathSettings(
         pieces=39, tilt_deg=15.0, b_mode="fixed", b_azimuth_deg=30.0, start_near_m=(0.2, 0.05)
@@ -42,6 +41,7 @@ def test_fixed_b_keeps_its_direction_and_the_contour_starts_where_asked():
     # a b along the tool axis cannot be made perpendicular to it
     with pytest.raises(ValueError):
         ToolPathSettings(b_mode="sideways")
+
 
 def test_offset_knots_lie_on_the_offset_curve_with_an_orthonormal_tool_frame():
     st = ToolPathSettings(offset_m=0.005, pieces=39, tilt_deg=10.0, approach_m=0.05)
