@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/twincell run scenes/paper_sim.toml
+	$(BIN)/twincell run scenes/rv2fb_cell.toml
 
 # The conveyor's firmware (.elf, .hex) and its emulator, in build/firmware/: Debian's
 # gcc-avr, avr-libc, arduino-core-avr, simavr, libsimavr-dev, libsimavrparts1, libelf-dev.

@@ -50,8 +50,10 @@ approach_mm = 40.0
 
 @pytest.mark.parametrize("q7_start_m", [0.0, 0.04])
 def test_path_arrives_with_the_picture_and_is_followed(tmp_path, q7_start_m):
-    """With the belt away from its zero when the picture is taken, the path still lands
-    on the part: it is carried into the part's frame (the path frame) by q7."""
+    """With the belt away from its zero when the part arrives and its picture is taken,
+    the path still lands on the part: it is carried into the belt's frame (the path
+    frame) by q7. The part is put at its place in the cell, so in the belt's frame it
+    sits q7_start behind it."""
     scene = _scene(tmp_path, capture_s=5.0, q7_start_m=q7_start_m)
     # q7 held: the conveyor stands still while the arm waits, so the part stays in view.
     with CaseLog(tmp_path / "held.csv") as log:
@@ -71,7 +73,7 @@ def test_path_arrives_with_the_picture_and_is_followed(tmp_path, q7_start_m):
     contour = (rows["t_s"] > 5.0) & (np.abs(rows["z_m"] - 0.008) < 1e-6)
     assert contour.sum() > 100
     yaw = np.radians(10.0)
-    x, y = rows["x_m"][contour], rows["y_m"][contour] - 0.75
+    x, y = rows["x_m"][contour] + q7_start_m, rows["y_m"][contour] - 0.75
     local = np.column_stack([np.cos(yaw) * x + np.sin(yaw) * y, -np.sin(yaw) * x + np.cos(yaw) * y])
     ring = scene.part.part.polygon.exterior
     dist_mm = np.array([ring.distance(Point(px, py)) for px, py in local]) * 1000

@@ -187,7 +187,7 @@ class Cell:
     def _make_conveyor(self, folder: Path, mass: float) -> int:
         """The belt (a prismatic joint along the axis). The conveyor's frame sits at the
         first part's place, the belt's top at its bottom."""
-        belt = trimesh.creation.box(extents=(1.2, 0.4, 0.02))
+        belt = trimesh.creation.box(extents=(1.2, 0.5, 0.02))
         belt.apply_translation((0.0, 0.0, -0.01))
         belt.export(folder / "belt.obj")
         x, y, z = self._c

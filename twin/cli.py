@@ -166,11 +166,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
             if result.completed
             else f"stopped at {result.stopped_at_s:.3f} s"
         )
+        case_summary = summary["cases"][case]
         deviation = (
-            f", D max {result.D_max_mm:.3f} mm rms {summary['cases'][case]['D_rms_mm']:.3f} mm"
+            f", D max {result.D_max_mm:.3f} mm rms {case_summary['D_rms_mm']:.3f} mm"
             if dynamic
             else ""
         )
+        if dynamic and case_summary["D_contour_max_mm"] is not None:
+            deviation += (
+                f" (on the contours: max {case_summary['D_contour_max_mm']:.3f} mm, "
+                f"rms {case_summary['D_contour_rms_mm']:.3f} mm)"
+            )
         print(
             f"  {case:<6}: {end}, events: {kinds}, "
             f"q7 in [{result.q7_min_m:+.3f}, {result.q7_max_m:+.3f}] m{deviation}"

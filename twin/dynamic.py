@@ -37,6 +37,10 @@ class TwinPlant:
         self._prev_ref: list[float] = [0.0] * 7
         self._prev_qd_ref: list[float] = [0.0] * 7
         self._q7_vel = 0.0
+        # The joints stop at their limits, as the robot's own controller stops them
+        # there: a reference past a limit (a wrap the IK makes at +-pi, say) is held at it.
+        self._lo = list(scene.limits.lower)
+        self._hi = list(scene.limits.upper)
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         self.cell.reset(tuple(q), q7_m)
@@ -71,6 +75,7 @@ class TwinPlant:
         self._prev_qd_ref = qd_ref
         cell, drives = self.cell, self.cell.drives
         q, qd = self._q, self._qd
+        lo, hi = self._lo, self._hi
         h_dt = dt / self.substeps
         for sub in range(self.substeps):
             if sub:
@@ -80,8 +85,15 @@ class TwinPlant:
             ahead = sub * h_dt
             target = [q[j] + wrap_pi(q_ref[j] + qd_ref[j] * ahead - q[j]) for j in range(6)]
             target.append(q7_ref_m + qd_ref[6] * ahead)
+            qd_sub, qdd_sub = qd_ref, qdd_ref
+            for j in range(7):
+                if not lo[j] <= target[j] <= hi[j]:
+                    target[j] = min(max(target[j], lo[j]), hi[j])
+                    if qd_sub is qd_ref:
+                        qd_sub, qdd_sub = list(qd_ref), list(qdd_ref)
+                    qd_sub[j] = qdd_sub[j] = 0.0
             M, h = cell.model(q, qd)
-            drives.control(target, qd_ref, qdd_ref, q, qd, lambda acc, M=M: (M @ acc).tolist(), h)
+            drives.control(target, qd_sub, qdd_sub, q, qd, lambda acc, M=M: (M @ acc).tolist(), h)
             cell.step(q, qd, M, h)
         if self.gui:  # the window shows the part riding the belt
             cell.place_parts(cell.state()[0][6])

@@ -90,7 +90,8 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
             if on.any():
                 D_all.append(np.nan_to_num(cols["D_mm"][on]))
         top = max([float(np.max(d)) for d in D_all if len(d)] + [0.05])
-        # a deviation magnified so that the largest shows as 5 % of the part's size
+        # each case's deviation magnified so that its 99th percentile shows as 4 % of
+        # the part's size (the colour gives its value)
         drawn = False
         for case, marker in (("system", "o"), ("held", "x")):
             cols = data[case]
@@ -103,7 +104,7 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
             ax_, ay_ = cols["x_act_m"][on] * 1000, cols["y_act_m"][on] * 1000
             D = np.nan_to_num(cols["D_mm"][on])
             size = max(np.ptp(rx), np.ptp(ry), 1.0)
-            gain = 0.05 * size / top
+            gain = 0.04 * size / max(float(np.percentile(D, 99)), 0.01)
             if not drawn:
                 drawn = True
                 axp.plot(rx, ry, color="k", lw=0.8, label="reference contour")
@@ -116,7 +117,7 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
                 cmap="viridis",
                 vmin=0.0,
                 vmax=top,
-                label=f"{case}: actual, deviation x{gain:.0f}",
+                label=f"{case}: actual tool, deviation magnified x{gain:.0f}",
             )
             s = cols["s_m"][on]
             axd.plot((s - s[0]) * 1000, D, lw=1.0, label=case)
