@@ -4,6 +4,7 @@ that path then, not before (trajectories unknown in advance)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,15 +76,18 @@ class Capture:
         self.scene = scene
         self.index = index
         self.time_s = placed.arrive_s + v.capture_s
-        self.settings = ToolPathSettings(
-            offset_m=v.offset_m,
-            pieces=v.pieces,
-            tilt_deg=v.tilt_deg,
-            height_m=v.height_m,
-            approach_m=v.approach_m,
-            b_mode=v.b_mode,
-            b_azimuth_deg=v.b_azimuth_deg,
-            start_near_m=v.start_near_m,
+        self.settings = dataclasses.replace(
+            ToolPathSettings(
+                offset_m=v.offset_m,
+                pieces=v.pieces,
+                tilt_deg=v.tilt_deg,
+                height_m=v.height_m,
+                approach_m=v.approach_m,
+                b_mode=v.b_mode,
+                b_azimuth_deg=v.b_azimuth_deg,
+                start_near_m=v.start_near_m,
+            ),
+            **dict(placed.tool),  # the part's own program, where it has one
         )
         self.camera = scene.camera.model()
         self.z_top_m = placed.position_m[2] + placed.part.thickness_m

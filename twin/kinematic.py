@@ -419,9 +419,14 @@ def _finite(v: float) -> float | str:
 
 
 def _total_length(scene: Scene) -> float:
+    """The static segments' length back to back (an estimate for the progress bar and
+    the time limit: the camera's paths come between them)."""
     path = SplinePath()
     for seg in scene.segments:
-        path.append(seg.waypoints)
+        w = seg.waypoints
+        if path.length_m > 0 and all(np.allclose(r, path.r_list[-1]) for r in w.r):
+            continue  # it only returns to where the last ended (a camera path comes between)
+        path.append(w)
     return path.length_m
 
 

@@ -32,12 +32,16 @@ class PlacedPart:
         yaw_rad: Rotation of the part about z' [rad].
         arrive_s: When it is put in its place [s]; it is taken away when the next part
             arrives (the production chain: one part in the cell at a time).
+        tool: This part's own values of ``[vision]``'s ``tilt_deg``, ``b_azimuth_deg``
+            and ``start_near_m`` (its program: how the tool meets this part), as
+            (key, value) pairs; the rest come from ``[vision]``.
     """
 
     part: Part
     position_m: tuple[float, float, float]
     yaw_rad: float
     arrive_s: float = 0.0
+    tool: tuple[tuple[str, object], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -177,12 +181,19 @@ def _load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
         arrive = pt.number("arrive_s", 0.0)
         if arrive < 0 or (parts and arrive <= parts[-1].arrive_s):
             raise pt.error("arrive_s", "expected arrival times from 0 on, each after the last")
+        tool = []
+        for key in ("tilt_deg", "b_azimuth_deg"):
+            if pt.has(key):
+                tool.append((key, pt.number(key)))
+        if pt.has("start_near_mm"):
+            tool.append(("start_near_m", tuple(v / 1000.0 for v in pt.numbers("start_near_mm", 2))))
         parts.append(
             PlacedPart(
                 load_part(part_file),
                 tuple(pt.numbers("position_m", 3)),
                 math.radians(pt.number("yaw_deg", 0.0)),
                 arrive,
+                tuple(tool),
             )
         )
         pt.done()
