@@ -1,6 +1,7 @@
 """Real-time factor of the dynamic twin on a scene (both cases, with drives, control cycle,
-event detection and the CSV log), against PyBullet stepping the same world alone in the
-same run; then where the time goes (cProfile of one system case).
+event detection and the CSV log): one case after the other, and side by side in two
+processes as `twincell run` does on two cores; against PyBullet stepping the same world
+alone in the same run; then where the time goes (cProfile of one system case).
 
 Run: .venv/bin/python benchmarks/bench_twin.py [--scene scenes/paper_sim.toml] [--repeat 3]
 """
@@ -43,6 +44,21 @@ def _run_both(scene, config, folder: Path) -> tuple[float, float, int]:
     return simulated, wall, periods
 
 
+def _run_parallel(scene, config, folder: Path) -> tuple[float, float]:
+    """Both cases side by side, each in its own process (`twincell run`'s way)."""
+    import concurrent.futures
+    import multiprocessing
+
+    from twin.cli import _twin_case
+
+    t0 = time.perf_counter()
+    ctx = multiprocessing.get_context("fork")
+    with concurrent.futures.ProcessPoolExecutor(len(CASES), mp_context=ctx) as pool:
+        futures = [pool.submit(_twin_case, str(scene.path), c, config, str(folder)) for c in CASES]
+        simulated = sum(f.result()["duration_s"] for f in futures)
+    return simulated, time.perf_counter() - t0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default=str(SCENES_DIR / "paper_sim.toml"))
@@ -56,6 +72,10 @@ def main() -> int:
             simulated, wall, periods = _run_both(scene, config, Path(tmp))
             rtf.append(simulated / wall)
             per_period.append(wall / periods * 1e6)
+        rtf_par = []
+        for _ in range(args.repeat):
+            simulated, wall = _run_parallel(scene, config, Path(tmp))
+            rtf_par.append(simulated / wall)
 
         # The peer: the same world stepped by PyBullet alone, no drives, no control.
         plant = TwinPlant(scene)
@@ -75,7 +95,14 @@ def main() -> int:
         plant.close()
     med_rtf, med_us = statistics.median(rtf), statistics.median(per_period)
     print(f"scene {scene.name}: both cases, {args.repeat} runs, python {sys.version.split()[0]}")
-    print(f"real-time factor: median {med_rtf:.2f} (runs: {', '.join(f'{r:.2f}' for r in rtf)})")
+    print(
+        f"real-time factor, one case after the other: median {med_rtf:.2f} "
+        f"(runs: {', '.join(f'{r:.2f}' for r in rtf)})"
+    )
+    print(
+        f"real-time factor, side by side in two processes: median "
+        f"{statistics.median(rtf_par):.2f} (runs: {', '.join(f'{r:.2f}' for r in rtf_par)})"
+    )
     print(f"wall time per control period: median {med_us:.1f} us")
     print(f"pybullet stepSimulation alone, same world: {bare_us:.1f} us per step")
     print(f"ratio whole period / bare physics step: {med_us / bare_us:.1f}x")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from datetime import datetime
 from importlib.metadata import PackageNotFoundError, version
@@ -132,7 +133,54 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cases = ("held", "system") if args.held else ("system",)
         summary["robot"] = args.robot
         summary["conveyor"] = args.conveyor
-    for case in cases:
+    jobs = args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1)
+    parallel = dynamic and not hardware and not args.gui and len(cases) > 1 and jobs > 1
+
+    def report(case: str, case_summary: dict) -> None:
+        """Into summary.json (rewritten), and a line on the terminal."""
+        summary["cases"][case] = case_summary
+        write_json(folder / "summary.json", summary)
+        kinds = (
+            ", ".join(f"{k} x{len(v)}" for k, v in case_summary["events_by_kind"].items()) or "none"
+        )
+        end = (
+            f"completed in {case_summary['duration_s']:.2f} s"
+            if case_summary["completed"]
+            else f"stopped at {case_summary['stopped_at_s']:.3f} s"
+        )
+        deviation = (
+            f", D max {case_summary['D_max_mm']:.3f} mm rms {case_summary['D_rms_mm']:.3f} mm"
+            if dynamic
+            else ""
+        )
+        if dynamic and case_summary["D_contour_max_mm"] is not None:
+            deviation += (
+                f" (on the contours: max {case_summary['D_contour_max_mm']:.3f} mm, "
+                f"rms {case_summary['D_contour_rms_mm']:.3f} mm)"
+            )
+        lo, hi = case_summary["q7_range_m"]
+        print(f"  {case:<6}: {end}, events: {kinds}, q7 in [{lo:+.3f}, {hi:+.3f}] m{deviation}")
+
+    if parallel:
+        # The cases are independent: each in its own process, on its own core.
+        import concurrent.futures
+        import multiprocessing
+
+        print(f"  running {', '.join(cases)} side by side ({len(cases)} processes)")
+        t0 = time.perf_counter()
+        ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+        with concurrent.futures.ProcessPoolExecutor(len(cases), mp_context=ctx) as pool:
+            futures = {
+                case: pool.submit(_twin_case, str(scene.path), case, config, str(folder))
+                for case in cases
+            }
+            done = {case: f.result() for case, f in futures.items()}
+        wall = time.perf_counter() - t0
+        for case in cases:
+            simulated += done[case]["duration_s"]
+            summary["real_time_factor"] = round(simulated / wall, 3)
+            report(case, done[case])
+    for case in () if parallel else cases:
         plant = None
         if hardware and case == "system":
             plant = _lockstep_plant(scene, args.robot, args.conveyor)
@@ -151,36 +199,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 plant.close()
         wall += time.perf_counter() - t0
         simulated += result.duration_s
-        summary["cases"][case] = result.summary()
+        case_summary = result.summary()
         if hardware and case == "system":
-            summary["cases"][case]["lockstep"] = plant.report()
+            case_summary["lockstep"] = plant.report()
         if dynamic:
             summary["real_time_factor"] = round(simulated / wall, 3)
-        write_json(folder / "summary.json", summary)
-        kinds = (
-            ", ".join(f"{k} x{len(v)}" for k, v in result.summary()["events_by_kind"].items())
-            or "none"
-        )
-        end = (
-            f"completed in {result.duration_s:.2f} s"
-            if result.completed
-            else f"stopped at {result.stopped_at_s:.3f} s"
-        )
-        case_summary = summary["cases"][case]
-        deviation = (
-            f", D max {result.D_max_mm:.3f} mm rms {case_summary['D_rms_mm']:.3f} mm"
-            if dynamic
-            else ""
-        )
-        if dynamic and case_summary["D_contour_max_mm"] is not None:
-            deviation += (
-                f" (on the contours: max {case_summary['D_contour_max_mm']:.3f} mm, "
-                f"rms {case_summary['D_contour_rms_mm']:.3f} mm)"
-            )
-        print(
-            f"  {case:<6}: {end}, events: {kinds}, "
-            f"q7 in [{result.q7_min_m:+.3f}, {result.q7_max_m:+.3f}] m{deviation}"
-        )
+        report(case, case_summary)
     if dynamic:
         print(f"  real-time factor {simulated / wall:.2f} (simulated s per wall s)")
     figures = plot_run(folder, c.thresholds.as_tuple())
@@ -192,6 +216,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"summary: {folder / 'summary.json'}")
     print(f"report: {inspect_run(folder)}")
     return 0
+
+
+def _twin_case(scene_path: str, case: str, config: tuple[int, int, int], folder: str) -> dict:
+    """One case on its own twin, in a worker process: its CSV and events go into the run
+    folder as in a sequential run; its summary comes back."""
+    from twin.dynamic import TwinPlant
+    from twin.kinematic import run_case
+    from twin.runlog import CaseLog
+    from twin.scene import load_scene
+
+    scene = load_scene(Path(scene_path))
+    out = Path(folder)
+    plant = TwinPlant(scene)
+    try:
+        with CaseLog(out / f"{case}.csv") as log:
+            result = run_case(scene, case, config, log, out / "events.jsonl", plant=plant)
+    finally:
+        plant.close()
+    return result.summary()
 
 
 def _lockstep_plant(scene, robot_uri: str | None, conveyor_uri: str | None):
@@ -376,6 +419,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "-o", "--output", metavar="DIR", help="run folder (default: a new one under runs/)"
+    )
+    p.add_argument(
+        "-j",
+        "--jobs",
+        type=int,
+        metavar="N",
+        help=(
+            "processes for the twin's cases (default: 2 where there are two cores, so held "
+            "and system run side by side; 1 runs them one after the other, with progress "
+            "bars). Hardware and --gui runs are always sequential"
+        ),
     )
     p.set_defaults(func=_cmd_run)
 

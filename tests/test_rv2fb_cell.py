@@ -1,0 +1,96 @@
+"""The default job: the paper's experimental cell (scenes/rv2fb_cell.toml), its parts
+seen by the camera, in the twin. With the conveyor held it must meet what the paper's
+experiment met (q4 at its limit twice, q5 = 0, the boundary before the end of the
+contour); with the system it must complete every part's contour, D2 at most 1.1 mm."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from scenes import SCENES_DIR
+from twin.cli import main
+
+SCENE = SCENES_DIR / "rv2fb_cell.toml"
+
+
+def _q4_episodes(events: list[dict]) -> list[float]:
+    """Times q4 reached its limit, one per episode (a return within 2 s is the same)."""
+    times = sorted(e["time_s"] for e in events if e["kind"] == "joint_limit" and e["joint"] == 4)
+    out: list[float] = []
+    for t in times:
+        if not out or t - out[-1] > 2.0:
+            out.append(t)
+    return out
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """The whole dynamic run, as `make run` does it."""
+    folder = tmp_path_factory.mktemp("rv2fb_cell")
+    assert main(["run", str(SCENE), "-o", str(folder)]) == 0
+    return folder, json.loads((folder / "summary.json").read_text())
+
+
+def test_held_meets_the_papers_sequence_and_stops_at_the_boundary(run):
+    folder, summary = run
+    held = summary["cases"]["held"]
+    v = summary["tool_speed_m_s"]
+    contour = held["contours"][0]
+    s0, s1 = contour["s_m"]
+
+    def s_at(t: float) -> float:  # arc length at time t (the speed ramp delays by 0.1 s)
+        return v * (t - 0.1)
+
+    q4 = _q4_episodes(held["events"])
+    assert len(q4) >= 2
+    assert s_at(q4[0]) < s0  # on the approach, between 2 and 3
+    assert s0 <= s_at(q4[1]) <= s1  # on the contour
+    wrist = [e["time_s"] for e in held["events"] if e["kind"] == "wrist_singularity"]
+    assert wrist and s0 <= s_at(wrist[0]) <= s1
+    boundary = [e["time_s"] for e in held["events"] if e["kind"] == "boundary"]
+    assert len(boundary) == 1 and boundary[0] > max(q4[1], wrist[0])
+    assert s0 < s_at(boundary[0]) < s1  # before the end of the contour
+    assert not held["completed"] and held["stopped_at_s"] == pytest.approx(boundary[0])
+    # the tool leaves the path by what q4, stopped at its limit, cannot do: several mm
+    # (the paper: 5.5 and 3.8 mm), on the approach and on the contour
+    assert held["D_max_mm"] > 5.0
+    assert held["D_contour_max_mm"] > 1.0
+
+
+def test_system_completes_every_part_within_the_papers_deviation(run):
+    folder, summary = run
+    system = summary["cases"]["system"]
+    assert system["completed"] and system["events"] == []
+    lo, hi = system["q7_range_m"]
+    assert lo >= -0.3 and hi <= 0.4 and hi - lo > 0.1  # the conveyor moved, in its range
+    assert [c["part"] for c in system["captures"]] == [1, 2]
+    assert [c["part"] for c in system["contours"]] == [1, 2]
+    for c in system["contours"]:
+        assert c["samples"] > 1000
+        assert c["D_contour_max_mm"] <= 0.5  # the paper's D2 is 1.1 mm
+    assert system["D_contour_rms_mm"] < 0.1
+
+
+def test_the_run_folder_holds_the_pictures_and_the_report(run):
+    folder, summary = run
+    assert summary["finished"]
+    for name in (
+        "held_part1_camera.png",
+        "held_part1_camera_overlay.png",
+        "system_part1_camera.png",
+        "system_part2_camera_overlay.png",
+        "report.html",
+        "report_contour_part1.png",
+        "report_contour_part2.png",
+    ):
+        assert (folder / name).is_file(), name
+    rows = np.genfromtxt(folder / "system.csv", delimiter=",", names=True)
+    assert set(np.unique(rows["contour_part"])) == {0, 1, 2}
+    # the held case never saw the second part: it stopped on the first
+    held = np.genfromtxt(folder / "held.csv", delimiter=",", names=True)
+    assert set(np.unique(held["contour_part"])) == {0, 1}
+    page = (folder / "report.html").read_text()
+    assert "D on the contour" in page and page.count("data:image/png") >= 8
