@@ -169,11 +169,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"  running {', '.join(cases)} side by side ({len(cases)} processes)")
         t0 = time.perf_counter()
         ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-        with concurrent.futures.ProcessPoolExecutor(len(cases), mp_context=ctx) as pool:
+        with (
+            ctx.Manager() as manager,
+            concurrent.futures.ProcessPoolExecutor(len(cases), mp_context=ctx) as pool,
+        ):
+            shares = manager.dict({case: 0.0 for case in cases})
             futures = {
-                case: pool.submit(_twin_case, str(scene.path), case, config, str(folder))
+                case: pool.submit(_twin_case, str(scene.path), case, config, str(folder), shares)
                 for case in cases
             }
+            tty = sys.stderr.isatty()
+            while not all(f.done() for f in futures.values()):
+                concurrent.futures.wait(list(futures.values()), timeout=0.5)
+                if tty:  # one line for both: each case's share of its path done
+                    parts = "  ".join(f"{c} {100 * min(shares[c], 1.0):5.1f}%" for c in cases)
+                    sys.stderr.write(f"\r  {parts}")
+                    sys.stderr.flush()
+            if tty:
+                sys.stderr.write("\n")
             done = {case: f.result() for case, f in futures.items()}
         wall = time.perf_counter() - t0
         for case in cases:
@@ -218,9 +231,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _twin_case(scene_path: str, case: str, config: tuple[int, int, int], folder: str) -> dict:
+def _twin_case(
+    scene_path: str,
+    case: str,
+    config: tuple[int, int, int],
+    folder: str,
+    shares: dict | None = None,
+) -> dict:
     """One case on its own twin, in a worker process: its CSV and events go into the run
-    folder as in a sequential run; its summary comes back."""
+    folder as in a sequential run; its progress into ``shares[case]`` (a shared dict);
+    its summary comes back."""
     from twin.dynamic import TwinPlant
     from twin.kinematic import run_case
     from twin.runlog import CaseLog
@@ -231,7 +251,8 @@ def _twin_case(scene_path: str, case: str, config: tuple[int, int, int], folder:
     plant = TwinPlant(scene)
     try:
         with CaseLog(out / f"{case}.csv") as log:
-            result = run_case(scene, case, config, log, out / "events.jsonl", plant=plant)
+            progress = None if shares is None else (lambda f: shares.__setitem__(case, f))
+            result = run_case(scene, case, config, log, out / "events.jsonl", progress, plant=plant)
     finally:
         plant.close()
     return result.summary()
