@@ -49,12 +49,14 @@ def _run_parallel(scene, config, folder: Path) -> tuple[float, float]:
     import concurrent.futures
     import multiprocessing
 
-    from twin.cli import _twin_case
+    from twin.run import run_twin_case
 
     t0 = time.perf_counter()
     ctx = multiprocessing.get_context("fork")
     with concurrent.futures.ProcessPoolExecutor(len(CASES), mp_context=ctx) as pool:
-        futures = [pool.submit(_twin_case, str(scene.path), c, config, str(folder)) for c in CASES]
+        futures = [
+            pool.submit(run_twin_case, str(scene.path), case, config, str(folder)) for case in CASES
+        ]
         simulated = sum(f.result()["duration_s"] for f in futures)
     return simulated, time.perf_counter() - t0
 

@@ -4,7 +4,6 @@ to them."""
 
 from __future__ import annotations
 
-import csv
 import math
 
 import numpy as np
@@ -15,8 +14,9 @@ from hardware.melfa_emulator import MelfaEmulator
 from scenes import SCENES_DIR
 from twin.kinematic import initial_config, run_case
 from twin.lockstep import LockstepPlant, StartError, emulator_for
-from twin.runlog import CaseLog
 from twin.scene import load_scene
+
+from .lockstepruns import run_system
 
 SHORT_PATH = """[path]
 [[path.segment]]
@@ -41,13 +41,7 @@ def scene(tmp_path_factory):
 def _run(scene, tmp_path, emulator):
     link = MelfaLink(*emulator.address, period_s=scene.control.dt_s)
     plant = LockstepPlant(scene, link, emulator=emulator)
-    try:
-        with CaseLog(tmp_path / "system.csv") as log:
-            res = run_case(scene, "system", initial_config(scene), log=log, plant=plant)
-    finally:
-        plant.close()
-    with (tmp_path / "system.csv").open() as f:
-        rows = list(csv.DictReader(f))
+    res, rows = run_system(scene, tmp_path, plant)
     return res, plant, rows
 
 

@@ -3,7 +3,6 @@ with and without the emulated robot (UDP on 127.0.0.1), against the twin."""
 
 from __future__ import annotations
 
-import csv
 import threading
 
 import pytest
@@ -11,21 +10,10 @@ import pytest
 from hardware.conveyor import ConveyorLink
 from hardware.melfa import MelfaLink
 from scenes import SCENES_DIR
-from twin.kinematic import initial_config, run_case
 from twin.lockstep import LockstepPlant, conveyor_emulator_for, emulator_for
-from twin.runlog import CaseLog
 from twin.scene import load_scene
 
-
-def _run(scene, tmp_path, plant, during=None):
-    try:
-        with CaseLog(tmp_path / "system.csv") as log:
-            res = run_case(scene, "system", initial_config(scene), log=log, plant=plant)
-    finally:
-        plant.close()
-    with (tmp_path / "system.csv").open() as f:
-        rows = list(csv.DictReader(f))
-    return res, rows
+from .lockstepruns import run_system
 
 
 def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
@@ -41,7 +29,7 @@ def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
         conveyor=ConveyorLink(belt.port, period_s=scene.control.dt_s),
         conveyor_emulator=belt,
     )
-    res, rows = _run(scene, tmp_path, plant)
+    res, rows = run_system(scene, tmp_path, plant)
     assert res.completed and res.events == []
     assert plant.stop_reason is None and plant.warnings == 0
     assert res.q7_min_m < -0.1  # the conveyor really moved
@@ -79,7 +67,7 @@ def test_a_board_lost_mid_run_stops_the_motion_safely(short_scene, tmp_path, fau
     timer = threading.Timer(2.0, getattr(belt, fault))
     timer.start()
     try:
-        res, rows = _run(scene, tmp_path, plant)
+        res, rows = run_system(scene, tmp_path, plant)
     finally:
         timer.cancel()
     assert not res.completed
