@@ -72,7 +72,6 @@ class ConveyorStats:
     states: int = 0
     refused: int = 0  # E lines from the board
     garbage: int = 0  # lines that did not parse
-    stale: int = 0  # periods that ended with no new state
 
 
 def parse_serial_uri(uri: str) -> tuple[str, int]:

@@ -24,14 +24,20 @@ points = [
 """
 
 
+# The L plate where the camera sees it whole, and the camera.
+LPLATE_IN_VIEW = dict(
+    position=(0.0, 0.75, 0.0),
+    yaw_deg=10.0,
+    camera_at=(0.0, 0.75),
+    camera_height_m=0.45,
+    size_px=(1280, 960),
+)
+
+
 def _scene(tmp_path, capture_s: float, q7_start_m: float = 0.0):
     text = part_scene_text(
         "lplate",
-        position=(0.0, 0.75, 0.0),
-        yaw_deg=10.0,
-        camera_at=(0.0, 0.75),
-        camera_height_m=0.45,
-        size_px=(1280, 960),
+        **LPLATE_IN_VIEW,
         path=HOME,
         # Contours are followed slowly (the paper's experiment: 25 mm/s).
         replace={
@@ -85,11 +91,7 @@ def _two_part_scene(tmp_path, second_arrives_s: float = 40.0):
     place under the camera; b fixed, so the wrist need not turn with the contour."""
     text = part_scene_text(
         "lplate",
-        position=(0.0, 0.75, 0.0),
-        yaw_deg=10.0,
-        camera_at=(0.0, 0.75),
-        camera_height_m=0.45,
-        size_px=(1280, 960),
+        **LPLATE_IN_VIEW,
         path=HOME
         + f"""[[path.segment]]
 arrive_s = {second_arrives_s + 0.1}

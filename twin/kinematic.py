@@ -285,6 +285,7 @@ def run_case(
             result.dry_periods += pd_out.dry
             result.switch_periods += out.switch_on
             smp = pd_out.sample
+            on_contour = _contour_at(result.contours, smp.s_m)
             if plant is not None and q_act is not None:
                 # The actual TCP in the path frame: R^T (TCP_base - p - s q7 c).
                 bx, by, bz = plant.tcp_base().tolist()
@@ -295,11 +296,10 @@ def run_case(
                 D_mm = 1000.0 * math.dist(tcp, smp.r)
                 result.D_max_mm = max(result.D_max_mm, D_mm)
                 result.D_sum_sq_mm2 += D_mm * D_mm
-                for st in result.contours:
-                    if st[1] <= smp.s_m <= st[2]:
-                        st[3] = max(st[3], D_mm)
-                        st[4] += D_mm * D_mm
-                        st[5] += 1
+                if on_contour is not None:
+                    on_contour[3] = max(on_contour[3], D_mm)
+                    on_contour[4] += D_mm * D_mm
+                    on_contour[5] += 1
                 actual = [*tcp, D_mm, *q_act, *plant.voltages(), *plant.currents()]
                 actual += robot_row() if robot_row is not None else no_robot
             else:
@@ -323,7 +323,7 @@ def run_case(
                         int(out.switch_on),
                         int(pd_out.dry),
                         *actual,
-                        _on_contour(result.contours, smp.s_m),
+                        0 if on_contour is None else on_contour[0] + 1,
                     ]
                 )
             if out.q is None:
@@ -382,12 +382,12 @@ class Plant(Protocol):
         """Drive currents q1..q7 [A]."""
 
 
-def _on_contour(contours: list[list], s_m: float) -> int:
-    """The number (from 1) of the part whose contour the arc length s_m is on, else 0."""
+def _contour_at(contours: list[list], s_m: float) -> list | None:
+    """The entry of ``CaseResult.contours`` whose stretch the arc length s_m is on."""
     for st in contours:
         if st[1] <= s_m <= st[2]:
-            return st[0] + 1
-    return 0
+            return st
+    return None
 
 
 def _camera_image(
