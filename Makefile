@@ -5,23 +5,29 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint format clean firmware conveyor-sim
+.PHONY: run test lint format clean firmware conveyor-sim system-packages
 
 $(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	@echo "twincell: installing into $(VENV) (first run, or pyproject.toml changed)"
+	@$(PYTHON) -m venv $(VENV)
+	@$(BIN)/pip install -qq --upgrade pip
+	@$(BIN)/pip install -qq -e '.[test]'
+	@touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/twincell run scenes/rv2fb_cell.toml
+	@$(BIN)/twincell run scenes/rv2fb_cell.toml
 
-# The conveyor's firmware (.elf, .hex) and its emulator, in build/firmware/: Debian's
-# gcc-avr, avr-libc, arduino-core-avr, simavr, libsimavr-dev, libsimavrparts1, libelf-dev.
-firmware:
+# The Debian packages the tests need (tools/system-packages.txt), installed when missing
+# (as root or through sudo -n; otherwise it prints the command to run).
+system-packages:
+	@tools/system-packages
+
+# The conveyor's firmware (.elf, .hex) and its emulator, in build/firmware/, built with
+# the packages above.
+firmware: system-packages
 	$(MAKE) -s -C hardware/conveyor_firmware BUILD=$(CURDIR)/build/firmware
 
-conveyor-sim:
+conveyor-sim: system-packages
 	$(MAKE) -s -C hardware/conveyor_sim BUILD=$(CURDIR)/build/firmware
 
 test: $(STAMP) firmware conveyor-sim
