@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from control.path import SplinePath  # noqa: E402
 from control.program_device import ProgramDevice  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
-from twin.kinematic import build_cycle, initial_config  # noqa: E402
-from twin.scene import load_scene  # noqa: E402
-from twin.urdf import arm_urdf  # noqa: E402
+from twin.files.scene import load_scene  # noqa: E402
+from twin.runs.case import build_cycle, initial_config  # noqa: E402
+from twin.sim.urdf import arm_urdf  # noqa: E402
 
 
 def main() -> int:

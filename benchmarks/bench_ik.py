@@ -28,8 +28,8 @@ from control.indicators import indicators  # noqa: E402
 from control.kinematics import fk, ik  # noqa: E402
 from control.limits import JointLimits  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
-from twin.robot import load_robot  # noqa: E402
-from twin.urdf import arm_urdf  # noqa: E402
+from twin.files.robot import load_robot  # noqa: E402
+from twin.sim.urdf import arm_urdf  # noqa: E402
 
 _SHIFT = np.array([0.001, 0.0, 0.0])  # dq7 of the second solve [m]
 

@@ -19,11 +19,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hardware.melfa import MelfaLink  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
-from twin.kinematic import initial_config, run_case  # noqa: E402
-from twin.lockstep import LockstepPlant, emulator_for  # noqa: E402
-from twin.scene import load_scene  # noqa: E402
+from twin.files.scene import load_scene  # noqa: E402
+from twin.plants.devices import open_scene_robot  # noqa: E402
+from twin.plants.lockstep import LockstepPlant  # noqa: E402
+from twin.runs.case import initial_config, run_case  # noqa: E402
 
 CORNERS = [(-0.03, 0.33), (0.03, 0.33), (0.03, 0.37), (-0.03, 0.37)]
 
@@ -55,9 +55,7 @@ def main() -> int:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         scene = _scene(args.laps, Path(tmp))
-        emulator = emulator_for(scene)
-        link = MelfaLink(*emulator.address, period_s=scene.control.dt_s)
-        plant = LockstepPlant(scene, link, emulator=emulator)
+        plant = LockstepPlant(scene, open_scene_robot(scene, "emulator"))
         t0 = time.perf_counter()
         try:
             res = run_case(scene, "system", initial_config(scene), plant=plant)

@@ -23,10 +23,10 @@ import pybullet as pb
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
-from twin.dynamic import TwinPlant  # noqa: E402
-from twin.kinematic import CASES, initial_config, run_case  # noqa: E402
-from twin.runlog import CaseLog  # noqa: E402
-from twin.scene import load_scene  # noqa: E402
+from twin.files.scene import load_scene  # noqa: E402
+from twin.plants.twin import TwinPlant  # noqa: E402
+from twin.runs.case import CASES, initial_config, run_case  # noqa: E402
+from twin.runs.folder import CaseLog  # noqa: E402
 
 
 def _run_both(scene, config, folder: Path) -> tuple[float, float, int]:
@@ -49,7 +49,7 @@ def _run_parallel(scene, config, folder: Path) -> tuple[float, float]:
     import concurrent.futures
     import multiprocessing
 
-    from twin.run import run_twin_case
+    from twin.runs.orchestrate import run_twin_case
 
     t0 = time.perf_counter()
     ctx = multiprocessing.get_context("fork")

@@ -20,8 +20,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
-from twin.cell import Cell  # noqa: E402
-from twin.scene import load_scene  # noqa: E402
+from twin.files.scene import load_scene  # noqa: E402
+from twin.sim.cell import Cell  # noqa: E402
 from vision.camera import CameraModel  # noqa: E402
 from vision.plan import plan_image  # noqa: E402
 from vision.toolpath import ToolPathSettings  # noqa: E402

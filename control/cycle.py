@@ -73,6 +73,16 @@ class AxisScheme:
         """Directions in the path frame (..., 3) to the base frame."""
         return np.asarray(v) @ np.asarray(self.R_base_path).T
 
+    def to_path(self, r_base: np.ndarray, q7_m: float) -> np.ndarray:
+        """Points in the base frame at q7 (..., 3) to the path frame [m]: the inverse of
+        :meth:`to_base`, R^T (r' - p - s q7 c)."""
+        shift = np.asarray(self.p_base_path_m) + self.sign * q7_m * np.asarray(self.direction)
+        return (np.asarray(r_base) - shift) @ np.asarray(self.R_base_path)
+
+    def rotate_to_path(self, v_base: np.ndarray) -> np.ndarray:
+        """Directions in the base frame (..., 3) to the path frame."""
+        return np.asarray(v_base) @ np.asarray(self.R_base_path)
+
 
 class CycleOutput(NamedTuple):
     """One period of the cycle.

@@ -7,7 +7,10 @@ mode (``hardware/melfa_program/TWINCELL.prg``).
 
 The conveyor: the Arduino Nano's firmware (``hardware/conveyor_firmware/``, its protocol
 in ``protocol.md`` there), the PC side (:class:`ConveyorLink`), and the firmware on an
-emulated board (:class:`ConveyorEmulator`, ``hardware/conveyor_sim/``)."""
+emulated board (:class:`ConveyorEmulator`, ``hardware/conveyor_sim/``).
+
+Both are opened by URI through the registry (:func:`open_robot`, :func:`open_conveyor`);
+loops that hold a device's period run under :func:`enter_realtime`."""
 
 from hardware.conveyor import (
     ConveyorError,
@@ -16,13 +19,22 @@ from hardware.conveyor import (
     ConveyorLostError,
     ConveyorResetError,
     ConveyorStats,
-    parse_serial_uri,
 )
 from hardware.conveyor_emulator import BeltModel, BeltTruth, ConveyorEmulator
 from hardware.conveyor_protocol import BoardState, ProtocolError
+from hardware.devices import (
+    Device,
+    DeviceURIError,
+    RobotEmulation,
+    open_conveyor,
+    open_robot,
+    parse_melfa_uri,
+    parse_serial_uri,
+)
 from hardware.melfa import LinkLostError, LinkStats, MelfaLink
 from hardware.melfa_emulator import EmulatorFaults, MelfaEmulator
 from hardware.mxt import PACKET_SIZE, MxtPacket, PacketError
+from hardware.realtime import RealtimeState, enter_realtime, leave_realtime
 
 __all__ = [
     "PACKET_SIZE",
@@ -36,6 +48,8 @@ __all__ = [
     "ConveyorLostError",
     "ConveyorResetError",
     "ConveyorStats",
+    "Device",
+    "DeviceURIError",
     "EmulatorFaults",
     "LinkLostError",
     "LinkStats",
@@ -44,5 +58,12 @@ __all__ = [
     "MxtPacket",
     "PacketError",
     "ProtocolError",
+    "RealtimeState",
+    "RobotEmulation",
+    "enter_realtime",
+    "leave_realtime",
+    "open_conveyor",
+    "open_robot",
+    "parse_melfa_uri",
     "parse_serial_uri",
 ]

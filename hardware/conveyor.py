@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import time
 from dataclasses import dataclass
-from urllib.parse import parse_qs, urlparse
 
 from control.errors import TwincellError
 from hardware.conveyor_protocol import (
@@ -40,7 +39,6 @@ __all__ = [
     "ConveyorLostError",
     "ConveyorResetError",
     "ConveyorStats",
-    "parse_serial_uri",
 ]
 
 
@@ -72,26 +70,6 @@ class ConveyorStats:
     states: int = 0
     refused: int = 0  # E lines from the board
     garbage: int = 0  # lines that did not parse
-
-
-def parse_serial_uri(uri: str) -> tuple[str, int]:
-    """``serial:///dev/ttyUSB0?baud=115200`` (or a bare device path) to (port, baud)."""
-    if not uri.startswith("serial://"):
-        if uri.startswith("/"):
-            return uri, 115200
-        raise ConveyorError(
-            f"expected serial:///dev/ttyUSB0?baud=115200 or a device path, got {uri!r}"
-        )
-    u = urlparse(uri)
-    query = parse_qs(u.query)
-    unknown = set(query) - {"baud"}
-    if unknown or not u.path:
-        raise ConveyorError(f"{uri!r}: expected serial://DEVICE?baud=N")
-    try:
-        baud = int(query.get("baud", ["115200"])[0])
-    except ValueError:
-        raise ConveyorError(f"{uri!r}: baud must be an integer") from None
-    return u.path, baud
 
 
 class ConveyorLink:

@@ -3,8 +3,8 @@ ATmega328P (``conveyor_sim``, built on simavr), with a model of the driver, moto
 and encoder on its pins, and its UART behind a pty that :class:`ConveyorLink` opens
 like the Nano's USB port.
 
-The firmware and the emulator are built by ``make firmware conveyor-sim`` (Debian's
-gcc-avr, avr-libc, arduino-core-avr, simavr, libsimavr-dev, libelf-dev);
+The firmware and the emulator are built by ``make firmware conveyor-sim`` (with the
+Debian packages of ``tools/system-packages.txt``);
 :func:`ensure_built` runs it when the programs are missing or older than their sources.
 """
 
@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from hardware.conveyor import ConveyorError
+from hardware.realtime import EMULATOR_PRIORITY, make_process_realtime
 
 __all__ = ["BeltModel", "BeltTruth", "ConveyorEmulator", "ensure_built"]
 
@@ -30,10 +31,6 @@ _SOURCES = [
     _ROOT / "hardware" / "conveyor_firmware" / "config.h",
     _ROOT / "hardware" / "conveyor_sim" / "conveyor_sim.c",
 ]
-_APT = (
-    "apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev "
-    "libsimavrparts1 libelf-dev"
-)
 
 
 def ensure_built() -> None:
@@ -49,7 +46,8 @@ def ensure_built() -> None:
     if r.returncode != 0:
         raise ConveyorError(
             f"building the conveyor firmware and its emulator failed:\n{r.stdout}{r.stderr}\n"
-            f"They need Debian's packages: {_APT}"
+            "They need the Debian packages of tools/system-packages.txt (make test "
+            "installs them: tools/system-packages)"
         )
 
 
@@ -120,6 +118,8 @@ class ConveyorEmulator:
             fast as the machine runs).
         x0_m: Where the belt stands at power-on [m].
         report_ms: How often the model's truth is reported [ms of emulated time].
+        realtime: Run the emulator under SCHED_FIFO where the OS permits (the board has
+            its own MCU; a busy PC must not slow the emulated one).
     """
 
     def __init__(
@@ -128,7 +128,9 @@ class ConveyorEmulator:
         speed: float = 1.0,
         x0_m: float = 0.0,
         report_ms: float = 5.0,
+        realtime: bool = True,
     ) -> None:
+        self.realtime = realtime
         self.belt = belt or BeltModel()
         self.speed = speed
         self.x0_m = x0_m
@@ -159,6 +161,8 @@ class ConveyorEmulator:
         self._proc = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1
         )
+        if self.realtime:
+            make_process_realtime(self._proc.pid, EMULATOR_PRIORITY)
         self._reader = threading.Thread(target=self._read, name="conveyor_sim", daemon=True)
         self._reader.start()
         if not self._pty_ready.wait(10.0):

@@ -30,6 +30,7 @@ from hardware.mxt import (
     PacketError,
     joints_to_dat,
 )
+from hardware.realtime import EMULATOR_PRIORITY, make_process_realtime
 
 __all__ = ["EmulatorFaults", "MelfaEmulator"]
 
@@ -65,6 +66,9 @@ class MelfaEmulator:
         period_s: The controller's period [s] (7.1 ms on the CR750).
         lag_s: Time constant of the servo lag [s].
         port: UDP port (0: any free one; see :attr:`address`).
+        realtime: Answer from a SCHED_FIFO thread where the OS permits (a real
+            controller does not share the PC's cores; a test's busy machine must not
+            delay the emulator's replies more than a network would).
     """
 
     def __init__(
@@ -76,7 +80,9 @@ class MelfaEmulator:
         period_s: float = 0.0071,
         lag_s: float = 0.01,
         port: int = 0,
+        realtime: bool = True,
     ) -> None:
+        self.realtime = realtime
         self.J = list(J_start_rad)
         self.J_cmd = list(J_start_rad)
         self.J_min, self.J_max = list(J_min_rad), list(J_max_rad)
@@ -112,6 +118,8 @@ class MelfaEmulator:
         self._sock.close()
 
     def _serve(self) -> None:
+        if self.realtime:
+            make_process_realtime(0, EMULATOR_PRIORITY)
         while not self._stop.is_set():
             try:
                 data, peer = self._sock.recvfrom(2048)

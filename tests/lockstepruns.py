@@ -5,8 +5,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from twin.kinematic import initial_config, run_case
-from twin.runlog import CaseLog
+from twin.runs.case import initial_config, run_case
+from twin.runs.folder import CaseLog
 
 
 def run_system(scene, folder: Path, plant):

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from twin.kinematic import run_case
-from twin.runlog import CaseLog
-from twin.scene import load_scene
+from twin.files.scene import load_scene
+from twin.runs.case import run_case
+from twin.runs.folder import CaseLog
 
 from .cellscenes import part_scene_text, write_scene
 
@@ -160,7 +160,7 @@ def test_parts_one_after_another_each_get_their_own_path(tmp_path):
 
 
 def test_arrivals_must_come_one_after_another(tmp_path):
-    from twin.tomlread import DataFileError
+    from twin.files.toml import DataFileError
 
     scene = _two_part_scene(tmp_path)
     bad = scene.path.read_text().replace("arrive_s = 40.0\n", "arrive_s = 0.0\n", 1)

@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from hardware.conveyor import ConveyorError, ConveyorLink, ConveyorLostError, parse_serial_uri
+from hardware.conveyor import ConveyorLink, ConveyorLostError
 from hardware.conveyor_protocol import (
     BoardState,
     ProtocolError,
@@ -13,6 +13,7 @@ from hardware.conveyor_protocol import (
     parse_line,
     parse_state,
 )
+from hardware.devices import DeviceURIError, parse_melfa_uri, parse_serial_uri
 
 
 def test_frame_and_parse_round_trip():
@@ -73,8 +74,16 @@ def test_serial_uri():
     assert parse_serial_uri("serial:///dev/ttyACM1") == ("/dev/ttyACM1", 115200)
     assert parse_serial_uri("/dev/ttyUSB3") == ("/dev/ttyUSB3", 115200)
     for bad in ("tcp://x", "serial:///dev/ttyUSB0?baud=fast", "serial:///dev/x?speed=9600"):
-        with pytest.raises(ConveyorError):
+        with pytest.raises(DeviceURIError):
             parse_serial_uri(bad)
+
+
+def test_melfa_uri():
+    assert parse_melfa_uri("melfa://192.168.0.20:10000") == ("192.168.0.20", 10000)
+    assert parse_melfa_uri("melfa://127.0.0.1") == ("127.0.0.1", 10000)
+    for bad in ("melfa://", "udp://1.2.3.4:10000", "melfa://host:port", "melfa://h:1/x"):
+        with pytest.raises(DeviceURIError, match="expected melfa://HOST:PORT"):
+            parse_melfa_uri(bad)
 
 
 def test_silent_port_is_reported_not_waited_on_forever():

@@ -22,7 +22,7 @@ from control.kinematics import fk, ik
 from control.limits import JointLimits
 from scenes import SCENES_DIR
 from tests.conftest import PAPER_SIM, RV2FB
-from twin.robot import load_robot
+from twin.files.robot import load_robot
 
 PI_LIMITS = JointLimits.symmetric(math.pi, -2.0, 2.0)
 

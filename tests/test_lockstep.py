@@ -9,12 +9,15 @@ import math
 import numpy as np
 import pytest
 
+from hardware.devices import Device
 from hardware.melfa import MelfaLink
 from hardware.melfa_emulator import MelfaEmulator
 from scenes import SCENES_DIR
-from twin.kinematic import initial_config, run_case
-from twin.lockstep import LockstepPlant, StartError, emulator_for
-from twin.scene import load_scene
+from twin.files.scene import load_scene
+from twin.plants.devices import open_scene_robot, robot_emulation
+from twin.plants.lockstep import LockstepPlant, StartError
+from twin.plants.start import SETTLE_S, joint_move
+from twin.runs.case import build_cycle, initial_config, run_case
 
 from .lockstepruns import run_system
 
@@ -38,15 +41,14 @@ def scene(tmp_path_factory):
     return load_scene(path)
 
 
-def _run(scene, tmp_path, emulator):
-    link = MelfaLink(*emulator.address, period_s=scene.control.dt_s)
-    plant = LockstepPlant(scene, link, emulator=emulator)
+def _run(scene, tmp_path, robot):
+    plant = LockstepPlant(scene, robot)
     res, rows = run_system(scene, tmp_path, plant)
     return res, plant, rows
 
 
 def test_fault_free_lockstep_completes_under_the_warning(scene, tmp_path):
-    res, plant, rows = _run(scene, tmp_path, emulator_for(scene))
+    res, plant, rows = _run(scene, tmp_path, open_scene_robot(scene, "emulator"))
     assert res.completed and res.events == []
     assert plant.stop_reason is None and plant.warnings == 0
     assert plant.link.stats.lost == 0
@@ -56,28 +58,45 @@ def test_fault_free_lockstep_completes_under_the_warning(scene, tmp_path):
     assert np.abs(robot_q - twin_q).max() < plant.settings.warn_rad
 
 
-# The move to the start and the settling take about 390 packets, the path 354 more: a
-# fault from packet 500 on comes a hundred periods into the path.
-FAULT_AT = 500
+def _fault_at(scene) -> int:
+    """The packet a hundred periods into the path, from the scene: the start packet, the
+    move from where the emulated arm stands to the path's start and the settling."""
+    robot = scene.robot
+    q_home = robot.joint_map.to_model(robot_emulation(scene).J_start_rad).tolist()
+    cycle = build_cycle(scene, initial_config(scene), hold_q7=False)
+    first = cycle.step(_first_sample(scene), scene.q7_start_m, scene.q7_start_m).q
+    step = [v * scene.control.dt_s for v in robot.qd_max_rad_s]
+    settle = math.ceil(SETTLE_S / scene.control.dt_s)
+    move = list(joint_move(q_home, first, step, scene.lockstep.bring_speed_frac, settle))
+    return 1 + len(move) + 100
+
+
+def _first_sample(scene):
+    from control.path import SplinePath
+
+    path = SplinePath()
+    path.append(scene.segments[0].waypoints)
+    return path.sample(0.0)[0]
 
 
 def _faulted_run(scene, tmp_path, **faults):
-    """A lockstep run with the emulator's faults switched on from FAULT_AT; also the
-    safe-stop events it ended with."""
-    emulator = emulator_for(scene)
+    """A lockstep run with the emulator's faults switched on a hundred periods into the
+    path; also the safe-stop events it ended with, and the packet the faults began at."""
+    robot = open_scene_robot(scene, "emulator")
+    fault_at = _fault_at(scene)
     for name, value in faults.items():
-        setattr(emulator.faults, name, value)
-    emulator.faults.after_packets = FAULT_AT
-    res, plant, rows = _run(scene, tmp_path, emulator)
-    return res, plant, rows, [e for e in res.events if e.kind == "safe_stop"]
+        setattr(robot.emulator.faults, name, value)
+    robot.emulator.faults.after_packets = fault_at
+    res, plant, rows = _run(scene, tmp_path, robot)
+    return res, plant, rows, [e for e in res.events if e.kind == "safe_stop"], fault_at
 
 
 def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
-    res, plant, rows, stops = _faulted_run(scene, tmp_path, stuck_joint=0)
+    res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, stuck_joint=0)
     assert stops and "diverge" in stops[0].detail and not res.completed
     assert plant.link.ended
     # Found within a bounded number of periods of the fault, and logged up to the stop.
-    assert plant.link.stats.sent - FAULT_AT <= 150
+    assert 0 < plant.link.stats.sent - fault_at <= 150
     assert len(rows) == res.periods and float(rows[-1]["div_rad"]) > plant.settings.warn_rad
 
 
@@ -97,13 +116,13 @@ def test_the_report_shows_the_divergence(scene, tmp_path):
 
 def test_a_feedback_offset_stops_the_motion_safely(scene, tmp_path):
     offset = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # a bad calibration of J4
-    res, plant, rows, stops = _faulted_run(scene, tmp_path, offset_rad=offset)
+    res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, offset_rad=offset)
     assert stops and "diverge" in stops[0].detail
-    assert plant.link.stats.sent - FAULT_AT <= 10  # a step fault is seen at once
+    assert 0 < plant.link.stats.sent - fault_at <= 10  # a step fault is seen at once
 
 
 def test_a_lost_link_stops_the_motion_safely(scene, tmp_path):
-    res, plant, rows, stops = _faulted_run(scene, tmp_path, drop_every=1)
+    res, plant, rows, stops, _ = _faulted_run(scene, tmp_path, drop_every=1)
     assert stops and "lost in a row" in stops[0].detail
     assert len(rows) == res.periods
 
@@ -114,7 +133,7 @@ def test_a_start_outside_the_limits_is_refused(scene):
     J_bad = robot.joint_map.to_controller(q_bad).tolist()
     with MelfaEmulator(J_bad, robot.J_min_rad, robot.J_max_rad, robot.qd_max_rad_s) as emu:
         link = MelfaLink(*emu.address, period_s=scene.control.dt_s)
-        plant = LockstepPlant(scene, link)
+        plant = LockstepPlant(scene, Device("melfa://127.0.0.1", link))
         try:
             with pytest.raises(StartError, match="q2 = -60.0 deg"):
                 run_case(scene, "system", initial_config(scene), plant=plant)

@@ -7,11 +7,10 @@ import threading
 
 import pytest
 
-from hardware.conveyor import ConveyorLink
-from hardware.melfa import MelfaLink
 from scenes import SCENES_DIR
-from twin.lockstep import LockstepPlant, conveyor_emulator_for, emulator_for
-from twin.scene import load_scene
+from twin.files.scene import load_scene
+from twin.plants.devices import open_scene_conveyor, open_scene_robot
+from twin.plants.lockstep import LockstepPlant
 
 from .lockstepruns import run_system
 
@@ -20,14 +19,8 @@ def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
     """rv2fb_demo's whole path: the relay moves the belt 0.13 m; the board follows it and
     the twin's belt agrees with the board's to well under the warning."""
     scene = load_scene(SCENES_DIR / "rv2fb_demo.toml")
-    robot = emulator_for(scene)
-    belt = conveyor_emulator_for(scene)
     plant = LockstepPlant(
-        scene,
-        MelfaLink(*robot.address, period_s=scene.control.dt_s),
-        emulator=robot,
-        conveyor=ConveyorLink(belt.port, period_s=scene.control.dt_s),
-        conveyor_emulator=belt,
+        scene, open_scene_robot(scene, "emulator"), open_scene_conveyor(scene, "emulator")
     )
     res, rows = run_system(scene, tmp_path, plant)
     assert res.completed and res.events == []
@@ -57,14 +50,9 @@ def test_a_board_lost_mid_run_stops_the_motion_safely(short_scene, tmp_path, fau
     """The conveyor alone (no robot): the board disappears or resets 2 s in; the run
     ends in a safe stop that says why, and the log holds every period up to it."""
     scene = short_scene
-    belt = conveyor_emulator_for(scene)
-    plant = LockstepPlant(
-        scene,
-        None,
-        conveyor=ConveyorLink(belt.port, period_s=scene.control.dt_s),
-        conveyor_emulator=belt,
-    )
-    timer = threading.Timer(2.0, getattr(belt, fault))
+    conveyor = open_scene_conveyor(scene, "emulator")
+    plant = LockstepPlant(scene, None, conveyor)
+    timer = threading.Timer(2.0, getattr(conveyor.emulator, fault))
     timer.start()
     try:
         res, rows = run_system(scene, tmp_path, plant)

@@ -9,9 +9,9 @@ import pytest
 
 from scenes import SCENES_DIR
 from twin.cli import main
-from twin.kinematic import initial_config, run_case
-from twin.scene import load_scene
-from twin.tomlread import DataFileError
+from twin.files.scene import load_scene
+from twin.files.toml import DataFileError
+from twin.runs.case import initial_config, run_case
 
 SCENE = SCENES_DIR / "paper_sim.toml"
 

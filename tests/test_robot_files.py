@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from scenes import SCENES_DIR
-from twin.robot import load_robot
-from twin.tomlread import DataFileError
+from twin.files.robot import load_robot
+from twin.files.toml import DataFileError
 
 ROBOTS = sorted((SCENES_DIR / "robots").glob("*.toml"))
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from control.kinematics import fk
 from scenes import SCENES_DIR
-from twin.robot import load_robot
+from twin.files.robot import load_robot
 
 
 def _rot(axis: str, angle: float) -> np.ndarray:

@@ -10,10 +10,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from scenes import SCENES_DIR
-from twin.cell import Cell
-from twin.dynamic import TwinPlant
-from twin.kinematic import initial_config, run_case
-from twin.scene import load_scene
+from twin.files.scene import load_scene
+from twin.plants.twin import TwinPlant
+from twin.runs.case import initial_config, run_case
+from twin.sim.cell import Cell
 
 SCENE = load_scene(SCENES_DIR / "paper_sim.toml")
 POSE = (0.3, 0.4, -1.6, 0.2, 1.0, -0.3)
@@ -143,7 +143,7 @@ def test_the_conveyors_pi_controller_tracks_q7(tmp_path):
     the belt follows the relay's q7 reference within a couple of millimetres."""
     import csv
 
-    from twin.runlog import CaseLog
+    from twin.runs.folder import CaseLog
 
     scene = load_scene(SCENES_DIR / "rv2fb_demo.toml")
     assert scene.twin.drives.q7_pi == (10000.0, 300.0)

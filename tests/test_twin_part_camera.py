@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from scenes import SCENES_DIR
-from twin.cell import Cell
-from twin.parts import load_part, part_mesh
-from twin.scene import load_scene
-from twin.tomlread import DataFileError
+from twin.files.part import load_part
+from twin.files.scene import load_scene
+from twin.files.toml import DataFileError
+from twin.sim.cell import Cell
+from twin.sim.meshes import part_mesh
 
 from .cellscenes import part_scene_text, write_scene
 

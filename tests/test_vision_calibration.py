@@ -9,8 +9,8 @@ import pytest
 
 from scenes import SCENES_DIR
 from twin.cli import main
-from twin.scene import load_scene
-from twin.tomlread import DataFileError
+from twin.files.scene import load_scene
+from twin.files.toml import DataFileError
 
 SIZE = (1280, 960)
 K_TRUE = np.array([[1100.0, 0.0, 640.5], [0.0, 1105.0, 478.0], [0.0, 0.0, 1.0]])

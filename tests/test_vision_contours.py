@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from twin.cell import Cell
-from twin.scene import load_scene
+from twin.files.scene import load_scene
+from twin.sim.cell import Cell
 from vision import (
     CalibrationError,
     CameraModel,

@@ -12,9 +12,9 @@ from shapely.geometry import Point, Polygon
 
 from control.path import SplinePath
 from control.program_device import ProgramDevice
-from twin.cell import Cell
 from twin.cli import main
-from twin.scene import load_scene
+from twin.files.scene import load_scene
+from twin.sim.cell import Cell
 from vision import VisionError
 from vision.plan import load_path_file
 from vision.toolpath import ToolPathSettings, tool_path

@@ -1,5 +1,13 @@
-"""The cell's digital twin and the orchestration of runs: scene, robot and part files,
-the PyBullet cell with its drives, kinematic and dynamic runs, the command line.
+"""The cell's digital twin and the orchestration of runs, one room per concern:
+
+- :mod:`twin.files`: scene, robot and part files (the TOML layer);
+- :mod:`twin.sim`: the PyBullet cell, its URDFs, meshes and drives, the camera's render;
+- :mod:`twin.plants`: the :class:`~twin.plants.base.Plant` protocol and its plants (the
+  twin alone, the kinematic stand-in, the devices in lockstep with the twin);
+- :mod:`twin.runs`: the case loop, case results, the camera in the loop, the run folder,
+  the orchestration of ``twincell run``;
+- :mod:`twin.report`: every figure, and the report page;
+- :mod:`twin.cli`: the command line.
 
 The names below load their module on first use, so ``import twin`` (and the command
 line) does not pay for PyBullet until a twin is built.
@@ -11,19 +19,23 @@ import importlib
 from typing import Any
 
 _WHERE = {
-    "Cell": "twin.cell",
-    "CellSettings": "twin.scene",
-    "DataFileError": "twin.tomlread",
-    "DriveSettings": "twin.drives",
-    "Drives": "twin.drives",
-    "Part": "twin.parts",
-    "RobotDescription": "twin.robot",
-    "Scene": "twin.scene",
-    "TwinPlant": "twin.dynamic",
-    "load_part": "twin.parts",
-    "load_robot": "twin.robot",
-    "load_scene": "twin.scene",
-    "run_case": "twin.kinematic",
+    "Cell": "twin.sim.cell",
+    "CellSettings": "twin.files.tables",
+    "DataFileError": "twin.files.toml",
+    "DriveSettings": "twin.files.drives",
+    "Drives": "twin.sim.drives",
+    "KinematicPlant": "twin.plants.kinematic",
+    "LockstepPlant": "twin.plants.lockstep",
+    "Part": "twin.files.part",
+    "Plant": "twin.plants.base",
+    "RobotDescription": "twin.files.robot",
+    "Scene": "twin.files.scene",
+    "TwinPlant": "twin.plants.twin",
+    "inspect_run": "twin.report.page",
+    "load_part": "twin.files.part",
+    "load_robot": "twin.files.robot",
+    "load_scene": "twin.files.scene",
+    "run_case": "twin.runs.case",
 }
 
 __all__ = sorted(_WHERE)

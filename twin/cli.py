@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from control.errors import TwincellError
+from hardware.realtime import DEFAULT_PRIORITY
 
 __all__ = ["main"]
 
@@ -24,7 +25,7 @@ def _version() -> str:
 def _cmd_robot(args: argparse.Namespace) -> int:
     """Print a robot description and check its IK against its FK on random poses."""
     from control.kinematics import fk, ik_all
-    from twin.robot import load_robot
+    from twin.files.robot import load_robot
 
     for path in args.files:
         robot = load_robot(Path(path))
@@ -54,14 +55,14 @@ def _cmd_robot(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     """Run a scene: the held-q7 baseline and the system, into a run folder."""
-    from twin.run import run_scene
+    from twin.runs.orchestrate import run_scene
 
     return run_scene(args)
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
     """The contour-tracking report of a run folder."""
-    from twin.report import inspect_run
+    from twin.report.page import inspect_run
 
     print(f"report: {inspect_run(Path(args.folder))}")
     return 0
@@ -71,7 +72,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     """Camera images to tool paths: a path file and an overlay per image."""
     import cv2
 
-    from twin.scene import load_scene
+    from twin.files.scene import load_scene
     from vision.plan import plan_image, write_overlay, write_path_file
     from vision.toolpath import ToolPathSettings
 
@@ -146,23 +147,17 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="twincell",
-        description=(
-            "Contour following for a robot arm with one redundant linear axis (a rail or "
-            "a conveyor), with a PyBullet digital twin of the cell."
-        ),
-    )
-    parser.add_argument("--version", action="version", version=f"twincell {_version()}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-
+def _add_robot(sub: argparse._SubParsersAction) -> None:
+    """``twincell robot``."""
     p = sub.add_parser("robot", help="show robot descriptions and check their kinematics")
     p.add_argument("files", nargs="+", metavar="ROBOT.toml", help="robot description files")
     p.add_argument("--samples", type=int, default=1000, help="random poses to check (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.set_defaults(func=_cmd_robot)
 
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
+    """``twincell run``."""
     p = sub.add_parser(
         "run",
         help="run a scene: q7 held (baseline) and q7 moved by the system",
@@ -217,8 +212,28 @@ def build_parser() -> argparse.ArgumentParser:
             "bars). Hardware and --gui runs are always sequential"
         ),
     )
+    p.add_argument(
+        "--realtime",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help=(
+            "with --robot or --conveyor: run the lockstep loop under SCHED_FIFO with its "
+            "memory locked, where the OS permits (root or CAP_SYS_NICE; one warning line "
+            "where refused); summary.json says what was in force (default: on)"
+        ),
+    )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=DEFAULT_PRIORITY,
+        metavar="N",
+        help=f"the lockstep loop's SCHED_FIFO priority, 1..99 (default {DEFAULT_PRIORITY})",
+    )
     p.set_defaults(func=_cmd_run)
 
+
+def _add_plan(sub: argparse._SubParsersAction) -> None:
+    """``twincell plan``."""
     p = sub.add_parser(
         "plan",
         help="camera images of parts to tool paths",
@@ -246,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--z-mm", type=float, help="top face height (default: from the scene's part)")
     p.set_defaults(func=_cmd_plan)
 
+
+def _add_inspect(sub: argparse._SubParsersAction) -> None:
+    """``twincell inspect``."""
     p = sub.add_parser(
         "inspect",
         help="the contour-tracking report of a run folder",
@@ -259,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("folder", metavar="RUN_FOLDER", help="a folder twincell run wrote")
     p.set_defaults(func=_cmd_inspect)
 
+
+def _add_calibrate(sub: argparse._SubParsersAction) -> None:
+    """``twincell calibrate``."""
     p = sub.add_parser(
         "calibrate",
         help="camera intrinsics from chessboard views",
@@ -272,6 +293,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--square-mm", type=float, required=True, help="side of a square [mm]")
     p.add_argument("-o", "--output", required=True, metavar="FILE.toml", help="calibration file")
     p.set_defaults(func=_cmd_calibrate)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="twincell",
+        description=(
+            "Contour following for a robot arm with one redundant linear axis (a rail or "
+            "a conveyor), with a PyBullet digital twin of the cell."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"twincell {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (_add_robot, _add_run, _add_plan, _add_inspect, _add_calibrate):
+        add(sub)
     return parser
 
 

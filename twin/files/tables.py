@@ -10,13 +10,24 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.drives import DriveSettings
-from twin.parts import Part, load_part
-from twin.tomlread import Table, read_toml
+from twin.files.drives import DriveSettings
+from twin.files.part import Part, load_part
+from twin.files.toml import Table, read_toml
 from vision.camera import CameraModel
 from vision.toolpath import B_MODES
 
-__all__ = ["CameraSettings", "CellSettings", "DivergenceSettings", "PlacedPart", "VisionSettings"]
+__all__ = [
+    "CameraSettings",
+    "CellSettings",
+    "DivergenceSettings",
+    "PlacedPart",
+    "VisionSettings",
+    "load_camera",
+    "load_lockstep",
+    "load_parts",
+    "load_twin",
+    "load_vision",
+]
 
 
 @dataclass(frozen=True)
@@ -136,7 +147,7 @@ class DivergenceSettings:
     stop_q7_m: float = 0.005
 
 
-def _load_lockstep(top: Table) -> DivergenceSettings | None:
+def load_lockstep(top: Table) -> DivergenceSettings | None:
     t = top.table("lockstep", required=False)
     if t is None:
         return None
@@ -162,7 +173,7 @@ def _load_lockstep(top: Table) -> DivergenceSettings | None:
     return out
 
 
-def _load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
+def load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
     """``[part]`` (one part) or ``[[part]]`` (several, one after another)."""
     raw = top.raw("part", None)
     if raw is None:
@@ -200,7 +211,7 @@ def _load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
     return tuple(parts)
 
 
-def _load_camera(top: Table, folder: Path) -> CameraSettings | None:
+def load_camera(top: Table, folder: Path) -> CameraSettings | None:
     cam = top.table("camera", required=False)
     if cam is None:
         return None
@@ -227,7 +238,7 @@ def _load_camera(top: Table, folder: Path) -> CameraSettings | None:
     return camera
 
 
-def _load_vision(
+def load_vision(
     top: Table, parts: tuple[PlacedPart, ...], camera: CameraSettings | None
 ) -> VisionSettings | None:
     vt = top.table("vision", required=False)
@@ -286,7 +297,7 @@ def _load_calibration(
     return tuple(tuple(float(v) for v in row) for row in K), tuple(dist)
 
 
-def _load_twin(top: Table, dt_s: float) -> CellSettings | None:
+def load_twin(top: Table, dt_s: float) -> CellSettings | None:
     d = top.table("drives", required=False)
     if d is None:
         return None

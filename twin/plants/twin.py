@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from control.errors import TwincellError
-from twin.cell import Cell, wrap_pi
-from twin.scene import Scene
+from twin.files.scene import Scene
+from twin.sim.cell import Cell, wrap_pi
 
 __all__ = ["TwinPlant"]
 
@@ -30,6 +30,8 @@ class TwinPlant:
             )
         self.cell = Cell(scene, scene.twin, gui)
         self.gui = gui
+        self.dynamic = True
+        self.stop_reason: str | None = None
         self.dt_s = scene.control.dt_s
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
@@ -114,6 +116,9 @@ class TwinPlant:
 
     def currents(self) -> list[float]:
         return list(self.cell.drives.current_A)
+
+    def log_columns(self) -> dict[str, float]:
+        return {}
 
     def close(self) -> None:
         self.cell.close()

@@ -16,25 +16,50 @@ from __future__ import annotations
 import csv
 import json
 import os
-from collections.abc import Sequence
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CSV_COLUMNS", "CaseLog", "write_json"]
+__all__ = ["CSV_COLUMNS", "CSV_GROUPS", "CaseLog", "new_run_folder", "write_json"]
 
-CSV_COLUMNS = (
-    ["t_s", "s_m", "x_m", "y_m", "z_m", "ax", "ay", "az", "bx", "by", "bz"]
-    + [f"q{i}_rad" for i in range(1, 7)]
-    + ["q7_m", "q7_ref_m", "q7_vel_m_s", "J1", "J2", "J3", "J4", "margin", "margin_plus"]
-    + ["switch", "dry"]
-    + ["x_act_m", "y_act_m", "z_act_m", "D_mm"]
-    + [f"q{i}_act_rad" for i in range(1, 7)]
-    + [f"U{i}_V" for i in range(1, 8)]
-    + [f"I{i}_A" for i in range(1, 8)]
-    + [f"q{i}_robot_rad" for i in range(1, 7)]
-    + ["div_rad", "div_tcp_mm", "q7_conveyor_m", "div_q7_mm"]
-    + ["contour_part"]
+_XYZ = ("x", "y", "z")
+
+CSV_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("t_s", ("t_s",)),
+    ("s_m", ("s_m",)),
+    ("r", tuple(f"{c}_m" for c in _XYZ)),
+    ("a", ("ax", "ay", "az")),
+    ("b", ("bx", "by", "bz")),
+    ("q", tuple(f"q{i}_rad" for i in range(1, 7))),
+    ("q7_m", ("q7_m",)),
+    ("q7_ref_m", ("q7_ref_m",)),
+    ("q7_vel_m_s", ("q7_vel_m_s",)),
+    ("J", ("J1", "J2", "J3", "J4")),
+    ("margin", ("margin",)),
+    ("margin_plus", ("margin_plus",)),
+    ("switch", ("switch",)),
+    ("dry", ("dry",)),
+    ("r_act", tuple(f"{c}_act_m" for c in _XYZ)),
+    ("D_mm", ("D_mm",)),
+    ("q_act", tuple(f"q{i}_act_rad" for i in range(1, 7))),
+    ("U", tuple(f"U{i}_V" for i in range(1, 8))),
+    ("I", tuple(f"I{i}_A" for i in range(1, 8))),
+    (
+        "devices",
+        (
+            *(f"q{i}_robot_rad" for i in range(1, 7)),
+            "div_rad",
+            "div_tcp_mm",
+            "q7_conveyor_m",
+            "div_q7_mm",
+        ),
+    ),
+    ("contour_part", ("contour_part",)),
 )
+"""The per-case CSV's columns in named groups, in order: a row is written by group name
+(:meth:`CaseLog.row`), never by position."""
+
+CSV_COLUMNS = [c for _, cols in CSV_GROUPS for c in cols]
 """Columns of the per-case CSV; x_m, y_m, z_m, a and b are the reference in the path frame;
 ``*_act`` the twin's actual TCP (path frame) and joints, D_mm their distance from the
 reference, U and I the drives' voltages and currents (empty in kinematic runs, where the
@@ -60,10 +85,27 @@ class CaseLog:
         # a time, which matters at a row per millisecond of simulation.
         self._fmt = ",".join(["%.9g"] * len(CSV_COLUMNS)) + "\r\n"
 
-    def row(self, values: Sequence[float | int | str]) -> None:
+    def row(self, **groups: object) -> None:
+        """One row, by the group names of :data:`CSV_GROUPS`: a number for a one-column
+        group, a sequence for the others, and for ``devices`` a dict by column name. A
+        group left out (or None, or a short sequence) leaves its cells empty."""
+        values: list[object] = []
+        for name, cols in CSV_GROUPS:
+            v = groups.pop(name, None)
+            if v is None:
+                values.extend([""] * len(cols))
+            elif len(cols) == 1 and not isinstance(v, (list, tuple, dict)):
+                values.append(v)
+            elif isinstance(v, dict):
+                values.extend(v.get(c, "") for c in cols)
+            else:
+                vals = list(v)
+                values.extend(vals + [""] * (len(cols) - len(vals)))
+        if groups:
+            raise ValueError(f"unknown CSV groups: {', '.join(sorted(groups))}")
         try:
             self._file.write(self._fmt % tuple(values))
-        except TypeError:  # strings (empty cells) among the numbers, or a short row
+        except TypeError:  # strings (empty cells) among the numbers
             self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
         self._pending += 1
         if self._pending >= FLUSH_ROWS:
@@ -88,3 +130,14 @@ def write_json(path: Path, data: Any) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     os.replace(tmp, path)
+
+
+def new_run_folder(scene_name: str, root: Path = Path("runs")) -> Path:
+    """A new folder name under ``root``: the scene's name and the time, made unique."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path(root) / f"{scene_name}-{stamp}"
+    folder, n = base, 1
+    while folder.exists():
+        n += 1
+        folder = base.with_name(f"{base.name}-{n}")
+    return folder

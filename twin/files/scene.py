@@ -20,20 +20,20 @@ from control.indicators import Thresholds
 from control.kinematics import check_config
 from control.limits import JointLimits
 from control.path import Waypoints
-from twin.robot import RobotDescription, load_robot
-from twin.scene_twin import (
+from twin.files.robot import RobotDescription, load_robot
+from twin.files.tables import (
     CameraSettings,
     CellSettings,
     DivergenceSettings,
     PlacedPart,
     VisionSettings,
-    _load_camera,
-    _load_lockstep,
-    _load_parts,
-    _load_twin,
-    _load_vision,
+    load_camera,
+    load_lockstep,
+    load_parts,
+    load_twin,
+    load_vision,
 )
-from twin.tomlread import Table, read_toml
+from twin.files.toml import Table, read_toml
 
 __all__ = [
     "CameraSettings",
@@ -135,17 +135,7 @@ def _load_segment(t: Table) -> Segment:
     return Segment(arrive, Waypoints(np.array(r), np.array(a), np.array(b), tuple(labels)))
 
 
-def load_scene(path: Path) -> Scene:
-    """Read a scene file; :class:`DataFileError` names the file and any bad key."""
-    path = Path(path)
-    top = Table(path, read_toml(path))
-    name = top.string("name")
-    description = top.string("description", "")
-    robot_file = (path.parent / top.string("robot")).resolve()
-    if not robot_file.is_file():
-        raise top.error("robot", f"no robot file at {robot_file}")
-    robot = load_robot(robot_file)
-
+def _load_control(top: Table) -> ControlSettings:
     c = top.table("control")
     config_raw = c.raw("config", "auto")
     if config_raw == "auto":
@@ -171,7 +161,11 @@ def load_scene(path: Path) -> Scene:
     if control.deadband < 0:
         raise c.error("deadband", "expected a non-negative number")
     c.done()
+    return control
 
+
+def _load_axis(top: Table) -> tuple[AxisScheme, float, float, float]:
+    """The axis scheme, q7's range and its start [m]."""
     ax = top.table("axis")
     kind = ax.string("scheme")
     if kind not in ("rail", "conveyor"):
@@ -193,36 +187,60 @@ def load_scene(path: Path) -> Scene:
         R_base_path=tuple(tuple(row) for row in R.tolist()),
         p_base_path_m=tuple(origin),
     )
-    limits = JointLimits(robot.q_min_rad + (q7_min,), robot.q_max_rad + (q7_max,))
+    return axis, q7_min, q7_max, q7_start
 
+
+def _load_events(top: Table) -> EventSettings:
     ev = top.table("events", required=False)
     events = EventSettings()
-    if ev is not None:
-        events = EventSettings(
-            jump_factor=ev.number("jump_factor", events.jump_factor, positive=True),
-            shoulder_J2=ev.number("shoulder_J2", events.shoulder_J2),
-            wrist_J3=ev.number("wrist_J3", events.wrist_J3),
-            limit_tol_rad=ev.number("limit_tol_rad", events.limit_tol_rad, positive=True),
-        )
-        ev.done()
+    if ev is None:
+        return events
+    events = EventSettings(
+        jump_factor=ev.number("jump_factor", events.jump_factor, positive=True),
+        shoulder_J2=ev.number("shoulder_J2", events.shoulder_J2),
+        wrist_J3=ev.number("wrist_J3", events.wrist_J3),
+        limit_tol_rad=ev.number("limit_tol_rad", events.limit_tol_rad, positive=True),
+    )
+    ev.done()
+    return events
 
+
+def _load_path(top: Table) -> tuple[Segment, ...]:
     p = top.table("path")
     raw_segments = p.raw("segment", None)
     if not isinstance(raw_segments, list) or not raw_segments:
         raise p.error("segment", "expected one or more [[path.segment]] tables")
     segments = tuple(
-        _load_segment(Table(path, s, f"path.segment[{i}]")) for i, s in enumerate(raw_segments)
+        _load_segment(Table(top.path, s, f"path.segment[{i}]")) for i, s in enumerate(raw_segments)
     )
     p.done()
     if any(b.arrive_s < a.arrive_s for a, b in zip(segments, segments[1:], strict=False)):
         raise p.error("segment", "arrive_s must not decrease from one segment to the next")
     if len(segments[0].waypoints.r) < 2:
         raise p.error("segment[0].points", "the first segment needs at least two points")
-    twin = _load_twin(top, control.dt_s)
-    parts = _load_parts(top, path.parent)
-    camera = _load_camera(top, path.parent)
-    vision = _load_vision(top, parts, camera)
-    lockstep = _load_lockstep(top)
+    return segments
+
+
+def load_scene(path: Path) -> Scene:
+    """Read a scene file; :class:`DataFileError` names the file and any bad key."""
+    path = Path(path)
+    top = Table(path, read_toml(path))
+    name = top.string("name")
+    description = top.string("description", "")
+    robot_file = (path.parent / top.string("robot")).resolve()
+    if not robot_file.is_file():
+        raise top.error("robot", f"no robot file at {robot_file}")
+    robot = load_robot(robot_file)
+    control = _load_control(top)
+    axis, q7_min, q7_max, q7_start = _load_axis(top)
+    limits = JointLimits(robot.q_min_rad + (q7_min,), robot.q_max_rad + (q7_max,))
+    events = _load_events(top)
+    segments = _load_path(top)
+    twin = load_twin(top, control.dt_s)
+    parts = load_parts(top, path.parent)
+    camera = load_camera(top, path.parent)
+    vision = load_vision(top, parts, camera)
+    lockstep = load_lockstep(top)
     top.done()
     return Scene(
         name=name,

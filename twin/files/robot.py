@@ -8,7 +8,7 @@ from pathlib import Path
 
 from control.joint_map import JointMap
 from control.kinematics import ArmGeometry
-from twin.tomlread import Table, read_toml
+from twin.files.toml import Table, read_toml
 
 __all__ = ["LinkMasses", "RobotDescription", "load_robot"]
 

@@ -1,5 +1,6 @@
 """URDF of the arm generated from its description, so PyBullet's kinematics equal
-:func:`control.kinematics.fk` exactly (SPEC section 2).
+:func:`control.kinematics.fk` exactly (SPEC section 2), its links' inertias from the robot
+file, and the conveyor's URDF (a belt on a prismatic joint).
 
 The joint frames at q = 0 are all parallel to the base frame: joint 1 about z' at the
 base, joints 2 and 3 about x' (the joint-2 axis e2 at q1 = 0), joint 4 about y' (the
@@ -12,8 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from control.kinematics import ArmGeometry
+from twin.files.robot import LinkMasses
 
-__all__ = ["LinkInertia", "arm_urdf"]
+__all__ = ["LinkInertia", "arm_urdf", "conveyor_urdf", "link_inertias"]
 
 
 @dataclass(frozen=True)
@@ -23,6 +25,26 @@ class LinkInertia:
     mass_kg: float
     com_m: tuple[float, float, float]
     inertia_kg_m2: tuple[float, float, float]
+
+
+def link_inertias(geom: ArmGeometry, links: LinkMasses) -> dict[str, LinkInertia]:
+    """Per URDF link: mass, centre of mass at the link's middle, principal inertias.
+
+    Link frames are parallel to the base frame at q = 0: link 1's long axis is z', the
+    upper arm's and forearm's y', the wrist links sit at the wrist centre.
+    """
+    m, js, jn = links.mass_kg, links.Js_kg_m2, links.Jn_kg_m2
+    out = {
+        "link1": LinkInertia(m[0], (0.0, 0.0, geom.L1 / 2), (jn[0], jn[0], js[0])),
+        "link2": LinkInertia(m[1], (0.0, geom.L2 / 2, 0.0), (jn[1], js[1], jn[1])),
+        "link3": LinkInertia(m[2], (0.0, geom.L3 / 2, geom.d23 / 2), (jn[2], js[2], jn[2])),
+        "link4": LinkInertia(m[3], (0.0, 0.0, 0.0), (jn[3], js[3], jn[3])),
+        "link5": LinkInertia(m[4], (0.0, 0.0, 0.0), (jn[4], jn[4], js[4])),
+        "link6": LinkInertia(m[5], (0.0, 0.0, 0.0), (jn[5], js[5], jn[5])),
+    }
+    load = max(links.load_kg, 1e-3)
+    out["tcp"] = LinkInertia(load, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4))
+    return out
 
 
 _DEFAULT = LinkInertia(0.5, (0.0, 0.0, 0.0), (1e-3, 1e-3, 1e-3))
@@ -100,3 +122,23 @@ def arm_urdf(
     for (jname, xyz, axis), parent, child in zip(joints, links[:-1], links[1:], strict=True):
         out += _joint(jname, parent, child, xyz, axis)
     return out + "</robot>\n"
+
+
+def conveyor_urdf(direction: tuple[float, float, float], mass_kg: float, belt_mesh: str) -> str:
+    """The conveyor as URDF text: a fixed ``frame`` and the ``belt`` on a prismatic joint
+    ``q7`` along the unit vector ``direction``, of mass ``mass_kg`` (belt and part)."""
+    x, y, z = direction
+    return (
+        '<?xml version="1.0"?>\n<robot name="conveyor">\n'
+        '  <link name="frame"><inertial><mass value="0"/>'
+        '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>\n'
+        f'  <link name="belt"><inertial><mass value="{mass_kg}"/>'
+        '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>\n'
+        f'    <visual><geometry><mesh filename="{belt_mesh}"/></geometry>'
+        '<material name="belt"><color rgba="0.15 0.15 0.15 1"/></material></visual>'
+        "</link>\n"
+        '  <joint name="q7" type="prismatic"><parent link="frame"/><child link="belt"/>'
+        f'<axis xyz="{x} {y} {z}"/>'
+        '<limit lower="-100" upper="100" effort="1e6" velocity="1000"/></joint>\n'
+        "</robot>\n"
+    )

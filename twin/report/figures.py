@@ -1,69 +1,135 @@
-"""The contour-tracking report of a run folder: one self-contained HTML page (figures
-embedded) and the figures as PNG, made from the folder's CSV files, so it works on an
-interrupted run too (with what was logged up to the stop)."""
+"""Every figure of a run folder, drawn once, from its CSV files (so they work on an
+interrupted run too). The run's figures (:func:`plot_run`): the joints without and with
+q7 (the paper's Figure 7), q7 with the indicators against their thresholds, and for
+dynamic runs D (the paper's Figure 8), the actual joints and the drives. The report's
+(:func:`report_figures`): each part with the tool on its contour, the path coloured by D,
+D along the arc length, the joints with their limits, the lockstep's divergence."""
 
 from __future__ import annotations
 
-import base64
-import html
-import json
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from twin.report.data import (
+    CASES,
+    mark_events,
+    outline_path_frame,
+    plt,
+    q7_arrive,
+    read_case_csvs,
+    read_events,
+    save_figure,
+)
 
-from control.errors import TwincellError  # noqa: E402
-from twin.plots import _events, _mark_events, _read_csv, save_figure  # noqa: E402
-
-__all__ = ["inspect_run"]
-
-_CASES = ("held", "system")
-
-
-def _scene(summary: dict):
-    """The run's scene, when its file is still there (else None)."""
-    from twin.scene import load_scene
-
-    try:
-        return load_scene(Path(summary["scene"]))
-    except (KeyError, OSError, TwincellError):
-        return None
+__all__ = ["plot_run", "report_figures"]
 
 
-def _limits(scene) -> tuple[list[float], list[float]] | None:
-    """q1..q6 limits [rad]."""
-    if scene is None:
-        return None
-    return list(scene.limits.lower[:6]), list(scene.limits.upper[:6])
+def plot_run(folder: Path, thresholds: tuple[float, float, float, float]) -> list[Path]:
+    """Write the figures of the run in ``folder``; returns their paths."""
+    folder = Path(folder)
+    events = read_events(folder)
+    data = read_case_csvs(folder)
+    written = []
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    titles = {"held": "q7 held at its start (baseline)", "system": "q7 moved by the system"}
+    for ax, case in zip(axes, ("held", "system"), strict=True):
+        cols = data[case]
+        if cols:
+            for i in range(1, 7):
+                ax.plot(cols["t_s"], np.degrees(cols[f"q{i}_rad"]), lw=1.0, label=f"q{i}")
+            mark_events(ax, events.get(case, []))
+        ax.set_title(f"Joint references, {titles[case]}")
+        ax.set_ylabel("angle [deg]")
+        ax.set_ylim(-200, 200)
+        ax.grid(alpha=0.3)
+        if cols:
+            ax.legend(loc="upper right", fontsize=7, ncol=4)
+    axes[-1].set_xlabel("time [s]")
+    written.append(save_figure(fig, folder / "joints.png"))
+
+    cols = data["system"]
+    fig, (ax7, axj) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    if cols:
+        ax7.plot(cols["t_s"], cols["q7_m"], color="tab:blue", label="q7 measured")
+        moving = cols["switch"] > 0.5
+        ax7.fill_between(
+            cols["t_s"],
+            0,
+            1,
+            where=moving,
+            transform=ax7.get_xaxis_transform(),
+            color="tab:blue",
+            alpha=0.12,
+            label="q7 drive on",
+        )
+        colours = ("tab:red", "tab:purple", "tab:brown", "tab:green")
+        for k, (name, colour) in enumerate(zip(("J1", "J2", "J3", "J4"), colours, strict=True)):
+            axj.plot(cols["t_s"], cols[name], color=colour, lw=1.0, label=name)
+            axj.axhline(thresholds[k], color=colour, lw=0.7, ls=":")
+        mark_events(axj, events.get("system", []))
+    ax7.set_ylabel("q7 [m]")
+    ax7.set_title("Redundant axis and indicators with the system (dotted: thresholds)")
+    ax7.grid(alpha=0.3)
+    ax7.legend(loc="upper right", fontsize=8)
+    axj.set_ylabel("indicator")
+    axj.set_ylim(0, 1.05)
+    axj.set_xlabel("time [s]")
+    axj.grid(alpha=0.3)
+    axj.legend(loc="upper right", fontsize=8, ncol=5)
+    written.append(save_figure(fig, folder / "q7_indicators.png"))
+    if any(np.isfinite(data[c].get("U1_V", np.array([np.nan]))).any() for c in data if data[c]):
+        written += _plot_twin(folder, data, events)
+    return written
 
 
-def _outline_path_frame(scene, index: int, q7_arrive_m: float) -> np.ndarray | None:
-    """Part ``index``'s outline in the path frame [m], closed; on a conveyor it arrived
-    at its place with the belt at ``q7_arrive_m``."""
-    if scene is None or index >= len(scene.parts):
-        return None
-    placed = scene.parts[index]
-    ring = np.asarray(placed.part.polygon.exterior.coords)
-    c, s = np.cos(placed.yaw_rad), np.sin(placed.yaw_rad)
-    xy = ring @ np.array([[c, s], [-s, c]]) + np.asarray(placed.position_m[:2])
-    base = np.column_stack([xy, np.full(len(xy), placed.position_m[2])])
-    R = np.asarray(scene.axis.R_base_path)
-    shift = np.asarray(scene.axis.p_base_path_m, dtype=float)
-    if scene.axis.kind == "conveyor":
-        shift = shift + q7_arrive_m * np.asarray(scene.axis.direction)
-    return (base - shift) @ R
+def _plot_twin(folder: Path, data: dict, events: dict) -> list[Path]:
+    """The dynamic run's figures: D (the paper's Figure 8), actual joints beside their
+    references, drive voltages and currents."""
+    written = []
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    names = {"held": "D1, q7 held", "system": "D2, with the system"}
+    for ax, case in zip(axes, ("held", "system"), strict=True):
+        cols = data[case]
+        if cols:
+            ax.plot(cols["t_s"], cols["D_mm"], lw=1.0, color="tab:blue")
+            ax.set_yscale("symlog", linthresh=0.1)
+            mark_events(ax, events.get(case, []))
+            peak = np.nanmax(cols["D_mm"]) if np.isfinite(cols["D_mm"]).any() else np.nan
+            ax.set_title(f"Deviation of the TCP from the path, {names[case]} (max {peak:.3g} mm)")
+        ax.set_ylabel("D [mm]")
+        ax.grid(alpha=0.3, which="both")
+    axes[-1].set_xlabel("time [s]")
+    written.append(save_figure(fig, folder / "deviation.png"))
 
+    cols = data["system"]
+    if cols:
+        fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+        for i, ax in enumerate(axes.flat, start=1):
+            ax.plot(cols["t_s"], np.degrees(cols[f"q{i}_rad"]), lw=1.0, label="reference")
+            ax.plot(cols["t_s"], np.degrees(cols[f"q{i}_act_rad"]), lw=0.8, ls="--", label="actual")
+            ax.set_ylabel(f"q{i} [deg]")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=8)
+        axes[0, 0].set_title("Joints with the system: reference and actual")
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
+        written.append(save_figure(fig, folder / "joints_actual.png"))
 
-def _q7_arrive(summary: dict, part: int) -> float:
-    """The belt's q7 when part ``part`` (from 1) arrived, from the run's captures."""
-    for case in ("system", "held"):
-        for cap in summary.get("cases", {}).get(case, {}).get("captures", []):
-            if cap.get("part") == part:
-                return float(cap.get("q7_arrive_m", 0.0))
-    return 0.0
+        fig, (axu, axi) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        for i in range(1, 8):
+            axu.plot(cols["t_s"], cols[f"U{i}_V"], lw=0.7, label=f"U{i}")
+            axi.plot(cols["t_s"], cols[f"I{i}_A"], lw=0.7, label=f"I{i}")
+        axu.set_title("Drive voltages and currents with the system (7: the redundant axis)")
+        axu.set_ylabel("voltage [V]")
+        axi.set_ylabel("current [A]")
+        axi.set_xlabel("time [s]")
+        for ax in (axu, axi):
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, ncol=7, loc="upper right")
+        written.append(save_figure(fig, folder / "drives.png"))
+    return written
 
 
 def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Path]:
@@ -71,18 +137,18 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
     deviation magnified and coloured (left), and D along the contour's arc length for
     both cases (right)."""
     parts = set()
-    for case in _CASES:
+    for case in CASES:
         cols = data[case]
         if cols and "contour_part" in cols and "D_mm" in cols:
             parts |= {int(v) for v in cols["contour_part"] if np.isfinite(v) and v > 0}
     out = []
     for n in sorted(parts):
         fig, (axp, axd) = plt.subplots(1, 2, figsize=(13, 5.2))
-        outline = _outline_path_frame(scene, n - 1, _q7_arrive(summary, n))
+        outline = outline_path_frame(scene, n - 1, q7_arrive(summary, n))
         if outline is not None:
             axp.fill(outline[:, 0] * 1000, outline[:, 1] * 1000, color="0.88", label="part")
         D_all = []
-        for case in _CASES:
+        for case in CASES:
             cols = data[case]
             if not cols or "contour_part" not in cols:
                 continue
@@ -143,7 +209,7 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
 
 def _path_figure(folder: Path, data: dict) -> Path | None:
     """Reference path and actual tool path in the path frame, the deviation coloured."""
-    cases = [c for c in _CASES if data[c] and np.isfinite(data[c].get("D_mm", [np.nan])).any()]
+    cases = [c for c in CASES if data[c] and np.isfinite(data[c].get("D_mm", [np.nan])).any()]
     if not cases:
         return None
     fig, axes = plt.subplots(1, len(cases), figsize=(6 * len(cases), 5.5), squeeze=False)
@@ -173,7 +239,7 @@ def _path_figure(folder: Path, data: dict) -> Path | None:
 
 
 def _deviation_figure(folder: Path, data: dict, events: dict) -> Path | None:
-    cases = [c for c in _CASES if data[c] and np.isfinite(data[c].get("D_mm", [np.nan])).any()]
+    cases = [c for c in CASES if data[c] and np.isfinite(data[c].get("D_mm", [np.nan])).any()]
     if not cases:
         return None
     fig, axes = plt.subplots(len(cases), 1, figsize=(10, 3.2 * len(cases)), squeeze=False)
@@ -231,113 +297,19 @@ def _divergence_figure(folder: Path, data: dict, events: dict) -> Path | None:
     axt.set_xlabel("time [s]")
     for ax in (axq, axt):
         ax.grid(alpha=0.3)
-        _mark_events(ax, events.get("system", []))
+        mark_events(ax, events.get("system", []))
     return save_figure(fig, folder / "report_divergence.png")
 
 
-def _embed(path: Path) -> str:
-    data = base64.b64encode(path.read_bytes()).decode("ascii")
-    return f'<img src="data:image/png;base64,{data}" alt="{html.escape(path.name)}">'
-
-
-def inspect_run(folder: Path) -> Path:
-    """Write ``report.html`` (and its figures as PNG) into the run folder; returns its path.
-
-    Raises:
-        TwincellError: the folder is not a run folder.
-    """
-    folder = Path(folder)
-    summary_path = folder / "summary.json"
-    if not summary_path.is_file():
-        raise TwincellError(f"{folder}: not a run folder (no summary.json)")
-    summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    data = {
-        c: (_read_csv(folder / f"{c}.csv") if (folder / f"{c}.csv").is_file() else {})
-        for c in _CASES
-    }
-    events = _events(folder)
-    scene = _scene(summary)
-    limits = _limits(scene)
-    contour_figures = _contour_figures(folder, data, scene, summary)
-    figures = contour_figures + [
-        f
-        for f in (
-            _path_figure(folder, data),
-            _deviation_figure(folder, data, events),
-            _joints_figure(folder, data, events, limits),
-            _divergence_figure(folder, data, events),
-        )
-        if f is not None
+def report_figures(folder: Path, data: dict, events: dict, scene, summary: dict) -> list[Path]:
+    """The report's figures (each part's first); returns the paths of those drawn."""
+    limits = None
+    if scene is not None:
+        limits = list(scene.limits.lower[:6]), list(scene.limits.upper[:6])
+    drawn = [
+        _path_figure(folder, data),
+        _deviation_figure(folder, data, events),
+        _joints_figure(folder, data, events, limits),
+        _divergence_figure(folder, data, events),
     ]
-    existing = [folder / n for n in summary.get("figures", []) if (folder / n).is_file()]
-    camera = sorted(folder.glob("*_camera_overlay.png"))
-    rows = []
-    for case in _CASES:
-        c = summary.get("cases", {}).get(case)
-        if c is None:
-            rows.append(
-                f"<tr><td>{case}</td><td colspan=7>not run (interrupted before it)</td></tr>"
-            )
-            continue
-        kinds = (
-            ", ".join(f"{k} x{len(v)}" for k, v in c.get("events_by_kind", {}).items()) or "none"
-        )
-        end = "completed" if c.get("completed") else f"stopped at {c.get('stopped_at_s')} s"
-        rows.append(
-            "<tr>"
-            + "".join(
-                f"<td>{html.escape(str(v))}</td>"
-                for v in (
-                    case,
-                    end,
-                    c.get("D_max_mm", ""),
-                    c.get("D_rms_mm", ""),
-                    c.get("D_contour_max_mm", ""),
-                    c.get("D_contour_rms_mm", ""),
-                    c.get("q7_range_m", ""),
-                    kinds,
-                )
-            )
-            + "</tr>"
-        )
-    state = (
-        "finished" if summary.get("finished") else "interrupted: the report shows what was logged"
-    )
-    twin = summary.get("twin", {})
-    name = html.escape(str(summary.get("scene_name", "")))
-    scene_file = html.escape(str(summary.get("scene", "")))
-    mode = html.escape(str(summary.get("mode", "")))
-    controller = html.escape(str(twin.get("controller", "none (kinematic run)")))
-    header = "".join(
-        f"<th>{h}</th>"
-        for h in (
-            "case",
-            "end",
-            "D max [mm]",
-            "D rms [mm]",
-            "D on the contour, max [mm]",
-            "D on the contour, rms [mm]",
-            "q7 range [m]",
-            "events",
-        )
-    )
-    page = f"""<!doctype html>
-<html><head><meta charset="utf-8"><title>twincell report: {name}</title>
-<style>body {{ font-family: sans-serif; max-width: 1150px; margin: 2em auto; }}
-table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: 4px 8px; }}
-img {{ max-width: 100%; margin: 1em 0; }}</style></head><body>
-<h1>Contour tracking: {name}</h1>
-<p>Scene <code>{scene_file}</code>, mode {mode},
-K = {summary.get("config")}, thresholds {summary.get("thresholds")}, v7 {summary.get("v7_m_s")} m/s,
-deadband {summary.get("deadband")}; run {html.escape(state)}.</p>
-<p>Controller: {controller};
-supply {twin.get("supply_V", "-")} V; real-time factor {summary.get("real_time_factor", "-")}.</p>
-<table><tr>{header}</tr>
-{"".join(rows)}</table>
-{"".join(_embed(p) for p in camera)}
-{"".join(_embed(p) for p in figures + existing)}
-</body></html>
-"""
-    out = folder / "report.html"
-    out.write_text(page, encoding="utf-8")
-    return out
+    return _contour_figures(folder, data, scene, summary) + [f for f in drawn if f is not None]

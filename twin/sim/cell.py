@@ -1,7 +1,7 @@
 """The PyBullet cell: the arm (URDF from its description, so its kinematics equal
 :func:`control.kinematics.fk`), the redundant axis as a prismatic joint (a rail under
 the base, or a conveyor carrying the part), link meshes made with trimesh, and the
-seven DC-motor drives of :mod:`twin.drives` in torque control.
+seven DC-motor drives of :mod:`twin.sim.drives` in torque control.
 
 The rotor inertias J_E n^2 dwarf the links' (10 kg m^2 against about 1 on joint 1 of
 the paper's arm) and PyBullet has no armature term, so each period the joint-space
@@ -20,65 +20,21 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as pb
-import trimesh
 
 from control.errors import TwincellError
-from control.kinematics import ArmGeometry
-from twin.drives import Drives
-from twin.parts import part_mesh
-from twin.robot import LinkMasses, RobotDescription
-from twin.scene import CellSettings, Scene
-from twin.scene_twin import PlacedPart
-from twin.urdf import LinkInertia, arm_urdf
+from twin.files.robot import RobotDescription
+from twin.files.scene import Scene
+from twin.files.tables import CellSettings, PlacedPart
+from twin.sim.drives import Drives
+from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
+from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
 
-__all__ = ["Cell", "link_inertias", "wrap_pi"]
+__all__ = ["Cell", "wrap_pi"]
 
 _PERM = np.array([1, 2, 3, 4, 5, 6, 0])  # PyBullet's joint order (q7 first) to q1..q7
 _ZEROS7 = [0.0] * 7
 _HIDDEN_Z_M = -20.0  # where the parts not in the cell wait, out of every view
 _TWO_PI = 2.0 * math.pi
-
-
-def link_inertias(geom: ArmGeometry, links: LinkMasses) -> dict[str, LinkInertia]:
-    """Per URDF link: mass, centre of mass at the link's middle, principal inertias.
-
-    Link frames are parallel to the base frame at q = 0: link 1's long axis is z', the
-    upper arm's and forearm's y', the wrist links sit at the wrist centre.
-    """
-    m, js, jn = links.mass_kg, links.Js_kg_m2, links.Jn_kg_m2
-    out = {
-        "link1": LinkInertia(m[0], (0.0, 0.0, geom.L1 / 2), (jn[0], jn[0], js[0])),
-        "link2": LinkInertia(m[1], (0.0, geom.L2 / 2, 0.0), (jn[1], js[1], jn[1])),
-        "link3": LinkInertia(m[2], (0.0, geom.L3 / 2, geom.d23 / 2), (jn[2], js[2], jn[2])),
-        "link4": LinkInertia(m[3], (0.0, 0.0, 0.0), (jn[3], js[3], jn[3])),
-        "link5": LinkInertia(m[4], (0.0, 0.0, 0.0), (jn[4], jn[4], js[4])),
-        "link6": LinkInertia(m[5], (0.0, 0.0, 0.0), (jn[5], js[5], jn[5])),
-    }
-    load = max(links.load_kg, 1e-3)
-    out["tcp"] = LinkInertia(load, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4))
-    return out
-
-
-def _write_meshes(geom: ArmGeometry, folder: Path) -> dict[str, str]:
-    """Visual meshes of the links (cylinders and a base plate) as OBJ files."""
-
-    def segment(p0: tuple[float, ...], p1: tuple[float, ...], radius: float) -> trimesh.Trimesh:
-        return trimesh.creation.cylinder(radius=radius, segment=np.array([p0, p1]), sections=24)
-
-    shapes = {
-        "base": trimesh.creation.box(extents=(0.3, 0.3, 0.05)),
-        "link1": segment((0, 0, 0), (0, 0, geom.L1), 0.08),
-        "link2": segment((0, 0, 0), (0, geom.L2, 0), 0.06),
-        "link3": segment((0, 0, 0), (0, geom.L3, geom.d23), 0.05),
-        "link4": trimesh.creation.icosphere(radius=0.05),
-        "link6": segment((0, 0, 0), (0, geom.L4, 0), 0.02),
-    }
-    out = {}
-    for name, mesh in shapes.items():
-        path = folder / f"{name}.obj"
-        mesh.export(path)
-        out[name] = str(path)
-    return out
 
 
 class Cell:
@@ -105,7 +61,7 @@ class Cell:
             raise TwincellError("PyBullet could not open a window (no display?); drop --gui")
         self._tmp = tempfile.TemporaryDirectory(prefix="twincell-")
         folder = Path(self._tmp.name)
-        meshes = _write_meshes(self.geom, folder)
+        meshes = write_meshes(link_meshes(self.geom), folder)
         inertias = link_inertias(self.geom, robot.links)
         axis_mass = max(settings.axis_mass_kg, 1e-3)
         cid = self.cid
@@ -187,26 +143,9 @@ class Cell:
     def _make_conveyor(self, folder: Path, mass: float) -> int:
         """The belt (a prismatic joint along the axis). The conveyor's frame sits at the
         first part's place, the belt's top at its bottom."""
-        belt = trimesh.creation.box(extents=(1.2, 0.5, 0.02))
-        belt.apply_translation((0.0, 0.0, -0.01))
-        belt.export(folder / "belt.obj")
-        x, y, z = self._c
-        urdf = (
-            '<?xml version="1.0"?>\n<robot name="conveyor">\n'
-            '  <link name="frame"><inertial><mass value="0"/>'
-            '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>\n'
-            f'  <link name="belt"><inertial><mass value="{mass}"/>'
-            '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>\n'
-            f'    <visual><geometry><mesh filename="{folder / "belt.obj"}"/></geometry>'
-            '<material name="belt"><color rgba="0.15 0.15 0.15 1"/></material></visual>'
-            "</link>\n"
-            '  <joint name="q7" type="prismatic"><parent link="frame"/><child link="belt"/>'
-            f'<axis xyz="{x} {y} {z}"/>'
-            '<limit lower="-100" upper="100" effort="1e6" velocity="1000"/></joint>\n'
-            + "</robot>\n"
-        )
+        mesh = write_meshes({"belt": belt_mesh()}, folder)["belt"]
         path = folder / "conveyor.urdf"
-        path.write_text(urdf, encoding="utf-8")
+        path.write_text(conveyor_urdf(tuple(self._c), mass, mesh), encoding="utf-8")
         flags = pb.URDF_USE_INERTIA_FROM_FILE
         pos = list(self.scene.parts[0].position_m) if self.scene.parts else [0.0, 0.6, 0.0]
         return pb.loadURDF(

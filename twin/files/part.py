@@ -1,5 +1,5 @@
-"""Part files (``scenes/parts/*.toml``): a flat part as its outline, holes and thickness,
-and its mesh (the outline extruded with trimesh).
+"""Part files (``scenes/parts/*.toml``): a flat part as its outline, holes and thickness
+(its mesh: :func:`twin.sim.meshes.part_mesh`).
 
 A part file has ``name``, ``description``, ``thickness_m``, ``outline_mm`` (a closed
 polygon, the last point not repeated, in the part's own frame: x, y on its bottom face,
@@ -13,12 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import trimesh
 from shapely.geometry import Polygon
 
-from twin.tomlread import Table, read_toml
+from twin.files.toml import Table, read_toml
 
-__all__ = ["Part", "load_part", "part_mesh"]
+__all__ = ["Part", "load_part"]
 
 
 @dataclass(frozen=True)
@@ -62,7 +61,7 @@ def _ring(t: Table, key: str, raw: object) -> np.ndarray:
 
 
 def load_part(path: Path) -> Part:
-    """Read a part file; :class:`twin.tomlread.DataFileError` names any bad key."""
+    """Read a part file; :class:`twin.files.toml.DataFileError` names any bad key."""
     path = Path(path)
     top = Table(path, read_toml(path))
     name = top.string("name")
@@ -83,8 +82,3 @@ def load_part(path: Path) -> Part:
     if not poly.is_valid:
         raise top.error("outline_mm", "the outline crosses itself or a hole leaves it")
     return part
-
-
-def part_mesh(part: Part) -> trimesh.Trimesh:
-    """The part as a closed mesh: its outline extruded from z = 0 to its thickness."""
-    return trimesh.creation.extrude_polygon(part.polygon, part.thickness_m)

@@ -1,0 +1,142 @@
+"""Real-time scheduling for the loops that hold a device's period, as ros2_control's
+controller manager asks for it: ``SCHED_FIFO`` at a settable priority for the calling
+thread, and all of the process's memory locked (``mlockall``), each where the OS permits
+(root, or CAP_SYS_NICE and CAP_IPC_LOCK). Where it refuses, one warning line says so and
+the loop goes on at normal priority.
+
+On Linux the policy belongs to a thread: :func:`enter_realtime` sets the calling
+thread's, :func:`leave_realtime` puts back what it found; :func:`make_process_realtime`
+sets another process's (an emulator's).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import sys
+from dataclasses import dataclass, field
+
+__all__ = [
+    "DEFAULT_PRIORITY",
+    "EMULATOR_PRIORITY",
+    "RealtimeState",
+    "enter_realtime",
+    "leave_realtime",
+    "make_process_realtime",
+]
+
+DEFAULT_PRIORITY = 80
+"""SCHED_FIFO priority of a lockstep loop (1..99; ros2_control's default is 50, the
+kernel's interrupt threads run at 50)."""
+
+EMULATOR_PRIORITY = 85
+"""The emulated devices answer above the loop that talks to them, as real ones would
+(they do not share its core)."""
+
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+
+
+@dataclass
+class RealtimeState:
+    """What :func:`enter_realtime` got, for the run's summary and for undoing it.
+
+    Attributes:
+        requested: Real time was asked for.
+        fifo: SCHED_FIFO is in force for the thread.
+        priority: Its priority (None when not in force).
+        memory_locked: mlockall succeeded.
+        refused: What the OS refused, in words.
+    """
+
+    requested: bool
+    fifo: bool = False
+    priority: int | None = None
+    memory_locked: bool = False
+    refused: list[str] = field(default_factory=list)
+    _previous: tuple[int, int] | None = None
+    _locked: bool = False
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "requested": self.requested,
+            "sched_fifo": self.fifo,
+            "priority": self.priority,
+            "memory_locked": self.memory_locked,
+            "refused": list(self.refused),
+        }
+
+
+def _libc() -> ctypes.CDLL | None:
+    name = ctypes.util.find_library("c")
+    return ctypes.CDLL(name, use_errno=True) if name else None
+
+
+def enter_realtime(
+    priority: int = DEFAULT_PRIORITY, lock_memory: bool = True, requested: bool = True
+) -> RealtimeState:
+    """Put the calling thread under SCHED_FIFO at ``priority`` and lock the process's
+    memory, where permitted; prints one warning line for what was refused.
+
+    Args:
+        priority: SCHED_FIFO priority, 1..99.
+        lock_memory: Also lock all current and future memory (mlockall).
+        requested: False: do nothing, and say so (``--no-realtime``).
+    """
+    state = RealtimeState(requested=requested)
+    if not requested:
+        return state
+    if not 1 <= priority <= 99:
+        raise ValueError(f"priority: expected 1..99, got {priority}")
+    if not hasattr(os, "sched_setscheduler"):
+        state.refused.append("SCHED_FIFO: not on this OS")
+    else:
+        previous = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as e:
+            state.refused.append(f"SCHED_FIFO: {e.strerror} (needs root or CAP_SYS_NICE)")
+        else:
+            state.fifo, state.priority, state._previous = True, priority, previous
+    if lock_memory:
+        libc = _libc()
+        if libc is None:
+            state.refused.append("mlockall: no C library found")
+        elif libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+            err = ctypes.get_errno()
+            state.refused.append(f"mlockall: {os.strerror(err)} (needs CAP_IPC_LOCK)")
+        else:
+            state.memory_locked = state._locked = True
+    if state.refused:
+        print(
+            f"twincell: warning: real time refused ({'; '.join(state.refused)}); "
+            "the loop runs at normal priority",
+            file=sys.stderr,
+        )
+    return state
+
+
+def leave_realtime(state: RealtimeState) -> None:
+    """Undo :func:`enter_realtime` for the calling thread (the policy it had before, and
+    the memory unlocked); the state keeps saying what was in force."""
+    if state._previous is not None:
+        policy, prio = state._previous
+        os.sched_setscheduler(0, policy, os.sched_param(prio))
+        state._previous = None
+    if state._locked:
+        libc = _libc()
+        if libc is not None:
+            libc.munlockall()
+        state._locked = False
+
+
+def make_process_realtime(pid: int, priority: int = EMULATOR_PRIORITY) -> bool:
+    """SCHED_FIFO for process ``pid``'s main thread (0: the calling thread), silently,
+    where permitted; True if it took."""
+    if not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError:
+        return False
+    return True

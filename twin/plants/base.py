@@ -1,0 +1,58 @@
+"""What a run's physical side offers the case loop (:func:`twin.runs.case.run_case`): the
+twin alone, the kinematic stand-in, or the real devices in lockstep with the twin all
+implement :class:`Plant`, so the loop never asks what it has."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+__all__ = ["Plant"]
+
+
+class Plant(Protocol):
+    """The physical side of a run.
+
+    Attributes:
+        dynamic: True when the plant has dynamics of its own (the actual TCP, voltages
+            and currents are logged); False for the kinematic stand-in, whose joints
+            are their references.
+        stop_reason: None while the motion may go on; set (in words) when the plant
+            ended it safely (a divergence, a lost link, a device's fault).
+    """
+
+    dynamic: bool
+    stop_reason: str | None
+
+    def start(self, q: tuple[float, ...], q7_m: float) -> None:
+        """Bring the arm to q1..q6 [rad] and the axis to q7 [m], at rest."""
+
+    def measure(self) -> tuple[list[float], float]:
+        """The sensors now: actual q1..q6 [rad] and q7 [m]."""
+
+    def actuate(self, q_ref: tuple[float, ...] | None, q7_ref_m: float, q7_vel_m_s: float) -> None:
+        """Drive towards the references for one control period (``q_ref`` None: hold
+        where the references last were, an emergency stop)."""
+
+    def tcp_base(self) -> np.ndarray:
+        """The actual TCP in the base frame [m], as last measured."""
+
+    def voltages(self) -> list[float]:
+        """Drive voltages q1..q7 [V]."""
+
+    def currents(self) -> list[float]:
+        """Drive currents q1..q7 [A]."""
+
+    def show_part(self, index: int | None, q7_m: float | None = None) -> None:
+        """Part ``index`` arrives in the cell, the axis at ``q7_m`` (None: no part)."""
+
+    def render(self) -> np.ndarray:
+        """The scene camera's image now, BGR (as OpenCV's)."""
+
+    def log_columns(self) -> dict[str, float]:
+        """This period's extra CSV columns by name (the devices' feedback in lockstep;
+        empty for the twin alone); names from :data:`twin.runs.folder.CSV_COLUMNS`."""
+
+    def close(self) -> None:
+        """Release the plant (PyBullet, sockets, ports, emulators)."""

@@ -1,0 +1,76 @@
+"""The plant of a kinematic run: no dynamics, the joints are their references and q7
+follows its reference ramp exactly, so the measured q7 is the reference the cycle made
+the period before (what the path design is checked with)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from control.errors import TwincellError
+from control.kinematics import fk
+from twin.files.scene import Scene
+
+__all__ = ["KinematicPlant"]
+
+
+class KinematicPlant:
+    """:class:`twin.plants.base.Plant` whose joints follow their references exactly.
+
+    Args:
+        scene: The scene (its camera renders through a twin cell put at the references,
+            which needs the scene's ``[drives]``).
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.dynamic = False
+        self.stop_reason: str | None = None
+        self._q: tuple[float, ...] = (0.0,) * 6
+        self._q7 = scene.q7_start_m
+        self._part: int | None = None
+        self._part_q7: float | None = None
+
+    def start(self, q: tuple[float, ...], q7_m: float) -> None:
+        self._q, self._q7 = tuple(q), q7_m
+
+    def measure(self) -> tuple[list[float], float]:
+        return list(self._q), self._q7
+
+    def actuate(self, q_ref: tuple[float, ...] | None, q7_ref_m: float, q7_vel_m_s: float) -> None:
+        if q_ref is not None:
+            self._q = tuple(q_ref)
+        # the period's ramp from the reference at its start, inside q7's range
+        lim = self.scene.limits
+        q7 = q7_ref_m + q7_vel_m_s * self.scene.control.dt_s
+        self._q7 = min(max(q7, lim.lower[6]), lim.upper[6])
+
+    def tcp_base(self) -> np.ndarray:
+        return fk(self.scene.robot.geometry, self._q).r
+
+    def voltages(self) -> list[float]:
+        return []
+
+    def currents(self) -> list[float]:
+        return []
+
+    def show_part(self, index: int | None, q7_m: float | None = None) -> None:
+        self._part, self._part_q7 = index, q7_m
+
+    def render(self) -> np.ndarray:
+        """The camera's image of a twin cell put at the references, BGR."""
+        if self.scene.twin is None:
+            raise TwincellError(
+                f"{self.scene.path}: the camera needs the twin's [drives] to render"
+            )
+        from twin.sim.cell import Cell
+
+        with Cell(self.scene, self.scene.twin) as cell:
+            cell.reset(self._q, self._q7)
+            cell.show_part(self._part, self._part_q7)
+            return cell.render()[:, :, ::-1].copy()
+
+    def log_columns(self) -> dict[str, float]:
+        return {}
+
+    def close(self) -> None:
+        pass

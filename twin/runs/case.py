@@ -1,0 +1,263 @@
+"""The case loop: one case of a run on any plant (the twin, the devices in lockstep, or
+the kinematic stand-in).
+
+Each case (``held``: q7 fixed, the paper's baseline; ``system``: the relay moves q7)
+streams the scene's path through the program device, segment by segment as they arrive
+(and the camera's paths as its pictures are taken), runs the control cycle on the
+plant's measurements every period, and logs every period and event as it goes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from control.configuration import choose_config
+from control.cycle import ControlCycle
+from control.errors import TwincellError
+from control.events import Event, EventDetector
+from control.path import SplinePath
+from control.program_device import ProgramDevice
+from control.relay import Relay
+from twin.files.scene import Scene
+from twin.plants.base import Plant
+from twin.plants.kinematic import KinematicPlant
+from twin.runs.camera import PartsInTheLoop
+from twin.runs.folder import CaseLog
+from twin.runs.result import CaseResult
+
+__all__ = ["CASES", "CaseResult", "Plant", "build_cycle", "initial_config", "run_case"]
+
+CASES = ("held", "system")
+
+
+def initial_config(scene: Scene, stretch_m: float = 0.05) -> tuple[int, int, int]:
+    """K from the scene, or chosen automatically over the first ``stretch_m`` of the path."""
+    if scene.control.config is not None:
+        return scene.control.config
+    path = SplinePath()
+    path.append(scene.segments[0].waypoints)
+    n = int(np.searchsorted(path.s_list, stretch_m)) + 1
+    r = scene.axis.to_base(np.asarray(path.r_list[:n]), scene.q7_start_m)
+    a = scene.axis.rotate(np.asarray(path.a_list[:n]))
+    b = scene.axis.rotate(np.asarray(path.b_list[:n]))
+    return choose_config(scene.robot.geometry, scene.limits, r, a, b, scene.q7_start_m).config
+
+
+def build_cycle(scene: Scene, config: tuple[int, int, int], hold_q7: bool) -> ControlCycle:
+    """The scene's control cycle for configuration K (``hold_q7``: the baseline)."""
+    c = scene.control
+    relay = Relay(c.v7_m_s, c.deadband)
+    return ControlCycle(
+        scene.robot.geometry,
+        scene.limits,
+        c.thresholds,
+        config,
+        scene.axis,
+        relay,
+        c.dq7_m,
+        c.dt_s,
+        hold_q7=hold_q7,
+    )
+
+
+def run_case(
+    scene: Scene,
+    case: str,
+    config: tuple[int, int, int],
+    log: CaseLog | None = None,
+    events_file: Path | None = None,
+    progress: Callable[[float], None] | None = None,
+    plant: Plant | None = None,
+) -> CaseResult:
+    """Run one case on a plant, whose sensors give the measured q7 and the actual arm.
+
+    Args:
+        scene: The scene.
+        case: "held" or "system".
+        config: K for the whole run.
+        log: Where each period's row goes (None: nowhere).
+        events_file: JSON lines file to append each event to as it happens.
+        progress: Called now and then with the fraction of the path done.
+        plant: The physical cell (:class:`twin.plants.base.Plant`); None: the kinematic
+            stand-in (the joints are their references, the measured q7 its reference of
+            the period before).
+    """
+    if case not in CASES:
+        raise ValueError(f"case must be one of {CASES}, got {case!r}")
+    loop = _CaseLoop(scene, case, config, log, plant or KinematicPlant(scene))
+    ev_out = events_file.open("a", encoding="utf-8") if events_file else None
+    try:
+        return loop.run(ev_out, progress)
+    finally:
+        if ev_out is not None:
+            ev_out.close()
+
+
+class _CaseLoop:
+    """The state of one case as it runs (see :func:`run_case`)."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        case: str,
+        config: tuple[int, int, int],
+        log: CaseLog | None,
+        plant: Plant,
+    ) -> None:
+        c = scene.control
+        self.scene, self.case, self.config, self.log, self.plant = scene, case, config, log, plant
+        self.detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
+        self.path = SplinePath()
+        self.pd = ProgramDevice(self.path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
+        self.pending = list(scene.segments)
+        total = _total_length(scene)
+        self.result = CaseResult(case, path_length_m=total, dynamic=plant.dynamic)
+        self.t_max = self.pending[-1].arrive_s + 1.5 * total / c.tool_speed_m_s + 10.0
+        self.parts = PartsInTheLoop(scene, plant)
+        if self.parts.pending:
+            self.t_max = max(self.t_max, self.parts.last_capture_s + 10.0)
+        self.folder = log.path.parent if log is not None else None
+        self.inv_step = [1.0 / (v * c.dt_s) for v in scene.robot.qd_max_rad_s]
+        self.prev_q: tuple[float, ...] | None = None
+        self.ev_out = None
+
+    def admit(self, t_s: float) -> None:
+        """Append the segments that have arrived by ``t_s``; finish the path after the
+        last (unless a camera's path is still to come)."""
+        while self.pending and self.pending[0].arrive_s <= t_s + 1e-12:
+            self.path.append(self.pending.pop(0).waypoints)
+            if not self.pending and not self.parts.pending:
+                self.path.finish()
+
+    def start(self, q7_m: float) -> ControlCycle:
+        """The plant brought to the path's first point; a fresh cycle for the run."""
+        hold = self.case == "held"
+        # The segments known from the start are prepared before the plant starts: building
+        # their splines takes a few ms, more than a real-time period has to spare.
+        self.admit(0.0)
+        first = build_cycle(self.scene, self.config, hold).step(self.path.sample(0.0)[0], q7_m, q7_m)
+        if first.q is None:
+            raise TwincellError(f"{self.scene.path}: the first point is out of reach")
+        self.plant.start(first.q, q7_m)
+        return build_cycle(self.scene, self.config, hold)
+
+    def take_pictures(self, t_s: float, q7_m: float) -> None:
+        """The parts that arrive by ``t_s``, and the pictures due: their paths appended."""
+        self.parts.arrive(t_s, q7_m)
+        r, c = self.result, self.scene.control
+        for shot in self.parts.due(t_s, q7_m, self.folder, self.case):
+            approach, contour, ret = shot.segments
+            self.path.append(approach)
+            s0 = self.path.length_m
+            self.path.append(contour)
+            r.contours.append([shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0])
+            self.path.append(ret)
+            if not self.pending and not self.parts.pending:
+                self.path.finish()
+            r.captures.append(shot)
+            r.path_length_m = self.path.length_m
+            self.t_max = max(self.t_max, t_s + 1.5 * r.path_length_m / c.tool_speed_m_s + 10.0)
+
+    def emit(self, e: Event) -> None:
+        self.result.events.append(e)
+        if self.ev_out is not None:
+            self.ev_out.write(json.dumps({"case": self.case, **e.as_dict()}) + "\n")
+            self.ev_out.flush()
+
+    def events(self, t_s: float, out, q7_m: float, s_m: float) -> None:
+        """The period's events, and the largest joint step against its speed."""
+        if out.q is None:
+            self.emit(EventDetector.boundary(t_s, f"out of reach at s = {s_m:.4f} m; emergency stop"))
+            return
+        for e in self.detector.update(t_s, out.q, q7_m, out.J):
+            self.emit(e)
+        r, prev = self.result, self.prev_q
+        if prev is not None:
+            for j in range(6):
+                ratio = abs(out.q[j] - prev[j]) * self.inv_step[j]
+                if ratio > r.max_step_ratio:
+                    r.max_step_ratio = ratio
+        self.prev_q = out.q
+
+    def record(self, t_s: float, smp, out, pd_out, q_act: list[float], q7_m: float) -> None:
+        """The deviation and the period's row."""
+        on_contour = self.result.contour_at(smp.s_m)
+        plant = self.plant
+        q = out.q if out.q is not None else (math.nan,) * 6
+        if plant.dynamic:
+            tcp = self.scene.axis.to_path(plant.tcp_base(), q7_m).tolist()
+            D_mm = 1000.0 * math.dist(tcp, smp.r)
+            self.result.add_deviation(D_mm, on_contour)
+            actual = {"r_act": tcp, "D_mm": D_mm, "q_act": q_act,
+                      "U": plant.voltages(), "I": plant.currents()}
+        else:  # the actual is the reference
+            actual = {"r_act": smp.r, "D_mm": 0.0, "q_act": q}
+        if self.log is None:
+            return
+        self.log.row(
+            t_s=t_s, s_m=smp.s_m, r=smp.r, a=smp.a, b=smp.b, q=q, q7_m=q7_m,
+            q7_ref_m=out.q7_ref_m, q7_vel_m_s=out.q7_velocity_m_s, J=out.J,
+            margin=_finite(out.margin), margin_plus=_finite(out.margin_plus),
+            switch=int(out.switch_on), dry=int(pd_out.dry), **actual,
+            devices=plant.log_columns(),
+            contour_part=0 if on_contour is None else on_contour[0] + 1,
+        )
+
+    def run(self, ev_out, progress: Callable[[float], None] | None) -> CaseResult:
+        self.ev_out = ev_out
+        r, plant, dt = self.result, self.plant, self.scene.control.dt_s
+        q7_meas = q7_ref = self.scene.q7_start_m
+        cycle = self.start(q7_meas)
+        k = 0
+        while True:
+            t = k * dt
+            self.admit(t)
+            self.take_pictures(t, q7_meas)
+            pd_out = self.pd.step()
+            q_act, q7_meas = plant.measure()
+            out = cycle.step(pd_out.sample, q7_meas, q7_ref)
+            r.periods, r.duration_s, r.s_reached_m = k + 1, t, pd_out.sample.s_m
+            r.q7_min_m, r.q7_max_m = min(r.q7_min_m, q7_meas), max(r.q7_max_m, q7_meas)
+            self.events(t, out, q7_meas, pd_out.sample.s_m)
+            r.dry_periods += pd_out.dry
+            r.switch_periods += out.switch_on
+            self.record(t, pd_out.sample, out, pd_out, q_act, q7_meas)
+            if out.q is None or t > self.t_max:
+                r.stopped_at_s = t
+                break
+            if pd_out.done:
+                r.completed = True
+                break
+            if progress is not None and k % 500 == 0:
+                progress(pd_out.sample.s_m / r.path_length_m)
+            plant.actuate(out.q, q7_ref, out.q7_velocity_m_s)
+            if plant.stop_reason is not None:
+                self.emit(Event("safe_stop", t, None, plant.stop_reason))
+                r.stopped_at_s = t
+                break
+            q7_ref = out.q7_ref_m
+            k += 1
+        if progress is not None:
+            progress(r.s_reached_m / r.path_length_m)
+        return r
+
+
+def _finite(v: float) -> float | str:
+    return v if math.isfinite(v) else "inf"
+
+
+def _total_length(scene: Scene) -> float:
+    """The static segments' length back to back (an estimate for the progress bar and
+    the time limit: the camera's paths come between them)."""
+    path = SplinePath()
+    for seg in scene.segments:
+        w = seg.waypoints
+        if path.length_m > 0 and all(np.allclose(r, path.r_list[-1]) for r in w.r):
+            continue  # it only returns to where the last ended (a camera path comes between)
+        path.append(w)
+    return path.length_m

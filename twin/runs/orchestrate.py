@@ -1,0 +1,269 @@
+"""``twincell run``: a scene's cases on the twin (side by side in two processes where
+there are two cores), or in lockstep with the robot and the conveyor, into a run folder;
+then its figures and its report."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from control.errors import TwincellError
+from twin.files.scene import Scene, load_scene
+from twin.runs.case import CASES, initial_config, run_case
+from twin.runs.folder import CaseLog, new_run_folder, write_json
+from twin.runs.progress import progress_bar
+
+__all__ = ["run_scene", "run_twin_case"]
+
+
+def run_scene(args: argparse.Namespace) -> int:
+    """``twincell run``: the held-q7 baseline and the system, into a run folder (the
+    arguments as :func:`twin.cli.build_parser` makes them)."""
+    scene = load_scene(Path(args.scene))
+    config = initial_config(scene)
+    dynamic = not args.kinematic
+    if dynamic and scene.twin is None:
+        raise TwincellError(
+            f"{scene.path}: a dynamic run needs the scene's [drives] table; add it, "
+            "or run with --kinematic"
+        )
+    hardware = bool(args.robot or args.conveyor)
+    if hardware and not dynamic:
+        raise TwincellError("--robot and --conveyor need the twin: drop --kinematic")
+    folder = Path(args.output) if args.output else new_run_folder(scene.name)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "events.jsonl").write_text("", encoding="utf-8")
+    summary = _summary_head(scene, config, dynamic)
+    if hardware:
+        summary["robot"] = args.robot
+        summary["conveyor"] = args.conveyor
+    write_json(folder / "summary.json", summary)
+    print(f"scene {scene.name}: K = {config}, run folder {folder}")
+    # On hardware only the system case runs (the held case drives the arm into its
+    # limits by design); it runs in lockstep with the twin.
+    cases = CASES if not hardware or args.held else ("system",)
+    jobs = args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1)
+    parallel = dynamic and not hardware and not args.gui and len(cases) > 1 and jobs > 1
+    if parallel:
+        simulated, wall = _run_side_by_side(scene, cases, config, folder, summary)
+    else:
+        simulated, wall = _run_one_by_one(scene, cases, config, folder, summary, args)
+    if dynamic:
+        print(f"  real-time factor {simulated / wall:.2f} (simulated s per wall s)")
+    _finish(folder, summary, scene)
+    return 0
+
+
+def _summary_head(scene: Scene, config: tuple[int, int, int], dynamic: bool) -> dict:
+    """summary.json before any case has run."""
+    c = scene.control
+    summary: dict = {
+        "format": "twincell-run/1",
+        "scene": str(scene.path),
+        "scene_name": scene.name,
+        "mode": "dynamic" if dynamic else "kinematic",
+        "config": list(config),
+        "dt_s": c.dt_s,
+        "tool_speed_m_s": c.tool_speed_m_s,
+        "thresholds": list(c.thresholds.as_tuple()),
+        "v7_m_s": c.v7_m_s,
+        "dq7_m": c.dq7_m,
+        "deadband": c.deadband,
+        "speed_ramp_s": c.speed_ramp_s,
+        "finished": False,
+        "cases": {},
+    }
+    if dynamic:
+        from twin.sim.drives import CONTROLLER_NAME, Q7_PI_NAME
+
+        d = scene.twin.drives
+        summary["twin"] = {
+            "controller": CONTROLLER_NAME + (f"; {Q7_PI_NAME}, {d.q7_pi}" if d.q7_pi else ""),
+            "physics_dt_s": scene.twin.physics_dt_s,
+            "supply_V": d.supply_V,
+            "gear_ratio": d.gear_ratio,
+            "axis_radius_m": d.axis_radius_m,
+            "reflected_inertia": list(d.reflected_inertia),
+            "viscous": list(d.viscous),
+            "coulomb": list(d.coulomb),
+            "omega_rad_s": list(d.omega_rad_s),
+            "zeta": d.zeta,
+            "ki_per_s3": d.ki_per_s3,
+            "axis_mass_kg": scene.twin.axis_mass_kg,
+        }
+    return summary
+
+
+def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> None:
+    """A finished case into summary.json (rewritten), and a line on the terminal."""
+    summary["cases"][case] = case_summary
+    write_json(folder / "summary.json", summary)
+    kinds = ", ".join(f"{k} x{len(v)}" for k, v in case_summary["events_by_kind"].items())
+    end = (
+        f"completed in {case_summary['duration_s']:.2f} s"
+        if case_summary["completed"]
+        else f"stopped at {case_summary['stopped_at_s']:.3f} s"
+    )
+    deviation = ""
+    if case_summary["dynamic"]:
+        deviation = f", D max {case_summary['D_max_mm']:.3f} mm rms {case_summary['D_rms_mm']:.3f} mm"
+        if case_summary["D_contour_max_mm"] is not None:
+            deviation += (
+                f" (on the contours: max {case_summary['D_contour_max_mm']:.3f} mm, "
+                f"rms {case_summary['D_contour_rms_mm']:.3f} mm)"
+            )
+    lo, hi = case_summary["q7_range_m"]
+    print(
+        f"  {case:<6}: {end}, events: {kinds or 'none'}, q7 in [{lo:+.3f}, {hi:+.3f}] m"
+        f"{deviation}"
+    )
+    lockstep = case_summary.get("lockstep")
+    if lockstep is not None and not lockstep["realtime"]["sched_fifo"]:
+        print("          (the lockstep loop ran without real-time scheduling)")
+
+
+def _run_side_by_side(
+    scene: Scene, cases: tuple[str, ...], config: tuple[int, int, int], folder: Path, summary: dict
+) -> tuple[float, float]:
+    """The twin's cases each in its own process, on its own core; (simulated, wall) [s]."""
+    import concurrent.futures
+    import multiprocessing
+
+    print(f"  running {', '.join(cases)} side by side ({len(cases)} processes)")
+    t0 = time.perf_counter()
+    ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    with (
+        ctx.Manager() as manager,
+        concurrent.futures.ProcessPoolExecutor(len(cases), mp_context=ctx) as pool,
+    ):
+        shares = manager.dict({case: 0.0 for case in cases})
+        futures = {
+            case: pool.submit(run_twin_case, str(scene.path), case, config, str(folder), shares)
+            for case in cases
+        }
+        tty = sys.stderr.isatty()
+        while not all(f.done() for f in futures.values()):
+            concurrent.futures.wait(list(futures.values()), timeout=0.5)
+            if tty:  # one line for both: each case's share of its path done
+                parts = "  ".join(f"{c} {100 * min(shares[c], 1.0):5.1f}%" for c in cases)
+                sys.stderr.write(f"\r  {parts}")
+                sys.stderr.flush()
+        if tty:
+            sys.stderr.write("\n")
+        done = {case: f.result() for case, f in futures.items()}
+    wall = time.perf_counter() - t0
+    simulated = 0.0
+    for case in cases:
+        simulated += done[case]["duration_s"]
+        summary["real_time_factor"] = round(simulated / wall, 3)
+        _report_case(folder, summary, case, done[case])
+    return simulated, wall
+
+
+def _run_one_by_one(
+    scene: Scene,
+    cases: tuple[str, ...],
+    config: tuple[int, int, int],
+    folder: Path,
+    summary: dict,
+    args: argparse.Namespace,
+) -> tuple[float, float]:
+    """The cases one after the other (the system case in lockstep where there is
+    hardware); (simulated, wall) [s]."""
+    simulated = wall = 0.0
+    hardware = bool(args.robot or args.conveyor)
+    for case in cases:
+        plant = _plant(scene, case, args, hardware)
+        t0 = time.perf_counter()
+        try:
+            with CaseLog(folder / f"{case}.csv") as log:
+                result = run_case(
+                    scene, case, config, log, folder / "events.jsonl", progress_bar(case), plant
+                )
+        finally:
+            if plant is not None:
+                plant.close()
+        wall += time.perf_counter() - t0
+        simulated += result.duration_s
+        case_summary = result.summary()
+        if hardware and case == "system":  # a LockstepPlant
+            case_summary["lockstep"] = plant.report()
+            summary["realtime"] = case_summary["lockstep"]["realtime"]
+        if result.dynamic:
+            summary["real_time_factor"] = round(simulated / wall, 3)
+        _report_case(folder, summary, case, case_summary)
+    return simulated, wall
+
+
+def _plant(scene: Scene, case: str, args: argparse.Namespace, hardware: bool):
+    """The case's plant: the devices in lockstep for the system case on hardware, the
+    twin for a dynamic run, None (kinematic) otherwise."""
+    if hardware and case == "system":
+        return _lockstep_plant(scene, args)
+    if args.kinematic:
+        return None
+    from twin.plants.twin import TwinPlant
+
+    return TwinPlant(scene, gui=args.gui)
+
+
+def _lockstep_plant(scene: Scene, args: argparse.Namespace):
+    """The robot named by ``--robot`` and the conveyor named by ``--conveyor`` (from the
+    device registry), with the twin."""
+    from twin.plants.devices import open_scene_conveyor, open_scene_robot
+    from twin.plants.lockstep import LockstepPlant
+
+    robot = conveyor = None
+    try:
+        if args.robot is not None:
+            robot = open_scene_robot(scene, args.robot)
+        if args.conveyor is not None:
+            conveyor = open_scene_conveyor(scene, args.conveyor)
+        return LockstepPlant(
+            scene, robot, conveyor, realtime=args.realtime, priority=args.rt_priority
+        )
+    except BaseException:
+        for device in (robot, conveyor):
+            if device is not None:
+                device.close()
+        raise
+
+
+def _finish(folder: Path, summary: dict, scene: Scene) -> None:
+    """The figures, the finished summary and the report."""
+    from twin.report.figures import plot_run
+    from twin.report.page import inspect_run
+
+    figures = plot_run(folder, scene.control.thresholds.as_tuple())
+    summary["finished"] = True
+    summary["figures"] = [p.name for p in figures]
+    write_json(folder / "summary.json", summary)
+    print(f"summary: {folder / 'summary.json'}")
+    print(f"report: {inspect_run(folder)}")
+
+
+def run_twin_case(
+    scene_path: str,
+    case: str,
+    config: tuple[int, int, int],
+    folder: str,
+    shares: dict | None = None,
+) -> dict:
+    """One case on its own twin, in a worker process: its CSV and events go into the run
+    folder as in a sequential run; its progress into ``shares[case]`` (a shared dict);
+    its summary comes back."""
+    from twin.plants.twin import TwinPlant
+
+    scene = load_scene(Path(scene_path))
+    out = Path(folder)
+    plant = TwinPlant(scene)
+    try:
+        with CaseLog(out / f"{case}.csv") as log:
+            progress = None if shares is None else (lambda f: shares.__setitem__(case, f))
+            result = run_case(scene, case, config, log, out / "events.jsonl", progress, plant=plant)
+    finally:
+        plant.close()
+    return result.summary()
