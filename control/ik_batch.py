@@ -55,6 +55,26 @@ def _check_batch(name: str, v: object) -> np.ndarray:
     return arr
 
 
+def _check_poses(r: object, a: object, b: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """r, a, b as (N, 3) float arrays of the same shape, a and b orthonormal row by row."""
+    r, a, b = _check_batch("r", r), _check_batch("a", a), _check_batch("b", b)
+    if not (r.shape == a.shape == b.shape):
+        raise InputError("r, a, b", f"shapes differ: {r.shape}, {a.shape}, {b.shape}")
+    for name, v in (("a", a), ("b", b)):
+        norm2_err = np.abs(np.einsum("ij,ij->i", v, v) - 1.0)
+        if np.any(norm2_err > 2.0 * UNIT_TOL):
+            bad = int(np.argmax(norm2_err))
+            norm = float(np.linalg.norm(v[bad]))
+            raise InputError(name, f"expected unit vectors, row {bad} has norm {norm:.9g}")
+    dot = np.einsum("ij,ij->i", a, b)
+    if np.any(np.abs(dot) > UNIT_TOL):
+        bad = int(np.argmax(np.abs(dot)))
+        raise InputError(
+            "a, b", f"expected orthogonal vectors, row {bad} has a . b = {dot[bad]:.9g}"
+        )
+    return r, a, b
+
+
 def ik_batch(
     geom: ArmGeometry, r: np.ndarray, a: np.ndarray, b: np.ndarray, config: tuple[int, int, int]
 ) -> BatchIK:
@@ -71,21 +91,7 @@ def ik_batch(
         InputError: arrays of the wrong shape, non-finite, or not orthonormal frames.
     """
     k1, k2, k3 = check_config(config)
-    r, a, b = _check_batch("r", r), _check_batch("a", a), _check_batch("b", b)
-    if not (r.shape == a.shape == b.shape):
-        raise InputError("r, a, b", f"shapes differ: {r.shape}, {a.shape}, {b.shape}")
-    for name, v in (("a", a), ("b", b)):
-        norm2_err = np.abs(np.einsum("ij,ij->i", v, v) - 1.0)
-        if np.any(norm2_err > 2.0 * UNIT_TOL):
-            bad = int(np.argmax(norm2_err))
-            norm = float(np.linalg.norm(v[bad]))
-            raise InputError(name, f"expected unit vectors, row {bad} has norm {norm:.9g}")
-    dot = np.einsum("ij,ij->i", a, b)
-    if np.any(np.abs(dot) > UNIT_TOL):
-        bad = int(np.argmax(np.abs(dot)))
-        raise InputError(
-            "a, b", f"expected orthogonal vectors, row {bad} has a . b = {dot[bad]:.9g}"
-        )
+    r, a, b = _check_poses(r, a, b)
 
     # Contiguous columns: the arithmetic below runs about a third faster on them. The
     # formulas are those of control.kinematics._solve (signed radial coordinate rs,

@@ -70,8 +70,12 @@ def test_path_arrives_with_the_picture_and_is_followed(tmp_path, q7_start_m):
     assert (tmp_path / "held_camera_overlay.png").is_file()
     assert res.completed
     # b along the tangent turns the tool a full turn about a over a closed contour, so q6
-    # passes its +-pi limit once; nothing else may happen.
-    assert {e.joint for e in res.events} <= {6}
+    # passes its +-pi limit once, on the contour (its limit, and the jump of its wrap);
+    # nothing else may happen.
+    assert res.events, "q6 must reach its limit once on the contour"
+    assert {(e.kind, e.joint) for e in res.events} <= {("joint_limit", 6), ("jump", 6)}
+    times = [e.time_s for e in res.events]
+    assert min(times) > 5.0 and max(times) - min(times) < 0.1
     # Before the picture the device had only the home move; it ran dry waiting.
     assert res.dry_periods > 0
     # What the tool followed: 2 mm outside the part's true outline.

@@ -18,7 +18,7 @@ from control.indicators import (
     j4_boundary,
     j4_boundary_plain,
 )
-from control.kinematics import fk, ik
+from control.kinematics import fk, ik, ik_all
 from control.limits import JointLimits
 from scenes import SCENES_DIR
 from tests.conftest import PAPER_SIM, RV2FB
@@ -92,7 +92,14 @@ def test_choose_config_prefers_the_lowest_worst_indicator():
     pose = fk(PAPER_SIM, q_true)
     choice = choose_config(PAPER_SIM, PI_LIMITS, pose.r, pose.a, pose.b)
     assert len(choice.scores) == 8
-    assert choice.worst == min(choice.scores.values())
+    # the worst indicator of each of the eight solutions, computed here from ik_all
+    worst = {
+        K: max(indicators(PAPER_SIM, PI_LIMITS, q, 0.0).as_tuple())
+        for K, q in ik_all(PAPER_SIM, pose.r, pose.a, pose.b).items()
+    }
+    assert len(worst) == 8
+    assert choice.config == min(worst, key=worst.get)
+    assert choice.worst == pytest.approx(min(worst.values()))
     q = ik(PAPER_SIM, pose.r, pose.a, pose.b, choice.config)
     assert max(indicators(PAPER_SIM, PI_LIMITS, q, 0.0).as_tuple()) == pytest.approx(choice.worst)
 

@@ -106,8 +106,11 @@ def test_two_worlds_coexist_and_runs_are_deterministic():
     assert plants[0].cell.cid != plants[1].cell.cid
     assert results[0] == results[1]
     D_max, _, stopped, _ = results[0]
-    # The paper's failure with q7 held: a large deviation, or the emergency stop.
-    assert D_max >= 100.0 or stopped is not None
+    # The paper's failure with q7 held (SPEC section 7), each part of it: the deviation D1
+    # grows far past the path (up to 1.5 m in the paper; the jumps at the joints' wraps),
+    # and the boundary's emergency stop ends the motion before point 7.
+    assert D_max >= 100.0
+    assert stopped is not None
 
 
 def test_dynamic_run_command_writes_deviation_and_drive_data(tmp_path, capsys):
@@ -123,9 +126,11 @@ def test_dynamic_run_command_writes_deviation_and_drive_data(tmp_path, capsys):
     assert summary["real_time_factor"] > 0
     assert summary["twin"]["controller"]
     held, system = summary["cases"]["held"], summary["cases"]["system"]
-    # The paper's result (SPEC section 7): with q7 held the arm fails (D1 >= 100 mm or
-    # the emergency stop); with the system, no event, path completed, D2 <= 0.65 mm.
-    assert held["D_max_mm"] >= 100.0 or not held["completed"]
+    # The paper's result (SPEC section 7): with q7 held the arm fails, D1 far past the
+    # path and the boundary's emergency stop before the end; with the system, no event,
+    # path completed, D2 <= 0.65 mm.
+    assert held["D_max_mm"] >= 100.0
+    assert not held["completed"] and "boundary" in held["events_by_kind"]
     assert system["completed"] and system["events"] == []
     assert system["D_max_mm"] <= 0.65
     assert system["D_rms_mm"] <= system["D_max_mm"]

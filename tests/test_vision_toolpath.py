@@ -61,11 +61,16 @@ def test_offset_knots_lie_on_the_offset_curve_with_an_orthonormal_tool_frame():
     assert np.all(np.einsum("ij,ij->i", ahead, b) > 0)  # b along the travel
     x, y = r[:, 0] - 0.05, r[:, 1] - 0.05
     assert np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0  # counter-clockwise
-    # the tool tip leans out of the part when tilted
-    assert (
-        all(square.contains(Point(*(p[:2] - 0.01 * q[:2]))) for p, q in zip(r, a, strict=True))
-        is False
+    # at every knot the tool tip leans out of the part, across the path, by the tilt:
+    # 10 mm along a the tip is 10 sin(10 deg) = 1.74 mm further from the edge
+    lean = np.array(
+        [
+            square.exterior.distance(Point(*(p[:2] + 0.01 * q[:2])))
+            - square.exterior.distance(Point(*p[:2]))
+            for p, q in zip(r, a, strict=True)
+        ]
     )
+    assert np.all(lean > 0.9 * 0.01 * math.sin(math.radians(10.0)))
     assert np.allclose(approach.r[0], r[0] + [0, 0, 0.05]) and np.allclose(ret.r[-1], approach.r[0])
 
 
