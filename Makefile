@@ -24,8 +24,9 @@ system-packages:
 
 # The conveyor's firmware (.elf, .hex) and its emulator, in build/firmware/, built with
 # the packages above.
-firmware: system-packages
-	$(MAKE) -s -C hardware/conveyor_firmware BUILD=$(CURDIR)/build/firmware
+firmware: system-packages $(STAMP)
+	$(MAKE) -s -C hardware/conveyor_firmware BUILD=$(CURDIR)/build/firmware \
+	  PYTHON=$(CURDIR)/$(BIN)/python
 
 conveyor-sim: system-packages
 	$(MAKE) -s -C hardware/conveyor_sim BUILD=$(CURDIR)/build/firmware

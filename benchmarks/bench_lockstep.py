@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scenes import SCENES_DIR  # noqa: E402
+from scenes import movable_text  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.devices import open_scene_robot  # noqa: E402
 from twin.plants.lockstep import LockstepPlant  # noqa: E402
@@ -29,8 +29,7 @@ CORNERS = [(-0.03, 0.33), (0.03, 0.33), (0.03, 0.37), (-0.03, 0.37)]
 
 
 def _scene(laps: int, folder: Path):
-    text = (SCENES_DIR / "rv2fb_demo.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = movable_text("rv2fb_demo.toml")
     points = []
     for lap in range(laps):
         for k, (x, y) in enumerate(CORNERS):

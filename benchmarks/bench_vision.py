@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scenes import SCENES_DIR  # noqa: E402
+from scenes import SCENES_DIR, movable_text  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.sim.cell import Cell  # noqa: E402
 from vision.camera import CameraModel  # noqa: E402
@@ -30,8 +30,7 @@ SIZE = (1280, 960)
 
 
 def _frame(part: str, folder: Path, rng: np.random.Generator) -> tuple[np.ndarray, object]:
-    text = (SCENES_DIR / "paper_sim.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = movable_text("paper_sim.toml")
     text = text.replace('scheme = "rail"', 'scheme = "conveyor"')
     text += f"""
 [part]

@@ -20,6 +20,7 @@ from hardware.conveyor import (
     ConveyorResetError,
     ConveyorStats,
 )
+from hardware.conveyor_drive import ConveyorDrive, load_conveyor_drive
 from hardware.conveyor_emulator import BeltModel, BeltTruth, ConveyorEmulator
 from hardware.conveyor_protocol import BoardState, ProtocolError
 from hardware.devices import (
@@ -42,6 +43,7 @@ __all__ = [
     "BeltTruth",
     "BoardState",
     "ConveyorEmulator",
+    "ConveyorDrive",
     "ConveyorError",
     "ConveyorFaultError",
     "ConveyorLink",
@@ -61,6 +63,7 @@ __all__ = [
     "RealtimeState",
     "RobotEmulation",
     "enter_realtime",
+    "load_conveyor_drive",
     "leave_realtime",
     "open_conveyor",
     "open_robot",

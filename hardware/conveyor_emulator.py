@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from hardware.conveyor import ConveyorError
+from hardware.conveyor_drive import DEFAULT_DRIVE_FILE, ConveyorDrive, load_conveyor_drive
 from hardware.realtime import EMULATOR_PRIORITY, make_process_realtime
 
 __all__ = ["BeltModel", "BeltTruth", "ConveyorEmulator", "ensure_built"]
@@ -30,6 +31,7 @@ _SOURCES = [
     _ROOT / "hardware" / "conveyor_firmware" / "conveyor_firmware.ino",
     _ROOT / "hardware" / "conveyor_firmware" / "config.h",
     _ROOT / "hardware" / "conveyor_sim" / "conveyor_sim.c",
+    DEFAULT_DRIVE_FILE,  # the firmware's drive.h is made from it
 ]
 
 
@@ -63,23 +65,42 @@ class BeltModel:
         radius_m: Drum radius [m].
         mass_kg: Belt and part [kg].
         viscous_N_s_m, coulomb_N: Friction at the belt.
-        supply_V: The driver's supply [V] (the firmware scales its PWM by 24 V).
+        supply_V: The driver's supply [V] (the firmware scales its PWM by its own).
+        counts_per_rev: Encoder counts per drum turn.
     """
 
-    # Our estimates for the Nidec 404.603 (24 V, 2 A, 1 Nm; no published motor
-    # constants): a small DC motor behind a 100:1 gearbox, 0.19 m/s at the belt with no
-    # load at 24 V, 6 A stall. The twin's rv2fb scenes give q7 the same numbers.
-    R_ohm: float = 4.0
-    L_H: float = 0.002
-    K_M_Nm_A: float = 0.025
-    K_w_Vs_rad: float = 0.025
-    J_E_kg_m2: float = 3e-6
-    gear_ratio: float = 100.0
-    radius_m: float = 0.02
+    R_ohm: float
+    L_H: float
+    K_M_Nm_A: float
+    K_w_Vs_rad: float
+    J_E_kg_m2: float
+    gear_ratio: float
+    radius_m: float
+    viscous_N_s_m: float
+    coulomb_N: float
+    supply_V: float
+    counts_per_rev: int
     mass_kg: float = 5.0
-    viscous_N_s_m: float = 20.0
-    coulomb_N: float = 5.0
-    supply_V: float = 24.0
+
+    @classmethod
+    def from_drive(cls, drive: ConveyorDrive, mass_kg: float = 5.0, **changes: float) -> BeltModel:
+        """The belt driven by ``drive`` (its motor, drum, friction and supply), moving
+        ``mass_kg`` (belt and part), with ``changes`` to any field."""
+        fields = {
+            "R_ohm": drive.R_ohm,
+            "L_H": drive.L_H,
+            "K_M_Nm_A": drive.K_M_Nm_A,
+            "K_w_Vs_rad": drive.K_w_Vs_rad,
+            "J_E_kg_m2": drive.J_E_kg_m2,
+            "gear_ratio": drive.gear_ratio,
+            "radius_m": drive.drum_radius_m,
+            "viscous_N_s_m": drive.viscous_N_s_m,
+            "coulomb_N": drive.coulomb_N,
+            "supply_V": drive.supply_V,
+            "counts_per_rev": drive.counts_per_rev,
+            "mass_kg": mass_kg,
+        }
+        return cls(**{**fields, **changes})
 
     def args(self) -> list[str]:
         pairs = [
@@ -94,6 +115,7 @@ class BeltModel:
             ("--viscous", self.viscous_N_s_m),
             ("--coulomb", self.coulomb_N),
             ("--supply", self.supply_V),
+            ("--counts", self.counts_per_rev),
         ]
         return [s for k, v in pairs for s in (k, repr(float(v)))]
 
@@ -113,7 +135,8 @@ class ConveyorEmulator:
     """The emulated conveyor board as a child process.
 
     Args:
-        belt: The model of the drive.
+        belt: The model of the drive (default: the rv2fb cells' conveyor,
+            ``scenes/drives/conveyor_belt.toml``).
         speed: Emulated seconds per wall second (1: real time, as lockstep needs; 0: as
             fast as the machine runs).
         x0_m: Where the belt stands at power-on [m].
@@ -131,7 +154,7 @@ class ConveyorEmulator:
         realtime: bool = True,
     ) -> None:
         self.realtime = realtime
-        self.belt = belt or BeltModel()
+        self.belt = belt or BeltModel.from_drive(load_conveyor_drive())
         self.speed = speed
         self.x0_m = x0_m
         self.report_ms = report_ms

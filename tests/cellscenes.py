@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from scenes import SCENES_DIR
+from scenes import SCENES_DIR, movable_text
 
 
 def part_scene_text(
@@ -25,8 +25,7 @@ def part_scene_text(
     """paper_sim.toml with the robot path made absolute, ``scheme`` for the axis, the
     ``[part]`` and ``[camera]`` tables appended, and ``path`` (a ``[path]`` section) in
     place of paper_sim's when given."""
-    text = (SCENES_DIR / "paper_sim.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = movable_text("paper_sim.toml")
     text = text.replace('scheme = "rail"', f'scheme = "{scheme}"')
     for old, new in (replace or {}).items():
         text = text.replace(old, new)

@@ -13,11 +13,12 @@ from hardware.conveyor import (
     ConveyorLostError,
     ConveyorResetError,
 )
+from hardware.conveyor_drive import load_conveyor_drive
 from hardware.conveyor_emulator import ConveyorEmulator
 from hardware.conveyor_protocol import FLAG_WATCHDOG, frame, parse_line, parse_state
 
 DT = 0.0071  # the lockstep's period [s]
-M_PER_COUNT = 2 * 3.141592653589793 * 0.02 / 2400  # the firmware's drum and encoder
+M_PER_COUNT = load_conveyor_drive().m_per_count  # the drive the firmware was built for
 
 
 @pytest.fixture

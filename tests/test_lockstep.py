@@ -12,7 +12,7 @@ import pytest
 from hardware.devices import Device
 from hardware.melfa import MelfaLink
 from hardware.melfa_emulator import MelfaEmulator
-from scenes import SCENES_DIR
+from scenes import movable_text
 from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_robot, robot_emulation
 from twin.plants.lockstep import LockstepPlant, StartError
@@ -33,8 +33,7 @@ points = [
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
-    text = (SCENES_DIR / "rv2fb_demo.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = movable_text("rv2fb_demo.toml")
     text = text[: text.index("[path]")] + SHORT_PATH
     path = tmp_path_factory.mktemp("lockstep") / "short.toml"
     path.write_text(text)

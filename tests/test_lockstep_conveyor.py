@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from scenes import SCENES_DIR
+from scenes import SCENES_DIR, movable_text
 from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.lockstep import LockstepPlant
@@ -38,8 +38,7 @@ def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
 
 @pytest.fixture(scope="module")
 def short_scene(tmp_path_factory):
-    text = (SCENES_DIR / "rv2fb_demo.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = movable_text("rv2fb_demo.toml")
     path = tmp_path_factory.mktemp("conveyor") / "demo.toml"
     path.write_text(text)
     return load_scene(path)

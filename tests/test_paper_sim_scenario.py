@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from scenes import SCENES_DIR
+from scenes import SCENES_DIR, movable_text
 from twin.cli import main
 from twin.files.scene import load_scene
 from twin.files.toml import DataFileError
@@ -111,8 +111,7 @@ def test_run_command_writes_the_documented_folder(tmp_path, capsys):
 
 def test_bad_scene_names_file_and_key(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
-    text = SCENE.read_text().replace("tool_speed_m_s = 0.5", "tool_speed = 0.5")
-    bad.write_text(text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/'))
+    bad.write_text(movable_text(SCENE).replace("tool_speed_m_s = 0.5", "tool_speed = 0.5"))
     with pytest.raises(DataFileError) as err:
         load_scene(bad)
     assert err.value.key == "control.tool_speed_m_s"
@@ -123,9 +122,9 @@ def test_bad_scene_names_file_and_key(tmp_path, capsys):
 def test_unreachable_first_point_is_refused_before_running(tmp_path, capsys):
     first = 'label = "1", r_m = [0.443704, 0.670278, 0.156296]'
     assert first in SCENE.read_text()
-    text = SCENE.read_text().replace(first, 'label = "1", r_m = [3.0, 3.0, 0.25]')
+    text = movable_text(SCENE).replace(first, 'label = "1", r_m = [3.0, 3.0, 0.25]')
     bad = tmp_path / "far.toml"
-    bad.write_text(text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/'))
+    bad.write_text(text)
     assert main(["run", str(bad), "--kinematic", "-o", str(tmp_path / "r")]) == 1
     assert "out of reach" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()

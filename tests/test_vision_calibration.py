@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from scenes import SCENES_DIR
+from scenes import movable_text
 from twin.cli import main
 from twin.files.scene import load_scene
 from twin.files.toml import DataFileError
@@ -56,8 +56,7 @@ def test_calibrate_command_and_scene_camera(tmp_path, capsys):
     argv = ["calibrate", *names, "--pattern", "9x6", "--square-mm", "25", "-o", str(calib)]
     assert main(argv) == 0
     assert "reprojection" in capsys.readouterr().out
-    text = (SCENES_DIR / "paper_sim.toml").read_text()
-    text = text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/')
+    text = movable_text("paper_sim.toml")
     camera = f"""
 [camera]
 position_m = [0.0, 0.6, 0.8]

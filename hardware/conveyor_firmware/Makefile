@@ -3,6 +3,11 @@
 # `make -C hardware/conveyor_firmware BUILD=...` or, from the top, `make firmware`.
 
 BUILD ?= ../../build/firmware
+ROOT := $(abspath ../..)
+PYTHON ?= python3
+# The drive's numbers (drum, encoder, supply, PI): one file for the twin, the emulated
+# board and this build, which makes drive.h from it.
+DRIVE ?= $(ROOT)/scenes/drives/conveyor_belt.toml
 CORE ?= /usr/share/arduino/hardware/arduino/avr/cores/arduino
 VARIANT ?= /usr/share/arduino/hardware/arduino/avr/variants/eightanaloginputs
 MCU := atmega328p
@@ -17,7 +22,7 @@ SIZE := avr-size
 # do not declare it.
 DEFS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10807 -DARDUINO_AVR_NANO \
 	-DARDUINO_ARCH_AVR -DDECIMAL_DIG=__DECIMAL_DIG__
-INCS := -I$(CORE) -I$(VARIANT) -I.
+INCS := -I$(CORE) -I$(VARIANT) -I. -I$(BUILD)
 OPT := -Os -ffunction-sections -fdata-sections -Wall
 CFLAGS := $(DEFS) $(INCS) $(OPT) -std=gnu11
 CXXFLAGS := $(DEFS) $(INCS) $(OPT) -std=gnu++11 -fno-exceptions -fno-threadsafe-statics \
@@ -56,7 +61,11 @@ $(BUILD)/core/%.S.o: $(CORE)/%.S
 $(BUILD)/core.a: $(CORE_OBJ)
 	avr-ar rcs $@ $^
 
-$(BUILD)/sketch.o: conveyor_firmware.ino config.h
+$(BUILD)/drive.h: $(DRIVE) $(ROOT)/hardware/conveyor_drive.py drive_header.py
+	@mkdir -p $(BUILD)
+	PYTHONPATH=$(ROOT) $(PYTHON) drive_header.py $(DRIVE) > $@.tmp && mv $@.tmp $@
+
+$(BUILD)/sketch.o: conveyor_firmware.ino config.h $(BUILD)/drive.h
 	@mkdir -p $(BUILD)
 	$(CXX) $(CXXFLAGS) -Wextra -x c++ -c $< -o $@
 

@@ -18,15 +18,11 @@
 // highest PWM frequency (Cytron's datasheet).
 #define PWM_TOP 799
 
-// The drive (SPEC section 9): E38S6 encoder, 600 pulses per revolution read in
-// quadrature, on the belt's drum; MD30B supply.
-#define COUNTS_PER_REV 2400L
-#define DRUM_RADIUS_UM 20000.0f   // ours: the twin's q7 transmission ([drives] axis_radius_m)
-#define SUPPLY_V 24.0f            // the Nidec 404.603's rated voltage (MD30B takes 10-30 V)
-
-// The paper's PI (section 6): U7 = kp e7 + kI integral(e7), e7 in metres, U7 in volts.
-#define KP_V_PER_M 10000.0f
-#define KI_V_PER_M_S 300.0f
+// The drive (SPEC section 9): E38S6 encoder counts per drum turn, the drum's radius, the
+// MD30B's supply and the paper's PI, U7 = kp e7 + kI integral(e7) (e7 in metres, U7 in
+// volts), come from scenes/drives/conveyor_belt.toml, the file the twin and the emulated
+// board read too: the build makes drive.h from it.
+#include "drive.h"
 #define INTEGRAL_LIMIT_M_S 0.08f  // anti-windup: |kI * integral| stays within SUPPLY_V
 
 // Safety (ours). The position limits can be set by the host (LIM) while disabled.

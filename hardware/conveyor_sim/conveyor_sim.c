@@ -55,17 +55,13 @@
 #define PIN_PWM_BIT 1 /* PB1 */
 
 #define MODEL_STEP_US 50
-#define COUNTS_PER_REV 2400.0
-
 typedef struct {
-	double R, L, K_M, K_w, J_E, gear, radius, mass, viscous, coulomb, supply;
+	double R, L, K_M, K_w, J_E, gear, radius, mass, viscous, coulomb, supply, counts;
 } motor_params_t;
 
-static motor_params_t P = {
-	/* SPEC section 6, joint 7, and the cell's scenes ([drives], [twin]) */
-	.R = 0.5, .L = 0.01, .K_M = 0.04, .K_w = 0.04, .J_E = 1e-3, .gear = 100.0,
-	.radius = 0.02, .mass = 5.0, .viscous = 20.0, .coulomb = 5.0, .supply = 24.0,
-};
+/* Every number of the drive comes on the command line (from the drive's file,
+ * scenes/drives/, through hardware/conveyor_emulator.py): none is kept here. */
+static motor_params_t P;
 
 static avr_t *avr;
 static int master_fd = -1, slave_fd = -1;
@@ -133,7 +129,7 @@ static void on_portd_write(avr_irq_t *irq, uint32_t value, void *param) {
 }
 
 static void encoder_follow(void) {
-	double m_per_count = 2.0 * M_PI * P.radius / COUNTS_PER_REV;
+	double m_per_count = 2.0 * M_PI * P.radius / P.counts;
 	long target = (long)floor(x_m / m_per_count);
 	/* one quadrature step at a time, as a real encoder's edges come */
 	while (counts_out != target) {
@@ -301,6 +297,7 @@ static void usage(void) {
 	        "usage: conveyor_sim FIRMWARE.elf [--link PATH] [--speed F] [--report-ms N] [--x0 M]\n"
 	        "       [--R OHM] [--L H] [--KM NM_A] [--Kw VS_RAD] [--JE KGM2] [--gear N]\n"
 	        "       [--radius M] [--mass KG] [--viscous NS_M] [--coulomb N] [--supply V]\n"
+	        "       [--counts N]  (the drive's numbers are all required but --JE, friction)\n"
 	        "  --speed F: emulated seconds per wall second (1 = real time, 0 = unthrottled)\n");
 }
 
@@ -313,6 +310,7 @@ int main(int argc, char **argv) {
 		{"KM", 1, 0, 'K'},      {"Kw", 1, 0, 'w'},    {"JE", 1, 0, 'J'},
 		{"gear", 1, 0, 'g'},    {"radius", 1, 0, 'a'}, {"mass", 1, 0, 'm'},
 		{"viscous", 1, 0, 'v'}, {"coulomb", 1, 0, 'c'}, {"supply", 1, 0, 'u'},
+		{"counts", 1, 0, 'n'},
 		{"help", 0, 0, 'h'},    {0, 0, 0, 0},
 	};
 	int c;
@@ -334,11 +332,13 @@ int main(int argc, char **argv) {
 		case 'v': P.viscous = v; break;
 		case 'c': P.coulomb = v; break;
 		case 'u': P.supply = v; break;
+		case 'n': P.counts = v; break;
 		case 'h': usage(); return 0;
 		default: usage(); return 2;
 		}
 	}
-	if (optind != argc - 1 || P.R <= 0 || P.L <= 0 || P.radius <= 0 || P.gear <= 0) {
+	if (optind != argc - 1 || P.R <= 0 || P.L <= 0 || P.radius <= 0 || P.gear <= 0 ||
+	    P.K_M <= 0 || P.K_w <= 0 || P.mass <= 0 || P.supply <= 0 || P.counts < 4) {
 		usage();
 		return 2;
 	}
@@ -368,7 +368,7 @@ int main(int argc, char **argv) {
 	                        on_xon, NULL);
 	avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
 	                        on_xoff, NULL);
-	double m_per_count = 2.0 * M_PI * P.radius / COUNTS_PER_REV;
+	double m_per_count = 2.0 * M_PI * P.radius / P.counts;
 	counts_out = (long)floor(x_m / m_per_count);
 
 	signal(SIGINT, on_signal);

@@ -236,7 +236,7 @@ def load_scene(path: Path) -> Scene:
     limits = JointLimits(robot.q_min_rad + (q7_min,), robot.q_max_rad + (q7_max,))
     events = _load_events(top)
     segments = _load_path(top)
-    twin = load_twin(top, control.dt_s)
+    twin = load_twin(top, control.dt_s, path.parent)
     parts = load_parts(top, path.parent)
     camera = load_camera(top, path.parent)
     vision = load_vision(top, parts, camera)

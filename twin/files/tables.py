@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from control.errors import TwincellError
+from hardware.conveyor_drive import ConveyorDrive, load_conveyor_drive
 from twin.files.drives import DriveSettings
 from twin.files.part import Part, load_part
 from twin.files.toml import Table, read_toml
@@ -119,11 +121,14 @@ class CellSettings:
         axis_mass_kg: Mass moved by q7 besides the arm: the rail's carriage, or the
             conveyor's belt and part [kg].
         physics_dt_s: Physics period [s]; the drives are integrated at it.
+        q7_drive: The conveyor drive file q7's numbers came from (``[drives] q7_drive``),
+            or None.
     """
 
     drives: DriveSettings
     axis_mass_kg: float
     physics_dt_s: float = 0.001
+    q7_drive: ConveyorDrive | None = None
 
 
 @dataclass(frozen=True)
@@ -297,25 +302,75 @@ def _load_calibration(
     return tuple(tuple(float(v) for v in row) for row in K), tuple(dist)
 
 
-def load_twin(top: Table, dt_s: float) -> CellSettings | None:
+_Q7_FROM_DRIVE = {
+    "R_ohm": "R_ohm",
+    "L_H": "L_H",
+    "K_M_Nm_A": "K_M_Nm_A",
+    "K_w_Vs_rad": "K_w_Vs_rad",
+    "J_E_kg_m2": "J_E_kg_m2",
+    "viscous": "viscous_N_s_m",
+    "coulomb": "coulomb_N",
+}
+"""[drives] vectors whose q7 entry comes from a ``q7_drive`` file, and its key there."""
+
+
+def _load_q7_drive(d: Table, folder: Path) -> ConveyorDrive | None:
+    """The ``q7_drive`` file [drives] names (None without one)."""
+    if not d.has("q7_drive"):
+        return None
+    file = (folder / d.string("q7_drive")).resolve()
+    if not file.is_file():
+        raise d.error("q7_drive", f"no drive file at {file}")
+    try:
+        return load_conveyor_drive(file)
+    except TwincellError as e:
+        raise d.error("q7_drive", str(e)) from e
+
+
+def _load_q7_pi(d: Table) -> tuple[float, float] | None:
+    if d.raw("q7_pi", None) is None:
+        return None
+    kp, ki = d.numbers("q7_pi", 2)
+    if kp <= 0 or ki < 0:
+        raise d.error("q7_pi", f"expected [kp > 0, kI >= 0], got {[kp, ki]}")
+    return (kp, ki)
+
+
+def load_twin(top: Table, dt_s: float, folder: Path) -> CellSettings | None:
+    """``[drives]`` and ``[twin]``. With ``q7_drive = FILE`` (a conveyor drive,
+    ``scenes/drives/``), q7's motor, friction, drum radius and PI come from that file:
+    the motor and friction vectors then list q1..q6 only, and ``axis_radius_m`` and
+    ``q7_pi`` are not given."""
     d = top.table("drives", required=False)
     if d is None:
         return None
+    q7 = _load_q7_drive(d, folder)
     vectors = {}
-    keys = ("R_ohm", "L_H", "K_M_Nm_A", "K_w_Vs_rad", "J_E_kg_m2", "viscous", "coulomb")
-    for key in (*keys, "omega_rad_s"):
-        vectors[key] = tuple(d.numbers(key, 7))
+    for key in _Q7_FROM_DRIVE:
+        if q7 is None:
+            vectors[key] = tuple(d.numbers(key, 7))
+        else:
+            vectors[key] = (*d.numbers(key, 6), getattr(q7, _Q7_FROM_DRIVE[key]))
+    vectors["omega_rad_s"] = tuple(d.numbers("omega_rad_s", 7))
     scalars = {}
-    for key in ("gear_ratio", "amp_gain", "supply_V", "axis_radius_m", "zeta"):
+    for key in ("gear_ratio", "amp_gain", "supply_V", "zeta"):
         scalars[key] = d.number(key, positive=True)
+    if q7 is None:
+        scalars["axis_radius_m"] = d.number("axis_radius_m", positive=True)
+        q7_pi = _load_q7_pi(d)
+    else:
+        for key in ("axis_radius_m", "q7_pi"):
+            if d.has(key):
+                raise d.error(key, f"given by q7_drive ({q7.path.name}); remove it here")
+        if q7.gear_ratio != scalars["gear_ratio"]:
+            raise d.error(
+                "q7_drive",
+                f"its gear_ratio {q7.gear_ratio} differs from gear_ratio "
+                f"{scalars['gear_ratio']} here (the twin's drives share one)",
+            )
+        scalars["axis_radius_m"] = q7.drum_radius_m
+        q7_pi = (q7.kp_V_m, q7.ki_V_m_s)
     try:
-        pi = d.raw("q7_pi", None)
-        q7_pi = None
-        if pi is not None:
-            kp, ki = d.numbers("q7_pi", 2)
-            if kp <= 0 or ki < 0:
-                raise d.error("q7_pi", f"expected [kp > 0, kI >= 0], got {[kp, ki]}")
-            q7_pi = (kp, ki)
         drives = DriveSettings(
             **vectors, **scalars, ki_per_s3=d.number("ki_per_s3", 0.0), q7_pi=q7_pi
         )
@@ -333,4 +388,4 @@ def load_twin(top: Table, dt_s: float) -> CellSettings | None:
         raise top.error(
             "twin.physics_dt_s", f"expected the control period {dt_s} s over a whole number"
         )
-    return CellSettings(drives, mass, physics_dt)
+    return CellSettings(drives, mass, physics_dt, q7)

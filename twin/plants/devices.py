@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from control.errors import TwincellError
 from hardware.conveyor import ConveyorLink
+from hardware.conveyor_drive import load_conveyor_drive
 from hardware.conveyor_emulator import BeltModel
 from hardware.devices import Device, RobotEmulation, open_conveyor, open_robot
 from hardware.melfa import MelfaLink
@@ -33,13 +34,19 @@ def _require_conveyor(scene: Scene) -> None:
 
 
 def belt_model(scene: Scene) -> BeltModel:
-    """The emulated conveyor's drive with the twin's q7 numbers (so the two can agree),
-    at the board's 24 V supply."""
+    """The emulated conveyor's drive with the twin's q7 numbers (so the two can agree):
+    the scene's conveyor drive file where it names one, else its [drives] q7 entries at
+    the default drive's supply."""
     _require_conveyor(scene)
     if scene.twin is None:
         raise TwincellError(f"{scene.path}: the emulated belt needs the scene's [drives]")
+    mass = scene.twin.axis_mass_kg
+    if scene.twin.q7_drive is not None:
+        return BeltModel.from_drive(scene.twin.q7_drive, mass)
     d = scene.twin.drives
-    return BeltModel(
+    return BeltModel.from_drive(
+        load_conveyor_drive(),
+        mass,
         R_ohm=d.R_ohm[6],
         L_H=d.L_H[6],
         K_M_Nm_A=d.K_M_Nm_A[6],
@@ -47,7 +54,6 @@ def belt_model(scene: Scene) -> BeltModel:
         J_E_kg_m2=d.J_E_kg_m2[6],
         gear_ratio=d.gear_ratio,
         radius_m=d.axis_radius_m,
-        mass_kg=scene.twin.axis_mass_kg,
         viscous_N_s_m=d.viscous[6],
         coulomb_N=d.coulomb[6],
     )
