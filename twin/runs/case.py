@@ -217,9 +217,10 @@ class _CaseLoop:
         while True:
             t = k * dt
             self.admit(t)
+            # the sensors first: a picture taken now shows the belt where they read it
+            q_act, q7_meas = plant.measure()
             self.take_pictures(t, q7_meas)
             pd_out = self.pd.step()
-            q_act, q7_meas = plant.measure()
             out = cycle.step(pd_out.sample, q7_meas, q7_ref)
             r.periods, r.duration_s, r.s_reached_m = k + 1, t, pd_out.sample.s_m
             r.q7_min_m, r.q7_max_m = min(r.q7_min_m, q7_meas), max(r.q7_max_m, q7_meas)

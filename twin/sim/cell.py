@@ -19,12 +19,12 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 
 from control.errors import TwincellError
 from twin.files.robot import RobotDescription
 from twin.files.scene import Scene
 from twin.files.tables import CellSettings, PlacedPart
+from twin.sim.bullet import pb
 from twin.sim.drives import Drives
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
 from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
