@@ -1,0 +1,104 @@
+"""What one case of a run did (:class:`CaseResult`), and its figures for summary.json."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from control.events import Event
+
+__all__ = ["CaseResult"]
+
+
+@dataclass
+class CaseResult:
+    """What one case did."""
+
+    name: str
+    completed: bool = False
+    stopped_at_s: float | None = None
+    duration_s: float = 0.0
+    s_reached_m: float = 0.0
+    path_length_m: float = 0.0
+    q7_min_m: float = math.inf
+    q7_max_m: float = -math.inf
+    dry_periods: int = 0
+    switch_periods: int = 0
+    periods: int = 0
+    max_step_ratio: float = 0.0
+    events: list[Event] = field(default_factory=list)
+    dynamic: bool = False
+    D_max_mm: float = 0.0
+    D_sum_sq_mm2: float = 0.0
+    captures: list = field(default_factory=list)  # twin.runs.camera.CaptureResult, in order
+    # per part's contour: [part index, s start, s end, D max, sum of D^2, samples]
+    contours: list[list] = field(default_factory=list)
+
+    def contour_at(self, s_m: float) -> list | None:
+        """The entry of :attr:`contours` whose stretch the arc length s_m is on."""
+        for st in self.contours:
+            if st[1] <= s_m <= st[2]:
+                return st
+        return None
+
+    def add_deviation(self, D_mm: float, contour: list | None) -> None:
+        """One period's D [mm], on the whole path and on ``contour`` (an entry of
+        :attr:`contours`, or None off the contours)."""
+        self.D_max_mm = max(self.D_max_mm, D_mm)
+        self.D_sum_sq_mm2 += D_mm * D_mm
+        if contour is not None:
+            contour[3] = max(contour[3], D_mm)
+            contour[4] += D_mm * D_mm
+            contour[5] += 1
+
+    @property
+    def capture(self):
+        """The first capture (None without a camera)."""
+        return self.captures[0] if self.captures else None
+
+    def contour_figures(self) -> dict[str, object]:
+        """D over the stretches where the tool is on a part's contour [mm]: all of them,
+        and each part's (None without a contour, or where it was never reached)."""
+        per_part = []
+        n_all, sq_all, mx_all = 0, 0.0, 0.0
+        for index, s0, s1, mx, sq, n in self.contours:
+            per_part.append(
+                {
+                    "part": index + 1,
+                    "s_m": [round(s0, 6), round(s1, 6)],
+                    "samples": n,
+                    "D_contour_max_mm": round(mx, 6) if n else None,
+                    "D_contour_rms_mm": round(math.sqrt(sq / n), 6) if n else None,
+                }
+            )
+            n_all, sq_all, mx_all = n_all + n, sq_all + sq, max(mx_all, mx)
+        return {
+            "D_contour_max_mm": round(mx_all, 6) if n_all else None,
+            "D_contour_rms_mm": round(math.sqrt(sq_all / n_all), 6) if n_all else None,
+            "contours": per_part,
+        }
+
+    def summary(self) -> dict[str, object]:
+        by_kind: dict[str, list[float]] = {}
+        for e in self.events:
+            by_kind.setdefault(e.kind, []).append(round(e.time_s, 6))
+        return {
+            "completed": self.completed,
+            "stopped_at_s": self.stopped_at_s,
+            "duration_s": round(self.duration_s, 6),
+            "periods": self.periods,
+            "path_length_m": round(self.path_length_m, 6),
+            "s_reached_m": round(self.s_reached_m, 6),
+            "q7_range_m": [round(self.q7_min_m, 6), round(self.q7_max_m, 6)],
+            "q7_moving_periods": self.switch_periods,
+            "dry_periods": self.dry_periods,
+            "max_joint_step_over_speed_limit": round(self.max_step_ratio, 6),
+            "events": [e.as_dict() for e in self.events],
+            "events_by_kind": by_kind,
+            "dynamic": self.dynamic,
+            "D_max_mm": round(self.D_max_mm, 6),
+            "D_rms_mm": round(math.sqrt(self.D_sum_sq_mm2 / max(self.periods, 1)), 6),
+            **self.contour_figures(),
+            "capture": self.capture.summary() if self.capture is not None else None,
+            "captures": [c.summary() for c in self.captures],
+        }
