@@ -3,11 +3,18 @@ packet each way per controller period, over UDP.
 
 The sequence: :meth:`MelfaLink.start` (command 0, the reply gives the current joints),
 then :meth:`MelfaLink.move` every period (command 1, absolute joint targets), and
-:meth:`MelfaLink.end` (command 255). A reply is awaited for ``timeout_periods`` periods;
-a miss counts as a lost packet, and after ``max_lost`` in a row the link ends itself and
-raises :class:`LinkLostError`. Replies are matched to requests by ``ccount`` (the
-emulator echoes it; a real controller's own counter is logged as it comes); a stale one
-is counted as late and skipped; one from any address but the controller's is ignored and
+:meth:`MelfaLink.end` (command 255).
+
+One request, one reply, as the controller answers (Mitsubishi's Ethernet manual; SPEC
+section 8): before a request, whatever replies are still queued are drained and counted
+late; then any well-formed 196-byte reply from the controller's address within
+``timeout_periods`` periods is this period's feedback (the newest, if several came). No
+counter is matched: the reply's CCount is the controller's own count of communications
+(it starts wherever the controller's Mxt started) and its TCount the communications the
+controller could not make; both are kept (:attr:`MelfaLink.last_reply`), and TCount's
+rises are counted as the controller's misses (:attr:`LinkStats.controller_misses`). A
+period without a reply counts as a lost packet; after ``max_lost`` in a row the link ends
+itself and raises :class:`LinkLostError`. A reply from any other address is ignored and
 counted. Joints here are the controller's J1..J6 [rad]; the robot description's joint
 map converts to and from the model's q.
 """
@@ -31,7 +38,7 @@ from hardware.mxt import (
     joints_to_dat,
 )
 
-__all__ = ["LinkLostError", "LinkStats", "MelfaLink"]
+__all__ = ["LinkLostError", "LinkStats", "MelfaLink", "ReplyCounters"]
 
 
 class LinkLostError(TwincellError):
@@ -40,7 +47,17 @@ class LinkLostError(TwincellError):
 
 @dataclass
 class LinkStats:
-    """Counters of the link's health."""
+    """Counters of the link's health.
+
+    Attributes:
+        sent, received: Requests sent, periods that got their reply.
+        lost: Periods without a reply; lost_in_row, the present run of them.
+        late: Replies that came after their period's wait (drained before a request),
+            and replies superseded by a newer one in the same wait.
+        foreign: Datagrams from another address. garbage: malformed datagrams.
+        controller_misses: Communications the controller reports it could not make (the
+            rises of the replies' TCount).
+    """
 
     sent: int = 0
     received: int = 0
@@ -49,6 +66,16 @@ class LinkStats:
     late: int = 0
     foreign: int = 0
     garbage: int = 0
+    controller_misses: int = 0
+
+
+@dataclass(frozen=True)
+class ReplyCounters:
+    """The counters of the controller's last reply: CCount, its count of
+    communications; TCount, the communications it could not make."""
+
+    ccount: int
+    tcount: int
 
 
 class MelfaLink:
@@ -74,7 +101,7 @@ class MelfaLink:
         self.timeout_s = timeout_periods * period_s
         self.max_lost = max_lost
         self.stats = LinkStats()
-        self._count = 0
+        self.last_reply: ReplyCounters | None = None
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(("0.0.0.0" if self.peer[0] != "127.0.0.1" else "127.0.0.1", 0))
         self.local = self._sock.getsockname()
@@ -93,32 +120,44 @@ class MelfaLink:
                 self.end()
         self.close()
 
-    def _exchange(self, packet: MxtPacket) -> MxtPacket | None:
-        self._count = (self._count + 1) & 0xFFFFFFFF
-        packet = MxtPacket(**{**packet.__dict__, "ccount": self._count})
-        self._sock.sendto(packet.encode(), self.peer)
-        self.stats.sent += 1
-        deadline = time.monotonic() + self.timeout_s
+    def _receive(self, timeout_s: float) -> MxtPacket | None:
+        """The next well-formed reply from the controller within ``timeout_s`` (0: only
+        what is queued already), or None; other datagrams are counted and skipped."""
+        deadline = time.monotonic() + timeout_s
         while True:
             left = deadline - time.monotonic()
-            if left <= 0:
-                break
-            self._sock.settimeout(left)
+            self._sock.settimeout(max(left, 0.0) if left > 0 else 0.0)
             try:
                 data, addr = self._sock.recvfrom(2048)
-            except TimeoutError:
-                break
+            except (TimeoutError, BlockingIOError):
+                return None
             if (addr[0], addr[1]) != self.peer:
                 self.stats.foreign += 1
                 continue
             try:
-                reply = MxtPacket.decode(data)
+                return MxtPacket.decode(data)
             except PacketError:
                 self.stats.garbage += 1
-                continue
-            if reply.ccount != self._count:
-                self.stats.late += 1  # an answer to an earlier request
-                continue
+
+    def _drain(self) -> MxtPacket | None:
+        """Every reply already queued; the newest (None if none)."""
+        newest = None
+        while (reply := self._receive(0.0)) is not None:
+            newest = reply
+        return newest
+
+    def _exchange(self, packet: MxtPacket) -> MxtPacket | None:
+        if self._drain() is not None:
+            self.stats.late += 1  # (and any before it: one count per period)
+        self._sock.sendto(packet.encode(), self.peer)
+        self.stats.sent += 1
+        reply = self._receive(self.timeout_s)
+        if reply is not None:
+            newer = self._drain()
+            if newer is not None:  # several in the wait: the newest is this period's
+                self.stats.late += 1
+                reply = newer
+            self._note_counters(reply)
             self.stats.received += 1
             self.stats.lost_in_row = 0
             return reply
@@ -131,6 +170,13 @@ class MelfaLink:
                 f"{self.peer[1]}; real-time control ended"
             )
         return None
+
+    def _note_counters(self, reply: MxtPacket) -> None:
+        """Keep the reply's counters; count the rises of TCount (it wraps at 2^16)."""
+        prev = self.last_reply
+        if prev is not None:
+            self.stats.controller_misses += (reply.tcount - prev.tcount) & 0xFFFF
+        self.last_reply = ReplyCounters(reply.ccount, reply.tcount)
 
     def start(self) -> tuple[float, ...]:
         """Open real-time control; returns the controller's joints J1..J6 [rad]."""
@@ -164,7 +210,4 @@ class MelfaLink:
             self.max_lost = 1 << 30  # the end is best effort: never raise here
             self._exchange(packet)
         else:
-            self._count = (self._count + 1) & 0xFFFFFFFF
-            self._sock.sendto(
-                MxtPacket(**{**packet.__dict__, "ccount": self._count}).encode(), self.peer
-            )
+            self._sock.sendto(packet.encode(), self.peer)

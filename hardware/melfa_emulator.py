@@ -4,9 +4,13 @@ MXT packets as the controller does, with faults tests can switch on.
 What it models: the start / move / end sequence; joint targets checked against the
 controller's joint ranges and against what a joint can move in one period (an alarm
 stops it: it answers no more, as the real controller drops out of the mode); a servo lag
-(first order) between the commanded and the feedback joints; the packet counter. The
-reply carries the request's ``ccount`` back, so the client can match replies to requests
-(our convention, documented with the client).
+(first order) between the commanded and the feedback joints; and the reply's counters as
+Mitsubishi's Ethernet manual has them (SPEC section 8): CCount is the controller's own
+count of communications, from a start value of its own (by default an arbitrary one, as
+a program that kept its Mxt running between PC sessions leaves it), wrapping at 2^32,
+never an echo of the PC's; TCount counts the communications that could not be made: each
+controller period that passed without a command once real-time control has begun (with
+MXTTOUT not -1), wrapping at 2^16.
 
 Faults: every n-th reply lost, replies late by a delay, a joint stuck where it is, an
 offset on a joint's feedback (a bad calibration).
@@ -15,6 +19,7 @@ offset on a joint's feedback (a bad calibration).
 from __future__ import annotations
 
 import math
+import random
 import socket
 import threading
 import time
@@ -41,6 +46,8 @@ class EmulatorFaults:
 
     Attributes:
         drop_every: Lose every n-th reply (0: none).
+        loss_rate: Lose each reply with this probability (a real network's: about one
+            in a thousand), drawn from the emulator's seeded generator.
         late_s: Delay every reply by this [s].
         stuck_joint: Index 0..5 of a joint whose feedback no longer moves (None: none).
         offset_rad: Offsets added to the feedback joints [rad].
@@ -49,6 +56,7 @@ class EmulatorFaults:
     """
 
     drop_every: int = 0
+    loss_rate: float = 0.0
     late_s: float = 0.0
     stuck_joint: int | None = None
     offset_rad: list[float] = field(default_factory=lambda: [0.0] * 6)
@@ -69,6 +77,10 @@ class MelfaEmulator:
         realtime: Answer from a SCHED_FIFO thread where the OS permits (a real
             controller does not share the PC's cores; a test's busy machine must not
             delay the emulator's replies more than a network would).
+        ccount_start: CCount of the first reply (None: an arbitrary value drawn from
+            ``seed``).
+        count_misses: TCount counts the periods without a command (MXTTOUT not -1).
+        seed: For the arbitrary start value.
     """
 
     def __init__(
@@ -81,8 +93,18 @@ class MelfaEmulator:
         lag_s: float = 0.01,
         port: int = 0,
         realtime: bool = True,
+        ccount_start: int | None = None,
+        count_misses: bool = True,
+        seed: int = 7,
     ) -> None:
         self.realtime = realtime
+        if ccount_start is None:
+            ccount_start = random.Random(seed).randrange(1 << 32)
+        self._rng = random.Random(seed + 1)  # the faults' draws
+        self.ccount = ccount_start & 0xFFFFFFFF  # the next reply's
+        self.tcount = 0
+        self.count_misses = count_misses
+        self._last_command_s: float | None = None
         self.J = list(J_start_rad)
         self.J_cmd = list(J_start_rad)
         self.J_min, self.J_max = list(J_min_rad), list(J_max_rad)
@@ -138,7 +160,10 @@ class MelfaEmulator:
                 continue
             f = self.faults
             faulty = self.received > f.after_packets
-            if faulty and f.drop_every and self.received % f.drop_every == 0:
+            if faulty and (
+                (f.drop_every and self.received % f.drop_every == 0)
+                or (f.loss_rate and self._rng.random() < f.loss_rate)
+            ):
                 self.dropped += 1
                 continue
             if faulty and f.late_s > 0:
@@ -152,6 +177,7 @@ class MelfaEmulator:
     def _handle(self, p: MxtPacket) -> MxtPacket | None:
         if self.alarm is not None:
             return None  # an alarm ends real-time control: nothing answers any more
+        self._count_misses(p)
         if p.command == CMD_MOVE and p.send_type == TYPE_JOINT:
             target = list(p.joints()[:6])
             for j in range(6):
@@ -174,10 +200,23 @@ class MelfaEmulator:
                 self.J[j] += (self.J_cmd[j] - self.J[j]) * self._blend
         offset = self.faults.offset_rad if faulty else [0.0] * 6
         fb = [v + o for v, o in zip(self.J, offset, strict=True)]
-        return MxtPacket(
+        reply = MxtPacket(
             command=p.command,
             send_type=p.recv_type,
             recv_type=p.recv_type,
             dat=joints_to_dat(fb),
-            ccount=p.ccount,
+            tcount=self.tcount,
+            ccount=self.ccount,
         )
+        self.ccount = (self.ccount + 1) & 0xFFFFFFFF
+        return reply
+
+    def _count_misses(self, p: MxtPacket) -> None:
+        """TCount: the controller periods that went by without a command since the last
+        one (a command later than 1.5 periods: one missed, and so on)."""
+        now = time.monotonic()
+        if p.command == CMD_MOVE and self._last_command_s is not None and self.count_misses:
+            missed = round((now - self._last_command_s) / self.period_s) - 1
+            if missed > 0:
+                self.tcount = (self.tcount + missed) & 0xFFFF
+        self._last_command_s = now if p.command == CMD_MOVE else None

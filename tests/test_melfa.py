@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 import socket
 import struct
+import threading
+import time
 
 import pytest
 from hypothesis import given, settings
@@ -96,15 +98,120 @@ def test_link_follows_the_emulator_and_counts_lost_packets():
         assert emu.garbage == 1
 
 
-def test_late_replies_are_counted_and_skipped():
+class _FakeController:
+    """A controller stand-in on 127.0.0.1 that the test drives by hand: it answers each
+    request with the replies it is given (ccount and tcount of its own), from a thread
+    that ends within a bounded time."""
+
+    def __init__(self):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(1.0)
+        self.address = self.sock.getsockname()
+
+    def reply(self, to, J, ccount, tcount=0):
+        p = MxtPacket(
+            1, TYPE_FB_JOINT, TYPE_FB_JOINT, dat=joints_to_dat(J), ccount=ccount, tcount=tcount
+        )
+        self.sock.sendto(p.encode(), to)
+
+    def answer_next(self, replies):
+        """In a thread: wait for one request, then send ``replies`` back to back."""
+
+        def run():
+            try:
+                _, peer = self.sock.recvfrom(2048)
+            except TimeoutError:
+                return
+            for J, ccount, tcount in replies:
+                self.reply(peer, J, ccount, tcount)
+
+        th = threading.Thread(target=run, daemon=True)
+        th.start()
+        return th
+
+    def close(self):
+        self.sock.close()
+
+
+def test_a_reply_is_taken_whatever_its_counter_and_the_newest_wins():
+    """The controller's CCount is its own (here near its wrap, and unrelated to how many
+    requests the link sent): every reply in the wait counts; replies queued before a
+    request are stale and counted late; of two in one wait the newest is the feedback."""
+    fake = _FakeController()
+    link = MelfaLink(*fake.address, period_s=0.0071)
+    try:
+        th = fake.answer_next([([0.1] * 6, 2**32 - 1, 5)])
+        assert link.move([0.0] * 6) == pytest.approx([0.1] * 6)
+        th.join(2.0)
+        assert link.last_reply.ccount == 2**32 - 1
+        # two replies to one request: the second, newer one is this period's
+        th = fake.answer_next([([0.2] * 6, 0, 5), ([0.3] * 6, 1, 7)])
+        fb = link.move([0.0] * 6)
+        th.join(2.0)
+        # the newest, when both had come by the end of the wait; else the first, and the
+        # second is drained before the next request (late)
+        newest = fb == pytest.approx([0.3] * 6)
+        assert newest or fb == pytest.approx([0.2] * 6)
+        time.sleep(0.005)
+        fake.reply(link.local, [0.9] * 6, 2, 7)  # a stale one, queued before a request
+        time.sleep(0.005)
+        th = fake.answer_next([([0.4] * 6, 3, 7)])
+        assert link.move([0.0] * 6) == pytest.approx([0.4] * 6)
+        th.join(2.0)
+        assert link.stats.received == 3 and link.stats.lost == 0
+        assert link.stats.late == (2 if newest else 1)  # one per period that had any
+        assert link.stats.controller_misses == 2  # TCount went 5 -> 7
+        assert link.last_reply.ccount == 3
+    finally:
+        link.close()
+        fake.close()
+
+
+def test_a_silent_controller_is_a_lost_packet_and_the_run_goes_on():
+    fake = _FakeController()
+    link = MelfaLink(*fake.address, period_s=0.0071, max_lost=3)
+    try:
+        assert link.move([0.0] * 6) is None  # nothing came in two periods
+        assert link.stats.lost == 1 and link.stats.lost_in_row == 1
+        th = fake.answer_next([([0.5] * 6, 77, 0)])
+        assert link.move([0.0] * 6) == pytest.approx([0.5] * 6)
+        th.join(2.0)
+        assert link.stats.lost_in_row == 0
+        with pytest.raises(LinkLostError, match="3 packets lost in a row"):
+            for _ in range(3):
+                link.move([0.0] * 6)
+        assert link.ended
+    finally:
+        link.close()
+        fake.close()
+
+
+def test_the_emulator_counts_as_the_manual_says():
+    """Its own CCount from a start value (here near the wrap), one per reply; TCount
+    rises by the controller periods that went by without a command."""
+    with _emulator(ccount_start=2**32 - 2) as emu, MelfaLink(*emu.address) as link:
+        link.start()
+        assert link.last_reply.ccount == 2**32 - 2
+        link.move(J0)
+        assert link.last_reply.ccount == 2**32 - 1
+        link.move(J0)
+        assert link.last_reply.ccount == 0  # wrapped
+        time.sleep(0.0071 * 3.2)  # three periods without a command, then one
+        link.move(J0)
+        assert link.last_reply.tcount == 2 and link.stats.controller_misses == 2
+
+
+def test_replies_lost_now_and_then_are_counted_and_the_link_goes_on():
+    """One reply in a hundred lost at random: each is a lost period, none ends the link."""
     with _emulator() as emu, MelfaLink(*emu.address) as link:
         link.start()
-        emu.faults.late_s = 3 * 0.0071  # beyond the two-period wait
-        assert link.move(J0) is None
-        emu.faults.late_s = 0.0
-        for _ in range(5):
+        emu.faults.loss_rate = 0.01
+        for _ in range(600):
             link.move(J0)
-        assert link.stats.late >= 1 and link.stats.lost >= 1
+        assert 0 < link.stats.lost == emu.dropped
+        assert link.stats.received + link.stats.lost == link.stats.sent
+        assert not link.ended
 
 
 def test_replies_from_another_address_are_ignored():
