@@ -42,6 +42,12 @@ class PeriodClock:
         self.starts = [now]
         return now
 
+    def until_next(self) -> float:
+        """Seconds from now to the next cycle's start (a period from now before start)."""
+        if self._deadline is None:
+            return self.period_s
+        return self._deadline + self.period_s - time.monotonic()
+
     def wait(self) -> float:
         """Wait for the next cycle's start; returns how late it began [s] (0 on time)."""
         if self._deadline is None:

@@ -107,6 +107,7 @@ class ConveyorLink:
         self._seq = 0
         self._last_state_t = 0.0
         self._running = False
+        self.silent = False  # see silence()
 
     # --- set-up ------------------------------------------------------------------
 
@@ -172,9 +173,16 @@ class ConveyorLink:
                 f"no state from the conveyor board for {1000 * (now - self._last_state_t):.0f} "
                 f"ms (lost after {1000 * self.lost_after_s:.0f} ms)"
             )
+        if self.silent:
+            return self.state
         self._seq = (self._seq + 1) % 65536
         self._write(f"R,{self._seq},{round((q7_ref_m - self.offset_m) * 1e6)}")
         return self.state
+
+    def silence(self) -> None:
+        """From now on send nothing, read on: the host falls silent, as a hung PC would
+        (a fault campaign's; the board's watchdog must stop the belt)."""
+        self.silent = True
 
     def q7_m(self) -> float | None:
         """The newest measured q7 [m]."""

@@ -203,6 +203,12 @@ class ConveyorEmulator:
         if self._proc is not None:
             self._proc.send_signal(signal.SIGUSR1)
 
+    def encoder_errors(self) -> None:
+        """A burst of encoder errors (both lines flipping at once, as cable noise makes
+        them; the count the pins show is unchanged)."""
+        if self._proc is not None:
+            self._proc.send_signal(signal.SIGUSR2)
+
     def unplug(self) -> None:
         """The board disappears: the emulator ends and its pty with it."""
         if self._proc is not None:
@@ -241,6 +247,10 @@ class ConveyorEmulator:
 
     def _read(self) -> None:
         assert self._proc is not None and self._proc.stdout is not None
+        if self.realtime:
+            # This thread shares the interpreter with a lockstep loop: preempted while it
+            # holds the GIL, it would stall the loop and the robot emulator's replies.
+            make_process_realtime(0, EMULATOR_PRIORITY)
         for line in self._proc.stdout:
             parts = line.split()
             if not parts:

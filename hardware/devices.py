@@ -151,7 +151,7 @@ def open_conveyor(uri: str, period_s: float, belt: BeltModel | None = None) -> D
     if uri == EMULATOR:
         if belt is None:
             raise DeviceURIError("--conveyor emulator: no belt drive to emulate")
-        emu = ConveyorEmulator(belt, speed=1.0).start()
+        emu = ConveyorEmulator(belt, speed=1.0, report_ms=50.0).start()
         try:
             return Device(uri, ConveyorLink(emu.port, period_s=period_s), emu)
         except BaseException:

@@ -146,12 +146,13 @@ class MelfaLink:
             newest = reply
         return newest
 
-    def _exchange(self, packet: MxtPacket) -> MxtPacket | None:
+    def _exchange(self, packet: MxtPacket, timeout_s: float | None = None) -> MxtPacket | None:
         if self._drain() is not None:
             self.stats.late += 1  # (and any before it: one count per period)
         self._sock.sendto(packet.encode(), self.peer)
         self.stats.sent += 1
-        reply = self._receive(self.timeout_s)
+        wait = self.timeout_s if timeout_s is None else min(timeout_s, self.timeout_s)
+        reply = self._receive(wait)
         if reply is not None:
             newer = self._drain()
             if newer is not None:  # several in the wait: the newest is this period's
@@ -187,16 +188,19 @@ class MelfaLink:
                 return self.last_feedback
         raise LinkLostError(f"no answer from the controller at {self.peer[0]}:{self.peer[1]}")
 
-    def move(self, J_rad: tuple[float, ...] | list[float]) -> tuple[float, ...] | None:
+    def move(
+        self, J_rad: tuple[float, ...] | list[float], timeout_s: float | None = None
+    ) -> tuple[float, ...] | None:
         """Send one period's joint targets J1..J6 [rad]; returns the feedback joints, or
-        None when the reply was lost."""
+        None when the reply was lost. ``timeout_s`` shortens the wait below its two
+        periods (a loop that must not miss its next tick)."""
         packet = MxtPacket(
             command=CMD_MOVE,
             send_type=TYPE_JOINT,
             recv_type=TYPE_FB_JOINT,
             dat=joints_to_dat(list(J_rad)),
         )
-        reply = self._exchange(packet)
+        reply = self._exchange(packet, timeout_s)
         if reply is None:
             return None
         self.last_feedback = reply.joints()[:6]

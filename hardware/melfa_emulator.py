@@ -39,6 +39,8 @@ from hardware.realtime import EMULATOR_PRIORITY, make_process_realtime
 
 __all__ = ["EmulatorFaults", "MelfaEmulator"]
 
+_GRID_FIT_COMMANDS = 20  # commands the controller's cycle grid is fitted to
+
 
 @dataclass
 class EmulatorFaults:
@@ -46,8 +48,11 @@ class EmulatorFaults:
 
     Attributes:
         drop_every: Lose every n-th reply (0: none).
+        drop_next: Lose the next n replies (a burst; counts down as they go).
         loss_rate: Lose each reply with this probability (a real network's: about one
             in a thousand), drawn from the emulator's seeded generator.
+        miss_every: Every n-th command, count one communication as not made in TCount
+            (as if the controller's period had passed without it; 0: never).
         late_s: Delay every reply by this [s].
         stuck_joint: Index 0..5 of a joint whose feedback no longer moves (None: none).
         offset_rad: Offsets added to the feedback joints [rad].
@@ -56,7 +61,9 @@ class EmulatorFaults:
     """
 
     drop_every: int = 0
+    drop_next: int = 0
     loss_rate: float = 0.0
+    miss_every: int = 0
     late_s: float = 0.0
     stuck_joint: int | None = None
     offset_rad: list[float] = field(default_factory=lambda: [0.0] * 6)
@@ -80,6 +87,10 @@ class MelfaEmulator:
         ccount_start: CCount of the first reply (None: an arbitrary value drawn from
             ``seed``).
         count_misses: TCount counts the periods without a command (MXTTOUT not -1).
+        cycle_phase: Where in the controller's cycle the first command arrives, as a
+            fraction of the period: a command may come up to (1 - cycle_phase) periods
+            late before a cycle goes without one. (A real controller's clock drifts
+            against the PC's, so over a long run every phase comes round.)
         seed: For the arbitrary start value.
     """
 
@@ -95,16 +106,22 @@ class MelfaEmulator:
         realtime: bool = True,
         ccount_start: int | None = None,
         count_misses: bool = True,
+        cycle_phase: float = 0.1,
         seed: int = 7,
     ) -> None:
         self.realtime = realtime
         if ccount_start is None:
             ccount_start = random.Random(seed).randrange(1 << 32)
         self._rng = random.Random(seed + 1)  # the faults' draws
-        self.ccount = ccount_start & 0xFFFFFFFF  # the next reply's
+        self.ccount_start = ccount_start & 0xFFFFFFFF
+        self.ccount = self.ccount_start  # the next reply's
         self.tcount = 0
         self.count_misses = count_misses
-        self._last_command_s: float | None = None
+        if not 0.0 <= cycle_phase < 1.0:
+            raise ValueError(f"cycle_phase: expected a fraction in [0, 1), got {cycle_phase}")
+        self.cycle_phase = cycle_phase
+        self._grid_s: float | None = None  # when the controller's cycle 0 began
+        self._last_cycle = 0
         self.J = list(J_start_rad)
         self.J_cmd = list(J_start_rad)
         self.J_min, self.J_max = list(J_min_rad), list(J_max_rad)
@@ -141,7 +158,7 @@ class MelfaEmulator:
 
     def _serve(self) -> None:
         if self.realtime:
-            make_process_realtime(0, EMULATOR_PRIORITY)
+            make_process_realtime(0, EMULATOR_PRIORITY + 5)  # the loop waits on its replies
         while not self._stop.is_set():
             try:
                 data, peer = self._sock.recvfrom(2048)
@@ -163,7 +180,9 @@ class MelfaEmulator:
             if faulty and (
                 (f.drop_every and self.received % f.drop_every == 0)
                 or (f.loss_rate and self._rng.random() < f.loss_rate)
+                or f.drop_next > 0
             ):
+                f.drop_next = max(f.drop_next - 1, 0)
                 self.dropped += 1
                 continue
             if faulty and f.late_s > 0:
@@ -212,11 +231,29 @@ class MelfaEmulator:
         return reply
 
     def _count_misses(self, p: MxtPacket) -> None:
-        """TCount: the controller periods that went by without a command since the last
-        one (a command later than 1.5 periods: one missed, and so on)."""
+        """TCount: the controller's cycles that went by without a command. Its cycles run
+        on a grid of its own, laid so that the PC's commands, as they come on time, arrive
+        ``cycle_phase`` of a period into a cycle (the grid is fitted to the earliest of
+        the first commands: a late one does not set it); a command later than the end
+        of the cycle after the last one's leaves that cycle without one."""
         now = time.monotonic()
-        if p.command == CMD_MOVE and self._last_command_s is not None and self.count_misses:
-            missed = round((now - self._last_command_s) / self.period_s) - 1
-            if missed > 0:
-                self.tcount = (self.tcount + missed) & 0xFFFF
-        self._last_command_s = now if p.command == CMD_MOVE else None
+        if p.command != CMD_MOVE:
+            self._grid_s = None
+            return
+        P = self.period_s
+        if self._grid_s is None:
+            self._grid_s, self._first_s, self._fit = now - self.cycle_phase * P, now, 0
+            self._last_cycle = 0
+            return
+        if self._fit < _GRID_FIT_COMMANDS:  # the earliest phase of the first commands
+            self._fit += 1
+            k = round((now - self._first_s) / P)
+            self._grid_s = min(self._grid_s, now - k * P - self.cycle_phase * P)
+        cycle = math.floor((now - self._grid_s) / P)
+        missed = cycle - self._last_cycle - 1 if self.count_misses else 0
+        f = self.faults
+        if f.miss_every and self.received > f.after_packets:
+            missed += self.received % f.miss_every == 0
+        if missed > 0 and self._fit >= _GRID_FIT_COMMANDS:
+            self.tcount = (self.tcount + missed) & 0xFFFF
+        self._last_cycle = max(cycle, self._last_cycle)

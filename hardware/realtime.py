@@ -15,6 +15,8 @@ import ctypes
 import ctypes.util
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 __all__ = [
@@ -24,15 +26,19 @@ __all__ = [
     "enter_realtime",
     "leave_realtime",
     "make_process_realtime",
+    "realtime_section",
 ]
 
 DEFAULT_PRIORITY = 80
 """SCHED_FIFO priority of a lockstep loop (1..99; ros2_control's default is 50, the
 kernel's interrupt threads run at 50)."""
 
-EMULATOR_PRIORITY = 85
-"""The emulated devices answer above the loop that talks to them, as real ones would
-(they do not share its core)."""
+EMULATOR_PRIORITY = 70
+"""The emulated devices run above any ordinary process (so a busy machine cannot slow
+them, as it could not slow real devices) but below the loop that talks to them: an
+emulated board catching up on its lag, at 2.7 times real time, must not preempt the loop
+for milliseconds (a real board has a core of its own). The loop waits for their replies
+with the CPU free, so they answer at once all the same."""
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 
@@ -140,3 +146,14 @@ def make_process_realtime(pid: int, priority: int = EMULATOR_PRIORITY) -> bool:
     except OSError:
         return False
     return True
+
+
+@contextmanager
+def realtime_section(priority: int = DEFAULT_PRIORITY) -> Iterator[RealtimeState]:
+    """:func:`enter_realtime` for the calling thread for the ``with`` block, then
+    :func:`leave_realtime` (a host loop that talks to a device, a test's included)."""
+    state = enter_realtime(priority)
+    try:
+        yield state
+    finally:
+        leave_realtime(state)

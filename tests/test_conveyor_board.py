@@ -7,6 +7,7 @@ import time
 
 import pytest
 
+from hardware.clock import PeriodClock
 from hardware.conveyor import (
     ConveyorFaultError,
     ConveyorLink,
@@ -16,6 +17,9 @@ from hardware.conveyor import (
 from hardware.conveyor_drive import load_conveyor_drive
 from hardware.conveyor_emulator import ConveyorEmulator
 from hardware.conveyor_protocol import FLAG_WATCHDOG, frame, parse_line, parse_state
+from hardware.realtime import realtime_section
+
+from .machine import real_time
 
 DT = 0.0071  # the lockstep's period [s]
 M_PER_COUNT = load_conveyor_drive().m_per_count  # the drive the firmware was built for
@@ -31,18 +35,19 @@ def board():
 
 
 def drive(link, emu, ref_of_t, duration_s):
-    """Sends ``ref_of_t(t)`` every period for ``duration_s``; rows of (t, ref, measured
-    q7 as the link has it, the model's belt position)."""
+    """Sends ``ref_of_t(t)`` every period for ``duration_s``, from a real-time loop as
+    the lockstep's; rows of (t, ref, measured q7 as the link has it, the model's belt
+    position)."""
     rows = []
-    t0 = time.monotonic()
-    for k in range(round(duration_s / DT)):
-        t = k * DT
-        link.command(ref_of_t(t))
-        truth = emu.truth()
-        rows.append((t, ref_of_t(t), link.q7_m(), truth.x_m if truth else None))
-        pause = t0 + (k + 1) * DT - time.monotonic()
-        if pause > 0:
-            time.sleep(pause)
+    with realtime_section():
+        clock = PeriodClock(DT)
+        clock.start()
+        for k in range(round(duration_s / DT)):
+            t = k * DT
+            link.command(ref_of_t(t))
+            truth = emu.truth()
+            rows.append((t, ref_of_t(t), link.q7_m(), truth.x_m if truth else None))
+            clock.wait()
     return rows
 
 
@@ -74,20 +79,24 @@ def test_ramp_at_the_cells_speed_is_tracked(board):
     reference the board had (its seq): the error is taken against that one, so the
     host's timing does not enter it."""
     emu, link = board
+    real_time(lambda: _ramp(emu, link))
+
+
+def _ramp(emu, link):
     link.start(0.0, -0.3, 0.4)
     v = 0.0125
     sent = {}
     states = []
-    t0 = time.monotonic()
-    for k in range(round(2.2 / DT)):
-        ref = v * max(0.0, k * DT - 0.1)
-        st = link.command(ref)
-        sent[link._seq] = ref
-        if st is not None and k * DT >= 0.4:
-            states.append(st)
-        pause = t0 + (k + 1) * DT - time.monotonic()
-        if pause > 0:
-            time.sleep(pause)
+    with realtime_section():
+        clock = PeriodClock(DT)
+        clock.start()
+        for k in range(round(2.2 / DT)):
+            ref = v * max(0.0, k * DT - 0.1)
+            st = link.command(ref)
+            sent[link._seq] = ref
+            if st is not None and k * DT >= 0.4:
+                states.append(st)
+            clock.wait()
     assert len(states) > 200
     errors = [sent[st.seq] - (st.pos_m + link.offset_m) for st in states]
     # The PI's following error: (back EMF + friction) / kp = 0.17 mm at 12.5 mm/s (its

@@ -20,6 +20,7 @@ from twin.plants.start import SETTLE_S, joint_move
 from twin.runs.case import build_cycle, initial_config, run_case
 
 from .lockstepruns import run_system
+from .machine import real_time
 
 SHORT_PATH = """[path]
 [[path.segment]]
@@ -46,15 +47,29 @@ def _run(scene, tmp_path, robot):
     return res, plant, rows
 
 
-def test_fault_free_lockstep_completes_under_the_warning(scene, tmp_path):
-    res, plant, rows = _run(scene, tmp_path, open_scene_robot(scene, "emulator"))
+def _fault_free_run(scene, tmp_path):
+    """Against a controller that counts as the manual says (its CCount from an arbitrary
+    start, never an echo): the run completes, nothing lost, nothing warned, no missed
+    period; the robot's own feedback puts the tool on the path as the twin does."""
+    robot = open_scene_robot(scene, "emulator")
+    res, plant, rows = _run(scene, tmp_path, robot)
     assert res.completed and res.events == []
-    assert plant.stop_reason is None and plant.warnings == 0
-    assert plant.link.stats.lost == 0
+    assert plant.stop_reason is None and plant.warnings == 0, plant.report()
+    assert plant.link.stats.lost == 0 and plant.clock.missed == 0
+    assert plant.link.stats.controller_misses == 0
+    # the controller's counter is its own: from its arbitrary start, one per reply
+    emu = robot.emulator
+    assert emu.ccount_start > 10**6  # far from anything the PC could have sent
+    assert plant.link.last_reply.ccount == (emu.ccount_start + emu.replied - 1) % 2**32
+    assert plant.stop["reason"] == "the path's end" and not robot.emulator.active
     assert len(rows) == res.periods
     robot_q = np.array([[float(r[f"q{i}_robot_rad"]) for i in range(1, 7)] for r in rows])
     twin_q = np.array([[float(r[f"q{i}_act_rad"]) for i in range(1, 7)] for r in rows])
     assert np.abs(robot_q - twin_q).max() < plant.settings.warn_rad
+
+
+def test_fault_free_lockstep_completes_under_the_warning(scene, tmp_path):
+    real_time(lambda: _fault_free_run(scene, tmp_path))
 
 
 def _fault_at(scene) -> int:
@@ -95,8 +110,11 @@ def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
     assert stops and "diverge" in stops[0].detail and not res.completed
     assert plant.link.ended
     # Found within a bounded number of periods of the fault, and logged up to the stop.
-    assert 0 < plant.link.stats.sent - fault_at <= 150
+    assert 0 < plant.stopped_at_packet - fault_at <= 150
     assert len(rows) == res.periods and float(rows[-1]["div_rad"]) > plant.settings.warn_rad
+    # then a decelerating stop within the acceleration limit, and the end packet
+    assert plant.stop["periods"] >= 1 and plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9
+    assert plant.robot.emulator.alarm is None and not plant.robot.emulator.active
 
 
 def test_the_report_shows_the_divergence(scene, tmp_path):
@@ -117,13 +135,82 @@ def test_a_feedback_offset_stops_the_motion_safely(scene, tmp_path):
     offset = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # a bad calibration of J4
     res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, offset_rad=offset)
     assert stops and "diverge" in stops[0].detail
-    assert 0 < plant.link.stats.sent - fault_at <= 10  # a step fault is seen at once
+    assert 0 < plant.stopped_at_packet - fault_at <= 3  # a step fault is seen at once
 
 
 def test_a_lost_link_stops_the_motion_safely(scene, tmp_path):
     res, plant, rows, stops, _ = _faulted_run(scene, tmp_path, drop_every=1)
     assert stops and "lost in a row" in stops[0].detail
     assert len(rows) == res.periods
+    assert plant.link.ended and plant.stop is not None
+
+
+def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_path):
+    """One reply in a hundred lost (ten times a real network's rate): every loss is
+    counted, none is ours, and the path is completed."""
+    robot = open_scene_robot(scene, "emulator")
+    robot.emulator.faults.loss_rate = 0.01
+    res, plant, rows = _run(scene, tmp_path, robot)
+    assert res.completed and plant.stop_reason is None
+    assert 0 < plant.link.stats.lost == robot.emulator.dropped
+
+
+def test_the_controllers_missed_communications_stop_the_motion(scene, tmp_path):
+    """The controller reports (TCount) a communication it could not make every 20
+    periods: each warns; the tenth stops the motion through the decelerating stop."""
+    res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, miss_every=20)
+    assert stops and "missed 10 communications" in stops[0].detail
+    assert plant.link.stats.controller_misses >= 10 and plant.warnings >= 10
+    assert 0 < plant.stopped_at_packet - fault_at <= 10 * 20 + 1
+    assert plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9 and not plant.robot.emulator.active
+
+
+class _FailingPlant(LockstepPlant):
+    """A lockstep plant whose 150th period of the path raises (a bug in the loop)."""
+
+    periods = 0
+
+    def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
+        self.periods += 1
+        if self.periods == 150:
+            raise RuntimeError("a bug in the loop")
+        super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
+
+
+def test_an_exception_in_the_loop_ends_through_the_decelerating_stop(scene, tmp_path):
+    robot = open_scene_robot(scene, "emulator")
+    plant = _FailingPlant(scene, robot)
+    try:
+        with pytest.raises(RuntimeError, match="a bug in the loop"):
+            run_case(scene, "system", initial_config(scene), plant=plant)
+        assert plant.stop["reason"] == "RuntimeError: a bug in the loop"
+        assert plant.stop["periods"] >= 1  # it was moving: it decelerated
+        assert plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9
+        assert plant.link.ended and not robot.emulator.active and robot.emulator.alarm is None
+    finally:
+        plant.close()
+
+
+def test_sigterm_ends_through_the_decelerating_stop(scene, tmp_path):
+    import os
+    import signal
+    import threading
+
+    from twin.plants.lockstep import TerminatedError
+
+    robot = open_scene_robot(scene, "emulator")
+    plant = LockstepPlant(scene, robot)
+    timer = threading.Timer(4.0, os.kill, (os.getpid(), signal.SIGTERM))
+    timer.start()
+    try:
+        with pytest.raises(TerminatedError):
+            run_case(scene, "system", initial_config(scene), plant=plant)
+        assert "SIGTERM" in plant.stop["reason"]
+        assert plant.link.ended and not robot.emulator.active
+    finally:
+        timer.cancel()
+        plant.close()
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # put back
 
 
 def test_a_start_outside_the_limits_is_refused(scene):
@@ -138,3 +225,42 @@ def test_a_start_outside_the_limits_is_refused(scene):
                 run_case(scene, "system", initial_config(scene), plant=plant)
         finally:
             plant.close()
+
+
+TURNING_PATH = """[path]
+[[path.segment]]
+arrive_s = 0.0
+points = [
+  { label = "1", r_m = [0.0, 0.33, 0.10], a = [0.0, 0.0, -1.0], b = [1.0, 0.0, 0.0] },
+  { label = "2", r_m = [0.02, 0.33, 0.10], a = [0.0, 0.0, -1.0], b = [0.0, 1.0, 0.0] },
+  { label = "3", r_m = [0.04, 0.33, 0.10], a = [0.0, 0.0, -1.0], b = [-1.0, 0.0, 0.0] },
+  { label = "4", r_m = [0.06, 0.33, 0.10], a = [0.0, 0.0, -1.0], b = [0.0, -1.0, 0.0] },
+  { label = "5", r_m = [0.08, 0.33, 0.10], a = [0.0, 0.0, -1.0], b = [1.0, 0.0, 0.0] },
+]
+"""
+
+
+def test_a_joint_limit_ends_a_hardware_run_before_the_robot_is_sent_into_it(tmp_path):
+    """The tool turns a full turn about its axis over 8 cm: q6 reaches its limit (its IK
+    wrapping from +180 to -180 deg). The twin alone runs on through it; on
+    the robot the run ends there in a decelerating stop, no command past the limit, no
+    alarm."""
+    text = movable_text("rv2fb_demo.toml")
+    path = tmp_path / "turn.toml"
+    path.write_text(text[: text.index("[path]")] + TURNING_PATH)
+    scene = load_scene(path)
+    robot = open_scene_robot(scene, "emulator")
+    res, plant, rows = _run(scene, tmp_path, robot)
+    stops = [e for e in res.events if e.kind == "safe_stop"]
+    assert not res.completed and stops and "joint_limit of q6" in stops[0].detail
+    assert scene_limit_time(scene) == pytest.approx(res.stopped_at_s, abs=0.02)
+    assert robot.emulator.alarm is None and not robot.emulator.active
+    robot_q6 = [float(r["q6_robot_rad"]) for r in rows]  # as the robot reported it
+    assert max(robot_q6) <= scene.robot.q_max_rad[5] + 1e-6
+    assert plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9
+
+
+def scene_limit_time(scene) -> float:
+    """When q6 reaches its limit with the joints following their references exactly."""
+    res = run_case(scene, "system", initial_config(scene))
+    return next(e.time_s for e in res.events if e.kind == "joint_limit" and e.joint == 6)

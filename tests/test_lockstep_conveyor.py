@@ -13,9 +13,10 @@ from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.lockstep import LockstepPlant
 
 from .lockstepruns import run_system
+from .machine import real_time
 
 
-def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
+def _robot_and_conveyor_run(tmp_path):
     """rv2fb_demo's whole path: the relay moves the belt 0.13 m; the board follows it and
     the twin's belt agrees with the board's to well under the warning."""
     scene = load_scene(SCENES_DIR / "rv2fb_demo.toml")
@@ -34,6 +35,10 @@ def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
     report = plant.report()
     assert report["conveyor"]["garbage"] == 0 and report["conveyor"]["refused"] == 0
     assert report["packets"]["lost"] == 0
+
+
+def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
+    real_time(lambda: _robot_and_conveyor_run(tmp_path))
 
 
 @pytest.fixture(scope="module")

@@ -130,6 +130,17 @@ class _FakeController:
         th.start()
         return th
 
+    def forget(self):
+        """Drop the requests queued unanswered."""
+        self.sock.setblocking(False)
+        try:
+            while True:
+                self.sock.recvfrom(2048)
+        except BlockingIOError:
+            pass
+        finally:
+            self.sock.settimeout(1.0)
+
     def close(self):
         self.sock.close()
 
@@ -174,6 +185,7 @@ def test_a_silent_controller_is_a_lost_packet_and_the_run_goes_on():
     try:
         assert link.move([0.0] * 6) is None  # nothing came in two periods
         assert link.stats.lost == 1 and link.stats.lost_in_row == 1
+        fake.forget()  # that request stays unanswered
         th = fake.answer_next([([0.5] * 6, 77, 0)])
         assert link.move([0.0] * 6) == pytest.approx([0.5] * 6)
         th.join(2.0)
@@ -197,9 +209,19 @@ def test_the_emulator_counts_as_the_manual_says():
         assert link.last_reply.ccount == 2**32 - 1
         link.move(J0)
         assert link.last_reply.ccount == 0  # wrapped
-        time.sleep(0.0071 * 3.2)  # three periods without a command, then one
+        from hardware.clock import PeriodClock
+
+        clock = PeriodClock(0.0071)  # commands on time for a while (its grid fits them)
+        clock.start()
+        for _ in range(30):
+            clock.wait()
+            link.move(J0)
+        assert link.last_reply.tcount == 0
+        for _ in range(3):  # three periods without a command, then one
+            clock.wait()
+        clock.wait()
         link.move(J0)
-        assert link.last_reply.tcount == 2 and link.stats.controller_misses == 2
+        assert link.last_reply.tcount == 3 and link.stats.controller_misses == 3
 
 
 def test_replies_lost_now_and_then_are_counted_and_the_link_goes_on():

@@ -16,7 +16,8 @@
  *
  * Like the Nano's DTR, a client configuring the port resets the MCU: the pty runs in
  * packet mode and the flush that every pyserial open() does shows up on the master side.
- * SIGUSR1 resets the MCU too (a board that resets mid-run). SIGTERM or SIGINT ends.
+ * SIGUSR1 resets the MCU too (a board that resets mid-run); SIGUSR2 makes a burst of
+ * encoder errors (illegal quadrature transitions). SIGTERM or SIGINT ends.
  *
  * stdout, one line each, flushed:
  *   PTY <slave path>                      once, when the port is ready
@@ -65,7 +66,7 @@ static motor_params_t P;
 
 static avr_t *avr;
 static int master_fd = -1, slave_fd = -1;
-static volatile sig_atomic_t quit_flag = 0, reset_flag = 0;
+static volatile sig_atomic_t quit_flag = 0, reset_flag = 0, glitch_flag = 0;
 
 /* the model's state */
 static double x_m, v_m_s, i_A, u_V;
@@ -83,6 +84,8 @@ static avr_irq_t *uart_in;
 static void on_signal(int sig) {
 	if (sig == SIGUSR1)
 		reset_flag = 1;
+	else if (sig == SIGUSR2)
+		glitch_flag = 1;
 	else
 		quit_flag = 1;
 }
@@ -126,6 +129,22 @@ static void on_portd_write(avr_irq_t *irq, uint32_t value, void *param) {
 	(void)value;
 	(void)param;
 	avr_cycle_timer_register(avr, 1, encoder_restore, NULL);
+}
+
+/* Encoder errors, as noise on the cable makes them: both lines flip at once, a step the
+ * quadrature sequence never takes, and back; the count the pins show is unchanged. */
+#define GLITCHES 20
+static void encoder_glitch(void) {
+	for (int k = 0; k < GLITCHES; k++) {
+		encoder_pins(counts_out + 2); /* both lines at once: no instruction between */
+		for (int i = 0; i < 200; i++)  /* the pin-change interrupts run */
+			avr_run(avr);
+		encoder_pins(counts_out);
+		for (int i = 0; i < 200; i++)
+			avr_run(avr);
+	}
+	printf("GLITCH %d\n", GLITCHES);
+	fflush(stdout);
 }
 
 static void encoder_follow(void) {
@@ -374,6 +393,7 @@ int main(int argc, char **argv) {
 	signal(SIGINT, on_signal);
 	signal(SIGTERM, on_signal);
 	signal(SIGUSR1, on_signal);
+	signal(SIGUSR2, on_signal);
 	signal(SIGPIPE, SIG_IGN);
 	open_pty(link);
 	mcu_reset("power on");
@@ -392,6 +412,10 @@ int main(int argc, char **argv) {
 		if (reset_flag) {
 			reset_flag = 0;
 			mcu_reset("signal");
+		}
+		if (glitch_flag) {
+			glitch_flag = 0;
+			encoder_glitch();
 		}
 		double t = emu_time();
 		if (t >= next_report) {

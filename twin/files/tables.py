@@ -141,6 +141,11 @@ class DivergenceSettings:
         bring_speed_frac: Fraction of the joints' speeds used to reach the path's start.
         warn_q7_m, stop_q7_m: Distance between the conveyor board's q7 and the twin's
             that warns, that stops [m].
+        accel_time_s: The commands sent (to the robot and to the twin alike) reach a
+            joint's full speed from rest in no less than this [s]: the acceleration limit
+            of the reference shaping and of every stop.
+        stop_controller_misses: Communications the controller reports it could not make
+            (the rises of its TCount) after which the motion stops; each one warns.
     """
 
     warn_rad: float = 0.005
@@ -150,6 +155,8 @@ class DivergenceSettings:
     bring_speed_frac: float = 0.2
     warn_q7_m: float = 0.001
     stop_q7_m: float = 0.005
+    accel_time_s: float = 0.2
+    stop_controller_misses: int = 10
 
 
 def load_lockstep(top: Table) -> DivergenceSettings | None:
@@ -165,6 +172,10 @@ def load_lockstep(top: Table) -> DivergenceSettings | None:
         bring_speed_frac=t.number("bring_speed_frac", d.bring_speed_frac, positive=True),
         warn_q7_m=t.number("warn_q7_mm", d.warn_q7_m * 1000.0, positive=True) / 1000.0,
         stop_q7_m=t.number("stop_q7_mm", d.stop_q7_m * 1000.0, positive=True) / 1000.0,
+        accel_time_s=t.number("accel_time_s", d.accel_time_s, positive=True),
+        stop_controller_misses=int(
+            t.number("stop_controller_misses", d.stop_controller_misses, positive=True)
+        ),
     )
     if (
         out.stop_rad <= out.warn_rad

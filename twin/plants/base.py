@@ -20,10 +20,13 @@ class Plant(Protocol):
             are their references.
         stop_reason: None while the motion may go on; set (in words) when the plant
             ended it safely (a divergence, a lost link, a device's fault).
+        ends_on: Kinds of event that end the motion on this plant besides the boundary
+            (real hardware: ``joint_limit``, the robot must never be sent to hit one).
     """
 
     dynamic: bool
     stop_reason: str | None
+    ends_on: frozenset[str]
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         """Bring the arm to q1..q6 [rad] and the axis to q7 [m], at rest."""
@@ -49,6 +52,15 @@ class Plant(Protocol):
 
     def render(self) -> np.ndarray:
         """The scene camera's image now, BGR (as OpenCV's)."""
+
+    def finish(self, reason: str | None) -> None:
+        """The run is over (``reason`` None: the path's end; else why it ended, an
+        exception's included): bring the plant to rest within its limits and end its
+        devices' motion."""
+
+    def feedback_tcp_base(self) -> np.ndarray | None:
+        """The TCP as the real robot's own feedback puts it, in the base frame [m] (FK of
+        the joints it reported); None without a robot."""
 
     def log_columns(self) -> dict[str, float]:
         """This period's extra CSV columns by name (the devices' feedback in lockstep;

@@ -25,6 +25,7 @@ class KinematicPlant:
         self.scene = scene
         self.dynamic = False
         self.stop_reason: str | None = None
+        self.ends_on: frozenset[str] = frozenset()
         self._q: tuple[float, ...] = (0.0,) * 6
         self._q7 = scene.q7_start_m
         self._part: int | None = None
@@ -68,6 +69,12 @@ class KinematicPlant:
             cell.reset(self._q, self._q7)
             cell.show_part(self._part, self._part_q7)
             return cell.render()[:, :, ::-1].copy()
+
+    def finish(self, reason: str | None) -> None:
+        pass  # nothing outside the process moves
+
+    def feedback_tcp_base(self) -> None:
+        return None
 
     def log_columns(self) -> dict[str, float]:
         return {}

@@ -12,17 +12,29 @@ twin's q7. Either device may be absent: a robot alone, or a conveyor alone.
 
 The robot starts wherever it stands (:mod:`twin.plants.start`): the plant reads it, puts
 the twin there, and brings both to the path's start in joint space.
+
+What is sent is shaped once for both (:class:`control.shaping.JointShaper`): inside the
+joint limits, the joints' speeds and an acceleration limit; the robot and the twin get
+the same command, so their divergence measures the hardware, not the shaping. Every way a
+run ends (the path's end, the boundary, a joint limit, a divergence, a device's fault, an
+exception, Ctrl-C, SIGTERM) goes through :meth:`LockstepPlant.finish`: one decelerating
+stop within that acceleration, a few periods held at rest, then the end packet. A lost
+link ends without motion (there is nothing to send to).
 """
 
 from __future__ import annotations
 
 import gc
 import math
+import signal
 import sys
+import threading
 
 import numpy as np
 
 from control.errors import TwincellError
+from control.kinematics import fk
+from control.shaping import JointShaper
 from hardware.clock import PeriodClock
 from hardware.conveyor import ConveyorError, ConveyorLink
 from hardware.devices import Device
@@ -39,7 +51,17 @@ from twin.plants.monitor import DivergenceMonitor
 from twin.plants.start import SETTLE_S, StartError, check_stance, joint_move
 from twin.plants.twin import TwinPlant
 
-__all__ = ["DivergenceSettings", "LockstepPlant", "StartError"]
+__all__ = ["DivergenceSettings", "LockstepPlant", "StartError", "TerminatedError"]
+
+_HOLD_PERIODS = 3  # at rest after the stop, before the end packet
+_LIMIT_MARGIN_RAD = math.radians(0.5)  # commands stay this far inside the joint limits
+_REPLY_RESERVE_S = 0.0025  # kept of a period for the twin's step and the next computing
+_REPLY_MIN_WAIT_S = 0.001
+_STOP_MAX_S = 5.0  # a stop longer than this would be a bug: it ends anyway
+
+
+class TerminatedError(TwincellError):
+    """SIGTERM arrived during a lockstep run (it ends through the decelerating stop)."""
 
 
 class LockstepPlant:
@@ -86,10 +108,27 @@ class LockstepPlant:
         self.stop_reason: str | None = None
         self.realtime = RealtimeState(requested=realtime)
         self._want_realtime = (realtime, priority)
+        self.ends_on = frozenset({"joint_limit"})
         self._switch: float | None = None
+        self._sigterm = None
         self._robot_q: list[float] | None = None
         self._last_J: list[float] | None = None
-        self._step_max = [v * scene.control.dt_s for v in scene.robot.qd_max_rad_s]
+        self._q7_cmd: float | None = None
+        self._commanding = False  # the shaper holds the robot's pose: commands may go
+        self._misses_seen = 0
+        robot = scene.robot
+        dt = scene.control.dt_s
+        self._step_max = [v * dt for v in robot.qd_max_rad_s]
+        self.shaper = JointShaper(
+            robot.q_min_rad,
+            robot.q_max_rad,
+            robot.qd_max_rad_s,
+            self.settings.accel_time_s,
+            dt,
+            margin_rad=_LIMIT_MARGIN_RAD,
+        )
+        self.stop: dict[str, object] | None = None
+        self.stopped_at_packet: int | None = None  # requests sent when the stop was called
 
     @property
     def warnings(self) -> int:
@@ -108,6 +147,8 @@ class LockstepPlant:
                 raise StartError(f"the conveyor: {e}") from e
         if self.link is None:
             self.twin.start(q_start, q7_m)
+            self.shaper.reset(q_start)
+            self._commanding = True
             self._bring(q_start, q_start, q7_m)
             return
         J_now = self.link.start()
@@ -115,6 +156,8 @@ class LockstepPlant:
         robot = self.scene.robot
         check_stance(q_now, robot.q_min_rad, robot.q_max_rad)
         self.twin.start(tuple(q_now), q7_m)
+        self.shaper.reset(q_now)
+        self._commanding = True
         self._last_J = list(J_now)
         self._bring(tuple(q_now), q_start, q7_m)
 
@@ -125,6 +168,8 @@ class LockstepPlant:
         process gets the interpreter within 0.2 ms, not the default 5."""
         wanted, priority = self._want_realtime
         self.realtime = enter_realtime(priority, requested=wanted)
+        if threading.current_thread() is threading.main_thread():
+            self._sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
         gc.collect()
         gc.disable()
         if any(d is not None and d.emulated for d in (self.robot, self.conveyor_device)):
@@ -136,7 +181,9 @@ class LockstepPlant:
         settle = math.ceil(SETTLE_S / self.scene.control.dt_s)
         frac = self.settings.bring_speed_frac
         self.clock.start()
-        for q in joint_move(q_from, q_to, self._step_max, frac, settle):
+        for q_move in joint_move(q_from, q_to, self._step_max, frac, settle):
+            q = tuple(self.shaper.step(q_move))
+            self.clock.wait()  # the command goes out on the period's tick
             q_twin, q7_twin = self.twin.measure()  # now, when the replies are read too
             if self.link is not None:
                 self._send(q)
@@ -144,7 +191,6 @@ class LockstepPlant:
             self.twin.actuate(q, q7_m, 0.0)
             # The servo's lag shows while the joints move fast: only stop thresholds here.
             self._compare(q_twin, q7_twin, warn=False)
-            self.clock.wait()
             if self.stop_reason:
                 raise StartError(f"while bringing the cell to the start: {self.stop_reason}")
         self.monitor.reset_figures()  # the figures are the path's
@@ -162,13 +208,70 @@ class LockstepPlant:
         # period's command reports it: the same instant, give or take the link.
         q_twin = self.twin.last_q()
         q7_twin = self.twin.last_q7()
+        q = tuple(self.shaper.step(q_ref) if q_ref is not None else self.shaper.stop_step())
+        # The command goes out on the period's tick, whatever the period's computing took
+        # before it: the controller sees one command in each of its cycles.
+        self.clock.wait()
         if self.stop_reason is None:
             if self.link is not None:
-                self._send(q_ref if q_ref is not None else tuple(self.map.to_model(self._last_J)))
+                self._send(q)
             self._command_conveyor(q7_ref_m)
-        self.twin.actuate(q_ref, q7_ref_m, q7_vel_m_s)
+        self.twin.actuate(q, q7_ref_m, q7_vel_m_s)
         self._compare(q_twin, q7_twin)
+
+    def finish(self, reason: str | None) -> None:
+        """The decelerating stop (within the shaping's acceleration limit), held at rest
+        for a few periods, then the end packet and the belt's motor off. Without a link
+        (lost, or no robot) the robot gets nothing; before the first command (a start
+        that failed) nothing moves."""
+        if self.stop is not None:
+            return
+        why = self.stop_reason or reason or "the path's end"
+        self.stop_reason = self.stop_reason or reason
+        periods = 0
+        start_q = list(self._robot_q) if self._robot_q is not None else None
+        run_peaks = (self.shaper.peak_accel_ratio, self.shaper.peak_speed_ratio)
+        self.shaper.peak_accel_ratio = self.shaper.peak_speed_ratio = 0.0
+        if self._commanding:
+            q7 = self._q7_cmd
+            limit = math.ceil(_STOP_MAX_S / self.scene.control.dt_s)
+            while periods < limit and (not self.shaper.at_rest or periods == 0):
+                self._stop_period(self.shaper.stop_step(), q7)
+                periods += 1
+            for _ in range(_HOLD_PERIODS):
+                self._stop_period(list(self.shaper.q), q7)
+        travel = None
+        if start_q is not None and self._robot_q is not None:
+            travel = max(abs(a - b) for a, b in zip(self._robot_q, start_q, strict=True))
+        self.stop = {
+            "reason": why,
+            "periods": periods,
+            "peak_accel_ratio": round(self.shaper.peak_accel_ratio, 6),
+            "peak_speed_ratio": round(self.shaper.peak_speed_ratio, 6),
+            "robot_travel_rad": None if travel is None else round(travel, 6),
+        }
+        self.shaper.peak_accel_ratio = max(run_peaks[0], self.shaper.peak_accel_ratio)
+        self.shaper.peak_speed_ratio = max(run_peaks[1], self.shaper.peak_speed_ratio)
+        if self.link is not None and not self.link.ended:
+            self.link.end()
+        if self.conveyor is not None:
+            self.conveyor.stop()
+
+    def _stop_period(self, q: list[float], q7_m: float | None) -> None:
+        """One period of the stop: the command to the robot (while its link lasts), the
+        conveyor held where its reference was, the twin alike."""
         self.clock.wait()
+        if self.link is not None and not self.link.ended:
+            self._send(tuple(q), stopping=True)
+        if q7_m is not None and self.conveyor is not None:
+            self._command_conveyor(q7_m, stopping=True)
+        self.twin.actuate(tuple(q), q7_m if q7_m is not None else self.twin.last_q7(), 0.0)
+        self.twin.measure()
+
+    def feedback_tcp_base(self) -> np.ndarray | None:
+        if self._robot_q is None:
+            return None
+        return fk(self.scene.robot.geometry, self._robot_q).r
 
     def tcp_base(self) -> np.ndarray:
         return self.twin.tcp_base()
@@ -193,43 +296,50 @@ class LockstepPlant:
 
     # --- the devices -------------------------------------------------------------------
 
-    def _send(self, q: tuple[float, ...]) -> None:
+    def _send(self, q: tuple[float, ...], stopping: bool = False) -> None:
+        """The shaped command to the robot; its feedback and counters kept."""
         J = self.map.to_controller(q).tolist()
-        prev = self._last_J
-        # never ask a joint for more than its speed allows in one period
-        for j in range(6):
-            if abs(J[j] - prev[j]) > self._step_max[j]:
-                J[j] = prev[j] + math.copysign(self._step_max[j], J[j] - prev[j])
+        # the reply is awaited while the period's rest can still be done before the next
+        # tick (at most the link's two periods): a lost reply costs one period's
+        # feedback, not the controller a cycle without a command
+        wait = max(self.clock.until_next() - _REPLY_RESERVE_S, _REPLY_MIN_WAIT_S)
         try:
-            fb = self.link.move(J)
+            fb = self.link.move(J, timeout_s=wait)
         except LinkLostError as e:
             self._stop(str(e))
             return
         self._last_J = J
         if fb is not None:
             self._robot_q = self.map.to_model(fb).tolist()
+        counters = self.link.last_reply
+        if counters is not None:
+            self.monitor.columns["robot_ccount"] = counters.ccount
+            self.monitor.columns["robot_tcount"] = counters.tcount
+        misses = self.link.stats.controller_misses
+        if misses > self._misses_seen:
+            self._misses_seen = misses
+            self.monitor.warn("controller")
+            limit = self.settings.stop_controller_misses
+            if misses >= limit and not stopping:
+                self._stop(
+                    f"the controller missed {misses} communications (its TCount; stop at {limit})"
+                )
 
-    def _command_conveyor(self, q7_ref_m: float) -> None:
+    def _command_conveyor(self, q7_ref_m: float, stopping: bool = False) -> None:
         if self.conveyor is None:
             return
+        self._q7_cmd = q7_ref_m
         try:
             self.conveyor.command(q7_ref_m)
         except ConveyorError as e:
-            self._stop(f"the conveyor: {e}")
+            if not stopping:
+                self._stop(f"the conveyor: {e}")
 
     def _stop(self, reason: str) -> None:
-        if self.stop_reason is not None:
-            return
-        self.stop_reason = reason
-        if self.conveyor is not None:
-            self.conveyor.stop()
-        if self.link is not None and not self.link.ended:
-            for _ in range(3):  # hold where it is for a few periods, then end
-                try:
-                    self.link.move(self._last_J)
-                except LinkLostError:
-                    break
-            self.link.end()
+        """The motion must end (the case loop ends it, through :meth:`finish`)."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
+            self.stopped_at_packet = self.link.stats.sent if self.link is not None else None
 
     def _compare(self, q_twin: list[float], q7_twin: float, warn: bool = True) -> None:
         robot_q = self._robot_q if self.link is not None else None
@@ -244,9 +354,20 @@ class LockstepPlant:
         out: dict[str, object] = {
             "stop_reason": self.stop_reason,
             "warning_periods": m.warnings,
+            "warnings_by_kind": dict(m.warnings_by_kind),
             "late_cycles": len(self.clock.late),
+            "latest_cycle_ms": round(
+                max((late for _, late in self.clock.late), default=0.0) * 1e3, 3
+            ),
             "missed_periods": self.clock.missed,
             "realtime": self.realtime.summary(),
+            "shaping": {
+                "accel_time_s": self.settings.accel_time_s,
+                "peak_accel_ratio": round(self.shaper.peak_accel_ratio, 6),
+                "peak_speed_ratio": round(self.shaper.peak_speed_ratio, 6),
+                "limited_periods": self.shaper.limited,
+            },
+            "stop": self.stop,
         }
         if self.link is not None:
             st = self.link.stats
@@ -259,6 +380,9 @@ class LockstepPlant:
                 "late": st.late,
                 "foreign": st.foreign,
                 "garbage": st.garbage,
+                "controller_misses": st.controller_misses,
+                "last_ccount": self.link.last_reply.ccount if self.link.last_reply else None,
+                "last_tcount": self.link.last_reply.tcount if self.link.last_reply else None,
             }
         if self.conveyor is not None:
             cs = self.conveyor.stats
@@ -276,6 +400,9 @@ class LockstepPlant:
     def close(self) -> None:
         gc.enable()
         leave_realtime(self.realtime)
+        if self._sigterm is not None:
+            signal.signal(signal.SIGTERM, self._sigterm)
+            self._sigterm = None
         if self._switch is not None:
             sys.setswitchinterval(self._switch)
         try:
@@ -286,3 +413,7 @@ class LockstepPlant:
                 if device is not None:
                     device.close()
             self.twin.close()
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise TerminatedError("SIGTERM: the run ends through the decelerating stop")

@@ -33,8 +33,14 @@ class DivergenceMonitor:
         self.settings = settings
         self.geometry = geometry
         self.warnings = 0
+        self.warnings_by_kind: dict[str, int] = {}
         self.columns: dict[str, float] = {}
         self.reset_figures()
+
+    def warn(self, kind: str) -> None:
+        """Count a warning of ``kind`` (joints, tcp, q7, controller)."""
+        self.warnings += 1
+        self.warnings_by_kind[kind] = self.warnings_by_kind.get(kind, 0) + 1
 
     def reset_figures(self) -> None:
         """Forget the largest differences (the path's figures start after the move to
@@ -70,7 +76,7 @@ class DivergenceMonitor:
                     f"{s.stop_tcp_m * 1000:.0f} mm)"
                 )
             elif warn and (diff > s.warn_rad or tcp > s.warn_tcp_m):
-                self.warnings += 1
+                self.warn("joints" if diff > s.warn_rad else "tcp")
         if board_q7_m is not None:
             d7 = abs(board_q7_m - twin_q7_m)
             self.max_q7_diff_m = max(self.max_q7_diff_m, d7)
@@ -81,5 +87,5 @@ class DivergenceMonitor:
                     f"(stop at {s.stop_q7_m * 1000:.1f} mm)"
                 )
             elif warn and d7 > s.warn_q7_m:
-                self.warnings += 1
+                self.warn("q7")
         return reason

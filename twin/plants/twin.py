@@ -32,6 +32,7 @@ class TwinPlant:
         self.gui = gui
         self.dynamic = True
         self.stop_reason: str | None = None
+        self.ends_on: frozenset[str] = frozenset()
         self.dt_s = scene.control.dt_s
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
@@ -116,6 +117,12 @@ class TwinPlant:
 
     def currents(self) -> list[float]:
         return list(self.cell.drives.current_A)
+
+    def finish(self, reason: str | None) -> None:
+        pass  # nothing outside the process moves
+
+    def feedback_tcp_base(self) -> None:
+        return None
 
     def log_columns(self) -> dict[str, float]:
         return {}

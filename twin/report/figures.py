@@ -245,7 +245,11 @@ def _deviation_figure(folder: Path, data: dict, events: dict) -> Path | None:
     fig, axes = plt.subplots(len(cases), 1, figsize=(10, 3.2 * len(cases)), squeeze=False)
     for ax, case in zip(axes[:, 0], cases, strict=True):
         cols = data[case]
-        ax.plot(cols["s_m"] * 1000, cols["D_mm"], lw=1.0)
+        ax.plot(cols["s_m"] * 1000, cols["D_mm"], lw=1.0, label="the twin's tool")
+        D_robot = cols.get("D_robot_mm")
+        if D_robot is not None and np.isfinite(D_robot).any():
+            ax.plot(cols["s_m"] * 1000, D_robot, lw=0.8, label="the robot's (its own feedback)")
+            ax.legend(fontsize=8)
         ax.set_yscale("symlog", linthresh=0.1)
         ax.set_xlabel("arc length along the path [mm]")
         ax.set_ylabel("D [mm]")

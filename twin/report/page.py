@@ -28,6 +28,7 @@ _COLUMNS = (
     "D rms [mm]",
     "D on the contour, max [mm]",
     "D on the contour, rms [mm]",
+    "D from the robot's feedback, max / on the contour [mm]",
     "q7 range [m]",
     "events",
 )
@@ -56,7 +57,7 @@ def inspect_run(folder: Path) -> Path:
 def _case_row(case: str, c: dict | None) -> str:
     """The case's line of the table."""
     if c is None:
-        return f"<tr><td>{case}</td><td colspan=7>not run (interrupted before it)</td></tr>"
+        return f"<tr><td>{case}</td><td colspan=8>not run (interrupted before it)</td></tr>"
     kinds = ", ".join(f"{k} x{len(v)}" for k, v in c.get("events_by_kind", {}).items()) or "none"
     end = "completed" if c.get("completed") else f"stopped at {c.get('stopped_at_s')} s"
     values = (
@@ -66,6 +67,9 @@ def _case_row(case: str, c: dict | None) -> str:
         c.get("D_rms_mm", ""),
         c.get("D_contour_max_mm", ""),
         c.get("D_contour_rms_mm", ""),
+        "-"
+        if c.get("D_robot_max_mm") is None
+        else f"{c['D_robot_max_mm']} / {c.get('D_robot_contour_max_mm')}",
         c.get("q7_range_m", ""),
         kinds,
     )

@@ -155,7 +155,7 @@ class _CaseLoop:
             self.path.append(approach)
             s0 = self.path.length_m
             self.path.append(contour)
-            r.contours.append([shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0])
+            r.contours.append([shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0, 0.0, 0.0, 0])
             self.path.append(ret)
             if not self.pending and not self.parts.pending:
                 self.path.finish()
@@ -169,13 +169,18 @@ class _CaseLoop:
             self.ev_out.write(json.dumps({"case": self.case, **e.as_dict()}) + "\n")
             self.ev_out.flush()
 
-    def events(self, t_s: float, out, q7_m: float, s_m: float) -> None:
-        """The period's events, and the largest joint step against its speed."""
+    def events(self, t_s: float, out, q7_m: float, s_m: float) -> str | None:
+        """The period's events, and the largest joint step against its speed; returns
+        why the motion must end here (the boundary, or an event the plant ends on)."""
         if out.q is None:
-            self.emit(EventDetector.boundary(t_s, f"out of reach at s = {s_m:.4f} m; emergency stop"))
-            return
+            e = EventDetector.boundary(t_s, f"out of reach at s = {s_m:.4f} m; emergency stop")
+            self.emit(e)
+            return e.detail
+        ending = None
         for e in self.detector.update(t_s, out.q, q7_m, out.J):
             self.emit(e)
+            if ending is None and e.kind in self.plant.ends_on:
+                ending = f"{e.kind} of q{e.joint} at {t_s:.3f} s: this plant stops there"
         r, prev = self.result, self.prev_q
         if prev is not None:
             for j in range(6):
@@ -183,6 +188,7 @@ class _CaseLoop:
                 if ratio > r.max_step_ratio:
                     r.max_step_ratio = ratio
         self.prev_q = out.q
+        return ending
 
     def record(self, t_s: float, smp, out, pd_out, q_act: list[float], q7_m: float) -> None:
         """The deviation and the period's row."""
@@ -197,6 +203,12 @@ class _CaseLoop:
                       "U": plant.voltages(), "I": plant.currents()}
         else:  # the actual is the reference
             actual = {"r_act": smp.r, "D_mm": 0.0, "q_act": q}
+        devices = plant.log_columns()
+        fb = plant.feedback_tcp_base()
+        if fb is not None:  # the tool where the robot's own feedback puts it
+            D_robot = 1000.0 * math.dist(self.scene.axis.to_path(fb, q7_m).tolist(), smp.r)
+            self.result.add_robot_deviation(D_robot, on_contour)
+            devices = {**devices, "D_robot_mm": D_robot}
         if self.log is None:
             return
         self.log.row(
@@ -204,12 +216,31 @@ class _CaseLoop:
             q7_ref_m=out.q7_ref_m, q7_vel_m_s=out.q7_velocity_m_s, J=out.J,
             margin=_finite(out.margin), margin_plus=_finite(out.margin_plus),
             switch=int(out.switch_on), dry=int(pd_out.dry), **actual,
-            devices=plant.log_columns(),
+            devices=devices,
             contour_part=0 if on_contour is None else on_contour[0] + 1,
+            robot=devices,
         )
 
     def run(self, ev_out, progress: Callable[[float], None] | None) -> CaseResult:
+        """The case, period by period; however it ends (the path's end, a stop, an
+        exception, Ctrl-C), the plant is brought to rest through its ``finish``."""
         self.ev_out = ev_out
+        reason: str | None = None
+        try:
+            reason = self._loop(progress)
+        except BaseException as e:
+            reason = "interrupted (Ctrl-C)" if isinstance(e, KeyboardInterrupt) else (
+                f"{type(e).__name__}: {e}"
+            )
+            raise
+        finally:
+            self.plant.finish(reason)
+        if progress is not None:
+            progress(self.result.s_reached_m / self.result.path_length_m)
+        return self.result
+
+    def _loop(self, progress: Callable[[float], None] | None) -> str | None:
+        """The periods; returns why the motion ended (None: the path's end)."""
         r, plant, dt = self.result, self.plant, self.scene.control.dt_s
         q7_meas = q7_ref = self.scene.q7_start_m
         cycle = self.start(q7_meas)
@@ -224,28 +255,27 @@ class _CaseLoop:
             out = cycle.step(pd_out.sample, q7_meas, q7_ref)
             r.periods, r.duration_s, r.s_reached_m = k + 1, t, pd_out.sample.s_m
             r.q7_min_m, r.q7_max_m = min(r.q7_min_m, q7_meas), max(r.q7_max_m, q7_meas)
-            self.events(t, out, q7_meas, pd_out.sample.s_m)
+            ending = self.events(t, out, q7_meas, pd_out.sample.s_m)
             r.dry_periods += pd_out.dry
             r.switch_periods += out.switch_on
             self.record(t, pd_out.sample, out, pd_out, q_act, q7_meas)
-            if out.q is None or t > self.t_max:
+            if ending is not None and out.q is not None:  # an event this plant ends on
+                self.emit(Event("safe_stop", t, None, ending))
+            if ending is not None or t > self.t_max:
                 r.stopped_at_s = t
-                break
+                return ending or "the time limit"
             if pd_out.done:
                 r.completed = True
-                break
+                return None
             if progress is not None and k % 500 == 0:
                 progress(pd_out.sample.s_m / r.path_length_m)
             plant.actuate(out.q, q7_ref, out.q7_velocity_m_s)
             if plant.stop_reason is not None:
                 self.emit(Event("safe_stop", t, None, plant.stop_reason))
                 r.stopped_at_s = t
-                break
+                return plant.stop_reason
             q7_ref = out.q7_ref_m
             k += 1
-        if progress is not None:
-            progress(r.s_reached_m / r.path_length_m)
-        return r
 
 
 def _finite(v: float) -> float | str:

@@ -55,6 +55,7 @@ CSV_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
         ),
     ),
     ("contour_part", ("contour_part",)),
+    ("robot", ("D_robot_mm", "robot_ccount", "robot_tcount")),
 )
 """The per-case CSV's columns in named groups, in order: a row is written by group name
 (:meth:`CaseLog.row`), never by position."""
@@ -67,7 +68,10 @@ actual equals the reference); ``*_robot`` the real robot's feedback in lockstep,
 ``div_rad`` its largest joint difference from the twin and ``div_tcp_mm`` their TCP
 distance, ``q7_conveyor_m`` the conveyor board's measured q7 and ``div_q7_mm`` its
 distance from the twin's (empty where there is no such hardware); ``contour_part`` the
-number (from 1) of the part whose contour the reference is on, 0 elsewhere."""
+number (from 1) of the part whose contour the reference is on, 0 elsewhere;
+``D_robot_mm`` the distance from the reference of the tool where the real robot's own
+feedback puts it, ``robot_ccount`` and ``robot_tcount`` the counters of its controller's
+reply (empty without a robot)."""
 
 FLUSH_ROWS = 200
 

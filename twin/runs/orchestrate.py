@@ -115,14 +115,26 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
                 f" (on the contours: max {case_summary['D_contour_max_mm']:.3f} mm, "
                 f"rms {case_summary['D_contour_rms_mm']:.3f} mm)"
             )
+    if case_summary.get("D_robot_max_mm") is not None:
+        deviation += f"; from the robot's own feedback: D max {case_summary['D_robot_max_mm']:.3f} mm"
+        if case_summary["D_robot_contour_max_mm"] is not None:
+            deviation += f" (on the contours {case_summary['D_robot_contour_max_mm']:.3f} mm)"
     lo, hi = case_summary["q7_range_m"]
     print(
         f"  {case:<6}: {end}, events: {kinds or 'none'}, q7 in [{lo:+.3f}, {hi:+.3f}] m"
         f"{deviation}"
     )
     lockstep = case_summary.get("lockstep")
-    if lockstep is not None and not lockstep["realtime"]["sched_fifo"]:
-        print("          (the lockstep loop ran without real-time scheduling)")
+    if lockstep is not None:
+        if not lockstep["realtime"]["sched_fifo"]:
+            print("          (the lockstep loop ran without real-time scheduling)")
+        stop = lockstep.get("stop") or {}
+        print(
+            f"          lockstep: {lockstep['warning_periods']} warnings, "
+            f"{lockstep['missed_periods']} missed periods; ended by {stop.get('reason')} "
+            f"({stop.get('periods')} periods of decelerating stop, peak acceleration "
+            f"{stop.get('peak_accel_ratio')} of the limit)"
+        )
 
 
 def _run_side_by_side(

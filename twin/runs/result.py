@@ -30,8 +30,12 @@ class CaseResult:
     dynamic: bool = False
     D_max_mm: float = 0.0
     D_sum_sq_mm2: float = 0.0
+    D_robot_max_mm: float = 0.0  # from the real robot's own feedback (hardware runs)
+    D_robot_sum_sq_mm2: float = 0.0
+    robot_periods: int = 0
     captures: list = field(default_factory=list)  # twin.runs.camera.CaptureResult, in order
-    # per part's contour: [part index, s start, s end, D max, sum of D^2, samples]
+    # per part's contour: [part index, s start, s end, D max, sum of D^2, samples, and the
+    # same three from the robot's own feedback]
     contours: list[list] = field(default_factory=list)
 
     def contour_at(self, s_m: float) -> list | None:
@@ -56,12 +60,40 @@ class CaseResult:
         """The first capture (None without a camera)."""
         return self.captures[0] if self.captures else None
 
+    def add_robot_deviation(self, D_mm: float, contour: list | None) -> None:
+        """One period's D [mm] from the real robot's feedback (see :meth:`add_deviation`)."""
+        self.D_robot_max_mm = max(self.D_robot_max_mm, D_mm)
+        self.D_robot_sum_sq_mm2 += D_mm * D_mm
+        self.robot_periods += 1
+        if contour is not None:
+            contour[6] = max(contour[6], D_mm)
+            contour[7] += D_mm * D_mm
+            contour[8] += 1
+
+    def robot_figures(self) -> dict[str, object]:
+        """D from the real robot's own feedback [mm], over the path and on the contours
+        (None where there was no robot)."""
+        n = self.robot_periods
+        if n == 0:
+            return {k: None for k in ("D_robot_max_mm", "D_robot_rms_mm",
+                                      "D_robot_contour_max_mm", "D_robot_contour_rms_mm")}
+        nc = sum(c[8] for c in self.contours)
+        sq = sum(c[7] for c in self.contours)
+        return {
+            "D_robot_max_mm": round(self.D_robot_max_mm, 6),
+            "D_robot_rms_mm": round(math.sqrt(self.D_robot_sum_sq_mm2 / n), 6),
+            "D_robot_contour_max_mm": (
+                round(max(c[6] for c in self.contours), 6) if nc else None
+            ),
+            "D_robot_contour_rms_mm": round(math.sqrt(sq / nc), 6) if nc else None,
+        }
+
     def contour_figures(self) -> dict[str, object]:
         """D over the stretches where the tool is on a part's contour [mm]: all of them,
         and each part's (None without a contour, or where it was never reached)."""
         per_part = []
         n_all, sq_all, mx_all = 0, 0.0, 0.0
-        for index, s0, s1, mx, sq, n in self.contours:
+        for index, s0, s1, mx, sq, n, *_robot in self.contours:
             per_part.append(
                 {
                     "part": index + 1,
@@ -99,6 +131,7 @@ class CaseResult:
             "D_max_mm": round(self.D_max_mm, 6),
             "D_rms_mm": round(math.sqrt(self.D_sum_sq_mm2 / max(self.periods, 1)), 6),
             **self.contour_figures(),
+            **self.robot_figures(),
             "capture": self.capture.summary() if self.capture is not None else None,
             "captures": [c.summary() for c in self.captures],
         }
