@@ -149,10 +149,14 @@ def make_process_realtime(pid: int, priority: int = EMULATOR_PRIORITY) -> bool:
 
 
 @contextmanager
-def realtime_section(priority: int = DEFAULT_PRIORITY) -> Iterator[RealtimeState]:
+def realtime_section(
+    priority: int = DEFAULT_PRIORITY, lock_memory: bool = True
+) -> Iterator[RealtimeState]:
     """:func:`enter_realtime` for the calling thread for the ``with`` block, then
-    :func:`leave_realtime` (a host loop that talks to a device, a test's included)."""
-    state = enter_realtime(priority)
+    :func:`leave_realtime` (a host loop that talks to a device, a test's included).
+    Locking a large process's memory takes up to a second: enter before a device's
+    timers run, or pass ``lock_memory=False``."""
+    state = enter_realtime(priority, lock_memory=lock_memory)
     try:
         yield state
     finally:

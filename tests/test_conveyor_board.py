@@ -39,7 +39,7 @@ def drive(link, emu, ref_of_t, duration_s):
     the lockstep's; rows of (t, ref, measured q7 as the link has it, the model's belt
     position)."""
     rows = []
-    with realtime_section():
+    with realtime_section(lock_memory=False):
         clock = PeriodClock(DT)
         clock.start()
         for k in range(round(duration_s / DT)):
@@ -87,7 +87,7 @@ def _ramp(emu, link):
     v = 0.0125
     sent = {}
     states = []
-    with realtime_section():
+    with realtime_section(lock_memory=False):
         clock = PeriodClock(DT)
         clock.start()
         for k in range(round(2.2 / DT)):

@@ -166,18 +166,22 @@ def test_the_controllers_missed_communications_stop_the_motion(scene, tmp_path):
 
 
 class _FailingPlant(LockstepPlant):
-    """A lockstep plant whose 150th period of the path raises (a bug in the loop)."""
+    """A lockstep plant whose 40th period of the path raises (a bug in the loop)."""
 
     periods = 0
 
     def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
         self.periods += 1
-        if self.periods == 150:
+        if self.periods == 40:
             raise RuntimeError("a bug in the loop")
         super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
 
 
 def test_an_exception_in_the_loop_ends_through_the_decelerating_stop(scene, tmp_path):
+    real_time(lambda: _exception_run(scene))
+
+
+def _exception_run(scene):
     robot = open_scene_robot(scene, "emulator")
     plant = _FailingPlant(scene, robot)
     try:
