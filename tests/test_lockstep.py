@@ -195,22 +195,30 @@ def _exception_run(scene):
         plant.close()
 
 
-def test_sigterm_ends_through_the_decelerating_stop(scene, tmp_path):
+@pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
+def test_a_signal_ends_through_the_decelerating_stop(scene, tmp_path, signum):
+    """SIGTERM (a service manager stopping us) and SIGINT (Ctrl-C) mid-path: the run
+    ends through the decelerating stop and the end packet, then the signal's error
+    goes on up."""
     import os
     import signal
     import threading
 
     from twin.plants.lockstep import TerminatedError
 
+    sig = getattr(signal, signum)
     robot = open_scene_robot(scene, "emulator")
     plant = LockstepPlant(scene, robot)
-    timer = threading.Timer(4.0, os.kill, (os.getpid(), signal.SIGTERM))
+    timer = threading.Timer(4.0, os.kill, (os.getpid(), sig))
     timer.start()
     try:
-        with pytest.raises(TerminatedError):
+        expected = TerminatedError if signum == "SIGTERM" else KeyboardInterrupt
+        with pytest.raises(expected):
             run_case(scene, "system", initial_config(scene), plant=plant)
-        assert "SIGTERM" in plant.stop["reason"]
+        word = "SIGTERM" if signum == "SIGTERM" else "Ctrl-C"
+        assert word in plant.stop["reason"]
         assert plant.link.ended and not robot.emulator.active
+        assert plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9
     finally:
         timer.cancel()
         plant.close()
@@ -227,6 +235,9 @@ def test_a_start_outside_the_limits_is_refused(scene):
         try:
             with pytest.raises(StartError, match="q2 = -60.0 deg"):
                 run_case(scene, "system", initial_config(scene), plant=plant)
+            # nothing was sent to move it: no command, the end packet
+            assert plant.stop["periods"] == 0 and not emu.active and emu.alarm is None
+            assert link.ended
         finally:
             plant.close()
 
