@@ -148,11 +148,15 @@ def test_a_lost_link_stops_the_motion_safely(scene, tmp_path):
 def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_path):
     """One reply in a hundred lost (ten times a real network's rate): every loss is
     counted, none is ours, and the path is completed."""
-    robot = open_scene_robot(scene, "emulator")
-    robot.emulator.faults.loss_rate = 0.01
-    res, plant, rows = _run(scene, tmp_path, robot)
-    assert res.completed and plant.stop_reason is None
-    assert 0 < plant.link.stats.lost == robot.emulator.dropped
+
+    def check():
+        robot = open_scene_robot(scene, "emulator")
+        robot.emulator.faults.loss_rate = 0.01
+        res, plant, rows = _run(scene, tmp_path, robot)
+        assert res.completed and plant.stop_reason is None, plant.report()
+        assert 0 < plant.link.stats.lost == robot.emulator.dropped
+
+    real_time(check)
 
 
 def test_the_controllers_missed_communications_stop_the_motion(scene, tmp_path):

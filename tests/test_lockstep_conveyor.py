@@ -25,7 +25,7 @@ def _robot_and_conveyor_run(tmp_path):
     )
     res, rows = run_system(scene, tmp_path, plant)
     assert res.completed and res.events == []
-    assert plant.stop_reason is None and plant.warnings == 0
+    assert plant.stop_reason is None and plant.warnings == 0, plant.report()
     assert res.q7_min_m < -0.1  # the conveyor really moved
     board_q7 = [float(r["q7_conveyor_m"]) for r in rows]
     assert min(board_q7) < -0.1
