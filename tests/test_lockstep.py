@@ -211,6 +211,8 @@ def test_a_signal_ends_through_the_decelerating_stop(scene, tmp_path, signum):
     from twin.plants.lockstep import TerminatedError
 
     sig = getattr(signal, signum)
+    # Ctrl-C as a terminal gives it (a background job, as CI may run us, ignores SIGINT)
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     robot = open_scene_robot(scene, "emulator")
     plant = LockstepPlant(scene, robot)
     timer = threading.Timer(4.0, os.kill, (os.getpid(), sig))
@@ -226,6 +228,7 @@ def test_a_signal_ends_through_the_decelerating_stop(scene, tmp_path, signum):
     finally:
         timer.cancel()
         plant.close()
+        signal.signal(signal.SIGINT, old_int)
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # put back
 
 
