@@ -4,11 +4,20 @@ Each :meth:`PeriodClock.wait` sleeps to a little before the next deadline and sp
 rest (the OS's sleep overshoots by a fraction of a millisecond), so the periods stay
 within a few tens of microseconds of the target. Deadlines advance by whole periods
 from the start: a late cycle does not shift the ones after it; one later than a whole
-period is a missed period and is counted as such.
+period is a missed period and is counted as such, and the ticks it went past are
+skipped (the next cycle begins on the next tick of the same grid: a device that fitted
+its own cycle to the loop's phase keeps it).
+
+A late cycle has one of two causes, and the clock tells them apart: the loop's own
+computing (the previous cycle's work, in the thread's CPU time, filled the period:
+:attr:`PeriodClock.overruns`), or the machine (the work was done in time, and the thread
+was not running when it should have been: preempted, or its virtual CPU descheduled by a
+hypervisor, which no scheduling inside the machine prevents).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -25,22 +34,50 @@ class PeriodClock:
         period_s: The period [s].
         late: (cycle, how late [s]) of every cycle that began after its deadline.
         missed: Cycles that began a whole period or more late.
+        overruns: (cycle, the work's CPU time [s]) of the late cycles whose previous
+            cycle's work took more CPU time than the period leaves (the loop's own fault).
+        work_cpu_s: The CPU time each cycle's work took [s] (from a cycle's start to
+            the next wait), in order.
     """
 
     period_s: float
     late: list[tuple[int, float]] = field(default_factory=list)
     missed: int = 0
     cycle: int = 0
+    overruns: list[tuple[int, float]] = field(default_factory=list)
+    work_cpu_s: list[float] = field(default_factory=list)
     _deadline: float | None = None
+    _due: float | None = None
+    _cpu_mark: float = 0.0
     starts: list[float] = field(default_factory=list)
 
     def start(self) -> float:
         """Begin: the first cycle starts now."""
         now = time.monotonic()
-        self._deadline = now
+        self._deadline = self._due = now
         self.cycle = 0
         self.starts = [now]
+        self._cpu_mark = time.thread_time()
         return now
+
+    @property
+    def tick(self) -> float | None:
+        """When the current cycle should have begun [s, monotonic] (None before start;
+        after a missed period, the tick it began late for, not the one it skipped to)."""
+        return self._due
+
+    def overran(self, cycle: int) -> bool:
+        """Whether ``cycle`` began late through the loop's own work."""
+        return any(c == cycle for c, _ in self.overruns[-4:])
+
+    def work_figures_ms(self) -> dict[str, float]:
+        """The work's CPU time per cycle: median, 99th percentile and largest [ms]."""
+        w = sorted(self.work_cpu_s) or [0.0]
+
+        def ms(q: float) -> float:
+            return round(w[min(int(q * len(w)), len(w) - 1)] * 1e3, 3)
+
+        return {"median": ms(0.5), "p99": ms(0.99), "max": ms(1.0)}
 
     def until_next(self) -> float:
         """Seconds from now to the next cycle's start (a period from now before start)."""
@@ -52,7 +89,10 @@ class PeriodClock:
         """Wait for the next cycle's start; returns how late it began [s] (0 on time)."""
         if self._deadline is None:
             return self.start() * 0.0
+        work_cpu = time.thread_time() - self._cpu_mark
+        self.work_cpu_s.append(work_cpu)
         self._deadline += self.period_s
+        self._due = self._deadline
         self.cycle += 1
         while True:
             left = self._deadline - time.monotonic()
@@ -63,10 +103,14 @@ class PeriodClock:
         now = time.monotonic()
         self.starts.append(now)
         lateness = now - self._deadline
+        self._cpu_mark = time.thread_time()
         if lateness > 1e-4:
             self.late.append((self.cycle, lateness))
+            if work_cpu > self.period_s - _SPIN_S:
+                self.overruns.append((self.cycle, work_cpu))
             if lateness >= self.period_s:
                 self.missed += 1
-                # start again from now: the periods after a stall keep their length
-                self._deadline = now
+                # the ticks gone by are skipped; this cycle is the last one's
+                skipped = math.floor(lateness / self.period_s)
+                self._deadline += skipped * self.period_s
         return max(lateness, 0.0)

@@ -50,10 +50,14 @@ class LinkStats:
     """Counters of the link's health.
 
     Attributes:
-        sent, received: Requests sent, periods that got their reply.
-        lost: Periods without a reply; lost_in_row, the present run of them.
-        late: Replies that came after their period's wait (drained before a request),
-            and replies superseded by a newer one in the same wait.
+        sent, received: Requests sent, periods that got their reply (in their wait, or
+            late).
+        lost: Periods whose reply never came (none by the next request); lost_in_row,
+            the present run of them.
+        late: Replies that came after their period's wait (drained before the next
+            request: that period counts late, not lost), and replies superseded by a
+            newer one in the same wait.
+        replies: Well-formed replies read, in time or not.
         foreign: Datagrams from another address. garbage: malformed datagrams.
         controller_misses: Communications the controller reports it could not make (the
             rises of the replies' TCount).
@@ -64,6 +68,7 @@ class LinkStats:
     lost: int = 0
     lost_in_row: int = 0
     late: int = 0
+    replies: int = 0
     foreign: int = 0
     garbage: int = 0
     controller_misses: int = 0
@@ -106,7 +111,9 @@ class MelfaLink:
         self._sock.bind(("0.0.0.0" if self.peer[0] != "127.0.0.1" else "127.0.0.1", 0))
         self.local = self._sock.getsockname()
         self.last_feedback: tuple[float, ...] | None = None
+        self.last_sent_s: float | None = None  # when the last request went out [monotonic]
         self.ended = False
+        self._waiting_late = False  # the last period's wait ended without its reply
 
     def close(self) -> None:
         self._sock.close()
@@ -135,9 +142,12 @@ class MelfaLink:
                 self.stats.foreign += 1
                 continue
             try:
-                return MxtPacket.decode(data)
+                reply = MxtPacket.decode(data)
             except PacketError:
                 self.stats.garbage += 1
+                continue
+            self.stats.replies += 1
+            return reply
 
     def _drain(self) -> MxtPacket | None:
         """Every reply already queued; the newest (None if none)."""
@@ -149,7 +159,13 @@ class MelfaLink:
     def _exchange(self, packet: MxtPacket, timeout_s: float | None = None) -> MxtPacket | None:
         if self._drain() is not None:
             self.stats.late += 1  # (and any before it: one count per period)
+            if self._waiting_late:  # the last period's reply came after all
+                self.stats.lost -= 1
+                self.stats.received += 1
+                self.stats.lost_in_row = 0
+        self._waiting_late = False
         self._sock.sendto(packet.encode(), self.peer)
+        self.last_sent_s = time.monotonic()
         self.stats.sent += 1
         wait = self.timeout_s if timeout_s is None else min(timeout_s, self.timeout_s)
         reply = self._receive(wait)
@@ -164,6 +180,7 @@ class MelfaLink:
             return reply
         self.stats.lost += 1
         self.stats.lost_in_row += 1
+        self._waiting_late = True
         if self.stats.lost_in_row >= self.max_lost:
             self.end(wait=False)
             raise LinkLostError(

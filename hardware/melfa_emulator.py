@@ -10,7 +10,10 @@ count of communications, from a start value of its own (by default an arbitrary 
 a program that kept its Mxt running between PC sessions leaves it), wrapping at 2^32,
 never an echo of the PC's; TCount counts the communications that could not be made: each
 controller period that passed without a command once real-time control has begun (with
-MXTTOUT not -1), wrapping at 2^16.
+MXTTOUT not -1), wrapping at 2^16. A command's time is when it reached the controller: the
+kernel's receive timestamp (SO_TIMESTAMPNS), not when this emulator's thread got round to
+it: a real controller has its own processor, and this one's scheduling must not count as
+the PC's lateness.
 
 Faults: every n-th reply lost, replies late by a delay, a joint stuck where it is, an
 offset on a joint's feedback (a bad calibration).
@@ -21,6 +24,7 @@ from __future__ import annotations
 import math
 import random
 import socket
+import struct
 import threading
 import time
 from collections.abc import Sequence
@@ -40,6 +44,8 @@ from hardware.realtime import EMULATOR_PRIORITY, make_process_realtime
 __all__ = ["EmulatorFaults", "MelfaEmulator"]
 
 _GRID_FIT_COMMANDS = 20  # commands the controller's cycle grid is fitted to
+_SO_TIMESTAMPNS = 35  # Linux's (socket does not name it); its cmsg type is the same
+_TIMESPEC = struct.Struct("@qq")
 
 
 @dataclass
@@ -135,6 +141,11 @@ class MelfaEmulator:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(("127.0.0.1", port))
         self._sock.settimeout(0.05)
+        try:
+            self._sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+            self.kernel_timestamps = True
+        except OSError:  # not Linux: the time this thread reads the packet
+            self.kernel_timestamps = False
         self.address = self._sock.getsockname()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="melfa-emulator", daemon=True)
@@ -161,18 +172,19 @@ class MelfaEmulator:
             make_process_realtime(0, EMULATOR_PRIORITY + 5)  # the loop waits on its replies
         while not self._stop.is_set():
             try:
-                data, peer = self._sock.recvfrom(2048)
+                data, ancillary, _flags, peer = self._sock.recvmsg(2048, 64)
             except TimeoutError:
                 continue
             except OSError:
                 return
+            arrived = self._arrival(ancillary)
             self.received += 1
             try:
                 packet = MxtPacket.decode(data)
             except PacketError:
                 self.garbage += 1
                 continue
-            reply = self._handle(packet)
+            reply = self._handle(packet, arrived)
             if reply is None:
                 continue
             f = self.faults
@@ -193,10 +205,20 @@ class MelfaEmulator:
             except OSError:
                 return
 
-    def _handle(self, p: MxtPacket) -> MxtPacket | None:
+    def _arrival(self, ancillary: list[tuple[int, int, bytes]]) -> float:
+        """When the datagram reached this host, on the monotonic clock [s]."""
+        for level, kind, data in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
+                sec, nsec = _TIMESPEC.unpack_from(data)
+                # the stamp is on the realtime clock: moved onto the monotonic one
+                offset = time.clock_gettime(time.CLOCK_REALTIME) - time.monotonic()
+                return sec + nsec * 1e-9 - offset
+        return time.monotonic()
+
+    def _handle(self, p: MxtPacket, arrived: float) -> MxtPacket | None:
         if self.alarm is not None:
             return None  # an alarm ends real-time control: nothing answers any more
-        self._count_misses(p)
+        self._count_misses(p, arrived)
         if p.command == CMD_MOVE and p.send_type == TYPE_JOINT:
             target = list(p.joints()[:6])
             for j in range(6):
@@ -230,13 +252,13 @@ class MelfaEmulator:
         self.ccount = (self.ccount + 1) & 0xFFFFFFFF
         return reply
 
-    def _count_misses(self, p: MxtPacket) -> None:
+    def _count_misses(self, p: MxtPacket, now: float) -> None:
         """TCount: the controller's cycles that went by without a command. Its cycles run
         on a grid of its own, laid so that the PC's commands, as they come on time, arrive
         ``cycle_phase`` of a period into a cycle (the grid is fitted to the earliest of
         the first commands: a late one does not set it); a command later than the end
-        of the cycle after the last one's leaves that cycle without one."""
-        now = time.monotonic()
+        of the cycle after the last one's leaves that cycle without one (``now``: when
+        the command arrived)."""
         if p.command != CMD_MOVE:
             self._grid_s = None
             return

@@ -6,7 +6,8 @@ the loop goes on at normal priority.
 
 On Linux the policy belongs to a thread: :func:`enter_realtime` sets the calling
 thread's, :func:`leave_realtime` puts back what it found; :func:`make_process_realtime`
-sets another process's (an emulator's).
+sets another process's (an emulator's). :func:`stolen_s` reads how much time a hypervisor
+has taken from this machine's virtual CPUs (the stalls no scheduling inside prevents).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ __all__ = [
     "leave_realtime",
     "make_process_realtime",
     "realtime_section",
+    "stolen_s",
 ]
 
 DEFAULT_PRIORITY = 80
@@ -41,6 +43,18 @@ for milliseconds (a real board has a core of its own). The loop waits for their 
 with the CPU free, so they answer at once all the same."""
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
+_PROC_STAT = "/proc/stat"
+
+
+def stolen_s() -> float:
+    """CPU time stolen from this (virtual) machine since boot, all CPUs [s]: the steal
+    field of /proc/stat, in clock ticks (10 ms); 0.0 where the OS does not say."""
+    try:
+        with open(_PROC_STAT) as f:
+            fields = f.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 @dataclass

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import sys
 from pathlib import Path
 
 from twin.runs.case import initial_config, run_case
@@ -20,3 +21,34 @@ def run_system(scene, folder: Path, plant):
     with (folder / "system.csv").open() as f:
         rows = list(csv.DictReader(f))
     return res, rows
+
+
+def assert_nothing_of_ours(plant) -> None:
+    """What a fault-free lockstep run must show on a shared virtual machine.
+
+    Its hypervisor now and then takes a virtual CPU away for tens of milliseconds (a
+    SCHED_FIFO thread that only reads the clock sees gaps of 30 ms with both cores busy,
+    and /proc/stat counts them as stolen): a command then goes out late and the
+    controller counts a cycle without one, as a real controller would. What is ours
+    must not show: no divergence warning; every communication the controller missed
+    was one whose command went out late or after a cycle whose work overran (none on its
+    tick: the link and the emulator agree on time); the loop's work fits the period in
+    99 cycles of 100 (its CPU time, which stolen time does not count); every reply the
+    controller sent arrived; nothing foreign."""
+    rep = plant.report()
+    causes = plant.miss_periods
+    assert set(plant.monitor.warnings_by_kind) <= {"controller"}, rep
+    assert plant.warnings == sum(causes.values()), rep
+    assert "on_time" not in causes, rep
+    period_ms = plant.clock.period_s * 1e3
+    assert rep["work_cpu_ms"]["p99"] < 0.8 * period_ms, rep
+    if plant.link is not None:
+        st = plant.link.stats
+        assert st.replies == plant.robot.emulator.replied, rep
+        assert st.foreign == 0 and st.garbage == 0, rep
+    if causes or rep["missed_periods"]:
+        print(
+            f"fault-free lockstep run: the controller missed {causes} periods' commands; "
+            f"{rep['missed_periods']} missed periods; {rep['stolen_ms']} ms stolen",
+            file=sys.stderr,
+        )

@@ -9,34 +9,24 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
-from pathlib import Path
 from typing import TypeVar
 
+from hardware.realtime import stolen_s
+
 T = TypeVar("T")
-
-_STAT = Path("/proc/stat")
-
-
-def stolen_ticks() -> int:
-    """CPU time stolen from this machine so far [clock ticks] (0 where unknown)."""
-    try:
-        fields = _STAT.read_text().splitlines()[0].split()
-    except OSError:
-        return 0
-    return int(fields[8]) if len(fields) > 8 else 0
 
 
 def real_time(check: Callable[[], T]) -> T:
     """Run ``check`` (a run and its assertions); if it fails, once more (which must
     pass), saying on stderr whether the hypervisor stole time meanwhile."""
-    before = stolen_ticks()
+    before = stolen_s()
     try:
         return check()
     except AssertionError as e:
-        stolen = stolen_ticks() - before
+        stolen = stolen_s() - before
         print(
-            f"real-time check failed ({str(e).splitlines()[0][:200]}); {stolen} ticks "
-            "stolen by the hypervisor meanwhile; running it once more",
+            f"real-time check failed ({str(e).splitlines()[0][:200]}); {stolen * 1e3:.0f} "
+            "ms stolen by the hypervisor meanwhile; running it once more",
             file=sys.stderr,
         )
     return check()

@@ -19,7 +19,7 @@ from twin.plants.lockstep import LockstepPlant, StartError
 from twin.plants.start import SETTLE_S, joint_move
 from twin.runs.case import build_cycle, initial_config, run_case
 
-from .lockstepruns import run_system
+from .lockstepruns import assert_nothing_of_ours, run_system
 from .machine import real_time
 
 SHORT_PATH = """[path]
@@ -49,14 +49,14 @@ def _run(scene, tmp_path, robot):
 
 def _fault_free_run(scene, tmp_path):
     """Against a controller that counts as the manual says (its CCount from an arbitrary
-    start, never an echo): the run completes, nothing lost, nothing warned, no missed
-    period; the robot's own feedback puts the tool on the path as the twin does."""
+    start, never an echo): the run completes with nothing of ours to show (see
+    :func:`assert_nothing_of_ours`); the robot's own feedback puts the tool on the path as
+    the twin does."""
     robot = open_scene_robot(scene, "emulator")
     res, plant, rows = _run(scene, tmp_path, robot)
     assert res.completed and res.events == []
-    assert plant.stop_reason is None and plant.warnings == 0, plant.report()
-    assert plant.link.stats.lost == 0 and plant.clock.missed == 0
-    assert plant.link.stats.controller_misses == 0
+    assert plant.stop_reason is None, plant.report()
+    assert_nothing_of_ours(plant)
     # the controller's counter is its own: from its arbitrary start, one per reply
     emu = robot.emulator
     assert emu.ccount_start > 10**6  # far from anything the PC could have sent
@@ -103,6 +103,18 @@ def _faulted_run(scene, tmp_path, **faults):
     robot.emulator.faults.after_packets = fault_at
     res, plant, rows = _run(scene, tmp_path, robot)
     return res, plant, rows, [e for e in res.events if e.kind == "safe_stop"], fault_at
+
+
+def test_a_burst_of_lost_replies_while_moving_fast_is_not_a_divergence(scene, tmp_path):
+    """Five replies in a row lost while the move to the start runs at its fastest (2.35
+    mm of the tool's travel a period): those periods are not compared (the last feedback
+    is five periods old, 12 mm behind, past the 10 mm stop); the run goes on."""
+    robot = open_scene_robot(scene, "emulator")
+    robot.emulator.faults.after_packets = 148  # the fastest stretch of the move (measured)
+    robot.emulator.faults.drop_next = 5
+    res, plant, rows = _run(scene, tmp_path, robot)
+    assert res.completed and plant.stop_reason is None, plant.report()
+    assert robot.emulator.dropped == 5 and plant.link.stats.lost == 5
 
 
 def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
@@ -165,6 +177,8 @@ def test_the_controllers_missed_communications_stop_the_motion(scene, tmp_path):
     res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, miss_every=20)
     assert stops and "missed 10 communications" in stops[0].detail
     assert plant.link.stats.controller_misses >= 10 and plant.warnings >= 10
+    # the commands went out on their ticks: the plant tells these from its own lateness
+    assert plant.miss_periods.get("on_time", 0) >= 8, plant.miss_periods
     assert 0 < plant.stopped_at_packet - fault_at <= 10 * 20 + 1
     assert plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9 and not plant.robot.emulator.active
 

@@ -12,7 +12,7 @@ from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.lockstep import LockstepPlant
 
-from .lockstepruns import run_system
+from .lockstepruns import assert_nothing_of_ours, run_system
 from .machine import real_time
 
 
@@ -25,7 +25,8 @@ def _robot_and_conveyor_run(tmp_path):
     )
     res, rows = run_system(scene, tmp_path, plant)
     assert res.completed and res.events == []
-    assert plant.stop_reason is None and plant.warnings == 0, plant.report()
+    assert plant.stop_reason is None, plant.report()
+    assert_nothing_of_ours(plant)
     assert res.q7_min_m < -0.1  # the conveyor really moved
     board_q7 = [float(r["q7_conveyor_m"]) for r in rows]
     assert min(board_q7) < -0.1
@@ -34,7 +35,6 @@ def _robot_and_conveyor_run(tmp_path):
     assert max(float(r["div_q7_mm"]) for r in rows) < plant.settings.warn_q7_m * 1000
     report = plant.report()
     assert report["conveyor"]["garbage"] == 0 and report["conveyor"]["refused"] == 0
-    assert report["packets"]["lost"] == 0
 
 
 def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):

@@ -224,6 +224,32 @@ def test_the_emulator_counts_as_the_manual_says():
         assert link.last_reply.tcount == 3 and link.stats.controller_misses == 3
 
 
+def test_the_emulator_times_commands_by_their_arrival_not_by_its_own_thread():
+    """Commands sent on time, while the emulator's thread falls ever further behind (each
+    reply delayed by two periods): it counts no miss, because a command's time is when
+    it reached the host (the kernel's stamp), as a controller with its own processor
+    sees it; its own slowness shows only as replies that come late."""
+    from hardware.clock import PeriodClock
+
+    P = 0.0071
+    with _emulator() as emu, MelfaLink(*emu.address) as link:
+        link.start()
+        time.sleep(0.1)  # the kernel's timestamps switch on shortly after being asked for
+        emu.faults.late_s = 2 * P
+        clock = PeriodClock(P)
+        clock.start()
+        for _ in range(60):
+            clock.wait()
+            link.move(J0, timeout_s=0.0005)
+        assert not clock.overruns and clock.missed == 0
+        for _ in range(400):  # until it has answered all (about 0.4 s behind)
+            if emu.replied >= link.stats.sent:
+                break
+            time.sleep(0.005)
+        assert emu.kernel_timestamps and emu.replied == link.stats.sent
+        assert emu.tcount == 0
+
+
 def test_replies_lost_now_and_then_are_counted_and_the_link_goes_on():
     """One reply in a hundred lost at random: each is a lost period, none ends the link."""
     with _emulator() as emu, MelfaLink(*emu.address) as link:
@@ -274,18 +300,30 @@ def test_stuck_joint_and_offset_show_in_the_feedback():
 
 
 def test_period_clock_counts_a_stall_as_missed_and_recovers():
-    """A cycle that overruns by three periods is a missed period, and the next deadlines
-    are laid from where the loop picked up (it does not try to catch up)."""
+    """A cycle whose work stalls three periods (sleeping: no CPU time) is a missed
+    period, not an overrun of the loop's work; the next deadlines stay on the grid of
+    the first (the ticks gone by skipped, no catching up). A cycle whose work spins
+    past the period is an overrun."""
     import time
 
     from hardware.clock import PeriodClock
 
-    clock = PeriodClock(0.002)
-    clock.start()
+    P = 0.004
+    clock = PeriodClock(P)
+    t0 = clock.start()
     for k in range(6):
         if k == 2:
-            time.sleep(0.006)  # a stall of three periods
+            time.sleep(3.5 * P)  # a stall, off the CPU
+        if k == 4:
+            end = time.thread_time() + 1.2 * P
+            while time.thread_time() < end:  # work that fills more than the period
+                pass
         clock.wait()
     assert clock.missed >= 1 and clock.cycle == 6
     assert len(clock.starts) == 7
+    assert [c for c, _ in clock.overruns] == [5] and clock.overran(5) and not clock.overran(3)
+    # on the first grid: the last start a whole number of periods after the first
+    phase = ((clock.starts[-1] - t0) / P) % 1.0
+    assert min(phase, 1.0 - phase) < 0.25
+    assert clock.work_figures_ms()["max"] >= 1.2 * P * 1e3
     assert any(c == 3 for c, _ in clock.late)

@@ -303,6 +303,8 @@ def _cmd_faults(args: argparse.Namespace) -> int:
         mark = "caught" if r.caught else "NOT CAUGHT"
         stop = "" if r.periods_to_stop is None else f", stopped {r.periods_to_stop} periods after"
         print(f"  {r.fault:<18} {r.point:<9} {mark}{stop}: {r.detail or 'completed'}")
+        for e in r.pre_empted:
+            print(f"  {'':<28} (run again: an earlier attempt ended first: {e})")
     print(f"{caught} of {len(runs)} caught; {out / 'faults.json'}, {faults_page(out)}")
     return 0 if caught == len(runs) else 3
 

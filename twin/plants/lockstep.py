@@ -44,6 +44,7 @@ from hardware.realtime import (
     RealtimeState,
     enter_realtime,
     leave_realtime,
+    stolen_s,
 )
 from twin.files.scene import Scene
 from twin.files.tables import DivergenceSettings
@@ -112,10 +113,13 @@ class LockstepPlant:
         self._switch: float | None = None
         self._sigterm = None
         self._robot_q: list[float] | None = None
+        self._robot_fresh = False  # this period's reply came
         self._last_J: list[float] | None = None
         self._q7_cmd: float | None = None
         self._commanding = False  # the shaper holds the robot's pose: commands may go
         self._misses_seen = 0
+        # periods in which the controller reported a missed communication, by cause
+        self.miss_periods: dict[str, int] = {}
         robot = scene.robot
         dt = scene.control.dt_s
         self._step_max = [v * dt for v in robot.qd_max_rad_s]
@@ -127,6 +131,7 @@ class LockstepPlant:
             dt,
             margin_rad=_LIMIT_MARGIN_RAD,
         )
+        self._stolen_at_start: float | None = None
         self.stop: dict[str, object] | None = None
         self.stopped_at_packet: int | None = None  # requests sent when the stop was called
 
@@ -168,6 +173,7 @@ class LockstepPlant:
         process gets the interpreter within 0.2 ms, not the default 5."""
         wanted, priority = self._want_realtime
         self.realtime = enter_realtime(priority, requested=wanted)
+        self._stolen_at_start = stolen_s()
         if threading.current_thread() is threading.main_thread():
             self._sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
         gc.collect()
@@ -309,6 +315,9 @@ class LockstepPlant:
             self._stop(str(e))
             return
         self._last_J = J
+        # a period without its reply is not compared: the last feedback is a period or
+        # more old, and while the joints move fast that alone would look like divergence
+        self._robot_fresh = fb is not None
         if fb is not None:
             self._robot_q = self.map.to_model(fb).tolist()
         counters = self.link.last_reply
@@ -318,12 +327,27 @@ class LockstepPlant:
         misses = self.link.stats.controller_misses
         if misses > self._misses_seen:
             self._misses_seen = misses
+            cause = self._miss_cause()
+            self.miss_periods[cause] = self.miss_periods.get(cause, 0) + 1
             self.monitor.warn("controller")
             limit = self.settings.stop_controller_misses
             if misses >= limit and not stopping:
                 self._stop(
                     f"the controller missed {misses} communications (its TCount; stop at {limit})"
                 )
+
+    def _miss_cause(self) -> str:
+        """Why the controller went a cycle without this period's command: ``overrun``,
+        the loop's work took more CPU time than the period; ``late``, the work fit and
+        the command still went out more than half a period after its tick (the thread
+        was not running: its virtual CPU taken by the hypervisor, or it was preempted or
+        blocked); ``on_time``, it went out on its tick (the controller's clock drifting
+        against the PC's, or the network)."""
+        if self.clock.overran(self.clock.cycle):
+            return "overrun"
+        sent, tick = self.link.last_sent_s, self.clock.tick
+        late = sent - tick if sent is not None and tick is not None else 0.0
+        return "late" if late > 0.5 * self.clock.period_s else "on_time"
 
     def _command_conveyor(self, q7_ref_m: float, stopping: bool = False) -> None:
         if self.conveyor is None:
@@ -342,7 +366,7 @@ class LockstepPlant:
             self.stopped_at_packet = self.link.stats.sent if self.link is not None else None
 
     def _compare(self, q_twin: list[float], q7_twin: float, warn: bool = True) -> None:
-        robot_q = self._robot_q if self.link is not None else None
+        robot_q = self._robot_q if self.link is not None and self._robot_fresh else None
         board_q7 = self.conveyor.q7_m() if self.conveyor is not None else None
         reason = self.monitor.compare(robot_q, q_twin, board_q7, q7_twin, warn)
         if reason is not None:
@@ -360,6 +384,12 @@ class LockstepPlant:
                 max((late for _, late in self.clock.late), default=0.0) * 1e3, 3
             ),
             "missed_periods": self.clock.missed,
+            "overrun_cycles": len(self.clock.overruns),
+            "work_cpu_ms": self.clock.work_figures_ms(),
+            "controller_miss_periods": dict(self.miss_periods),
+            "stolen_ms": None
+            if self._stolen_at_start is None
+            else round((stolen_s() - self._stolen_at_start) * 1e3),
             "realtime": self.realtime.summary(),
             "shaping": {
                 "accel_time_s": self.settings.accel_time_s,

@@ -40,7 +40,10 @@ def _row(run: dict) -> str:
         "-" if run["robot_travel_mm"] is None else run["robot_travel_mm"],
         "-" if run["belt_travel_mm"] is None else run["belt_travel_mm"],
         "yes" if run["rows_on_disk"] else "NO",
-        run["detail"] or ("completed" if run["completed"] else ""),
+        (run["detail"] or ("completed" if run["completed"] else ""))
+        + "".join(
+            f" [run again: an earlier attempt ended first: {e}]" for e in run.get("pre_empted", [])
+        ),
     )
     colour = "" if run["caught"] else ' style="background:#fdd"'
     return f"<tr{colour}>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>"

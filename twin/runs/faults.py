@@ -33,7 +33,13 @@ from twin.plants.lockstep import LockstepPlant
 from twin.runs.case import initial_config, run_case
 from twin.runs.folder import CaseLog, write_json
 
-__all__ = ["FAULTS", "SHORT", "Fault", "FaultRun", "injection_points", "run_campaign"]
+__all__ = ["ATTEMPTS", "FAULTS", "SHORT", "Fault", "FaultRun", "injection_points", "run_campaign"]
+
+
+ATTEMPTS = 3
+"""Runs of one fault at one point at most, while something else ends them first (on a
+shared virtual machine, a stall of the hypervisor's can make the controller miss ten
+communications, which stops the run)."""
 
 
 @dataclass
@@ -184,6 +190,8 @@ class FaultRun:
     rows_on_disk: bool = False
     completed: bool = False
     link: dict = field(default_factory=dict)
+    injected: bool = False
+    pre_empted: list[str] = field(default_factory=list)  # earlier attempts' ends
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -244,6 +252,20 @@ def _one(scene: Scene, fault: Fault, point: str, period: int, folder: Path) -> F
     return out
 
 
+def _attempts(scene: Scene, fault: Fault, point: str, period: int, folder: Path) -> FaultRun:
+    """One fault at one point, run again (up to :data:`ATTEMPTS` times in all) when
+    something else ended the run before the fault went in: such a run says nothing of
+    the fault. Each such end is kept in the record (``pre_empted``), and a run that
+    never reached its injection point counts as not caught."""
+    earlier: list[str] = []
+    while True:
+        run = _one(scene, fault, point, period, folder)
+        run.pre_empted = earlier
+        if run.injected or len(earlier) + 1 >= ATTEMPTS:
+            return run
+        earlier = [*earlier, run.detail]
+
+
 def _measure(out: FaultRun, plant: LockstepPlant, inj: _Injector, res, truth, folder: Path):
     """The run's figures into ``out``."""
     dt = plant.scene.control.dt_s
@@ -251,8 +273,10 @@ def _measure(out: FaultRun, plant: LockstepPlant, inj: _Injector, res, truth, fo
     out.stop = stop or None
     out.completed = bool(res is not None and res.completed)
     stops = [e for e in (res.events if res is not None else []) if e.kind == "safe_stop"]
+    out.injected = inj.injected_at_s is not None
     if inj.injected_at_s is None:
-        out.detail = out.detail or "the run ended before the injection point"
+        why = stops[0].detail if stops else out.detail
+        out.detail = "the run ended before the injection point" + (f": {why}" if why else "")
     elif stops:
         out.detail = stops[0].detail
         out.periods_to_stop = round((stops[0].time_s - inj.injected_at_s) / dt)
@@ -313,7 +337,7 @@ def run_campaign(
             if progress is not None:
                 progress(f"{fault.name} at {point}")
             t0 = time.monotonic()
-            run = _one(scene, fault, point, where[point], folder / f"{fault.name}-{point}")
+            run = _attempts(scene, fault, point, where[point], folder / f"{fault.name}-{point}")
             runs.append(run)
             summary["runs"].append({**run.as_dict(), "wall_s": round(time.monotonic() - t0, 1)})
             write_json(folder / "faults.json", summary)
