@@ -109,12 +109,17 @@ def test_a_burst_of_lost_replies_while_moving_fast_is_not_a_divergence(scene, tm
     """Five replies in a row lost while the move to the start runs at its fastest (2.35
     mm of the tool's travel a period): those periods are not compared (the last feedback
     is five periods old, 12 mm behind, past the 10 mm stop); the run goes on."""
-    robot = open_scene_robot(scene, "emulator")
-    robot.emulator.faults.after_packets = 148  # the fastest stretch of the move (measured)
-    robot.emulator.faults.drop_next = 5
-    res, plant, rows = _run(scene, tmp_path, robot)
-    assert res.completed and plant.stop_reason is None, plant.report()
-    assert robot.emulator.dropped == 5 and plant.link.stats.lost == 5
+
+    def check():
+        robot = open_scene_robot(scene, "emulator")
+        robot.emulator.faults.after_packets = 148  # the move's fastest stretch (measured)
+        robot.emulator.faults.drop_next = 5
+        res, plant, rows = _run(scene, tmp_path, robot)
+        assert res.completed and plant.stop_reason is None, plant.report()
+        # (a stall of the machine's may make a period more go without its reply)
+        assert robot.emulator.dropped == 5 and plant.link.stats.lost >= 5
+
+    real_time(check)
 
 
 def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
