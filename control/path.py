@@ -20,7 +20,15 @@ from scipy.spatial.transform import Rotation, RotationSpline
 
 from control.errors import InputError
 
-__all__ = ["PathSample", "SplinePath", "Waypoints", "frame_from_ab"]
+__all__ = [
+    "PathEnd",
+    "PathSample",
+    "PreparedSegment",
+    "SplinePath",
+    "Waypoints",
+    "frame_from_ab",
+    "prepare_segment",
+]
 
 _TURN_BLEND_M = 0.05  # decay length of the turn-rate correction at joins [m]
 _SAMPLE_STEP_M = 2e-4  # arc-length spacing of the stored samples [m]
@@ -84,6 +92,7 @@ class SplinePath:
         self._end_r: np.ndarray | None = None
         self._end_ab: tuple[np.ndarray, np.ndarray] | None = None
         self._finished = False
+        self._segments = 0
         self.labels: list[tuple[str, float]] = []
         """(label, arc length [m]) of every labelled waypoint appended so far."""
         # Flattened samples for fast streaming (pure-Python lists).
@@ -106,87 +115,39 @@ class SplinePath:
         """Declare the path complete (its end is then the end of the motion)."""
         self._finished = True
 
+    def end(self) -> PathEnd:
+        """Where the path ends now: what a segment continuing it is prepared from."""
+        tail = None
+        if len(self.s_list) >= 2:
+            tail = tuple((self.s_list[i], self.a_list[i], self.b_list[i]) for i in (-2, -1))
+        return PathEnd(
+            self._segments, self._length, self._end_r, self._end_tangent, self._end_ab, tail
+        )
+
     def append(self, w: Waypoints) -> None:
         """Add one segment; the first segment needs two waypoints, later ones one or more
         (the previous end is the new segment's first point)."""
         if self._finished:
             raise InputError("path", "the path is finished; no segment can be appended")
-        r, a, b = _check_waypoints(w)
-        labels = list(w.label) + [""] * (len(r) - len(w.label))
-        if self._end_r is not None:
-            if np.linalg.norm(r[0] - self._end_r) < 1e-9:
-                r, a, b, labels = r[1:], a[1:], b[1:], labels[1:]
-            if len(r) == 0:
-                raise InputError("waypoints", "the segment adds no new point")
-            r = np.vstack([self._end_r, r])
-            a = np.vstack([self._end_ab[0], a])
-            b = np.vstack([self._end_ab[1], b])
-            labels = ["<continued>"] + labels
-        elif len(r) < 2:
-            raise InputError("waypoints", "the first segment needs at least two waypoints")
-        chord = np.linalg.norm(np.diff(r, axis=0), axis=1)
-        if np.any(chord < 1e-6):
-            raise InputError("waypoints.r", "two consecutive waypoints coincide")
-        u = np.concatenate([[0.0], np.cumsum(chord)])
-        if len(r) == 2 and self._end_tangent is None:
-            spline = CubicSpline(u, r, bc_type="natural")
-        else:
-            start = ((1, self._end_tangent), (2, np.zeros(3)))
-            bc = start if self._end_tangent is not None else ((2, np.zeros(3)), (2, np.zeros(3)))
-            spline = CubicSpline(u, r, bc_type=bc)
-        rot = Rotation.from_matrix(frame_from_ab(a, b))
-        rot_spline = RotationSpline(u, rot)
-        # Dense sampling in u, then resampled uniformly in arc length.
-        n_dense = max(50, int(u[-1] / (_SAMPLE_STEP_M / 4)))
-        ud = np.linspace(0.0, u[-1], n_dense)
-        rd = spline(ud)
-        sd = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rd, axis=0), axis=1))])
-        seg_len = float(sd[-1])
-        n = max(2, int(np.ceil(seg_len / _SAMPLE_STEP_M)) + 1)
-        s_uniform = np.linspace(0.0, seg_len, n)
-        u_at = np.interp(s_uniform, sd, ud)
-        r_s = spline(u_at)
-        rots = rot_spline(u_at)
-        if len(self.s_list) >= 2:
-            rots = self._match_turn_rate(rots, s_uniform)
-        m = rots.as_matrix()
-        a_s, b_s = m[:, :, 1], m[:, :, 2]
-        offset = self._length
-        start_index = 1 if self.s_list else 0
-        self.s_list.extend((offset + s_uniform[start_index:]).tolist())
-        self.r_list.extend(map(tuple, r_s[start_index:].tolist()))
-        self.a_list.extend(map(tuple, a_s[start_index:].tolist()))
-        self.b_list.extend(map(tuple, b_s[start_index:].tolist()))
-        for lab, uk in zip(labels, u, strict=True):
-            if lab and lab != "<continued>":
-                self.labels.append((lab, offset + float(np.interp(uk, ud, sd))))
-        self._length = offset + seg_len
-        tangent = spline(u[-1], 1)
-        self._end_tangent = tangent / np.linalg.norm(tangent)
-        self._end_r = r[-1]
-        self._end_ab = (a_s[-1], b_s[-1])
+        self.attach(prepare_segment(self.end(), w))
 
-    def _match_turn_rate(self, rots: Rotation, s: np.ndarray) -> Rotation:
-        """Make the tool's turn rate continuous where a segment joins the path.
-
-        Each segment's rotation spline has its own end conditions, so its turn rate per
-        metre at the join differs from the previous segment's end: a kink the drives
-        cannot follow. The new segment's orientations are corrected by a rotation
-        exp(d(s)), d(s) = dw s exp(-s / lam), with dw the rate mismatch: it leaves the
-        join itself unchanged, makes the rate there the previous one, and fades within a
-        few lam (the later waypoints keep their orientations to about 1e-3 rad or
-        better).
-        """
-        prev = [
-            frame_from_ab(np.asarray(self.a_list[i]), np.asarray(self.b_list[i])) for i in (-2, -1)
-        ]
-        r_prev = Rotation.from_matrix(np.asarray(prev))
-        ds_prev = self.s_list[-1] - self.s_list[-2]
-        w_prev = (r_prev[1] * r_prev[0].inv()).as_rotvec() / ds_prev
-        w_new = (rots[1] * rots[0].inv()).as_rotvec() / (s[1] - s[0])
-        lam = min(_TURN_BLEND_M, float(s[-1]) / 6.0)
-        delta = np.outer(s * np.exp(-s / lam), w_prev - w_new)
-        return Rotation.from_rotvec(delta) * rots
+    def attach(self, seg: PreparedSegment) -> None:
+        """Add a segment made by :func:`prepare_segment` (in any process) from this path's
+        present end: a few list extensions, cheap enough for a real-time period."""
+        if self._finished:
+            raise InputError("path", "the path is finished; no segment can be appended")
+        if seg.start.segments != self._segments or seg.start.length_m != self._length:
+            raise InputError(
+                "path", "the segment was prepared on another end of the path (prepare it again)"
+            )
+        self.s_list.extend(seg.s)
+        self.r_list.extend(seg.r)
+        self.a_list.extend(seg.a)
+        self.b_list.extend(seg.b)
+        self.labels.extend(seg.labels)
+        e = seg.end
+        self._segments, self._length = e.segments, e.length_m
+        self._end_r, self._end_tangent, self._end_ab = e.r, e.tangent, e.ab
 
     def sample(self, s_m: float, hint: int = 0) -> tuple[PathSample, int]:
         """The reference at arc length ``s_m`` (clamped to what is appended) and the index
@@ -224,3 +185,130 @@ class SplinePath:
         bx, by, bz = bx - d * ax, by - d * ay, bz - d * az
         nb = 1.0 / math.sqrt(bx * bx + by * by + bz * bz)
         return PathSample(r, (ax, ay, az), (bx * nb, by * nb, bz * nb), s_m), i
+
+
+@dataclass(frozen=True)
+class PathEnd:
+    """Where a path ends: all that a segment continuing it is made from (small and
+    picklable, so the segment can be prepared in another process).
+
+    Attributes:
+        segments: Segments appended so far (with ``length_m``, which end this is).
+        length_m: Arc length so far [m].
+        r, tangent: The last point [m] and the unit tangent there (None when empty).
+        ab: The tool's a and b there.
+        tail: (s, a, b) of the last two stored samples (None with fewer).
+    """
+
+    segments: int
+    length_m: float
+    r: np.ndarray | None
+    tangent: np.ndarray | None
+    ab: tuple[np.ndarray, np.ndarray] | None
+    tail: tuple | None
+
+
+@dataclass(frozen=True)
+class PreparedSegment:
+    """A segment sampled and ready for :meth:`SplinePath.attach` on the end it was made
+    from (``start``); ``end`` is the path's end after it."""
+
+    start: PathEnd
+    end: PathEnd
+    s: list[float]
+    r: list[tuple[float, float, float]]
+    a: list[tuple[float, float, float]]
+    b: list[tuple[float, float, float]]
+    labels: list[tuple[str, float]]
+
+
+def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
+    """Sample segment ``w`` as it continues a path that ends at ``end`` (the costly part
+    of appending: splines, dense sampling, the orientation's blend)."""
+    r, a, b = _check_waypoints(w)
+    labels = list(w.label) + [""] * (len(r) - len(w.label))
+    if end.r is not None:
+        if np.linalg.norm(r[0] - end.r) < 1e-9:
+            r, a, b, labels = r[1:], a[1:], b[1:], labels[1:]
+        if len(r) == 0:
+            raise InputError("waypoints", "the segment adds no new point")
+        r = np.vstack([end.r, r])
+        a = np.vstack([end.ab[0], a])
+        b = np.vstack([end.ab[1], b])
+        labels = ["<continued>"] + labels
+    elif len(r) < 2:
+        raise InputError("waypoints", "the first segment needs at least two waypoints")
+    chord = np.linalg.norm(np.diff(r, axis=0), axis=1)
+    if np.any(chord < 1e-6):
+        raise InputError("waypoints.r", "two consecutive waypoints coincide")
+    u = np.concatenate([[0.0], np.cumsum(chord)])
+    if len(r) == 2 and end.tangent is None:
+        spline = CubicSpline(u, r, bc_type="natural")
+    else:
+        start = ((1, end.tangent), (2, np.zeros(3)))
+        bc = start if end.tangent is not None else ((2, np.zeros(3)), (2, np.zeros(3)))
+        spline = CubicSpline(u, r, bc_type=bc)
+    rot = Rotation.from_matrix(frame_from_ab(a, b))
+    rot_spline = RotationSpline(u, rot)
+    # Dense sampling in u, then resampled uniformly in arc length.
+    n_dense = max(50, int(u[-1] / (_SAMPLE_STEP_M / 4)))
+    ud = np.linspace(0.0, u[-1], n_dense)
+    rd = spline(ud)
+    sd = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rd, axis=0), axis=1))])
+    seg_len = float(sd[-1])
+    n = max(2, int(np.ceil(seg_len / _SAMPLE_STEP_M)) + 1)
+    s_uniform = np.linspace(0.0, seg_len, n)
+    u_at = np.interp(s_uniform, sd, ud)
+    r_s = spline(u_at)
+    rots = rot_spline(u_at)
+    if end.tail is not None:
+        rots = _match_turn_rate(end.tail, rots, s_uniform)
+    m = rots.as_matrix()
+    a_s, b_s = m[:, :, 1], m[:, :, 2]
+    offset = end.length_m
+    first = 1 if end.r is not None else 0  # the join's sample is the path's last already
+    seg_labels = [
+        (lab, offset + float(np.interp(uk, ud, sd)))
+        for lab, uk in zip(labels, u, strict=True)
+        if lab and lab != "<continued>"
+    ]
+    s_out = (offset + s_uniform[first:]).tolist()
+    a_out = list(map(tuple, a_s[first:].tolist()))
+    b_out = list(map(tuple, b_s[first:].tolist()))
+    tangent = spline(u[-1], 1)
+    samples_s = ([end.tail[-1][0]] if end.tail else []) + s_out
+    samples_ab = ([end.tail[-1][1:]] if end.tail else []) + list(zip(a_out, b_out, strict=True))
+    tail = tuple((samples_s[i], *samples_ab[i]) for i in (-2, -1)) if len(samples_s) >= 2 else None
+    new_end = PathEnd(
+        end.segments + 1,
+        offset + seg_len,
+        r[-1],
+        tangent / np.linalg.norm(tangent),
+        (a_s[-1], b_s[-1]),
+        tail,
+    )
+    return PreparedSegment(
+        end, new_end, s_out, list(map(tuple, r_s[first:].tolist())), a_out, b_out, seg_labels
+    )
+
+
+def _match_turn_rate(tail: tuple, rots: Rotation, s: np.ndarray) -> Rotation:
+    """Make the tool's turn rate continuous where a segment joins the path (``tail``:
+    the path's last two samples, (s, a, b) each).
+
+    Each segment's rotation spline has its own end conditions, so its turn rate per
+    metre at the join differs from the previous segment's end: a kink the drives
+    cannot follow. The new segment's orientations are corrected by a rotation
+    exp(d(s)), d(s) = dw s exp(-s / lam), with dw the rate mismatch: it leaves the
+    join itself unchanged, makes the rate there the previous one, and fades within a
+    few lam (the later waypoints keep their orientations to about 1e-3 rad or
+    better).
+    """
+    prev = [frame_from_ab(np.asarray(a), np.asarray(b)) for _, a, b in tail]
+    r_prev = Rotation.from_matrix(np.asarray(prev))
+    ds_prev = tail[1][0] - tail[0][0]
+    w_prev = (r_prev[1] * r_prev[0].inv()).as_rotvec() / ds_prev
+    w_new = (rots[1] * rots[0].inv()).as_rotvec() / (s[1] - s[0])
+    lam = min(_TURN_BLEND_M, float(s[-1]) / 6.0)
+    delta = np.outer(s * np.exp(-s / lam), w_prev - w_new)
+    return Rotation.from_rotvec(delta) * rots

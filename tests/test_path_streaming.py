@@ -103,3 +103,25 @@ def test_bad_waypoints_are_named():
     path.finish()
     with pytest.raises(InputError, match="finished"):
         path.append(Waypoints(np.eye(3)[:2], np.array([a, a]), np.array([b, b])))
+
+
+def test_segments_prepared_elsewhere_attach_to_the_same_path():
+    """Segments prepared from the path's end (pickled there and back, as a worker process
+    sends them) and attached give exactly the path that appending makes; one prepared on
+    an end that has moved on is refused."""
+    import pickle
+
+    from control.path import prepare_segment
+
+    whole, parts = SplinePath(), SplinePath()
+    for w in _segments():
+        whole.append(w)
+        end = pickle.loads(pickle.dumps(parts.end()))
+        parts.attach(pickle.loads(pickle.dumps(prepare_segment(end, w))))
+    assert parts.s_list == whole.s_list and parts.r_list == whole.r_list
+    assert parts.a_list == whole.a_list and parts.b_list == whole.b_list
+    assert parts.labels == whole.labels and parts.length_m == whole.length_m
+    stale = prepare_segment(whole.end(), _segments()[1])
+    whole.append(_segments()[2])
+    with pytest.raises(InputError, match="another end"):
+        whole.attach(stale)
