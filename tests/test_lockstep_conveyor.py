@@ -10,7 +10,9 @@ import pytest
 from scenes import SCENES_DIR, movable_text
 from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
+from twin.plants.kinematic import KinematicPlant
 from twin.plants.lockstep import LockstepPlant
+from twin.runs.case import initial_config, run_case
 
 from .lockstepruns import assert_nothing_of_ours, run_system
 from .machine import real_time
@@ -85,3 +87,50 @@ def test_the_command_line_refuses_a_conveyor_on_a_rail_cell(tmp_path, capsys):
     )
     assert code == 1
     assert "expected serial://" in capsys.readouterr().err
+
+
+class _Until(LockstepPlant):
+    """A lockstep plant that ends the run itself ``until_s`` in (a test's end: through
+    the decelerating stop, as any end)."""
+
+    until_s = 6.0
+    periods = 0
+
+    def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
+        super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
+        self.periods += 1
+        if self.periods * self.scene.control.dt_s >= self.until_s:
+            self._stop("the test's end")
+
+
+def _default_job_run(tmp_path):
+    """The default job's first part (scenes/rv2fb_cell.toml, the cover) in lockstep with
+    the emulated robot and board, its first 6 s (at the scene's 25 mm/s the contour
+    starts a minute in): the picture due 0.3 s in is rendered, seen and its path sampled
+    in the camera worker while the loop holds its period; the path joins some periods
+    later, and ahead of the scene's segment of 0.5 s (the order things arrived in: the
+    contour where a run in simulated time, which waits for the worker, puts it)."""
+    text = movable_text("rv2fb_cell.toml")
+    text = text[: text.index("[[part]]\n# The production")] + text[text.index("[camera]") :]
+    text = text[: text.index("[[path.segment]]\narrive_s = 100.5")]
+    path = tmp_path / "cover.toml"
+    path.write_text(text)
+    scene = load_scene(path)
+    plant = _Until(
+        scene, open_scene_robot(scene, "emulator"), open_scene_conveyor(scene, "emulator")
+    )
+    (tmp_path / "lockstep").mkdir(exist_ok=True)
+    res, rows = run_system(scene, tmp_path / "lockstep", plant)
+    assert plant.stop_reason == "the test's end", plant.report()
+    assert_nothing_of_ours(plant)
+    (shot,) = res.captures
+    assert shot.path_at_s > shot.time_s + scene.control.dt_s  # not in the period it was taken
+    assert (tmp_path / "lockstep" / "system_camera.png").is_file()
+    waited = run_case(scene, "system", initial_config(scene), plant=KinematicPlant(scene))
+    (_, s0, s1, *_), ((_, s0_waited, s1_waited, *_),) = res.contours[0], waited.contours
+    # (the other order would put the contour 0.26 m further along: 3 -> 1 -> approach)
+    assert abs(s0 - s0_waited) < 0.005 and abs(s1 - s1_waited) < 0.005
+
+
+def test_the_default_job_in_lockstep_plans_its_picture_outside_the_loop(tmp_path):
+    real_time(lambda: _default_job_run(tmp_path))

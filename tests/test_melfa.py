@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hardware.clock import PeriodClock
 from hardware.melfa import LinkLostError, MelfaLink
 from hardware.melfa_emulator import MelfaEmulator
 from hardware.mxt import (
@@ -24,6 +25,9 @@ from hardware.mxt import (
     PacketError,
     joints_to_dat,
 )
+from hardware.realtime import realtime_section
+
+from .machine import real_time
 
 J0 = [0.1, 0.2, 1.0, 0.0, 0.5, 0.0]
 J_MIN = [math.radians(v) for v in (-240, -120, 0, -200, -120, -360)]
@@ -201,27 +205,31 @@ def test_a_silent_controller_is_a_lost_packet_and_the_run_goes_on():
 
 def test_the_emulator_counts_as_the_manual_says():
     """Its own CCount from a start value (here near the wrap), one per reply; TCount
-    rises by the controller periods that went by without a command."""
-    with _emulator(ccount_start=2**32 - 2) as emu, MelfaLink(*emu.address) as link:
-        link.start()
-        assert link.last_reply.ccount == 2**32 - 2
-        link.move(J0)
-        assert link.last_reply.ccount == 2**32 - 1
-        link.move(J0)
-        assert link.last_reply.ccount == 0  # wrapped
-        from hardware.clock import PeriodClock
+    rises by the controller periods that went by without a command (the test's loop
+    under SCHED_FIFO, as the lockstep's: see tests/machine.py)."""
 
-        clock = PeriodClock(0.0071)  # commands on time for a while (its grid fits them)
-        clock.start()
-        for _ in range(30):
+    def check():
+        with _emulator(ccount_start=2**32 - 2) as emu, MelfaLink(*emu.address) as link:
+            link.start()
+            assert link.last_reply.ccount == 2**32 - 2
+            link.move(J0)
+            assert link.last_reply.ccount == 2**32 - 1
+            link.move(J0)
+            assert link.last_reply.ccount == 0  # wrapped
+            clock = PeriodClock(0.0071)  # commands on time for a while (its grid fits them)
+            clock.start()
+            for _ in range(30):
+                clock.wait()
+                link.move(J0)
+            assert link.last_reply.tcount == 0
+            for _ in range(3):  # three periods without a command, then one
+                clock.wait()
             clock.wait()
             link.move(J0)
-        assert link.last_reply.tcount == 0
-        for _ in range(3):  # three periods without a command, then one
-            clock.wait()
-        clock.wait()
-        link.move(J0)
-        assert link.last_reply.tcount == 3 and link.stats.controller_misses == 3
+            assert link.last_reply.tcount == 3 and link.stats.controller_misses == 3
+
+    with realtime_section(lock_memory=False):
+        real_time(check)
 
 
 def test_the_emulator_times_commands_by_their_arrival_not_by_its_own_thread():
@@ -229,25 +237,28 @@ def test_the_emulator_times_commands_by_their_arrival_not_by_its_own_thread():
     reply delayed by two periods): it counts no miss, because a command's time is when
     it reached the host (the kernel's stamp), as a controller with its own processor
     sees it; its own slowness shows only as replies that come late."""
-    from hardware.clock import PeriodClock
-
     P = 0.0071
-    with _emulator() as emu, MelfaLink(*emu.address) as link:
-        link.start()
-        time.sleep(0.1)  # the kernel's timestamps switch on shortly after being asked for
-        emu.faults.late_s = 2 * P
-        clock = PeriodClock(P)
-        clock.start()
-        for _ in range(60):
-            clock.wait()
-            link.move(J0, timeout_s=0.0005)
-        assert not clock.overruns and clock.missed == 0
-        for _ in range(400):  # until it has answered all (about 0.4 s behind)
-            if emu.replied >= link.stats.sent:
-                break
-            time.sleep(0.005)
-        assert emu.kernel_timestamps and emu.replied == link.stats.sent
-        assert emu.tcount == 0
+
+    def check():
+        with _emulator() as emu, MelfaLink(*emu.address) as link:
+            link.start()
+            time.sleep(0.1)  # the kernel's timestamps switch on shortly after being asked
+            emu.faults.late_s = 2 * P
+            clock = PeriodClock(P)
+            clock.start()
+            for _ in range(60):
+                clock.wait()
+                link.move(J0, timeout_s=0.0005)
+            assert not clock.overruns and clock.missed == 0
+            for _ in range(400):  # until it has answered all (about 0.4 s behind)
+                if emu.replied >= link.stats.sent:
+                    break
+                time.sleep(0.005)
+            assert emu.kernel_timestamps and emu.replied == link.stats.sent
+            assert emu.tcount == 0
+
+    with realtime_section(lock_memory=False):
+        real_time(check)
 
 
 def test_replies_lost_now_and_then_are_counted_and_the_link_goes_on():
@@ -304,10 +315,6 @@ def test_period_clock_counts_a_stall_as_missed_and_recovers():
     period, not an overrun of the loop's work; the next deadlines stay on the grid of
     the first (the ticks gone by skipped, no catching up). A cycle whose work spins
     past the period is an overrun."""
-    import time
-
-    from hardware.clock import PeriodClock
-
     P = 0.004
     clock = PeriodClock(P)
     t0 = clock.start()
@@ -322,8 +329,8 @@ def test_period_clock_counts_a_stall_as_missed_and_recovers():
     assert clock.missed >= 1 and clock.cycle == 6
     assert len(clock.starts) == 7
     assert [c for c, _ in clock.overruns] == [5] and clock.overran(5) and not clock.overran(3)
-    # on the first grid: the last start a whole number of periods after the first
-    phase = ((clock.starts[-1] - t0) / P) % 1.0
-    assert min(phase, 1.0 - phase) < 0.25
+    # on the first grid: the last tick a whole number of periods after the first
+    phase = ((clock.tick - t0) / P) % 1.0
+    assert min(phase, 1.0 - phase) < 1e-6
     assert clock.work_figures_ms()["max"] >= 1.2 * P * 1e3
     assert any(c == 3 for c, _ in clock.late)

@@ -22,11 +22,16 @@ class Plant(Protocol):
             ended it safely (a divergence, a lost link, a device's fault).
         ends_on: Kinds of event that end the motion on this plant besides the boundary
             (real hardware: ``joint_limit``, the robot must never be sent to hit one).
+        wall_clock: The run keeps the wall clock's time (real devices): nothing may
+            wait inside a period, so the camera's paths come when they are ready; False
+            in simulated time (the loop waits for them: a run is the same on any
+            machine).
     """
 
     dynamic: bool
     stop_reason: str | None
     ends_on: frozenset[str]
+    wall_clock: bool
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         """Bring the arm to q1..q6 [rad] and the axis to q7 [m], at rest."""
@@ -49,9 +54,6 @@ class Plant(Protocol):
 
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         """Part ``index`` arrives in the cell, the axis at ``q7_m`` (None: no part)."""
-
-    def render(self) -> np.ndarray:
-        """The scene camera's image now, BGR (as OpenCV's)."""
 
     def finish(self, reason: str | None) -> None:
         """The run is over (``reason`` None: the path's end; else why it ended, an

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from control.errors import TwincellError
 from control.kinematics import fk
 from twin.files.scene import Scene
 
@@ -17,8 +16,7 @@ class KinematicPlant:
     """:class:`twin.plants.base.Plant` whose joints follow their references exactly.
 
     Args:
-        scene: The scene (its camera renders through a twin cell put at the references,
-            which needs the scene's ``[drives]``).
+        scene: The scene.
     """
 
     def __init__(self, scene: Scene) -> None:
@@ -26,6 +24,7 @@ class KinematicPlant:
         self.dynamic = False
         self.stop_reason: str | None = None
         self.ends_on: frozenset[str] = frozenset()
+        self.wall_clock = False
         self._q: tuple[float, ...] = (0.0,) * 6
         self._q7 = scene.q7_start_m
         self._part: int | None = None
@@ -56,19 +55,6 @@ class KinematicPlant:
 
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         self._part, self._part_q7 = index, q7_m
-
-    def render(self) -> np.ndarray:
-        """The camera's image of a twin cell put at the references, BGR."""
-        if self.scene.twin is None:
-            raise TwincellError(
-                f"{self.scene.path}: the camera needs the twin's [drives] to render"
-            )
-        from twin.sim.cell import Cell
-
-        with Cell(self.scene, self.scene.twin) as cell:
-            cell.reset(self._q, self._q7)
-            cell.show_part(self._part, self._part_q7)
-            return cell.render()[:, :, ::-1].copy()
 
     def finish(self, reason: str | None) -> None:
         pass  # nothing outside the process moves

@@ -110,6 +110,7 @@ class LockstepPlant:
         self.realtime = RealtimeState(requested=realtime)
         self._want_realtime = (realtime, priority)
         self.ends_on = frozenset({"joint_limit"})
+        self.wall_clock = True
         self._switch: float | None = None
         self._sigterm = None
         self._robot_q: list[float] | None = None
@@ -293,9 +294,6 @@ class LockstepPlant:
         and TCP distance [mm] to the twin, the board's q7 [m] and its distance from the
         twin's [mm] (absent for a device that is absent)."""
         return self.monitor.columns
-
-    def render(self) -> np.ndarray:
-        return self.twin.render()
 
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         self.twin.show_part(index, q7_m)

@@ -33,6 +33,7 @@ class TwinPlant:
         self.dynamic = True
         self.stop_reason: str | None = None
         self.ends_on: frozenset[str] = frozenset()
+        self.wall_clock = False
         self.dt_s = scene.control.dt_s
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
@@ -104,10 +105,6 @@ class TwinPlant:
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         """Part ``index`` arrives, the axis at ``q7_m`` (see :meth:`Cell.show_part`)."""
         self.cell.show_part(index, q7_m)
-
-    def render(self) -> np.ndarray:
-        """The scene camera's image now, BGR (as OpenCV's)."""
-        return self.cell.render()[:, :, ::-1].copy()
 
     def tcp_base(self) -> np.ndarray:
         return self.cell.tcp_base(self._q[6])

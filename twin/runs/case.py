@@ -9,6 +9,8 @@ plant's measurements every period, and logs every period and event as it goes.
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import math
 from collections.abc import Callable
@@ -118,18 +120,22 @@ class _CaseLoop:
         total = _total_length(scene)
         self.result = CaseResult(case, path_length_m=total, dynamic=plant.dynamic)
         self.t_max = self.pending[-1].arrive_s + 1.5 * total / c.tool_speed_m_s + 10.0
-        self.parts = PartsInTheLoop(scene, plant)
+        self.folder = log.path.parent if log is not None else None
+        self.parts = PartsInTheLoop(scene, plant, self.folder, case)
         if self.parts.pending:
             self.t_max = max(self.t_max, self.parts.last_capture_s + 10.0)
-        self.folder = log.path.parent if log is not None else None
         self.inv_step = [1.0 / (v * c.dt_s) for v in scene.robot.qd_max_rad_s]
         self.prev_q: tuple[float, ...] | None = None
         self.ev_out = None
 
     def admit(self, t_s: float) -> None:
-        """Append the segments that have arrived by ``t_s``; finish the path after the
-        last (unless a camera's path is still to come)."""
+        """Append the segments that have arrived by ``t_s`` (those later than a picture
+        whose path is still in the worker wait for it); finish the path after the last
+        (unless a camera's path is still to come)."""
+        waiting = self.parts.waiting_since_s  # a picture's path, due before what follows
         while self.pending and self.pending[0].arrive_s <= t_s + 1e-12:
+            if waiting is not None and self.pending[0].arrive_s >= waiting:
+                break
             self.path.append(self.pending.pop(0).waypoints)
             if not self.pending and not self.parts.pending:
                 self.path.finish()
@@ -146,17 +152,24 @@ class _CaseLoop:
         self.plant.start(first.q, q7_m)
         return build_cycle(self.scene, self.config, hold)
 
-    def take_pictures(self, t_s: float, q7_m: float) -> None:
-        """The parts that arrive by ``t_s``, and the pictures due: their paths appended."""
+    def take_pictures(self, t_s: float, q: list[float], q7_m: float) -> None:
+        """The parts that arrive by ``t_s``, the pictures due (of the cell as it is: the
+        joints at ``q``, the axis at ``q7_m``), and the paths that are ready, appended."""
         self.parts.arrive(t_s, q7_m)
         r, c = self.result, self.scene.control
-        for shot in self.parts.due(t_s, q7_m, self.folder, self.case):
-            approach, contour, ret = shot.segments
-            self.path.append(approach)
+        for done in self.parts.due(t_s, q, q7_m, self.path.end):
+            end = self.path.end()
+            start = done.prepared[0].start
+            if (start.segments, start.length_m) != (end.segments, end.length_m):
+                self.parts.again(done, end)  # the path grew meanwhile
+                continue
+            shot = dataclasses.replace(done.shot, path_at_s=t_s)
+            approach, contour, ret = done.prepared
+            self.path.attach(approach)
             s0 = self.path.length_m
-            self.path.append(contour)
+            self.path.attach(contour)
             r.contours.append([shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0, 0.0, 0.0, 0])
-            self.path.append(ret)
+            self.path.attach(ret)
             if not self.pending and not self.parts.pending:
                 self.path.finish()
             r.captures.append(shot)
@@ -234,7 +247,10 @@ class _CaseLoop:
             )
             raise
         finally:
-            self.plant.finish(reason)
+            try:
+                self.plant.finish(reason)
+            finally:
+                self.parts.close()
         if progress is not None:
             progress(self.result.s_reached_m / self.result.path_length_m)
         return self.result
@@ -250,7 +266,7 @@ class _CaseLoop:
             self.admit(t)
             # the sensors first: a picture taken now shows the belt where they read it
             q_act, q7_meas = plant.measure()
-            self.take_pictures(t, q7_meas)
+            self.take_pictures(t, q_act, q7_meas)
             pd_out = self.pd.step()
             out = cycle.step(pd_out.sample, q7_meas, q7_ref)
             r.periods, r.duration_s, r.s_reached_m = k + 1, t, pd_out.sample.s_m
