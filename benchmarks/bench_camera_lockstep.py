@@ -59,17 +59,29 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
+class _For(LockstepPlant):
+    """Ends the run (through the decelerating stop) after ``seconds``."""
+
+    seconds = 20.0
+    periods = 0
+
+    def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
+        super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
+        self.periods += 1
+        if self.periods * self.scene.control.dt_s >= self.seconds:
+            self._stop("the benchmark's end")
+
+
 def _run(scene, seconds: float) -> dict:
-    plant = LockstepPlant(
-        scene, open_scene_robot(scene, "emulator"), open_scene_conveyor(scene, "emulator")
-    )
+    plant = _For(scene, open_scene_robot(scene, "emulator"), open_scene_conveyor(scene, "emulator"))
+    plant.seconds = seconds
     try:
         res = run_case(scene, "system", initial_config(scene), plant=plant)
     finally:
         plant.close()
     starts = np.asarray(plant.clock.starts)
-    n = min(len(starts), int(seconds / scene.control.dt_s))
-    jitter = np.abs(np.diff(starts[:n]) * 1e3 - scene.control.dt_s * 1e3)
+    jitter = np.abs(np.diff(starts) * 1e3 - scene.control.dt_s * 1e3)
+    n = len(jitter)
     rep = plant.report()
     return {
         "periods": int(n),
@@ -89,7 +101,7 @@ def _run(scene, seconds: float) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--seconds", type=float, default=20.0, help="periods compared: the first N s (20)"
+        "--seconds", type=float, default=20.0, help="each run's length after the start (20 s)"
     )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
