@@ -47,6 +47,15 @@ def _run(scene, tmp_path, robot):
     return res, plant, rows
 
 
+def _assert_lost_are_dropped(plant) -> None:
+    """Every reply the emulator dropped is a lost period, and so is at most one period
+    for each reply that came late (a stall of the machine's: a reply taken in the next
+    period's wait leaves its own period without one); every reply sent arrived."""
+    st, emu = plant.link.stats, plant.robot.emulator
+    assert emu.dropped <= st.lost <= emu.dropped + st.late, st
+    assert st.replies == emu.replied, st
+
+
 def _fault_free_run(scene, tmp_path):
     """Against a controller that counts as the manual says (its CCount from an arbitrary
     start, never an echo): the run completes with nothing of ours to show (see
@@ -116,8 +125,8 @@ def test_a_burst_of_lost_replies_while_moving_fast_is_not_a_divergence(scene, tm
         robot.emulator.faults.drop_next = 5
         res, plant, rows = _run(scene, tmp_path, robot)
         assert res.completed and plant.stop_reason is None, plant.report()
-        # (a stall of the machine's may make a period more go without its reply)
-        assert robot.emulator.dropped == 5 and plant.link.stats.lost >= 5
+        assert robot.emulator.dropped == 5
+        _assert_lost_are_dropped(plant)
 
     real_time(check)
 
@@ -171,7 +180,8 @@ def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_pat
         robot.emulator.faults.loss_rate = 0.01
         res, plant, rows = _run(scene, tmp_path, robot)
         assert res.completed and plant.stop_reason is None, plant.report()
-        assert 0 < plant.link.stats.lost == robot.emulator.dropped
+        assert robot.emulator.dropped > 0
+        _assert_lost_are_dropped(plant)
 
     real_time(check)
 

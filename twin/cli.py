@@ -96,6 +96,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         height_m=args.height_mm / 1000.0,
         approach_m=args.approach_mm / 1000.0,
     )
+    if bool(args.images) == bool(args.camera):
+        raise TwincellError("plan: give camera images, or --camera SOURCE (one of the two)")
+    if args.camera:
+        return _plan_camera(args, scene, camera, z_top, settings)
     out = Path(args.output)
     single = len(args.images) == 1 and out.suffix == ".json"
     if not single:
@@ -116,6 +120,42 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print(
             f"{name}: contour of {len(contour_px)} points, {n} spline pieces -> {target}, {overlay}"
         )
+    return 0
+
+
+def _plan_camera(args, scene, camera, z_top: float, settings) -> int:
+    """``twincell plan --camera``: the parts that arrive in a camera's view, planned."""
+    from vision.arrival import ArrivalDetector, ArrivalSettings
+    from vision.plan import plan_arrivals
+    from vision.source import open_source
+
+    if args.parts is not None and args.parts < 1:
+        raise TwincellError(f"--parts: expected at least 1, got {args.parts}")
+    cam = scene.camera
+    arrival = scene.vision.arrival if scene.vision is not None else ArrivalSettings()
+    folder = Path(args.output)
+
+    def said(event) -> None:
+        f = event.frame
+        where = (
+            ""
+            if event.centroid_px is None
+            else (f" at ({event.centroid_px[0]:.1f}, {event.centroid_px[1]:.1f}) px")
+        )
+        print(f"  frame {f.index} ({f.time_s:.2f} s): {event.kind}{where}", flush=True)
+
+    with open_source(args.camera, (cam.width_px, cam.height_px), cam.fps, cam.exposure) as src:
+        try:
+            planned = plan_arrivals(
+                src, ArrivalDetector(arrival), camera, z_top, settings, folder, args.parts, said
+            )
+        except KeyboardInterrupt:
+            print("interrupted (Ctrl-C): the parts planned so far are written")
+            return 130
+    for p in planned:
+        x, y = p.centroid_m
+        print(f"part {p.number}: at ({x * 1000:.1f}, {y * 1000:.1f}) mm -> {p.path_file}")
+    print(f"{len(planned)} part(s) from {args.camera}, in {folder}")
     return 0
 
 
@@ -244,7 +284,19 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
             "return) and an overlay image with the contour and the path drawn on it."
         ),
     )
-    p.add_argument("images", nargs="+", metavar="IMAGE", help="camera images (PNG, JPEG, ...)")
+    p.add_argument("images", nargs="*", metavar="IMAGE", help="camera images (PNG, JPEG, ...)")
+    p.add_argument(
+        "--camera",
+        metavar="SOURCE",
+        help=(
+            "watch a camera instead of images: device:N, device:/dev/videoN, or "
+            "file:VIDEO_OR_PATTERN (a recording); each part that arrives in view (whole, "
+            "and still for [vision] arrive_frames frames) is planned from the frame it "
+            "arrived in: DIR/partN.path.json, .overlay.png, .frame.png. Ends at a "
+            "recording's end, after --parts parts, or at Ctrl-C"
+        ),
+    )
+    p.add_argument("--parts", type=int, metavar="N", help="with --camera: stop after N parts")
     p.add_argument("--scene", required=True, help="scene with the [camera] (and [part]) used")
     p.add_argument(
         "-o",

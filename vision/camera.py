@@ -64,9 +64,14 @@ class CameraModel:
         down = np.cross(forward, right)
         w, h = size_px
         f = (h / 2.0) / math.tan(math.radians(fov_deg) / 2.0)
-        # Pixel centres at integer coordinates (OpenCV): the optical axis meets the
-        # image between the two middle pixels.
-        K = np.array([[f, 0.0, w / 2.0 - 0.5], [0.0, f, h / 2.0 - 0.5], [0.0, 0.0, 1.0]])
+        # Where the twin's renderer (PyBullet's TinyRenderer) puts the optical axis, in
+        # OpenCV's pixel coordinates (pixel centres at integers): at column w/2 and row
+        # h/2 - 1, not between the middle pixels (as if it sampled at pixel corners, its
+        # rows counted from the bottom). Measured: an L plate's centroid seen 0.62 mm
+        # off with (w/2 - 0.5, h/2 - 0.5), 0.01 mm with these; its contour's mean error
+        # 0.46 -> 0.25 mm
+        # (tests/test_camera_sources.py).
+        K = np.array([[f, 0.0, w / 2.0], [0.0, f, h / 2.0 - 1.0], [0.0, 0.0, 1.0]])
         R = np.column_stack([right, down, forward])
         return cls(K, np.zeros(5), (int(w), int(h)), R, p)
 

@@ -8,18 +8,29 @@ b}``), ready to be appended to a program device's path.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from control.path import Waypoints
+from vision.arrival import ArrivalDetector, SceneEvent
 from vision.camera import CameraModel
 from vision.contours import VisionError, find_part_contours
+from vision.source import VideoSource
 from vision.toolpath import ToolPathSettings, tool_path
 
-__all__ = ["PATH_FORMAT", "load_path_file", "plan_image", "write_overlay", "write_path_file"]
+__all__ = [
+    "PATH_FORMAT",
+    "PlannedPart",
+    "load_path_file",
+    "plan_arrivals",
+    "plan_image",
+    "write_overlay",
+    "write_path_file",
+]
 
 PATH_FORMAT = "twincell-path/1"
 
@@ -111,3 +122,66 @@ def write_overlay(
     )
     if not cv2.imwrite(str(path), out):
         raise VisionError(f"cannot write the overlay image {path}")
+
+
+@dataclass(frozen=True)
+class PlannedPart:
+    """A part that arrived in a camera's view, and what was written for it."""
+
+    number: int
+    frame_index: int
+    time_s: float
+    centroid_m: tuple[float, float]
+    path_file: Path
+    overlay: Path
+    frame_file: Path
+
+
+def plan_arrivals(
+    source: VideoSource,
+    detector: ArrivalDetector,
+    camera: CameraModel,
+    z_top_m: float,
+    settings: ToolPathSettings,
+    folder: Path,
+    parts: int | None = None,
+    on_event: Callable[[SceneEvent], None] | None = None,
+) -> list[PlannedPart]:
+    """Watch ``source`` until it ends (or ``parts`` parts have arrived): each part that
+    arrives is planned from the frame it arrived in, and its path file (``partN.path.json``),
+    overlay and frame (``partN.frame.png``) written to ``folder``; every event goes to
+    ``on_event`` as it happens."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out: list[PlannedPart] = []
+    while parts is None or len(out) < parts:
+        frame = source.read()
+        if frame is None:
+            break
+        for event in detector.update(frame):
+            if on_event is not None:
+                on_event(event)
+            if event.kind != "arrived":
+                continue
+            n = len(out) + 1
+            contour_px, contour_m, segments = plan_image(frame.image, camera, z_top_m, settings)
+            stem = folder / f"part{n}"
+            path_file, overlay = stem.with_suffix(".path.json"), Path(f"{stem}.overlay.png")
+            frame_file = Path(f"{stem}.frame.png")
+            if not cv2.imwrite(str(frame_file), frame.image):
+                raise VisionError(f"cannot write the frame {frame_file}")
+            source_info = {"camera_frame": str(frame.index), "time_s": f"{frame.time_s:.4f}"}
+            write_path_file(path_file, segments, contour_m, settings, source_info)
+            write_overlay(overlay, frame.image, camera, contour_px, segments)
+            c = camera.pixels_to_plane(np.asarray([event.centroid_px]), z_top_m)[0]
+            out.append(
+                PlannedPart(
+                    n,
+                    frame.index,
+                    frame.time_s,
+                    (float(c[0]), float(c[1])),
+                    path_file,
+                    overlay,
+                    frame_file,
+                )
+            )
+    return out

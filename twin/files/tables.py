@@ -15,6 +15,7 @@ from hardware.conveyor_drive import ConveyorDrive, load_conveyor_drive
 from twin.files.drives import DriveSettings
 from twin.files.part import Part, load_part
 from twin.files.toml import Table, read_toml
+from vision.arrival import ArrivalSettings
 from vision.camera import CameraModel
 from vision.toolpath import B_MODES
 
@@ -67,6 +68,8 @@ class VisionSettings:
             gives arrives then.
         offset_m, pieces, tilt_deg, height_m, approach_m, b_mode, b_azimuth_deg,
             start_near_m: See :class:`vision.toolpath.ToolPathSettings`.
+        arrival: When a part a real camera sees counts as arrived (``arrive_frames``,
+            ``arrive_still_px``, ``arrive_area``): :class:`vision.arrival.ArrivalSettings`.
     """
 
     capture_s: float
@@ -78,6 +81,7 @@ class VisionSettings:
     b_mode: str = "tangent"
     b_azimuth_deg: float = 0.0
     start_near_m: tuple[float, float] | None = None
+    arrival: ArrivalSettings = ArrivalSettings()
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,8 @@ class CameraSettings:
     height_px: int
     K: tuple[tuple[float, ...], ...] | None = None
     dist: tuple[float, ...] | None = None
+    fps: float | None = None  # asked of a real camera (and a recording's clock)
+    exposure: float | None = None  # asked of a real camera, in its driver's units
 
     def model(self) -> CameraModel:
         """The camera model: calibrated intrinsics when the scene names a calibration
@@ -249,6 +255,8 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         int(size[1]),
         K,
         dist,
+        fps=cam.number("fps", positive=True) if cam.has("fps") else None,
+        exposure=cam.number("exposure") if cam.has("exposure") else None,
     )
     cam.done()
     return camera
@@ -279,11 +287,23 @@ def load_vision(
             if vt.has("start_near_mm")
             else None
         ),
+        arrival=_arrival(vt),
     )
     if vision.b_mode not in B_MODES:
         raise vt.error("b_mode", f"expected one of {', '.join(B_MODES)}, got {vision.b_mode!r}")
     vt.done()
     return vision
+
+
+def _arrival(vt: Table) -> ArrivalSettings:
+    frames = vt.number("arrive_frames", ArrivalSettings.still_frames)
+    if frames < 2 or frames != int(frames):
+        raise vt.error("arrive_frames", f"expected a whole number of at least 2, got {frames}")
+    return ArrivalSettings(
+        still_frames=int(frames),
+        still_px=vt.number("arrive_still_px", ArrivalSettings.still_px, positive=True),
+        still_area=vt.number("arrive_area", ArrivalSettings.still_area, positive=True),
+    )
 
 
 def _load_calibration(
