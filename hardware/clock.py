@@ -21,9 +21,12 @@ import math
 import time
 from dataclasses import dataclass, field
 
-__all__ = ["PeriodClock"]
+__all__ = ["WORK_BIN_S", "PeriodClock"]
 
 _SPIN_S = 0.0008  # the last stretch before a deadline is spun, not slept
+WORK_BIN_S = 1e-5
+"""Width of the bins of the work's CPU time [s]."""
+_WORK_BINS = 5000  # to 50 ms
 
 
 @dataclass
@@ -36,8 +39,10 @@ class PeriodClock:
         missed: Cycles that began a whole period or more late.
         overruns: (cycle, the work's CPU time [s]) of the late cycles whose previous
             cycle's work took more CPU time than the period leaves (the loop's own fault).
-        work_cpu_s: The CPU time each cycle's work took [s] (from a cycle's start to
-            the next wait), in order.
+        work_cpu_hist: How many cycles' work took each CPU time (from a cycle's start
+            to the next wait), in bins of :data:`WORK_BIN_S` (the last: that or more): a
+            run of hours keeps a few kilobytes.
+        work_cpu_max_s: The most any cycle's work took [s].
     """
 
     period_s: float
@@ -45,7 +50,8 @@ class PeriodClock:
     missed: int = 0
     cycle: int = 0
     overruns: list[tuple[int, float]] = field(default_factory=list)
-    work_cpu_s: list[float] = field(default_factory=list)
+    work_cpu_hist: list[int] = field(default_factory=lambda: [0] * _WORK_BINS)
+    work_cpu_max_s: float = 0.0
     _deadline: float | None = None
     _due: float | None = None
     _cpu_mark: float = 0.0
@@ -72,12 +78,17 @@ class PeriodClock:
 
     def work_figures_ms(self) -> dict[str, float]:
         """The work's CPU time per cycle: median, 99th percentile and largest [ms]."""
-        w = sorted(self.work_cpu_s) or [0.0]
+        n = sum(self.work_cpu_hist)
 
-        def ms(q: float) -> float:
-            return round(w[min(int(q * len(w)), len(w) - 1)] * 1e3, 3)
+        def ms(q: float) -> float:  # the upper edge of the bin the quantile falls in
+            seen = 0
+            for i, count in enumerate(self.work_cpu_hist):
+                seen += count
+                if n and seen >= q * n:
+                    return round(min((i + 1) * WORK_BIN_S, self.work_cpu_max_s) * 1e3, 3)
+            return 0.0
 
-        return {"median": ms(0.5), "p99": ms(0.99), "max": ms(1.0)}
+        return {"median": ms(0.5), "p99": ms(0.99), "max": round(self.work_cpu_max_s * 1e3, 3)}
 
     def until_next(self) -> float:
         """Seconds from now to the next cycle's start (a period from now before start)."""
@@ -90,7 +101,8 @@ class PeriodClock:
         if self._deadline is None:
             return self.start() * 0.0
         work_cpu = time.thread_time() - self._cpu_mark
-        self.work_cpu_s.append(work_cpu)
+        self.work_cpu_hist[min(int(work_cpu / WORK_BIN_S), _WORK_BINS - 1)] += 1
+        self.work_cpu_max_s = max(self.work_cpu_max_s, work_cpu)
         self._deadline += self.period_s
         self._due = self._deadline
         self.cycle += 1

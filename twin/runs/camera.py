@@ -40,6 +40,7 @@ __all__ = ["CameraWorker", "Capture", "CaptureResult", "PartsInTheLoop", "ShotDo
 
 _CHUNK_SAMPLES = 120  # path samples per message: under 16 KB, one write to the pipe
 _READY_TIMEOUT_S = 120.0
+_ANSWER_TIMEOUT_S = 300.0  # a picture planned in simulated time: seconds, not minutes
 
 
 @dataclass(frozen=True)
@@ -165,10 +166,9 @@ class _Shot:
 
 @dataclass(frozen=True)
 class _Prepare:
-    """Segments to sample again from a new end of the path."""
+    """A job's segments to sample again, from a new end of the path."""
 
     job: int
-    segments: list[Waypoints]
     end: PathEnd
 
 
@@ -285,7 +285,7 @@ class CameraWorker:
 
     def prepare_again(self, job: int, end: PathEnd) -> None:
         """Sample job ``job``'s segments again from the path's new ``end``."""
-        self._send(_Prepare(job, [], end))
+        self._send(_Prepare(job, end))
 
     def _send(self, req: object) -> None:
         try:
@@ -296,6 +296,7 @@ class CameraWorker:
     def read(self, wait: bool) -> ShotDone | None:
         """The next finished job: with ``wait``, read until one is complete; without, at
         most one message (None unless it completed a job)."""
+        deadline = time.monotonic() + _ANSWER_TIMEOUT_S
         while True:
             if not wait and not self._conn.poll(0):
                 return None
@@ -303,6 +304,10 @@ class CameraWorker:
                 if self._proc.poll() is not None:
                     raise TwincellError(
                         f"the camera worker died (exit code {self._proc.returncode})"
+                    )
+                if time.monotonic() > deadline:
+                    raise TwincellError(
+                        f"the camera worker has not answered in {_ANSWER_TIMEOUT_S:.0f} s"
                     )
                 continue
             try:
