@@ -191,6 +191,7 @@ class FaultRun:
     completed: bool = False
     link: dict = field(default_factory=dict)
     injected: bool = False
+    machine_stop: bool = False  # ended by missed communications the machine's stalls made
     pre_empted: list[str] = field(default_factory=list)  # earlier attempts' ends
 
     def as_dict(self) -> dict:
@@ -254,14 +255,16 @@ def _one(scene: Scene, fault: Fault, point: str, period: int, folder: Path) -> F
 
 def _attempts(scene: Scene, fault: Fault, point: str, period: int, folder: Path) -> FaultRun:
     """One fault at one point, run again (up to :data:`ATTEMPTS` times in all) when
-    something else ended the run before the fault went in: such a run says nothing of
-    the fault. Each such end is kept in the record (``pre_empted``), and a run that
-    never reached its injection point counts as not caught."""
+    something else ended the run: before the fault went in, or by missed communications
+    whose commands all went out late (the machine's stalls: the plant's ``late`` cause,
+    no campaign fault makes them). Such a run says nothing of the fault. Each such end is
+    kept in the record (``pre_empted``); a run that never reached its injection point
+    counts as not caught."""
     earlier: list[str] = []
     while True:
         run = _one(scene, fault, point, period, folder)
         run.pre_empted = earlier
-        if run.injected or len(earlier) + 1 >= ATTEMPTS:
+        if (run.injected and not run.machine_stop) or len(earlier) + 1 >= ATTEMPTS:
             return run
         earlier = [*earlier, run.detail]
 
@@ -302,7 +305,18 @@ def _measure(out: FaultRun, plant: LockstepPlant, inj: _Injector, res, truth, fo
     out.rows_on_disk = res is None and lines > 0 or res is not None and lines == res.periods
     if plant.link is not None:
         st = plant.link.stats
-        out.link = {"lost": st.lost, "late": st.late, "foreign": st.foreign, "garbage": st.garbage}
+        out.link = {
+            "lost": st.lost,
+            "late": st.late,
+            "foreign": st.foreign,
+            "garbage": st.garbage,
+            "controller_miss_periods": dict(plant.miss_periods),
+        }
+        out.machine_stop = bool(
+            plant.stop_reason
+            and plant.stop_reason.startswith("the controller missed")
+            and set(plant.miss_periods) <= {"late"}
+        )
 
 
 def run_campaign(
