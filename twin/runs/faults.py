@@ -191,7 +191,7 @@ class FaultRun:
     completed: bool = False
     link: dict = field(default_factory=dict)
     injected: bool = False
-    machine_stop: bool = False  # ended by missed communications the machine's stalls made
+    machine_stop: bool = False  # ended by the controller's missed communications
     pre_empted: list[str] = field(default_factory=list)  # earlier attempts' ends
 
     def as_dict(self) -> dict:
@@ -255,11 +255,11 @@ def _one(scene: Scene, fault: Fault, point: str, period: int, folder: Path) -> F
 
 def _attempts(scene: Scene, fault: Fault, point: str, period: int, folder: Path) -> FaultRun:
     """One fault at one point, run again (up to :data:`ATTEMPTS` times in all) when
-    something else ended the run: before the fault went in, or by missed communications
-    whose commands all went out late (the machine's stalls: the plant's ``late`` cause,
-    no campaign fault makes them). Such a run says nothing of the fault. Each such end is
-    kept in the record (``pre_empted``); a run that never reached its injection point
-    counts as not caught."""
+    something else ended the run: before the fault went in, or by the controller's missed
+    communications (no fault of the campaign makes them: on this kind of machine they
+    are its stalls, ``faults.json`` gives each run's by cause). Such a run says nothing
+    of the fault. Each such end is kept in the record (``pre_empted``); a run that never
+    reached its injection point counts as not caught."""
     earlier: list[str] = []
     while True:
         run = _one(scene, fault, point, period, folder)
@@ -312,10 +312,10 @@ def _measure(out: FaultRun, plant: LockstepPlant, inj: _Injector, res, truth, fo
             "garbage": st.garbage,
             "controller_miss_periods": dict(plant.miss_periods),
         }
+        # no fault of the campaign makes the controller miss a communication (they
+        # touch replies, feedback and the board, never when the PC sends)
         out.machine_stop = bool(
-            plant.stop_reason
-            and plant.stop_reason.startswith("the controller missed")
-            and set(plant.miss_periods) <= {"late"}
+            plant.stop_reason and plant.stop_reason.startswith("the controller missed")
         )
 
 
