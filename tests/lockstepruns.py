@@ -33,7 +33,7 @@ def assert_nothing_of_ours(plant) -> None:
     must not show: no divergence warning; every communication the controller missed
     was one whose command went out late or after a cycle whose work overran (none on its
     tick: the link and the emulator agree on time); the loop's work fits the period in
-    99 cycles of 100 (its CPU time, which stolen time does not count); every reply the
+    99 cycles of 100 (its CPU time, which leaves out most stolen time); every reply the
     controller sent arrived; nothing foreign."""
     rep = plant.report()
     causes = plant.miss_periods
