@@ -36,11 +36,17 @@ PATH_FORMAT = "twincell-path/1"
 
 
 def plan_image(
-    image: np.ndarray, camera: CameraModel, z_top_m: float, settings: ToolPathSettings
+    image: np.ndarray,
+    camera: CameraModel,
+    z_top_m: float,
+    settings: ToolPathSettings,
+    contour_px: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, list[Waypoints]]:
-    """The largest part's contour in pixels and in metres, and its tool path."""
+    """The largest part's contour in pixels and in metres, and its tool path
+    (``contour_px``: the part's contour in ``image`` when already found)."""
     camera.check_image(image)
-    contour_px = find_part_contours(image)[0]
+    if contour_px is None:
+        contour_px = find_part_contours(image)[0]
     contour_m = camera.pixels_to_plane(contour_px, z_top_m)
     return contour_px, contour_m, tool_path(contour_m, z_top_m, settings)
 
@@ -163,7 +169,9 @@ def plan_arrivals(
             if event.kind != "arrived":
                 continue
             n = len(out) + 1
-            contour_px, contour_m, segments = plan_image(frame.image, camera, z_top_m, settings)
+            contour_px, contour_m, segments = plan_image(
+                frame.image, camera, z_top_m, settings, event.contour_px
+            )
             stem = folder / f"part{n}"
             path_file, overlay = stem.with_suffix(".path.json"), Path(f"{stem}.overlay.png")
             frame_file = Path(f"{stem}.frame.png")

@@ -266,7 +266,6 @@ class CameraWorker:
         self._conn = Connection(from_worker_r, writable=False)
         self._jobs = 0
         self._partial: dict[int, tuple] = {}
-        self.messages = 0  # read so far (for the figures)
         self._send((scene, folder, case))
         deadline = time.monotonic() + _READY_TIMEOUT_S
         while not self._conn.poll(0.1):
@@ -314,7 +313,6 @@ class CameraWorker:
                 msg = self._conn.recv()
             except (EOFError, OSError, pickle.UnpicklingError) as e:
                 raise TwincellError(f"the camera worker is gone ({e})") from e
-            self.messages += 1
             done = self._take(msg)
             if done is not None or not wait:
                 return done
