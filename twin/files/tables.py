@@ -100,22 +100,38 @@ class CameraSettings:
     dist: tuple[float, ...] | None = None
     fps: float | None = None  # asked of a real camera (and a recording's clock)
     exposure: float | None = None  # asked of a real camera, in its driver's units
+    R_cell_cam: tuple[tuple[float, ...], ...] | None = None  # calibrated pose, if any
+    p_cell_cam_m: tuple[float, float, float] | None = None
+
+    def nominal(self) -> CameraModel:
+        """The scene's look-at: the ideal pinhole of the field of view (the twin's
+        camera as the scene places it)."""
+        return CameraModel.look_at(
+            self.position_m, self.target_m, self.up, self.fov_deg, (self.width_px, self.height_px)
+        )
 
     def model(self) -> CameraModel:
         """The camera model: calibrated intrinsics when the scene names a calibration
-        file (a real camera), else the ideal pinhole of the field of view (the twin's)."""
-        ideal = CameraModel.look_at(
-            self.position_m, self.target_m, self.up, self.fov_deg, (self.width_px, self.height_px)
-        )
-        if self.K is None:
-            return ideal
-        return CameraModel(
-            np.asarray(self.K, dtype=float),
-            np.asarray(self.dist, dtype=float),
-            ideal.size_px,
-            ideal.R_cell_cam,
-            ideal.p_cell_cam_m,
-        )
+        file (a real camera), else the ideal pinhole of the field of view (the twin's);
+        the calibrated pose when the file has one (``calibrate --extrinsic``), else the
+        look-at."""
+        ideal = self.nominal()
+        K = ideal.K if self.K is None else np.asarray(self.K, dtype=float)
+        dist = ideal.dist if self.dist is None else np.asarray(self.dist, dtype=float)
+        R, p = ideal.R_cell_cam, ideal.p_cell_cam_m
+        if self.R_cell_cam is not None:
+            R = np.asarray(self.R_cell_cam, dtype=float)
+            p = np.asarray(self.p_cell_cam_m, dtype=float)
+        return CameraModel(K, dist, ideal.size_px, R, p)
+
+    def view_m(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """Eye, target and up for the twin's renderer: the calibrated pose where there is
+        one (so the twin sees what the real camera sees), else the scene's look-at."""
+        if self.R_cell_cam is None:
+            return self.position_m, self.target_m, self.up
+        R = np.asarray(self.R_cell_cam, dtype=float)
+        p = np.asarray(self.p_cell_cam_m, dtype=float)
+        return tuple(p), tuple(p + R[:, 2]), tuple(-R[:, 1])
 
 
 @dataclass(frozen=True)
@@ -243,9 +259,9 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
     fov = cam.number("fov_deg", positive=True)
     if fov >= 170:
         raise cam.error("fov_deg", "expected a field of view below 170 deg")
-    K = dist = None
+    K = dist = pose = None
     if cam.raw("calibration", None) is not None:
-        K, dist = _load_calibration(cam, folder, (int(size[0]), int(size[1])))
+        K, dist, pose = _load_calibration(cam, folder, (int(size[0]), int(size[1])))
     camera = CameraSettings(
         tuple(cam.numbers("position_m", 3)),
         tuple(cam.numbers("target_m", 3)),
@@ -257,6 +273,8 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         dist,
         fps=cam.number("fps", positive=True) if cam.has("fps") else None,
         exposure=cam.number("exposure") if cam.has("exposure") else None,
+        R_cell_cam=None if pose is None else pose[0],
+        p_cell_cam_m=None if pose is None else pose[1],
     )
     cam.done()
     return camera
@@ -306,23 +324,53 @@ def _arrival(vt: Table) -> ArrivalSettings:
     )
 
 
+def _matrix3(t: Table, key: str, what: str) -> tuple[tuple[float, ...], ...]:
+    m = t.raw(key, None)
+    if not (
+        isinstance(m, list)
+        and len(m) == 3
+        and all(
+            isinstance(r, list)
+            and len(r) == 3
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in r)
+            for r in m
+        )
+    ):
+        raise t.error(key, f"expected a 3 x 3 matrix {what}")
+    return tuple(tuple(float(v) for v in row) for row in m)
+
+
+def _load_extrinsic(t: Table) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]] | None:
+    """The camera's pose from a calibration file's ``[extrinsic]`` (None: it has none)."""
+    e = t.table("extrinsic", required=False)
+    if e is None:
+        return None
+    R = _matrix3(e, "R_cell_cam", "(the camera's axes as columns)")
+    if not np.allclose(np.asarray(R) @ np.asarray(R).T, np.eye(3), atol=1e-6):
+        raise e.error("R_cell_cam", "expected a rotation matrix (orthonormal)")
+    p = tuple(e.numbers("p_cell_cam_m", 3))
+    _matrix3(e, "board_R_cell", "(the board's axes as columns)")
+    e.numbers("board_origin_m", 3)
+    e.number("reprojection_px", 0.0)
+    e.done()
+    return R, p
+
+
 def _load_calibration(
     cam: Table, folder: Path, size: tuple[int, int]
-) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]]:
-    """K and distortion from the calibration file the scene's camera names."""
+) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...], tuple | None]:
+    """K, distortion and the pose (None: the look-at) from the calibration file the
+    scene's camera names."""
     file = (folder / cam.string("calibration")).resolve()
     if not file.is_file():
         raise cam.error("calibration", f"no calibration file at {file}")
     t = Table(file, read_toml(file))
-    K = t.raw("K", None)
-    if not (
-        isinstance(K, list) and len(K) == 3 and all(isinstance(r, list) and len(r) == 3 for r in K)
-    ):
-        raise t.error("K", "expected a 3 x 3 matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
+    K = _matrix3(t, "K", "[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
     dist = t.numbers("dist", 5)
     calib_size = tuple(int(v) for v in t.numbers("size_px", 2))
     t.number("rms_px", 0.0)
     t.number("images", 0.0)
+    pose = _load_extrinsic(t)
     t.done()
     if calib_size != size:
         raise cam.error(
@@ -330,7 +378,7 @@ def _load_calibration(
             f"{file.name} is for {calib_size[0]} x {calib_size[1]} px images, the camera "
             f"gives {size[0]} x {size[1]} px; calibrate in this camera mode",
         )
-    return tuple(tuple(float(v) for v in row) for row in K), tuple(dist)
+    return K, tuple(dist), pose
 
 
 _Q7_FROM_DRIVE = {

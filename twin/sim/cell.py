@@ -161,7 +161,8 @@ class Cell:
         cid = self.cid
         body, joint = (self.arm, 0) if self._rail else (self.conveyor, 0)
         self.place_parts(pb.getJointState(body, joint, physicsClientId=cid)[0])
-        view = pb.computeViewMatrix(cam.position_m, cam.target_m, cam.up, physicsClientId=cid)
+        eye, target, up = cam.view_m()
+        view = pb.computeViewMatrix(eye, target, up, physicsClientId=cid)
         proj = pb.computeProjectionMatrixFOV(
             cam.fov_deg, cam.width_px / cam.height_px, 0.01, 10.0, physicsClientId=cid
         )
