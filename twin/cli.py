@@ -308,6 +308,25 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument(
+        "--camera",
+        metavar="SOURCE",
+        default="twin",
+        help=(
+            "where the pictures come from: twin (default: the twin's camera, each part "
+            "photographed [vision] capture_s after the scene says it arrives), or a real "
+            "camera device:N | device:/dev/videoN, or a recording file:VIDEO_OR_PATTERN "
+            "(replayed on the run's clock): nobody says when a part comes, each part that "
+            "arrives in view and keeps still is planned from that frame, and the twin "
+            "shows a copy of it (the seen contour, extruded) where the camera saw it"
+        ),
+    )
+    p.add_argument(
+        "--parts",
+        type=int,
+        metavar="N",
+        help="with a real --camera: stop watching after N parts (a live camera: else Ctrl-C)",
+    )
+    p.add_argument(
         "--held",
         action="store_true",
         help="with --robot or --conveyor: also run the held-q7 case, in the twin alone",

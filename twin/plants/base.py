@@ -4,6 +4,7 @@ implement :class:`Plant`, so the loop never asks what it has."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -54,6 +55,10 @@ class Plant(Protocol):
 
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         """Part ``index`` arrives in the cell, the axis at ``q7_m`` (None: no part)."""
+
+    def add_part(self, mesh_file: Path, rgba: tuple[float, float, float, float]) -> int:
+        """A part the camera saw (its mesh in the cell frame); returns the index
+        :meth:`show_part` shows it by."""
 
     def finish(self, reason: str | None) -> None:
         """The run is over (``reason`` None: the path's end; else why it ended, an

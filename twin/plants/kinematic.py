@@ -29,6 +29,7 @@ class KinematicPlant:
         self._q7 = scene.q7_start_m
         self._part: int | None = None
         self._part_q7: float | None = None
+        self._added = 0
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         self._q, self._q7 = tuple(q), q7_m
@@ -55,6 +56,10 @@ class KinematicPlant:
 
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         self._part, self._part_q7 = index, q7_m
+
+    def add_part(self, mesh_file, rgba) -> int:
+        self._added += 1  # nothing to show it in: only its index
+        return len(self.scene.parts) + self._added - 1
 
     def finish(self, reason: str | None) -> None:
         pass  # nothing outside the process moves

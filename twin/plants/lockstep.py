@@ -298,6 +298,9 @@ class LockstepPlant:
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         self.twin.show_part(index, q7_m)
 
+    def add_part(self, mesh_file, rgba) -> int:
+        return self.twin.add_part(mesh_file, rgba)
+
     # --- the devices -------------------------------------------------------------------
 
     def _send(self, q: tuple[float, ...], stopping: bool = False) -> None:

@@ -102,6 +102,10 @@ class TwinPlant:
         if self.gui:  # the window shows the part riding the belt
             cell.place_parts(cell.state()[0][6])
 
+    def add_part(self, mesh_file, rgba) -> int:
+        """A part the camera saw (see :meth:`Cell.add_part`)."""
+        return self.cell.add_part(mesh_file, rgba)
+
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         """Part ``index`` arrives, the axis at ``q7_m`` (see :meth:`Cell.show_part`)."""
         self.cell.show_part(index, q7_m)

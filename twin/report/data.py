@@ -36,6 +36,11 @@ _EVENT_COLOURS = {
     "wrist_singularity": "tab:brown",
     "boundary": "black",
     "safe_stop": "tab:pink",
+    # what a real camera saw
+    "part_arrived": "tab:green",
+    "two_parts": "tab:olive",
+    "part_left_unworked": "tab:cyan",
+    "part_unreachable": "tab:gray",
 }
 
 
@@ -83,7 +88,8 @@ def mark_events(ax: plt.Axes, events: list[dict]) -> None:
             continue  # jumps are visible in the curves themselves
         label = e["kind"] if e["kind"] not in seen else None
         seen.add(e["kind"])
-        ax.axvline(e["time_s"], color=_EVENT_COLOURS[e["kind"]], lw=0.8, ls="--", label=label)
+        colour = _EVENT_COLOURS.get(e["kind"], "0.4")  # a kind added later: grey
+        ax.axvline(e["time_s"], color=colour, lw=0.8, ls="--", label=label)
 
 
 def read_case_csvs(folder: Path) -> dict[str, dict[str, np.ndarray]]:
@@ -115,6 +121,16 @@ def outline_path_frame(scene, index: int, q7_arrive_m: float) -> np.ndarray | No
     base = np.column_stack([xy, np.full(len(xy), placed.position_m[2])])
     axis = scene.axis
     return axis.to_path(base, q7_arrive_m if axis.kind == "conveyor" else 0.0)
+
+
+def seen_outline(summary: dict, part: int) -> np.ndarray | None:
+    """Part ``part`` (from 1) as a real camera saw it: its outline in the path frame [m]
+    (None: a part the scene put there)."""
+    for case in ("system", "held"):
+        for cap in summary.get("cases", {}).get(case, {}).get("captures", []):
+            if cap.get("part") == part and cap.get("seen"):
+                return np.asarray(cap["seen"]["outline_path_m"], dtype=float)
+    return None
 
 
 def q7_arrive(summary: dict, part: int) -> float:

@@ -18,6 +18,7 @@ from twin.report.data import (
     plt,
     q7_arrive,
     read_case_csvs,
+    seen_outline,
     read_events,
     save_figure,
 )
@@ -144,9 +145,11 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
     out = []
     for n in sorted(parts):
         fig, (axp, axd) = plt.subplots(1, 2, figsize=(13, 5.2))
-        outline = outline_path_frame(scene, n - 1, q7_arrive(summary, n))
+        outline, label = seen_outline(summary, n), "part (as the camera saw it)"
+        if outline is None:
+            outline, label = outline_path_frame(scene, n - 1, q7_arrive(summary, n)), "part"
         if outline is not None:
-            axp.fill(outline[:, 0] * 1000, outline[:, 1] * 1000, color="0.88", label="part")
+            axp.fill(outline[:, 0] * 1000, outline[:, 1] * 1000, color="0.88", label=label)
         D_all = []
         for case in CASES:
             cols = data[case]

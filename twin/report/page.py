@@ -48,7 +48,9 @@ def inspect_run(folder: Path) -> Path:
     data = read_case_csvs(folder)
     figures = report_figures(folder, data, read_events(folder), run_scene(summary), summary)
     existing = [folder / n for n in summary.get("figures", []) if (folder / n).is_file()]
-    camera = sorted(folder.glob("*_camera_overlay.png"))
+    camera = sorted(folder.glob("*_camera_overlay.png")) + sorted(
+        folder.glob("*_twin_vs_camera.png")  # a real camera's frame under the twin's copy
+    )
     out = folder / "report.html"
     out.write_text(_page(summary, camera, figures + existing), encoding="utf-8")
     return out

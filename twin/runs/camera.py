@@ -28,15 +28,17 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from shapely.geometry import Polygon
 
 from control.errors import TwincellError
 from control.path import PathEnd, PreparedSegment, Waypoints, prepare_segment
 from twin.files.scene import Scene
 from twin.plants.base import Plant
+from twin.runs.watch import Look, Watcher, reach_gap, seen_part_mesh, twin_vs_camera
 from vision.plan import plan_image, write_overlay
 from vision.toolpath import ToolPathSettings
 
-__all__ = ["CameraWorker", "Capture", "CaptureResult", "PartsInTheLoop", "ShotDone"]
+__all__ = ["CameraWorker", "Capture", "CaptureResult", "PartsInTheLoop", "SeenPart", "ShotDone"]
 
 _CHUNK_SAMPLES = 120  # path samples per message: under 16 KB, one write to the pipe
 _READY_TIMEOUT_S = 120.0
@@ -69,9 +71,10 @@ class CaptureResult:
     part_name: str = ""
     q7_arrive_m: float = 0.0
     path_at_s: float | None = None
+    seen: SeenPart | None = None
 
     def summary(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "part": self.part_index + 1,
             "part_name": self.part_name,
             "q7_arrive_m": round(self.q7_arrive_m, 6),
@@ -81,6 +84,44 @@ class CaptureResult:
             "contour_points": self.contour_points,
             "spline_pieces": len(self.segments[1].r) - 1,
             "image": self.image.name if self.image else None,
+        }
+        if self.seen is not None:
+            out["seen"] = self.seen.summary()
+        return out
+
+
+@dataclass(frozen=True)
+class SeenPart:
+    """A part a real camera saw arrive (not one the scene put there).
+
+    Attributes:
+        frame_index: The frame it arrived in.
+        centroid_m: Its centroid on the top face (cell frame, the axis where it was
+            seen) [m].
+        mesh: The twin's copy of it (the seen contour extruded), in the run folder.
+        outline_path_m: Its outline (simplified) in the path frame [m], for the report.
+        twin_vs_camera: The twin's render of the copy over the frame (None: not made).
+        twin_vs_camera_px: Mean distance between the camera's and the twin's outline
+            [px] (None: the twin's copy not found in its render).
+    """
+
+    frame_index: int
+    centroid_m: tuple[float, float, float]
+    mesh: Path
+    outline_path_m: list[list[float]]
+    twin_vs_camera: Path | None = None
+    twin_vs_camera_px: float | None = None
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "frame": self.frame_index,
+            "centroid_m": [round(v, 6) for v in self.centroid_m],
+            "mesh": self.mesh.name,
+            "outline_path_m": [[round(v, 5) for v in p] for p in self.outline_path_m],
+            "twin_vs_camera": self.twin_vs_camera.name if self.twin_vs_camera else None,
+            "twin_vs_camera_px": None
+            if self.twin_vs_camera_px is None
+            else round(self.twin_vs_camera_px, 3),
         }
 
 
@@ -122,10 +163,22 @@ class Capture:
         self.tag = "" if len(scene.parts) == 1 else f"_part{index + 1}"
 
     def take(
-        self, image: np.ndarray, t_s: float, q7_m: float, folder: Path | None, tag: str
+        self,
+        image: np.ndarray,
+        t_s: float,
+        q7_m: float,
+        folder: Path | None,
+        tag: str,
+        contour_px: np.ndarray | None = None,
+        part_tag: str | None = None,
     ) -> CaptureResult:
-        """Plan the path from ``image`` (BGR) taken at ``t_s`` with the axis at ``q7_m``."""
-        contour_px, _, cell_segments = plan_image(image, self.camera, self.z_top_m, self.settings)
+        """Plan the path from ``image`` (BGR) taken at ``t_s`` with the axis at ``q7_m``
+        (``contour_px``: the part's contour when already found; ``part_tag``: the files'
+        part tag, else the scene part's)."""
+        contour_px, _, cell_segments = plan_image(
+            image, self.camera, self.z_top_m, self.settings, contour_px
+        )
+        part = self.tag if part_tag is None else part_tag
         axis = self.scene.axis
         # The camera sees the cell frame (the base frame at q7 = 0); on a conveyor, the
         # base frame itself, with the part ridden along by q7.
@@ -137,10 +190,10 @@ class Capture:
         ]
         saved = None
         if folder is not None:
-            saved = folder / f"{tag}{self.tag}_camera.png"
+            saved = folder / f"{tag}{part}_camera.png"
             cv2.imwrite(str(saved), image)
             write_overlay(
-                folder / f"{tag}{self.tag}_camera_overlay.png",
+                folder / f"{tag}{part}_camera_overlay.png",
                 image,
                 self.camera,
                 contour_px,
@@ -204,19 +257,32 @@ def _send_done(conn, job: int, shot: CaptureResult, prepared: list[PreparedSegme
 
 
 def serve(requests: Connection, conn: Connection) -> None:
-    """The worker process (:mod:`twin.runs.camera_worker`): the scene, the folder and the
-    case first, then a cell of its own to render the twin's camera, the scene's
-    captures; answers requests until it gets None (or the pipe closes)."""
+    """The worker process (:mod:`twin.runs.camera_worker`): the scene, the folder, the
+    case, the camera source (None: the twin's camera), the run's configuration and how
+    many parts to watch for first; then a cell of its own to render the twin's camera;
+    answers requests until it gets None (or the pipe closes)."""
     from twin.sim.cell import Cell
 
-    scene, folder, case = requests.recv()
+    scene, folder, case, source, config, parts = requests.recv()
 
     captures = [Capture(scene, i) for i in range(len(scene.parts))]
+    try:
+        watcher = Watcher(scene, source, parts) if source is not None else None
+    except TwincellError as e:
+        conn.send(("error", 0, str(e)))
+        return
     with Cell(scene, scene.twin) as cell:
         conn.send(("ready",))
         last: dict[int, CaptureResult] = {}
+        seen = _Seen(scene, config, captures, cell, folder, case)
         while (req := _next(requests)) is not None:
+            job = getattr(req, "job", 0)
             try:
+                if isinstance(req, Look):
+                    for event in watcher.look(req.t_s):
+                        job = seen.event(conn, event, req, last)
+                    conn.send(("looked", req.seq, watcher.ended, watcher.frames))
+                    continue
                 if isinstance(req, _Shot):
                     cell.reset(req.q, req.q7_m)
                     cell.show_part(req.present, req.present_q7_m)
@@ -227,7 +293,74 @@ def serve(requests: Connection, conn: Connection) -> None:
                     shot = last[req.job]
                 _send_done(conn, req.job, shot, _prepared(req.end, shot.segments))
             except Exception as e:  # the loop raises it where it reads the answer
-                conn.send(("error", req.job, f"{type(e).__name__}: {e}"))
+                conn.send(("error", job, f"{type(e).__name__}: {e}"))
+
+
+class _Seen:
+    """What the worker does with a real camera's events: an arrived part planned, checked
+    for reach, copied into the twin; every event told to the loop."""
+
+    def __init__(self, scene, config, captures, cell, folder, case) -> None:
+        self.scene, self.config, self.captures, self.cell = scene, config, captures, cell
+        self.case = case
+        self._tmp = None
+        if folder is None:
+            import tempfile
+
+            self._tmp = tempfile.TemporaryDirectory(prefix="twincell-seen-")
+            folder = Path(self._tmp.name)
+        self.folder = Path(folder)
+        self.arrived = 0
+
+    def event(self, conn, e, look: Look, last: dict) -> int:
+        """Tell the loop of event ``e``; an arrival is planned and its answer sent."""
+        f = e.frame
+        if e.kind != "arrived":
+            name = {"two_parts": "two_parts", "left_unworked": "part_left_unworked"}[e.kind]
+            detail = (
+                "two parts in view: neither is taken"
+                if e.kind == "two_parts"
+                else "a part passed through the view without keeping still"
+            )
+            conn.send(("event", name, f.time_s, f"{detail} (frame {f.index})"))
+            return 0
+        self.arrived += 1
+        n = self.arrived
+        cap = self.captures[min(n - 1, len(self.captures) - 1)]
+        tag = f"_seen{n}"
+        shot = cap.take(f.image, f.time_s, look.q7_m, self.folder, self.case, e.contour_px, tag)
+        centroid = cap.camera.pixels_to_plane(np.asarray([e.centroid_px]), cap.z_top_m)[0]
+        x, y = centroid[0] * 1000.0, centroid[1] * 1000.0
+        gap = reach_gap(self.scene, self.config, shot.segments)
+        if gap is not None:
+            detail = f"part {n} at ({x:.1f}, {y:.1f}) mm (frame {f.index}): {gap}"
+            conn.send(("event", "part_unreachable", f.time_s, detail))
+            return 0
+        placed = self.scene.parts[cap.index]
+        contour_m = cap.camera.pixels_to_plane(e.contour_px, cap.z_top_m)
+        mesh = seen_part_mesh(contour_m, cap.z_top_m, placed.part.thickness_m)
+        mesh_file = self.folder / f"{self.case}{tag}.obj"
+        mesh.export(mesh_file)
+        index = self.cell.add_part(mesh_file, placed.part.colour)
+        self.cell.reset(look.q, look.q7_m)
+        self.cell.show_part(index, look.q7_m)
+        render = self.cell.render()[:, :, ::-1].copy()
+        overlay = self.folder / f"{self.case}{tag}_twin_vs_camera.png"
+        apart_px = twin_vs_camera(overlay, f.image, render, e.contour_px)
+        ring = np.asarray(Polygon(contour_m[:, :2]).buffer(0).simplify(0.0005).exterior.coords)
+        ring3 = np.column_stack([ring, np.full(len(ring), cap.z_top_m)])
+        q7_seen = look.q7_m if self.scene.axis.kind == "conveyor" else 0.0
+        outline = self.scene.axis.to_path(ring3, q7_seen).tolist()
+        part = SeenPart(f.index, tuple(float(v) for v in centroid), mesh_file, outline,
+                        overlay, apart_px)
+        shot = dataclasses.replace(shot, part_index=n - 1, seen=part,
+                                   part_name=f"{placed.part.name} (seen)")
+        job = -n  # the worker's own jobs: negative, the loop's are positive
+        last[job] = shot
+        conn.send(("event", "part_arrived", f.time_s, f"part {n} at ({x:.1f}, {y:.1f}) mm, "
+                   f"frame {f.index}"))
+        _send_done(conn, job, shot, _prepared(look.end, shot.segments))
+        return job
 
 
 def _next(requests: Connection) -> object:
@@ -244,9 +377,21 @@ class CameraWorker:
         scene: The scene (pickled to the worker; its cell is built there).
         folder: Where the pictures and overlays are saved (None: not saved).
         case: The case's name, the pictures' prefix.
+        source: A real camera or recording to watch (``device:N``, ``file:...``; None:
+            the twin's camera at the scene's times).
+        config: The run's configuration K (a seen part is checked for reach in it).
+        parts: With ``source``: stop watching after this many parts (None: its end).
     """
 
-    def __init__(self, scene: Scene, folder: Path | None, case: str) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        folder: Path | None,
+        case: str,
+        source: str | None = None,
+        config: tuple[int, int, int] = (0, 0, 0),
+        parts: int | None = None,
+    ) -> None:
         if scene.twin is None:
             raise TwincellError(f"{scene.path}: the camera needs the twin's [drives] to render")
         # A fresh interpreter (python -m twin.runs.camera_worker), not a fork of this
@@ -266,7 +411,12 @@ class CameraWorker:
         self._conn = Connection(from_worker_r, writable=False)
         self._jobs = 0
         self._partial: dict[int, tuple] = {}
-        self._send((scene, folder, case))
+        self.events: list[tuple[str, float, str]] = []  # (kind, time [s], detail), unread
+        self.looked = 0  # the last look answered
+        self.ended = False  # the source has no more frames (or enough parts came)
+        self.frames = 0  # frames the worker has watched
+        self._looks = 0
+        self._send((scene, folder, case, source, tuple(config), parts))
         deadline = time.monotonic() + _READY_TIMEOUT_S
         while not self._conn.poll(0.1):
             if self._proc.poll() is not None or time.monotonic() > deadline:
@@ -274,7 +424,22 @@ class CameraWorker:
                 raise TwincellError(
                     f"the camera worker did not start (exit code {self._proc.returncode})"
                 )
-        self._conn.recv()
+        first = self._conn.recv()
+        if first[0] == "error":
+            self.close()
+            raise TwincellError(f"the camera: {first[2]}")
+
+    @property
+    def receiving(self) -> bool:
+        """An answer has begun to come and is not complete yet."""
+        return bool(self._partial)
+
+    def look(self, t_s: float, q, q7_m: float, end: PathEnd) -> int:
+        """Ask the worker to watch the source's frames up to ``t_s``; returns the look's
+        number (:attr:`looked` reaches it when it is answered)."""
+        self._looks += 1
+        self._send(Look(self._looks, t_s, tuple(q), q7_m, end))
+        return self._looks
 
     def shoot(self, capture: int, t_s: float, q, q7_m: float, present, present_q7, end) -> int:
         """Ask for a picture of the cell in this state; returns the job's number."""
@@ -292,11 +457,14 @@ class CameraWorker:
         except (BrokenPipeError, OSError) as e:
             raise TwincellError(f"the camera worker is gone ({e})") from e
 
-    def read(self, wait: bool) -> ShotDone | None:
-        """The next finished job: with ``wait``, read until one is complete; without, at
-        most one message (None unless it completed a job)."""
+    def read(self, wait: bool, look: int | None = None) -> ShotDone | None:
+        """The next finished job: with ``wait``, read until one is complete (or, with
+        ``look``, until that look is answered: None if no job completed first); without,
+        at most one message (None unless it completed a job)."""
         deadline = time.monotonic() + _ANSWER_TIMEOUT_S
         while True:
+            if look is not None and self.looked >= look:
+                return None
             if not wait and not self._conn.poll(0):
                 return None
             if wait and not self._conn.poll(1.0):
@@ -321,6 +489,12 @@ class CameraWorker:
         kind, job = msg[0], msg[1]
         if kind == "error":
             raise TwincellError(f"the camera: {msg[2]}")
+        if kind == "event":
+            self.events.append((msg[1], msg[2], msg[3]))
+            return None
+        if kind == "looked":
+            self.looked, self.ended, self.frames = msg[1], msg[2], msg[3]
+            return None
         if kind == "head":
             self._partial[job] = (msg[2], msg[3])
             return None
@@ -351,31 +525,85 @@ class PartsInTheLoop:
     put in its place when it arrives), and the pictures due, each taken and planned by
     the :class:`CameraWorker`.
 
+    With a real camera (``source``), nobody says when a part comes: the worker watches
+    the source's frames (looked at every frame period of the run's clock) and plans
+    each part that arrives; the twin shows its copy of the part where the camera saw
+    it, and the scene's own parts stay out of the cell (their files still give each
+    seen part's thickness and tool program, the k-th seen part the k-th part's, the
+    last's beyond).
+
     Args:
         scene: The scene (with ``[vision]``, its parts are photographed; without it,
             they are only shown in the cell).
         plant: Which shows the part present; its ``wall_clock`` says whether the loop
             may wait for the worker.
         folder: Where the pictures go (None: not saved). case: Their prefix.
+        source: A real camera or recording (``device:N``, ``file:...``); None or
+            ``twin``: the twin's camera at the scene's times.
+        config: The run's configuration K (seen parts are checked for reach in it).
+        parts: With ``source``: watch for this many parts, then stop (None: until the
+            source ends).
     """
 
-    def __init__(self, scene: Scene, plant: Plant, folder: Path | None = None, case: str = "") -> None:
-        self.plant = plant
+    def __init__(
+        self,
+        scene: Scene,
+        plant: Plant,
+        folder: Path | None = None,
+        case: str = "",
+        source: str | None = None,
+        config: tuple[int, int, int] = (0, 0, 0),
+        parts: int | None = None,
+    ) -> None:
+        self.plant, self.scene = plant, scene
+        self.watching = source not in (None, "twin")
+        if self.watching and scene.vision is None:
+            raise TwincellError(f"{scene.path}: a camera source needs the scene's [vision]")
         self.captures = (
-            [Capture(scene, i) for i in range(len(scene.parts))] if scene.vision else []
+            [Capture(scene, i) for i in range(len(scene.parts))]
+            if scene.vision and not self.watching
+            else []
         )
-        self.arrivals = [p.arrive_s for p in scene.parts]
+        self.arrivals = [] if self.watching else [p.arrive_s for p in scene.parts]
         self.present: int | None = 0 if self.arrivals and self.arrivals[0] <= 0.0 else None
         self.arrived_q7 = [scene.q7_start_m] * len(self.arrivals)  # q7 when each arrived
         self.in_flight: dict[int, tuple[int, float]] = {}  # job -> (part, picture's time)
         self.wait = not plant.wall_clock
-        self.worker = CameraWorker(scene, folder, case) if self.captures else None
+        self.worker = None
+        if self.captures or self.watching:
+            self.worker = CameraWorker(
+                scene, folder, case, source if self.watching else None, config, parts
+            )
+        cam = scene.camera
+        self.look_dt_s = 1.0 / (cam.fps if cam is not None and cam.fps else 25.0)
+        self.next_look_s = 0.0
         plant.show_part(self.present, scene.q7_start_m)
 
     @property
     def pending(self) -> bool:
-        """Pictures still to be taken or planned (their paths are still to come)."""
-        return bool(self.captures or self.in_flight)
+        """Pictures still to be taken or planned (their paths are still to come); with
+        a camera source, until it has ended."""
+        if self.watching and not self.worker.ended:
+            return True
+        return bool(self.captures or self.in_flight or self.worker and self.worker.receiving)
+
+    def take_events(self) -> list[tuple[str, float, str]]:
+        """What the camera saw since the last call: (kind, time [s], detail) each."""
+        if self.worker is None or not self.worker.events:
+            return []
+        out, self.worker.events = self.worker.events, []
+        return out
+
+    def accept(self, done: ShotDone) -> None:
+        """``done``'s path has joined the program device's: a seen part's twin copy goes
+        into the cell, where the camera saw it (on a conveyor it rides from there)."""
+        seen = done.shot.seen
+        if seen is None:
+            return
+        colour = self.scene.parts[min(done.shot.part_index, len(self.scene.parts) - 1)].part.colour
+        index = self.plant.add_part(seen.mesh, colour)
+        self.present = index
+        self.plant.show_part(index, done.shot.q7_m)
 
     @property
     def waiting_since_s(self) -> float | None:
@@ -403,7 +631,11 @@ class PartsInTheLoop:
     ) -> Iterator[ShotDone]:
         """The pictures due by ``t_s`` are asked for (the cell as it is now: joints ``q``,
         the axis at ``q7_m``), and the finished ones given, their segments sampled from
-        ``path_end()`` as it was when asked (attach them before asking for the next)."""
+        ``path_end()`` as it was when asked (attach them before asking for the next).
+        With a camera source: the frames up to ``t_s`` are looked at, each frame period."""
+        if self.watching:
+            yield from self._watch(t_s, q, q7_m, path_end)
+            return
         while self.captures and t_s >= self.captures[0].time_s - 1e-12:
             cap = self.captures.pop(0)
             present_q7 = self.arrived_q7[self.present] if self.present is not None else None
@@ -418,7 +650,29 @@ class PartsInTheLoop:
             if done is not None:
                 yield self._finished(done)
 
+    def _watch(
+        self, t_s: float, q: list[float], q7_m: float, path_end: Callable[[], PathEnd]
+    ) -> Iterator[ShotDone]:
+        worker = self.worker
+        if not worker.ended and t_s >= self.next_look_s - 1e-12:
+            seq = worker.look(t_s, q, q7_m, path_end())
+            while self.next_look_s <= t_s + 1e-12:
+                self.next_look_s += self.look_dt_s
+            if self.wait:  # simulated time: the frames of this instant, seen now
+                while (done := worker.read(wait=True, look=seq)) is not None:
+                    yield self._finished(done)
+                return
+        if not self.wait:
+            done = worker.read(wait=False)
+            if done is not None:
+                yield self._finished(done)
+
     def _finished(self, done: ShotDone) -> ShotDone:
+        if done.shot.seen is not None:  # where it was seen is where it arrived
+            self.in_flight.pop(done.job, None)
+            return dataclasses.replace(
+                done, shot=dataclasses.replace(done.shot, q7_arrive_m=done.shot.q7_m)
+            )
         index, _ = self.in_flight.pop(done.job)
         shot = dataclasses.replace(done.shot, q7_arrive_m=self.arrived_q7[index])
         return dataclasses.replace(done, shot=shot)

@@ -75,6 +75,8 @@ def run_case(
     events_file: Path | None = None,
     progress: Callable[[float], None] | None = None,
     plant: Plant | None = None,
+    camera: str | None = None,
+    parts: int | None = None,
 ) -> CaseResult:
     """Run one case on a plant, whose sensors give the measured q7 and the actual arm.
 
@@ -88,10 +90,14 @@ def run_case(
         plant: The physical cell (:class:`twin.plants.base.Plant`); None: the kinematic
             stand-in (the joints are their references, the measured q7 its reference of
             the period before).
+        camera: Where the pictures come from: None or ``twin``, the twin's camera at
+            the scene's times; ``device:N``, ``file:...``: a real camera or a
+            recording, the parts planned as they arrive in view.
+        parts: With a real ``camera``: stop watching after this many parts.
     """
     if case not in CASES:
         raise ValueError(f"case must be one of {CASES}, got {case!r}")
-    loop = _CaseLoop(scene, case, config, log, plant or KinematicPlant(scene))
+    loop = _CaseLoop(scene, case, config, log, plant or KinematicPlant(scene), camera, parts)
     ev_out = events_file.open("a", encoding="utf-8") if events_file else None
     try:
         return loop.run(ev_out, progress)
@@ -110,6 +116,8 @@ class _CaseLoop:
         config: tuple[int, int, int],
         log: CaseLog | None,
         plant: Plant,
+        camera: str | None = None,
+        parts: int | None = None,
     ) -> None:
         c = scene.control
         self.scene, self.case, self.config, self.log, self.plant = scene, case, config, log, plant
@@ -121,8 +129,8 @@ class _CaseLoop:
         self.result = CaseResult(case, path_length_m=total, dynamic=plant.dynamic)
         self.t_max = self.pending[-1].arrive_s + 1.5 * total / c.tool_speed_m_s + 10.0
         self.folder = log.path.parent if log is not None else None
-        self.parts = PartsInTheLoop(scene, plant, self.folder, case)
-        if self.parts.pending:
+        self.parts = PartsInTheLoop(scene, plant, self.folder, case, camera, config, parts)
+        if self.parts.last_capture_s is not None:
             self.t_max = max(self.t_max, self.parts.last_capture_s + 10.0)
         self.inv_step = [1.0 / (v * c.dt_s) for v in scene.robot.qd_max_rad_s]
         self.prev_q: tuple[float, ...] | None = None
@@ -158,6 +166,8 @@ class _CaseLoop:
         self.parts.arrive(t_s, q7_m)
         r, c = self.result, self.scene.control
         for done in self.parts.due(t_s, q, q7_m, self.path.end):
+            for kind, at_s, detail in self.parts.take_events():
+                self.emit(Event(kind, at_s, None, detail))
             end = self.path.end()
             start = done.prepared[0].start
             if (start.segments, start.length_m) != (end.segments, end.length_m):
@@ -173,8 +183,16 @@ class _CaseLoop:
             if not self.pending and not self.parts.pending:
                 self.path.finish()
             r.captures.append(shot)
+            self.parts.accept(done)
             r.path_length_m = self.path.length_m
             self.t_max = max(self.t_max, t_s + 1.5 * r.path_length_m / c.tool_speed_m_s + 10.0)
+        for kind, at_s, detail in self.parts.take_events():
+            self.emit(Event(kind, at_s, None, detail))
+        if self.parts.watching:
+            if self.parts.pending:  # no time limit while the camera still watches
+                self.t_max = max(self.t_max, t_s + 10.0)
+            elif not self.pending and not self.path.finished:
+                self.path.finish()  # the source has ended: nothing more comes
 
     def emit(self, e: Event) -> None:
         self.result.events.append(e)

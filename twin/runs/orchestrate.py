@@ -33,6 +33,7 @@ def run_scene(args: argparse.Namespace) -> int:
     hardware = bool(args.robot or args.conveyor)
     if hardware and not dynamic:
         raise TwincellError("--robot and --conveyor need the twin: drop --kinematic")
+    camera = _camera_source(scene, args)
     folder = Path(args.output) if args.output else new_run_folder(scene.name)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "events.jsonl").write_text("", encoding="utf-8")
@@ -40,21 +41,51 @@ def run_scene(args: argparse.Namespace) -> int:
     if hardware:
         summary["robot"] = args.robot
         summary["conveyor"] = args.conveyor
+    summary["camera"] = camera or "twin"
     write_json(folder / "summary.json", summary)
     print(f"scene {scene.name}: K = {config}, run folder {folder}")
     # On hardware only the system case runs (the held case drives the arm into its
-    # limits by design); it runs in lockstep with the twin.
+    # limits by design); it runs in lockstep with the twin. A live camera is watched by
+    # one case only: the system's.
     cases = CASES if not hardware or args.held else ("system",)
+    if camera is not None and camera.startswith("device:") and len(cases) > 1:
+        print("  a live camera: the system case only (the held case would need its own parts)")
+        cases = ("system",)
     jobs = args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1)
     parallel = dynamic and not hardware and not args.gui and len(cases) > 1 and jobs > 1
     if parallel:
-        simulated, wall = _run_side_by_side(scene, cases, config, folder, summary)
+        simulated, wall = _run_side_by_side(scene, cases, config, folder, summary, args)
     else:
         simulated, wall = _run_one_by_one(scene, cases, config, folder, summary, args)
     if dynamic:
         print(f"  real-time factor {simulated / wall:.2f} (simulated s per wall s)")
     _finish(folder, summary, scene)
     return 0
+
+
+def _camera_source(scene: Scene, args: argparse.Namespace) -> str | None:
+    """The camera ``--camera`` names (None: the twin's), checked before anything runs."""
+    spec = getattr(args, "camera", None)
+    parts = getattr(args, "parts", None)
+    if parts is not None and parts < 1:
+        raise TwincellError(f"--parts: expected at least 1, got {parts}")
+    if spec in (None, "twin"):
+        if parts is not None:
+            raise TwincellError("--parts goes with a real --camera (device:N or file:...)")
+        return None
+    kind, _, rest = spec.partition(":")
+    if kind not in ("device", "file") or not rest:
+        raise TwincellError(
+            f"--camera {spec!r}: expected twin, device:N, device:/dev/videoN or "
+            "file:VIDEO_OR_PATTERN"
+        )
+    if kind == "file" and "%" not in rest and not Path(rest).is_file():
+        raise TwincellError(f"--camera {spec!r}: no such file")
+    if scene.vision is None or scene.camera is None:
+        raise TwincellError(f"{scene.path}: --camera needs the scene's [camera] and [vision]")
+    if kind == "device" and parts is None:
+        print("  a live camera: the run ends after --parts parts, or at Ctrl-C")
+    return spec
 
 
 def _summary_head(scene: Scene, config: tuple[int, int, int], dynamic: bool) -> dict:
@@ -138,7 +169,12 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
 
 
 def _run_side_by_side(
-    scene: Scene, cases: tuple[str, ...], config: tuple[int, int, int], folder: Path, summary: dict
+    scene: Scene,
+    cases: tuple[str, ...],
+    config: tuple[int, int, int],
+    folder: Path,
+    summary: dict,
+    args: argparse.Namespace,
 ) -> tuple[float, float]:
     """The twin's cases each in its own process, on its own core; (simulated, wall) [s]."""
     import concurrent.futures
@@ -153,7 +189,16 @@ def _run_side_by_side(
     ):
         shares = manager.dict({case: 0.0 for case in cases})
         futures = {
-            case: pool.submit(run_twin_case, str(scene.path), case, config, str(folder), shares)
+            case: pool.submit(
+                run_twin_case,
+                str(scene.path),
+                case,
+                config,
+                str(folder),
+                shares,
+                _camera_source(scene, args),
+                getattr(args, "parts", None),
+            )
             for case in cases
         }
         tty = sys.stderr.isatty()
@@ -193,7 +238,15 @@ def _run_one_by_one(
         try:
             with CaseLog(folder / f"{case}.csv") as log:
                 result = run_case(
-                    scene, case, config, log, folder / "events.jsonl", progress_bar(case), plant
+                    scene,
+                    case,
+                    config,
+                    log,
+                    folder / "events.jsonl",
+                    progress_bar(case),
+                    plant,
+                    _camera_source(scene, args),
+                    getattr(args, "parts", None),
                 )
         finally:
             if plant is not None:
@@ -263,6 +316,8 @@ def run_twin_case(
     config: tuple[int, int, int],
     folder: str,
     shares: dict | None = None,
+    camera: str | None = None,
+    parts: int | None = None,
 ) -> dict:
     """One case on its own twin, in a worker process: its CSV and events go into the run
     folder as in a sequential run; its progress into ``shares[case]`` (a shared dict);
@@ -275,7 +330,9 @@ def run_twin_case(
     try:
         with CaseLog(out / f"{case}.csv") as log:
             progress = None if shares is None else (lambda f: shares.__setitem__(case, f))
-            result = run_case(scene, case, config, log, out / "events.jsonl", progress, plant=plant)
+            result = run_case(
+                scene, case, config, log, out / "events.jsonl", progress, plant, camera, parts
+            )
     finally:
         plant.close()
     return result.summary()

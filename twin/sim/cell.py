@@ -86,6 +86,12 @@ class Cell:
             self._make_part_body(folder / f"part{i}.obj", placed)
             for i, placed in enumerate(scene.parts)
         ]
+        # (body, position [m], yaw [rad]) of each part: the scene's, then those added
+        # while running (a real camera's parts, made from what it saw)
+        self._parts = [
+            (body, np.asarray(placed.position_m, dtype=float), placed.yaw_rad)
+            for body, placed in zip(self.part_bodies, scene.parts, strict=True)
+        ]
         self.present_part: int | None = 0 if scene.parts else None
         self._q7_arrive = scene.q7_start_m
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
@@ -119,6 +125,22 @@ class Cell:
             physicsClientId=cid,
         )
 
+    def add_part(self, mesh_file: Path, rgba: tuple[float, float, float, float]) -> int:
+        """A part made while running (its mesh in the cell frame, as it lay with the axis
+        where :meth:`show_part` is told); returns its index for :meth:`show_part`."""
+        cid = self.cid
+        vis = pb.createVisualShape(
+            pb.GEOM_MESH, fileName=str(mesh_file), rgbaColor=list(rgba), physicsClientId=cid
+        )
+        body = pb.createMultiBody(
+            baseMass=0.0,
+            baseVisualShapeIndex=vis,
+            basePosition=[0.0, 0.0, _HIDDEN_Z_M],
+            physicsClientId=cid,
+        )
+        self._parts.append((body, np.zeros(3), 0.0))
+        return len(self._parts) - 1
+
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
         """Part ``index`` arrives (None: no part in the cell). It is put at its
         ``position_m`` with the axis at ``q7_m`` (default: where q7 starts); on a conveyor
@@ -130,13 +152,12 @@ class Cell:
         """The present part where it is with the axis at q7 (on the belt it rides along),
         the others out of sight."""
         cid = self.cid
-        for i, (body, placed) in enumerate(zip(self.part_bodies, self.scene.parts, strict=True)):
-            pos = np.asarray(placed.position_m, dtype=float)
+        for i, (body, position, yaw) in enumerate(self._parts):
+            pos = position
             if not self._rail:
                 pos = pos + (q7 - self._q7_arrive) * self._c
             if i != self.present_part:
                 pos = np.array([0.0, 0.0, _HIDDEN_Z_M])
-            yaw = placed.yaw_rad
             quat = [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
             pb.resetBasePositionAndOrientation(body, pos.tolist(), quat, physicsClientId=cid)
 
