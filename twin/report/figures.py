@@ -18,9 +18,9 @@ from twin.report.data import (
     plt,
     q7_arrive,
     read_case_csvs,
-    seen_outline,
     read_events,
     save_figure,
+    seen_outline,
 )
 
 __all__ = ["plot_run", "report_figures"]
