@@ -28,13 +28,12 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from shapely.geometry import Polygon
 
 from control.errors import TwincellError
 from control.path import PathEnd, PreparedSegment, Waypoints, prepare_segment
 from twin.files.scene import Scene
 from twin.plants.base import Plant
-from twin.runs.watch import Look, Watcher, reach_gap, seen_part_mesh, twin_vs_camera
+from twin.runs.watch import Look, SeenPart, SeenParts, Watcher
 from vision.plan import plan_image, write_overlay
 from vision.toolpath import ToolPathSettings
 
@@ -88,41 +87,6 @@ class CaptureResult:
         if self.seen is not None:
             out["seen"] = self.seen.summary()
         return out
-
-
-@dataclass(frozen=True)
-class SeenPart:
-    """A part a real camera saw arrive (not one the scene put there).
-
-    Attributes:
-        frame_index: The frame it arrived in.
-        centroid_m: Its centroid on the top face (cell frame, the axis where it was
-            seen) [m].
-        mesh: The twin's copy of it (the seen contour extruded), in the run folder.
-        outline_path_m: Its outline (simplified) in the path frame [m], for the report.
-        twin_vs_camera: The twin's render of the copy over the frame (None: not made).
-        twin_vs_camera_px: Mean distance between the camera's and the twin's outline
-            [px] (None: the twin's copy not found in its render).
-    """
-
-    frame_index: int
-    centroid_m: tuple[float, float, float]
-    mesh: Path
-    outline_path_m: list[list[float]]
-    twin_vs_camera: Path | None = None
-    twin_vs_camera_px: float | None = None
-
-    def summary(self) -> dict[str, object]:
-        return {
-            "frame": self.frame_index,
-            "centroid_m": [round(v, 6) for v in self.centroid_m],
-            "mesh": self.mesh.name,
-            "outline_path_m": [[round(v, 5) for v in p] for p in self.outline_path_m],
-            "twin_vs_camera": self.twin_vs_camera.name if self.twin_vs_camera else None,
-            "twin_vs_camera_px": None
-            if self.twin_vs_camera_px is None
-            else round(self.twin_vs_camera_px, 3),
-        }
 
 
 class Capture:
@@ -184,8 +148,12 @@ class Capture:
         # base frame itself, with the part ridden along by q7.
         q7_seen = q7_m if axis.kind == "conveyor" else 0.0
         segments = [
-            Waypoints(axis.to_path(w.r, q7_seen), axis.rotate_to_path(w.a),
-                      axis.rotate_to_path(w.b), w.label)
+            Waypoints(
+                axis.to_path(w.r, q7_seen),
+                axis.rotate_to_path(w.a),
+                axis.rotate_to_path(w.b),
+                w.label,
+            )
             for w in cell_segments
         ]
         saved = None
@@ -274,13 +242,18 @@ def serve(requests: Connection, conn: Connection) -> None:
     with Cell(scene, scene.twin) as cell:
         conn.send(("ready",))
         last: dict[int, CaptureResult] = {}
-        seen = _Seen(scene, config, captures, cell, folder, case)
+
+        def done(job: int, shot: CaptureResult, end: PathEnd) -> None:
+            last[job] = shot
+            _send_done(conn, job, shot, _prepared(end, shot.segments))
+
+        seen = SeenParts(scene, config, captures, cell, folder, case, done)
         while (req := _next(requests)) is not None:
             job = getattr(req, "job", 0)
             try:
                 if isinstance(req, Look):
                     for event in watcher.look(req.t_s):
-                        job = seen.event(conn, event, req, last)
+                        job = seen.event(conn, event, req)
                     conn.send(("looked", req.seq, watcher.ended, watcher.frames))
                     continue
                 if isinstance(req, _Shot):
@@ -294,73 +267,6 @@ def serve(requests: Connection, conn: Connection) -> None:
                 _send_done(conn, req.job, shot, _prepared(req.end, shot.segments))
             except Exception as e:  # the loop raises it where it reads the answer
                 conn.send(("error", job, f"{type(e).__name__}: {e}"))
-
-
-class _Seen:
-    """What the worker does with a real camera's events: an arrived part planned, checked
-    for reach, copied into the twin; every event told to the loop."""
-
-    def __init__(self, scene, config, captures, cell, folder, case) -> None:
-        self.scene, self.config, self.captures, self.cell = scene, config, captures, cell
-        self.case = case
-        self._tmp = None
-        if folder is None:
-            import tempfile
-
-            self._tmp = tempfile.TemporaryDirectory(prefix="twincell-seen-")
-            folder = Path(self._tmp.name)
-        self.folder = Path(folder)
-        self.arrived = 0
-
-    def event(self, conn, e, look: Look, last: dict) -> int:
-        """Tell the loop of event ``e``; an arrival is planned and its answer sent."""
-        f = e.frame
-        if e.kind != "arrived":
-            name = {"two_parts": "two_parts", "left_unworked": "part_left_unworked"}[e.kind]
-            detail = (
-                "two parts in view: neither is taken"
-                if e.kind == "two_parts"
-                else "a part passed through the view without keeping still"
-            )
-            conn.send(("event", name, f.time_s, f"{detail} (frame {f.index})"))
-            return 0
-        self.arrived += 1
-        n = self.arrived
-        cap = self.captures[min(n - 1, len(self.captures) - 1)]
-        tag = f"_seen{n}"
-        shot = cap.take(f.image, f.time_s, look.q7_m, self.folder, self.case, e.contour_px, tag)
-        centroid = cap.camera.pixels_to_plane(np.asarray([e.centroid_px]), cap.z_top_m)[0]
-        x, y = centroid[0] * 1000.0, centroid[1] * 1000.0
-        gap = reach_gap(self.scene, self.config, shot.segments)
-        if gap is not None:
-            detail = f"part {n} at ({x:.1f}, {y:.1f}) mm (frame {f.index}): {gap}"
-            conn.send(("event", "part_unreachable", f.time_s, detail))
-            return 0
-        placed = self.scene.parts[cap.index]
-        contour_m = cap.camera.pixels_to_plane(e.contour_px, cap.z_top_m)
-        mesh = seen_part_mesh(contour_m, cap.z_top_m, placed.part.thickness_m)
-        mesh_file = self.folder / f"{self.case}{tag}.obj"
-        mesh.export(mesh_file)
-        index = self.cell.add_part(mesh_file, placed.part.colour)
-        self.cell.reset(look.q, look.q7_m)
-        self.cell.show_part(index, look.q7_m)
-        render = self.cell.render()[:, :, ::-1].copy()
-        overlay = self.folder / f"{self.case}{tag}_twin_vs_camera.png"
-        apart_px = twin_vs_camera(overlay, f.image, render, e.contour_px)
-        ring = np.asarray(Polygon(contour_m[:, :2]).buffer(0).simplify(0.0005).exterior.coords)
-        ring3 = np.column_stack([ring, np.full(len(ring), cap.z_top_m)])
-        q7_seen = look.q7_m if self.scene.axis.kind == "conveyor" else 0.0
-        outline = self.scene.axis.to_path(ring3, q7_seen).tolist()
-        part = SeenPart(f.index, tuple(float(v) for v in centroid), mesh_file, outline,
-                        overlay, apart_px)
-        shot = dataclasses.replace(shot, part_index=n - 1, seen=part,
-                                   part_name=f"{placed.part.name} (seen)")
-        job = -n  # the worker's own jobs: negative, the loop's are positive
-        last[job] = shot
-        conn.send(("event", "part_arrived", f.time_s, f"part {n} at ({x:.1f}, {y:.1f}) mm, "
-                   f"frame {f.index}"))
-        _send_done(conn, job, shot, _prepared(look.end, shot.segments))
-        return job
 
 
 def _next(requests: Connection) -> object:
@@ -639,9 +545,7 @@ class PartsInTheLoop:
         while self.captures and t_s >= self.captures[0].time_s - 1e-12:
             cap = self.captures.pop(0)
             present_q7 = self.arrived_q7[self.present] if self.present is not None else None
-            job = self.worker.shoot(
-                cap.index, t_s, q, q7_m, self.present, present_q7, path_end()
-            )
+            job = self.worker.shoot(cap.index, t_s, q, q7_m, self.present, present_q7, path_end())
             self.in_flight[job] = (cap.index, t_s)
             if self.wait:
                 yield self._finished(self.worker.read(wait=True))

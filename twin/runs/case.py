@@ -154,7 +154,9 @@ class _CaseLoop:
         # The segments known from the start are prepared before the plant starts: building
         # their splines takes a few ms, more than a real-time period has to spare.
         self.admit(0.0)
-        first = build_cycle(self.scene, self.config, hold).step(self.path.sample(0.0)[0], q7_m, q7_m)
+        first = build_cycle(self.scene, self.config, hold).step(
+            self.path.sample(0.0)[0], q7_m, q7_m
+        )
         if first.q is None:
             raise TwincellError(f"{self.scene.path}: the first point is out of reach")
         self.plant.start(first.q, q7_m)
@@ -230,8 +232,13 @@ class _CaseLoop:
             tcp = self.scene.axis.to_path(plant.tcp_base(), q7_m).tolist()
             D_mm = 1000.0 * math.dist(tcp, smp.r)
             self.result.add_deviation(D_mm, on_contour)
-            actual = {"r_act": tcp, "D_mm": D_mm, "q_act": q_act,
-                      "U": plant.voltages(), "I": plant.currents()}
+            actual = {
+                "r_act": tcp,
+                "D_mm": D_mm,
+                "q_act": q_act,
+                "U": plant.voltages(),
+                "I": plant.currents(),
+            }
         else:  # the actual is the reference
             actual = {"r_act": smp.r, "D_mm": 0.0, "q_act": q}
         devices = plant.log_columns()
@@ -243,10 +250,21 @@ class _CaseLoop:
         if self.log is None:
             return
         self.log.row(
-            t_s=t_s, s_m=smp.s_m, r=smp.r, a=smp.a, b=smp.b, q=q, q7_m=q7_m,
-            q7_ref_m=out.q7_ref_m, q7_vel_m_s=out.q7_velocity_m_s, J=out.J,
-            margin=_finite(out.margin), margin_plus=_finite(out.margin_plus),
-            switch=int(out.switch_on), dry=int(pd_out.dry), **actual,
+            t_s=t_s,
+            s_m=smp.s_m,
+            r=smp.r,
+            a=smp.a,
+            b=smp.b,
+            q=q,
+            q7_m=q7_m,
+            q7_ref_m=out.q7_ref_m,
+            q7_vel_m_s=out.q7_velocity_m_s,
+            J=out.J,
+            margin=_finite(out.margin),
+            margin_plus=_finite(out.margin_plus),
+            switch=int(out.switch_on),
+            dry=int(pd_out.dry),
+            **actual,
             devices=devices,
             contour_part=0 if on_contour is None else on_contour[0] + 1,
             robot=devices,
@@ -260,8 +278,10 @@ class _CaseLoop:
         try:
             reason = self._loop(progress)
         except BaseException as e:
-            reason = "interrupted (Ctrl-C)" if isinstance(e, KeyboardInterrupt) else (
-                f"{type(e).__name__}: {e}"
+            reason = (
+                "interrupted (Ctrl-C)"
+                if isinstance(e, KeyboardInterrupt)
+                else (f"{type(e).__name__}: {e}")
             )
             raise
         finally:

@@ -104,9 +104,7 @@ def _set(**faults: object) -> Callable[[_Injection], None]:
 
 FAULTS: tuple[Fault, ...] = (
     Fault("lost_single", "one reply lost", "robot", _set(drop_next=1), "ignored"),
-    Fault(
-        "lost_burst_10", "ten replies lost in a row", "robot", _set(drop_next=10), "tolerated"
-    ),
+    Fault("lost_burst_10", "ten replies lost in a row", "robot", _set(drop_next=10), "tolerated"),
     Fault("lost_burst_150", "150 replies lost in a row", "robot", _set(drop_next=150)),
     Fault(
         "late_replies",
@@ -130,7 +128,9 @@ FAULTS: tuple[Fault, ...] = (
         "ignored",
     ),
     Fault("board_reset", "the conveyor board resets", "conveyor", lambda i: i.board.reset_board()),
-    Fault("board_unplugged", "the conveyor board is unplugged", "conveyor", lambda i: i.board.unplug()),
+    Fault(
+        "board_unplugged", "the conveyor board is unplugged", "conveyor", lambda i: i.board.unplug()
+    ),
     Fault(
         "encoder_errors",
         "a burst of encoder errors (illegal quadrature transitions)",
@@ -341,7 +341,9 @@ def run_campaign(
     summary: dict = {
         "format": "twincell-faults/1",
         "scene": str(scene.path),
-        "points": {p: {"period": k, "time_s": round(k * scene.control.dt_s, 4)} for p, k in where.items()},
+        "points": {
+            p: {"period": k, "time_s": round(k * scene.control.dt_s, 4)} for p, k in where.items()
+        },
         "runs": [],
         "finished": False,
     }

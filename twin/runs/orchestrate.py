@@ -140,20 +140,23 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
     )
     deviation = ""
     if case_summary["dynamic"]:
-        deviation = f", D max {case_summary['D_max_mm']:.3f} mm rms {case_summary['D_rms_mm']:.3f} mm"
+        deviation = (
+            f", D max {case_summary['D_max_mm']:.3f} mm rms {case_summary['D_rms_mm']:.3f} mm"
+        )
         if case_summary["D_contour_max_mm"] is not None:
             deviation += (
                 f" (on the contours: max {case_summary['D_contour_max_mm']:.3f} mm, "
                 f"rms {case_summary['D_contour_rms_mm']:.3f} mm)"
             )
     if case_summary.get("D_robot_max_mm") is not None:
-        deviation += f"; from the robot's own feedback: D max {case_summary['D_robot_max_mm']:.3f} mm"
+        deviation += (
+            f"; from the robot's own feedback: D max {case_summary['D_robot_max_mm']:.3f} mm"
+        )
         if case_summary["D_robot_contour_max_mm"] is not None:
             deviation += f" (on the contours {case_summary['D_robot_contour_max_mm']:.3f} mm)"
     lo, hi = case_summary["q7_range_m"]
     print(
-        f"  {case:<6}: {end}, events: {kinds or 'none'}, q7 in [{lo:+.3f}, {hi:+.3f}] m"
-        f"{deviation}"
+        f"  {case:<6}: {end}, events: {kinds or 'none'}, q7 in [{lo:+.3f}, {hi:+.3f}] m{deviation}"
     )
     lockstep = case_summary.get("lockstep")
     if lockstep is not None:

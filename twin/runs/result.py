@@ -75,16 +75,21 @@ class CaseResult:
         (None where there was no robot)."""
         n = self.robot_periods
         if n == 0:
-            return {k: None for k in ("D_robot_max_mm", "D_robot_rms_mm",
-                                      "D_robot_contour_max_mm", "D_robot_contour_rms_mm")}
+            return {
+                k: None
+                for k in (
+                    "D_robot_max_mm",
+                    "D_robot_rms_mm",
+                    "D_robot_contour_max_mm",
+                    "D_robot_contour_rms_mm",
+                )
+            }
         nc = sum(c[8] for c in self.contours)
         sq = sum(c[7] for c in self.contours)
         return {
             "D_robot_max_mm": round(self.D_robot_max_mm, 6),
             "D_robot_rms_mm": round(math.sqrt(self.D_robot_sum_sq_mm2 / n), 6),
-            "D_robot_contour_max_mm": (
-                round(max(c[6] for c in self.contours), 6) if nc else None
-            ),
+            "D_robot_contour_max_mm": (round(max(c[6] for c in self.contours), 6) if nc else None),
             "D_robot_contour_rms_mm": round(math.sqrt(sq / nc), 6) if nc else None,
         }
 

@@ -11,7 +11,9 @@ the two outlines lie apart is measured.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +29,15 @@ from vision.arrival import ArrivalDetector, SceneEvent
 from vision.contours import VisionError, find_part_contours
 from vision.source import Frame, VideoSource, open_source
 
-__all__ = ["Look", "Watcher", "reach_gap", "seen_part_mesh", "twin_vs_camera"]
+__all__ = [
+    "Look",
+    "SeenPart",
+    "SeenParts",
+    "Watcher",
+    "reach_gap",
+    "seen_part_mesh",
+    "twin_vs_camera",
+]
 
 _MESH_SIMPLIFY_M = 0.0002  # the twin's copy of a seen part: its outline to 0.2 mm
 _REACH_Q7_STEPS = 41
@@ -67,8 +77,10 @@ def reach_gap(scene: Scene, config: tuple[int, int, int], segments) -> str | Non
     for w in segments:
         for k in range(len(w.r)):
             a, b = axis.rotate(np.asarray(w.a[k])), axis.rotate(np.asarray(w.b[k]))
-            if not any(_reaches(geom, axis.to_base(np.asarray(w.r[k]), q7), a, b, config, lo, hi)
-                       for q7 in q7s):
+            if not any(
+                _reaches(geom, axis.to_base(np.asarray(w.r[k]), q7), a, b, config, lo, hi)
+                for q7 in q7s
+            ):
                 x, y, z = (1000.0 * v for v in w.r[k])
                 return (
                     f"its point {k + 1} ({w.label[k] if k < len(w.label) else ''}) at "
@@ -175,12 +187,143 @@ def twin_vs_camera(
         twin = None
     mean_px = None
     if twin is not None:
-        cv2.polylines(out, [np.round(twin).astype(np.int32).reshape(-1, 1, 2)], True,
-                      (255, 0, 255), 1, cv2.LINE_AA)
+        cv2.polylines(
+            out,
+            [np.round(twin).astype(np.int32).reshape(-1, 1, 2)],
+            True,
+            (255, 0, 255),
+            1,
+            cv2.LINE_AA,
+        )
         poly = twin.astype(np.float32).reshape(-1, 1, 2)
         d = [abs(cv2.pointPolygonTest(poly, (float(x), float(y)), True)) for x, y in contour_px]
         mean_px = float(np.mean(d))
-        cv2.putText(out, f"camera (green) vs twin (magenta): {mean_px:.2f} px mean",
-                    (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.putText(
+            out,
+            f"camera (green) vs twin (magenta): {mean_px:.2f} px mean",
+            (10, 24),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.6,
+            (255, 255, 255),
+            1,
+            cv2.LINE_AA,
+        )
     cv2.imwrite(str(path), out)
     return None if mean_px is None or not math.isfinite(mean_px) else mean_px
+
+
+@dataclass(frozen=True)
+class SeenPart:
+    """A part a real camera saw arrive (not one the scene put there).
+
+    Attributes:
+        frame_index: The frame it arrived in.
+        centroid_m: Its centroid on the top face (cell frame, the axis where it was
+            seen) [m].
+        mesh: The twin's copy of it (the seen contour extruded), in the run folder.
+        outline_path_m: Its outline (simplified) in the path frame [m], for the report.
+        twin_vs_camera: The twin's render of the copy over the frame (None: not made).
+        twin_vs_camera_px: Mean distance between the camera's and the twin's outline
+            [px] (None: the twin's copy not found in its render).
+    """
+
+    frame_index: int
+    centroid_m: tuple[float, float, float]
+    mesh: Path
+    outline_path_m: list[list[float]]
+    twin_vs_camera: Path | None = None
+    twin_vs_camera_px: float | None = None
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "frame": self.frame_index,
+            "centroid_m": [round(v, 6) for v in self.centroid_m],
+            "mesh": self.mesh.name,
+            "outline_path_m": [[round(v, 5) for v in p] for p in self.outline_path_m],
+            "twin_vs_camera": self.twin_vs_camera.name if self.twin_vs_camera else None,
+            "twin_vs_camera_px": None
+            if self.twin_vs_camera_px is None
+            else round(self.twin_vs_camera_px, 3),
+        }
+
+
+class SeenParts:
+    """What the worker does with a real camera's events: an arrived part planned, checked
+    for reach, copied into the twin; every event told to the loop.
+
+    Args:
+        scene: The scene. config: The run's configuration K.
+        captures: The scene parts' :class:`twin.runs.camera.Capture` (the k-th seen part
+            is planned with the k-th, the last beyond).
+        cell: The worker's own cell (the twin's copy is rendered in it).
+        folder: Where the files go (None: a temporary folder). case: Their prefix.
+        done: Called with (job, the capture's result, the path's end) for an arrived
+            part whose path is to be sent.
+    """
+
+    def __init__(self, scene, config, captures, cell, folder, case, done) -> None:
+        self.scene, self.config, self.captures, self.cell = scene, config, captures, cell
+        self.case, self.done = case, done
+        self._tmp = None
+        if folder is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="twincell-seen-")
+            folder = Path(self._tmp.name)
+        self.folder = Path(folder)
+        self.arrived = 0
+
+    def event(self, conn, e, look: Look) -> int:
+        """Tell the loop of event ``e``; an arrival is planned and its answer sent."""
+        f = e.frame
+        if e.kind != "arrived":
+            name = {"two_parts": "two_parts", "left_unworked": "part_left_unworked"}[e.kind]
+            detail = (
+                "two parts in view: neither is taken"
+                if e.kind == "two_parts"
+                else "a part passed through the view without keeping still"
+            )
+            conn.send(("event", name, f.time_s, f"{detail} (frame {f.index})"))
+            return 0
+        self.arrived += 1
+        n = self.arrived
+        cap = self.captures[min(n - 1, len(self.captures) - 1)]
+        tag = f"_seen{n}"
+        shot = cap.take(f.image, f.time_s, look.q7_m, self.folder, self.case, e.contour_px, tag)
+        centroid = cap.camera.pixels_to_plane(np.asarray([e.centroid_px]), cap.z_top_m)[0]
+        x, y = centroid[0] * 1000.0, centroid[1] * 1000.0
+        gap = reach_gap(self.scene, self.config, shot.segments)
+        if gap is not None:
+            detail = f"part {n} at ({x:.1f}, {y:.1f}) mm (frame {f.index}): {gap}"
+            conn.send(("event", "part_unreachable", f.time_s, detail))
+            return 0
+        placed = self.scene.parts[cap.index]
+        contour_m = cap.camera.pixels_to_plane(e.contour_px, cap.z_top_m)
+        mesh = seen_part_mesh(contour_m, cap.z_top_m, placed.part.thickness_m)
+        mesh_file = self.folder / f"{self.case}{tag}.obj"
+        mesh.export(mesh_file)
+        index = self.cell.add_part(mesh_file, placed.part.colour)
+        self.cell.reset(look.q, look.q7_m)
+        self.cell.show_part(index, look.q7_m)
+        render = self.cell.render()[:, :, ::-1].copy()
+        overlay = self.folder / f"{self.case}{tag}_twin_vs_camera.png"
+        apart_px = twin_vs_camera(overlay, f.image, render, e.contour_px)
+        ring = np.asarray(Polygon(contour_m[:, :2]).buffer(0).simplify(0.0005).exterior.coords)
+        ring3 = np.column_stack([ring, np.full(len(ring), cap.z_top_m)])
+        q7_seen = look.q7_m if self.scene.axis.kind == "conveyor" else 0.0
+        outline = self.scene.axis.to_path(ring3, q7_seen).tolist()
+        part = SeenPart(
+            f.index, tuple(float(v) for v in centroid), mesh_file, outline, overlay, apart_px
+        )
+        shot = dataclasses.replace(
+            shot, part_index=n - 1, seen=part, part_name=f"{placed.part.name} (seen)"
+        )
+        job = -n  # the worker's own jobs: negative, the loop's are positive
+        conn.send(
+            (
+                "event",
+                "part_arrived",
+                f.time_s,
+                f"part {n} at ({x:.1f}, {y:.1f}) mm, frame {f.index}",
+            )
+        )
+        self.done(job, shot, look.end)
+        return job
