@@ -54,9 +54,9 @@ def run_scene(args: argparse.Namespace) -> int:
     jobs = args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1)
     parallel = dynamic and not hardware and not args.gui and len(cases) > 1 and jobs > 1
     if parallel:
-        simulated, wall = _run_side_by_side(scene, cases, config, folder, summary, args)
+        simulated, wall = _run_side_by_side(scene, cases, config, folder, summary, camera, args)
     else:
-        simulated, wall = _run_one_by_one(scene, cases, config, folder, summary, args)
+        simulated, wall = _run_one_by_one(scene, cases, config, folder, summary, camera, args)
     if dynamic:
         print(f"  real-time factor {simulated / wall:.2f} (simulated s per wall s)")
     _finish(folder, summary, scene)
@@ -177,6 +177,7 @@ def _run_side_by_side(
     config: tuple[int, int, int],
     folder: Path,
     summary: dict,
+    camera: str | None,
     args: argparse.Namespace,
 ) -> tuple[float, float]:
     """The twin's cases each in its own process, on its own core; (simulated, wall) [s]."""
@@ -199,7 +200,7 @@ def _run_side_by_side(
                 config,
                 str(folder),
                 shares,
-                _camera_source(scene, args),
+                camera,
                 getattr(args, "parts", None),
             )
             for case in cases
@@ -229,6 +230,7 @@ def _run_one_by_one(
     config: tuple[int, int, int],
     folder: Path,
     summary: dict,
+    camera: str | None,
     args: argparse.Namespace,
 ) -> tuple[float, float]:
     """The cases one after the other (the system case in lockstep where there is
@@ -248,7 +250,7 @@ def _run_one_by_one(
                     folder / "events.jsonl",
                     progress_bar(case),
                     plant,
-                    _camera_source(scene, args),
+                    camera,
                     getattr(args, "parts", None),
                 )
         finally:

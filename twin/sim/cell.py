@@ -82,15 +82,15 @@ class Cell:
             self.conveyor = self._make_conveyor(folder, axis_mass)
         # The parts: bodies without mass or collision (the belt's mass includes them),
         # put where they are each time the camera looks; one in the cell at a time.
-        self.part_bodies = [
-            self._make_part_body(folder / f"part{i}.obj", placed)
-            for i, placed in enumerate(scene.parts)
-        ]
         # (body, position [m], yaw [rad]) of each part: the scene's, then those added
         # while running (a real camera's parts, made from what it saw)
         self._parts = [
-            (body, np.asarray(placed.position_m, dtype=float), placed.yaw_rad)
-            for body, placed in zip(self.part_bodies, scene.parts, strict=True)
+            (
+                self._make_part_body(folder / f"part{i}.obj", placed),
+                np.asarray(placed.position_m, dtype=float),
+                placed.yaw_rad,
+            )
+            for i, placed in enumerate(scene.parts)
         ]
         self.present_part: int | None = 0 if scene.parts else None
         self._q7_arrive = scene.q7_start_m
