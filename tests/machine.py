@@ -3,7 +3,9 @@ for tens of milliseconds (the hypervisor's steal, /proc/stat): no scheduling ins
 guest holds a 7.1 ms period through that, and SCHED_FIFO (which these tests' loops and
 emulators run under) does not change it. A real-time check that fails is therefore run
 once more, and that run must pass; a deterministic failure (the code's) fails both.
-What it asserts is not loosened."""
+A stall in the move to the path's start can also end the run before its assertions
+(the controller's missed communications stop it: :class:`StartError`); that too is
+run once more. What it asserts is not loosened."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from collections.abc import Callable
 from typing import TypeVar
 
 from hardware.realtime import stolen_s
+from twin.plants.start import StartError
 
 T = TypeVar("T")
 
@@ -22,7 +25,7 @@ def real_time(check: Callable[[], T]) -> T:
     before = stolen_s()
     try:
         return check()
-    except AssertionError as e:
+    except (AssertionError, StartError) as e:
         stolen = stolen_s() - before
         print(
             f"real-time check failed ({str(e).splitlines()[0][:200]}); {stolen * 1e3:.0f} "

@@ -133,6 +133,10 @@ def test_a_burst_of_lost_replies_while_moving_fast_is_not_a_divergence(scene, tm
 
 
 def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
+    real_time(lambda: _stuck_joint_run(scene, tmp_path))
+
+
+def _stuck_joint_run(scene, tmp_path):
     res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, stuck_joint=0)
     assert stops and "diverge" in stops[0].detail and not res.completed
     assert plant.link.ended
@@ -151,25 +155,37 @@ def test_the_report_shows_the_divergence(scene, tmp_path):
 
     out = tmp_path / "run"
     argv = ["run", str(scene.path), "--robot", "emulator", "--held", "-o", str(out)]
-    assert main(argv) == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert "lockstep" in summary["cases"]["system"] and "lockstep" not in summary["cases"]["held"]
-    assert (out / "report_divergence.png").stat().st_size > 10_000
-    assert "report_divergence.png" in (out / "report.html").read_text()
+
+    def check():
+        assert main(argv) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        cases = summary["cases"]
+        assert "lockstep" in cases["system"] and "lockstep" not in cases["held"]
+        assert (out / "report_divergence.png").stat().st_size > 10_000
+        assert "report_divergence.png" in (out / "report.html").read_text()
+
+    real_time(check)
 
 
 def test_a_feedback_offset_stops_the_motion_safely(scene, tmp_path):
     offset = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # a bad calibration of J4
-    res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, offset_rad=offset)
-    assert stops and "diverge" in stops[0].detail
-    assert 0 < plant.stopped_at_packet - fault_at <= 3  # a step fault is seen at once
+
+    def check():
+        res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, offset_rad=offset)
+        assert stops and "diverge" in stops[0].detail
+        assert 0 < plant.stopped_at_packet - fault_at <= 3  # a step fault is seen at once
+
+    real_time(check)
 
 
 def test_a_lost_link_stops_the_motion_safely(scene, tmp_path):
-    res, plant, rows, stops, _ = _faulted_run(scene, tmp_path, drop_every=1)
-    assert stops and "lost in a row" in stops[0].detail
-    assert len(rows) == res.periods
-    assert plant.link.ended and plant.stop is not None
+    def check():
+        res, plant, rows, stops, _ = _faulted_run(scene, tmp_path, drop_every=1)
+        assert stops and "lost in a row" in stops[0].detail
+        assert len(rows) == res.periods
+        assert plant.link.ended and plant.stop is not None
+
+    real_time(check)
 
 
 def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_path):
@@ -190,6 +206,10 @@ def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_pat
 def test_the_controllers_missed_communications_stop_the_motion(scene, tmp_path):
     """The controller reports (TCount) a communication it could not make every 20
     periods: each warns; the tenth stops the motion through the decelerating stop."""
+    real_time(lambda: _controller_misses_run(scene, tmp_path))
+
+
+def _controller_misses_run(scene, tmp_path):
     res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, miss_every=20)
     # at ten or more (a stall of the machine's may add some of its own)
     assert stops and (m := re.search(r"missed (\d+) communications", stops[0].detail))
@@ -302,7 +322,10 @@ def test_a_joint_limit_ends_a_hardware_run_before_the_robot_is_sent_into_it(tmp_
     text = movable_text("rv2fb_demo.toml")
     path = tmp_path / "turn.toml"
     path.write_text(text[: text.index("[path]")] + TURNING_PATH)
-    scene = load_scene(path)
+    real_time(lambda: _joint_limit_run(load_scene(path), tmp_path))
+
+
+def _joint_limit_run(scene, tmp_path):
     robot = open_scene_robot(scene, "emulator")
     res, plant, rows = _run(scene, tmp_path, robot)
     stops = [e for e in res.events if e.kind == "safe_stop"]

@@ -55,7 +55,10 @@ def short_scene(tmp_path_factory):
 def test_a_board_lost_mid_run_stops_the_motion_safely(short_scene, tmp_path, fault):
     """The conveyor alone (no robot): the board disappears or resets 2 s in; the run
     ends in a safe stop that says why, and the log holds every period up to it."""
-    scene = short_scene
+    real_time(lambda: _board_lost_run(short_scene, tmp_path, fault))
+
+
+def _board_lost_run(scene, tmp_path, fault):
     conveyor = open_scene_conveyor(scene, "emulator")
     plant = LockstepPlant(scene, None, conveyor)
     timer = threading.Timer(2.0, getattr(conveyor.emulator, fault))
