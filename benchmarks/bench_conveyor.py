@@ -70,6 +70,7 @@ def main() -> int:
     emu = ConveyorEmulator(report_ms=50.0).start()
     link = ConveyorLink(emu.port, period_s=DT)
     link.start(0.0, -0.3, 0.4)
+    link.enable()
     fresh = 0  # periods that found a state newer than the last period's
     last = None
     n = round(args.seconds / DT)

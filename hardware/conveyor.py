@@ -2,17 +2,22 @@
 section 9), over a serial port with pyserial.
 
 :meth:`ConveyorLink.start` opens the port, waits for the board's boot line (opening the
-port resets a Nano through DTR), checks the protocol's version, sets the position limits
-and enables the motor. Then :meth:`ConveyorLink.command` every period: it reads the
-state lines that arrived (without waiting) and sends the next reference, so a reply is at
-most a period old and the serial line's time overlaps the period's computing. The board's
-frame starts where it booted (an incremental encoder); the link adds the offset that puts
-the belt at the q7 it was told at start.
+port resets a Nano through DTR), checks the protocol's version and the drum and encoder
+the firmware was built for, refuses a board that reports a latched fault (unless told to
+clear it) and sets the position limits; :meth:`ConveyorLink.enable` switches the motor
+on, just before the first period (the board's watchdog stops it 200 ms after the last
+command). Then :meth:`ConveyorLink.command` every period: it reads the state lines that
+arrived (without waiting) and sends the next reference, so a reply is at most a period
+old and the serial line's time overlaps the period's computing. Each reply is checked:
+the motor still enabled, the reference it names one we sent lately, no reference
+refused. The board's frame starts where it booted (an incremental encoder); the link
+adds the offset that puts the belt at the q7 it was told at start.
 
 A board that resets mid-run (a boot line), falls silent, or disappears (the port fails)
 raises :class:`ConveyorResetError` or :class:`ConveyorLostError`; a fault the board
-reports (watchdog, limits) :class:`ConveyorFaultError`. The board stops its own motor in
-each case; the link also sends a disable where it still can.
+reports (watchdog, limits, following error, stall, encoder) or a reply that does not
+answer what was sent :class:`ConveyorFaultError`. The board stops its own motor in each
+case; the link also sends a disable where it still can.
 """
 
 from __future__ import annotations
@@ -25,9 +30,13 @@ from control.errors import TwincellError
 from hardware.conveyor_protocol import (
     PROTOCOL_VERSION,
     BoardState,
+    BootLine,
+    Diagnostics,
     ProtocolError,
     flag_names,
     frame,
+    parse_boot,
+    parse_diagnostics,
     parse_line,
     parse_state,
 )
@@ -55,9 +64,10 @@ class ConveyorResetError(ConveyorError):
 
 
 class ConveyorFaultError(ConveyorError):
-    """The board reports a fault that stopped its motor."""
+    """The board reports a fault that stopped its motor (``flags``), or its replies do not
+    answer what was sent (``flags`` 0)."""
 
-    def __init__(self, message: str, flags: int):
+    def __init__(self, message: str, flags: int = 0):
         super().__init__(message)
         self.flags = flags
 
@@ -82,6 +92,10 @@ class ConveyorLink:
         ready_timeout_s: How long to wait for the boot line after opening [s] (a Nano's
             bootloader takes about 1.5 s).
         lost_after_s: No valid state for this long while running: the board is lost [s].
+        drum: The drum radius [m] and encoder counts per turn of the belt this cell has:
+            a firmware built for others is refused (None: not checked).
+        clear_faults: Clear a fault the board has latched (from an earlier run) at start,
+            instead of refusing to start; for an operator who has looked at the belt.
     """
 
     def __init__(
@@ -91,23 +105,33 @@ class ConveyorLink:
         period_s: float = 0.0071,
         ready_timeout_s: float = 4.0,
         lost_after_s: float = 0.15,
+        drum: tuple[float, int] | None = None,
+        clear_faults: bool = False,
     ) -> None:
         self.port = port
         self.baud = baud
         self.period_s = period_s
         self.ready_timeout_s = ready_timeout_s
         self.lost_after_s = lost_after_s
+        self.drum = drum
+        self.clear_faults = clear_faults
         self.stats = ConveyorStats()
         self.version: str | None = None
+        self.boot: BootLine | None = None
         self.offset_m = 0.0
-        self.state: BoardState | None = None
+        self.state: BoardState | None = None  # its t_ms unwrapped past 2**32
         self.log: list[str] = []  # what went wrong, one line each, for the run's record
         self._serial = None
         self._buf = b""
         self._seq = 0
         self._last_state_t = 0.0
+        self._last_raw_t_ms: int | None = None
+        self._wraps = 0
         self._running = False
         self.silent = False  # see silence()
+        # a reply may name a reference this many periods old (the line's and the board's
+        # lag, and replies lost on the way); past that it is not taking ours
+        self._max_seq_lag = round(lost_after_s / period_s) + 2
 
     # --- set-up ------------------------------------------------------------------
 
@@ -129,36 +153,69 @@ class ConveyorLink:
                 f"no conveyor board answers on {self.port} within {self.ready_timeout_s:.1f} s "
                 "(wrong port or baud rate, or no twincell firmware on it)"
             )
-        if len(fields) != 4 or fields[3] != str(PROTOCOL_VERSION):
+        try:
+            boot = parse_boot(fields)
+        except ProtocolError:
+            boot = None
+        if boot is None or boot.protocol != PROTOCOL_VERSION:
             raise ConveyorError(
                 f"the board on {self.port} speaks {','.join(fields)}; this driver speaks "
                 f"protocol {PROTOCOL_VERSION}: flash hardware/conveyor_firmware (make firmware)"
             )
-        self.version = f"{fields[1]} {fields[2]}"
+        if self.drum is not None:
+            radius_um, counts = round(self.drum[0] * 1e6), int(self.drum[1])
+            if (boot.drum_radius_um, boot.counts_per_rev) != (radius_um, counts):
+                raise ConveyorError(
+                    f"the board on {self.port} was built for a {boot.drum_radius_um} um drum "
+                    f"and {boot.counts_per_rev} counts a turn; this cell's belt has "
+                    f"{radius_um} um and {counts}: it would measure the belt wrong (build "
+                    "and flash the firmware from the cell's drive file: make firmware DRIVE=...)"
+                )
+        if boot.by_watchdog:
+            self.log.append("the conveyor board's last reset was by its watchdog (a hung loop)")
+        self.boot = boot
+        self.version = f"{boot.name} {boot.version}"
         return self.version
 
     def start(self, q7_m: float, q7_min_m: float, q7_max_m: float) -> float:
-        """Opens (if needed), takes the belt's present position as ``q7_m``, sets the
-        limits, clears old faults and enables the motor. Returns the measured q7 [m]."""
+        """Opens (if needed), takes the belt's present position as ``q7_m`` and sets the
+        limits, the motor off; :meth:`enable` switches it on. A fault the board latched
+        before is refused, naming it (``clear_faults`` clears it). Returns the measured
+        q7 [m]."""
         if self._serial is None:
             self.open()
         st = self._state_now()
+        if st.faults:
+            names = ", ".join(flag_names(st.faults))
+            if not self.clear_faults:
+                raise ConveyorFaultError(
+                    f"the conveyor board has a latched fault from before: {names}. Look at "
+                    "the belt (what stopped it?), then start with --clear-faults",
+                    st.flags,
+                )
+            self.log.append(f"cleared the conveyor board's latched fault: {names}")
         self.offset_m = q7_m - st.pos_m
         lo = round((q7_min_m - self.offset_m) * 1e6)
         hi = round((q7_max_m - self.offset_m) * 1e6)
-        for body in ("E0", "C", f"L,{lo},{hi}", "E1"):
-            reply = self._request(body, lambda f: f[0] in ("K", "E"))
-            if reply is None or reply[0] != "K":
-                raise ConveyorError(f"the conveyor board refused {body!r}: {reply}")
+        bodies = ["E0", *(["C"] if st.faults else []), f"L,{lo},{hi}"]
+        for body in bodies:
+            self._expect_ok(body)
+        return st.pos_m + self.offset_m
+
+    def enable(self) -> None:
+        """Switches the motor on, holding where the belt stands: call it just before the
+        first :meth:`command` (the board stops 200 ms after the last valid command)."""
+        self._expect_ok("E1")
         self._running = True
         self._last_state_t = time.monotonic()
-        return st.pos_m + self.offset_m
 
     # --- the run -----------------------------------------------------------------
 
     def command(self, q7_ref_m: float) -> BoardState | None:
         """Reads what the board sent since the last call, then sends the next
         reference [m]. Returns the newest state (None before the first)."""
+        if not self._running:
+            raise ConveyorError("the conveyor is not enabled: ConveyorLink.enable() first")
         now = time.monotonic()
         self._read_available()
         if self.state is not None and self.state.faults:
@@ -167,6 +224,7 @@ class ConveyorLink:
                 f"the conveyor board stopped its motor: {', '.join(flag_names(self.state.faults))}",
                 self.state.flags,
             )
+
         if now - self._last_state_t > self.lost_after_s:
             self._halt()
             raise ConveyorLostError(
@@ -191,6 +249,17 @@ class ConveyorLink:
     def stop(self) -> None:
         """Disables the motor (best effort: the board stops by itself when silent)."""
         self._halt()
+
+    def diagnostics(self) -> Diagnostics | None:
+        """The board's counters (encoder errors, replies it dropped, lines it refused);
+        None when it does not answer."""
+        if self._serial is None:
+            return None
+        try:
+            fields = self._request("D", lambda f: f[0] == "D")
+            return None if fields is None else parse_diagnostics(fields)
+        except (ConveyorError, ProtocolError):
+            return None
 
     def close(self) -> None:
         if self._serial is not None:
@@ -247,8 +316,21 @@ class ConveyorLink:
                 self.stats.garbage += 1
                 self.log.append(str(e))
                 return
-            if self.state is not None and st.t_ms < self.state.t_ms:
-                raise self._reset(f"its uptime went back from {self.state.t_ms} to {st.t_ms} ms")
+            st = st._replace(t_ms=self._unwrap(st.t_ms))
+            if self._running and not st.enabled and not st.faults:
+                self._halt()
+                raise ConveyorFaultError(
+                    "the conveyor board's motor is off with no fault named (was it sent E0?)",
+                    st.flags,
+                )
+            if self._running:
+                lag = (self._seq - st.seq) % 65536
+                if lag > self._max_seq_lag:
+                    self._halt()
+                    raise ConveyorFaultError(
+                        f"the conveyor board's state names reference {st.seq}, the last sent "
+                        f"is {self._seq}: it is not taking this link's references"
+                    )
             self.state = st
             self.stats.states += 1
             self._last_state_t = time.monotonic()
@@ -257,10 +339,29 @@ class ConveyorLink:
         elif kind == "E":
             self.stats.refused += 1
             self.log.append(f"the board refused a line: {','.join(fields)}")
+            if self._running and fields[1:] == ["RNG"]:
+                self._halt()
+                raise ConveyorFaultError(
+                    "the conveyor board refused a reference outside its limits (E,RNG)"
+                )
+
+    def _unwrap(self, raw_ms: int) -> int:
+        """The board's uptime past its 32-bit wrap (49.7 days); a step back that is not
+        the wrap is a reset."""
+        last = self._last_raw_t_ms
+        if last is not None and raw_ms < last:
+            if last - raw_ms > 2**31:
+                self._wraps += 1
+            else:
+                raise self._reset(f"its uptime went back from {last} to {raw_ms} ms")
+        self._last_raw_t_ms = raw_ms
+        return raw_ms + self._wraps * 2**32
 
     def _reset(self, why: str) -> ConveyorResetError:
         self._running = False
         self.state = None
+        self._last_raw_t_ms = None
+        self._wraps = 0
         self.log.append(f"the conveyor board reset: {why}")
         return ConveyorResetError(
             f"the conveyor board reset during the run ({why}); its motor is stopped and its "
@@ -280,6 +381,14 @@ class ConveyorLink:
             time.sleep(0.002)
         return None
 
+    def _expect_ok(self, body: str) -> None:
+        """Sends a command and requires its ``K`` (one naming this command)."""
+        name = body.split(",")[0]
+        reply = self._request(body, lambda f: f[0] == "E" or f[:2] == ["K", name])
+        if reply is None or reply[0] != "K":
+            why = "no answer" if reply is None else ",".join(reply)
+            raise ConveyorError(f"the conveyor board refused {body!r}: {why}")
+
     def _request(self, body: str, accept, tries: int = 3) -> list[str] | None:
         """Sends ``body`` and waits for the reply ``accept`` takes, a few times."""
         for _ in range(tries):
@@ -294,5 +403,6 @@ class ConveyorLink:
         if fields is None:
             raise ConveyorLostError(f"the conveyor board on {self.port} does not report its state")
         st = parse_state(fields)
+        st = st._replace(t_ms=self._unwrap(st.t_ms))
         self.state = st
         return st

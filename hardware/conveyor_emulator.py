@@ -10,6 +10,7 @@ Debian packages of ``tools/system-packages.txt``);
 
 from __future__ import annotations
 
+import shutil
 import signal
 import subprocess
 import threading
@@ -33,6 +34,20 @@ _SOURCES = [
     _ROOT / "hardware" / "conveyor_sim" / "conveyor_sim.c",
     DEFAULT_DRIVE_FILE,  # the firmware's drive.h is made from it
 ]
+
+
+def millis_address(elf: Path = FIRMWARE_ELF) -> int | None:
+    """The data-space address of the Arduino core's ``timer0_millis`` in ``elf`` (from
+    binutils-avr's ``avr-nm``), or None when the tool or the symbol is missing."""
+    nm = shutil.which("avr-nm")
+    if nm is None:
+        return None
+    out = subprocess.run([nm, str(elf)], capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == "timer0_millis":
+            return int(parts[0], 16) - 0x800000  # avr-nm's data addresses start there
+    return None
 
 
 def ensure_built() -> None:
@@ -160,7 +175,10 @@ class ConveyorEmulator:
         self.report_ms = report_ms
         self.port: str | None = None
         self.resets: list[tuple[float, str]] = []
+        self.watchdog: list[tuple[float, int]] = []  # (emulated time, WDTCSR) at each change
         self.history: list[BeltTruth] = []
+        self._done = threading.Condition()
+        self._done_lines: list[str] = []
         self._truth: BeltTruth | None = None
         self._proc: subprocess.Popen | None = None
         self._reader: threading.Thread | None = None
@@ -181,8 +199,16 @@ class ConveyorEmulator:
             repr(float(self.report_ms)),
             *self.belt.args(),
         ]
+        addr = millis_address()
+        if addr is not None:
+            cmd += ["--millis-addr", str(addr)]
         self._proc = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            bufsize=1,
         )
         if self.realtime:
             make_process_realtime(self._proc.pid, EMULATOR_PRIORITY)
@@ -208,6 +234,33 @@ class ConveyorEmulator:
         them; the count the pins show is unchanged)."""
         if self._proc is not None:
             self._proc.send_signal(signal.SIGUSR2)
+
+    def cut_encoder(self, cut: bool = True) -> None:
+        """The encoder's cable drops (both lines rest at the pull-ups, no edges), or is
+        plugged back (``cut`` False)."""
+        self._command("encoder off" if cut else "encoder on")
+
+    def jam(self, blocked: bool = True) -> None:
+        """The belt is blocked (it stands whatever the motor does), or freed."""
+        self._command("jam on" if blocked else "jam off")
+
+    def set_uptime(self, ms: int) -> None:
+        """Sets the board's ``millis()`` to ``ms``, as if it had been up that long (its
+        next reset starts it from zero again)."""
+        if millis_address() is None:
+            raise ConveyorError("the firmware's timer0_millis is not found (avr-nm missing?)")
+        self._command(f"uptime {int(ms)}")
+
+    def _command(self, line: str, timeout_s: float = 2.0) -> None:
+        """Sends a command to the emulator and waits until it took it."""
+        if self._proc is None or self._proc.stdin is None:
+            raise ConveyorError("the conveyor emulator is not running")
+        self._proc.stdin.write(line + "\n")
+        self._proc.stdin.flush()
+        with self._done:
+            if not self._done.wait_for(lambda: line in self._done_lines, timeout_s):
+                raise ConveyorError(f"the conveyor emulator did not take {line!r}")
+            self._done_lines.remove(line)
 
     def unplug(self) -> None:
         """The board disappears: the emulator ends and its pty with it."""
@@ -239,7 +292,7 @@ class ConveyorEmulator:
         if self._reader is not None:
             self._reader.join(5.0)  # it ends at the pipe's end
         err = self._proc.stderr.read() if self._proc.stderr else ""
-        for pipe in (self._proc.stdout, self._proc.stderr):
+        for pipe in (self._proc.stdin, self._proc.stdout, self._proc.stderr):
             if pipe is not None:
                 pipe.close()
         self._proc = None
@@ -266,3 +319,9 @@ class ConveyorEmulator:
                 self._pty_ready.set()
             elif parts[0] == "RESET" and len(parts) >= 3:
                 self.resets.append((float(parts[1]), " ".join(parts[2:])))
+            elif parts[0] == "WDT" and len(parts) == 3:
+                self.watchdog.append((float(parts[1]), int(parts[2])))
+            elif parts[0] == "DONE":
+                with self._done:
+                    self._done_lines.append(line[5:].rstrip("\n"))
+                    self._done.notify_all()

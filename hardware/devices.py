@@ -139,7 +139,13 @@ def open_robot(
     return Device(uri, MelfaLink(host, port, period_s=period_s))
 
 
-def open_conveyor(uri: str, period_s: float, belt: BeltModel | None = None) -> Device[ConveyorLink]:
+def open_conveyor(
+    uri: str,
+    period_s: float,
+    belt: BeltModel | None = None,
+    drum: tuple[float, int] | None = None,
+    clear_faults: bool = False,
+) -> Device[ConveyorLink]:
     """The conveyor board named by ``uri``, its port not yet opened (see
     :meth:`ConveyorLink.start`).
 
@@ -147,15 +153,17 @@ def open_conveyor(uri: str, period_s: float, belt: BeltModel | None = None) -> D
         uri: ``serial://DEVICE?baud=N``, a device path, or ``emulator``.
         period_s: The period at which the board will be commanded [s].
         belt: For ``emulator``: the drive it emulates (required there).
+        drum, clear_faults: See :class:`ConveyorLink`.
     """
+    checks = {"drum": drum, "clear_faults": clear_faults}
     if uri == EMULATOR:
         if belt is None:
             raise DeviceURIError("--conveyor emulator: no belt drive to emulate")
         emu = ConveyorEmulator(belt, speed=1.0, report_ms=50.0).start()
         try:
-            return Device(uri, ConveyorLink(emu.port, period_s=period_s), emu)
+            return Device(uri, ConveyorLink(emu.port, period_s=period_s, **checks), emu)
         except BaseException:
             emu.close()
             raise
     device, baud = parse_serial_uri(uri)
-    return Device(uri, ConveyorLink(device, baud, period_s=period_s))
+    return Device(uri, ConveyorLink(device, baud, period_s=period_s, **checks))

@@ -53,7 +53,7 @@ def drive(link, emu, ref_of_t, duration_s):
 
 def test_boot_line_version_and_start(board):
     emu, link = board
-    assert link.open() == "twincell-conveyor 1.0.0"
+    assert link.open() == "twincell-conveyor 2.0.0"
     # opening the port reset the board, as the Nano's DTR does
     assert [cause for _, cause in emu.resets] == ["power on", "port opened"]
     assert link.start(0.1, -0.3, 0.4) == pytest.approx(0.1)
@@ -63,6 +63,7 @@ def test_boot_line_version_and_start(board):
 def test_step_is_run_at_the_speed_limit_and_settles(board):
     emu, link = board
     link.start(0.0, -0.3, 0.4)
+    link.enable()
     rows = drive(link, emu, lambda t: 0.010 if t >= 0.1 else 0.0, 1.2)
     # the board slews a step at 100 mm/s: 10 mm take 0.1 s, settled well within 0.5 s
     late = [r for r in rows if r[0] >= 0.6]
@@ -84,6 +85,7 @@ def test_ramp_at_the_cells_speed_is_tracked(board):
 
 def _ramp(emu, link):
     link.start(0.0, -0.3, 0.4)
+    link.enable()
     v = 0.0125
     sent = {}
     states = []
@@ -117,6 +119,7 @@ def _ramp(emu, link):
 def test_host_silence_stops_the_motor_within_the_watchdog(board):
     emu, link = board
     link.start(0.0, -0.3, 0.4)
+    link.enable()
     drive(link, emu, lambda t: 0.02 * min(t, 0.4), 0.4)  # moving at 20 mm/s
     last_command = emu.truth().t_s
     time.sleep(0.6)  # silence
@@ -146,6 +149,7 @@ def test_fuzzed_lines_never_move_the_motor(board):
     (valid references to where it stands keep its watchdog fed)."""
     emu, link = board
     link.start(0.0, -0.3, 0.4)
+    link.enable()
     ser = link._serial
     rng = random.Random(8)
     alphabet = bytes(range(1, 128)).replace(b"\n", b"")
@@ -189,6 +193,7 @@ def test_fuzzed_lines_never_move_the_motor(board):
 def test_a_reset_mid_run_is_detected_and_the_motor_is_stopped(board):
     emu, link = board
     link.start(0.0, -0.3, 0.4)
+    link.enable()
     drive(link, emu, lambda t: 0.0125 * t, 0.3)
     emu.reset_board()
     with pytest.raises(ConveyorResetError):
@@ -201,6 +206,7 @@ def test_a_reset_mid_run_is_detected_and_the_motor_is_stopped(board):
 def test_a_board_that_disappears_is_detected(board):
     emu, link = board
     link.start(0.0, -0.3, 0.4)
+    link.enable()
     drive(link, emu, lambda t: 0.0, 0.1)
     emu.unplug()
     with pytest.raises(ConveyorLostError):

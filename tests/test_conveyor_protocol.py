@@ -8,8 +8,10 @@ from hardware.conveyor import ConveyorLink, ConveyorLostError
 from hardware.conveyor_protocol import (
     BoardState,
     ProtocolError,
+    crc8,
     flag_names,
     frame,
+    parse_boot,
     parse_line,
     parse_state,
 )
@@ -23,20 +25,47 @@ def test_frame_and_parse_round_trip():
         assert parse_line(line) == body.split(",")
 
 
-def test_checksum_is_nmea_xor():
-    # "S": 0x53
-    assert frame("S") == b"S*53\n"
-    xor = ord("R") ^ ord(",") ^ ord("1") ^ ord(",") ^ ord("0")
-    assert frame("R,1,0") == b"R,1,0*%02X\n" % xor
+def test_the_check_is_crc8():
+    assert crc8(b"123456789") == 0xF4  # CRC-8 (polynomial 0x07, from 0): its check value
+    assert frame("S") == b"S*%02X\n" % crc8(b"S")
+
+
+def test_what_an_xor_checksum_missed_is_caught():
+    """Two equal bytes lost (an XOR of the body cancels them) and two bytes swapped."""
+    good = frame("R,7,300000")
+    lost = good.replace(b"300000", b"3000")  # the CRC of the longer line, kept
+    swapped = good.replace(b"R,7,", b"R,,7")
+    for bad in (lost, swapped):
+        with pytest.raises(ProtocolError, match="CRC"):
+            parse_line(bad)
 
 
 @pytest.mark.parametrize(
     "line",
-    [b"S*54\n", b"S*5\n", b"S53\n", b"*53\n", b"S*ZZ\n", b"R,1,0*00\n", b"\xff*FF\n"],
+    [b"S*BF\n", b"S*B\n", b"SBE\n", b"*BE\n", b"S*ZZ\n", b"R,1,0*00\n", b"\xff*FF\n"],
 )
 def test_bad_lines_are_refused(line):
     with pytest.raises(ProtocolError):
         parse_line(line)
+
+
+def test_a_byte_outside_printable_ascii_is_refused():
+    body = b"R,1,\x000"
+    with pytest.raises(ProtocolError, match="printable"):
+        parse_line(b"%s*%02X\n" % (body, crc8(body)))
+    with pytest.raises(ValueError):
+        frame("R,1,\t0")
+
+
+def test_boot_line_names_the_drum_and_the_reset_cause():
+    body = b"B,twincell-conveyor,2.0.0,2,20000,2400,8"  # longer than the host may send
+    boot = parse_boot(parse_line(b"%s*%02X\n" % (body, crc8(body))))
+    assert (boot.protocol, boot.drum_radius_um, boot.counts_per_rev) == (2, 20000, 2400)
+    assert boot.by_watchdog
+    old = parse_boot(["V", "twincell-conveyor", "1.0.0", "1"])  # protocol 1's: named
+    assert old.protocol == 1 and old.counts_per_rev == 0
+    with pytest.raises(ProtocolError):
+        parse_boot(["B", "x", "1", "2", "3"])
 
 
 def test_one_flipped_bit_is_caught():

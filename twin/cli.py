@@ -308,6 +308,15 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument(
+        "--clear-faults",
+        action="store_true",
+        help=(
+            "with --conveyor: clear a fault the board latched in an earlier run (watchdog, "
+            "limits, following error, stall, encoder) instead of refusing to start; only "
+            "after looking at the belt for what stopped it"
+        ),
+    )
+    p.add_argument(
         "--camera",
         metavar="SOURCE",
         default="twin",

@@ -3,8 +3,8 @@
 #pragma once
 
 #define FW_NAME "twincell-conveyor"
-#define FW_VERSION "1.0.0"
-#define PROTOCOL_VERSION 1
+#define FW_VERSION "2.0.0"
+#define PROTOCOL_VERSION 2
 
 #define SERIAL_BAUD 115200UL
 
@@ -32,7 +32,16 @@
 #define REF_SPEED_UM_S 100000.0f    // the reference is slewed at most this fast (12.5 mm/s nominal)
 #define SPEED_FAULT_UM_S 150000L    // measured speed above this: fault
 #define WATCHDOG_MS 200UL           // no valid command for this long while enabled: stop
+#define FOLLOW_LIMIT_UM 5000L       // |slewed reference - position| above this: fault
+#define STALL_SPEED_UM_S 2000L      // saturated and slower than this (or the wrong way)...
+#define STALL_MS 200UL              // ...for this long: stall fault (jammed belt, dead encoder)
+#define ENCODER_ERROR_LIMIT 8       // illegal quadrature steps since the last C: fault
+// The MCU's own watchdog (avr/wdt.h): a loop that stops passing resets the board, whose
+// pins then float to the driver's pull-downs (README, wiring).
+#define MCU_WATCHDOG WDTO_120MS
 
 #define CONTROL_PERIOD_US 1000UL    // the PI runs at 1 kHz
 #define SPEED_WINDOW_MS 10          // speed from the counts over this window
 #define LINE_MAX 40                 // longest accepted line, without the newline
+#define OUT_MAX 63                  // longest line sent (the TX buffer's free space, empty)
+#define RX_BYTES_PER_PASS 16        // bytes taken from the serial port per loop() pass

@@ -3,15 +3,37 @@
 // Reads the belt's encoder in quadrature on both external interrupts, closes the
 // paper's PI position loop (U7 = kp e7 + kI integral e7, with anti-windup) at 1 kHz,
 // drives the Cytron MD30B with PWM (Timer1, 20 kHz) and direction, and talks to the PC
-// over the serial port in checksummed lines (protocol.md). The motor stops when the host
-// falls silent, when the belt leaves its limits or runs too fast; a step in the
-// reference is run as a ramp at the speed limit.
+// over the serial port in CRC-8 checked lines (protocol.md). The motor stops when the host
+// falls silent, when the belt leaves its limits, runs too fast, falls too far behind its
+// reference, stalls at full output, or the encoder makes errors; a step in the reference
+// is run as a ramp at the speed limit.
+//
+// Every pass of loop() takes a bounded number of received bytes and never waits to send
+// (a reply that does not fit the send buffer is dropped and counted), so the control step
+// and its checks run every millisecond whatever arrives on the line; the MCU's watchdog
+// resets the board if loop() ever stops passing.
 
 #include <Arduino.h>
+#include <avr/wdt.h>
 #include <stdlib.h>
 #include <string.h>
+#include <util/crc16.h>
 
 #include "config.h"
+
+// --- reset cause ---------------------------------------------------------------------
+
+// MCUSR as the reset left it (bit 3: the watchdog), read before anything else runs; the
+// watchdog is switched off there too, or after a watchdog reset it would stay on at its
+// shortest timeout and reset the board again before setup() (an endless reset loop).
+static uint8_t reset_cause __attribute__((section(".noinit")));
+
+void early_init() __attribute__((naked, used, section(".init3")));
+void early_init() {
+  reset_cause = MCUSR;
+  MCUSR = 0;
+  wdt_disable();
+}
 
 // --- encoder -------------------------------------------------------------------------
 
@@ -21,13 +43,13 @@ static const int8_t QDEC[16] = {0, 1, -1, 2, -1, 0, 2, 1, 1, 2, 0, -1, 2, -1, 1,
 
 static volatile int32_t enc_counts = 0;
 static volatile uint8_t enc_state = 0;
-static volatile uint8_t enc_error = 0;
+static volatile uint16_t enc_errors = 0;  // illegal steps since the last C
 
 static void encoder_isr() {
   uint8_t s = (PIND >> 2) & 0x03;  // A on PD2, B on PD3
   int8_t d = QDEC[(enc_state << 2) | s];
   if (d == 2) {
-    enc_error = 1;
+    if (enc_errors < 65535U) enc_errors++;
   } else {
     enc_counts += d;
   }
@@ -41,6 +63,13 @@ static int32_t read_counts() {
   return c;
 }
 
+static uint16_t read_encoder_errors() {
+  noInterrupts();
+  uint16_t e = enc_errors;
+  interrupts();
+  return e;
+}
+
 static const float UM_PER_COUNT = 2.0f * 3.14159265f * DRUM_RADIUS_UM / COUNTS_PER_REV;
 
 // --- state ---------------------------------------------------------------------------
@@ -52,8 +81,11 @@ enum {
   FLAG_SPEED = 8,
   FLAG_ENCODER = 16,
   FLAG_SATURATED = 32,
+  FLAG_FOLLOWING = 64,
+  FLAG_STALL = 128,
 };
-static const uint8_t STOP_FAULTS = FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED;
+static const uint8_t STOP_FAULTS =
+    FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED | FLAG_ENCODER | FLAG_FOLLOWING | FLAG_STALL;
 
 static uint8_t flags = 0;
 static bool enabled = false;
@@ -66,6 +98,9 @@ static int16_t pwm_permille = 0;
 static int32_t pos_um = 0;
 static int32_t speed_um_s = 0;
 static unsigned long last_valid_ms = 0;
+static uint16_t stall_periods = 0;  // control periods saturated without moving that way
+static uint16_t replies_dropped = 0;
+static uint16_t lines_refused = 0;
 
 // --- motor output --------------------------------------------------------------------
 
@@ -101,6 +136,7 @@ static void motor_write(float duty) {
 static void stop_motor() {
   enabled = false;
   integral_m_s = 0.0f;
+  stall_periods = 0;
   flags &= ~(FLAG_ENABLED | FLAG_SATURATED);
   motor_write(0.0f);
 }
@@ -123,7 +159,10 @@ static void control_step() {
   speed_hist[speed_idx] = pos_um;
   speed_idx = (speed_idx + 1) % SPEED_WINDOW_MS;
   speed_um_s = (pos_um - old) * (1000L / SPEED_WINDOW_MS);
-  if (enc_error) flags |= FLAG_ENCODER;
+  if (read_encoder_errors() >= ENCODER_ERROR_LIMIT) {
+    fault(FLAG_ENCODER);  // also while disabled: E1 is refused until C
+    return;
+  }
 
   if (!enabled) return;
   if (millis() - last_valid_ms > WATCHDOG_MS) {
@@ -144,7 +183,12 @@ static void control_step() {
   if (d > max_step) d = max_step;
   if (d < -max_step) d = -max_step;
   cmd_um += d;
-  float e_m = (cmd_um - pos_um) * 1e-6f;
+  float e_um = cmd_um - pos_um;
+  if (e_um > FOLLOW_LIMIT_UM || e_um < -FOLLOW_LIMIT_UM) {
+    fault(FLAG_FOLLOWING);  // a dead encoder or a jam while the reference moves
+    return;
+  }
+  float e_m = e_um * 1e-6f;
   float u = KP_V_PER_M * e_m + KI_V_PER_M_S * integral_m_s;
   bool saturated = u >= SUPPLY_V || u <= -SUPPLY_V;
   // Anti-windup: integrate only while the output is inside the supply, or when the
@@ -159,33 +203,53 @@ static void control_step() {
   } else {
     flags &= ~FLAG_SATURATED;
   }
+  // Full output and the belt not moving that way: a jam, or an encoder that reads nothing
+  // (the reference held still, so no following error grows).
+  bool not_moving = u > 0.0f ? speed_um_s < STALL_SPEED_UM_S : speed_um_s > -STALL_SPEED_UM_S;
+  if (saturated && not_moving) {
+    if (++stall_periods > STALL_MS * 1000UL / CONTROL_PERIOD_US) {
+      fault(FLAG_STALL);
+      return;
+    }
+  } else {
+    stall_periods = 0;
+  }
   motor_write(u / SUPPLY_V);
 }
 
 // --- serial lines --------------------------------------------------------------------
 
-static char out_buf[LINE_MAX + 8];
+// A body is at most OUT_MAX - 3 bytes (the longest, a state line, is 55: protocol.md),
+// then '*', the CRC in two hex digits and the newline.
+static char out_buf[OUT_MAX + 1];
+static const size_t BODY_MAX = OUT_MAX - 3;
 
-static uint8_t checksum(const char* s, size_t n) {
+// CRC-8, polynomial x^8 + x^2 + x + 1 (0x07), from 0, not reflected (avr-libc's).
+static uint8_t crc8(const char* s, size_t n) {
   uint8_t c = 0;
-  for (size_t i = 0; i < n; i++) c ^= (uint8_t)s[i];
+  for (size_t i = 0; i < n; i++) c = _crc8_ccitt_update(c, (uint8_t)s[i]);
   return c;
 }
 
 static const char HEX_DIGITS[] = "0123456789ABCDEF";
 
-// Sends out_buf[0..n) as one framed line.
+// Sends out_buf[0..n) as one framed line, or drops it (counted) when the send buffer has
+// no room for all of it: the loop never waits for the line.
 static void send_body(size_t n) {
-  uint8_t c = checksum(out_buf, n);
+  uint8_t c = crc8(out_buf, n);
   out_buf[n++] = '*';
   out_buf[n++] = HEX_DIGITS[c >> 4];
   out_buf[n++] = HEX_DIGITS[c & 0x0F];
   out_buf[n++] = '\n';
+  if (Serial.availableForWrite() < (int)n) {
+    if (replies_dropped < 65535U) replies_dropped++;
+    return;
+  }
   Serial.write((const uint8_t*)out_buf, n);
 }
 
 static size_t put_str(size_t n, const char* s) {
-  while (*s && n < LINE_MAX) out_buf[n++] = *s++;
+  while (*s && n < BODY_MAX) out_buf[n++] = *s++;
   return n;
 }
 
@@ -196,26 +260,46 @@ static size_t put_int(size_t n, long v) {
   return put_str(n, tmp);
 }
 
+static size_t put_uint(size_t n, unsigned long v) {
+  char tmp[11];
+  ultoa(v, tmp, 10);
+  out_buf[n++] = ',';
+  return put_str(n, tmp);
+}
+
 static void send_ok(const char* what) {
   size_t n = put_str(0, "K,");
   send_body(put_str(n, what));
 }
 
 static void send_error(const char* code) {
+  if (lines_refused < 65535U) lines_refused++;
   size_t n = put_str(0, "E,");
   send_body(put_str(n, code));
 }
 
+// The boot line (tag B) and the version reply (V): the drum and encoder this image was
+// built for, and the last reset's cause, for the host to check against its scene.
 static void send_version(const char* tag) {
   size_t n = put_str(0, tag);
   n = put_str(n, "," FW_NAME "," FW_VERSION);
-  send_body(put_int(n, PROTOCOL_VERSION));
+  n = put_int(n, PROTOCOL_VERSION);
+  n = put_int(n, (long)(DRUM_RADIUS_UM + 0.5f));
+  n = put_int(n, COUNTS_PER_REV);
+  send_body(put_int(n, reset_cause));
+}
+
+static void send_diagnostics() {
+  size_t n = put_str(0, "D");
+  n = put_uint(n, read_encoder_errors());
+  n = put_uint(n, replies_dropped);
+  send_body(put_uint(n, lines_refused));
 }
 
 static void send_state() {
   size_t n = put_str(0, "S");
   n = put_int(n, ref_seq);
-  n = put_int(n, (long)millis());
+  n = put_uint(n, millis());  // unsigned: it wraps at 2^32 ms (49.7 days), never negative
   n = put_int(n, pos_um);
   n = put_int(n, speed_um_s);
   n = put_int(n, pwm_permille);
@@ -251,6 +335,12 @@ static bool parse_int(const char* s, long lo, long hi, long* out) {
 }
 
 static void handle_line(char* line, size_t len) {
+  for (size_t i = 0; i < len; i++) {
+    if (line[i] < 0x20 || line[i] > 0x7E) {  // printable ASCII only (a NUL too)
+      send_error("SYN");
+      return;
+    }
+  }
   char* star = (char*)memchr(line, '*', len);
   if (star == NULL || star + 3 != line + len) {
     send_error("SYN");
@@ -265,7 +355,7 @@ static void handle_line(char* line, size_t len) {
   }
   uint8_t want = (uint8_t)(((h1 - HEX_DIGITS) << 4) | (h2 - HEX_DIGITS));
   size_t body_len = star - line;
-  if (checksum(line, body_len) != want) {
+  if (crc8(line, body_len) != want) {
     send_error("CHK");
     return;
   }
@@ -289,7 +379,7 @@ static void handle_line(char* line, size_t len) {
     last_valid_ms = millis();
     send_state();
   } else if (strcmp(f[0], "E1") == 0 && nf == 1) {
-    if (flags & STOP_FAULTS) {
+    if (enabled || (flags & STOP_FAULTS)) {  // enabled: it would reset the loop mid-move
       send_error("STA");
       return;
     }
@@ -308,8 +398,10 @@ static void handle_line(char* line, size_t len) {
       send_error("STA");
       return;
     }
-    flags &= ~(STOP_FAULTS | FLAG_ENCODER);
-    enc_error = 0;
+    flags &= ~STOP_FAULTS;
+    noInterrupts();
+    enc_errors = 0;
+    interrupts();
     send_ok("C");
   } else if (strcmp(f[0], "L") == 0) {
     if (nf != 3 || !parse_int(f[1], -999999999L, 999999999L, &a) ||
@@ -330,6 +422,8 @@ static void handle_line(char* line, size_t len) {
     send_ok("L");
   } else if (strcmp(f[0], "V") == 0 && nf == 1) {
     send_version("V");
+  } else if (strcmp(f[0], "D") == 0 && nf == 1) {
+    send_diagnostics();
   } else {
     send_error(nf > 3 ? "SYN" : "CMD");
   }
@@ -339,11 +433,15 @@ static char line_buf[LINE_MAX + 1];
 static size_t line_len = 0;
 static bool line_overflow = false;
 
+// At most RX_BYTES_PER_PASS bytes and one line a pass: a flood of input cannot keep the
+// loop from its control step (at 115200 baud 11.5 bytes arrive per millisecond; a pass
+// without a line takes far less than one).
 static void poll_serial() {
-  while (Serial.available() > 0) {
+  for (uint8_t k = 0; k < RX_BYTES_PER_PASS && Serial.available() > 0; k++) {
     int c = Serial.read();
     if (c == '\n') {
       if (line_len > 0 && line_buf[line_len - 1] == '\r') line_len--;
+      bool had_line = line_overflow || line_len > 0;
       if (line_overflow) {
         send_error("LEN");
       } else if (line_len > 0) {
@@ -352,6 +450,7 @@ static void poll_serial() {
       }
       line_len = 0;
       line_overflow = false;
+      if (had_line) return;
     } else if (line_len < LINE_MAX) {
       line_buf[line_len++] = (char)c;
     } else {
@@ -374,9 +473,11 @@ void setup() {
   Serial.begin(SERIAL_BAUD);
   send_version("B");
   next_control_us = micros();
+  wdt_enable(MCU_WATCHDOG);
 }
 
 void loop() {
+  wdt_reset();
   poll_serial();
   if ((long)(micros() - next_control_us) >= 0) {
     next_control_us += CONTROL_PERIOD_US;

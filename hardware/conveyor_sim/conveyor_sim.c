@@ -3,7 +3,8 @@
  * model of the MD30B driver, the gear motor, the belt and the encoder wired to its pins,
  * and its UART behind a pty that a serial client opens like the Nano's USB port.
  *
- *   conveyor_sim FIRMWARE.elf [--link PATH] [--speed F] [--x0 M] [model options]
+ *   conveyor_sim FIRMWARE.elf [--link PATH] [--speed F] [--x0 M] [--millis-addr A]
+ *                [model options]
  *
  * What is wired where (the firmware's config.h):
  *   PB1 = OC1A (Timer1 fast PWM, TOP = ICR1) and PB0 = DIR -> the driver's output voltage,
@@ -17,11 +18,20 @@
  * Like the Nano's DTR, a client configuring the port resets the MCU: the pty runs in
  * packet mode and the flush that every pyserial open() does shows up on the master side.
  * SIGUSR1 resets the MCU too (a board that resets mid-run); SIGUSR2 makes a burst of
- * encoder errors (illegal quadrature transitions). SIGTERM or SIGINT ends.
+ * encoder errors (illegal quadrature transitions). SIGTERM or SIGINT ends. The MCU's
+ * watchdog (simavr's) resets it as the chip's would.
+ *
+ * stdin, one command a line (the faults a wired board can have):
+ *   encoder off | encoder on    the encoder's cable drops (both lines float to the
+ *                               pull-ups, no more edges) or is back
+ *   jam on | jam off            the belt is blocked (it stands, whatever the motor does)
+ *   uptime MS                   set the Arduino core's millis() (timer0_millis, at the
+ *                               data address --millis-addr) to MS: a board up for days
  *
  * stdout, one line each, flushed:
  *   PTY <slave path>                      once, when the port is ready
- *   RESET <emulated time s> <cause>       each MCU reset (open, signal)
+ *   RESET <emulated time s> <cause>       each MCU reset (open, signal, watchdog)
+ *   WDT <emulated time s> <WDTCSR>        each change of the watchdog's control register
  *   M <t_s> <x_m> <v_m_s> <U_V> <i_A> <counts>   the model's truth, every --report-ms
  */
 #define _GNU_SOURCE
@@ -52,6 +62,7 @@
 #define REG_ICR1L 0x86
 #define REG_OCR1AL 0x88
 #define BIT_COM1A1 7
+#define REG_WDTCSR 0x60
 #define PIN_DIR_BIT 0 /* PB0 */
 #define PIN_PWM_BIT 1 /* PB1 */
 
@@ -67,6 +78,9 @@ static motor_params_t P;
 static avr_t *avr;
 static int master_fd = -1, slave_fd = -1;
 static volatile sig_atomic_t quit_flag = 0, reset_flag = 0, glitch_flag = 0;
+static int encoder_cut = 0, jammed = 0;
+static long millis_addr = -1;       /* timer0_millis in the data space, when given */
+static long long uptime_pending = -1; /* an `uptime` command not yet written */
 
 /* the model's state */
 static double x_m, v_m_s, i_A, u_V;
@@ -148,6 +162,7 @@ static void encoder_glitch(void) {
 }
 
 static void encoder_follow(void) {
+	if (encoder_cut) return; /* the lines rest at the pull-ups' level */
 	double m_per_count = 2.0 * M_PI * P.radius / P.counts;
 	long target = (long)floor(x_m / m_per_count);
 	/* one quadrature step at a time, as a real encoder's edges come */
@@ -186,6 +201,7 @@ static void model_step(double h) {
 	double friction = P.viscous * v_m_s + P.coulomb * tanh(v_m_s / 1e-3);
 	double m_eff = P.mass + P.J_E * P.gear * P.gear / (P.radius * P.radius);
 	v_m_s += h * (force - friction) / m_eff;
+	if (jammed) v_m_s = 0.0; /* blocked: the drum stands, the motor's current rises */
 	x_m += h * v_m_s;
 	encoder_follow();
 }
@@ -255,12 +271,14 @@ static void open_pty(const char *link) {
 
 /* --- MCU reset -------------------------------------------------------------------- */
 
-static void mcu_reset(const char *cause) {
-	avr_cycle_count_t before = avr->cycle;
-	avr_reset(avr);
+static avr_cycle_count_t last_cycle;
+
+/* After any reset (ours, or the MCU's watchdog inside simavr): the reset dropped the
+ * cycle timers; and an external-interrupt pin resting low before the sketch configures it
+ * would be polled every cycle. */
+static void after_reset(avr_cycle_count_t before, const char *cause) {
 	if (avr->cycle < before) cycle_base += before - avr->cycle;
-	/* the reset drops the cycle timers; and an external-interrupt pin resting low
-	 * before the sketch configures it would be polled every cycle */
+	last_cycle = avr->cycle;
 	avr_extint_set_strict_lvl_trig(avr, 0, 0);
 	avr_extint_set_strict_lvl_trig(avr, 1, 0);
 	avr_cycle_timer_register_usec(avr, MODEL_STEP_US, model_timer, NULL);
@@ -269,6 +287,69 @@ static void mcu_reset(const char *cause) {
 	uart_xon = 1;
 	printf("RESET %.6f %s\n", emu_time(), cause);
 	fflush(stdout);
+}
+
+static void mcu_reset(const char *cause) {
+	avr_cycle_count_t before = avr->cycle;
+	avr_reset(avr);
+	after_reset(before, cause);
+}
+
+/* A reset simavr made itself (the watchdog): the model's timer is gone. */
+static void check_reset(void) {
+	if (!avr_cycle_timer_status(avr, model_timer, NULL)) after_reset(last_cycle, "watchdog");
+	last_cycle = avr->cycle;
+}
+
+/* --- stdin commands --------------------------------------------------------------- */
+
+static char cmd_buf[128];
+static size_t cmd_len;
+
+static void run_command(const char *line) {
+	long long v;
+	if (!strcmp(line, "encoder off")) {
+		encoder_cut = 1;
+		avr_raise_irq(pin_a, 1);
+		avr_raise_irq(pin_b, 1);
+	} else if (!strcmp(line, "encoder on")) {
+		encoder_cut = 0;
+		encoder_pins(counts_out);
+	} else if (!strcmp(line, "jam on")) {
+		jammed = 1;
+	} else if (!strcmp(line, "jam off")) {
+		jammed = 0;
+	} else if (sscanf(line, "uptime %lld", &v) == 1 && millis_addr >= 0 && v >= 0) {
+		uptime_pending = v;
+	} else {
+		fprintf(stderr, "conveyor_sim: unknown command: %s\n", line);
+		return;
+	}
+	printf("DONE %s\n", line);
+	fflush(stdout);
+}
+
+static void stdin_poll(void) {
+	char buf[128];
+	ssize_t n = read(STDIN_FILENO, buf, sizeof buf);
+	for (ssize_t k = 0; k < n; k++) {
+		if (buf[k] == '\n') {
+			cmd_buf[cmd_len] = '\0';
+			run_command(cmd_buf);
+			cmd_len = 0;
+		} else if (cmd_len < sizeof cmd_buf - 1) {
+			cmd_buf[cmd_len++] = buf[k];
+		}
+	}
+}
+
+/* millis() copies timer0_millis with interrupts off: written only while they are on, the
+ * sketch never reads half an old and half a new value. */
+static void uptime_write(void) {
+	if (uptime_pending < 0 || !avr->sreg[S_I]) return;
+	uint32_t v = (uint32_t)uptime_pending;
+	for (int k = 0; k < 4; k++) avr->data[millis_addr + k] = (v >> (8 * k)) & 0xFF;
+	uptime_pending = -1;
 }
 
 static void pty_poll(void) {
@@ -317,6 +398,7 @@ static void usage(void) {
 	        "       [--R OHM] [--L H] [--KM NM_A] [--Kw VS_RAD] [--JE KGM2] [--gear N]\n"
 	        "       [--radius M] [--mass KG] [--viscous NS_M] [--coulomb N] [--supply V]\n"
 	        "       [--counts N]  (the drive's numbers are all required but --JE, friction)\n"
+	        "       [--millis-addr A]  (timer0_millis's data address, for the uptime command)\n"
 	        "  --speed F: emulated seconds per wall second (1 = real time, 0 = unthrottled)\n");
 }
 
@@ -329,7 +411,7 @@ int main(int argc, char **argv) {
 		{"KM", 1, 0, 'K'},      {"Kw", 1, 0, 'w'},    {"JE", 1, 0, 'J'},
 		{"gear", 1, 0, 'g'},    {"radius", 1, 0, 'a'}, {"mass", 1, 0, 'm'},
 		{"viscous", 1, 0, 'v'}, {"coulomb", 1, 0, 'c'}, {"supply", 1, 0, 'u'},
-		{"counts", 1, 0, 'n'},
+		{"counts", 1, 0, 'n'},  {"millis-addr", 1, 0, 'A'},
 		{"help", 0, 0, 'h'},    {0, 0, 0, 0},
 	};
 	int c;
@@ -352,6 +434,7 @@ int main(int argc, char **argv) {
 		case 'c': P.coulomb = v; break;
 		case 'u': P.supply = v; break;
 		case 'n': P.counts = v; break;
+		case 'A': millis_addr = strtol(optarg, NULL, 0); break;
 		case 'h': usage(); return 0;
 		default: usage(); return 2;
 		}
@@ -395,8 +478,14 @@ int main(int argc, char **argv) {
 	signal(SIGUSR1, on_signal);
 	signal(SIGUSR2, on_signal);
 	signal(SIGPIPE, SIG_IGN);
+	if (millis_addr >= 0 && (unsigned long)millis_addr + 4 > avr->ramend + 1UL) {
+		fprintf(stderr, "conveyor_sim: --millis-addr %ld is outside the data space\n", millis_addr);
+		return 2;
+	}
+	fcntl(STDIN_FILENO, F_SETFL, fcntl(STDIN_FILENO, F_GETFL) | O_NONBLOCK);
 	open_pty(link);
 	mcu_reset("power on");
+	unsigned last_wdtcsr = 0x100;
 
 	double wall0 = wall_now(), emu0 = emu_time(), next_report = 0.0;
 	while (!quit_flag) {
@@ -407,7 +496,16 @@ int main(int argc, char **argv) {
 				quit_flag = 1;
 				break;
 			}
+			if (avr->cycle < last_cycle || !(k & 63)) check_reset();
+			uptime_write();
 		}
+		check_reset();
+		if (avr->data[REG_WDTCSR] != last_wdtcsr) {
+			last_wdtcsr = avr->data[REG_WDTCSR];
+			printf("WDT %.6f %u\n", emu_time(), last_wdtcsr);
+			fflush(stdout);
+		}
+		stdin_poll();
 		pty_poll();
 		if (reset_flag) {
 			reset_flag = 0;

@@ -65,9 +65,17 @@ def open_scene_robot(scene: Scene, uri: str) -> Device[MelfaLink]:
     return open_robot(uri, scene.control.dt_s, emulation)
 
 
-def open_scene_conveyor(scene: Scene, uri: str) -> Device[ConveyorLink]:
+def open_scene_conveyor(scene: Scene, uri: str, clear_faults: bool = False) -> Device[ConveyorLink]:
     """The conveyor board ``uri`` names (``emulator``: the firmware on an emulated board
-    driving the scene's belt, in real time)."""
+    driving the scene's belt, in real time); a board whose firmware was built for another
+    drum or encoder than the scene's belt is refused when it boots. ``clear_faults``: see
+    :class:`ConveyorLink`."""
     _require_conveyor(scene)
-    belt = belt_model(scene) if uri == "emulator" else None
-    return open_conveyor(uri, scene.control.dt_s, belt)
+    belt = belt_model(scene)
+    return open_conveyor(
+        uri,
+        scene.control.dt_s,
+        belt if uri == "emulator" else None,
+        drum=(belt.radius_m, belt.counts_per_rev),
+        clear_faults=clear_faults,
+    )

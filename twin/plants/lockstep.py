@@ -184,9 +184,17 @@ class LockstepPlant:
             sys.setswitchinterval(2e-4)
 
     def _bring(self, q_from: tuple[float, ...], q_to: tuple[float, ...], q7_m: float) -> None:
-        """The joint-space move to the path's start, then the settling time."""
+        """The joint-space move to the path's start, then the settling time. The belt's
+        motor is switched on here, a period before its first command: the robot's link
+        and the twin started first, however long they took, would have tripped the
+        board's watchdog."""
         settle = math.ceil(SETTLE_S / self.scene.control.dt_s)
         frac = self.settings.bring_speed_frac
+        if self.conveyor is not None:
+            try:
+                self.conveyor.enable()
+            except ConveyorError as e:
+                raise StartError(f"the conveyor: {e}") from e
         self.clock.start()
         for q_move in joint_move(q_from, q_to, self._step_max, frac, settle):
             q = tuple(self.shaper.step(q_move))

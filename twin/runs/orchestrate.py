@@ -291,7 +291,7 @@ def _lockstep_plant(scene: Scene, args: argparse.Namespace):
         if args.robot is not None:
             robot = open_scene_robot(scene, args.robot)
         if args.conveyor is not None:
-            conveyor = open_scene_conveyor(scene, args.conveyor)
+            conveyor = open_scene_conveyor(scene, args.conveyor, args.clear_faults)
         return LockstepPlant(
             scene, robot, conveyor, realtime=args.realtime, priority=args.rt_priority
         )
