@@ -80,6 +80,7 @@ class ConveyorStats:
     states: int = 0
     refused: int = 0  # E lines from the board
     garbage: int = 0  # lines that did not parse
+    longest: int = 0  # the longest line received, without its newline [bytes]
 
 
 class ConveyorLink:
@@ -200,6 +201,12 @@ class ConveyorLink:
         bodies = ["E0", *(["C"] if st.faults else []), f"L,{lo},{hi}"]
         for body in bodies:
             self._expect_ok(body)
+        if st.faults:
+            st = self._state_now()  # the flags as they are now
+            if st.faults:
+                names = ", ".join(flag_names(st.faults))
+                why = f"the conveyor board's fault does not clear: {names}"
+                raise ConveyorFaultError(why, st.flags)
         return st.pos_m + self.offset_m
 
     def enable(self) -> None:
@@ -296,6 +303,7 @@ class ConveyorLink:
         self._buf += data
         while b"\n" in self._buf:
             line, self._buf = self._buf.split(b"\n", 1)
+            self.stats.longest = max(self.stats.longest, len(line))
             try:
                 fields = parse_line(line)
             except ProtocolError as e:

@@ -36,18 +36,24 @@ _SOURCES = [
 ]
 
 
-def millis_address(elf: Path = FIRMWARE_ELF) -> int | None:
-    """The data-space address of the Arduino core's ``timer0_millis`` in ``elf`` (from
-    binutils-avr's ``avr-nm``), or None when the tool or the symbol is missing."""
+def _symbol(name: str, elf: Path = FIRMWARE_ELF) -> int | None:
+    """The address binutils-avr's ``avr-nm`` gives ``name`` in ``elf`` (None when the tool
+    or the symbol is missing): a byte address in flash, or 0x800000 + the data address."""
     nm = shutil.which("avr-nm")
     if nm is None:
         return None
     out = subprocess.run([nm, str(elf)], capture_output=True, text=True).stdout
     for line in out.splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[2] == "timer0_millis":
-            return int(parts[0], 16) - 0x800000  # avr-nm's data addresses start there
+        if len(parts) == 3 and parts[2] == name:
+            return int(parts[0], 16)
     return None
+
+
+def millis_address(elf: Path = FIRMWARE_ELF) -> int | None:
+    """The data-space address of the Arduino core's ``timer0_millis`` in ``elf``."""
+    addr = _symbol("timer0_millis", elf)
+    return None if addr is None else addr - 0x800000
 
 
 def ensure_built() -> None:
@@ -158,6 +164,8 @@ class ConveyorEmulator:
         report_ms: How often the model's truth is reported [ms of emulated time].
         realtime: Run the emulator under SCHED_FIFO where the OS permits (the board has
             its own MCU; a busy PC must not slow the emulated one).
+        dtr_reset: Opening the port resets the board, as a Nano's DTR line does; False:
+            a board whose auto-reset is cut keeps its state (and its faults) between runs.
     """
 
     def __init__(
@@ -167,8 +175,10 @@ class ConveyorEmulator:
         x0_m: float = 0.0,
         report_ms: float = 5.0,
         realtime: bool = True,
+        dtr_reset: bool = True,
     ) -> None:
         self.realtime = realtime
+        self.dtr_reset = dtr_reset
         self.belt = belt or BeltModel.from_drive(load_conveyor_drive())
         self.speed = speed
         self.x0_m = x0_m
@@ -202,6 +212,8 @@ class ConveyorEmulator:
         addr = millis_address()
         if addr is not None:
             cmd += ["--millis-addr", str(addr)]
+        if not self.dtr_reset:
+            cmd.append("--no-dtr-reset")
         self._proc = subprocess.Popen(
             cmd,
             stdin=subprocess.PIPE,
@@ -250,6 +262,14 @@ class ConveyorEmulator:
         if millis_address() is None:
             raise ConveyorError("the firmware's timer0_millis is not found (avr-nm missing?)")
         self._command(f"uptime {int(ms)}")
+
+    def hang(self) -> None:
+        """The sketch hangs (interrupts off, spinning in one place; the PWM runs on as it
+        was): only the MCU's watchdog can stop the motor now."""
+        addr = _symbol("__stop_program")
+        if addr is None:
+            raise ConveyorError("the firmware's __stop_program is not found (avr-nm missing?)")
+        self._command(f"hang {addr}")
 
     def _command(self, line: str, timeout_s: float = 2.0) -> None:
         """Sends a command to the emulator and waits until it took it."""

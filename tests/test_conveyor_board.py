@@ -10,45 +10,14 @@ import pytest
 from hardware.clock import PeriodClock
 from hardware.conveyor import (
     ConveyorFaultError,
-    ConveyorLink,
     ConveyorLostError,
     ConveyorResetError,
 )
-from hardware.conveyor_drive import load_conveyor_drive
-from hardware.conveyor_emulator import ConveyorEmulator
 from hardware.conveyor_protocol import FLAG_WATCHDOG, frame, parse_line, parse_state
 from hardware.realtime import realtime_section
 
+from .conveyorboard import DT, M_PER_COUNT, drive, started
 from .machine import real_time
-
-DT = 0.0071  # the lockstep's period [s]
-M_PER_COUNT = load_conveyor_drive().m_per_count  # the drive the firmware was built for
-
-
-@pytest.fixture
-def board():
-    emu = ConveyorEmulator(report_ms=2.0).start()
-    link = ConveyorLink(emu.port, period_s=DT)
-    yield emu, link
-    link.close()
-    emu.close()
-
-
-def drive(link, emu, ref_of_t, duration_s):
-    """Sends ``ref_of_t(t)`` every period for ``duration_s``, from a real-time loop as
-    the lockstep's; rows of (t, ref, measured q7 as the link has it, the model's belt
-    position)."""
-    rows = []
-    with realtime_section(lock_memory=False):
-        clock = PeriodClock(DT)
-        clock.start()
-        for k in range(round(duration_s / DT)):
-            t = k * DT
-            link.command(ref_of_t(t))
-            truth = emu.truth()
-            rows.append((t, ref_of_t(t), link.q7_m(), truth.x_m if truth else None))
-            clock.wait()
-    return rows
 
 
 def test_boot_line_version_and_start(board):
@@ -62,8 +31,7 @@ def test_boot_line_version_and_start(board):
 
 def test_step_is_run_at_the_speed_limit_and_settles(board):
     emu, link = board
-    link.start(0.0, -0.3, 0.4)
-    link.enable()
+    started(link)
     rows = drive(link, emu, lambda t: 0.010 if t >= 0.1 else 0.0, 1.2)
     # the board slews a step at 100 mm/s: 10 mm take 0.1 s, settled well within 0.5 s
     late = [r for r in rows if r[0] >= 0.6]
@@ -84,8 +52,7 @@ def test_ramp_at_the_cells_speed_is_tracked(board):
 
 
 def _ramp(emu, link):
-    link.start(0.0, -0.3, 0.4)
-    link.enable()
+    started(link)
     v = 0.0125
     sent = {}
     states = []
@@ -118,8 +85,7 @@ def _ramp(emu, link):
 
 def test_host_silence_stops_the_motor_within_the_watchdog(board):
     emu, link = board
-    link.start(0.0, -0.3, 0.4)
-    link.enable()
+    started(link)
     drive(link, emu, lambda t: 0.02 * min(t, 0.4), 0.4)  # moving at 20 mm/s
     last_command = emu.truth().t_s
     time.sleep(0.6)  # silence
@@ -148,8 +114,7 @@ def test_fuzzed_lines_never_move_the_motor(board):
     range: each is answered with an E line and nothing moves. The board stays enabled
     (valid references to where it stands keep its watchdog fed)."""
     emu, link = board
-    link.start(0.0, -0.3, 0.4)
-    link.enable()
+    started(link)
     ser = link._serial
     rng = random.Random(8)
     alphabet = bytes(range(1, 128)).replace(b"\n", b"")
@@ -192,8 +157,7 @@ def test_fuzzed_lines_never_move_the_motor(board):
 
 def test_a_reset_mid_run_is_detected_and_the_motor_is_stopped(board):
     emu, link = board
-    link.start(0.0, -0.3, 0.4)
-    link.enable()
+    started(link)
     drive(link, emu, lambda t: 0.0125 * t, 0.3)
     emu.reset_board()
     with pytest.raises(ConveyorResetError):
@@ -205,8 +169,7 @@ def test_a_reset_mid_run_is_detected_and_the_motor_is_stopped(board):
 
 def test_a_board_that_disappears_is_detected(board):
     emu, link = board
-    link.start(0.0, -0.3, 0.4)
-    link.enable()
+    started(link)
     drive(link, emu, lambda t: 0.0, 0.1)
     emu.unplug()
     with pytest.raises(ConveyorLostError):

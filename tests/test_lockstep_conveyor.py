@@ -37,6 +37,12 @@ def _robot_and_conveyor_run(tmp_path):
     assert max(float(r["div_q7_mm"]) for r in rows) < plant.settings.warn_q7_m * 1000
     report = plant.report()
     assert report["conveyor"]["garbage"] == 0 and report["conveyor"]["refused"] == 0
+    # the board's own count: no reply it had to drop, no encoder error, no line refused
+    assert report["conveyor"]["board_counters"] == {
+        "encoder_errors": 0,
+        "replies_dropped": 0,
+        "lines_refused": 0,
+    }
 
 
 def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):

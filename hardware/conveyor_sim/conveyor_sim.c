@@ -16,7 +16,8 @@
  * the twin's q7 drive (twin/drives.py), so the two can be compared.
  *
  * Like the Nano's DTR, a client configuring the port resets the MCU: the pty runs in
- * packet mode and the flush that every pyserial open() does shows up on the master side.
+ * packet mode and the flush that every pyserial open() does shows up on the master side
+ * (--no-dtr-reset: a board whose auto-reset is cut, which keeps its state between runs).
  * SIGUSR1 resets the MCU too (a board that resets mid-run); SIGUSR2 makes a burst of
  * encoder errors (illegal quadrature transitions). SIGTERM or SIGINT ends. The MCU's
  * watchdog (simavr's) resets it as the chip's would.
@@ -27,6 +28,10 @@
  *   jam on | jam off            the belt is blocked (it stands, whatever the motor does)
  *   uptime MS                   set the Arduino core's millis() (timer0_millis, at the
  *                               data address --millis-addr) to MS: a board up for days
+ *   hang ADDR                   the sketch hangs: interrupts off and the program counter
+ *                               to ADDR (a byte address in flash; avr-libc's
+ *                               __stop_program, a jump to itself), the timers and the
+ *                               PWM running on as they were, until the watchdog resets it
  *
  * stdout, one line each, flushed:
  *   PTY <slave path>                      once, when the port is ready
@@ -78,7 +83,7 @@ static motor_params_t P;
 static avr_t *avr;
 static int master_fd = -1, slave_fd = -1;
 static volatile sig_atomic_t quit_flag = 0, reset_flag = 0, glitch_flag = 0;
-static int encoder_cut = 0, jammed = 0;
+static int encoder_cut = 0, jammed = 0, dtr_reset = 1;
 static long millis_addr = -1;       /* timer0_millis in the data space, when given */
 static long long uptime_pending = -1; /* an `uptime` command not yet written */
 
@@ -321,6 +326,10 @@ static void run_command(const char *line) {
 		jammed = 0;
 	} else if (sscanf(line, "uptime %lld", &v) == 1 && millis_addr >= 0 && v >= 0) {
 		uptime_pending = v;
+	} else if (sscanf(line, "hang %lli", &v) == 1 && v >= 0 && v < (long long)avr->flashend &&
+	           !(v & 1)) {
+		avr->sreg[S_I] = 0;
+		avr->pc = (avr_flashaddr_t)v;
 	} else {
 		fprintf(stderr, "conveyor_sim: unknown command: %s\n", line);
 		return;
@@ -361,7 +370,7 @@ static void pty_poll(void) {
 			/* a control packet: the client flushed the port (open, reset_input_buffer) */
 			if (buf[0] & TIOCPKT_FLUSHREAD) { /* tcflush(TCIFLUSH): what open() does */
 				tx_len = 0;
-				mcu_reset("port opened");
+				if (dtr_reset) mcu_reset("port opened");
 			}
 			continue;
 		}
@@ -399,6 +408,7 @@ static void usage(void) {
 	        "       [--radius M] [--mass KG] [--viscous NS_M] [--coulomb N] [--supply V]\n"
 	        "       [--counts N]  (the drive's numbers are all required but --JE, friction)\n"
 	        "       [--millis-addr A]  (timer0_millis's data address, for the uptime command)\n"
+	        "       [--no-dtr-reset]  (opening the port does not reset the MCU)\n"
 	        "  --speed F: emulated seconds per wall second (1 = real time, 0 = unthrottled)\n");
 }
 
@@ -411,7 +421,7 @@ int main(int argc, char **argv) {
 		{"KM", 1, 0, 'K'},      {"Kw", 1, 0, 'w'},    {"JE", 1, 0, 'J'},
 		{"gear", 1, 0, 'g'},    {"radius", 1, 0, 'a'}, {"mass", 1, 0, 'm'},
 		{"viscous", 1, 0, 'v'}, {"coulomb", 1, 0, 'c'}, {"supply", 1, 0, 'u'},
-		{"counts", 1, 0, 'n'},  {"millis-addr", 1, 0, 'A'},
+		{"counts", 1, 0, 'n'},  {"millis-addr", 1, 0, 'A'}, {"no-dtr-reset", 0, 0, 'D'},
 		{"help", 0, 0, 'h'},    {0, 0, 0, 0},
 	};
 	int c;
@@ -435,6 +445,7 @@ int main(int argc, char **argv) {
 		case 'u': P.supply = v; break;
 		case 'n': P.counts = v; break;
 		case 'A': millis_addr = strtol(optarg, NULL, 0); break;
+		case 'D': dtr_reset = 0; break;
 		case 'h': usage(); return 0;
 		default: usage(); return 2;
 		}

@@ -135,6 +135,7 @@ class LockstepPlant:
         self._stolen_at_start: float | None = None
         self.stop: dict[str, object] | None = None
         self.stopped_at_packet: int | None = None  # requests sent when the stop was called
+        self._board_counters = None  # the conveyor board's Diagnostics, read at the end
 
     @property
     def warnings(self) -> int:
@@ -271,6 +272,8 @@ class LockstepPlant:
             self.link.end()
         if self.conveyor is not None:
             self.conveyor.stop()
+            # the board's own counters, for the record (the loop is over: it may wait)
+            self._board_counters = self.conveyor.diagnostics()
 
     def _stop_period(self, q: list[float], q7_m: float | None) -> None:
         """One period of the stop: the command to the robot (while its link lasts), the
@@ -432,6 +435,8 @@ class LockstepPlant:
                 "states": cs.states,
                 "refused": cs.refused,
                 "garbage": cs.garbage,
+                "longest_line": cs.longest,
+                "board_counters": None if (d := self._board_counters) is None else d._asdict(),
                 "log": self.conveyor.log[-20:],
             }
         return out

@@ -138,6 +138,13 @@ FAULTS: tuple[Fault, ...] = (
         lambda i: i.board.encoder_errors(),
     ),
     Fault(
+        "encoder_cut",
+        "the encoder's cable drops (the board's position stands)",
+        "conveyor",
+        lambda i: i.board.cut_encoder(),
+    ),
+    Fault("belt_jammed", "the belt is blocked", "conveyor", lambda i: i.board.jam()),
+    Fault(
         "silent_host",
         "the host stops sending to the board (its watchdog)",
         "conveyor",
