@@ -4,6 +4,7 @@ with and without the emulated robot (UDP on 127.0.0.1), against the twin."""
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -143,3 +144,31 @@ def _default_job_run(tmp_path):
 
 def test_the_default_job_in_lockstep_plans_its_picture_outside_the_loop(tmp_path):
     real_time(lambda: _default_job_run(tmp_path))
+
+
+class _SlowStartPlant(LockstepPlant):
+    """The conveyor alone, its twin 0.5 s slow to start (as a robot link's start or a
+    heavy twin can be), and the path ended after 150 periods."""
+
+    periods = 0
+
+    def start(self, q_start, q7_m):
+        slow, self.twin.start = self.twin.start, lambda *a: (time.sleep(0.5), slow(*a))[1]
+        super().start(q_start, q7_m)
+
+    def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
+        super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
+        self.periods += 1
+        if self.periods == 150:
+            self._stop("enough for this test")
+
+
+def test_the_belt_is_enabled_last_so_a_slow_start_does_not_trip_its_watchdog(short_scene, tmp_path):
+    def check():
+        plant = _SlowStartPlant(short_scene, None, open_scene_conveyor(short_scene, "emulator"))
+        res, rows = run_system(short_scene, tmp_path, plant)
+        assert plant.stop_reason == "enough for this test", plant.stop_reason
+        assert plant.periods == 150 and not plant.conveyor.state.faults
+        assert plant.report()["conveyor"]["refused"] == 0
+
+    real_time(check)
