@@ -4,7 +4,10 @@ section 9), over a serial port with pyserial.
 :meth:`ConveyorLink.start` opens the port, waits for the board's boot line (opening the
 port resets a Nano through DTR), checks the protocol's version and the drum and encoder
 the firmware was built for, refuses a board that reports a latched fault (unless told to
-clear it) and sets the position limits; :meth:`ConveyorLink.enable` switches the motor
+clear it) and sets the position limits. Where the axis has a home switch,
+:meth:`ConveyorLink.home` first runs the board's homing (its position 0 at the switch)
+and :meth:`ConveyorLink.start` then moves the belt to the start; without one the belt's
+position at the start is taken as the q7 it is told. :meth:`ConveyorLink.enable` switches the motor
 on, just before the first period (the board's watchdog stops it 200 ms after the last
 command). Then :meth:`ConveyorLink.command` every period: it reads the state lines that
 arrived (without waiting) and sends the next reference, so a reply is at most a period
@@ -119,6 +122,7 @@ class ConveyorLink:
         self.stats = ConveyorStats()
         self.version: str | None = None
         self.boot: BootLine | None = None
+        self.home_q7_m: float | None = None  # the q7 of the home switch, once homed
         self.offset_m = 0.0
         self.state: BoardState | None = None  # its t_ms unwrapped past 2**32
         self.log: list[str] = []  # what went wrong, one line each, for the run's record
@@ -178,24 +182,66 @@ class ConveyorLink:
         self.version = f"{boot.name} {boot.version}"
         return self.version
 
-    def start(self, q7_m: float, q7_min_m: float, q7_max_m: float) -> float:
-        """Opens (if needed), takes the belt's present position as ``q7_m`` and sets the
-        limits, the motor off; :meth:`enable` switches it on. A fault the board latched
-        before is refused, naming it (``clear_faults`` clears it). Returns the measured
-        q7 [m]."""
+    def home(self, home_q7_m: float, timeout_s: float = 120.0, progress=None) -> None:
+        """Runs the board's homing: off the switch if it is open, then towards -q7 at 10
+        mm/s until it opens; the board's position is 0 there, which is q7 ``home_q7_m``.
+        ``progress(q7_travel_m)`` is called as it goes. Raises
+        :class:`ConveyorFaultError` when the board cannot home (its switch does not
+        close: a broken wire, none wired; not found within 1 m; any fault on the way),
+        :class:`ConveyorError` when it takes longer than ``timeout_s``."""
         if self._serial is None:
             self.open()
         st = self._state_now()
         if st.faults:
-            names = ", ".join(flag_names(st.faults))
-            if not self.clear_faults:
+            self._refuse_latched(st)
+            self._expect_ok("C")
+        self._expect_ok("H")
+        start = st.pos_m
+        deadline = time.monotonic() + timeout_s
+        while True:
+            st = self._state_now()  # the board's watchdog is fed by these while homing
+            if st.faults:
+                self._halt()
                 raise ConveyorFaultError(
-                    f"the conveyor board has a latched fault from before: {names}. Look at "
-                    "the belt (what stopped it?), then start with --clear-faults",
+                    f"the conveyor board could not home: {', '.join(flag_names(st.faults))}",
                     st.flags,
                 )
-            self.log.append(f"cleared the conveyor board's latched fault: {names}")
-        self.offset_m = q7_m - st.pos_m
+            if st.homed:
+                break
+            if time.monotonic() > deadline:
+                self._halt()
+                raise ConveyorError(f"the conveyor's homing took more than {timeout_s:.0f} s")
+            if progress is not None:
+                progress(st.pos_m - start)
+            time.sleep(0.05)
+        self.home_q7_m = home_q7_m
+        self.log.append(f"homed: the switch at q7 = {home_q7_m:.4f} m")
+
+    def _refuse_latched(self, st: BoardState) -> None:
+        names = ", ".join(flag_names(st.faults))
+        if not self.clear_faults:
+            raise ConveyorFaultError(
+                f"the conveyor board has a latched fault from before: {names}. Look at "
+                "the belt (what stopped it?), then start with --clear-faults",
+                st.flags,
+            )
+        self.log.append(f"cleared the conveyor board's latched fault: {names}")
+
+    def start(self, q7_m: float, q7_min_m: float, q7_max_m: float) -> float:
+        """Opens (if needed) and sets the limits, the motor off; :meth:`enable` switches
+        it on. Homed (:meth:`home`), the belt is first moved to ``q7_m``; else its
+        present position is taken as ``q7_m``. A fault the board latched before is
+        refused, naming it (``clear_faults`` clears it). Returns the measured q7 [m]."""
+        if self._serial is None:
+            self.open()
+        st = self._state_now()
+        if self.home_q7_m is not None and not st.homed:
+            raise ConveyorResetError(
+                "the conveyor board lost its home (it reset since homing): home it again"
+            )
+        if st.faults:
+            self._refuse_latched(st)
+        self.offset_m = q7_m - st.pos_m if self.home_q7_m is None else self.home_q7_m
         lo = round((q7_min_m - self.offset_m) * 1e6)
         hi = round((q7_max_m - self.offset_m) * 1e6)
         bodies = ["E0", *(["C"] if st.faults else []), f"L,{lo},{hi}"]
@@ -207,7 +253,34 @@ class ConveyorLink:
                 names = ", ".join(flag_names(st.faults))
                 why = f"the conveyor board's fault does not clear: {names}"
                 raise ConveyorFaultError(why, st.flags)
+        if self.home_q7_m is not None:
+            st = self._move_to(q7_m)
         return st.pos_m + self.offset_m
+
+    def _move_to(self, q7_m: float, speed_m_s: float = 0.02, timeout_s: float = 60.0):
+        """Moves the (homed) belt to ``q7_m`` at ``speed_m_s`` and switches its motor off
+        there; returns the last state."""
+        self.enable()
+        try:
+            q7_from = self.q7_m()
+            assert q7_from is not None
+            travel = q7_m - q7_from
+            ramp_s = abs(travel) / speed_m_s
+            t0 = time.monotonic()
+            while True:
+                t = time.monotonic() - t0
+                self.command(q7_from + travel * min(1.0, t / ramp_s if ramp_s > 0 else 1.0))
+                q7 = self.q7_m()
+                if t > ramp_s and q7 is not None and abs(q7 - q7_m) < 0.2e-3:
+                    break
+                if t > ramp_s + timeout_s:
+                    raise ConveyorError(
+                        f"the belt did not reach q7 = {q7_m:.4f} m (it is at {q7} m)"
+                    )
+                time.sleep(self.period_s)
+        finally:
+            self._halt()
+        return self._state_now()
 
     def enable(self) -> None:
         """Switches the motor on, holding where the belt stands: call it just before the

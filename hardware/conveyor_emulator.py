@@ -166,6 +166,8 @@ class ConveyorEmulator:
             its own MCU; a busy PC must not slow the emulated one).
         dtr_reset: Opening the port resets the board, as a Nano's DTR line does; False:
             a board whose auto-reset is cut keeps its state (and its faults) between runs.
+        home_x_m: Where the axis's home switch opens (at or below this belt position
+            [m]); None: no switch wired (the input rests open, at its pull-up).
     """
 
     def __init__(
@@ -176,7 +178,9 @@ class ConveyorEmulator:
         report_ms: float = 5.0,
         realtime: bool = True,
         dtr_reset: bool = True,
+        home_x_m: float | None = None,
     ) -> None:
+        self.home_x_m = home_x_m
         self.realtime = realtime
         self.dtr_reset = dtr_reset
         self.belt = belt or BeltModel.from_drive(load_conveyor_drive())
@@ -214,6 +218,8 @@ class ConveyorEmulator:
             cmd += ["--millis-addr", str(addr)]
         if not self.dtr_reset:
             cmd.append("--no-dtr-reset")
+        if self.home_x_m is not None:
+            cmd += ["--home-x", repr(float(self.home_x_m))]
         self._proc = subprocess.Popen(
             cmd,
             stdin=subprocess.PIPE,
@@ -255,6 +261,10 @@ class ConveyorEmulator:
     def jam(self, blocked: bool = True) -> None:
         """The belt is blocked (it stands whatever the motor does), or freed."""
         self._command("jam on" if blocked else "jam off")
+
+    def break_home_wire(self, broken: bool = True) -> None:
+        """The home switch's wire breaks (the input reads open), or is mended."""
+        self._command("home_wire off" if broken else "home_wire on")
 
     def set_uptime(self, ms: int) -> None:
         """Sets the board's ``millis()`` to ``ms``, as if it had been up that long (its

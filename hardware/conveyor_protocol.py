@@ -43,8 +43,17 @@ FLAG_ENCODER = 16
 FLAG_SATURATED = 32
 FLAG_FOLLOWING = 64
 FLAG_STALL = 128
+FLAG_HOMING = 256
+FLAG_HOMED = 512
+FLAG_HOME_FAULT = 1024
 STOP_FAULTS = (
-    FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED | FLAG_ENCODER | FLAG_FOLLOWING | FLAG_STALL
+    FLAG_WATCHDOG
+    | FLAG_POSITION
+    | FLAG_SPEED
+    | FLAG_ENCODER
+    | FLAG_FOLLOWING
+    | FLAG_STALL
+    | FLAG_HOME_FAULT
 )
 FLAG_NAMES = {
     FLAG_ENABLED: "enabled",
@@ -55,6 +64,9 @@ FLAG_NAMES = {
     FLAG_SATURATED: "saturated",
     FLAG_FOLLOWING: "following error",
     FLAG_STALL: "stall",
+    FLAG_HOMING: "homing",
+    FLAG_HOMED: "homed",
+    FLAG_HOME_FAULT: "home switch",
 }
 
 
@@ -93,6 +105,10 @@ class BoardState(NamedTuple):
     @property
     def faults(self) -> int:
         return self.flags & STOP_FAULTS
+
+    @property
+    def homed(self) -> bool:
+        return bool(self.flags & FLAG_HOMED)
 
 
 def flag_names(flags: int) -> list[str]:

@@ -145,6 +145,7 @@ def open_conveyor(
     belt: BeltModel | None = None,
     drum: tuple[float, int] | None = None,
     clear_faults: bool = False,
+    emulated_home_x_m: float | None = None,
 ) -> Device[ConveyorLink]:
     """The conveyor board named by ``uri``, its port not yet opened (see
     :meth:`ConveyorLink.start`).
@@ -154,12 +155,15 @@ def open_conveyor(
         period_s: The period at which the board will be commanded [s].
         belt: For ``emulator``: the drive it emulates (required there).
         drum, clear_faults: See :class:`ConveyorLink`.
+        emulated_home_x_m: For ``emulator``: its home switch (see
+            :class:`ConveyorEmulator`); None: none wired.
     """
     checks = {"drum": drum, "clear_faults": clear_faults}
     if uri == EMULATOR:
         if belt is None:
             raise DeviceURIError("--conveyor emulator: no belt drive to emulate")
-        emu = ConveyorEmulator(belt, speed=1.0, report_ms=50.0).start()
+        emu = ConveyorEmulator(belt, speed=1.0, report_ms=50.0, home_x_m=emulated_home_x_m)
+        emu.start()
         try:
             return Device(uri, ConveyorLink(emu.port, period_s=period_s, **checks), emu)
         except BaseException:

@@ -253,3 +253,45 @@ def test_a_motor_switched_off_behind_the_links_back_is_seen(board):
     with pytest.raises(ConveyorFaultError, match="motor is off"):
         drive(link, emu, lambda t: 0.0, 0.3)
     assert not FLAG_WATCHDOG & link.state.flags  # it was not the watchdog
+
+
+def test_homing_puts_q7_where_the_switch_is_and_moves_the_belt_to_the_start():
+    """The switch opens at belt position -30 mm, which is q7 = -0.25 m: the board homes
+    on it (off the switch side first: it starts closed), the start at q7 = -0.2 m moves
+    the belt 50 mm up from the switch, and the position read is the belt's."""
+    with ConveyorEmulator(report_ms=2.0, home_x_m=-0.03) as emu:
+        link = ConveyorLink(emu.port, period_s=DT)
+        try:
+            travel = []
+            link.home(-0.25, timeout_s=20.0, progress=travel.append)
+            assert link.state.homed and min(travel) < -0.025  # it went down to the switch
+            assert link.start(-0.2, -0.3, 0.4) == pytest.approx(-0.2, abs=0.2e-3)
+            assert emu.truth().x_m == pytest.approx(-0.03 + 0.05, abs=0.3e-3)
+            link.enable()
+            drive(link, emu, lambda t: -0.2 + 0.01 * t, 0.5)
+            x = emu.truth().x_m
+            assert link.q7_m() == pytest.approx(-0.25 + (x + 0.03), abs=0.2e-3)
+        finally:
+            link.close()
+
+
+@pytest.mark.parametrize("switch", ["none wired", "wire broken"])
+def test_a_home_switch_that_never_closes_fails_the_homing(switch):
+    """No switch on the input (it rests open at its pull-up) or its wire broken: the board
+    reads 'at home' from the start, backs off 30 mm for it to close, and gives up."""
+    home = None if switch == "none wired" else -0.03
+    with ConveyorEmulator(report_ms=2.0, home_x_m=home) as emu:
+        link = ConveyorLink(emu.port, period_s=DT)
+        try:
+            link.open()
+            if switch == "wire broken":
+                emu.break_home_wire()
+            with pytest.raises(ConveyorFaultError, match="could not home: home switch"):
+                link.home(0.0, timeout_s=20.0)
+            assert 0.025 < emu.truth().x_m < 0.04  # the 30 mm it backed off, and no more
+            time.sleep(0.05)
+            assert emu.truth().U_V == 0.0
+            with pytest.raises(ConveyorFaultError, match="latched fault from before: home"):
+                link.start(0.0, -0.3, 0.4)
+        finally:
+            link.close()

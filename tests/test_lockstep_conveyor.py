@@ -146,14 +146,16 @@ def test_the_default_job_in_lockstep_plans_its_picture_outside_the_loop(tmp_path
     real_time(lambda: _default_job_run(tmp_path))
 
 
-class _SlowStartPlant(LockstepPlant):
-    """The conveyor alone, its twin 0.5 s slow to start (as a robot link's start or a
-    heavy twin can be), and the path ended after 150 periods."""
+class _ShortPlant(LockstepPlant):
+    """The conveyor alone, the path ended after 150 periods; ``slow``: its twin 0.5 s slow
+    to start (as a robot link's start or a heavy twin can be)."""
 
     periods = 0
+    slow = False
 
     def start(self, q_start, q7_m):
-        slow, self.twin.start = self.twin.start, lambda *a: (time.sleep(0.5), slow(*a))[1]
+        if self.slow:
+            slow, self.twin.start = self.twin.start, lambda *a: (time.sleep(0.5), slow(*a))[1]
         super().start(q_start, q7_m)
 
     def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
@@ -165,10 +167,38 @@ class _SlowStartPlant(LockstepPlant):
 
 def test_the_belt_is_enabled_last_so_a_slow_start_does_not_trip_its_watchdog(short_scene, tmp_path):
     def check():
-        plant = _SlowStartPlant(short_scene, None, open_scene_conveyor(short_scene, "emulator"))
+        plant = _ShortPlant(short_scene, None, open_scene_conveyor(short_scene, "emulator"))
+        plant.slow = True
         res, rows = run_system(short_scene, tmp_path, plant)
         assert plant.stop_reason == "enough for this test", plant.stop_reason
         assert plant.periods == 150 and not plant.conveyor.state.faults
         assert plant.report()["conveyor"]["refused"] == 0
+
+    real_time(check)
+
+
+def test_a_scene_with_a_home_switch_homes_the_belt_before_the_run(tmp_path):
+    """``[lockstep] belt_home_q7_mm``: the board homes on its switch (the emulated one 5 cm
+    below where its belt powers on), the belt is moved to the scene's q7 start, and the
+    run goes on with the board's q7 and the twin's agreeing."""
+    text = movable_text("rv2fb_demo.toml")
+    text = text.replace("[lockstep]\n", "[lockstep]\nbelt_home_q7_mm = -280.0\n")
+    path = tmp_path / "homed.toml"
+    path.write_text(text)
+    scene = load_scene(path)
+    assert scene.lockstep.belt_home_q7_m == -0.28
+
+    def check():
+        plant = _ShortPlant(scene, None, open_scene_conveyor(scene, "emulator"))
+        emu = plant.conveyor_device.emulator
+        res, rows = run_system(scene, tmp_path, plant)
+        assert plant.stop_reason == "enough for this test", plant.stop_reason
+        assert plant.conveyor.home_q7_m == -0.28 and plant.conveyor.state.homed
+        # the belt went down to the switch, then up to the start: at q7 start it stands
+        # q7_start + 0.28 m above the switch
+        x_start = -0.05 + (scene.q7_start_m + 0.28)
+        assert min(h.x_m for h in emu.history) < -0.045
+        assert float(rows[0]["q7_conveyor_m"]) == pytest.approx(scene.q7_start_m, abs=0.5e-3)
+        assert any(abs(h.x_m - x_start) < 0.5e-3 for h in emu.history)
 
     real_time(check)

@@ -13,6 +13,7 @@
 #define PIN_ENC_B 3    // PD3, INT1
 #define PIN_DIR 8      // PB0 -> MD30B DIR
 #define PIN_PWM 9      // PB1 = OC1A -> MD30B PWM
+#define PIN_HOME 4     // PD4 <- home switch, normally closed to GND (open at home)
 
 // PWM: Timer1 fast PWM with TOP = ICR1; 16 MHz / (PWM_TOP + 1) = 20 kHz, the MD30B's
 // highest PWM frequency (Cytron's datasheet).
@@ -36,6 +37,12 @@
 #define STALL_SPEED_UM_S 2000L      // saturated and slower than this (or the wrong way)...
 #define STALL_MS 200UL              // ...for this long: stall fault (jammed belt, dead encoder)
 #define ENCODER_ERROR_LIMIT 8       // illegal quadrature steps since the last C: fault
+// Homing (H): off the switch if it is open, then towards -x at HOME_SPEED until it opens;
+// the position there is 0. An open switch that does not close within HOME_RELEASE_UM (a
+// broken wire, no switch) or a switch not reached within HOME_TRAVEL_UM is a fault.
+#define HOME_SPEED_UM_S 10000.0f
+#define HOME_RELEASE_UM 30000L
+#define HOME_TRAVEL_UM 1000000L
 // The MCU's own watchdog (avr/wdt.h): a loop that stops passing resets the board, whose
 // pins then float to the driver's pull-downs (README, wiring).
 #define MCU_WATCHDOG WDTO_120MS

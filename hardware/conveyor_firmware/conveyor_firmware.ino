@@ -6,7 +6,7 @@
 // over the serial port in CRC-8 checked lines (protocol.md). The motor stops when the host
 // falls silent, when the belt leaves its limits, runs too fast, falls too far behind its
 // reference, stalls at full output, or the encoder makes errors; a step in the reference
-// is run as a ramp at the speed limit.
+// is run as a ramp at the speed limit. H homes the axis on its switch.
 //
 // Every pass of loop() takes a bounded number of received bytes and never waits to send
 // (a reply that does not fit the send buffer is dropped and counted), so the control step
@@ -83,11 +83,14 @@ enum {
   FLAG_SATURATED = 32,
   FLAG_FOLLOWING = 64,
   FLAG_STALL = 128,
+  FLAG_HOMING = 256,
+  FLAG_HOMED = 512,
+  FLAG_HOME_FAULT = 1024,
 };
-static const uint8_t STOP_FAULTS =
-    FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED | FLAG_ENCODER | FLAG_FOLLOWING | FLAG_STALL;
+static const uint16_t STOP_FAULTS = FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED | FLAG_ENCODER |
+                                    FLAG_FOLLOWING | FLAG_STALL | FLAG_HOME_FAULT;
 
-static uint8_t flags = 0;
+static uint16_t flags = 0;
 static bool enabled = false;
 static int32_t min_um = DEFAULT_MIN_UM, max_um = DEFAULT_MAX_UM;
 static int32_t ref_um = 0;    // the host's reference
@@ -101,6 +104,14 @@ static unsigned long last_valid_ms = 0;
 static uint16_t stall_periods = 0;  // control periods saturated without moving that way
 static uint16_t replies_dropped = 0;
 static uint16_t lines_refused = 0;
+
+enum { HOME_IDLE, HOME_RELEASE, HOME_SEEK };
+static uint8_t home_phase = HOME_IDLE;
+static int32_t home_from_um = 0;  // where the phase began
+
+// The switch is normally closed to ground: open (HIGH through the pull-up) at home, and
+// also when its wire is broken, which homing then finds (it never closes).
+static bool home_open() { return digitalRead(PIN_HOME) == HIGH; }
 
 // --- motor output --------------------------------------------------------------------
 
@@ -137,11 +148,12 @@ static void stop_motor() {
   enabled = false;
   integral_m_s = 0.0f;
   stall_periods = 0;
-  flags &= ~(FLAG_ENABLED | FLAG_SATURATED);
+  home_phase = HOME_IDLE;
+  flags &= ~(FLAG_ENABLED | FLAG_SATURATED | FLAG_HOMING);
   motor_write(0.0f);
 }
 
-static void fault(uint8_t f) {
+static void fault(uint16_t f) {
   flags |= f;
   stop_motor();
 }
@@ -150,6 +162,49 @@ static void fault(uint8_t f) {
 
 static int32_t speed_hist[SPEED_WINDOW_MS];
 static uint8_t speed_idx = 0;
+
+// The position here becomes 0 (the speed window shifted with it).
+static void zero_position() {
+  noInterrupts();
+  enc_counts = 0;
+  interrupts();
+  for (uint8_t i = 0; i < SPEED_WINDOW_MS; i++) speed_hist[i] -= pos_um;
+  pos_um = 0;
+}
+
+// One period of homing: the reference moved at HOME_SPEED; false when it ended (homed, or
+// a fault) and the motor is off.
+static bool home_step() {
+  const float step = HOME_SPEED_UM_S * (CONTROL_PERIOD_US * 1e-6f);
+  if (home_phase == HOME_RELEASE) {
+    if (!home_open()) {
+      home_phase = HOME_SEEK;
+      home_from_um = pos_um;
+    } else if (pos_um - home_from_um > HOME_RELEASE_UM) {
+      fault(FLAG_HOME_FAULT);
+      return false;
+    } else {
+      cmd_um += step;
+    }
+  }
+  if (home_phase == HOME_SEEK) {
+    if (home_open()) {
+      zero_position();
+      stop_motor();
+      min_um = DEFAULT_MIN_UM;  // the host sets the limits in the new frame
+      max_um = DEFAULT_MAX_UM;
+      flags |= FLAG_HOMED;
+      return false;
+    }
+    if (home_from_um - pos_um > HOME_TRAVEL_UM) {
+      fault(FLAG_HOME_FAULT);
+      return false;
+    }
+    cmd_um -= step;
+  }
+  ref_um = (int32_t)cmd_um;
+  return true;
+}
 
 static void control_step() {
   int32_t counts = read_counts();
@@ -169,7 +224,10 @@ static void control_step() {
     fault(FLAG_WATCHDOG);
     return;
   }
-  if (pos_um < min_um - LIMIT_MARGIN_UM || pos_um > max_um + LIMIT_MARGIN_UM) {
+  // Homing moves in a frame not yet known: its travel bounds stand for the limits.
+  if (home_phase != HOME_IDLE) {
+    if (!home_step()) return;
+  } else if (pos_um < min_um - LIMIT_MARGIN_UM || pos_um > max_um + LIMIT_MARGIN_UM) {
     fault(FLAG_POSITION);
     return;
   }
@@ -364,10 +422,15 @@ static void handle_line(char* line, size_t len) {
   uint8_t nf = split(line, f, 3);
   long a, b;
   if (strcmp(f[0], "S") == 0 && nf == 1) {
+    if (home_phase != HOME_IDLE) last_valid_ms = millis();  // the host watches the homing
     send_state();
   } else if (strcmp(f[0], "R") == 0) {
     if (nf != 3 || !parse_int(f[1], 0, 65535L, &a) || !parse_int(f[2], -999999999L, 999999999L, &b)) {
       send_error("SYN");
+      return;
+    }
+    if (home_phase != HOME_IDLE) {
+      send_error("STA");
       return;
     }
     if (b < min_um || b > max_um) {
@@ -390,6 +453,21 @@ static void handle_line(char* line, size_t len) {
     flags |= FLAG_ENABLED;
     last_valid_ms = millis();
     send_ok("E1");
+  } else if (strcmp(f[0], "H") == 0 && nf == 1) {
+    if (enabled || (flags & STOP_FAULTS)) {
+      send_error("STA");
+      return;
+    }
+    flags &= ~FLAG_HOMED;
+    cmd_um = pos_um;
+    ref_um = pos_um;
+    integral_m_s = 0.0f;
+    home_from_um = pos_um;
+    home_phase = home_open() ? HOME_RELEASE : HOME_SEEK;
+    enabled = true;
+    flags |= FLAG_ENABLED | FLAG_HOMING;
+    last_valid_ms = millis();
+    send_ok("H");
   } else if (strcmp(f[0], "E0") == 0 && nf == 1) {
     stop_motor();
     send_ok("E0");
@@ -467,6 +545,7 @@ void setup() {
   pwm_setup();
   pinMode(PIN_ENC_A, INPUT_PULLUP);
   pinMode(PIN_ENC_B, INPUT_PULLUP);
+  pinMode(PIN_HOME, INPUT_PULLUP);
   enc_state = (PIND >> 2) & 0x03;
   attachInterrupt(digitalPinToInterrupt(PIN_ENC_A), encoder_isr, CHANGE);
   attachInterrupt(digitalPinToInterrupt(PIN_ENC_B), encoder_isr, CHANGE);

@@ -4,13 +4,15 @@
  * and its UART behind a pty that a serial client opens like the Nano's USB port.
  *
  *   conveyor_sim FIRMWARE.elf [--link PATH] [--speed F] [--x0 M] [--millis-addr A]
- *                [model options]
+ *                [--home-x M] [model options]
  *
  * What is wired where (the firmware's config.h):
  *   PB1 = OC1A (Timer1 fast PWM, TOP = ICR1) and PB0 = DIR -> the driver's output voltage,
  *   read from the timer's registers and the port every model step (50 us);
  *   the belt's position -> encoder counts (2400 per drum turn) -> PD2 (A), PD3 (B) in
- *   quadrature, raised on the port's pin IRQs when the count changes.
+ *   quadrature, raised on the port's pin IRQs when the count changes;
+ *   the home switch (--home-x M: normally closed to ground, open while the belt stands
+ *   at or below M) -> PD4; without one, PD4 rests at the sketch's pull-up (open).
  * The motor: L di/dt = U - R i - K_w n w_drum, force n K_M i / r on the belt, the rotor's
  * inertia J_E n^2 / r^2 added to the belt's mass, viscous and (smoothed) Coulomb friction:
  * the twin's q7 drive (twin/drives.py), so the two can be compared.
@@ -26,6 +28,7 @@
  *   encoder off | encoder on    the encoder's cable drops (both lines float to the
  *                               pull-ups, no more edges) or is back
  *   jam on | jam off            the belt is blocked (it stands, whatever the motor does)
+ *   home_wire off | home_wire on  the home switch's wire breaks (PD4 open) or is mended
  *   uptime MS                   set the Arduino core's millis() (timer0_millis, at the
  *                               data address --millis-addr) to MS: a board up for days
  *   hang ADDR                   the sketch hangs: interrupts off and the program counter
@@ -84,13 +87,15 @@ static avr_t *avr;
 static int master_fd = -1, slave_fd = -1;
 static volatile sig_atomic_t quit_flag = 0, reset_flag = 0, glitch_flag = 0;
 static int encoder_cut = 0, jammed = 0, dtr_reset = 1;
+static int home_wired = 0, home_wire_ok = 1, home_level = -1;
+static double home_x = 0.0;
 static long millis_addr = -1;       /* timer0_millis in the data space, when given */
 static long long uptime_pending = -1; /* an `uptime` command not yet written */
 
 /* the model's state */
 static double x_m, v_m_s, i_A, u_V;
 static long counts_out;      /* the count the encoder's pins show */
-static avr_irq_t *pin_a, *pin_b;
+static avr_irq_t *pin_a, *pin_b, *pin_home;
 
 /* UART: bytes for the MCU (from the pty) and from it (to the pty) */
 static uint8_t rx_q[4096];
@@ -127,10 +132,26 @@ static void encoder_pins(long count) {
  * issue 432), but the encoder's output stage drives the line: right after such a write
  * the encoder's levels are put back on the pins that lost them. */
 #define REG_PIND 0x29
+static int home_pin_level(void) {
+	return (home_wired && home_wire_ok && x_m > home_x) ? 0 : 1; /* closed: low */
+}
+
+static void home_switch(void) {
+	int lv = home_pin_level();
+	if (lv != home_level) {
+		home_level = lv;
+		avr_raise_irq(pin_home, lv);
+	}
+}
+
 static avr_cycle_count_t encoder_restore(avr_t *a, avr_cycle_count_t when, void *param) {
 	(void)a;
 	(void)when;
 	(void)param;
+	if (((avr->data[REG_PIND] >> 4) & 1) != home_pin_level()) {
+		avr_raise_irq(pin_home, !home_pin_level());
+		avr_raise_irq(pin_home, home_pin_level());
+	}
 	uint8_t s = GRAY[((counts_out % 4) + 4) % 4];
 	uint8_t lv[2] = {s & 1, (s >> 1) & 1};
 	avr_irq_t *pins[2] = {pin_a, pin_b};
@@ -209,6 +230,7 @@ static void model_step(double h) {
 	if (jammed) v_m_s = 0.0; /* blocked: the drum stands, the motor's current rises */
 	x_m += h * v_m_s;
 	encoder_follow();
+	home_switch();
 }
 
 static avr_cycle_count_t model_timer(avr_t *a, avr_cycle_count_t when, void *param) {
@@ -288,6 +310,8 @@ static void after_reset(avr_cycle_count_t before, const char *cause) {
 	avr_extint_set_strict_lvl_trig(avr, 1, 0);
 	avr_cycle_timer_register_usec(avr, MODEL_STEP_US, model_timer, NULL);
 	encoder_pins(counts_out);
+	home_level = -1;
+	home_switch();
 	rx_head = rx_tail = 0;
 	uart_xon = 1;
 	printf("RESET %.6f %s\n", emu_time(), cause);
@@ -320,6 +344,12 @@ static void run_command(const char *line) {
 	} else if (!strcmp(line, "encoder on")) {
 		encoder_cut = 0;
 		encoder_pins(counts_out);
+	} else if (!strcmp(line, "home_wire off")) {
+		home_wire_ok = 0;
+		home_switch();
+	} else if (!strcmp(line, "home_wire on")) {
+		home_wire_ok = 1;
+		home_switch();
 	} else if (!strcmp(line, "jam on")) {
 		jammed = 1;
 	} else if (!strcmp(line, "jam off")) {
@@ -409,6 +439,7 @@ static void usage(void) {
 	        "       [--counts N]  (the drive's numbers are all required but --JE, friction)\n"
 	        "       [--millis-addr A]  (timer0_millis's data address, for the uptime command)\n"
 	        "       [--no-dtr-reset]  (opening the port does not reset the MCU)\n"
+	        "       [--home-x M]  (a home switch, open while the belt is at or below M)\n"
 	        "  --speed F: emulated seconds per wall second (1 = real time, 0 = unthrottled)\n");
 }
 
@@ -422,6 +453,7 @@ int main(int argc, char **argv) {
 		{"gear", 1, 0, 'g'},    {"radius", 1, 0, 'a'}, {"mass", 1, 0, 'm'},
 		{"viscous", 1, 0, 'v'}, {"coulomb", 1, 0, 'c'}, {"supply", 1, 0, 'u'},
 		{"counts", 1, 0, 'n'},  {"millis-addr", 1, 0, 'A'}, {"no-dtr-reset", 0, 0, 'D'},
+		{"home-x", 1, 0, 'H'},
 		{"help", 0, 0, 'h'},    {0, 0, 0, 0},
 	};
 	int c;
@@ -446,6 +478,7 @@ int main(int argc, char **argv) {
 		case 'n': P.counts = v; break;
 		case 'A': millis_addr = strtol(optarg, NULL, 0); break;
 		case 'D': dtr_reset = 0; break;
+		case 'H': home_wired = 1; home_x = v; break;
 		case 'h': usage(); return 0;
 		default: usage(); return 2;
 		}
@@ -472,6 +505,7 @@ int main(int argc, char **argv) {
 
 	pin_a = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), IOPORT_IRQ_PIN2);
 	pin_b = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), IOPORT_IRQ_PIN3);
+	pin_home = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), IOPORT_IRQ_PIN4);
 	avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), IOPORT_IRQ_REG_PORT),
 	                        on_portd_write, NULL);
 	uart_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);

@@ -168,6 +168,10 @@ class DivergenceSettings:
             of the reference shaping and of every stop.
         stop_controller_misses: Communications the controller reports it could not make
             (the rises of its TCount) after which the motion stops; each one warns.
+        belt_home_q7_m: Where the conveyor's home switch is, as a q7 [m]: the board
+            homes on it before each run and the belt is moved to the start. None (no
+            switch): the belt's position at the start is taken as the scene's q7 start,
+            which the operator makes true.
     """
 
     warn_rad: float = 0.005
@@ -179,6 +183,7 @@ class DivergenceSettings:
     stop_q7_m: float = 0.005
     accel_time_s: float = 0.2
     stop_controller_misses: int = 10
+    belt_home_q7_m: float | None = None
 
 
 def load_lockstep(top: Table) -> DivergenceSettings | None:
@@ -198,6 +203,7 @@ def load_lockstep(top: Table) -> DivergenceSettings | None:
         stop_controller_misses=int(
             t.number("stop_controller_misses", d.stop_controller_misses, positive=True)
         ),
+        belt_home_q7_m=(t.number("belt_home_q7_mm") / 1000.0 if t.has("belt_home_q7_mm") else None),
     )
     if (
         out.stop_rad <= out.warn_rad

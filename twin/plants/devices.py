@@ -72,10 +72,13 @@ def open_scene_conveyor(scene: Scene, uri: str, clear_faults: bool = False) -> D
     :class:`ConveyorLink`."""
     _require_conveyor(scene)
     belt = belt_model(scene)
+    homing = scene.lockstep is not None and scene.lockstep.belt_home_q7_m is not None
     return open_conveyor(
         uri,
         scene.control.dt_s,
         belt if uri == "emulator" else None,
         drum=(belt.radius_m, belt.counts_per_rev),
         clear_faults=clear_faults,
+        # the emulated board's switch: 5 cm on the -q7 side of where its belt powers on
+        emulated_home_x_m=-0.05 if homing else None,
     )

@@ -149,6 +149,8 @@ class LockstepPlant:
         if self.conveyor is not None:
             lim = self.scene.limits
             try:
+                if self.settings.belt_home_q7_m is not None:
+                    self.conveyor.home(self.settings.belt_home_q7_m)
                 self.conveyor.start(q7_m, lim.lower[6], lim.upper[6])
             except ConveyorError as e:
                 raise StartError(f"the conveyor: {e}") from e
