@@ -288,6 +288,15 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="no twin: joints follow their references exactly (no dynamics)",
     )
+    p.add_argument(
+        "--exact-model",
+        action="store_true",
+        help=(
+            "the twin's bodies exactly what its controllers are told: the scene's "
+            "[twin.mismatch] (link masses, friction, payload, motor resistance drawn off "
+            "the nominal) is not applied"
+        ),
+    )
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     p.add_argument(
         "--robot",

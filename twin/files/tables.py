@@ -12,7 +12,7 @@ import numpy as np
 
 from control.errors import TwincellError
 from hardware.conveyor_drive import ConveyorDrive, load_conveyor_drive
-from twin.files.drives import DriveSettings
+from twin.files.drives import DriveSettings, ModelMismatch
 from twin.files.part import Part, load_part
 from twin.files.toml import Table, read_toml
 from vision.arrival import ArrivalSettings
@@ -145,12 +145,15 @@ class CellSettings:
         physics_dt_s: Physics period [s]; the drives are integrated at it.
         q7_drive: The conveyor drive file q7's numbers came from (``[drives] q7_drive``),
             or None.
+        mismatch: How the twin's bodies differ from what its controllers are told
+            (``[twin.mismatch]``); None: the exact model.
     """
 
     drives: DriveSettings
     axis_mass_kg: float
     physics_dt_s: float = 0.001
     q7_drive: ConveyorDrive | None = None
+    mismatch: ModelMismatch | None = None
 
 
 @dataclass(frozen=True)
@@ -455,22 +458,51 @@ def load_twin(top: Table, dt_s: float, folder: Path) -> CellSettings | None:
             )
         scalars["axis_radius_m"] = q7.drum_radius_m
         q7_pi = (q7.kp_V_m, q7.ki_V_m_s)
+    dflt = DriveSettings.__dataclass_fields__
     try:
         drives = DriveSettings(
-            **vectors, **scalars, ki_per_s3=d.number("ki_per_s3", 0.0), q7_pi=q7_pi
+            **vectors,
+            **scalars,
+            ki_per_s3=d.number("ki_per_s3", 0.0),
+            q7_pi=q7_pi,
+            controller=d.string("controller", dflt["controller"].default),
+            J_nom_kg_m2=tuple(d.numbers("J_nom_kg_m2", 7, list(dflt["J_nom_kg_m2"].default))),
+            observer_rad_s=d.number("observer_rad_s", dflt["observer_rad_s"].default),
         )
     except ValueError as e:
         raise d.error(getattr(e, "name", ""), str(e)) from e
     d.done()
     t = top.table("twin", required=False)
     mass, physics_dt = 0.0, dt_s
+    mismatch = None
     if t is not None:
         mass = t.number("axis_mass_kg", 0.0)
         physics_dt = t.number("physics_dt_s", dt_s, positive=True)
+        mismatch = _load_mismatch(t)
         t.done()
     ratio = dt_s / physics_dt
     if abs(ratio - round(ratio)) > 1e-9:
         raise top.error(
             "twin.physics_dt_s", f"expected the control period {dt_s} s over a whole number"
         )
-    return CellSettings(drives, mass, physics_dt, q7)
+    return CellSettings(drives, mass, physics_dt, q7, mismatch)
+
+
+def _load_mismatch(twin: Table) -> ModelMismatch | None:
+    m = twin.table("mismatch", required=False)
+    if m is None:
+        return None
+    d = ModelMismatch()
+    try:
+        out = ModelMismatch(
+            seed=int(m.number("seed", d.seed)),
+            mass_frac=m.number("mass_frac", d.mass_frac),
+            inertia_frac=m.number("inertia_frac", d.inertia_frac),
+            friction_range=tuple(m.numbers("friction_range", 2, list(d.friction_range))),
+            payload_max_kg=m.number("payload_max_kg", d.payload_max_kg),
+            resistance_frac=m.number("resistance_frac", d.resistance_frac),
+        )
+    except ValueError as e:
+        raise m.error(getattr(e, "name", ""), str(e)) from e
+    m.done()
+    return out

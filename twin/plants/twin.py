@@ -97,7 +97,13 @@ class TwinPlant:
                         qd_sub, qdd_sub = list(qd_ref), list(qdd_ref)
                     qd_sub[j] = qdd_sub[j] = 0.0
             M, h = cell.model(q, qd)
-            drives.control(target, qd_sub, qdd_sub, q, qd, lambda acc, M=M: (M @ acc).tolist(), h)
+            if drives.needs_model:  # computed torque, through the model it is told
+                Mt, ht = cell.told_model(q, qd, (M, h))
+                drives.control(
+                    target, qd_sub, qdd_sub, q, qd, lambda acc, Mt=Mt: (Mt @ acc).tolist(), ht
+                )
+            else:
+                drives.control(target, qd_sub, qdd_sub, q, qd)
             cell.step(q, qd, M, h)
         if self.gui:  # the window shows the part riding the belt
             cell.place_parts(cell.state()[0][6])

@@ -4,6 +4,8 @@ then its figures and its report."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import argparse
 import os
 import sys
@@ -16,13 +18,13 @@ from twin.runs.case import CASES, initial_config, run_case
 from twin.runs.folder import CaseLog, new_run_folder, write_json
 from twin.runs.progress import progress_bar
 
-__all__ = ["run_scene", "run_twin_case"]
+__all__ = ["load_run_scene", "run_scene", "run_twin_case"]
 
 
 def run_scene(args: argparse.Namespace) -> int:
     """``twincell run``: the held-q7 baseline and the system, into a run folder (the
     arguments as :func:`twin.cli.build_parser` makes them)."""
-    scene = load_scene(Path(args.scene))
+    scene = load_run_scene(args.scene, getattr(args, "exact_model", False))
     config = initial_config(scene)
     dynamic = not args.kinematic
     if dynamic and scene.twin is None:
@@ -108,11 +110,18 @@ def _summary_head(scene: Scene, config: tuple[int, int, int], dynamic: bool) -> 
         "cases": {},
     }
     if dynamic:
-        from twin.sim.drives import CONTROLLER_NAME, Q7_PI_NAME
+        from twin.sim.drives import CONTROLLER_NAMES, Q7_PI_NAME
 
         d = scene.twin.drives
+        name = CONTROLLER_NAMES[d.controller]
+        mm = scene.twin.mismatch
         summary["twin"] = {
-            "controller": CONTROLLER_NAME + (f"; {Q7_PI_NAME}, {d.q7_pi}" if d.q7_pi else ""),
+            "controller": name + (f"; {Q7_PI_NAME}, {d.q7_pi}" if d.q7_pi else ""),
+            "controller_key": d.controller,
+            "observer_rad_s": d.observer_rad_s if d.controller == "pid_dob" else None,
+            "J_nom_kg_m2": list(d.J_nom_kg_m2),
+            # the bodies against what the controllers are told: the draw, or exact
+            "mismatch": None if mm is None else {"seed": mm.seed, **mm.draw().as_dict()},
             "physics_dt_s": scene.twin.physics_dt_s,
             "supply_V": d.supply_V,
             "gear_ratio": d.gear_ratio,
@@ -202,6 +211,7 @@ def _run_side_by_side(
                 shares,
                 camera,
                 getattr(args, "parts", None),
+                getattr(args, "exact_model", False),
             )
             for case in cases
         }
@@ -315,6 +325,15 @@ def _finish(folder: Path, summary: dict, scene: Scene) -> None:
     print(f"report: {inspect_run(folder)}")
 
 
+def load_run_scene(path: str | Path, exact_model: bool = False) -> Scene:
+    """The scene of a run; ``exact_model``: its twin without ``[twin.mismatch]`` (the
+    bodies exactly what the controllers are told)."""
+    scene = load_scene(Path(path))
+    if exact_model and scene.twin is not None and scene.twin.mismatch is not None:
+        scene = dataclasses.replace(scene, twin=dataclasses.replace(scene.twin, mismatch=None))
+    return scene
+
+
 def run_twin_case(
     scene_path: str,
     case: str,
@@ -323,13 +342,14 @@ def run_twin_case(
     shares: dict | None = None,
     camera: str | None = None,
     parts: int | None = None,
+    exact_model: bool = False,
 ) -> dict:
     """One case on its own twin, in a worker process: its CSV and events go into the run
     folder as in a sequential run; its progress into ``shares[case]`` (a shared dict);
     its summary comes back."""
     from twin.plants.twin import TwinPlant
 
-    scene = load_scene(Path(scene_path))
+    scene = load_run_scene(scene_path, exact_model)
     out = Path(folder)
     plant = TwinPlant(scene)
     try:

@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import math
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from control.errors import TwincellError
+from twin.files.drives import DriveSettings, MismatchDraw
 from twin.files.robot import RobotDescription
 from twin.files.scene import Scene
 from twin.files.tables import CellSettings, PlacedPart
@@ -53,7 +55,11 @@ class Cell:
         self.scene = scene
         self.settings = settings
         self.geom = robot.geometry
-        self.drives = Drives(settings.drives, settings.physics_dt_s)
+        # The bodies and drives as they are, and as the controllers are told (a mismatch
+        # draw moves the first away from the second; without one they are the same).
+        self.mismatch = settings.mismatch.draw() if settings.mismatch is not None else None
+        told = settings.drives
+        self.drives = Drives(told, settings.physics_dt_s, _plant_drives(told, self.mismatch))
         self._rail = scene.axis.kind == "rail"
         self._c = np.asarray(scene.axis.direction, dtype=float)
         self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
@@ -62,18 +68,29 @@ class Cell:
         self._tmp = tempfile.TemporaryDirectory(prefix="twincell-")
         folder = Path(self._tmp.name)
         meshes = write_meshes(link_meshes(self.geom), folder)
-        inertias = link_inertias(self.geom, robot.links)
+        told_inertias = link_inertias(self.geom, robot.links)
         axis_mass = max(settings.axis_mass_kg, 1e-3)
         cid = self.cid
         if self._rail:
-            inertias["base"] = LinkInertia(axis_mass, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
-            urdf = arm_urdf(self.geom, robot.name, inertias, meshes, rail_axis=tuple(self._c))
-        else:
-            urdf = arm_urdf(self.geom, robot.name, inertias, meshes)
-        path = folder / "arm.urdf"
-        path.write_text(urdf, encoding="utf-8")
-        flags = pb.URDF_USE_INERTIA_FROM_FILE
-        self.arm = pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=cid)
+            told_inertias["base"] = LinkInertia(axis_mass, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+        rail_axis = tuple(self._c) if self._rail else None
+
+        def load_arm(inertias: dict[str, LinkInertia], client: int, name: str) -> int:
+            urdf = arm_urdf(self.geom, robot.name, inertias, meshes, rail_axis=rail_axis)
+            path = folder / name
+            path.write_text(urdf, encoding="utf-8")
+            flags = pb.URDF_USE_INERTIA_FROM_FILE
+            return pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=client)
+
+        self.arm = load_arm(_plant_inertias(told_inertias, self.mismatch), cid, "arm.urdf")
+        # The arm as the computed-torque controller is told it is, in a world of its own
+        # (for its mass matrix and inverse dynamics only), when that is not the plant.
+        self._told_cid: int | None = None
+        self._told_arm = self.arm
+        if self.drives.needs_model and self.mismatch is not None:
+            self._told_cid = pb.connect(pb.DIRECT)
+            self._told_arm = load_arm(told_inertias, self._told_cid, "arm_told.urdf")
+            pb.setGravity(0.0, 0.0, -9.81, physicsClientId=self._told_cid)
         n_arm = pb.getNumJoints(self.arm, physicsClientId=cid)
         self._arm_joints = list(range(1, 7)) if self._rail else list(range(0, 6))
         self._tcp_link = n_arm - 1
@@ -224,26 +241,36 @@ class Cell:
         return q, qd
 
     def model(self, q: list[float], qd: list[float]) -> tuple[np.ndarray, list[float]]:
-        """Joint-space mass matrix of the links (7 x 7, q1..q7 order) and the bias h."""
-        cid = self.cid
+        """Joint-space mass matrix of the links (7 x 7, q1..q7 order) and the bias h, of
+        the bodies as they are."""
+        return self._model(self.arm, self.cid, q, qd)
+
+    def told_model(
+        self, q: list[float], qd: list[float], plant: tuple[np.ndarray, list[float]] | None = None
+    ) -> tuple[np.ndarray, list[float]]:
+        """The same of the bodies as the controllers are told they are (``plant``, the
+        plant's model at (q, qd), is that when there is no mismatch)."""
+        if self._told_cid is None:
+            return plant if plant is not None else self.model(q, qd)
+        return self._model(self._told_arm, self._told_cid, q, qd)
+
+    def _model(self, arm: int, cid: int, q: list[float], qd: list[float]):
         if self._rail:
             order = [q[6], *q[:6]]
             vel = [qd[6], *qd[:6]]
-            Mb = np.array(pb.calculateMassMatrix(self.arm, order, physicsClientId=cid))
-            hb = pb.calculateInverseDynamics(self.arm, order, vel, _ZEROS7, physicsClientId=cid)
+            Mb = np.array(pb.calculateMassMatrix(arm, order, physicsClientId=cid))
+            hb = pb.calculateInverseDynamics(arm, order, vel, _ZEROS7, physicsClientId=cid)
             M = Mb[_PERM][:, _PERM]
             h = [*hb[1:], hb[0]]
         else:
-            Ma = np.asarray(pb.calculateMassMatrix(self.arm, q[:6], physicsClientId=cid))
-            ha = pb.calculateInverseDynamics(
-                self.arm, q[:6], qd[:6], [0.0] * 6, physicsClientId=cid
-            )
+            Ma = np.asarray(pb.calculateMassMatrix(arm, q[:6], physicsClientId=cid))
+            ha = pb.calculateInverseDynamics(arm, q[:6], qd[:6], [0.0] * 6, physicsClientId=cid)
             M = np.zeros((7, 7))
             M[:6, :6] = Ma
-            M[6, 6] = pb.calculateMassMatrix(self.conveyor, [q[6]], physicsClientId=cid)[0][0]
-            hc = pb.calculateInverseDynamics(
-                self.conveyor, [q[6]], [qd[6]], [0.0], physicsClientId=cid
-            )
+            c = self.cid  # the belt: one body, the same as told
+            M[6, 6] = pb.calculateMassMatrix(self.conveyor, [q[6]], physicsClientId=c)[0][0]
+            belt = self.conveyor
+            hc = pb.calculateInverseDynamics(belt, [q[6]], [qd[6]], [0.0], physicsClientId=c)
             h = list(ha) + [hc[0]]
         return M, h
 
@@ -260,19 +287,16 @@ class Cell:
     def step(self, q: list[float], qd: list[float], M: np.ndarray, h: list[float]) -> None:
         """Advance the currents under the drives' voltages, then the mechanics, one period.
 
-        When no amplifier saturated, the currents end exactly at what the controller
-        commanded for its acceleration through this same model, so that acceleration is
-        the solution of (M + J_r) qdd = tau_m - friction - h and the solve is skipped.
+        ``M``, ``h``: the plant's model at (q, qd) (:meth:`model`). PyBullet knows the
+        links but not the rotors: the acceleration is solved from (M + J_r) qdd =
+        tau_m - friction - h, and the links are given tau_m - friction - J_r qdd.
         """
         drives = self.drives
         tau_m = drives.advance_currents(qd)
-        fric = drives.last_friction if drives.commanded_acc is not None else drives.friction(qd)
+        fric = drives.plant_friction(qd)
         drive = [t - f for t, f in zip(tau_m, fric, strict=True)]
-        if drives.commanded_acc is not None and not drives.saturated:
-            qdd = drives.commanded_acc
-        else:
-            rhs = np.array([d - b for d, b in zip(drive, h, strict=True)])
-            qdd = np.linalg.solve(M + self._reflected, rhs).tolist()
+        rhs = np.array([d - b for d, b in zip(drive, h, strict=True)])
+        qdd = np.linalg.solve(M + self._reflected, rhs).tolist()
         jr = drives.reflected
         tau = [d - jr[j] * qdd[j] for j, d in enumerate(drive)]
         cid = self.cid
@@ -294,6 +318,8 @@ class Cell:
         pb.stepSimulation(physicsClientId=cid)
 
     def close(self) -> None:
+        if self._told_cid is not None and pb.isConnected(self._told_cid):
+            pb.disconnect(self._told_cid)
         if pb.isConnected(self.cid):
             pb.disconnect(self.cid)
         self._tmp.cleanup()
@@ -308,3 +334,33 @@ class Cell:
 def wrap_pi(x: float) -> float:
     """x into [-pi, pi] (the nearest multiple of 2 pi taken off)."""
     return math.remainder(x, _TWO_PI)
+
+
+def _plant_drives(told: DriveSettings, draw: MismatchDraw | None) -> DriveSettings | None:
+    """The drives as they are: the draw's resistances and frictions (None: as told)."""
+    if draw is None:
+        return None
+    return replace(
+        told,
+        R_ohm=tuple(r * f for r, f in zip(told.R_ohm, draw.resistance, strict=True)),
+        viscous=tuple(b * f for b, f in zip(told.viscous, draw.friction, strict=True)),
+        coulomb=tuple(c * f for c, f in zip(told.coulomb, draw.friction, strict=True)),
+    )
+
+
+def _plant_inertias(
+    told: dict[str, LinkInertia], draw: MismatchDraw | None
+) -> dict[str, LinkInertia]:
+    """The links as they are: masses and inertias by the draw's factors, the payload at
+    the tool the draw's (None: as told)."""
+    if draw is None:
+        return told
+    out = dict(told)
+    for k in range(6):
+        name = f"link{k + 1}"
+        li = told[name]
+        fm, fj = draw.link_mass[k], draw.link_inertia[k]
+        out[name] = LinkInertia(li.mass_kg * fm, li.com_m, tuple(x * fj for x in li.inertia_kg_m2))
+    tcp = told["tcp"]
+    out["tcp"] = LinkInertia(max(draw.payload_kg, 1e-3), tcp.com_m, tcp.inertia_kg_m2)
+    return out
