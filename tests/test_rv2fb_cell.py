@@ -74,6 +74,27 @@ def test_system_completes_every_part_within_the_papers_deviation(run):
     assert system["D_contour_rms_mm"] < 0.1
 
 
+def test_the_tool_against_the_parts_true_edges_has_its_figure_and_budget(run):
+    """D_part: the twin's tool against each part's real outline (the scene's), and its
+    budget. The vision's share is the contour found against the outline; the path's, the
+    spline against the contour found; the tracking's, D. The end-to-end figure is at
+    least the largest of the tracking's and no more than their sum, give or take where
+    they fall."""
+    folder, summary = run
+    system = summary["cases"]["system"]
+    rows = np.genfromtxt(folder / "system.csv", delimiter=",", names=True)
+    on = rows["contour_part"] > 0
+    assert np.isfinite(rows["D_part_mm"][on]).all() and np.isnan(rows["D_part_mm"][~on]).all()
+    assert system["D_part_max_mm"] == pytest.approx(np.nanmax(rows["D_part_mm"]), abs=1e-3)
+    for c in system["contours"]:
+        b = c["budget"]
+        assert 0.0 < b["vision_mean_mm"] <= b["vision_max_mm"] < 2.0
+        assert b["tracking_max_mm"] == pytest.approx(c["D_contour_max_mm"], abs=1e-3)
+        assert c["D_part_p95_mm"] <= c["D_part_max_mm"]
+        assert c["D_part_max_mm"] <= b["vision_max_mm"] + b["path_max_mm"] + b["tracking_max_mm"]
+        assert c["D_part_max_mm"] >= 0.5 * b["path_max_mm"]
+
+
 def test_the_run_folder_holds_the_pictures_and_the_report(run):
     folder, summary = run
     assert summary["finished"]

@@ -59,6 +59,10 @@ class CaptureResult:
         q7_arrive_m: The axis position when the part arrived [m].
         path_at_s: When its path joined the program device's [s] (the worker's time to
             it; the same period in simulated time).
+        seen: The part a real camera saw (its copy in the twin), or None.
+        contour_m: The contour found, in the cell frame at the capture (N, 3) [m].
+        z_top_m: The plane it was mapped to: the part's top [m].
+        offset_m, height_m: The tool path's offset from the edge and height above it [m].
     """
 
     time_s: float
@@ -71,6 +75,10 @@ class CaptureResult:
     q7_arrive_m: float = 0.0
     path_at_s: float | None = None
     seen: SeenPart | None = None
+    contour_m: np.ndarray | None = None
+    z_top_m: float = 0.0
+    offset_m: float = 0.0
+    height_m: float = 0.0
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -139,7 +147,7 @@ class Capture:
         """Plan the path from ``image`` (BGR) taken at ``t_s`` with the axis at ``q7_m``
         (``contour_px``: the part's contour when already found; ``part_tag``: the files'
         part tag, else the scene part's)."""
-        contour_px, _, cell_segments = plan_image(
+        contour_px, contour_m, cell_segments = plan_image(
             image, self.camera, self.z_top_m, self.settings, contour_px
         )
         part = self.tag if part_tag is None else part_tag
@@ -168,7 +176,20 @@ class Capture:
                 cell_segments,
             )
         name = self.scene.parts[self.index].part.name
-        return CaptureResult(t_s, q7_m, len(contour_px), segments, saved, self.index, name)
+        st = self.settings
+        return CaptureResult(
+            t_s,
+            q7_m,
+            len(contour_px),
+            segments,
+            saved,
+            self.index,
+            name,
+            contour_m=np.asarray(contour_m),
+            z_top_m=self.z_top_m,
+            offset_m=st.offset_m,
+            height_m=st.height_m,
+        )
 
 
 @dataclass(frozen=True)

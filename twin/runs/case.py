@@ -28,6 +28,7 @@ from control.relay import Relay
 from twin.files.scene import Scene
 from twin.plants.base import Plant
 from twin.plants.kinematic import KinematicPlant
+from twin.runs.accuracy import ContourAccuracy
 from twin.runs.camera import PartsInTheLoop
 from twin.runs.folder import CaseLog
 from twin.runs.result import CaseResult
@@ -180,7 +181,10 @@ class _CaseLoop:
             self.path.attach(approach)
             s0 = self.path.length_m
             self.path.attach(contour)
-            r.contours.append([shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0, 0.0, 0.0, 0])
+            r.contours.append(
+                [shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0, 0.0, 0.0, 0]
+                + [self._accuracy(shot)]
+            )
             self.path.attach(ret)
             if not self.pending and not self.parts.pending:
                 self.path.finish()
@@ -195,6 +199,29 @@ class _CaseLoop:
                 self.t_max = max(self.t_max, t_s + 10.0)
             elif not self.pending and not self.path.finished:
                 self.path.finish()  # the source has ended: nothing more comes
+
+    def _accuracy(self, shot) -> ContourAccuracy | None:
+        """The end-to-end figures' gatherer of a part's contour: against the scene's part
+        where the twin's camera saw it (its outline known), else against the contour
+        seen; None without a contour in metres."""
+        if shot.contour_m is None or len(shot.contour_m) < 3:
+            return None
+        axis = self.scene.axis
+        conveyor = axis.kind == "conveyor"
+        q7_frame = shot.q7_arrive_m if conveyor else 0.0
+        # the contour as it lay when the part arrived (on a belt it rode on since)
+        found = np.asarray(shot.contour_m, dtype=float)
+        if conveyor:
+            found = found - (shot.q7_m - q7_frame) * np.asarray(axis.direction)
+        true = None
+        if not self.parts.watching and shot.seen is None:
+            placed = self.scene.parts[shot.part_index]
+            c, s_ = math.cos(placed.yaw_rad), math.sin(placed.yaw_rad)
+            xy = np.asarray(placed.part.outline_m, dtype=float)
+            true = xy @ np.array([[c, s_], [-s_, c]]) + np.asarray(placed.position_m[:2])
+        return ContourAccuracy(
+            axis, q7_frame, true, found[:, :2], shot.z_top_m, shot.offset_m, shot.height_m
+        )
 
     def emit(self, e: Event) -> None:
         self.result.events.append(e)
@@ -226,12 +253,16 @@ class _CaseLoop:
     def record(self, t_s: float, smp, out, pd_out, q_act: list[float], q7_m: float) -> None:
         """The deviation and the period's row."""
         on_contour = self.result.contour_at(smp.s_m)
+        accuracy = on_contour[9] if on_contour is not None else None
         plant = self.plant
         q = out.q if out.q is not None else (math.nan,) * 6
+        D_part = None
         if plant.dynamic:
             tcp = self.scene.axis.to_path(plant.tcp_base(), q7_m).tolist()
             D_mm = 1000.0 * math.dist(tcp, smp.r)
             self.result.add_deviation(D_mm, on_contour)
+            if accuracy is not None:
+                D_part = accuracy.add(tcp, smp.r)
             actual = {
                 "r_act": tcp,
                 "D_mm": D_mm,
@@ -241,11 +272,16 @@ class _CaseLoop:
             }
         else:  # the actual is the reference
             actual = {"r_act": smp.r, "D_mm": 0.0, "q_act": q}
+            if accuracy is not None:
+                accuracy.add(None, smp.r)
         devices = plant.log_columns()
         fb = plant.feedback_tcp_base()
         if fb is not None:  # the tool where the robot's own feedback puts it
-            D_robot = 1000.0 * math.dist(self.scene.axis.to_path(fb, q7_m).tolist(), smp.r)
+            fb_path = self.scene.axis.to_path(fb, q7_m).tolist()
+            D_robot = 1000.0 * math.dist(fb_path, smp.r)
             self.result.add_robot_deviation(D_robot, on_contour)
+            if accuracy is not None:
+                accuracy.add_robot(fb_path)
             devices = {**devices, "D_robot_mm": D_robot}
         if self.log is None:
             return
@@ -268,6 +304,7 @@ class _CaseLoop:
             devices=devices,
             contour_part=0 if on_contour is None else on_contour[0] + 1,
             robot=devices,
+            D_part_mm=D_part,
         )
 
     def run(self, ev_out, progress: Callable[[float], None] | None) -> CaseResult:

@@ -56,6 +56,7 @@ CSV_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ),
     ("contour_part", ("contour_part",)),
     ("robot", ("D_robot_mm", "robot_ccount", "robot_tcount")),
+    ("D_part_mm", ("D_part_mm",)),
 )
 """The per-case CSV's columns in named groups, in order: a row is written by group name
 (:meth:`CaseLog.row`), never by position."""
@@ -71,7 +72,9 @@ distance from the twin's (empty where there is no such hardware); ``contour_part
 number (from 1) of the part whose contour the reference is on, 0 elsewhere;
 ``D_robot_mm`` the distance from the reference of the tool where the real robot's own
 feedback puts it, ``robot_ccount`` and ``robot_tcount`` the counters of its controller's
-reply (empty without a robot)."""
+reply (empty without a robot); ``D_part_mm`` the twin's tool against the part's true
+outline, less the tool's offset and height (:mod:`twin.runs.accuracy`; on a contour
+whose part's outline is known, else empty)."""
 
 FLUSH_ROWS = 200
 

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from control.events import Event
+from twin.runs.accuracy import percentile
 
 __all__ = ["CaseResult"]
 
@@ -34,8 +35,9 @@ class CaseResult:
     D_robot_sum_sq_mm2: float = 0.0
     robot_periods: int = 0
     captures: list = field(default_factory=list)  # twin.runs.camera.CaptureResult, in order
-    # per part's contour: [part index, s start, s end, D max, sum of D^2, samples, and the
-    # same three from the robot's own feedback]
+    # per part's contour: [part index, s start, s end, D max, sum of D^2, samples, the
+    # same three from the robot's own feedback, and its twin.runs.accuracy.ContourAccuracy
+    # or None]
     contours: list[list] = field(default_factory=list)
 
     def contour_at(self, s_m: float) -> list | None:
@@ -98,20 +100,30 @@ class CaseResult:
         and each part's (None without a contour, or where it was never reached)."""
         per_part = []
         n_all, sq_all, mx_all = 0, 0.0, 0.0
-        for index, s0, s1, mx, sq, n, *_robot in self.contours:
-            per_part.append(
-                {
-                    "part": index + 1,
-                    "s_m": [round(s0, 6), round(s1, 6)],
-                    "samples": n,
-                    "D_contour_max_mm": round(mx, 6) if n else None,
-                    "D_contour_rms_mm": round(math.sqrt(sq / n), 6) if n else None,
-                }
-            )
+        d_part: list[float] = []
+        for index, s0, s1, mx, sq, n, *rest in self.contours:
+            acc = rest[3] if len(rest) > 3 else None
+            entry = {
+                "part": index + 1,
+                "s_m": [round(s0, 6), round(s1, 6)],
+                "samples": n,
+                "D_contour_max_mm": round(mx, 6) if n else None,
+                "D_contour_rms_mm": round(math.sqrt(sq / n), 6) if n else None,
+            }
+            if acc is not None:
+                entry.update(acc.figures(mx if n else None))
+                d_part += acc.D_part_mm
+            per_part.append(entry)
             n_all, sq_all, mx_all = n_all + n, sq_all + sq, max(mx_all, mx)
         return {
             "D_contour_max_mm": round(mx_all, 6) if n_all else None,
             "D_contour_rms_mm": round(math.sqrt(sq_all / n_all), 6) if n_all else None,
+            # the tool against the parts' true outlines, all parts (twin runs)
+            "D_part_max_mm": round(max(d_part), 4) if d_part else None,
+            "D_part_rms_mm": (
+                round(math.sqrt(sum(x * x for x in d_part) / len(d_part)), 4) if d_part else None
+            ),
+            "D_part_p95_mm": round(float(percentile(d_part, 95.0)), 4) if d_part else None,
             "contours": per_part,
         }
 

@@ -1,0 +1,157 @@
+"""How far the tool was from a part's real edge: the end-to-end figure of a contour, and
+its budget.
+
+D (``D_mm``) is the tool against the reference path; the reference comes from the vision
+and the spline. A part's figure here, ``D_part``, is the tool against the part's true
+outline (where the scene puts it; in a hardware run, where the camera saw it): the tool
+point's distance from the outline, less the tool's offset from the edge, and its height
+above the part's top, less the path's height:
+
+    D_part = hypot(sd(tool_xy) - offset, z_tool - (z_top + height))
+
+with sd the signed distance to the outline in the plane of the part's top (positive
+outside). Its budget: the vision (the contour found against the true outline, both
+ways), the path (the reference against the contour found, by the same formula) and the
+tracking (D on the contour).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from control.cycle import AxisScheme
+
+__all__ = ["ContourAccuracy", "OutlineDistance", "percentile"]
+
+
+class OutlineDistance:
+    """Signed distance in the plane to a closed polygon, positive outside.
+
+    Args:
+        outline: Its vertices (N, 2) [m], closed implicitly.
+    """
+
+    def __init__(self, outline: np.ndarray) -> None:
+        p = np.asarray(outline, dtype=float)[:, :2]
+        if len(p) >= 2 and np.allclose(p[0], p[-1]):
+            p = p[:-1]
+        if len(p) < 3:
+            raise ValueError("an outline needs three vertices or more")
+        self.a = p
+        self.d = np.roll(p, -1, axis=0) - p
+        self.dd = np.maximum(np.einsum("ij,ij->i", self.d, self.d), 1e-30)
+
+    def signed(self, xy: np.ndarray) -> np.ndarray:
+        """Signed distances of points (M, 2) [m]: positive outside, negative inside."""
+        pts = np.atleast_2d(np.asarray(xy, dtype=float))[:, :2]
+        rel = pts[:, None, :] - self.a[None, :, :]  # (M, N, 2)
+        t = np.clip(np.einsum("mnk,nk->mn", rel, self.d) / self.dd, 0.0, 1.0)
+        near = rel - t[..., None] * self.d[None, :, :]
+        dist = np.sqrt(np.einsum("mnk,mnk->mn", near, near).min(axis=1))
+        # inside: an odd number of edges crossed by a ray towards +x
+        y0, y1 = self.a[:, 1], self.a[:, 1] + self.d[:, 1]
+        py = pts[:, 1:2]
+        crosses = (y0[None, :] > py) != (y1[None, :] > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_at = self.a[None, :, 0] + (py - y0[None, :]) * self.d[None, :, 0] / self.d[None, :, 1]
+        inside = (np.count_nonzero(crosses & (pts[:, 0:1] < x_at), axis=1) % 2) == 1
+        return np.where(inside, -dist, dist)
+
+    def resampled(self, step_m: float) -> np.ndarray:
+        """Points along the outline every ``step_m`` or closer (its vertices included)."""
+        out = []
+        for a, d in zip(self.a, self.d, strict=True):
+            n = max(1, math.ceil(math.hypot(*d) / step_m))
+            out.extend(a + d * (k / n) for k in range(n))
+        return np.asarray(out)
+
+
+def percentile(values: list[float], q: float) -> float | None:
+    return float(np.percentile(values, q)) if values else None
+
+
+class ContourAccuracy:
+    """One contour's end-to-end figures, gathered period by period.
+
+    Args:
+        axis: The scene's axis (the path frame to the cell frame).
+        q7_frame_m: The q7 at which the outlines are given (a part on a conveyor: the
+            belt where it arrived; on a rail's table: 0).
+        true_outline: The part's real outline in the cell frame at ``q7_frame_m`` (N, 2)
+            [m], or None (not known: a real camera's part).
+        found_outline: The contour the vision found, in the same frame (N, 2) [m].
+        z_top_m: The part's top [m].
+        offset_m, height_m: The tool path's offset from the edge and height above the top.
+    """
+
+    def __init__(
+        self,
+        axis: AxisScheme,
+        q7_frame_m: float,
+        true_outline: np.ndarray | None,
+        found_outline: np.ndarray,
+        z_top_m: float,
+        offset_m: float,
+        height_m: float,
+    ) -> None:
+        self.axis = axis
+        self.q7_frame_m = q7_frame_m
+        self.z_path = z_top_m + height_m
+        self.offset_m = offset_m
+        self.found = OutlineDistance(found_outline)
+        self.true = OutlineDistance(true_outline) if true_outline is not None else None
+        self.D_part_mm: list[float] = []  # the twin's tool against the true outline
+        self.D_seen_mm: list[float] = []  # the robot's own tool against the seen contour
+        self.path_mm: list[float] = []  # the reference against the found contour
+        self.vision_mm: list[float] = []
+        if self.true is not None:  # both ways: found points to the true outline, and back
+            there = np.abs(self.true.signed(self.found.resampled(0.5e-3)))
+            back = np.abs(self.found.signed(self.true.resampled(0.5e-3)))
+            self.vision_mm = (1000.0 * np.concatenate([there, back])).tolist()
+
+    def _error_mm(self, outline: OutlineDistance, r_path: list[float]) -> float:
+        p = self.axis.to_base(np.asarray(r_path, dtype=float), self.q7_frame_m)
+        lateral = float(outline.signed(p[:2])[0]) - self.offset_m
+        return 1000.0 * math.hypot(lateral, float(p[2]) - self.z_path)
+
+    def add(self, tool_path: list[float] | None, ref_path: list[float]) -> float | None:
+        """One period on the contour: the tool (path frame; None in a kinematic run) and
+        the reference. Returns the period's D_part [mm] (None without a true outline or a
+        tool)."""
+        self.path_mm.append(self._error_mm(self.found, ref_path))
+        if self.true is None or tool_path is None:
+            return None
+        d = self._error_mm(self.true, tool_path)
+        self.D_part_mm.append(d)
+        return d
+
+    def add_robot(self, robot_tool_path: list[float]) -> float:
+        """The real robot's tool, from its own feedback, against the contour seen [mm]."""
+        d = self._error_mm(self.found, robot_tool_path)
+        self.D_seen_mm.append(d)
+        return d
+
+    def figures(self, tracking_max_mm: float | None) -> dict[str, object]:
+        def stats(v: list[float], key: str) -> dict[str, float | None]:
+            return {
+                f"{key}_max_mm": _r(max(v)) if v else None,
+                f"{key}_rms_mm": _r(math.sqrt(sum(x * x for x in v) / len(v))) if v else None,
+                f"{key}_p95_mm": _r(percentile(v, 95.0)),
+            }
+
+        return {
+            **stats(self.D_part_mm, "D_part"),
+            **stats(self.D_seen_mm, "D_part_robot"),
+            "budget": {
+                "vision_max_mm": _r(max(self.vision_mm)) if self.vision_mm else None,
+                "vision_mean_mm": _r(float(np.mean(self.vision_mm))) if self.vision_mm else None,
+                "path_max_mm": _r(max(self.path_mm)) if self.path_mm else None,
+                "tracking_max_mm": _r(tracking_max_mm),
+            },
+        }
+
+
+def _r(x: float | None) -> float | None:
+    return None if x is None else round(float(x), 4)
