@@ -115,3 +115,34 @@ def test_the_run_folder_holds_the_pictures_and_the_report(run):
     assert set(np.unique(held["contour_part"])) == {0, 1}
     page = (folder / "report.html").read_text()
     assert "D on the contour" in page and page.count("data:image/png") >= 8
+
+
+def test_the_report_renders_in_a_browser_and_leads_with_the_verdict(run):
+    """Debian's chromium, headless, loads report.html from the run folder: every image
+    on the page loads (the page's own check marks the count on its body), the verdict
+    table comes first, one row per case and part, and each camera thumbnail opens a file
+    that is there."""
+    import re
+    import shutil
+    import subprocess
+
+    folder, summary = run
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert browser, "chromium is needed (tools/system-packages.txt; make test installs it)"
+    page = folder / "report.html"
+    dom = subprocess.run(
+        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", page.as_uri()],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    ).stdout
+    body = re.search(r'<body data-images="(\d+)" data-broken="(\d+)"', dom)
+    assert body, dom[:500]
+    assert int(body.group(1)) >= 8 and body.group(2) == "0"
+    assert dom.index('id="verdict"') < dom.index("The parts and the tool") < dom.index('id="cases"')
+    verdict = dom[dom.index('id="verdict"') : dom.index("</table>", dom.index('id="verdict"'))]
+    assert verdict.count("<tr>") == 1 + 1 + 2  # the header, held's part 1, system's two
+    assert re.search(r"<td>system</td><td>2</td><td><b class=\"(pass|fail)\">", verdict)
+    for href in re.findall(r'<a href="([^"]+)" title=', dom):
+        assert (folder / href).is_file(), href
+    assert not re.search(r"\d\.\d{5,}", verdict)  # numbers rounded to what they mean

@@ -101,6 +101,7 @@ class Scene:
     camera: CameraSettings | None = None
     vision: VisionSettings | None = None
     lockstep: DivergenceSettings | None = None
+    tolerance_m: float = 0.0005  # [inspection] tolerance_mm: the report's pass or fail
 
 
 def _unit(t: Table, key: str, v: list[float]) -> np.ndarray:
@@ -241,6 +242,11 @@ def load_scene(path: Path) -> Scene:
     camera = load_camera(top, path.parent)
     vision = load_vision(top, parts, camera)
     lockstep = load_lockstep(top)
+    tolerance_m = 0.0005
+    insp = top.table("inspection", required=False)
+    if insp is not None:
+        tolerance_m = insp.number("tolerance_mm", 0.5, positive=True) / 1000.0
+        insp.done()
     top.done()
     return Scene(
         name=name,
@@ -259,4 +265,5 @@ def load_scene(path: Path) -> Scene:
         camera=camera,
         vision=vision,
         lockstep=lockstep,
+        tolerance_m=tolerance_m,
     )

@@ -136,7 +136,8 @@ def _plot_twin(folder: Path, data: dict, events: dict) -> list[Path]:
 def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Path]:
     """Per part: its outline, the reference contour and the actual tool along it with the
     deviation magnified and coloured (left), and D along the contour's arc length for
-    both cases (right)."""
+    both cases, with the system's D_part (the tool against the part's true edge) where
+    it is known (right)."""
     parts = set()
     for case in CASES:
         cols = data[case]
@@ -189,7 +190,19 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
                 label=f"{case}: actual tool, deviation magnified x{gain:.0f}",
             )
             s = cols["s_m"][on]
-            axd.plot((s - s[0]) * 1000, D, lw=1.0, label=case)
+            axd.plot((s - s[0]) * 1000, D, lw=1.0, label=f"{case}: D (the tool against its path)")
+            if (
+                case == "system"
+                and "D_part_mm" in cols
+                and np.isfinite(cols["D_part_mm"][on]).any()
+            ):
+                axd.plot(
+                    (s - s[0]) * 1000,
+                    cols["D_part_mm"][on],
+                    lw=1.0,
+                    color="tab:red",
+                    label="system: D_part (the tool against the part's true edge)",
+                )
         if not drawn:
             plt.close(fig)
             continue
@@ -201,7 +214,7 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
         axp.legend(loc="upper right", fontsize=8)
         axp.grid(alpha=0.3)
         axd.set_xlabel("arc length along the contour [mm]")
-        axd.set_ylabel("D [mm]")
+        axd.set_ylabel("distance [mm]")
         axd.set_yscale("symlog", linthresh=0.1)
         axd.set_title(f"part {n}: deviation along the contour")
         axd.legend(fontsize=8)

@@ -1,6 +1,12 @@
 """The contour-tracking report of a run folder: one self-contained HTML page (figures
 embedded) and the figures as PNG, made from the folder's CSV files, so it works on an
-interrupted run too (with what was logged up to the stop)."""
+interrupted run too (with what was logged up to the stop).
+
+The page opens with the answer: per case and part, pass or fail against the scene's
+``[inspection] tolerance_mm``, with the end-to-end figure (the tool against the part's
+true edge, ``D_part``) and its budget; then the parts with the tool; then the cases'
+numbers, the camera's pictures (thumbnails, each opening the full-size file) and the
+other figures."""
 
 from __future__ import annotations
 
@@ -9,11 +15,16 @@ import html
 import json
 from pathlib import Path
 
+import cv2
+
 from control.errors import TwincellError
 from twin.report.data import CASES, read_case_csvs, read_events, run_scene
 from twin.report.figures import report_figures
 
-__all__ = ["inspect_run"]
+__all__ = ["inspect_run", "verdicts"]
+
+DEFAULT_TOLERANCE_MM = 0.5
+_THUMB_PX = 360
 
 
 def _embed(path: Path) -> str:
@@ -21,17 +32,91 @@ def _embed(path: Path) -> str:
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(path.name)}">'
 
 
-_COLUMNS = (
-    "case",
-    "end",
-    "D max [mm]",
-    "D rms [mm]",
-    "D on the contour, max [mm]",
-    "D on the contour, rms [mm]",
-    "D from the robot's feedback, max / on the contour [mm]",
-    "q7 range [m]",
-    "events",
-)
+def _thumbnail(path: Path) -> str:
+    """A small copy embedded, opening the full-size file of the folder."""
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        return ""
+    scale = _THUMB_PX / max(img.shape[1], 1)
+    small = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    ok, png = cv2.imencode(".png", small)
+    data = base64.b64encode(png.tobytes()).decode("ascii") if ok else ""
+    name = html.escape(path.name)
+    return (
+        f'<a href="{name}" title="{name}: full size"><img class="thumb" '
+        f'src="data:image/png;base64,{data}" alt="{name}"></a>'
+    )
+
+
+def _mm(x: object) -> str:
+    """A length in mm to what it means (0.01 mm); '-' when there is none."""
+    return "-" if x is None or x == "" else f"{float(x):.2f}"
+
+
+def _s(t: object) -> str:
+    return "-" if t is None else f"{float(t):.2f} s"
+
+
+def verdicts(summary: dict) -> list[dict]:
+    """Per case and part: the figure judged, what it is, and pass or fail against the
+    tolerance. The figure is D_part (the tool against the part's true edge) where the
+    outline is known; the robot's own tool against the contour seen in a hardware run;
+    else D on the contour (the tracking only, said so). A scene without parts is judged
+    on D over the whole path. A part never reached, or a case that stopped, fails."""
+    tol = float(summary.get("inspection", {}).get("tolerance_mm", DEFAULT_TOLERANCE_MM))
+    out = []
+    for case in CASES:
+        c = summary.get("cases", {}).get(case)
+        if c is None:
+            continue
+        ended = "completed" if c.get("completed") else f"stopped at {_s(c.get('stopped_at_s'))}"
+        contours = c.get("contours") or []
+        if not contours:
+            value = c.get("D_max_mm") if c.get("dynamic") else None
+            out.append(_verdict(case, "whole path", value, "D over the path", tol, c, {}))
+            continue
+        for p in contours:
+            if not p.get("samples"):
+                out.append(
+                    {
+                        "case": case,
+                        "part": p["part"],
+                        "what": "its contour was never reached",
+                        "value_mm": None,
+                        "budget": {},
+                        "passed": False,
+                        "ended": ended,
+                    }
+                )
+                continue
+            if p.get("D_part_max_mm") is not None:
+                value, what = p["D_part_max_mm"], "D_part: the tool against the part's true edge"
+            elif p.get("D_part_robot_max_mm") is not None:
+                value, what = p["D_part_robot_max_mm"], "the robot's tool against the edge seen"
+            else:
+                value = p.get("D_contour_max_mm") if c.get("dynamic") else None
+                what = "D on the contour (the tracking only: the edge is not known)"
+            out.append(_verdict(case, p["part"], value, what, tol, c, p))
+    return out
+
+
+def _verdict(case, part, value, what, tol, c, p) -> dict:
+    completed = bool(c.get("completed"))
+    passed = completed and value is not None and value <= tol
+    if value is None:
+        what = "no figure (a kinematic run: the tool is the reference)"
+    return {
+        "case": case,
+        "part": part,
+        "what": what,
+        "value_mm": value,
+        "rms_mm": p.get("D_part_rms_mm"),
+        "p95_mm": p.get("D_part_p95_mm"),
+        "budget": p.get("budget") or {},
+        "passed": passed,
+        "ended": "completed" if completed else f"stopped at {_s(c.get('stopped_at_s'))}",
+        "tolerance_mm": tol,
+    }
 
 
 def inspect_run(folder: Path) -> Path:
@@ -48,34 +133,89 @@ def inspect_run(folder: Path) -> Path:
     data = read_case_csvs(folder)
     figures = report_figures(folder, data, read_events(folder), run_scene(summary), summary)
     existing = [folder / n for n in summary.get("figures", []) if (folder / n).is_file()]
-    camera = sorted(folder.glob("*_camera_overlay.png")) + sorted(
-        folder.glob("*_twin_vs_camera.png")  # a real camera's frame under the twin's copy
+    camera = (
+        sorted(folder.glob("*_camera.png"))
+        + sorted(folder.glob("*_camera_overlay.png"))
+        + sorted(folder.glob("*_twin_vs_camera.png"))  # a real camera's frame under the copy
     )
     out = folder / "report.html"
     out.write_text(_page(summary, camera, figures + existing), encoding="utf-8")
     return out
 
 
+_CASE_COLUMNS = (
+    "case",
+    "end",
+    "D max [mm]",
+    "D rms [mm]",
+    "D on the contour, max [mm]",
+    "D on the contour, rms [mm]",
+    "D from the robot's feedback, max / on the contour [mm]",
+    "q7 range [m]",
+    "events",
+)
+
+
 def _case_row(case: str, c: dict | None) -> str:
-    """The case's line of the table."""
+    """The case's line of the cases' table."""
     if c is None:
         return f"<tr><td>{case}</td><td colspan=8>not run (interrupted before it)</td></tr>"
     kinds = ", ".join(f"{k} x{len(v)}" for k, v in c.get("events_by_kind", {}).items()) or "none"
-    end = "completed" if c.get("completed") else f"stopped at {c.get('stopped_at_s')} s"
+    end = "completed" if c.get("completed") else f"stopped at {_s(c.get('stopped_at_s'))}"
+    q7 = c.get("q7_range_m") or []
     values = (
         case,
         end,
-        c.get("D_max_mm", ""),
-        c.get("D_rms_mm", ""),
-        c.get("D_contour_max_mm", ""),
-        c.get("D_contour_rms_mm", ""),
+        _mm(c.get("D_max_mm")),
+        _mm(c.get("D_rms_mm")),
+        _mm(c.get("D_contour_max_mm")),
+        _mm(c.get("D_contour_rms_mm")),
         "-"
         if c.get("D_robot_max_mm") is None
-        else f"{c['D_robot_max_mm']} / {c.get('D_robot_contour_max_mm')}",
-        c.get("q7_range_m", ""),
+        else f"{_mm(c['D_robot_max_mm'])} / {_mm(c.get('D_robot_contour_max_mm'))}",
+        " to ".join(f"{v:+.3f}" for v in q7) if q7 else "-",
         kinds,
     )
     return "<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in values) + "</tr>"
+
+
+def _verdict_table(summary: dict) -> tuple[str, str]:
+    """The verdict's sentence and table."""
+    rows = verdicts(summary)
+    tol = float(summary.get("inspection", {}).get("tolerance_mm", DEFAULT_TOLERANCE_MM))
+    head = (
+        "<tr><th>case</th><th>part</th><th>verdict</th><th>max [mm]</th><th>rms [mm]</th>"
+        "<th>p95 [mm]</th><th>vision [mm]</th><th>path [mm]</th><th>tracking [mm]</th>"
+        "<th>what is judged</th><th>case ended</th></tr>"
+    )
+    body = []
+    for v in rows:
+        b = v["budget"]
+        word = "pass" if v["passed"] else "fail"
+        cells = (
+            v["case"],
+            v["part"],
+            f'<b class="{word}">{word}</b>',
+            _mm(v["value_mm"]),
+            _mm(v.get("rms_mm")),
+            _mm(v.get("p95_mm")),
+            _mm(b.get("vision_max_mm")),
+            _mm(b.get("path_max_mm")),
+            _mm(b.get("tracking_max_mm")),
+            html.escape(v["what"]),
+            html.escape(v["ended"]),
+        )
+        body.append("<tr>" + "".join(f"<td>{x}</td>" for x in cells) + "</tr>")
+    system = [v for v in rows if v["case"] == "system"]
+    passed = sum(v["passed"] for v in system)
+    sentence = (
+        f"The system: {passed} of {len(system)} {'part' if len(system) == 1 else 'parts'} "
+        f"within {tol:.2f} mm"
+        + (" (all)" if system and passed == len(system) else "")
+        + ". The held case is the baseline (q7 held): it is expected to fail."
+    )
+    table = f'<table id="verdict">{head}{"".join(body)}</table>'
+    return sentence, table
 
 
 def _page(summary: dict, camera: list[Path], figures: list[Path]) -> str:
@@ -89,22 +229,61 @@ def _page(summary: dict, camera: list[Path], figures: list[Path]) -> str:
     scene_file = html.escape(str(summary.get("scene", "")))
     mode = html.escape(str(summary.get("mode", "")))
     controller = html.escape(str(twin.get("controller", "none (kinematic run)")))
-    header = "".join(f"<th>{h}</th>" for h in _COLUMNS)
+    mismatch = twin.get("mismatch")
+    model = (
+        "exact (the bodies are what the controllers are told)"
+        if mismatch is None
+        else f"mismatched, draw of seed {mismatch.get('seed')} (summary.json: twin.mismatch)"
+    )
+    header = "".join(f"<th>{h}</th>" for h in _CASE_COLUMNS)
+    sentence, verdict = _verdict_table(summary)
+    contour = [p for p in figures if p.name.startswith("report_contour")]
+    others = [p for p in figures if p not in contour]
     page = f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>twincell report: {name}</title>
 <style>body {{ font-family: sans-serif; max-width: 1150px; margin: 2em auto; }}
-table {{ border-collapse: collapse; }} td, th {{ border: 1px solid #ccc; padding: 4px 8px; }}
-img {{ max-width: 100%; margin: 1em 0; }}</style></head><body>
+table {{ border-collapse: collapse; margin: 0.5em 0; }}
+td, th {{ border: 1px solid #ccc; padding: 4px 8px; }}
+img {{ max-width: 100%; margin: 1em 0; }} img.thumb {{ width: {_THUMB_PX}px; margin: 0.3em; }}
+b.pass {{ color: #1e7b34; }} b.fail {{ color: #c0392b; }} p.warn {{ color: #c0392b; }}
+</style></head><body>
 <h1>Contour tracking: {name}</h1>
+<p>{html.escape(sentence)} Run {html.escape(state)}.</p>
+{verdict}
+<p>Judged: the largest distance of the tool from the part's real edge, less the tool's
+offset and height (D_part), against the tolerance. Its budget: vision, the contour found
+against the real outline; path, the tool path against the contour found; tracking, the
+tool against its path (D). In hardware runs, the robot's own tool against the edge the
+camera saw.</p>
+<h2>The parts and the tool</h2>
+{"".join(_embed(p) for p in contour) or "<p>No part in this scene.</p>"}
+<h2>The cases</h2>
 <p>Scene <code>{scene_file}</code>, mode {mode},
 K = {summary.get("config")}, thresholds {summary.get("thresholds")}, v7 {summary.get("v7_m_s")} m/s,
-deadband {summary.get("deadband")}; run {html.escape(state)}.</p>
-<p>Controller: {controller};
+deadband {summary.get("deadband")}.</p>
+<p>Controller: {controller}; model {html.escape(model)};
 supply {twin.get("supply_V", "-")} V; real-time factor {summary.get("real_time_factor", "-")}.</p>
-<table><tr>{header}</tr>
+<table id="cases"><tr>{header}</tr>
 {"".join(rows)}</table>
-{"".join(_embed(p) for p in camera)}
-{"".join(_embed(p) for p in figures)}
+{"<h2>The camera</h2><p>" + "".join(_thumbnail(p) for p in camera) + "</p>" if camera else ""}
+<h2>Figures</h2>
+{"".join(_embed(p) for p in others)}
+<script>
+// Says at the top when an image of the page did not load (and marks the count on the
+// body, which a test reads).
+window.addEventListener("load", () => {{
+  const all = Array.from(document.images);
+  const bad = all.filter((i) => !(i.complete && i.naturalWidth > 0));
+  document.body.dataset.images = String(all.length);
+  document.body.dataset.broken = String(bad.length);
+  if (bad.length) {{
+    const p = document.createElement("p");
+    p.className = "warn";
+    p.textContent = bad.length + " image(s) did not load: " + bad.map((i) => i.alt).join(", ");
+    document.body.prepend(p);
+  }}
+}});
+</script>
 </body></html>
 """
     return page

@@ -107,6 +107,8 @@ def _summary_head(scene: Scene, config: tuple[int, int, int], dynamic: bool) -> 
         "deadband": c.deadband,
         "speed_ramp_s": c.speed_ramp_s,
         "finished": False,
+        # the report's verdict: each part's D_part (or D) against this
+        "inspection": {"tolerance_mm": round(scene.tolerance_m * 1000.0, 6)},
         "cases": {},
     }
     if dynamic:
