@@ -5,7 +5,9 @@ A :class:`SplinePath` grows while a run goes on: each :meth:`SplinePath.append` 
 segment (a list of waypoints), and everything before it stays exactly as it was, so a
 path given whole and the same path appended segment by segment are the same path. A
 segment is a cubic spline in chord-length parameter; its start tangent continues the
-previous segment's end tangent (C1), its far end is natural.
+previous segment's end tangent (C1), its far end is natural, or leaves along the
+tangent the waypoints give for it (``Waypoints.end_tangent``: an approach that meets a
+contour along it, not diving past it).
 """
 
 from __future__ import annotations
@@ -48,12 +50,15 @@ class Waypoints:
         a: Approach unit vectors, shape (N, 3).
         b: Second tool unit vectors, orthogonal to a, shape (N, 3).
         label: Names of the waypoints (for reports), N strings.
+        end_tangent: The direction the segment ends in (3,), or None (a natural end):
+            the next segment starts along it.
     """
 
     r: np.ndarray
     a: np.ndarray
     b: np.ndarray
     label: tuple[str, ...] = ()
+    end_tangent: np.ndarray | None = None
 
 
 class PathSample(NamedTuple):
@@ -242,12 +247,14 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
     if np.any(chord < 1e-6):
         raise InputError("waypoints.r", "two consecutive waypoints coincide")
     u = np.concatenate([[0.0], np.cumsum(chord)])
-    if len(r) == 2 and end.tangent is None:
-        spline = CubicSpline(u, r, bc_type="natural")
-    else:
-        start = ((1, end.tangent), (2, np.zeros(3)))
-        bc = start if end.tangent is not None else ((2, np.zeros(3)), (2, np.zeros(3)))
-        spline = CubicSpline(u, r, bc_type=bc)
+    far: tuple = (2, np.zeros(3))  # natural
+    if w.end_tangent is not None:
+        t = np.asarray(w.end_tangent, dtype=float)
+        if t.shape != (3,) or not np.all(np.isfinite(t)) or np.linalg.norm(t) < 1e-9:
+            raise InputError("waypoints.end_tangent", f"expected a direction (3,), got {t}")
+        far = (1, t / np.linalg.norm(t))
+    near: tuple = (1, end.tangent) if end.tangent is not None else (2, np.zeros(3))
+    spline = CubicSpline(u, r, bc_type=(near, far))
     rot = Rotation.from_matrix(frame_from_ab(a, b))
     rot_spline = RotationSpline(u, rot)
     # Dense sampling in u, then resampled uniformly in arc length.

@@ -74,7 +74,11 @@ def write_path_file(
                         "b": np.round(w.b[i], 9).tolist(),
                     }
                     for i in range(len(w.r))
-                ]
+                ],
+                # the direction the segment ends in (null: a natural end)
+                "end_tangent": (
+                    None if w.end_tangent is None else np.round(w.end_tangent, 9).tolist()
+                ),
             }
             for w in segments
         ],
@@ -99,6 +103,7 @@ def load_path_file(path: Path) -> list[Waypoints]:
                 np.array([p["a"] for p in pts]),
                 np.array([p["b"] for p in pts]),
                 tuple(p["label"] for p in pts),
+                None if seg.get("end_tangent") is None else np.array(seg["end_tangent"]),
             )
         )
     return out

@@ -145,7 +145,16 @@ def tool_path(
     r = np.column_stack([knots, np.full(len(knots), z)])
     labels = tuple(f"c{i}" for i in range(len(knots)))
     above = r[0] + [0.0, 0.0, st.approach_m]
-    approach = Waypoints(np.array([above, r[0]]), a[[0, 0]], b[[0, 0]], ("approach", "start"))
+    # The approach comes down to the start and leaves along the contour's tangent: the
+    # contour then starts level (with a vertical end, its spline, continuing it, would dip
+    # into the part over its first piece: 1.7 mm with 39 pieces).
+    approach = Waypoints(
+        np.array([above, r[0]]),
+        a[[0, 0]],
+        b[[0, 0]],
+        ("approach", "start"),
+        end_tangent=np.array([tangents[0, 0], tangents[0, 1], 0.0]),
+    )
     contour = Waypoints(
         np.vstack([r, r[:1]]), np.vstack([a, a[:1]]), np.vstack([b, b[:1]]), labels + ("end",)
     )

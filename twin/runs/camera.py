@@ -161,6 +161,7 @@ class Capture:
                 axis.rotate_to_path(w.a),
                 axis.rotate_to_path(w.b),
                 w.label,
+                None if w.end_tangent is None else axis.rotate_to_path(w.end_tangent),
             )
             for w in cell_segments
         ]
