@@ -61,4 +61,5 @@ def test_a_tool_too_low_and_too_far_out_adds_up():
     unknown = ContourAccuracy(AXIS, 0.0, None, SQUARE, 0.0, 0.0, 0.0)
     assert unknown.add([0.02, 0.0, 0.0], [0.02, 0.0, 0.0]) is None
     assert unknown.figures(None)["D_part_max_mm"] is None
-    assert unknown.add_robot([0.02, -0.001, 0.0]) == pytest.approx(1.0)
+    unknown.add_robot([0.02, -0.001, 0.0])
+    assert unknown.figures(None)["D_part_robot_max_mm"] == pytest.approx(1.0)

@@ -38,12 +38,12 @@ def _robot_and_conveyor_run(tmp_path):
     assert max(float(r["div_q7_mm"]) for r in rows) < plant.settings.warn_q7_m * 1000
     report = plant.report()
     assert report["conveyor"]["garbage"] == 0 and report["conveyor"]["refused"] == 0
-    # the board's own count: no reply it had to drop, no encoder error, no line refused
-    assert report["conveyor"]["board_counters"] == {
-        "encoder_errors": 0,
-        "replies_dropped": 0,
-        "lines_refused": 0,
-    }
+    # the board's own count: no encoder error, no line refused, and a reply dropped (its
+    # send buffer still full with the last) only where two references came close
+    # together: after a period the loop was late for
+    counters = report["conveyor"]["board_counters"]
+    assert counters["encoder_errors"] == 0 and counters["lines_refused"] == 0, counters
+    assert counters["replies_dropped"] <= report["late_cycles"], report
 
 
 def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):

@@ -74,7 +74,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     from twin.files.scene import load_scene
     from vision.plan import plan_image, write_overlay, write_path_file
-    from vision.toolpath import ToolPathSettings
+    from vision.toolpath import ToolPathSettings, contour_path_error
 
     scene = load_scene(Path(args.scene))
     cam = scene.camera
@@ -92,6 +92,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     settings = ToolPathSettings(
         offset_m=args.offset_mm / 1000.0,
         pieces=args.pieces,
+        path_tolerance_m=args.path_tolerance_mm / 1000.0,
         tilt_deg=args.tilt_deg,
         height_m=args.height_mm / 1000.0,
         approach_m=args.approach_mm / 1000.0,
@@ -117,8 +118,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         )
         write_overlay(overlay, image, camera, contour_px, segments)
         n = len(segments[1].r) - 1
+        err = contour_path_error(contour_m, segments, settings) * 1000.0
         print(
-            f"{name}: contour of {len(contour_px)} points, {n} spline pieces -> {target}, {overlay}"
+            f"{name}: contour of {len(contour_px)} points, {n} spline pieces (within "
+            f"{err:.3f} mm of it) -> {target}, {overlay}"
         )
     return 0
 
@@ -417,7 +420,18 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
         help="a .json file for one image, else a folder (IMAGE.path.json, IMAGE.overlay.png)",
     )
     p.add_argument("--offset-mm", type=float, default=0.0, help="tool from the edge, out + (0)")
-    p.add_argument("--pieces", type=int, default=39, help="spline pieces of the contour (39)")
+    p.add_argument(
+        "--pieces",
+        type=int,
+        help="a fixed count of evenly spaced spline pieces (the paper's 39), instead of "
+        "as few as keep the path within --path-tolerance-mm",
+    )
+    p.add_argument(
+        "--path-tolerance-mm",
+        type=float,
+        default=0.05,
+        help="how far the spline may stray from the contour (0.05)",
+    )
     p.add_argument("--tilt-deg", type=float, default=0.0, help="tool tilt across the path (0)")
     p.add_argument("--height-mm", type=float, default=0.0, help="tool above the top face (0)")
     p.add_argument("--approach-mm", type=float, default=50.0, help="approach height (50)")

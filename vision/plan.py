@@ -20,7 +20,7 @@ from vision.arrival import ArrivalDetector, SceneEvent
 from vision.camera import CameraModel
 from vision.contours import VisionError, find_part_contours
 from vision.source import VideoSource
-from vision.toolpath import ToolPathSettings, tool_path
+from vision.toolpath import ToolPathSettings, contour_path_error, tool_path
 
 __all__ = [
     "PATH_FORMAT",
@@ -63,6 +63,8 @@ def write_path_file(
         "frame": "cell: the arm's base frame at q7 = 0, metres",
         "source": source,
         "settings": asdict(settings),
+        # how far the program device's spline strays from the (offset) contour, reached
+        "path_error_mm": round(contour_path_error(contour_m, segments, settings) * 1000.0, 5),
         "contour_m": np.round(contour_m, 7).tolist(),
         "segments": [
             {

@@ -1,6 +1,9 @@
 """A tool path along a part's contour: the tool's offset from the edge, a closed path of
-parametric cubic splines through evenly spaced knots (the paper's experiment used 39
-pieces), the tool's orientation along it, an approach from above and a return.
+parametric cubic splines through knots on it, the tool's orientation along it, an
+approach from above and a return. The knots: the fewest (greedily) such that the spline
+the program device makes through them stays within ``path_tolerance_m`` of the contour
+everywhere, placed where the spline strays (more at corners); or ``pieces`` evenly
+spaced ones (the paper's experiment used 39).
 
 Frames: the contour comes in the cell frame (metres, z up) on the part's top face; the
 path is in the same frame, ready for the program device (``control.path.Waypoints``).
@@ -26,7 +29,7 @@ from shapely.geometry.polygon import orient
 from control.path import Waypoints
 from vision.contours import VisionError
 
-__all__ = ["ToolPathSettings", "tool_path"]
+__all__ = ["ToolPathSettings", "contour_path_error", "path_error", "tool_path"]
 
 
 @dataclass(frozen=True)
@@ -35,7 +38,10 @@ class ToolPathSettings:
 
     Attributes:
         offset_m: Tool centre from the edge, outward positive [m].
-        pieces: Spline pieces of the closed contour.
+        pieces: Spline pieces of the closed contour, evenly spaced (the paper's fixed
+            count); None: as few as keep the path within ``path_tolerance_m``.
+        path_tolerance_m: How far the program device's spline may stray from the
+            (offset) contour, checked densely [m].
         tilt_deg: Tilt of the tool axis from the vertical, across the path [deg].
         height_m: Tool centre above the part's top face [m].
         approach_m: Height of the approach and return point above the start [m].
@@ -47,7 +53,7 @@ class ToolPathSettings:
     """
 
     offset_m: float = 0.0
-    pieces: int = 39
+    pieces: int | None = None
     tilt_deg: float = 0.0
     height_m: float = 0.0
     approach_m: float = 0.05
@@ -55,6 +61,7 @@ class ToolPathSettings:
     b_mode: str = "tangent"
     b_azimuth_deg: float = 0.0
     start_near_m: tuple[float, float] | None = None
+    path_tolerance_m: float = 5e-5
 
     def __post_init__(self) -> None:
         if self.b_mode not in B_MODES:
@@ -80,18 +87,134 @@ def _start_at(ring: np.ndarray, point: np.ndarray) -> np.ndarray:
     return np.vstack([body, body[:1]])
 
 
-def _closed_spline(ring: np.ndarray, pieces: int) -> tuple[np.ndarray, np.ndarray]:
-    """Knots evenly spaced in arc length on a closed ring, and the unit tangents there of
-    the periodic cubic spline through them."""
-    seg = np.linalg.norm(np.diff(ring, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    total = s[-1]
-    u = np.linspace(0.0, total, pieces + 1)
+def _arc(ring: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
+
+
+def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Knots at the ring's arc lengths ``u`` (from 0 to its length: the last closes it),
+    and the unit tangents there of the periodic cubic spline through them."""
+    s = _arc(ring)
     knots = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
     knots[-1] = knots[0]
-    spline = CubicSpline(u, knots, bc_type="periodic")
-    d = spline(u[:-1], 1)
+    spline = CubicSpline(_arc(knots), knots, bc_type="periodic")
+    d = spline(_arc(knots)[:-1], 1)
     return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _segment_distances(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's distance to the polyline ``line`` (its nearest segment) and the
+    index of that segment."""
+    a, d = line[:-1], np.diff(line, axis=0)
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-30)
+    rel = points[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("mnk,nk->mn", rel, d) / dd, 0.0, 1.0)
+    near = rel - t[..., None] * d[None, :, :]
+    dist2 = np.einsum("mnk,mnk->mn", near, near)
+    k = np.argmin(dist2, axis=1)
+    return np.sqrt(dist2[np.arange(len(points)), k]), k
+
+
+def contour_spline(knots: np.ndarray, start_tangent: np.ndarray, step_m: float = 2e-4):
+    """The closed contour as the program device makes it (control.path): a cubic spline
+    in chord length through the knots and back to the first, leaving along
+    ``start_tangent``, its far end natural; sampled every ``step_m`` or closer. Returns
+    the samples (M, 2) and the knot interval of each."""
+    closed = np.vstack([knots, knots[:1]])
+    u = _arc(closed)
+    t0 = np.asarray(start_tangent, dtype=float)[:2]
+    spline = CubicSpline(u, closed, bc_type=((1, t0 / np.linalg.norm(t0)), (2, np.zeros(2))))
+    per = np.maximum(2, np.ceil(np.diff(u) / step_m).astype(int))
+    which = np.repeat(np.arange(len(per)), per)
+    first = np.concatenate([[0], np.cumsum(per)[:-1]])
+    frac = (np.arange(len(which)) - first[which]) / per[which]
+    ui = u[which] + frac * np.diff(u)[which]
+    return spline(np.append(ui, u[-1])), np.append(which, len(per) - 1)
+
+
+def path_error(ring: np.ndarray, knots: np.ndarray, start_tangent: np.ndarray) -> float:
+    """How far the program device's spline through ``knots`` strays from the ring [m],
+    both ways (its samples from the ring, the ring's vertices from it)."""
+    samples, _ = contour_spline(knots, start_tangent)  # every 0.2 mm
+    there, _ = _segment_distances(samples, ring)
+    back, _ = _segment_distances(ring[:-1], samples)
+    return float(max(there.max(), back.max()))
+
+
+def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndarray:
+    """Arc lengths of knots on the closed ring such that the program device's spline
+    through them stays within ``tol`` of it: from a coarse even set and the ring's
+    corners, a knot is added in each piece where the spline strays most, until none
+    does (greedy: few, not provably the fewest)."""
+    s = _arc(ring)
+    total = s[-1]
+    d = np.diff(ring, axis=0)
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs(np.angle(np.exp(1j * (heading - np.roll(heading, 1)))))
+    corners = s[:-1][turn > math.radians(30.0)]
+    # a corner wants knots close about it: the first guess has them (the loop adds more)
+    near = np.concatenate([corners + h for h in (-2e-3, -0.5e-3, 0.0, 0.5e-3, 2e-3)])
+    u = np.unique(np.concatenate([np.linspace(0.0, total, 9), near % total, [total]]))
+    for _ in range(60):
+        knots, tangents = _closed_spline(ring, u)
+        samples, which = contour_spline(knots, np.append(tangents[0], 0.0), 5e-4)
+        there, seg = _segment_distances(samples, ring)
+        back, k = _segment_distances(ring[:-1], samples)
+        # per piece of the spline: its largest error either way, and where on the ring
+        err = np.concatenate([there, back])
+        piece = np.concatenate([which, which[k]])
+        where = np.concatenate([0.5 * (s[seg] + s[seg + 1]), s[:-1]])
+        stray = err > tol
+        if not stray.any():
+            break
+        order = np.lexsort((-err[stray], piece[stray]))  # by piece, the worst first
+        p_sorted = piece[stray][order]
+        first = np.concatenate([[True], p_sorted[1:] != p_sorted[:-1]])
+        new = []
+        for pc, at in zip(p_sorted[first], where[stray][order][first], strict=True):
+            lo, hi = u[pc], u[pc + 1]
+            if not lo + 1e-6 < at < hi - 1e-6:  # the worst at a knot: halve the piece
+                at = 0.5 * (lo + hi)
+            new.append(at)
+        u = np.unique(np.concatenate([u, new]))
+        if len(u) > max_knots:
+            raise VisionError(
+                f"no path within {tol * 1000:.3f} mm of the contour with {max_knots} knots"
+            )
+    return u
+
+
+def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
+    """The closed ring the tool follows (first point = last), counter-clockwise from
+    above: the contour simplified, repaired where it touches itself, offset, and begun
+    where asked."""
+    pts = np.asarray(contour_m, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3) or len(pts) < 3:
+        raise VisionError(f"expected a contour of shape (N, 2) or (N, 3), got {pts.shape}")
+    # Simplified first (a pixel contour has a point per pixel), then repaired where it
+    # touches itself.
+    poly = Polygon(pts[:, :2]).simplify(st.simplify_m, preserve_topology=False).buffer(0)
+    if poly.geom_type != "Polygon" or poly.area < 1e-8:
+        raise VisionError("the contour encloses no area; no tool path")
+    if st.offset_m:
+        poly = poly.buffer(st.offset_m, join_style="round", quad_segs=8)
+        if poly.is_empty or poly.geom_type != "Polygon":
+            raise VisionError(f"an offset of {st.offset_m * 1000:.1f} mm leaves no single contour")
+    ring = np.asarray(orient(poly, 1.0).exterior.coords)  # counter-clockwise from above
+    if st.start_near_m is not None:
+        ring = _start_at(ring, np.asarray(st.start_near_m, dtype=float))
+    return ring
+
+
+def contour_path_error(
+    contour_m: np.ndarray, segments: list[Waypoints], settings: ToolPathSettings | None = None
+) -> float:
+    """How far the contour segment of :func:`tool_path`'s ``segments`` (as the program
+    device splines it, after the approach) strays from the ring it was made for [m]."""
+    st = settings or ToolPathSettings()
+    approach, contour = segments[0], segments[1]
+    t0 = approach.end_tangent if approach.end_tangent is not None else contour.r[1] - contour.r[0]
+    return path_error(_ring(contour_m, st), np.asarray(contour.r)[:-1, :2], np.asarray(t0))
 
 
 def tool_path(
@@ -110,24 +233,16 @@ def tool_path(
             leaves nothing.
     """
     st = settings or ToolPathSettings()
-    pts = np.asarray(contour_m, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] not in (2, 3) or len(pts) < 3:
-        raise VisionError(f"expected a contour of shape (N, 2) or (N, 3), got {pts.shape}")
-    if st.pieces < 4:
+    if st.pieces is not None and st.pieces < 4:
         raise VisionError(f"expected at least 4 spline pieces, got {st.pieces}")
-    # Simplified first (a pixel contour has a point per pixel), then repaired where it
-    # touches itself.
-    poly = Polygon(pts[:, :2]).simplify(st.simplify_m, preserve_topology=False).buffer(0)
-    if poly.geom_type != "Polygon" or poly.area < 1e-8:
-        raise VisionError("the contour encloses no area; no tool path")
-    if st.offset_m:
-        poly = poly.buffer(st.offset_m, join_style="round", quad_segs=8)
-        if poly.is_empty or poly.geom_type != "Polygon":
-            raise VisionError(f"an offset of {st.offset_m * 1000:.1f} mm leaves no single contour")
-    ring = np.asarray(orient(poly, 1.0).exterior.coords)  # counter-clockwise from above
-    if st.start_near_m is not None:
-        ring = _start_at(ring, np.asarray(st.start_near_m, dtype=float))
-    knots, tangents = _closed_spline(ring, st.pieces)
+    if st.pieces is None and not st.path_tolerance_m > 0:
+        raise VisionError(f"expected a positive path tolerance, got {st.path_tolerance_m}")
+    ring = _ring(contour_m, st)
+    if st.pieces is not None:
+        u = np.linspace(0.0, _arc(ring)[-1], st.pieces + 1)
+    else:
+        u = _fitted_arcs(ring, st.path_tolerance_m)
+    knots, tangents = _closed_spline(ring, u)
     z = z_m + st.height_m
     tilt = math.radians(st.tilt_deg)
     outward = np.column_stack([tangents[:, 1], -tangents[:, 0], np.zeros(len(tangents))])

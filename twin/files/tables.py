@@ -66,15 +66,17 @@ class VisionSettings:
     Attributes:
         capture_s: When the image is taken, after the part's arrival [s]; the path it
             gives arrives then.
-        offset_m, pieces, tilt_deg, height_m, approach_m, b_mode, b_azimuth_deg,
-            start_near_m: See :class:`vision.toolpath.ToolPathSettings`.
+        offset_m, pieces, path_tolerance_m, tilt_deg, height_m, approach_m, b_mode,
+            b_azimuth_deg, start_near_m: See :class:`vision.toolpath.ToolPathSettings`
+            (``pieces`` None: as few as keep the path within the tolerance).
         arrival: When a part a real camera sees counts as arrived (``arrive_frames``,
             ``arrive_still_px``, ``arrive_area``): :class:`vision.arrival.ArrivalSettings`.
     """
 
     capture_s: float
     offset_m: float = 0.0
-    pieces: int = 39
+    pieces: int | None = None
+    path_tolerance_m: float = 5e-5
     tilt_deg: float = 0.0
     height_m: float = 0.0
     approach_m: float = 0.05
@@ -297,13 +299,17 @@ def load_vision(
         return None
     if not parts or camera is None:
         raise vt.error("", "a camera-made path needs the scene's [part] and [camera]")
-    pieces = vt.number("pieces", 39)
-    if pieces < 4 or pieces != int(pieces):
-        raise vt.error("pieces", f"expected a whole number of at least 4, got {pieces}")
+    pieces = None
+    if vt.has("pieces"):
+        pieces = vt.number("pieces")
+        if pieces < 4 or pieces != int(pieces):
+            raise vt.error("pieces", f"expected a whole number of at least 4, got {pieces}")
+        pieces = int(pieces)
     vision = VisionSettings(
         capture_s=vt.number("capture_s", 0.0),
         offset_m=vt.number("offset_mm", 0.0) / 1000.0,
-        pieces=int(pieces),
+        pieces=pieces,
+        path_tolerance_m=vt.number("path_tolerance_mm", 0.05, positive=True) / 1000.0,
         tilt_deg=vt.number("tilt_deg", 0.0),
         height_m=vt.number("height_mm", 0.0) / 1000.0,
         approach_m=vt.number("approach_mm", 50.0) / 1000.0,

@@ -13,6 +13,11 @@ with sd the signed distance to the outline in the plane of the part's top (posit
 outside). Its budget: the vision (the contour found against the true outline, both
 ways), the path (the reference against the contour found, by the same formula) and the
 tracking (D on the contour).
+
+Per period (in the run's loop, a real-time one in lockstep) only D_part itself is
+computed, against the true outline (a few tens of vertices); the rest (the vision's
+figure, the path's, the robot's against the contour seen, a camera contour of a
+thousand points) when the figures are asked for, after the run.
 """
 
 from __future__ import annotations
@@ -103,35 +108,53 @@ class ContourAccuracy:
         self.found = OutlineDistance(found_outline)
         self.true = OutlineDistance(true_outline) if true_outline is not None else None
         self.D_part_mm: list[float] = []  # the twin's tool against the true outline
-        self.D_seen_mm: list[float] = []  # the robot's own tool against the seen contour
-        self.path_mm: list[float] = []  # the reference against the found contour
-        self.vision_mm: list[float] = []
-        if self.true is not None:  # both ways: found points to the true outline, and back
-            there = np.abs(self.true.signed(self.found.resampled(0.5e-3)))
-            back = np.abs(self.found.signed(self.true.resampled(0.5e-3)))
-            self.vision_mm = (1000.0 * np.concatenate([there, back])).tolist()
+        self._refs: list[list[float]] = []  # the reference on the contour (path frame)
+        self._robot: list[list[float]] = []  # the robot's own tool there (path frame)
 
-    def _error_mm(self, outline: OutlineDistance, r_path: list[float]) -> float:
-        p = self.axis.to_base(np.asarray(r_path, dtype=float), self.q7_frame_m)
-        lateral = float(outline.signed(p[:2])[0]) - self.offset_m
-        return 1000.0 * math.hypot(lateral, float(p[2]) - self.z_path)
+    def _errors_mm(self, outline: OutlineDistance, r_path) -> np.ndarray:
+        """D_part's formula for points in the path frame (M, 3) [mm], in chunks."""
+        pts = self.axis.to_base(np.asarray(r_path, dtype=float).reshape(-1, 3), self.q7_frame_m)
+        out = []
+        for k in range(0, len(pts), 256):
+            p = pts[k : k + 256]
+            lateral = outline.signed(p[:, :2]) - self.offset_m
+            out.append(1000.0 * np.hypot(lateral, p[:, 2] - self.z_path))
+        return np.concatenate(out) if out else np.zeros(0)
 
     def add(self, tool_path: list[float] | None, ref_path: list[float]) -> float | None:
         """One period on the contour: the tool (path frame; None in a kinematic run) and
         the reference. Returns the period's D_part [mm] (None without a true outline or a
         tool)."""
-        self.path_mm.append(self._error_mm(self.found, ref_path))
+        self._refs.append(ref_path)
         if self.true is None or tool_path is None:
             return None
-        d = self._error_mm(self.true, tool_path)
+        d = float(self._errors_mm(self.true, tool_path)[0])
         self.D_part_mm.append(d)
         return d
 
-    def add_robot(self, robot_tool_path: list[float]) -> float:
-        """The real robot's tool, from its own feedback, against the contour seen [mm]."""
-        d = self._error_mm(self.found, robot_tool_path)
-        self.D_seen_mm.append(d)
-        return d
+    def add_robot(self, robot_tool_path: list[float]) -> None:
+        """The real robot's tool, from its own feedback (path frame), to be judged against
+        the contour seen."""
+        self._robot.append(robot_tool_path)
+
+    @property
+    def D_seen_mm(self) -> list[float]:
+        """The robot's own tool against the contour seen, each period [mm]."""
+        return self._errors_mm(self.found, self._robot).tolist() if self._robot else []
+
+    @property
+    def path_mm(self) -> list[float]:
+        """The reference against the contour found, each period [mm]."""
+        return self._errors_mm(self.found, self._refs).tolist() if self._refs else []
+
+    @property
+    def vision_mm(self) -> list[float]:
+        """The contour found against the true outline, both ways, every 0.5 mm [mm]."""
+        if self.true is None:
+            return []
+        there = np.abs(self.true.signed(self.found.resampled(0.5e-3)))
+        back = np.abs(self.found.signed(self.true.resampled(0.5e-3)))
+        return (1000.0 * np.concatenate([there, back])).tolist()
 
     def figures(self, tracking_max_mm: float | None) -> dict[str, object]:
         def stats(v: list[float], key: str) -> dict[str, float | None]:
@@ -141,13 +164,14 @@ class ContourAccuracy:
                 f"{key}_p95_mm": _r(percentile(v, 95.0)),
             }
 
+        vision, path = self.vision_mm, self.path_mm
         return {
             **stats(self.D_part_mm, "D_part"),
             **stats(self.D_seen_mm, "D_part_robot"),
             "budget": {
-                "vision_max_mm": _r(max(self.vision_mm)) if self.vision_mm else None,
-                "vision_mean_mm": _r(float(np.mean(self.vision_mm))) if self.vision_mm else None,
-                "path_max_mm": _r(max(self.path_mm)) if self.path_mm else None,
+                "vision_max_mm": _r(max(vision)) if vision else None,
+                "vision_mean_mm": _r(float(np.mean(vision))) if vision else None,
+                "path_max_mm": _r(max(path)) if path else None,
                 "tracking_max_mm": _r(tracking_max_mm),
             },
         }

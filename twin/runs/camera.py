@@ -120,6 +120,7 @@ class Capture:
             ToolPathSettings(
                 offset_m=v.offset_m,
                 pieces=v.pieces,
+                path_tolerance_m=v.path_tolerance_m,
                 tilt_deg=v.tilt_deg,
                 height_m=v.height_m,
                 approach_m=v.approach_m,
