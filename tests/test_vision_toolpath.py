@@ -165,3 +165,29 @@ def test_plan_command_writes_a_path_the_program_device_streams(tmp_path, capsys)
     bad.write_text("not an image")
     assert main(["plan", str(bad), "--scene", str(scene_path), "-o", str(tmp_path / "x.json")]) == 1
     assert "not an image" in capsys.readouterr().err
+
+
+def test_a_path_within_its_tolerance_of_the_contour_with_few_knots():
+    """The default job's two parts, a disk and a square: the program device's spline
+    through the knots stays within path_tolerance_m of the contour (checked every 0.2 mm
+    and at the contour's vertices); a looser tolerance takes fewer knots; the paper's 39
+    even pieces cut the L plate's corners by far more."""
+    from scenes import SCENES_DIR
+    from vision.toolpath import contour_path_error
+
+    scene = load_scene(SCENES_DIR / "rv2fb_cell.toml")
+    disk = np.array([[0.03 * math.cos(t), 0.03 * math.sin(t)] for t in np.linspace(0, 6.2, 300)])
+    outlines = [p.part.outline_m for p in scene.parts] + [disk, SQUARE]
+    for outline in outlines:
+        knots = []
+        for tol in (5e-5, 2e-4):
+            st = ToolPathSettings(path_tolerance_m=tol)
+            segments = tool_path(outline, 0.0, st)
+            assert contour_path_error(outline, segments, st) <= tol + 1e-7
+            knots.append(len(segments[1].r) - 1)
+        assert knots[1] <= knots[0]
+    lplate = scene.parts[1].part.outline_m
+    even = ToolPathSettings(pieces=39)
+    segments = tool_path(lplate, 0.0, even)
+    assert len(segments[1].r) - 1 == 39
+    assert contour_path_error(lplate, segments, even) > 1e-3

@@ -157,7 +157,7 @@ def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndar
     u = np.unique(np.concatenate([np.linspace(0.0, total, 9), near % total, [total]]))
     for _ in range(60):
         knots, tangents = _closed_spline(ring, u)
-        samples, which = contour_spline(knots, np.append(tangents[0], 0.0), 5e-4)
+        samples, which = contour_spline(knots, np.append(tangents[0], 0.0))
         there, seg = _segment_distances(samples, ring)
         back, k = _segment_distances(ring[:-1], samples)
         # per piece of the spline: its largest error either way, and where on the ring
