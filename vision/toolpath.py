@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
@@ -155,15 +156,36 @@ def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndar
     # a corner wants knots close about it: the first guess has them (the loop adds more)
     near = np.concatenate([corners + h for h in (-2e-3, -0.5e-3, 0.0, 0.5e-3, 2e-3)])
     u = np.unique(np.concatenate([np.linspace(0.0, total, 9), near % total, [total]]))
+    # The distances by nearest neighbours: the spline's samples to the ring resampled
+    # every 20 um (at most 10 um more than to the ring itself: the fit errs on the safe
+    # side), and the ring's vertices to the spline's two segments about their nearest
+    # sample.
+    step = 2e-5
+    fine_s = np.linspace(0.0, total, max(2, math.ceil(total / step)) + 1)
+    fine = np.column_stack([np.interp(fine_s, s, ring[:, k]) for k in range(2)])
+    tree = cKDTree(fine)
+    vertices = ring[:-1]
     for _ in range(60):
         knots, tangents = _closed_spline(ring, u)
         samples, which = contour_spline(knots, np.append(tangents[0], 0.0))
-        there, seg = _segment_distances(samples, ring)
-        back, k = _segment_distances(ring[:-1], samples)
+        there, nearest = tree.query(samples)
+        _, ks = cKDTree(samples).query(vertices)
+        lo = np.clip(ks - 1, 0, len(samples) - 3)
+        back = np.full(len(vertices), np.inf)
+        for off in range(3):  # the polyline from the sample before to the one after
+            seg_a, seg_b = samples[lo + off], samples[lo + off + 1]
+            dseg = seg_b - seg_a
+            t = np.clip(
+                np.einsum("ij,ij->i", vertices - seg_a, dseg)
+                / np.maximum(np.einsum("ij,ij->i", dseg, dseg), 1e-30),
+                0.0,
+                1.0,
+            )
+            back = np.minimum(back, np.linalg.norm(vertices - seg_a - t[:, None] * dseg, axis=1))
         # per piece of the spline: its largest error either way, and where on the ring
         err = np.concatenate([there, back])
-        piece = np.concatenate([which, which[k]])
-        where = np.concatenate([0.5 * (s[seg] + s[seg + 1]), s[:-1]])
+        piece = np.concatenate([which, which[ks]])
+        where = np.concatenate([fine_s[nearest], s[:-1]])
         stray = err > tol
         if not stray.any():
             break
