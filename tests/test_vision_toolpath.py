@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace as dataclass_replace
 
 import cv2
 import numpy as np
@@ -73,39 +72,6 @@ def test_offset_knots_lie_on_the_offset_curve_with_an_orthonormal_tool_frame():
     )
     assert np.all(lean > 0.9 * 0.01 * math.sin(math.radians(10.0)))
     assert np.allclose(approach.r[0], r[0] + [0, 0, 0.05]) and np.allclose(ret.r[-1], approach.r[0])
-
-
-def test_the_approach_meets_the_contour_level_and_the_tool_never_dips_below_it():
-    """Through the program device's own splines (each continuing the last one's end
-    tangent): the approach ends along the contour's tangent, so the contour's first piece
-    starts level; with a vertical end it dived 1.7 mm into the part on the default job."""
-    disk = np.array([[0.03 * math.cos(t), 0.03 * math.sin(t)] for t in np.linspace(0, 6.2, 200)])
-    for outline in (SQUARE, disk):
-        segments = tool_path(outline, 0.01, ToolPathSettings(pieces=39, start_near_m=(0.05, -1)))
-        approach = segments[0]
-        assert approach.end_tangent is not None and abs(approach.end_tangent[2]) < 1e-12
-        path = SplinePath()
-        for w in segments:
-            path.append(w)
-        z = np.array([r[2] for r in path.r_list])
-        assert z.min() >= 0.01 - 1e-9, z.min()
-    st = ToolPathSettings(pieces=39)
-    w = dataclass_replace(tool_path(SQUARE, 0.0, st)[0], end_tangent=None)
-    path = SplinePath()
-    path.append(w)
-    path.append(tool_path(SQUARE, 0.0, st)[1])
-    assert min(r[2] for r in path.r_list) < -0.5e-3  # without it: the dive
-
-
-def test_a_path_file_keeps_the_approachs_end_tangent(tmp_path):
-    from vision.plan import write_path_file
-
-    st = ToolPathSettings(pieces=12)
-    segments = tool_path(SQUARE, 0.0, st)
-    write_path_file(tmp_path / "p.json", segments, SQUARE, st, {"test": "square"})
-    back = load_path_file(tmp_path / "p.json")
-    assert np.allclose(back[0].end_tangent, segments[0].end_tangent)
-    assert back[1].end_tangent is None
 
 
 def test_a_degenerate_contour_is_refused():
@@ -181,7 +147,7 @@ def test_a_path_within_its_tolerance_of_the_contour_with_few_knots():
     for outline in outlines:
         knots = []
         for tol in (5e-5, 2e-4):
-            st = ToolPathSettings(path_tolerance_m=tol)
+            st = ToolPathSettings(pieces=None, path_tolerance_m=tol)
             segments = tool_path(outline, 0.0, st)
             assert contour_path_error(outline, segments, st) <= tol + 1e-7
             knots.append(len(segments[1].r) - 1)
@@ -191,3 +157,36 @@ def test_a_path_within_its_tolerance_of_the_contour_with_few_knots():
     segments = tool_path(lplate, 0.0, even)
     assert len(segments[1].r) - 1 == 39
     assert contour_path_error(lplate, segments, even) > 1e-3
+
+
+def test_within_a_tolerance_the_approach_lands_level_and_the_paper_s_dives(tmp_path):
+    """Through the program device's own splines (each continuing the last one's end
+    tangent). The paper's path (pieces) comes straight down onto the start, and its
+    contour turns level by diving under it (1.66 mm into the default job's part); a path
+    within a tolerance lands: down to 1 mm above the start, turning onto the contour's
+    tangent there, never below the contour's height, and a path file keeps that."""
+    disk = np.array([[0.03 * math.cos(t), 0.03 * math.sin(t)] for t in np.linspace(0, 6.2, 200)])
+    for outline in (SQUARE, disk):
+        segments = tool_path(outline, 0.01, ToolPathSettings(pieces=None, start_near_m=(0.05, -1)))
+        approach = segments[0]
+        assert approach.label == ("approach", "landing", "start")
+        assert approach.end_tangent is not None and abs(approach.end_tangent[2]) < 1e-12
+        path = SplinePath()
+        for w in segments:
+            path.append(w)
+        assert min(r[2] for r in path.r_list) >= 0.01 - 1e-9
+        paper = tool_path(outline, 0.01, ToolPathSettings(pieces=39, start_near_m=(0.05, -1)))
+        assert paper[0].end_tangent is None
+        path = SplinePath()
+        for w in paper:
+            path.append(w)
+        assert min(r[2] for r in path.r_list) < 0.01 - 0.3e-3
+    from vision.plan import write_path_file
+
+    st = ToolPathSettings(pieces=None)
+    write_path_file(tmp_path / "p.json", segments, disk, st, {"test": "disk"})
+    back = load_path_file(tmp_path / "p.json")
+    assert np.allclose(back[0].end_tangent, segments[0].end_tangent)
+    assert back[1].end_tangent is None
+    saved = json.loads((tmp_path / "p.json").read_text())
+    assert 0.0 < saved["path_error_mm"] <= 0.05 + 1e-4

@@ -89,10 +89,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise TwincellError(
             f"{scene.path}: no [part] to take the top face's height from; give --z-mm"
         )
+    if args.pieces is not None and args.path_tolerance_mm is not None:
+        raise TwincellError("plan: give --pieces or --path-tolerance-mm, not both")
     settings = ToolPathSettings(
         offset_m=args.offset_mm / 1000.0,
-        pieces=args.pieces,
-        path_tolerance_m=args.path_tolerance_mm / 1000.0,
+        pieces=None if args.path_tolerance_mm is not None else (args.pieces or 39),
+        path_tolerance_m=(args.path_tolerance_mm or 0.05) / 1000.0,
         tilt_deg=args.tilt_deg,
         height_m=args.height_mm / 1000.0,
         approach_m=args.approach_mm / 1000.0,
@@ -421,16 +423,13 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--offset-mm", type=float, default=0.0, help="tool from the edge, out + (0)")
     p.add_argument(
-        "--pieces",
-        type=int,
-        help="a fixed count of evenly spaced spline pieces (the paper's 39), instead of "
-        "as few as keep the path within --path-tolerance-mm",
+        "--pieces", type=int, help="evenly spaced spline pieces of the contour (39, the paper's)"
     )
     p.add_argument(
         "--path-tolerance-mm",
         type=float,
-        default=0.05,
-        help="how far the spline may stray from the contour (0.05)",
+        help="instead of --pieces: as few knots as keep the spline within this of the "
+        "contour (0.05 is a fine one; sharp corners then get knots close together)",
     )
     p.add_argument("--tilt-deg", type=float, default=0.0, help="tool tilt across the path (0)")
     p.add_argument("--height-mm", type=float, default=0.0, help="tool above the top face (0)")

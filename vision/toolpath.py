@@ -1,9 +1,11 @@
 """A tool path along a part's contour: the tool's offset from the edge, a closed path of
 parametric cubic splines through knots on it, the tool's orientation along it, an
-approach from above and a return. The knots: the fewest (greedily) such that the spline
-the program device makes through them stays within ``path_tolerance_m`` of the contour
-everywhere, placed where the spline strays (more at corners); or ``pieces`` evenly
-spaced ones (the paper's experiment used 39).
+approach from above and a return. The knots: ``pieces`` evenly spaced ones (the paper's
+experiment used 39, the default), or (``pieces`` None) the fewest, greedily, such that
+the spline the program device makes through them stays within ``path_tolerance_m`` of
+the contour everywhere, placed where the spline strays (more at corners: a sharp one
+gets knots a fraction of a millimetre apart, a turn the arm may not make at the tool's
+speed).
 
 Frames: the contour comes in the cell frame (metres, z up) on the part's top face; the
 path is in the same frame, ready for the program device (``control.path.Waypoints``).
@@ -40,7 +42,7 @@ class ToolPathSettings:
     Attributes:
         offset_m: Tool centre from the edge, outward positive [m].
         pieces: Spline pieces of the closed contour, evenly spaced (the paper's fixed
-            count); None: as few as keep the path within ``path_tolerance_m``.
+            count, 39); None: as few as keep the path within ``path_tolerance_m``.
         path_tolerance_m: How far the program device's spline may stray from the
             (offset) contour, checked densely [m].
         tilt_deg: Tilt of the tool axis from the vertical, across the path [deg].
@@ -54,7 +56,7 @@ class ToolPathSettings:
     """
 
     offset_m: float = 0.0
-    pieces: int | None = None
+    pieces: int | None = 39
     tilt_deg: float = 0.0
     height_m: float = 0.0
     approach_m: float = 0.05
@@ -70,6 +72,7 @@ class ToolPathSettings:
 
 
 B_MODES = ("tangent", "fixed")
+LANDING_M = 1e-3  # within a tolerance, the approach turns level over its last mm [m]
 
 
 def _start_at(ring: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -98,8 +101,8 @@ def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndar
     s = _arc(ring)
     knots = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
     knots[-1] = knots[0]
-    spline = CubicSpline(_arc(knots), knots, bc_type="periodic")
-    d = spline(_arc(knots)[:-1], 1)
+    spline = CubicSpline(u, knots, bc_type="periodic")  # in the ring's arc length
+    d = spline(u[:-1], 1)
     return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
@@ -117,14 +120,17 @@ def _segment_distances(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarray
 
 
 def contour_spline(knots: np.ndarray, start_tangent: np.ndarray, step_m: float = 2e-4):
-    """The closed contour as the program device makes it (control.path): a cubic spline
-    in chord length through the knots and back to the first, leaving along
-    ``start_tangent``, its far end natural; sampled every ``step_m`` or closer. Returns
-    the samples (M, 2) and the knot interval of each."""
+    """The closed contour in the plane as the program device makes it (control.path): a
+    cubic spline in chord length through the knots and back to the first, leaving along
+    ``start_tangent`` (zero: from straight above, the approach's), its far end natural;
+    sampled every ``step_m`` or closer. Returns the samples (M, 2) and the knot interval
+    of each."""
     closed = np.vstack([knots, knots[:1]])
     u = _arc(closed)
     t0 = np.asarray(start_tangent, dtype=float)[:2]
-    spline = CubicSpline(u, closed, bc_type=((1, t0 / np.linalg.norm(t0)), (2, np.zeros(2))))
+    n0 = np.linalg.norm(t0)
+    t0 = t0 / n0 if n0 > 1e-12 else np.zeros(2)  # zero: the start comes from straight above
+    spline = CubicSpline(u, closed, bc_type=((1, t0), (2, np.zeros(2))))
     per = np.maximum(2, np.ceil(np.diff(u) / step_m).astype(int))
     which = np.repeat(np.arange(len(per)), per)
     first = np.concatenate([[0], np.cumsum(per)[:-1]])
@@ -142,6 +148,14 @@ def path_error(ring: np.ndarray, knots: np.ndarray, start_tangent: np.ndarray) -
     return float(max(there.max(), back.max()))
 
 
+def _distinct(u: np.ndarray, total: float, gap: float = 1e-6) -> np.ndarray:
+    """Arc lengths in [0, total) sorted, none within ``gap`` of the one before or of the
+    closing ``total`` (appended): no two knots on one point."""
+    u = np.sort(u[(u >= 0.0) & (u < total - gap)])
+    keep = np.concatenate([[True], np.diff(u) > gap])
+    return np.append(u[keep], total)
+
+
 def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndarray:
     """Arc lengths of knots on the closed ring such that the program device's spline
     through them stays within ``tol`` of it: from a coarse even set and the ring's
@@ -155,7 +169,7 @@ def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndar
     corners = s[:-1][turn > math.radians(30.0)]
     # a corner wants knots close about it: the first guess has them (the loop adds more)
     near = np.concatenate([corners + h for h in (-2e-3, -0.5e-3, 0.0, 0.5e-3, 2e-3)])
-    u = np.unique(np.concatenate([np.linspace(0.0, total, 9), near % total, [total]]))
+    u = _distinct(np.concatenate([np.linspace(0.0, total, 9), near % total]), total)
     # The distances by nearest neighbours: the spline's samples to the ring resampled
     # every 20 um (at most 10 um more than to the ring itself: the fit errs on the safe
     # side), and the ring's vertices to the spline's two segments about their nearest
@@ -172,7 +186,7 @@ def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndar
         _, ks = cKDTree(samples).query(vertices)
         lo = np.clip(ks - 1, 0, len(samples) - 3)
         back = np.full(len(vertices), np.inf)
-        for off in range(3):  # the polyline from the sample before to the one after
+        for off in range(2):  # the two segments about the nearest sample
             seg_a, seg_b = samples[lo + off], samples[lo + off + 1]
             dseg = seg_b - seg_a
             t = np.clip(
@@ -198,7 +212,7 @@ def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndar
             if not lo + 1e-6 < at < hi - 1e-6:  # the worst at a knot: halve the piece
                 at = 0.5 * (lo + hi)
             new.append(at)
-        u = np.unique(np.concatenate([u, new]))
+        u = _distinct(np.concatenate([u, new]), total)
         if len(u) > max_knots:
             raise VisionError(
                 f"no path within {tol * 1000:.3f} mm of the contour with {max_knots} knots"
@@ -231,12 +245,22 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
 def contour_path_error(
     contour_m: np.ndarray, segments: list[Waypoints], settings: ToolPathSettings | None = None
 ) -> float:
-    """How far the contour segment of :func:`tool_path`'s ``segments`` (as the program
-    device splines it, after the approach) strays from the ring it was made for [m]."""
+    """How far the contour of :func:`tool_path`'s ``segments`` strays from the ring it was
+    made for [m]: the program device's own path (control.path, the approach then the
+    contour, sampled every 0.2 mm), across the ring and in height, both ways."""
+    from control.path import SplinePath
+
     st = settings or ToolPathSettings()
-    approach, contour = segments[0], segments[1]
-    t0 = approach.end_tangent if approach.end_tangent is not None else contour.r[1] - contour.r[0]
-    return path_error(_ring(contour_m, st), np.asarray(contour.r)[:-1, :2], np.asarray(t0))
+    ring = _ring(contour_m, st)
+    path = SplinePath()
+    path.append(segments[0])
+    n0 = len(path.r_list)
+    path.append(segments[1])
+    r = np.asarray(path.r_list[n0 - 1 :])
+    z = float(segments[1].r[0][2])
+    across, _ = _segment_distances(r[:, :2], ring)
+    back, _ = _segment_distances(ring[:-1], r[:, :2])
+    return float(max(np.hypot(across, r[:, 2] - z).max(), back.max()))
 
 
 def tool_path(
@@ -282,16 +306,22 @@ def tool_path(
     r = np.column_stack([knots, np.full(len(knots), z)])
     labels = tuple(f"c{i}" for i in range(len(knots)))
     above = r[0] + [0.0, 0.0, st.approach_m]
-    # The approach comes down to the start and leaves along the contour's tangent: the
-    # contour then starts level (with a vertical end, its spline, continuing it, would dip
-    # into the part over its first piece: 1.7 mm with 39 pieces).
-    approach = Waypoints(
-        np.array([above, r[0]]),
-        a[[0, 0]],
-        b[[0, 0]],
-        ("approach", "start"),
-        end_tangent=np.array([tangents[0, 0], tangents[0, 1], 0.0]),
-    )
+    if st.pieces is not None:
+        # The paper's: straight down onto the start; the contour's spline, continuing that
+        # tangent (the program device's C1), turns level over its first piece by dipping
+        # below the path's height (1.66 mm into the default job's part with 39 pieces).
+        approach = Waypoints(np.array([above, r[0]]), a[[0, 0]], b[[0, 0]], ("approach", "start"))
+    else:
+        # Within a tolerance: down to 1 mm above the start, turning onto the contour's
+        # tangent over that millimetre (never below it), so the contour starts level.
+        landing = r[0] + [0.0, 0.0, min(LANDING_M, 0.5 * st.approach_m)]
+        approach = Waypoints(
+            np.array([above, landing, r[0]]),
+            a[[0, 0, 0]],
+            b[[0, 0, 0]],
+            ("approach", "landing", "start"),
+            end_tangent=np.array([tangents[0, 0], tangents[0, 1], 0.0]),
+        )
     contour = Waypoints(
         np.vstack([r, r[:1]]), np.vstack([a, a[:1]]), np.vstack([b, b[:1]]), labels + ("end",)
     )

@@ -75,7 +75,7 @@ class VisionSettings:
 
     capture_s: float
     offset_m: float = 0.0
-    pieces: int | None = None
+    pieces: int | None = 39
     path_tolerance_m: float = 5e-5
     tilt_deg: float = 0.0
     height_m: float = 0.0
@@ -299,9 +299,13 @@ def load_vision(
         return None
     if not parts or camera is None:
         raise vt.error("", "a camera-made path needs the scene's [part] and [camera]")
+    # The paper's 39 even pieces unless a tolerance is asked for (the fewest knots within
+    # it: near-sharp corners, which the arm may not turn at the tool's speed)
+    if vt.has("pieces") and vt.has("path_tolerance_mm"):
+        raise vt.error("pieces", "give pieces or path_tolerance_mm, not both")
     pieces = None
-    if vt.has("pieces"):
-        pieces = vt.number("pieces")
+    if not vt.has("path_tolerance_mm"):
+        pieces = vt.number("pieces", 39)
         if pieces < 4 or pieces != int(pieces):
             raise vt.error("pieces", f"expected a whole number of at least 4, got {pieces}")
         pieces = int(pieces)
