@@ -170,3 +170,30 @@ def test_arrivals_must_come_one_after_another(tmp_path):
     bad = scene.path.read_text().replace("arrive_s = 40.0\n", "arrive_s = 0.0\n", 1)
     with pytest.raises(DataFileError, match=r"part\[1\]\.arrive_s"):
         load_scene(write_scene(tmp_path, "bad", bad))
+
+
+def test_the_workers_answer_goes_in_messages_a_pipe_takes_in_one_write():
+    """A camera's contour (a point a pixel: thousands) and the path's samples travel to
+    the loop in messages under 16 KB each (the loop never waits on half a message), and
+    come back whole."""
+    import pickle
+    import types
+
+    from control.path import SplinePath
+    from twin.runs.camera import CameraWorker, CaptureResult, _prepared, _send_done
+    from vision.toolpath import ToolPathSettings, tool_path
+
+    outline = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
+    segments = tool_path(outline, 0.0, ToolPathSettings(pieces=39))
+    contour = np.random.default_rng(1).random((3000, 3))
+    shot = CaptureResult(1.0, 0.0, 3000, segments, None, contour_m=contour)
+    sent = []
+    conn = types.SimpleNamespace(send=sent.append)
+    _send_done(conn, 7, shot, _prepared(SplinePath().end(), segments))
+    assert max(len(pickle.dumps(m)) for m in sent) < 16 * 1024
+    assert sum(m[0] == "contour" for m in sent) >= 8
+    loop = types.SimpleNamespace(_partial={}, events=[])
+    done = [CameraWorker._take(loop, m) for m in sent]
+    (whole,) = [d for d in done if d is not None]
+    assert np.array_equal(whole.shot.contour_m, contour)
+    assert len(whole.prepared) == 3 and len(whole.prepared[1].s) > 1000

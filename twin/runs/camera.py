@@ -40,6 +40,7 @@ from vision.toolpath import ToolPathSettings
 __all__ = ["CameraWorker", "Capture", "CaptureResult", "PartsInTheLoop", "SeenPart", "ShotDone"]
 
 _CHUNK_SAMPLES = 120  # path samples per message: under 16 KB, one write to the pipe
+_CHUNK_CONTOUR = 400  # contour points (x, y, z) per message: the same
 _READY_TIMEOUT_S = 120.0
 _ANSWER_TIMEOUT_S = 300.0  # a picture planned in simulated time: seconds, not minutes
 
@@ -239,7 +240,11 @@ def _send_done(conn, job: int, shot: CaptureResult, prepared: list[PreparedSegme
     """The answer in messages of at most :data:`_CHUNK_SAMPLES` samples each (each under
     the 16 KB that a pipe takes in one write: the loop never reads half a message)."""
     heads = [dataclasses.replace(p, s=[], r=[], a=[], b=[]) for p in prepared]
-    conn.send(("head", job, shot, heads))
+    contour = shot.contour_m
+    conn.send(("head", job, dataclasses.replace(shot, contour_m=None), heads))
+    if contour is not None:  # a camera's contour: a point a pixel, thousands
+        for k in range(0, len(contour), _CHUNK_CONTOUR):
+            conn.send(("contour", job, contour[k : k + _CHUNK_CONTOUR]))
     for i, p in enumerate(prepared):
         for k in range(0, len(p.s), _CHUNK_SAMPLES):
             sl = slice(k, k + _CHUNK_SAMPLES)
@@ -425,15 +430,20 @@ class CameraWorker:
             self.looked, self.ended, self.frames = msg[1], msg[2], msg[3]
             return None
         if kind == "head":
-            self._partial[job] = (msg[2], msg[3])
+            self._partial[job] = (msg[2], msg[3], [])
             return None
-        shot, heads = self._partial[job]
+        shot, heads, contour = self._partial[job]
         if kind == "part":
             i, s, r, a, b = msg[2:]
             h = heads[i]
             h.s.extend(s), h.r.extend(r), h.a.extend(a), h.b.extend(b)
             return None
+        if kind == "contour":
+            contour.append(msg[2])
+            return None
         del self._partial[job]
+        if contour:
+            shot = dataclasses.replace(shot, contour_m=np.concatenate(contour))
         return ShotDone(job, shot, heads)
 
     def close(self) -> None:
