@@ -251,37 +251,56 @@ def _exception_run(scene):
         plant.close()
 
 
+class _SignalledPlant(LockstepPlant):
+    """A lockstep plant that sends this process ``signum`` 100 periods into the path
+    (mid-path, whatever the start took)."""
+
+    periods = 0
+    signum = 0
+
+    def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
+        import os
+
+        self.periods += 1
+        if self.periods == 100:
+            os.kill(os.getpid(), self.signum)
+        super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
+
+
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
 def test_a_signal_ends_through_the_decelerating_stop(scene, tmp_path, signum):
     """SIGTERM (a service manager stopping us) and SIGINT (Ctrl-C) mid-path: the run
     ends through the decelerating stop and the end packet, then the signal's error
     goes on up."""
-    import os
     import signal
-    import threading
 
     from twin.plants.lockstep import TerminatedError
 
-    sig = getattr(signal, signum)
-    # Ctrl-C as a terminal gives it (a background job, as CI may run us, ignores SIGINT)
-    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
-    robot = open_scene_robot(scene, "emulator")
-    plant = LockstepPlant(scene, robot)
-    timer = threading.Timer(4.0, os.kill, (os.getpid(), sig))
-    timer.start()
-    try:
-        expected = TerminatedError if signum == "SIGTERM" else KeyboardInterrupt
-        with pytest.raises(expected):
-            run_case(scene, "system", initial_config(scene), plant=plant)
-        word = "SIGTERM" if signum == "SIGTERM" else "Ctrl-C"
-        assert word in plant.stop["reason"]
-        assert plant.link.ended and not robot.emulator.active
-        assert plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9
-    finally:
-        timer.cancel()
-        plant.close()
-        signal.signal(signal.SIGINT, old_int)
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # put back
+    expected = TerminatedError if signum == "SIGTERM" else KeyboardInterrupt
+
+    def check():
+        # Ctrl-C as a terminal gives it (a background job, as CI may run us, ignores it)
+        old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
+        robot = open_scene_robot(scene, "emulator")
+        plant = _SignalledPlant(scene, robot)
+        plant.signum = getattr(signal, signum)
+        raised = None
+        try:
+            try:
+                run_case(scene, "system", initial_config(scene), plant=plant)
+            except expected as e:
+                raised = e
+            assert raised is not None, f"the run ended otherwise: {plant.stop}"
+            word = "SIGTERM" if signum == "SIGTERM" else "Ctrl-C"
+            assert word in plant.stop["reason"]
+            assert plant.link.ended and not robot.emulator.active
+            assert plant.stop["peak_accel_ratio"] <= 1.0 + 1e-9
+        finally:
+            plant.close()
+            signal.signal(signal.SIGINT, old_int)
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # put back
+
+    real_time(check)
 
 
 def test_a_start_outside_the_limits_is_refused(scene):
