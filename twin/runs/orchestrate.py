@@ -4,9 +4,8 @@ then its figures and its report."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import argparse
+import dataclasses
 import os
 import sys
 import time
