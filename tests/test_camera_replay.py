@@ -164,6 +164,14 @@ def _lockstep_replay(tmp_path):
     assert len(on) * scene.control.dt_s > 0.7, len(on)  # its first 0.8 s
     assert max(float(r["D_robot_mm"]) for r in on) < 1.0  # the robot's tool on it
     assert max(float(r["D_mm"]) for r in on) < 1.0  # and the twin's
+    # The end-to-end figure in a hardware run: the robot's own tool against the edge the
+    # camera saw (a recording: the part's true edge is not known, so no D_part), within
+    # the path's share and the tracking's
+    (contour,) = res.summary()["contours"]
+    assert contour["D_part_max_mm"] is None and contour["budget"]["vision_max_mm"] is None
+    seen = contour["D_part_robot_max_mm"]
+    assert seen is not None and 0.0 < seen <= contour["budget"]["path_max_mm"] + 1.0
+    assert contour["D_part_robot_p95_mm"] <= seen
 
 
 def test_a_replayed_recording_drives_the_lockstep_run(tmp_path):
