@@ -32,7 +32,7 @@ from shapely.geometry.polygon import orient
 from control.path import Waypoints
 from vision.contours import VisionError
 
-__all__ = ["ToolPathSettings", "contour_path_error", "path_error", "tool_path"]
+__all__ = ["ToolPathSettings", "contour_path_error", "polyline_distances", "tool_path"]
 
 
 @dataclass(frozen=True)
@@ -106,17 +106,15 @@ def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndar
     return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def _segment_distances(points: np.ndarray, line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each point's distance to the polyline ``line`` (its nearest segment) and the
-    index of that segment."""
+def polyline_distances(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Each point's (M, 2) distance to the polyline ``line`` (N, 2): to its nearest
+    segment."""
     a, d = line[:-1], np.diff(line, axis=0)
     dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-30)
     rel = points[:, None, :] - a[None, :, :]
     t = np.clip(np.einsum("mnk,nk->mn", rel, d) / dd, 0.0, 1.0)
     near = rel - t[..., None] * d[None, :, :]
-    dist2 = np.einsum("mnk,mnk->mn", near, near)
-    k = np.argmin(dist2, axis=1)
-    return np.sqrt(dist2[np.arange(len(points)), k]), k
+    return np.sqrt(np.einsum("mnk,mnk->mn", near, near).min(axis=1))
 
 
 def contour_spline(knots: np.ndarray, start_tangent: np.ndarray, step_m: float = 2e-4):
@@ -137,15 +135,6 @@ def contour_spline(knots: np.ndarray, start_tangent: np.ndarray, step_m: float =
     frac = (np.arange(len(which)) - first[which]) / per[which]
     ui = u[which] + frac * np.diff(u)[which]
     return spline(np.append(ui, u[-1])), np.append(which, len(per) - 1)
-
-
-def path_error(ring: np.ndarray, knots: np.ndarray, start_tangent: np.ndarray) -> float:
-    """How far the program device's spline through ``knots`` strays from the ring [m],
-    both ways (its samples from the ring, the ring's vertices from it)."""
-    samples, _ = contour_spline(knots, start_tangent)  # every 0.2 mm
-    there, _ = _segment_distances(samples, ring)
-    back, _ = _segment_distances(ring[:-1], samples)
-    return float(max(there.max(), back.max()))
 
 
 def _distinct(u: np.ndarray, total: float, gap: float = 1e-6) -> np.ndarray:
@@ -258,8 +247,8 @@ def contour_path_error(
     path.append(segments[1])
     r = np.asarray(path.r_list[n0 - 1 :])
     z = float(segments[1].r[0][2])
-    across, _ = _segment_distances(r[:, :2], ring)
-    back, _ = _segment_distances(ring[:-1], r[:, :2])
+    across = polyline_distances(r[:, :2], ring)
+    back = polyline_distances(ring[:-1], r[:, :2])
     return float(max(np.hypot(across, r[:, 2] - z).max(), back.max()))
 
 

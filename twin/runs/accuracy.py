@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from control.cycle import AxisScheme
+from vision.toolpath import polyline_distances
 
 __all__ = ["ContourAccuracy", "OutlineDistance", "percentile"]
 
@@ -46,15 +47,12 @@ class OutlineDistance:
             raise ValueError("an outline needs three vertices or more")
         self.a = p
         self.d = np.roll(p, -1, axis=0) - p
-        self.dd = np.maximum(np.einsum("ij,ij->i", self.d, self.d), 1e-30)
+        self._closed = np.vstack([p, p[:1]])
 
     def signed(self, xy: np.ndarray) -> np.ndarray:
         """Signed distances of points (M, 2) [m]: positive outside, negative inside."""
         pts = np.atleast_2d(np.asarray(xy, dtype=float))[:, :2]
-        rel = pts[:, None, :] - self.a[None, :, :]  # (M, N, 2)
-        t = np.clip(np.einsum("mnk,nk->mn", rel, self.d) / self.dd, 0.0, 1.0)
-        near = rel - t[..., None] * self.d[None, :, :]
-        dist = np.sqrt(np.einsum("mnk,mnk->mn", near, near).min(axis=1))
+        dist = polyline_distances(pts, self._closed)
         # inside: an odd number of edges crossed by a ray towards +x
         y0, y1 = self.a[:, 1], self.a[:, 1] + self.d[:, 1]
         py = pts[:, 1:2]
