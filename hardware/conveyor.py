@@ -392,12 +392,11 @@ class ConveyorLink:
         kind = fields[0]
         if kind == "S":
             try:
-                st = parse_state(fields, line)
+                st = self._board_state(fields, line)
             except ProtocolError as e:
                 self.stats.garbage += 1
                 self.log.append(str(e))
                 return
-            st = st._replace(t_ms=self._unwrap(st.t_ms))
             if self._running and not st.enabled and not st.faults:
                 self._halt()
                 raise ConveyorFaultError(
@@ -425,6 +424,11 @@ class ConveyorLink:
                 raise ConveyorFaultError(
                     "the conveyor board refused a reference outside its limits (E,RNG)"
                 )
+
+    def _board_state(self, fields: list[str], line: bytes = b"") -> BoardState:
+        """A state line's fields, its uptime unwrapped."""
+        st = parse_state(fields, line)
+        return st._replace(t_ms=self._unwrap(st.t_ms))
 
     def _unwrap(self, raw_ms: int) -> int:
         """The board's uptime past its 32-bit wrap (49.7 days); a step back that is not
@@ -483,7 +487,6 @@ class ConveyorLink:
         fields = self._request("S", lambda f: f[0] == "S")
         if fields is None:
             raise ConveyorLostError(f"the conveyor board on {self.port} does not report its state")
-        st = parse_state(fields)
-        st = st._replace(t_ms=self._unwrap(st.t_ms))
+        st = self._board_state(fields)
         self.state = st
         return st

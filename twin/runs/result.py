@@ -101,8 +101,7 @@ class CaseResult:
         per_part = []
         n_all, sq_all, mx_all = 0, 0.0, 0.0
         d_part: list[float] = []
-        for index, s0, s1, mx, sq, n, *rest in self.contours:
-            acc = rest[3] if len(rest) > 3 else None
+        for index, s0, s1, mx, sq, n, _rmx, _rsq, _rn, acc in self.contours:
             entry = {
                 "part": index + 1,
                 "s_m": [round(s0, 6), round(s1, 6)],
