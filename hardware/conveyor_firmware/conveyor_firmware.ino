@@ -153,6 +153,16 @@ static void stop_motor() {
   motor_write(0.0f);
 }
 
+// The motor on, holding where the belt stands (E1, H); the watchdog's clock starts.
+static void start_motor() {
+  ref_um = pos_um;
+  cmd_um = pos_um;
+  integral_m_s = 0.0f;
+  enabled = true;
+  flags |= FLAG_ENABLED;
+  last_valid_ms = millis();
+}
+
 static void fault(uint16_t f) {
   flags |= f;
   stop_motor();
@@ -446,12 +456,7 @@ static void handle_line(char* line, size_t len) {
       send_error("STA");
       return;
     }
-    ref_um = pos_um;
-    cmd_um = pos_um;
-    integral_m_s = 0.0f;
-    enabled = true;
-    flags |= FLAG_ENABLED;
-    last_valid_ms = millis();
+    start_motor();
     send_ok("E1");
   } else if (strcmp(f[0], "H") == 0 && nf == 1) {
     if (enabled || (flags & STOP_FAULTS)) {
@@ -459,14 +464,10 @@ static void handle_line(char* line, size_t len) {
       return;
     }
     flags &= ~FLAG_HOMED;
-    cmd_um = pos_um;
-    ref_um = pos_um;
-    integral_m_s = 0.0f;
     home_from_um = pos_um;
     home_phase = home_open() ? HOME_RELEASE : HOME_SEEK;
-    enabled = true;
-    flags |= FLAG_ENABLED | FLAG_HOMING;
-    last_valid_ms = millis();
+    start_motor();
+    flags |= FLAG_HOMING;
     send_ok("H");
   } else if (strcmp(f[0], "E0") == 0 && nf == 1) {
     stop_motor();
