@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from control.errors import (
     InputError,
@@ -148,23 +149,48 @@ def fk(geom: ArmGeometry, q: Sequence[float]) -> Pose:
         raise InputError("q", f"expected 6 joint angles, got shape {q.shape}")
     if not np.all(np.isfinite(q)):
         raise InputError("q", f"expected finite joint angles, got {q.tolist()}")
-    q1, q2, q3, q4, q5, q6 = q.tolist()
-    s1, c1 = math.sin(q1), math.cos(q1)
-    s2, c2 = math.sin(q2), math.cos(q2)
-    s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-    s4, c4 = math.sin(q4), math.cos(q4)
-    s5, c5 = math.sin(q5), math.cos(q5)
-    s6, c6 = math.sin(q6), math.cos(q6)
+    out = _fk_points(geom.L1, geom.L2, geom.L3, geom.L4, geom.d23, q)
+    return Pose(r=out[0], a=out[1], b=out[2], wrist=out[3], elbow=out[4])
+
+
+@njit(cache=True)
+def _fk_points(L1, L2, L3, L4, d23, q):
+    """The FK's arithmetic, compiled: rows r, a, b, wrist, elbow of a (5, 3) array.
+
+    With u the upper arm's direction, f the forearm's (the wrist axis), n its normal
+    in the arm plane and e2 the joint-2 axis: elbow = (0, 0, L1) + L2 u, wrist = elbow
+    + d23 n + L3 f, e5 = c4 n + s4 e2, a = c5 f + s5 (e5 x f), b = c6 e5 + s6 (a x e5)."""
+    s1, c1 = math.sin(q[0]), math.cos(q[0])
+    s2, c2 = math.sin(q[1]), math.cos(q[1])
+    s23, c23 = math.sin(q[1] + q[2]), math.cos(q[1] + q[2])
+    s4, c4 = math.sin(q[3]), math.cos(q[3])
+    s5, c5 = math.sin(q[4]), math.cos(q[4])
+    s6, c6 = math.sin(q[5]), math.cos(q[5])
     u = np.array([-s1 * c2, c1 * c2, s2])
     f = np.array([-s1 * c23, c1 * c23, s23])
     n = np.array([s1 * s23, -c1 * s23, c23])
     e2 = np.array([c1, s1, 0.0])
-    elbow = np.array([0.0, 0.0, geom.L1]) + geom.L2 * u
-    wrist = elbow + geom.d23 * n + geom.L3 * f
+    out = np.empty((5, 3))
+    out[4] = L2 * u
+    out[4, 2] += L1
+    out[3] = out[4] + d23 * n + L3 * f
     e5 = c4 * n + s4 * e2
-    a = c5 * f + s5 * np.cross(e5, f)
-    b = c6 * e5 + s6 * np.cross(a, e5)
-    return Pose(r=wrist + geom.L4 * a, a=a, b=b, wrist=wrist, elbow=elbow)
+    a = c5 * f + s5 * _cross(e5, f)
+    out[1] = a
+    out[2] = c6 * e5 + s6 * _cross(a, e5)
+    out[0] = out[3] + L4 * a
+    return out
+
+
+@njit(cache=True)
+def _cross(x, y):
+    return np.array(
+        [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
+    )
+
+
+# Compiled (or loaded from numba's cache) on import, never in a real-time period.
+_fk_points(1.0, 1.0, 1.0, 1.0, 0.0, np.zeros(6))
 
 
 def check_config(config: Sequence[int]) -> tuple[int, int, int]:

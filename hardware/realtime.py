@@ -24,6 +24,7 @@ __all__ = [
     "DEFAULT_PRIORITY",
     "EMULATOR_PRIORITY",
     "RealtimeState",
+    "SWITCH_INTERVAL_S",
     "enter_realtime",
     "leave_realtime",
     "make_process_realtime",
@@ -34,6 +35,9 @@ __all__ = [
 DEFAULT_PRIORITY = 80
 """SCHED_FIFO priority of a lockstep loop (1..99; ros2_control's default is 50, the
 kernel's interrupt threads run at 50)."""
+
+SWITCH_INTERVAL_S = 2e-4
+"""CPython's thread switch interval while a real-time loop runs [s]."""
 
 EMULATOR_PRIORITY = 70
 """The emulated devices run above any ordinary process (so a busy machine cannot slow
@@ -76,6 +80,7 @@ class RealtimeState:
     refused: list[str] = field(default_factory=list)
     _previous: tuple[int, int] | None = None
     _locked: bool = False
+    _switch_s: float | None = None
 
     def summary(self) -> dict[str, object]:
         return {
@@ -108,6 +113,11 @@ def enter_realtime(
         return state
     if not 1 <= priority <= 99:
         raise ValueError(f"priority: expected 1..99, got {priority}")
+    # Another thread of the process (sampling a segment) holds the interpreter's lock
+    # for at most this once the loop asks for it (CPython's default: 5 ms, most of a
+    # period).
+    state._switch_s = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     if not hasattr(os, "sched_setscheduler"):
         state.refused.append("SCHED_FIFO: not on this OS")
     else:
@@ -139,6 +149,9 @@ def enter_realtime(
 def leave_realtime(state: RealtimeState) -> None:
     """Undo :func:`enter_realtime` for the calling thread (the policy it had before, and
     the memory unlocked); the state keeps saying what was in force."""
+    if state._switch_s is not None:
+        sys.setswitchinterval(state._switch_s)
+        state._switch_s = None
     if state._previous is not None:
         policy, prio = state._previous
         os.sched_setscheduler(0, policy, os.sched_param(prio))

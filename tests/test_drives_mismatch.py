@@ -11,6 +11,7 @@ import pytest
 from scenes import SCENES_DIR, movable_text
 from twin.files.scene import load_scene
 from twin.runs.orchestrate import load_run_scene
+from twin.sim import drive_core as core
 from twin.sim.bullet import pb
 from twin.sim.cell import Cell
 
@@ -58,8 +59,8 @@ def test_without_its_observer_a_drive_sags_under_the_load():
     fail)."""
     scene = _exact(load_scene(SCENES_DIR / "paper_sim.toml"))
     with Cell(scene, scene.twin) as cell:
-        drives = cell.drives
-        drives._observe = lambda acc, qd: [jn * a for jn, a in zip(drives._J_n, acc, strict=True)]
+        drives = cell.drives  # an observer of no bandwidth: d stays 0
+        drives.S[core.S_OBS_G], drives.S[core.S_OBS_DECAY] = 0.0, 1.0
         q, _ = _hold(cell, POSE, 0.3)
         assert max(abs(a - b) for a, b in zip(q[:6], POSE, strict=True)) > 1e-3
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,34 @@ def test_segments_prepared_elsewhere_attach_to_the_same_path():
     whole.append(_segments()[2])
     with pytest.raises(InputError, match="another end"):
         whole.attach(stale)
+
+
+def test_a_segment_sampled_in_the_thread_joins_where_the_path_ends():
+    """The wall clock's segment sampler (twin.runs.segments): nothing until the thread
+    is done, then the very samples an append makes; asked again from the new end when
+    the path grew meanwhile (another segment came first), never attached stale."""
+    from twin.runs.segments import SegmentPreparer
+
+    first, second, third = _segments()
+    whole = SplinePath()
+    for w in (first, second, third):
+        whole.append(w)
+    path = SplinePath()
+    path.append(first)
+    prep = SegmentPreparer()
+    try:
+        assert prep.ready(path.end(), third) is None  # asked: under way
+        path.append(second)  # the end moves before it is done
+        got = None
+        for _ in range(2000):  # bounded: 2000 x 5 ms
+            got = prep.ready(path.end(), third)
+            if got is not None:
+                break
+            time.sleep(0.005)
+        assert got is not None
+        assert (got.start.segments, got.start.length_m) == (2, path.length_m)
+        path.attach(got)
+    finally:
+        prep.close()
+    assert path.s_list == whole.s_list
+    assert path.r_list == whole.r_list

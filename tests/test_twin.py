@@ -13,6 +13,8 @@ from scenes import SCENES_DIR
 from twin.files.scene import load_scene
 from twin.plants.twin import TwinPlant
 from twin.runs.case import initial_config, run_case
+from twin.sim import drive_core
+from twin.sim.bullet import pb
 from twin.sim.cell import Cell
 
 SCENE = load_scene(SCENES_DIR / "paper_sim.toml")
@@ -27,7 +29,7 @@ def _hold_and_push(cell: Cell, joint: int, volts: float, periods: int) -> np.nda
     for _ in range(periods):
         q, qd = cell.state()
         M, h = cell.model(q, qd)
-        drives.control(target, [0.0] * 7, [0.0] * 7, q, qd, lambda a, M=M: (M @ a).tolist(), h)
+        drives.control(target, [0.0] * 7, [0.0] * 7, q, qd, M, h)
         drives.override_voltage(joint, volts)
         cell.step(q, qd, M, h)
         speeds.append(cell.state()[1][joint])
@@ -81,7 +83,7 @@ def test_every_scene_loads_and_steps_in_direct_mode_without_warnings(path, capfd
                 [0.0] * 7,
                 q,
                 qd,
-                lambda a, M=M: (M @ a).tolist(),
+                M,
                 h,
             )
             cell.step(q, qd, M, h)
@@ -165,3 +167,26 @@ def test_the_conveyors_pi_controller_tracks_q7(tmp_path):
     ref = np.array([float(r["q7_ref_m"]) for r in rows])
     assert np.ptp(ref) > 0.05  # the conveyor did move
     assert np.abs(q7[1:] - ref[:-1]).max() < 0.002
+
+
+def test_the_belts_model_is_what_pybullet_computes_at_any_state():
+    """The belt's mass and bias are taken once (one body on a straight joint): PyBullet's
+    own mass matrix and inverse dynamics of it agree at other positions and speeds."""
+    scene = load_scene(SCENES_DIR / "rv2fb_cell.toml")
+    assert scene.axis.kind == "conveyor"
+    with Cell(scene, scene.twin) as cell:
+        belt = cell.conveyor
+        for x, v in ((0.0, 0.0), (0.3, -0.2), (-0.25, 0.15)):
+            q = [*POSE, x]
+            qd = [0.0] * 6 + [v]
+            M, h = cell.model(q, qd)
+            m = pb.calculateMassMatrix(belt, [x], physicsClientId=cell.cid)[0][0]
+            f = pb.calculateInverseDynamics(belt, [x], [v], [0.0], physicsClientId=cell.cid)
+            assert M[6, 6] == pytest.approx(m, rel=1e-12)
+            assert h[6] == pytest.approx(f[0], abs=1e-9)
+            assert not M[6, :6].any() and not M[:6, 6].any()
+
+
+@pytest.mark.parametrize("x", [0.0, 3.0, -3.2, 7.0, -9.5, math.pi, -math.pi, 1e3, 2.5e-17])
+def test_the_compiled_wrap_is_math_remainder(x):
+    assert drive_core.wrap_pi(x) == pytest.approx(math.remainder(x, 2 * math.pi), abs=1e-12)

@@ -7,6 +7,7 @@ import numpy as np
 
 from control.errors import TwincellError
 from twin.files.scene import Scene
+from twin.sim import drive_core
 from twin.sim.cell import Cell, wrap_pi
 
 __all__ = ["TwinPlant"]
@@ -43,8 +44,8 @@ class TwinPlant:
         self._q7_vel = 0.0
         # The joints stop at their limits, as the robot's own controller stops them
         # there: a reference past a limit (a wrap the IK makes at +-pi, say) is held at it.
-        self._lo = list(scene.limits.lower)
-        self._hi = list(scene.limits.upper)
+        self._lo = np.array(scene.limits.lower, dtype=float)
+        self._hi = np.array(scene.limits.upper, dtype=float)
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         self.cell.reset(tuple(q), q7_m)
@@ -77,34 +78,21 @@ class TwinPlant:
         qdd_ref = [(qd_ref[j] - self._prev_qd_ref[j]) / dt for j in range(6)] + [0.0]
         self._prev_ref = [*q_ref, q7_ref_m]
         self._prev_qd_ref = qd_ref
-        cell, drives = self.cell, self.cell.drives
+        cell, d = self.cell, self.cell.drives
         q, qd = self._q, self._qd
-        lo, hi = self._lo, self._hi
+        ref = np.array([*q_ref, q7_ref_m])
+        qd_ref_a, qdd_ref_a = np.array(qd_ref), np.array(qdd_ref)
         h_dt = dt / self.substeps
         for sub in range(self.substeps):
             if sub:
                 q, qd = cell.state()
-            # Between control periods the references run on at their speeds; revolute
-            # ones are taken the short way round from where the joint is.
-            ahead = sub * h_dt
-            target = [q[j] + wrap_pi(q_ref[j] + qd_ref[j] * ahead - q[j]) for j in range(6)]
-            target.append(q7_ref_m + qd_ref[6] * ahead)
-            qd_sub, qdd_sub = qd_ref, qdd_ref
-            for j in range(7):
-                if not lo[j] <= target[j] <= hi[j]:
-                    target[j] = min(max(target[j], lo[j]), hi[j])
-                    if qd_sub is qd_ref:
-                        qd_sub, qdd_sub = list(qd_ref), list(qdd_ref)
-                    qd_sub[j] = qdd_sub[j] = 0.0
             M, h = cell.model(q, qd)
-            if drives.needs_model:  # computed torque, through the model it is told
-                Mt, ht = cell.told_model(q, qd, (M, h))
-                drives.control(
-                    target, qd_sub, qdd_sub, q, qd, lambda acc, Mt=Mt: (Mt @ acc).tolist(), ht
-                )
-            else:
-                drives.control(target, qd_sub, qdd_sub, q, qd)
-            cell.step(q, qd, M, h)
+            Mt, ht = cell.told_model(q, qd, (M, h)) if d.needs_model else (M, h)
+            tau = drive_core.substep(
+                d.P, d.S, d.X, d.F, ref, qd_ref_a, qdd_ref_a, sub * h_dt, self._lo, self._hi,
+                np.asarray(q), np.asarray(qd), M, h, Mt, ht,
+            )  # fmt: skip
+            cell.apply(tau)
         if self.gui:  # the window shows the part riding the belt
             cell.place_parts(cell.state()[0][6])
 

@@ -32,6 +32,7 @@ from twin.runs.accuracy import ContourAccuracy
 from twin.runs.camera import PartsInTheLoop
 from twin.runs.folder import CaseLog
 from twin.runs.result import CaseResult
+from twin.runs.segments import SegmentPreparer
 
 __all__ = ["CASES", "CaseResult", "Plant", "build_cycle", "initial_config", "run_case"]
 
@@ -136,16 +137,30 @@ class _CaseLoop:
         self.inv_step = [1.0 / (v * c.dt_s) for v in scene.robot.qd_max_rad_s]
         self.prev_q: tuple[float, ...] | None = None
         self.ev_out = None
+        self.segments = SegmentPreparer() if plant.wall_clock else None
 
-    def admit(self, t_s: float) -> None:
+    def admit(self, t_s: float, threaded: bool = True) -> None:
         """Append the segments that have arrived by ``t_s`` (those later than a picture
         whose path is still in the worker wait for it); finish the path after the last
-        (unless a camera's path is still to come)."""
+        (unless a camera's path is still to come). On a wall clock (and ``threaded``) a
+        segment is sampled in :attr:`segments`' thread, from before it arrives, and
+        joins when ready."""
         waiting = self.parts.waiting_since_s  # a picture's path, due before what follows
-        while self.pending and self.pending[0].arrive_s <= t_s + 1e-12:
-            if waiting is not None and self.pending[0].arrive_s >= waiting:
+        while self.pending:
+            seg = self.pending[0]
+            if waiting is not None and seg.arrive_s >= waiting:
                 break
-            self.path.append(self.pending.pop(0).waypoints)
+            arrived = seg.arrive_s <= t_s + 1e-12
+            if self.segments is None or not threaded:
+                if not arrived:
+                    break
+                self.path.append(seg.waypoints)
+            else:
+                prepared = self.segments.ready(self.path.end(), seg.waypoints)
+                if prepared is None or not arrived:
+                    break  # (the next period asks again: the same job, or the end moved)
+                self.path.attach(prepared)
+            self.pending.pop(0)
             if not self.pending and not self.parts.pending:
                 self.path.finish()
 
@@ -154,7 +169,7 @@ class _CaseLoop:
         hold = self.case == "held"
         # The segments known from the start are prepared before the plant starts: building
         # their splines takes a few ms, more than a real-time period has to spare.
-        self.admit(0.0)
+        self.admit(0.0, threaded=False)
         first = build_cycle(self.scene, self.config, hold).step(
             self.path.sample(0.0)[0], q7_m, q7_m
         )
@@ -326,6 +341,8 @@ class _CaseLoop:
                 self.plant.finish(reason)
             finally:
                 self.parts.close()
+                if self.segments is not None:
+                    self.segments.close()
         if progress is not None:
             progress(self.result.s_reached_m / self.result.path_length_m)
         return self.result

@@ -35,6 +35,9 @@ __all__ = ["Cell", "wrap_pi"]
 
 _PERM = np.array([1, 2, 3, 4, 5, 6, 0])  # PyBullet's joint order (q7 first) to q1..q7
 _ZEROS7 = [0.0] * 7
+_ZEROS6 = [0.0] * 6
+_PERM_BACK = np.array([6, 0, 1, 2, 3, 4, 5])  # q1..q7 to PyBullet's order
+_ALL6, _ALL7 = list(range(6)), list(range(7))
 _HIDDEN_Z_M = -20.0  # where the parts not in the cell wait, out of every view
 _TWO_PI = 2.0 * math.pi
 
@@ -123,8 +126,12 @@ class Cell:
             )
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
         pb.setTimeStep(settings.physics_dt_s, physicsClientId=cid)
-        self._reflected = np.diag(self.drives.reflected)
-        self._n_model = 7 if self._rail else 6
+        if self.conveyor is not None:
+            c = self.conveyor
+            self._belt_model = (
+                pb.calculateMassMatrix(c, [0.0], physicsClientId=cid)[0][0],
+                pb.calculateInverseDynamics(c, [0.0], [0.0], [0.0], physicsClientId=cid)[0],
+            )
 
     def _make_part_body(self, mesh_file: Path, placed: PlacedPart) -> int:
         cid = self.cid
@@ -261,17 +268,15 @@ class Cell:
             Mb = np.array(pb.calculateMassMatrix(arm, order, physicsClientId=cid))
             hb = pb.calculateInverseDynamics(arm, order, vel, _ZEROS7, physicsClientId=cid)
             M = Mb[_PERM][:, _PERM]
-            h = [*hb[1:], hb[0]]
+            h = np.array([*hb[1:], hb[0]])
         else:
-            Ma = np.asarray(pb.calculateMassMatrix(arm, q[:6], physicsClientId=cid))
-            ha = pb.calculateInverseDynamics(arm, q[:6], qd[:6], [0.0] * 6, physicsClientId=cid)
             M = np.zeros((7, 7))
-            M[:6, :6] = Ma
-            c = self.cid  # the belt: one body, the same as told
-            M[6, 6] = pb.calculateMassMatrix(self.conveyor, [q[6]], physicsClientId=c)[0][0]
-            belt = self.conveyor
-            hc = pb.calculateInverseDynamics(belt, [q[6]], [qd[6]], [0.0], physicsClientId=c)
-            h = list(ha) + [hc[0]]
+            M[:6, :6] = pb.calculateMassMatrix(arm, q[:6], physicsClientId=cid)
+            h = np.empty(7)
+            h[:6] = pb.calculateInverseDynamics(arm, q[:6], qd[:6], _ZEROS6, physicsClientId=cid)
+            # the belt: one body on a straight joint (the same as told): a constant mass,
+            # and a bias that is its weight along the axis only
+            M[6, 6], h[6] = self._belt_model
         return M, h
 
     def tcp_base(self, q7: float) -> np.ndarray:
@@ -291,29 +296,21 @@ class Cell:
         links but not the rotors: the acceleration is solved from (M + J_r) qdd =
         tau_m - friction - h, and the links are given tau_m - friction - J_r qdd.
         """
-        drives = self.drives
-        tau_m = drives.advance_currents(qd)
-        fric = drives.plant_friction(qd)
-        drive = [t - f for t, f in zip(tau_m, fric, strict=True)]
-        rhs = np.array([d - b for d, b in zip(drive, h, strict=True)])
-        qdd = np.linalg.solve(M + self._reflected, rhs).tolist()
-        jr = drives.reflected
-        tau = [d - jr[j] * qdd[j] for j, d in enumerate(drive)]
+        self.apply(self.drives.link_torques(qd, M, h))
+
+    def apply(self, tau: np.ndarray) -> None:
+        """Give the links ``tau`` (q1..q7 order) and step the physics one period."""
         cid = self.cid
         if self._rail:
             pb.setJointMotorControlArray(
-                self.arm,
-                range(7),
-                pb.TORQUE_CONTROL,
-                forces=[tau[6], *tau[:6]],
-                physicsClientId=cid,
+                self.arm, _ALL7, pb.TORQUE_CONTROL, forces=tau[_PERM_BACK], physicsClientId=cid
             )
         else:
             pb.setJointMotorControlArray(
-                self.arm, range(6), pb.TORQUE_CONTROL, forces=tau[:6], physicsClientId=cid
+                self.arm, _ALL6, pb.TORQUE_CONTROL, forces=tau[:6], physicsClientId=cid
             )
             pb.setJointMotorControl2(
-                self.conveyor, 0, pb.TORQUE_CONTROL, force=tau[6], physicsClientId=cid
+                self.conveyor, 0, pb.TORQUE_CONTROL, force=float(tau[6]), physicsClientId=cid
             )
         pb.stepSimulation(physicsClientId=cid)
 

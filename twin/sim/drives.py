@@ -7,8 +7,8 @@ joint radian, i_p; for q7 i_p / r_t, motor radians per metre),
     L di/dt = K_y U - R i - K_w n dq/dt,      joint torque (or force) n K_M i,
 
 and the rotor's inertia J_E acts on the joint as J_E n^2. Friction at the joint is
-viscous plus Coulomb (smoothed over 1 mrad/s). Everything is plain Python over seven
-values: at seven elements that is several times faster than numpy.
+viscous plus Coulomb (smoothed over 1 mrad/s). The arithmetic is compiled
+(:mod:`twin.sim.drive_core`); this class holds the drives' data and state for it.
 
 The controllers (named in every run's report) share the position loop, PD and integral
 on the position error, ``qdd_cmd = qdd_ref + 2 zeta w (qd_ref - qd) + w^2 (q_ref - q) +
@@ -36,7 +36,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
 from twin.files.drives import DriveSettings
+from twin.sim import drive_core as core
 
 __all__ = ["CONTROLLER_NAME", "CONTROLLER_NAMES", "Q7_PI_NAME", "DriveSettings", "Drives"]
 
@@ -49,11 +52,10 @@ CONTROLLER_NAMES = {
 CONTROLLER_NAME = CONTROLLER_NAMES["pid_dob"]
 Q7_PI_NAME = "q7: PI on the position error, U7 = kp e7 + kI integral(e7)"
 
-_COULOMB_SMOOTH = 1e-3  # [rad/s] or [m/s]: width of the tanh that smooths Coulomb friction
-
 
 class Drives:
-    """State (currents, integrals) and one-period update of the seven drives.
+    """State (currents, integrals) and one-period update of the seven drives, through
+    the compiled core (:mod:`twin.sim.drive_core`).
 
     Args:
         settings: The drive data the controllers are given.
@@ -61,6 +63,9 @@ class Drives:
             over it for a constant voltage and joint speed.
         plant: The drives as they are (their resistance and friction), when they differ
             from ``settings`` (a mismatch draw); None: as told.
+
+    The state is :attr:`X` (``current_A``, ``voltage_V``, ``disturbance`` are its rows,
+    views that the core updates in place) and :attr:`F`.
     """
 
     def __init__(
@@ -71,66 +76,84 @@ class Drives:
         self.plant = p = plant or settings
         self.dt_s = dt_s
         n = s.transmission
-        self.torque_per_A = tuple(ni * km for ni, km in zip(n, s.K_M_Nm_A, strict=True))
-        self.emf_per_speed = tuple(ni * kw for ni, kw in zip(n, s.K_w_Vs_rad, strict=True))
         self.reflected = s.reflected_inertia
         self.needs_model = s.controller == "computed_torque"
-        self._decay = tuple(math.exp(-r * dt_s / lh) for r, lh in zip(s.R_ohm, s.L_H, strict=True))
-        self._plant_decay = tuple(
+        P = np.zeros((core.N_ROWS, 7))
+        P[core.P_OMEGA] = s.omega_rad_s
+        P[core.P_R] = s.R_ohm
+        P[core.P_DECAY] = [math.exp(-r * dt_s / lh) for r, lh in zip(s.R_ohm, s.L_H, strict=True)]
+        P[core.P_EMF] = [ni * kw for ni, kw in zip(n, s.K_w_Vs_rad, strict=True)]
+        P[core.P_KT] = [ni * km for ni, km in zip(n, s.K_M_Nm_A, strict=True)]
+        P[core.P_JN] = s.nominal_inertia
+        P[core.P_REFL] = s.reflected_inertia
+        P[core.P_VISC], P[core.P_COUL] = s.viscous, s.coulomb
+        P[core.P_PLANT_R] = p.R_ohm
+        P[core.P_PLANT_DECAY] = [
             math.exp(-r * dt_s / lh) for r, lh in zip(p.R_ohm, p.L_H, strict=True)
-        )
-        self._J_n = s.nominal_inertia
-        g = s.observer_rad_s
-        self._obs_decay = math.exp(-g * dt_s)
-        self.current_A = [0.0] * 7
-        self.voltage_V = [0.0] * 7
-        self._integral = [0.0] * 7
-        self._observer = [0.0] * 7  # x = d + g J_n qd of each drive's observer
-        self.disturbance = [0.0] * 7  # the observers' load estimates [N m; N for q7]
-        self.saturated = False
-        self._started = False
+        ]
+        P[core.P_PLANT_VISC], P[core.P_PLANT_COUL] = p.viscous, p.coulomb
+        S = np.zeros(core.N_SCALARS)
+        S[core.S_ZETA], S[core.S_KI], S[core.S_DT] = s.zeta, s.ki_per_s3, dt_s
+        S[core.S_LIM], S[core.S_KY], S[core.S_PLANT_KY] = s.supply_V, s.amp_gain, p.amp_gain
+        S[core.S_OBS_G] = s.observer_rad_s
+        S[core.S_OBS_DECAY] = math.exp(-s.observer_rad_s * dt_s)
+        if s.q7_pi is not None:
+            S[core.S_Q7_PI] = 1.0
+            S[core.S_KP7], S[core.S_KI7] = s.q7_pi
+        S[core.S_MODEL] = 1.0 if self.needs_model else 0.0
+        self.P, self.S = P, S
+        self.X = np.zeros((5, 7))
+        self.F = np.zeros(2)
+        self._none = np.zeros((7, 7)), np.zeros(7)  # the model pid_dob is not given
+        core.warm_up()
+
+    @property
+    def current_A(self) -> np.ndarray:
+        """The motors' currents [A] (a view of the state)."""
+        return self.X[core.X_CURRENT]
+
+    @property
+    def voltage_V(self) -> np.ndarray:
+        """The voltages set for the coming period [V] (a view of the state)."""
+        return self.X[core.X_VOLTAGE]
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """The observers' load estimates [N m; N for q7] (a view of the state)."""
+        return self.X[core.X_DISTURBANCE]
+
+    @property
+    def saturated(self) -> bool:
+        """Whether any voltage hit the supply in the last :meth:`control`."""
+        return bool(self.F[core.F_SATURATED])
 
     def reset(self) -> None:
-        self.current_A = [0.0] * 7
-        self.voltage_V = [0.0] * 7
-        self._integral = [0.0] * 7
-        self._observer = [0.0] * 7
-        self.disturbance = [0.0] * 7
-        self.saturated = False
-        self._started = False
+        self.X[:] = 0.0
+        self.F[:] = 0.0
 
     def friction(self, qd: Sequence[float]) -> list[float]:
         """Friction torque (force) opposing the joint speeds, as the controller is told."""
-        return _friction(self.settings, qd)
+        return core.friction(self.P, core.P_VISC, core.P_COUL, _f64(qd)).tolist()
 
     def plant_friction(self, qd: Sequence[float]) -> list[float]:
         """Friction torque (force) opposing the joint speeds, as it is."""
-        return _friction(self.plant, qd)
+        return core.friction(self.P, core.P_PLANT_VISC, core.P_PLANT_COUL, _f64(qd)).tolist()
 
     def advance_currents(self, qd: Sequence[float]) -> list[float]:
         """Integrate L di/dt = K_y U - R i - K_w n qd over one period (the plant's
         resistance); returns the motor torques (forces) n K_M i at its end."""
-        p = self.plant
-        ky = p.amp_gain
-        out = []
-        for j in range(7):
-            d = self._plant_decay[j]
-            i_inf = (ky * self.voltage_V[j] - self.emf_per_speed[j] * qd[j]) / p.R_ohm[j]
-            i = self.current_A[j] * d + (1.0 - d) * i_inf
-            self.current_A[j] = i
-            out.append(self.torque_per_A[j] * i)
-        return out
+        return core.advance_currents(self.P, self.S, self.X, _f64(qd)).tolist()
 
     def set_voltages(self, volts: Sequence[float]) -> None:
         """Open-loop voltages (before the amplifiers' gain), limited to the supply."""
         lim = self.settings.supply_V
-        self.voltage_V = [min(max(v, -lim), lim) for v in volts]
+        self.X[core.X_VOLTAGE] = np.clip(_f64(volts), -lim, lim)
 
     def override_voltage(self, joint: int, volts: float) -> None:
         """Drive one coordinate (0-based) open loop for the coming period; the others keep
         what :meth:`control` set."""
         lim = self.settings.supply_V
-        self.voltage_V[joint] = min(max(volts, -lim), lim)
+        self.X[core.X_VOLTAGE, joint] = min(max(volts, -lim), lim)
 
     def control(
         self,
@@ -139,90 +162,37 @@ class Drives:
         qdd_ref: Sequence[float],
         q: Sequence[float],
         qd: Sequence[float],
-        inertia_times: object = None,
-        bias: Sequence[float] | None = None,
+        M: np.ndarray | None = None,
+        h: Sequence[float] | None = None,
     ) -> None:
         """Set the seven voltages for the coming period.
 
         Args:
             q_ref, qd_ref, qdd_ref: References and their derivatives.
             q, qd: Measured positions and speeds.
-            inertia_times: For ``computed_torque`` only: ``f(acc) -> M acc`` with M the
-                joint-space mass matrix of the links as the controller is told (rotor
-                inertias are added here).
-            bias: For ``computed_torque`` only: gravity and Coriolis torques h at (q, qd),
-                as the controller is told.
+            M: For ``computed_torque`` only: the joint-space mass matrix of the links as
+                the controller is told (7 x 7, q1..q7; the rotor inertias are added here).
+            h: For ``computed_torque`` only: gravity and Coriolis torques at (q, qd), as
+                the controller is told.
 
         Afterwards ``saturated`` says whether any voltage hit the supply.
         """
-        s = self.settings
-        z, ki, dt, lim = s.zeta, s.ki_per_s3, self.dt_s, s.supply_V
-        integral, volts_now = self._integral, self.voltage_V
-        acc = []
-        for j in range(7):
-            w = s.omega_rad_s[j]
-            e = q_ref[j] - q[j]
-            if -lim < volts_now[j] < lim:  # no integration while saturated (anti-windup)
-                integral[j] += e * dt
-            acc.append(
-                qdd_ref[j] + 2.0 * z * w * (qd_ref[j] - qd[j]) + w * w * e + ki * integral[j]
-            )
-        kt, cur = self.torque_per_A, self.current_A
         if self.needs_model:
-            if inertia_times is None or bias is None:
-                raise ValueError("computed_torque needs the arm's model (inertia_times, bias)")
-            link_torque = inertia_times(acc)
-            fric, refl = self.friction(qd), self.reflected
-            torque = [link_torque[j] + refl[j] * acc[j] + bias[j] + fric[j] for j in range(7)]
+            if M is None or h is None:
+                raise ValueError("computed_torque needs the arm's model (M, h)")
+            M, h = np.asarray(M, dtype=float), _f64(h)
         else:
-            torque = self._observe(acc, qd)
-        R, decay, ky, emf = s.R_ohm, self._decay, s.amp_gain, self.emf_per_speed
-        volts = []
-        saturated = False
-        for j in range(7):
-            i_cmd = torque[j] / kt[j]
-            # The voltage whose exact RL response over one period ends at i_cmd.
-            d = decay[j]
-            u = (R[j] * (i_cmd - d * cur[j]) / (1.0 - d) + emf[j] * qd[j]) / ky
-            if u > lim:
-                u, saturated = lim, True
-            elif u < -lim:
-                u, saturated = -lim, True
-            volts.append(u)
-        if s.q7_pi is not None:
-            # The paper's conveyor controller, U7 = kp e7 + kI integral(e7), in place of
-            # the computed torque: its acceleration is no longer the commanded one.
-            kp7, ki7 = s.q7_pi
-            u = kp7 * (q_ref[6] - q[6]) + ki7 * integral[6]
-            volts[6] = min(max(u, -lim), lim)
-            saturated = saturated or abs(u) >= lim
-        self.voltage_V = volts
-        self.saturated = saturated
+            M, h = self._none
+        core.control_voltages(
+            self.P, self.S, self.X, self.F, _f64(q_ref), _f64(qd_ref), _f64(qdd_ref),
+            _f64(q), _f64(qd), M, h,
+        )  # fmt: skip
 
-    def _observe(self, acc: list[float], qd: Sequence[float]) -> list[float]:
-        """The disturbance observers' update from each drive's measured current and speed,
-        and the torques J_n acc + d they ask for.
-
-        With p = J_n qd and x = d + g p, the low-pass d = g / (s + g) (tau_m - s p)
-        is dx/dt = g (tau_m + g p - x), integrated exactly over the period for a
-        constant input; a drive starts with d = 0 (it knows no load yet)."""
-        g, e = self.settings.observer_rad_s, self._obs_decay
-        Jn, kt, x, d = self._J_n, self.torque_per_A, self._observer, self.disturbance
-        if not self._started:
-            for j in range(7):
-                x[j] = g * Jn[j] * qd[j]
-            self._started = True
-        out = []
-        for j in range(7):
-            p = Jn[j] * qd[j]
-            x[j] = x[j] * e + (1.0 - e) * (kt[j] * self.current_A[j] + g * p)
-            d[j] = x[j] - g * p
-            out.append(Jn[j] * acc[j] + d[j])
-        return out
+    def link_torques(self, qd: Sequence[float], M: np.ndarray, h: Sequence[float]) -> np.ndarray:
+        """Advance the currents one period; the torques (forces) PyBullet's links get
+        (:func:`twin.sim.drive_core.link_torques`; ``M``, ``h``: the plant's model)."""
+        return core.link_torques(self.P, self.S, self.X, _f64(qd), M, _f64(h))
 
 
-def _friction(s: DriveSettings, qd: Sequence[float]) -> list[float]:
-    return [
-        b * v + c * math.tanh(v / _COULOMB_SMOOTH)
-        for b, c, v in zip(s.viscous, s.coulomb, qd, strict=True)
-    ]
+def _f64(v: Sequence[float]) -> np.ndarray:
+    return np.asarray(v, dtype=np.float64)
