@@ -3,9 +3,12 @@
 Run: .venv/bin/python benchmarks/bench_ik.py [--poses N]
 
 Prints medians of: one ``ik`` solve (all six joints, one configuration); one control
-cycle's worth (two solves and two indicator evaluations); the batch variant's rate; and,
-measured in the same run on the same arm (a URDF generated from the same geometry),
-PyBullet's iterative IK with its time, its pose error, and the ratios.
+cycle (``ControlCycle.step``: two solves, the indicators, the relay); two ``ik`` and two
+indicator calls from Python; the batch variant's rate; and, measured in the same run on
+the same arm (a URDF generated from the same geometry), PyBullet's ``stepSimulation``
+(the yardstick of issue 17's targets: ik <= 0.15 step, a cycle <= 0.5 step, ik_batch
+>= 100 solves per step) and its iterative IK with its time, its pose error, and the
+ratios.
 """
 
 from __future__ import annotations
@@ -23,10 +26,13 @@ import pybullet as pb
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from control.cycle import AxisScheme, ControlCycle  # noqa: E402
 from control.ik_batch import ik_batch  # noqa: E402
-from control.indicators import indicators  # noqa: E402
+from control.indicators import Thresholds, indicators  # noqa: E402
 from control.kinematics import fk, ik  # noqa: E402
 from control.limits import JointLimits  # noqa: E402
+from control.path import PathSample  # noqa: E402
+from control.relay import Relay  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
 from twin.files.robot import load_robot  # noqa: E402
 from twin.sim.urdf import arm_urdf  # noqa: E402
@@ -76,6 +82,14 @@ def main() -> int:
 
     t_cycle = _median_us(cycle, inputs, 100)
 
+    ccycle = ControlCycle(
+        geom, limits, Thresholds(), (0, -1, 1),
+        AxisScheme("rail", (1.0, 0.0, 0.0), tuple(map(tuple, np.eye(3))), (0.0, 0.0, 0.0)),
+        Relay(0.1), 0.001, 0.001,
+    )  # fmt: skip
+    samples = [(PathSample(tuple(r), tuple(a), tuple(b), 0.0), 0.0, 0.0) for r, a, b in frames]
+    t_step_cycle = _median_us(ccycle.step, samples, 100)
+
     R = np.array([f[0] for f in frames])
     A = np.array([f[1] for f in frames])
     B = np.array([f[2] for f in frames])
@@ -123,8 +137,20 @@ def main() -> int:
         got = fk(geom, np.asarray(sol))
         pb_err_r.append(float(np.linalg.norm(got.r - r)))
         pb_err_a.append(float(np.linalg.norm(got.a - a)))
-    pb.disconnect(cid)
     t_pb = statistics.median(pb_times) * 1e6
+    # the yardstick: one physics step of the same arm, held by nothing, under gravity
+    pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
+    pb.setJointMotorControlArray(
+        body, list(range(6)), pb.VELOCITY_CONTROL, forces=[0.0] * 6, physicsClientId=cid
+    )
+    steps = []
+    for _ in range(21):
+        t0 = time.perf_counter()
+        for _ in range(200):
+            pb.stepSimulation(physicsClientId=cid)
+        steps.append((time.perf_counter() - t0) / 200)
+    t_step = statistics.median(steps) * 1e6
+    pb.disconnect(cid)
 
     ours_err = max(float(np.linalg.norm(fk(geom, ik(*inp)).r - inp[1])) for inp in inputs[:200])
     print(f"robot: {robot.name}, {len(inputs)} poses, python {sys.version.split()[0]}")
@@ -136,6 +162,16 @@ def main() -> int:
         f"pose error: ours max {ours_err:.2e} m; pybullet median "
         f"{statistics.median(pb_err_r):.2e} m, max {max(pb_err_r):.2e} m, "
         f"a-error median {statistics.median(pb_err_a):.2e}"
+    )
+    print(f"ControlCycle.step (2 solves, J, relay):  median {t_step_cycle:8.2f} us")
+    print(f"pybullet stepSimulation, same arm:       median {t_step:8.2f} us")
+    print(f"ik / step:                               {t_ik / t_step:8.3f}   (target <= 0.15)")
+    print(
+        f"control cycle / step:                    {t_step_cycle / t_step:8.3f}   (target <= 0.5)"
+    )
+    print(
+        f"ik_batch solves per step's time:         {batch_rate * t_step * 1e-6:8.1f}"
+        "   (target >= 100)"
     )
     print(f"ratio pybullet / ours (one solve):       {t_pb / t_ik:8.1f}x")
     print(f"ratio pybullet / ik_batch per pose:      {t_pb * 1e-6 * batch_rate:8.1f}x")

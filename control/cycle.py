@@ -20,9 +20,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from control.errors import InputError, UnreachableError
-from control.indicators import Thresholds, indicator_function
-from control.kinematics import ArmGeometry, _solve, check_config
+from control import core
+from control.errors import InputError
+from control.indicators import Thresholds, limits_array
+from control.kinematics import ArmGeometry, _raise, check_config
 from control.limits import JointLimits
 from control.path import PathSample
 from control.relay import Relay
@@ -149,87 +150,61 @@ class ControlCycle:
         self.dq7_m = dq7_m
         self.dt_s = dt_s
         self.hold_q7 = hold_q7
-        self._R = tuple(tuple(float(x) for x in row) for row in axis.R_base_path)
-        self._p = tuple(float(x) for x in axis.p_base_path_m)
-        self._c = tuple(axis.sign * float(x) for x in axis.direction)
-        self._q_prev: tuple[float, ...] | None = None
-        self._indicators = indicator_function(geom, limits)
-        self._q7_range = (limits.lower[6], limits.upper[6])
+        # the compiled core's data (control.core.cycle_step)
+        self._G = geom.ik_array
+        self._LIM = limits_array(geom, limits)
+        self._T = np.array(
+            [*self.thresholds, relay.deadband, limits.lower[6], limits.upper[6]], dtype=float
+        )
+        self._frame = np.vstack(
+            [
+                np.asarray(axis.R_base_path, dtype=float),
+                np.asarray(axis.p_base_path_m, dtype=float),
+                axis.sign * np.asarray(axis.direction, dtype=float),
+            ]
+        )
+        k1, k2, k3 = self.config
+        self._cfg = np.array([k1, k2, k3, dq7_m, dt_s, float(hold_q7), relay.v7_m_s])
+        self._prev = np.zeros(7)  # the last q1..q6, and [6]: whether there is one
+        self._ref = np.empty((3, 3))
+        self._res = np.empty(core.N_CYCLE)
 
     def step(self, ref: PathSample, q7_measured_m: float, q7_ref_m: float) -> CycleOutput:
-        """One period.
+        """One period (:func:`control.core.cycle_step`).
 
         Args:
             ref: The PD's reference in the path frame.
             q7_measured_m: q7 from the sensor [m].
             q7_ref_m: The current q7 reference [m], integrated further here.
+
+        Raises:
+            ShoulderSingularityError, WristSingularityError: the first period's pose is
+                singular (no earlier solve to keep q1 or q4 from).
         """
-        (R0, R1, R2), (px, py, pz), (cx, cy, cz) = self._R, self._p, self._c
-        rx, ry, rz = ref.r
-        ax_, ay_, az_ = ref.a
-        bx_, by_, bz_ = ref.b
-        # Path frame to base frame at q7 = 0.
-        x0 = R0[0] * rx + R0[1] * ry + R0[2] * rz + px
-        y0 = R1[0] * rx + R1[1] * ry + R1[2] * rz + py
-        z0 = R2[0] * rx + R2[1] * ry + R2[2] * rz + pz
-        ax = R0[0] * ax_ + R0[1] * ay_ + R0[2] * az_
-        ay = R1[0] * ax_ + R1[1] * ay_ + R1[2] * az_
-        az = R2[0] * ax_ + R2[1] * ay_ + R2[2] * az_
-        bx = R0[0] * bx_ + R0[1] * by_ + R0[2] * bz_
-        by = R1[0] * bx_ + R1[1] * by_ + R1[2] * bz_
-        bz = R2[0] * bx_ + R2[1] * by_ + R2[2] * bz_
-        k1, k2, k3 = self.config
-        prev = self._q_prev
-        q1p, q4p = (prev[0], prev[3]) if prev is not None else (None, None)
-        q7 = q7_measured_m
-        r_base = (x0 + q7 * cx, y0 + q7 * cy, z0 + q7 * cz)
-        try:
-            sol = _solve(self.geom, *r_base, ax, ay, az, bx, by, bz, k1, k2, k3, q1p, q4p)
-        except UnreachableError:
+        R = self._ref
+        R[0], R[1], R[2] = ref.r, ref.a, ref.b
+        core.cycle_step(
+            self._G, self._LIM, self._T, self._frame, R, self._cfg, self._prev,
+            self.relay.state, q7_measured_m, q7_ref_m, self._res,
+        )  # fmt: skip
+        res = self._res.tolist()
+        r_base = (res[19], res[20], res[21])
+        flags = int(res[22])
+        if flags & _STOP:
+            # as the formulas meet them: the shoulder, the reach (the boundary), the wrist
+            if flags & core.SHOULDER or not flags & core.UNREACHABLE:
+                err = np.zeros(core.N_SOLVE)
+                err[core.O_ERR] = res[core.C_ERR]
+                _raise(flags & ~core.UNREACHABLE, err, self.geom)
             return CycleOutput(
                 None, (0.0, 0.0, 0.0, 0.0), None, math.inf, math.inf, False, 0.0, q7_ref_m, r_base
             )
-        q = sol[:6]
-        self._q_prev = q
-        J = self._indicators(q, q7, sol[7])
-        t0, t1, t2, t3 = self.thresholds
-        margin = max(J[0] - t0, J[1] - t1, J[2] - t2, J[3] - t3)
-        if self.hold_q7:
-            return CycleOutput(q, J, None, margin, math.inf, False, 0.0, q7_ref_m, r_base)
-        q7p = q7 + self.dq7_m
-        try:
-            sol = _solve(
-                self.geom,
-                x0 + q7p * cx,
-                y0 + q7p * cy,
-                z0 + q7p * cz,
-                ax,
-                ay,
-                az,
-                bx,
-                by,
-                bz,
-                k1,
-                k2,
-                k3,
-                q[0],
-                q[3],
-            )
-            J_plus = self._indicators(sol[:6], q7p, sol[7])
-            margin_plus = max(J_plus[0] - t0, J_plus[1] - t1, J_plus[2] - t2, J_plus[3] - t3)
-        except UnreachableError:
-            J_plus, margin_plus = None, math.inf
-        decision = self.relay.decide(margin, margin_plus)
-        lo, hi = self._q7_range
-        q7_next = min(max(q7_ref_m + decision.velocity_m_s * self.dt_s, lo), hi)
-        return CycleOutput(
-            q,
-            J,
-            J_plus,
-            margin,
-            margin_plus,
-            decision.switch_on,
-            decision.velocity_m_s,
-            q7_next,
-            r_base,
-        )
+        q = (res[0], res[1], res[2], res[3], res[4], res[5])
+        J = (res[6], res[7], res[8], res[9])
+        J_plus = None
+        if not self.hold_q7 and not int(res[23]) & core.UNREACHABLE:
+            J_plus = (res[10], res[11], res[12], res[13])
+        return CycleOutput(q, J, J_plus, res[14], res[15], res[16] > 0.5, res[17], res[18], r_base)
+
+
+_STOP = core.UNREACHABLE | core.SHOULDER | core.WRIST

@@ -1,8 +1,7 @@
-"""Vectorised analytic IK: one configuration, many poses, in numpy.
-
-The same formulas as :func:`control.kinematics.ik` (SPEC section 3) on arrays, for
-choosing configurations and scanning paths. Singular and unreachable poses do not raise:
-they are flagged, and their rows hold zeros, never NaN.
+"""Analytic IK of one configuration for many poses, for choosing configurations and
+scanning paths: the compiled solve that :func:`control.kinematics.ik` runs
+(:func:`control.core.solve`, SPEC section 3), in a compiled loop. Singular and
+unreachable poses do not raise: they are flagged, and their rows hold zeros, never NaN.
 """
 
 from __future__ import annotations
@@ -11,14 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from control import core
 from control.errors import InputError
-from control.kinematics import (
-    SHOULDER_EPS_M,
-    UNIT_TOL,
-    WRIST_EPS,
-    ArmGeometry,
-    check_config,
-)
+from control.kinematics import UNIT_TOL, ArmGeometry, check_config
 
 __all__ = ["BatchIK", "ik_batch"]
 
@@ -46,7 +40,7 @@ class BatchIK:
 
 
 def _check_batch(name: str, v: object) -> np.ndarray:
-    arr = np.asarray(v, dtype=float)
+    arr = np.ascontiguousarray(v, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(name, f"expected an array of shape (N, 3), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -93,58 +87,13 @@ def ik_batch(
     k1, k2, k3 = check_config(config)
     r, a, b = _check_poses(r, a, b)
 
-    # Contiguous columns: the arithmetic below runs about a third faster on them. The
-    # formulas are those of control.kinematics._solve (signed radial coordinate rs,
-    # q2 from one arctan2, q2 + q3 from the forearm's direction), on arrays.
-    ax, ay, az = np.ascontiguousarray(a.T)
-    bx, by, bz = np.ascontiguousarray(b.T)
-    Rx, Ry, Rz = np.ascontiguousarray((r - geom.L4 * a).T)
-    rho = np.sqrt(Rx * Rx + Ry * Ry)
-    shoulder = rho < SHOULDER_EPS_M
-    inv_rho = 1.0 / np.where(shoulder, 1.0, rho)
-    q1 = -np.arctan2(Rx, Ry)
-    s1, c1 = -Rx * inv_rho, Ry * inv_rho
-    rs = rho
-    if k1:
-        q1 = np.where(q1 <= 0.0, q1 + np.pi, q1 - np.pi)
-        s1, c1, rs = -s1, -c1, -rho
-    h = Rz - geom.L1
-    L2, L3e = geom.L2, geom.L3e
-    d2 = rs * rs + h * h
-    c3 = (d2 - (L2 * L2 + L3e * L3e)) * (0.5 / (L2 * L3e))
-    reachable = np.abs(c3) <= 1.0 + 1e-12
-    c3 = np.clip(c3, -1.0, 1.0)
-    s3 = k2 * np.sqrt(1.0 - c3 * c3)
-    q3 = np.arctan2(s3, c3) - geom.theta
-    q3 = np.where(q3 < -np.pi, q3 + 2.0 * np.pi, q3)
-    X = L2 + L3e * c3
-    Y = L3e * s3
-    d2c2 = rs * X + h * Y
-    d2s2 = h * X - rs * Y
-    q2 = np.arctan2(d2s2, d2c2)
-    inv_d2 = 1.0 / np.where(d2 > 0.0, d2, 1.0)
-    fr = rs - L2 * d2c2 * inv_d2
-    fz = h - L2 * d2s2 * inv_d2
-    ct, st = np.cos(geom.theta) / L3e, np.sin(geom.theta) / L3e
-    c23 = fr * ct + fz * st
-    s23 = fz * ct - fr * st
-    a_e2 = ax * c1 + ay * s1
-    a_r = ay * c1 - ax * s1
-    a_f = a_r * c23 + az * s23
-    a_n = az * c23 - a_r * s23
-    s5_abs = np.sqrt(a_e2 * a_e2 + a_n * a_n)
-    wrist = s5_abs < WRIST_EPS
-    q5 = k3 * np.arctan2(s5_abs, a_f)
-    inv_s5 = k3 / np.where(wrist, 1.0, s5_abs)
-    s4, c4 = a_n * inv_s5, -a_e2 * inv_s5
-    q4 = np.arctan2(s4, c4)
-    b_e2 = bx * c1 + by * s1
-    b_r = by * c1 - bx * s1
-    b_f = b_r * c23 + bz * s23
-    b_n = bz * c23 - b_r * s23
-    s6 = b_f * (a_n * s4 - a_e2 * c4) + a_f * (b_e2 * c4 - b_n * s4)
-    q6 = np.arctan2(s6, b_n * c4 + b_e2 * s4)
-    q = np.stack([q1, q2, q3, q4, q5, q6], axis=1)
-    valid = reachable & ~shoulder & ~wrist & (d2 > 0.0)
-    q[~valid] = 0.0
-    return BatchIK(q=q, reachable=reachable, shoulder_singular=shoulder, wrist_singular=wrist)
+    n = len(r)
+    q = np.empty((n, 6))
+    flags = np.empty(n, dtype=np.int64)
+    core.solve_many(geom.ik_array, r, a, b, k1, k2, k3, q, flags)
+    return BatchIK(
+        q=q,
+        reachable=(flags & core.UNREACHABLE) == 0,
+        shoulder_singular=(flags & core.SHOULDER) != 0,
+        wrist_singular=(flags & core.WRIST) != 0,
+    )

@@ -21,6 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from control import core
+from control.errors import InputError
 from control.kinematics import ArmGeometry
 from control.limits import JointLimits
 
@@ -31,6 +33,7 @@ __all__ = [
     "indicator_values",
     "indicators",
     "indicators_batch",
+    "limits_array",
     "j1_joint_limits",
     "j1_symmetric",
     "j2_shoulder",
@@ -123,42 +126,21 @@ def indicator_function(
 ) -> Callable[[Sequence[float], float | None], tuple[float, float, float, float]]:
     """``f(q, q7, wrist_radius_m=None) -> (J1, J2, J3, J4)`` for one arm and its limits.
 
-    The control cycle's fast path: constants bound once, plain floats in and out. The
-    wrist centre's distance from z' (rho of (17)) is computed from q unless the caller
-    has it already (the IK does).
+    Constants bound once, plain floats out, the compiled formulas
+    (:func:`control.core.indicators`). The wrist centre's distance from z' (rho of (17))
+    is computed from q unless the caller has it already (the IK does).
     """
-    c1, c2, c3, c4, c5, c6, c7 = limits.center
-    h1, h2, h3, h4, h5, h6, h7 = limits.inv_half_range
-    L2, L3, d23, theta = geom.L2, geom.L3, geom.d23, geom.theta
-    inv_reach = 1.0 / geom.reach_m
-    # (23): 1 - (q3 + theta) / (q3_lim + theta), with the limit on the side of the bend
-    inv_lo, inv_hi = 1.0 / (limits.lower[2] + theta), 1.0 / (limits.upper[2] + theta)
-    ndarray, cos, sin = np.ndarray, math.cos, math.sin
+    G, LIM = geom.ik_array, limits_array(geom, limits)
+    J = np.empty(4)
+    asarray, kernel = np.asarray, core.indicators
 
     def values(
         q: Sequence[float], q7: float | None, wrist_radius_m: float | None = None
     ) -> tuple[float, float, float, float]:
-        if type(q) is ndarray:
-            q = q.tolist()  # numpy scalars are several times slower in scalar arithmetic
-        q1, q2, q3, q4, q5, q6 = q
-        j1 = max(
-            abs(q1 - c1) * h1,
-            abs(q2 - c2) * h2,
-            abs(q3 - c3) * h3,
-            abs(q4 - c4) * h4,
-            abs(q5 - c5) * h5,
-            abs(q6 - c6) * h6,
-        )
-        if q7 is not None:
-            j7 = abs(q7 - c7) * h7
-            if j7 > j1:
-                j1 = j7
-        if wrist_radius_m is None:
-            q23 = q2 + q3
-            wrist_radius_m = abs(L2 * cos(q2) - d23 * sin(q23) + L3 * cos(q23))
-        bend = q3 + theta
-        j4 = 1.0 - bend * (inv_lo if bend <= 0.0 else inv_hi)
-        return (j1, 1.0 - wrist_radius_m * inv_reach, 1.0 - abs(q5) / _PI, j4)
+        rho = -1.0 if wrist_radius_m is None else wrist_radius_m
+        kernel(G, LIM, asarray(q, dtype=float), 0.0 if q7 is None else q7, q7 is not None, rho, J)
+        j1, j2, j3, j4 = J.tolist()
+        return (j1, j2, j3, j4)
 
     return values
 
@@ -192,22 +174,21 @@ def indicators_batch(
 ) -> np.ndarray:
     """J1..J4 of N poses: q (N, 6) [rad], q7 (N,) [m] or None; returns (N, 4)."""
     q = np.asarray(q, dtype=float)
-    center = np.asarray(limits.center)
-    half = np.asarray(limits.half_range)
-    j1 = np.max(np.abs(q - center[:6]) / half[:6], axis=1)
-    if q7 is not None:
-        j1 = np.maximum(j1, np.abs(np.asarray(q7, dtype=float) - center[6]) / half[6])
-    q2, q3 = q[:, 1], q[:, 2]
-    q23 = q2 + q3
-    rho = np.abs(geom.L2 * np.cos(q2) - geom.d23 * np.sin(q23) + geom.L3 * np.cos(q23))
-    bend = q3 + geom.theta
-    lim = np.where(bend <= 0.0, limits.lower[2], limits.upper[2])
-    return np.stack(
-        [
-            j1,
-            1.0 - rho / geom.reach_m,
-            1.0 - np.abs(q[:, 4]) / _PI,
-            1.0 - bend / (lim + geom.theta),
-        ],
-        axis=1,
+    if q.ndim != 2 or q.shape[1] != 6:
+        raise InputError("q", f"expected joint angles of shape (N, 6), got shape {q.shape}")
+    J = np.empty((len(q), 4))
+    q7a = np.zeros(len(q)) if q7 is None else np.broadcast_to(np.asarray(q7, float), (len(q),))
+    core.indicators_many(
+        geom.ik_array, limits_array(geom, limits), q, np.ascontiguousarray(q7a), q7 is not None, J
     )
+    return J
+
+
+def limits_array(geom: ArmGeometry, limits: JointLimits) -> np.ndarray:
+    """``LIM`` of :mod:`control.core`: the limits' centres, 1 / half ranges, and 1 /
+    (q3 limit + theta) on the lower and upper side (3, 7)."""
+    LIM = np.zeros((3, 7))
+    LIM[0], LIM[1] = limits.center, limits.inv_half_range
+    LIM[2, 0] = 1.0 / (limits.lower[2] + geom.theta)
+    LIM[2, 1] = 1.0 / (limits.upper[2] + geom.theta)
+    return LIM

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from control import core
 from control.errors import (
     InputError,
     ShoulderSingularityError,
@@ -88,7 +89,7 @@ class ArmGeometry:
     d23: float = 0.0
     L3e: float = field(init=False, repr=False)
     theta: float = field(init=False, repr=False)
-    _ik_constants: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    ik_array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("L1", "L2", "L3", "L4", "d23"):
@@ -103,11 +104,10 @@ class ArmGeometry:
         # Effective forearm (20) and its angle to the wrist axis.
         object.__setattr__(self, "L3e", math.hypot(self.d23, self.L3))
         object.__setattr__(self, "theta", math.atan2(self.d23, self.L3))
-        # Constants of the IK's hot path, unpacked there in one step.
-        consts = (self.L1, self.L2, self.L3e, self.L4)
-        consts += (math.cos(self.theta), math.sin(self.theta), self.theta)
-        consts += (self.L2**2 + self.L3e**2, 0.5 / (self.L2 * self.L3e))  # of (4)
-        object.__setattr__(self, "_ik_constants", consts)
+        # The compiled core's constants of this arm (control.core's G)
+        G = core.geometry_array(self.L1, self.L2, self.L3, self.L4, self.d23)
+        G.flags.writeable = False
+        object.__setattr__(self, "ik_array", G)
 
     @property
     def reach_m(self) -> float:
@@ -206,6 +206,7 @@ def check_config(config: Sequence[int]) -> tuple[int, int, int]:
     return k1, k2, k3
 
 
+_ndarray, _asarray, _F8 = np.ndarray, np.asarray, np.dtype(np.float64)
 _VALID_CONFIGS = frozenset((k1, k2, k3) for k1 in (-1, 0, 1) for k2 in (1, -1) for k3 in (1, -1))
 
 
@@ -267,97 +268,32 @@ def _solve(
     q1_prev: float | None,
     q4_prev: float | None,
 ) -> tuple[float, float, float, float, float, float, int, float]:
-    """IK core on plain floats: q1..q6, the actual sign of k1 (0, +1 or -1) and the wrist
-    centre's distance from the z' axis [m] (the rho of J2).
+    """The IK on plain floats: q1..q6, the actual sign of k1 (0, +1 or -1) and the wrist
+    centre's distance from the z' axis [m] (the rho of J2); the compiled
+    :func:`control.core.solve`, its flags raised as the project's errors."""
+    out = np.empty(core.N_SOLVE)
+    has_prev = q1_prev is not None
+    flags = core.solve(
+        geom.ik_array, np.array((rx, ry, rz)), np.array((ax, ay, az)), np.array((bx, by, bz)),
+        k1, k2, k3, q1_prev if has_prev else 0.0, q4_prev if has_prev else 0.0, has_prev, out,
+    )  # fmt: skip
+    if flags:
+        _raise(flags, out, geom)
+    q1, q2, q3, q4, q5, q6, k1_turn, rho, _ = out.tolist()
+    return q1, q2, q3, q4, q5, q6, int(k1_turn), rho
 
-    Written for speed in plain CPython (locals, no helper calls on the common path).
-    The arm plane is worked in with the signed radial coordinate ``rs`` of the wrist
-    centre (rho in front, -rho for the shoulder-back solutions), which folds (8) into
-    (7); q2 comes from one atan2 of the difference of the angles (7) and (9), and the
-    sine and cosine of q2 + q3 from the forearm's direction, without sin or cos.
-    """
-    L1, L2, L3e, L4, cos_t, sin_t, theta, l2sq_plus_l3esq, inv_2l2l3e = geom._ik_constants
-    atan2, sqrt = math.atan2, math.sqrt
-    Rx = rx - L4 * ax
-    Ry = ry - L4 * ay
-    rho = sqrt(Rx * Rx + Ry * Ry)
-    if rho < SHOULDER_EPS_M:
-        if q1_prev is None:
-            raise ShoulderSingularityError(rho)
-        q1 = q1_prev
-        k1_turn = k1
-        s1, c1 = math.sin(q1), math.cos(q1)
-        rs = Ry * c1 - Rx * s1
-    else:
-        q1 = -atan2(Rx, Ry)  # (2), in [-pi, pi]
-        s1 = -Rx / rho
-        c1 = Ry / rho
-        rs = rho
-        k1_turn = 0
-        if k1:
-            k1_turn = 1 if q1 <= 0.0 else -1
-            q1 += _PI * k1_turn
-            s1 = -s1
-            c1 = -c1
-            rs = -rho
-    h = rz - L4 * az - L1
-    d2 = rs * rs + h * h
-    c3 = (d2 - l2sq_plus_l3esq) * inv_2l2l3e  # (4)
-    if not -1.0 <= c3 <= 1.0:
-        if not -1.0 - _REACH_TOL <= c3 <= 1.0 + _REACH_TOL:
-            raise UnreachableError(sqrt(d2), abs(L2 - L3e), L2 + L3e)
-        c3 = 1.0 if c3 > 0.0 else -1.0
-    s3 = k2 * sqrt(1.0 - c3 * c3)  # (5)
-    q3 = atan2(s3, c3) - theta  # (3), (21)
-    if q3 < -_PI:
-        q3 += _TWO_PI
-    # (6)-(9): q2 = alpha - phi, with (rs, h) = d (cos alpha, sin alpha) and
-    # (L2 + L3e c3, L3e s3) = d (cos phi, sin phi).
-    X = L2 + L3e * c3
-    Y = L3e * s3
-    d2c2 = rs * X + h * Y
-    d2s2 = h * X - rs * Y
-    q2 = atan2(d2s2, d2c2)
-    if d2 > 0.0:
-        # The forearm (offset included) runs from the elbow L2 (c2, s2) to (rs, h), at
-        # the angle q2 + q3 + theta.
-        fr = rs - L2 * d2c2 / d2
-        fz = h - L2 * d2s2 / d2
-        c23 = (fr * cos_t + fz * sin_t) / L3e
-        s23 = (fz * cos_t - fr * sin_t) / L3e
-    else:  # wrist centre on the shoulder (only when L2 = L3e): q2 is free
-        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
-    # a in the arm-plane frame: along e2 (joint-2 axis), the radial direction, z'; then
-    # along f (wrist axis) and n (normal to f in the arm plane). From the FK,
-    # a = c5 f + s5 (-c4 e2 + s4 n), so a.f = c5, -a.e2 = s5 c4, a.n = s5 s4. The atan2
-    # forms below equal (13)-(15) exactly (same value, same branch: sign(k3 k4 k5) =
-    # sign(s4), since k4 = s5 s4 c23 and sign(k5) = sign(c23); |k6| = |s6|) but keep full
-    # precision near q5 = 0 and q6 = 0, pi, where arccos loses half the digits.
-    a_e2 = ax * c1 + ay * s1
-    a_r = ay * c1 - ax * s1
-    a_f = a_r * c23 + az * s23
-    a_n = az * c23 - a_r * s23
-    s5_abs = sqrt(a_e2 * a_e2 + a_n * a_n)
-    q5 = k3 * atan2(s5_abs, a_f)  # (13): k3 arccos(a . f)
-    if s5_abs < WRIST_EPS:
-        if q4_prev is None:
-            raise WristSingularityError(k3 * s5_abs)
-        q4 = q4_prev
-        s4, c4 = math.sin(q4), math.cos(q4)
-    else:
-        # (14): sign(k3 k4 k5) arccos(-a.e2 / s5), with s4 = k3 a.n / |s5|, c4 likewise.
-        s4 = k3 * a_n / s5_abs
-        c4 = -k3 * a_e2 / s5_abs
-        q4 = atan2(s4, c4)
-    # (15): b = c6 e5 + s6 (a x e5), e5 = c4 n + s4 e2; in the right-handed frame
-    # (f, n, e2): e5 = (0, c4, s4), a x e5 = (a.n s4 - a.e2 c4, -a.f s4, a.f c4).
-    b_e2 = bx * c1 + by * s1
-    b_r = by * c1 - bx * s1
-    b_f = b_r * c23 + bz * s23
-    b_n = bz * c23 - b_r * s23
-    s6 = b_f * (a_n * s4 - a_e2 * c4) + a_f * (b_e2 * c4 - b_n * s4)
-    q6 = atan2(s6, b_n * c4 + b_e2 * s4)
-    return q1, q2, q3, q4, q5, q6, k1_turn, rho
+
+def _raise(flags: int, out: np.ndarray, geom: ArmGeometry) -> None:
+    """The error a solve's flags name (in the order the formulas meet them)."""
+    err = float(out[core.O_ERR])
+    if flags & core.BAD_FRAME:
+        raise InputError("r, a, b", "expected finite r and orthonormal a, b")
+    if flags & core.SHOULDER:
+        raise ShoulderSingularityError(err)
+    if flags & core.UNREACHABLE:
+        raise UnreachableError(err, abs(geom.L2 - geom.L3e), geom.L2 + geom.L3e)
+    if flags & core.WRIST:
+        raise WristSingularityError(err)
 
 
 def ik(
@@ -387,17 +323,33 @@ def ik(
         UnreachableError: the wrist centre is out of reach.
         ShoulderSingularityError, WristSingularityError: singular pose, no q_prev.
     """
-    frame = _check_frame(r, a, b)
     if type(config) is not tuple or config not in _VALID_CONFIGS:
         config = check_config(config)
-    if q_prev is None:
-        q = _solve(geom, *frame, *config, None, None)
-    else:
+    k1, k2, k3 = config
+    q1p = q4p = 0.0
+    if q_prev is not None:
         qp = np.asarray(q_prev, dtype=float)
         if qp.shape != (6,) or not np.all(np.isfinite(qp)):
             raise InputError("q_prev", f"expected 6 finite joint angles, got {q_prev!r}")
-        q = _solve(geom, *frame, *config, float(qp[0]), float(qp[3]))
-    return np.array(q[:6])
+        q1p, q4p = float(qp[0]), float(qp[3])
+    out = np.empty(core.N_SOLVE)
+    has_prev, G = q_prev is not None, geom.ik_array
+    try:  # the common case, three float arrays of shape (3,), at the least cost
+        if type(r) is _ndarray and type(a) is _ndarray and type(b) is _ndarray:
+            r_, a_, b_ = r, a, b
+        else:
+            r_, a_, b_ = _asarray(r, float), _asarray(a, float), _asarray(b, float)
+        plain = r_.shape == a_.shape == b_.shape == (3,) and r_.dtype == a_.dtype == b_.dtype == _F8
+    except (TypeError, ValueError):
+        plain = False
+    flags = core.ik_checked(G, r_, a_, b_, k1, k2, k3, q1p, q4p, has_prev, out) if plain else -1
+    if flags == -1 or flags & core.BAD_FRAME:
+        f = _check_frame(r, a, b)  # raises, naming what is wrong
+        r_, a_, b_ = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
+        flags = core.ik_checked(G, r_, a_, b_, k1, k2, k3, q1p, q4p, has_prev, out)
+    if flags & ~core.DEGENERATE:
+        _raise(flags, out, geom)
+    return out[:6].copy()
 
 
 def ik_all(
@@ -414,14 +366,17 @@ def ik_all(
     Raises:
         InputError: r, a or b malformed.
     """
-    frame = _check_frame(r, a, b)
+    f = _check_frame(r, a, b)
+    r_, a_, b_ = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
     out: dict[tuple[int, int, int], np.ndarray] = {}
+    sol = np.empty(core.N_SOLVE)
     for k1, k2, k3 in CONFIGURATIONS:
-        try:
-            *q, k1_turn, _ = _solve(geom, *frame, k1, k2, k3, None, None)
-        except UnreachableError:
-            return {}
-        except (ShoulderSingularityError, WristSingularityError):
+        flags = core.solve(geom.ik_array, r_, a_, b_, k1, k2, k3, 0.0, 0.0, False, sol)
+        if flags & core.SHOULDER:
             continue
-        out[(k1_turn, k2, k3)] = np.array(q)
+        if flags & core.UNREACHABLE:
+            return {}
+        if flags & core.WRIST:
+            continue
+        out[(int(sol[core.O_K1]), k2, k3)] = sol[:6].copy()
     return out

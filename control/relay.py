@@ -5,6 +5,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
+from control import core
 from control.errors import InputError
 
 __all__ = ["Relay", "RelayDecision"]
@@ -42,18 +45,13 @@ class Relay:
             raise InputError("deadband", f"expected a non-negative value, got {deadband}")
         self.v7_m_s = v7_m_s
         self.deadband = deadband
-        self._on = False
+        self.state = np.zeros(1)
+        """The switch, 1.0 while on (the compiled core's, :func:`control.core.relay_decide`)."""
 
     def reset(self) -> None:
-        self._on = False
+        self.state[0] = 0.0
 
     def decide(self, margin: float, margin_plus: float) -> RelayDecision:
         """One period: ``margin`` at the measured q7, ``margin_plus`` at q7 + dq7."""
-        if self._on:
-            self._on = margin > -self.deadband
-        else:
-            self._on = margin > 0.0
-        if not self._on:
-            return RelayDecision(False, 0.0, margin, margin_plus)
-        v = self.v7_m_s if margin_plus < margin else -self.v7_m_s
-        return RelayDecision(True, v, margin, margin_plus)
+        v = core.relay_decide(self.state, self.v7_m_s, self.deadband, margin, margin_plus)
+        return RelayDecision(bool(self.state[0]), v, margin, margin_plus)

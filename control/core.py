@@ -1,0 +1,328 @@
+"""The control period's numeric core, compiled (numba): the analytic IK (SPEC section
+3), the indicators J1..J4 (section 4), the switch and relay and the q7 reference
+(section 5), as one call per period.
+
+The formulas are documented where their Python faces are (:mod:`control.kinematics`,
+:mod:`control.indicators`, :mod:`control.relay`, :mod:`control.cycle`); this module
+holds their one implementation: :func:`control.kinematics.ik`, ``ik_all``,
+:func:`control.ik_batch.ik_batch`, the indicators and :class:`control.cycle.ControlCycle`
+all run it. It never raises: a solve reports what went wrong in its flags
+(:data:`UNREACHABLE`, :data:`SHOULDER`, :data:`WRIST`, :data:`DEGENERATE`) and its
+Python face raises the project's error.
+
+Data layouts (float arrays):
+
+- geometry ``G`` (:data:`N_GEOM`,): ``G_*`` indices, from :func:`geometry_array`;
+- limits ``LIM`` (3, 7): rows centre, 1 / half range, and (row 2) 1 / (q3 limit +
+  theta) on the lower [0] and upper [1] side;
+- one solve's ``out`` (:data:`N_SOLVE`,): q1..q6, the actual k1 turn, rho (the wrist
+  centre's distance from z' [m]), and the value an error is about (the distance out of
+  reach [m], rho, or the signed sin q5).
+
+Compiled on first use, cached beside this file; :func:`warm_up` at import.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+SHOULDER_EPS_M = 1e-9
+WRIST_EPS = 1e-9
+UNIT_TOL = 1e-6
+_UNIT_TOL2 = 2.0 * UNIT_TOL
+_REACH_TOL = 1e-12
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+# a solve's flags
+UNREACHABLE, SHOULDER, WRIST, DEGENERATE, BAD_FRAME = 1, 2, 4, 8, 16
+
+G_L1, G_L2, G_L3E, G_L4, G_COS_T, G_SIN_T, G_THETA, G_SUMSQ, G_INV2, G_L3, G_D23 = range(11)
+N_GEOM = 11
+N_SOLVE = 9
+O_K1, O_RHO, O_ERR = 6, 7, 8
+
+
+def geometry_array(L1, L2, L3, L4, d23) -> np.ndarray:
+    """``G`` of an arm (lengths [m])."""
+    L3e, theta = math.hypot(d23, L3), math.atan2(d23, L3)
+    return np.array(
+        [L1, L2, L3e, L4, math.cos(theta), math.sin(theta), theta]
+        + [L2 * L2 + L3e * L3e, 0.5 / (L2 * L3e), L3, d23]
+    )
+
+
+@njit(cache=True)
+def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
+    """One configuration's IK of the tool frame (r, a, b) in the base frame into
+    ``out``; the flags. With ``has_prev``, q1 (shoulder) and q4 (wrist) are kept from
+    ``q1_prev``, ``q4_prev`` at a singular pose; without, the pose is flagged and the
+    solve goes on with 0 there (a batch's rows are zeroed by the caller).
+
+    The arm plane is worked in with the signed radial coordinate ``rs`` of the wrist
+    centre (rho in front, -rho for the shoulder-back solutions), which folds (8) into
+    (7); q2 comes from one atan2 of the difference of the angles (7) and (9), and the
+    sine and cosine of q2 + q3 from the forearm's direction. (13)-(15) in their atan2
+    forms: the same value and branch as the arccos forms (sign(k3 k4 k5) = sign(s4),
+    since k4 = s5 s4 c23 and sign(k5) = sign(c23); |k6| = |s6|), full precision near
+    q5 = 0 and q6 = 0, pi."""
+    flags = 0
+    ax, ay, az = a[0], a[1], a[2]
+    bx, by, bz = b[0], b[1], b[2]
+    L1, L2, L3e, L4 = G[G_L1], G[G_L2], G[G_L3E], G[G_L4]
+    Rx = r[0] - L4 * ax
+    Ry = r[1] - L4 * ay
+    rho = math.sqrt(Rx * Rx + Ry * Ry)
+    out[O_RHO] = rho
+    k1_turn = 0
+    if rho < SHOULDER_EPS_M:
+        if not has_prev:
+            flags |= SHOULDER
+            out[O_ERR] = rho
+        q1 = q1_prev if has_prev else 0.0
+        k1_turn = k1
+        s1, c1 = math.sin(q1), math.cos(q1)
+        rs = Ry * c1 - Rx * s1
+    else:
+        q1 = -math.atan2(Rx, Ry)  # (2), in [-pi, pi]
+        s1 = -Rx / rho
+        c1 = Ry / rho
+        rs = rho
+        if k1 != 0:
+            k1_turn = 1 if q1 <= 0.0 else -1
+            q1 += _PI * k1_turn
+            s1 = -s1
+            c1 = -c1
+            rs = -rho
+    h = r[2] - L4 * az - L1
+    d2 = rs * rs + h * h
+    c3 = (d2 - G[G_SUMSQ]) * G[G_INV2]  # (4)
+    if not -1.0 <= c3 <= 1.0:
+        if not -1.0 - _REACH_TOL <= c3 <= 1.0 + _REACH_TOL:
+            if not flags & SHOULDER:
+                out[O_ERR] = math.sqrt(d2)
+            flags |= UNREACHABLE
+        c3 = 1.0 if c3 > 0.0 else -1.0
+    s3 = k2 * math.sqrt(1.0 - c3 * c3)  # (5)
+    q3 = math.atan2(s3, c3) - G[G_THETA]  # (3), (21)
+    if q3 < -_PI:
+        q3 += _TWO_PI
+    # (6)-(9): q2 = alpha - phi, (rs, h) = d (cos alpha, sin alpha) and
+    # (L2 + L3e c3, L3e s3) = d (cos phi, sin phi)
+    X = L2 + L3e * c3
+    Y = L3e * s3
+    d2c2 = rs * X + h * Y
+    d2s2 = h * X - rs * Y
+    q2 = math.atan2(d2s2, d2c2)
+    if d2 > 0.0:
+        # the forearm (offset included) runs from the elbow L2 (c2, s2) to (rs, h) at
+        # the angle q2 + q3 + theta
+        fr = rs - L2 * d2c2 / d2
+        fz = h - L2 * d2s2 / d2
+        cos_t, sin_t = G[G_COS_T], G[G_SIN_T]
+        c23 = (fr * cos_t + fz * sin_t) / L3e
+        s23 = (fz * cos_t - fr * sin_t) / L3e
+    else:  # the wrist centre on the shoulder (only when L2 = L3e): q2 is free
+        flags |= DEGENERATE
+        s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
+    # a in the arm-plane frame (f, n, e2): a = c5 f + s5 (-c4 e2 + s4 n)
+    a_e2 = ax * c1 + ay * s1
+    a_r = ay * c1 - ax * s1
+    a_f = a_r * c23 + az * s23
+    a_n = az * c23 - a_r * s23
+    s5_abs = math.sqrt(a_e2 * a_e2 + a_n * a_n)
+    q5 = k3 * math.atan2(s5_abs, a_f)  # (13)
+    if s5_abs < WRIST_EPS:
+        if not has_prev:
+            if not flags & (SHOULDER | UNREACHABLE):
+                out[O_ERR] = k3 * s5_abs
+            flags |= WRIST
+        q4 = q4_prev if has_prev else 0.0
+        s4, c4 = math.sin(q4), math.cos(q4)
+    else:  # (14)
+        s4 = k3 * a_n / s5_abs
+        c4 = -k3 * a_e2 / s5_abs
+        q4 = math.atan2(s4, c4)
+    # (15): b = c6 e5 + s6 (a x e5), e5 = (0, c4, s4) in (f, n, e2)
+    b_e2 = bx * c1 + by * s1
+    b_r = by * c1 - bx * s1
+    b_f = b_r * c23 + bz * s23
+    b_n = bz * c23 - b_r * s23
+    s6 = b_f * (a_n * s4 - a_e2 * c4) + a_f * (b_e2 * c4 - b_n * s4)
+    q6 = math.atan2(s6, b_n * c4 + b_e2 * s4)
+    out[0], out[1], out[2], out[3], out[4], out[5] = q1, q2, q3, q4, q5, q6
+    out[O_K1] = k1_turn
+    return flags
+
+
+@njit(cache=True)
+def frame_flags(r, a, b) -> int:
+    """:data:`BAD_FRAME` unless r, a, b are finite and a, b orthonormal (within
+    :data:`UNIT_TOL`); 0 otherwise."""
+    s = 0.0
+    for i in range(3):
+        s += r[i] + a[i] + b[i]
+    if not math.isfinite(s):
+        return BAD_FRAME
+    na2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2] - 1.0
+    nb2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2] - 1.0
+    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    if not (-_UNIT_TOL2 < na2 < _UNIT_TOL2 and -_UNIT_TOL2 < nb2 < _UNIT_TOL2):
+        return BAD_FRAME
+    if not -UNIT_TOL < dot < UNIT_TOL:
+        return BAD_FRAME
+    return 0
+
+
+@njit(cache=True)
+def ik_checked(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
+    """:func:`solve` after :func:`frame_flags` (nothing solved on a bad frame)."""
+    bad = frame_flags(r, a, b)
+    if bad:
+        return bad
+    return solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out)
+
+
+@njit(cache=True)
+def solve_many(G, r, a, b, k1, k2, k3, q, flags) -> None:
+    """:func:`solve` of N poses (rows of r, a, b) into ``q`` (N, 6) and ``flags`` (N,);
+    a row with any flag is zeros."""
+    out = np.empty(N_SOLVE)
+    for i in range(r.shape[0]):
+        f = solve(G, r[i], a[i], b[i], k1, k2, k3, 0.0, 0.0, False, out)
+        flags[i] = f
+        for j in range(6):
+            q[i, j] = 0.0 if f else out[j]
+
+
+@njit(cache=True)
+def indicators(G, LIM, q, q7, has_q7, rho, J) -> None:
+    """J1..J4 into ``J`` (4,) at q1..q6, q7 (in J1 when ``has_q7``) and the wrist
+    centre's distance from z' ``rho`` [m] (negative: computed from q)."""
+    j1 = 0.0
+    for i in range(6):
+        v = abs(q[i] - LIM[0, i]) * LIM[1, i]
+        if v > j1:
+            j1 = v
+    if has_q7:
+        v = abs(q7 - LIM[0, 6]) * LIM[1, 6]
+        if v > j1:
+            j1 = v
+    if rho < 0.0:
+        q23 = q[1] + q[2]
+        rho = abs(G[G_L2] * math.cos(q[1]) - G[G_D23] * math.sin(q23) + G[G_L3] * math.cos(q23))
+    bend = q[2] + G[G_THETA]
+    J[0] = j1
+    J[1] = 1.0 - rho / (G[G_L2] + G[G_L3E])  # (17)
+    J[2] = 1.0 - abs(q[4]) / _PI  # (18)
+    J[3] = 1.0 - bend * (LIM[2, 0] if bend <= 0.0 else LIM[2, 1])  # (23)
+
+
+@njit(cache=True)
+def indicators_many(G, LIM, q, q7, has_q7, J) -> None:
+    """:func:`indicators` of N poses: q (N, 6), q7 (N,), into J (N, 4)."""
+    for i in range(q.shape[0]):
+        indicators(G, LIM, q[i], q7[i], has_q7, -1.0, J[i])
+
+
+@njit(cache=True)
+def relay_decide(on, v7, deadband, margin, margin_plus) -> float:
+    """The switch (``on[0]``, 1.0 while connected, with its hysteresis) and the relay's
+    q7 velocity [m/s]: +-v7 towards the side where m is lower, 0 while off."""
+    if on[0] > 0.5:
+        on[0] = 1.0 if margin > -deadband else 0.0
+    else:
+        on[0] = 1.0 if margin > 0.0 else 0.0
+    if on[0] < 0.5:
+        return 0.0
+    return v7 if margin_plus < margin else -v7
+
+
+# cycle_step's output slots
+C_Q, C_J, C_JP, C_M, C_MP, C_SW, C_V, C_Q7, C_RB, C_FLAGS, C_FLAGS_P, C_ERR = (
+    0, 6, 10, 14, 15, 16, 17, 18, 19, 22, 23, 24,
+)  # fmt: skip
+N_CYCLE = 25
+
+
+@njit(cache=True)
+def cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res) -> None:
+    """One control period (SPEC section 5) into ``res`` (:data:`N_CYCLE`,).
+
+    ``frame`` (5, 3): R_base_path's rows, p_base_path, s c (the signed axis direction);
+    ``ref`` (3, 3): the PD's r, a, b in the path frame; ``cfg`` (7,): k1, k2, k3, dq7,
+    dt, hold (1.0: q7 held), and the relay's v7; ``T`` (7,): the thresholds J1..J4, the
+    deadband, the q7 range; ``prev`` (7,): the last q1..q6 and (slot 6) whether there
+    is one; ``relay`` (1,): the switch's state. An unreachable pose at the measured q7 (the
+    boundary) or a singular one without a last solve flags ``res[C_FLAGS]`` and leaves
+    the rest of the period undone."""
+    rb = np.empty(3)
+    a = np.empty(3)
+    b = np.empty(3)
+    for i in range(3):
+        rb[i] = frame[i, 0] * ref[0, 0] + frame[i, 1] * ref[0, 1] + frame[i, 2] * ref[0, 2]
+        rb[i] += frame[3, i] + q7_meas * frame[4, i]
+        a[i] = frame[i, 0] * ref[1, 0] + frame[i, 1] * ref[1, 1] + frame[i, 2] * ref[1, 2]
+        b[i] = frame[i, 0] * ref[2, 0] + frame[i, 1] * ref[2, 1] + frame[i, 2] * ref[2, 2]
+        res[C_RB + i] = rb[i]
+    k1, k2, k3 = int(cfg[0]), int(cfg[1]), int(cfg[2])
+    out = np.empty(N_SOLVE)
+    has_prev = prev[6] > 0.5
+    f = solve(G, rb, a, b, k1, k2, k3, prev[0], prev[3], has_prev, out)
+    res[C_FLAGS] = f
+    res[C_FLAGS_P] = 0.0
+    res[C_ERR] = out[O_ERR]
+    if f & (UNREACHABLE | SHOULDER | WRIST):
+        return
+    for j in range(6):
+        res[C_Q + j] = out[j]
+        prev[j] = out[j]
+    prev[6] = 1.0
+    J = res[C_J : C_J + 4]
+    indicators(G, LIM, out, q7_meas, True, out[O_RHO], J)
+    margin = max(max(J[0] - T[0], J[1] - T[1]), max(J[2] - T[2], J[3] - T[3]))
+    res[C_M] = margin
+    res[C_MP] = math.inf
+    res[C_SW], res[C_V], res[C_Q7] = 0.0, 0.0, q7_ref
+    if cfg[5] > 0.5:
+        return
+    q7p = q7_meas + cfg[3]
+    rp = np.empty(3)
+    for i in range(3):
+        rp[i] = rb[i] + cfg[3] * frame[4, i]
+    out_p = np.empty(N_SOLVE)
+    fp = solve(G, rp, a, b, k1, k2, k3, out[0], out[3], True, out_p)
+    res[C_FLAGS_P] = fp
+    margin_plus = math.inf
+    if not fp & UNREACHABLE:
+        Jp = res[C_JP : C_JP + 4]
+        indicators(G, LIM, out_p, q7p, True, out_p[O_RHO], Jp)
+        margin_plus = max(max(Jp[0] - T[0], Jp[1] - T[1]), max(Jp[2] - T[2], Jp[3] - T[3]))
+    res[C_MP] = margin_plus
+    v = relay_decide(relay, cfg[6], T[4], margin, margin_plus)
+    res[C_SW], res[C_V] = relay[0], v
+    res[C_Q7] = min(max(q7_ref + v * cfg[4], T[5]), T[6])
+
+
+def warm_up() -> None:
+    """Every kernel compiled (or loaded from the cache) now, on throw-away data."""
+    G = geometry_array(0.3, 0.25, 0.3, 0.1, 0.05)
+    LIM = np.ones((3, 7))
+    r, a, b = np.array([0.1, 0.4, 0.3]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    out = np.empty(N_SOLVE)
+    ik_checked(G, r, a, b, 0, 1, 1, 0.0, 0.0, False, out)
+    solve_many(G, r[None], a[None], b[None], 0, 1, 1, np.empty((1, 6)), np.empty(1, np.int64))
+    indicators(G, LIM, out, 0.0, True, -1.0, np.empty(4))
+    indicators_many(G, LIM, np.zeros((1, 6)), np.zeros(1), True, np.empty((1, 4)))
+    relay_decide(np.zeros(1), 0.1, 0.0, 0.0, 0.0)
+    frame = np.vstack([np.eye(3), np.zeros((2, 3))])
+    T = np.array([0.8, 0.8, 0.8, 0.7, 0.0, -1.0, 1.0])
+    cfg = np.array([0.0, 1.0, 1.0, 0.01, 0.001, 0.0, 0.1])
+    ref = np.vstack([r, a, b])
+    cycle_step(G, LIM, T, frame, ref, cfg, np.zeros(7), np.zeros(1), 0.0, 0.0, np.empty(N_CYCLE))
+
+
+warm_up()
