@@ -190,3 +190,22 @@ def test_the_belts_model_is_what_pybullet_computes_at_any_state():
 @pytest.mark.parametrize("x", [0.0, 3.0, -3.2, 7.0, -9.5, math.pi, -math.pi, 1e3, 2.5e-17])
 def test_the_compiled_wrap_is_math_remainder(x):
     assert drive_core.wrap_pi(x) == pytest.approx(math.remainder(x, 2 * math.pi), abs=1e-12)
+
+
+def test_the_run_log_keeps_every_cell_as_written(tmp_path):
+    """The CSV's one-format-per-row fast path: a controller's 32-bit counter whole (not
+    rounded to 9 digits), empty cells empty, text with a comma quoted, numbers to 9
+    significant digits; read back by the csv module."""
+    import csv
+
+    from twin.runs.folder import CaseLog
+
+    with CaseLog(tmp_path / "x.csv") as log:
+        log.row(t_s=1 / 3, r=[1.0, 2.0], switch=1, margin="inf", robot={"robot_ccount": 4294967295})
+        log.row(t_s=0.5, margin="a, b", devices={"div_rad": np.float64(0.25)})
+    with (tmp_path / "x.csv").open() as f:
+        first, second = csv.DictReader(f)
+    assert first["t_s"] == "0.333333333" and first["robot_ccount"] == "4294967295"
+    assert (first["x_m"], first["y_m"], first["z_m"]) == ("1", "2", "")
+    assert first["switch"] == "1" and first["margin"] == "inf"
+    assert second["margin"] == "a, b" and second["div_rad"] == "0.25"

@@ -16,9 +16,12 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 from datetime import datetime
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 __all__ = ["CSV_COLUMNS", "CSV_GROUPS", "CaseLog", "new_run_folder", "write_json"]
 
@@ -77,6 +80,18 @@ outline, less the tool's offset and height (:mod:`twin.runs.accuracy`; on a cont
 whose part's outline is known, else empty)."""
 
 FLUSH_ROWS = 200
+_GROUP_CELLS = [(name, cols, [""] * len(cols)) for name, cols in CSV_GROUPS]
+_NEEDS_QUOTES = re.compile(r'[,"\r\n]')  # a text cell the CSV must quote
+
+
+def _cell_format(t: type) -> str:
+    """A CSV cell's format by its value's type: text as it is, integers whole (a
+    controller's 32-bit counter has ten digits), other numbers to 9 significant."""
+    if t is str:
+        return "%s"
+    if issubclass(t, (int, np.integer)):
+        return "%d"
+    return "%.9g"
 
 
 class CaseLog:
@@ -88,32 +103,40 @@ class CaseLog:
         self._writer = csv.writer(self._file)
         self._writer.writerow(CSV_COLUMNS)
         self._pending = 0
-        # One format for a whole row of numbers: several times faster than a value at
-        # a time, which matters at a row per millisecond of simulation.
-        self._fmt = ",".join(["%.9g"] * len(CSV_COLUMNS)) + "\r\n"
+        # One format for a whole row, by the types of its cells (numbers %.9g, text and
+        # empty cells as they are): several times faster than a value at a time, which
+        # matters at a row per millisecond of simulation. A run has a handful of them.
+        self._formats: dict[tuple[type, ...], tuple[str, tuple[int, ...]]] = {}
 
     def row(self, **groups: object) -> None:
         """One row, by the group names of :data:`CSV_GROUPS`: a number for a one-column
         group, a sequence for the others, and for ``devices`` a dict by column name. A
         group left out (or None, or a short sequence) leaves its cells empty."""
         values: list[object] = []
-        for name, cols in CSV_GROUPS:
+        for name, cols, empty in _GROUP_CELLS:
             v = groups.pop(name, None)
             if v is None:
-                values.extend([""] * len(cols))
-            elif len(cols) == 1 and not isinstance(v, (list, tuple, dict)):
+                values += empty
+            elif type(v) is dict:
+                values += [v.get(c, "") for c in cols]
+            elif len(cols) == 1 and not isinstance(v, (list, tuple)):
                 values.append(v)
-            elif isinstance(v, dict):
-                values.extend(v.get(c, "") for c in cols)
             else:
-                vals = list(v)
-                values.extend(vals + [""] * (len(cols) - len(vals)))
+                n = len(values)
+                values += v
+                values += empty[: len(cols) - (len(values) - n)]
         if groups:
             raise ValueError(f"unknown CSV groups: {', '.join(sorted(groups))}")
-        try:
-            self._file.write(self._fmt % tuple(values))
-        except TypeError:  # strings (empty cells) among the numbers
+        types = tuple(map(type, values))
+        entry = self._formats.get(types)
+        if entry is None:
+            texts = tuple(i for i, t in enumerate(types) if t is str)
+            entry = self._formats[types] = (",".join(map(_cell_format, types)) + "\r\n", texts)
+        fmt, texts = entry
+        if any(_NEEDS_QUOTES.search(values[i]) for i in texts if values[i]):
             self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
+        else:
+            self._file.write(fmt % tuple(values))
         self._pending += 1
         if self._pending >= FLUSH_ROWS:
             self._file.flush()
