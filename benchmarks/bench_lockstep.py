@@ -76,6 +76,12 @@ def main() -> int:
     )
     busy = wall / len(periods) * 1000.0
     print(f"wall per period {busy:.2f} ms against its {period_ms:.1f} ms (the rest is waiting)")
+    work = report["work_cpu_ms"]
+    print(
+        f"the loop's work per period (its thread's CPU time): median {work['median']:.3f} ms, "
+        f"p99 {work['p99']:.3f} ms, max {work['max']:.3f} ms; ratio p99 / period "
+        f"{work['p99'] / period_ms:.2f}"
+    )
     print(
         f"robot against twin: largest joint difference {report['max_joint_diff_rad']:.5f} rad, "
         f"TCP {report['max_tcp_diff_mm']:.3f} mm, warnings {report['warning_periods']}"

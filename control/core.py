@@ -19,7 +19,9 @@ Data layouts (float arrays):
   centre's distance from z' [m]), and the value an error is about (the distance out of
   reach [m], rho, or the signed sin q5).
 
-Compiled on first use, cached beside this file; :func:`warm_up` at import.
+Each kernel has its one signature (float64 arrays of any layout; an int or a list
+passed in is converted, never compiled for anew): compiled when this module is first
+imported, cached beside this file (``cache=True``); nothing compiles in a period.
 """
 
 from __future__ import annotations
@@ -27,7 +29,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import boolean as b1
+from numba import float64 as f8
+from numba import int64 as i8
+from numba import njit, types, void
+
+# the kernels' arrays, float64 of any layout: written (A, M) and read only (R, RM; an
+# array of either kind passes); int64 (IA)
+A, M, IA = f8[:], f8[:, :], i8[:]
+R, RM = types.Array(f8, 1, "A", readonly=True), types.Array(f8, 2, "A", readonly=True)
 
 SHOULDER_EPS_M = 1e-9
 WRIST_EPS = 1e-9
@@ -55,7 +65,7 @@ def geometry_array(L1, L2, L3, L4, d23) -> np.ndarray:
     )
 
 
-@njit(cache=True)
+@njit(i8(R, R, R, R, i8, i8, i8, f8, f8, b1, A), cache=True)
 def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     """One configuration's IK of the tool frame (r, a, b) in the base frame into
     ``out``; the flags. With ``has_prev``, q1 (shoulder) and q4 (wrist) are kept from
@@ -158,7 +168,7 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     return flags
 
 
-@njit(cache=True)
+@njit(i8(R, R, R), cache=True)
 def frame_flags(r, a, b) -> int:
     """:data:`BAD_FRAME` unless r, a, b are finite and a, b orthonormal (within
     :data:`UNIT_TOL`); 0 otherwise."""
@@ -177,7 +187,7 @@ def frame_flags(r, a, b) -> int:
     return 0
 
 
-@njit(cache=True)
+@njit(i8(R, R, R, R, i8, i8, i8, f8, f8, b1, A), cache=True)
 def ik_checked(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     """:func:`solve` after :func:`frame_flags` (nothing solved on a bad frame)."""
     bad = frame_flags(r, a, b)
@@ -186,7 +196,7 @@ def ik_checked(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     return solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out)
 
 
-@njit(cache=True)
+@njit(void(R, RM, RM, RM, i8, i8, i8, M, IA), cache=True)
 def solve_many(G, r, a, b, k1, k2, k3, q, flags) -> None:
     """:func:`solve` of N poses (rows of r, a, b) into ``q`` (N, 6) and ``flags`` (N,);
     a row with any flag is zeros."""
@@ -198,7 +208,7 @@ def solve_many(G, r, a, b, k1, k2, k3, q, flags) -> None:
             q[i, j] = 0.0 if f else out[j]
 
 
-@njit(cache=True)
+@njit(void(R, RM, R, f8, b1, f8, A), cache=True)
 def indicators(G, LIM, q, q7, has_q7, rho, J) -> None:
     """J1..J4 into ``J`` (4,) at q1..q6, q7 (in J1 when ``has_q7``) and the wrist
     centre's distance from z' ``rho`` [m] (negative: computed from q)."""
@@ -221,14 +231,14 @@ def indicators(G, LIM, q, q7, has_q7, rho, J) -> None:
     J[3] = 1.0 - bend * (LIM[2, 0] if bend <= 0.0 else LIM[2, 1])  # (23)
 
 
-@njit(cache=True)
+@njit(void(R, RM, RM, R, b1, M), cache=True)
 def indicators_many(G, LIM, q, q7, has_q7, J) -> None:
     """:func:`indicators` of N poses: q (N, 6), q7 (N,), into J (N, 4)."""
     for i in range(q.shape[0]):
         indicators(G, LIM, q[i], q7[i], has_q7, -1.0, J[i])
 
 
-@njit(cache=True)
+@njit(f8(A, f8, f8, f8, f8), cache=True)
 def relay_decide(on, v7, deadband, margin, margin_plus) -> float:
     """The switch (``on[0]``, 1.0 while connected, with its hysteresis) and the relay's
     q7 velocity [m/s]: +-v7 towards the side where m is lower, 0 while off."""
@@ -248,7 +258,7 @@ C_Q, C_J, C_JP, C_M, C_MP, C_SW, C_V, C_Q7, C_RB, C_FLAGS, C_FLAGS_P, C_ERR = (
 N_CYCLE = 25
 
 
-@njit(cache=True)
+@njit(void(R, RM, R, RM, RM, R, A, A, f8, f8, A), cache=True)
 def cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res) -> None:
     """One control period (SPEC section 5) into ``res`` (:data:`N_CYCLE`,).
 
@@ -305,24 +315,3 @@ def cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res) ->
     v = relay_decide(relay, cfg[6], T[4], margin, margin_plus)
     res[C_SW], res[C_V] = relay[0], v
     res[C_Q7] = min(max(q7_ref + v * cfg[4], T[5]), T[6])
-
-
-def warm_up() -> None:
-    """Every kernel compiled (or loaded from the cache) now, on throw-away data."""
-    G = geometry_array(0.3, 0.25, 0.3, 0.1, 0.05)
-    LIM = np.ones((3, 7))
-    r, a, b = np.array([0.1, 0.4, 0.3]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
-    out = np.empty(N_SOLVE)
-    ik_checked(G, r, a, b, 0, 1, 1, 0.0, 0.0, False, out)
-    solve_many(G, r[None], a[None], b[None], 0, 1, 1, np.empty((1, 6)), np.empty(1, np.int64))
-    indicators(G, LIM, out, 0.0, True, -1.0, np.empty(4))
-    indicators_many(G, LIM, np.zeros((1, 6)), np.zeros(1), True, np.empty((1, 4)))
-    relay_decide(np.zeros(1), 0.1, 0.0, 0.0, 0.0)
-    frame = np.vstack([np.eye(3), np.zeros((2, 3))])
-    T = np.array([0.8, 0.8, 0.8, 0.7, 0.0, -1.0, 1.0])
-    cfg = np.array([0.0, 1.0, 1.0, 0.01, 0.001, 0.0, 0.1])
-    ref = np.vstack([r, a, b])
-    cycle_step(G, LIM, T, frame, ref, cfg, np.zeros(7), np.zeros(1), 0.0, 0.0, np.empty(N_CYCLE))
-
-
-warm_up()

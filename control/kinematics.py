@@ -27,7 +27,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from numba import float64 as f8
+from numba import njit, types
 
 from control import core
 from control.errors import (
@@ -36,6 +37,9 @@ from control.errors import (
     UnreachableError,
     WristSingularityError,
 )
+
+A, M = f8[:], f8[:, :]  # the kernels' arrays: float64 of any layout (R: read only)
+R = types.Array(f8, 1, "A", readonly=True)
 
 __all__ = [
     "ArmGeometry",
@@ -106,7 +110,6 @@ class ArmGeometry:
         object.__setattr__(self, "theta", math.atan2(self.d23, self.L3))
         # The compiled core's constants of this arm (control.core's G)
         G = core.geometry_array(self.L1, self.L2, self.L3, self.L4, self.d23)
-        G.flags.writeable = False
         object.__setattr__(self, "ik_array", G)
 
     @property
@@ -153,7 +156,14 @@ def fk(geom: ArmGeometry, q: Sequence[float]) -> Pose:
     return Pose(r=out[0], a=out[1], b=out[2], wrist=out[3], elbow=out[4])
 
 
-@njit(cache=True)
+@njit(A(R, R), cache=True)
+def _cross(x, y):
+    return np.array(
+        [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
+    )
+
+
+@njit(M(f8, f8, f8, f8, f8, R), cache=True)
 def _fk_points(L1, L2, L3, L4, d23, q):
     """The FK's arithmetic, compiled: rows r, a, b, wrist, elbow of a (5, 3) array.
 
@@ -180,17 +190,6 @@ def _fk_points(L1, L2, L3, L4, d23, q):
     out[2] = c6 * e5 + s6 * _cross(a, e5)
     out[0] = out[3] + L4 * a
     return out
-
-
-@njit(cache=True)
-def _cross(x, y):
-    return np.array(
-        [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
-    )
-
-
-# Compiled (or loaded from numba's cache) on import, never in a real-time period.
-_fk_points(1.0, 1.0, 1.0, 1.0, 0.0, np.zeros(6))
 
 
 def check_config(config: Sequence[int]) -> tuple[int, int, int]:

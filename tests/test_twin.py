@@ -209,3 +209,25 @@ def test_the_run_log_keeps_every_cell_as_written(tmp_path):
     assert (first["x_m"], first["y_m"], first["z_m"]) == ("1", "2", "")
     assert first["switch"] == "1" and first["margin"] == "inf"
     assert second["margin"] == "a, b" and second["div_rad"] == "0.25"
+
+
+def test_every_compiled_kernel_has_its_one_signature():
+    """A numba kernel without a signature compiles anew for each new argument type, the
+    first time in a run's period (tens of milliseconds: the controller misses its
+    cycles). Every kernel of the compiled cores has exactly one, and an int where a float
+    is declared is converted, not compiled for."""
+    from numba.core.registry import CPUDispatcher
+
+    from control import core, kinematics
+
+    kernels = [
+        (mod.__name__, name, obj)
+        for mod in (core, drive_core, kinematics)
+        for name, obj in vars(mod).items()
+        if isinstance(obj, CPUDispatcher)
+    ]
+    assert len(kernels) >= 15
+    for mod, name, k in kernels:
+        assert len(k.signatures) == 1 and not k._can_compile, (mod, name)
+    assert drive_core.wrap_pi(7) == pytest.approx(math.remainder(7, 2 * math.pi))
+    assert len(drive_core.wrap_pi.signatures) == 1

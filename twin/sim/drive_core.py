@@ -12,8 +12,10 @@ period is one call with no Python objects in it:
 - ``F`` (2,): ``F_STARTED`` (the observers have their first speed), ``F_SATURATED``
   (a voltage hit the supply in the last control step), 0.0 or 1.0.
 
-Compiled on first use and cached beside this file (``cache=True``): a second process
-compiles nothing.
+Each kernel has its one signature (float64 arrays of any layout, float64 and int64
+scalars: an int or a list passed in is converted, never compiled for anew), so it is
+compiled when this module is first imported and cached beside this file
+(``cache=True``): a later process loads it, and nothing compiles in a period.
 """
 
 from __future__ import annotations
@@ -21,7 +23,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import float64 as f8
+from numba import int64 as i8
+from numba import njit, types, void
+
+# the kernels' arrays, float64 of any layout: written (A, M) and read only (R, RM; an
+# array of either kind passes)
+A, M = f8[:], f8[:, :]
+R, RM = types.Array(f8, 1, "A", readonly=True), types.Array(f8, 2, "A", readonly=True)
 
 # --- P rows: per-drive constants (told: what the controller is given; plant: as it is)
 P_OMEGA = 0  # position-loop bandwidth [rad/s]
@@ -61,14 +70,14 @@ COULOMB_SMOOTH = 1e-3  # [rad/s] or [m/s]: width of the tanh that smooths Coulom
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(f8(f8), cache=True)
 def wrap_pi(x: float) -> float:
     """x into [-pi, pi] (the nearest multiple of 2 pi taken off; math.remainder's)."""
     n = np.round(x / _TWO_PI)
     return x - n * _TWO_PI
 
 
-@njit(cache=True)
+@njit(A(RM, i8, i8, R), cache=True)
 def friction(P, row_visc: int, row_coul: int, qd):
     """Friction opposing the speeds ``qd``: viscous plus smoothed Coulomb."""
     out = np.empty(7)
@@ -77,7 +86,7 @@ def friction(P, row_visc: int, row_coul: int, qd):
     return out
 
 
-@njit(cache=True)
+@njit(void(RM, R, M, A, R, R, R, R, R, RM, R), cache=True)
 def control_voltages(P, S, X, F, q_ref, qd_ref, qdd_ref, q, qd, M, h) -> None:
     """Set ``X[X_VOLTAGE]`` for the coming period (``F[F_SATURATED]`` too).
 
@@ -135,7 +144,7 @@ def control_voltages(P, S, X, F, q_ref, qd_ref, qdd_ref, q, qd, M, h) -> None:
     F[F_SATURATED] = saturated
 
 
-@njit(cache=True)
+@njit(A(RM, R, M, R), cache=True)
 def advance_currents(P, S, X, qd):
     """Integrate L di/dt = K_y U - R i - K_w n qd over one period (the plant's numbers)
     into ``X[X_CURRENT]``; the motor torques (forces) n K_M i at its end."""
@@ -150,7 +159,7 @@ def advance_currents(P, S, X, qd):
     return out
 
 
-@njit(cache=True)
+@njit(A(RM, R), cache=True)
 def _solve_spd(A, b):
     """x with A x = b, A symmetric positive definite (Cholesky, in place of a copy)."""
     n = b.shape[0]
@@ -179,7 +188,7 @@ def _solve_spd(A, b):
     return x
 
 
-@njit(cache=True)
+@njit(A(RM, R, M, R, RM, R), cache=True)
 def link_torques(P, S, X, qd, M, h):
     """The torques (forces) to give PyBullet's links for the coming period: the currents
     advanced, less the plant's friction, less what the rotors' inertia takes of them
@@ -195,7 +204,7 @@ def link_torques(P, S, X, qd, M, h):
     return drive - P[P_REFL] * qdd
 
 
-@njit(cache=True)
+@njit(A(RM, R, M, A, R, R, R, f8, R, R, R, R, RM, R, RM, R), cache=True)
 def substep(P, S, X, F, q_ref, qd_ref, qdd_ref, ahead_s, lo, hi, q, qd, M, h, Mt, ht):
     """One physics period of the twin's drives: the references run on ``ahead_s`` past
     the control period's start at their speeds (revolute joints the short way round
@@ -215,22 +224,3 @@ def substep(P, S, X, F, q_ref, qd_ref, qdd_ref, ahead_s, lo, hi, q, qd, M, h, Mt
             qdd_sub[j] = 0.0
     control_voltages(P, S, X, F, target, qd_sub, qdd_sub, q, qd, Mt, ht)
     return link_torques(P, S, X, qd, M, h)
-
-
-_warm = False
-
-
-def warm_up() -> None:
-    """Compile (or load from the cache) every kernel now, on throw-away data: the first
-    call of a kernel takes from tens of milliseconds (the cache) to seconds (a compile),
-    which a real-time loop must not pay."""
-    global _warm
-    if _warm:
-        return
-    P, S, X, F = np.ones((N_ROWS, 7)) * 0.5, np.zeros(N_SCALARS), np.zeros((5, 7)), np.zeros(2)
-    v, M = np.zeros(7), np.eye(7)
-    S[S_KY] = S[S_PLANT_KY] = S[S_LIM] = 1.0
-    substep(P, S, X, F, v, v, v, 0.0, v - 1.0, v + 1.0, v, v, M, v, M, v)
-    advance_currents(P, S, X, v)
-    friction(P, P_VISC, P_COUL, v)
-    _warm = True

@@ -105,7 +105,6 @@ class Drives:
         self.X = np.zeros((5, 7))
         self.F = np.zeros(2)
         self._none = np.zeros((7, 7)), np.zeros(7)  # the model pid_dob is not given
-        core.warm_up()
 
     @property
     def current_A(self) -> np.ndarray:
