@@ -70,16 +70,20 @@ def test_path_arrives_with_the_picture_and_is_followed(tmp_path, q7_start_m):
     assert (tmp_path / "held_camera_overlay.png").is_file()
     assert res.completed
     # b along the tangent turns the tool a full turn about a over a closed contour, so q6
-    # passes its +-pi limit once, on the contour (its limit, and the jump of its wrap);
-    # nothing else may happen.
-    assert res.events, "q6 must reach its limit once on the contour"
+    # passes its +-pi limit at one place of the contour (its limit, and the jump of its
+    # wrap, touched again as the contour's tangent wavers by a fraction of a degree
+    # there); nothing else may happen.
+    assert res.events, "q6 must reach its limit on the contour"
     assert {(e.kind, e.joint) for e in res.events} <= {("joint_limit", 6), ("jump", 6)}
+    rows = np.genfromtxt(tmp_path / "held.csv", delimiter=",", names=True)
     times = [e.time_s for e in res.events]
-    assert min(times) > 5.0 and max(times) - min(times) < 0.1
+    assert min(times) > 5.0
+    at = [int(np.argmin(np.abs(rows["t_s"] - t))) for t in times]
+    where = np.column_stack([rows["x_m"][at], rows["y_m"][at]])
+    assert np.max(np.linalg.norm(where - where[0], axis=1)) < 0.02, where  # the plate: 0.1 m
     # Before the picture the device had only the home move; it ran dry waiting.
     assert res.dry_periods > 0
     # What the tool followed: 2 mm outside the part's true outline.
-    rows = np.genfromtxt(tmp_path / "held.csv", delimiter=",", names=True)
     contour = (rows["t_s"] > 5.0) & (np.abs(rows["z_m"] - 0.008) < 1e-6)
     assert contour.sum() > 100
     yaw = np.radians(10.0)

@@ -5,6 +5,7 @@ path types), never twin."""
 from vision.camera import CalibrationError, CameraModel, calibrate_chessboard
 from vision.contours import (
     ContourSettings,
+    NarrowFeatureWarning,
     NoPartError,
     PartCutError,
     VisionError,
@@ -19,6 +20,7 @@ __all__ = [
     "CalibrationError",
     "CameraModel",
     "ContourSettings",
+    "NarrowFeatureWarning",
     "NoPartError",
     "PartCutError",
     "VisionError",

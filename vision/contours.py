@@ -1,11 +1,18 @@
 """Part contours from a camera image (OpenCV).
 
-The steps: grey conversion; the light's unevenness divided out (the image over a heavy
-blur of itself, so a gradient across the belt does not move the threshold); denoising;
-the polarity decided from the image (a light part on a dark belt or the reverse: the
-border of the view is belt); Otsu's threshold; an opening and a closing; the outer
-contours; the parts chosen by area and solidity; each contour point moved to the
-sub-pixel crossing of the threshold along the edge normal.
+Finding the parts: grey conversion; the light's unevenness divided out (the image over a
+heavy blur of itself); denoising; the polarity decided from the image (a light part on a
+dark belt or the reverse: the border of the view is belt); Otsu's threshold; an opening
+and a closing; the outer contours; the parts chosen by area and solidity.
+
+Where a part's edge is (morphology finds parts, it never places edges): the light is
+estimated from the belt alone (a blur of the image where no part is, normalised by the
+belt's share), the image divided by it, lightly denoised where the belt shows noise, and
+the edge is the iso-line (:func:`vision.isoline.iso_loops`, marching squares) halfway
+between the belt's and the part's own grey levels, at sub-pixel precision. A gap or slot
+narrower than the image resolves leaves a dip inside the part that never reaches the
+halfway level: it is reported (:class:`NarrowFeatureWarning`, naming where; a tab too
+thin, likewise), not hidden.
 
 Coordinates are pixels, x to the right and y down, with (0, 0) the centre of the top-left
 pixel (OpenCV's convention).
@@ -14,15 +21,18 @@ pixel (OpenCV's convention).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from control.errors import TwincellError
+from vision.isoline import iso_loops
 
 __all__ = [
     "ContourSettings",
+    "NarrowFeatureWarning",
     "NoPartError",
     "PartCutError",
     "VisionError",
@@ -37,6 +47,25 @@ class VisionError(TwincellError):
 
 class NoPartError(VisionError):
     """No part is in view (nothing passes the area and shape tests)."""
+
+
+class NarrowFeatureWarning(UserWarning):
+    """A gap, slot, tab or tooth of a part narrower than the image resolves: the contour
+    closes the gap (or leaves out the tab) there.
+
+    Attributes:
+        kind: ``gap`` (a dip inside the part) or ``tab`` (a rise outside it).
+        x_px, y_px: Where (the middle of the dip or rise) [px].
+    """
+
+    def __init__(self, kind: str, x_px: float, y_px: float) -> None:
+        what = "a gap or slot" if kind == "gap" else "a tab or tooth"
+        done = "closes it" if kind == "gap" else "leaves it out"
+        super().__init__(
+            f"{what} near ({x_px:.0f}, {y_px:.0f}) px is narrower than the image resolves: "
+            f"the contour {done} there (a sharper or closer camera sees it)"
+        )
+        self.kind, self.x_px, self.y_px = kind, x_px, y_px
 
 
 class PartCutError(VisionError):
@@ -65,7 +94,12 @@ class ContourSettings:
             image's larger side.
         denoise_px: Gaussian sigma of the denoising [px].
         morph_px: Size of the opening and closing of each part's mask [px] (specks,
-            pinholes and ragged edges), 0 for none.
+            pinholes and ragged edges), 0 for none: for finding the part only.
+        denoise_above: The belt's noise (relative to its light) above which the image
+            is denoised before the edge is taken (a sharp clean image is not).
+        edge_margin_px: The margin around a part's box in which its edge is sought [px].
+        gap_min_px: Smallest dip (rise) reported as a gap (tab) too narrow to see [px^2].
+        smooth_px: The edge's smoothing along its length (a Gaussian's sigma) [px].
     """
 
     min_area_px: float = 400.0
@@ -73,6 +107,10 @@ class ContourSettings:
     light_blur_frac: float = 0.25
     denoise_px: float = 1.0
     morph_px: int = 3
+    denoise_above: float = 0.02
+    edge_margin_px: int = 8
+    smooth_px: float = 0.7
+    gap_min_px: int = 3
 
 
 def _grey(image: object) -> np.ndarray:
@@ -96,95 +134,215 @@ def _grey(image: object) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
 
 
-def _flattened(grey: np.ndarray, s: ContourSettings) -> np.ndarray:
-    """The image over its own heavy blur (uint8, 128 where it equals the local light):
-    the light's gradient divided out, then denoised. The blur that estimates the light
-    runs on a 1/16 image: as good for light varying over a quarter of the view, and a
-    hundred times faster."""
+_OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
+_NOISE_STEPS = 7.0  # a gap's dip (a tab's rise) is at least this many noise sigmas
+
+
+def _otsu(img: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Otsu's split of a uint8 image: the mask (uint8 0/255) with the part white (the
+    border of the view is belt), and whether the part is the light side."""
+    _, mask = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
+    light_part = bool(np.mean(border > 0) <= 0.5)
+    return (mask if light_part else cv2.bitwise_not(mask)), light_part
+
+
+def _filled(mask: np.ndarray, grow_px: int, s: ContourSettings) -> np.ndarray:
+    """The mask's outer shapes of a part's size (after an opening: no specks) with their
+    holes filled, grown by ``grow_px``."""
+    if s.morph_px > 1:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (s.morph_px, s.morph_px))
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
+    found, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    found = [c for c in found if cv2.contourArea(c) >= s.min_area_px]
+    out = np.zeros_like(mask)
+    cv2.drawContours(out, found, -1, 255, thickness=cv2.FILLED)
+    if grow_px > 0:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow_px + 1, 2 * grow_px + 1))
+        out = cv2.dilate(out, k)
+    return out
+
+
+def _denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:
+    if s.denoise_px <= 0:
+        return img
+    k = 2 * int(math.ceil(2.0 * s.denoise_px)) + 1
+    return cv2.GaussianBlur(img, (k, k), s.denoise_px)
+
+
+def _flat(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The image over the belt's light (float32, the belt near 1), and where the parts
+    roughly are (uint8 0/255). Two passes: where the parts roughly are
+    (:func:`_self_flattened`, Otsu's split, holes filled, grown past the edges' blur),
+    then the light from the belt outside them; and twice more without what is far off
+    that light (a thin strip or a tooth the split missed)."""
+    rough, _ = _otsu(_self_flattened(grey, s))
+    not_belt = _filled(rough, 4, s)
+    small_grey = _sixteenth(grey)
+    light = _light(grey, small_grey, not_belt, s)
+    smooth = _denoised(grey.astype(np.float32), s)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+    grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
+    for _ in range(2):
+        # judged pixel by pixel: a tooth and the belt between teeth both stand out from a
+        # light the teeth pulled their way, where their mean would not
+        off = (np.abs(smooth / light - 1.0) > _OFF_LIGHT).astype(np.uint8) * 255
+        off = cv2.dilate(cv2.morphologyEx(off, cv2.MORPH_OPEN, k), grow)
+        light = _light(grey, small_grey, cv2.bitwise_or(not_belt, off), s)
+    return grey.astype(np.float32) / light, not_belt
+
+
+def _self_flattened(grey: np.ndarray, s: ContourSettings) -> np.ndarray:
+    """The image over its own heavy blur (uint8, 128 where it equals the local light),
+    denoised: a gradient divided out well enough to find where the parts roughly are
+    (a large part dims its own middle: the holes that leaves are filled). The blur runs
+    on a 1/16 image: as good for light varying over a quarter of the view."""
     h, w = grey.shape
     small = cv2.resize(grey, (max(w // 16, 2), max(h // 16, 2)), interpolation=cv2.INTER_AREA)
     sigma = s.light_blur_frac * max(h, w) / 4.0 / 16.0
     small = cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
     light = cv2.resize(cv2.max(small, 1), (w, h), interpolation=cv2.INTER_LINEAR)
-    flat = cv2.divide(grey, light, scale=128.0)
-    if s.denoise_px > 0:
-        k = 2 * int(math.ceil(2.0 * s.denoise_px)) + 1
-        flat = cv2.GaussianBlur(flat, (k, k), s.denoise_px)
-    return flat
+    return _denoised(cv2.divide(grey, light, scale=128.0), s)
 
 
 def part_mask(
     image: np.ndarray, settings: ContourSettings | None = None
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """The binary part mask (uint8 0/255, the part white), the flattened image (uint8,
-    the part above the threshold) and the threshold."""
+    """The binary part mask (uint8 0/255, the part white), the flattened image (float32,
+    the belt near 1 and the part above the threshold: a dark part's image is turned
+    over, 2 - flat) and the threshold."""
     s = settings or ContourSettings()
-    flat = _flattened(_grey(image), s)
-    level, mask = cv2.threshold(flat, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    level = float(level) + 0.5  # Otsu's split lies between two grey levels
-    # Polarity: the border of the view is belt; the part is what differs from it.
-    border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
-    if np.mean(border > 0) > 0.5:
-        mask = cv2.bitwise_not(mask)
-        flat = cv2.bitwise_not(flat)
-        level = 255.0 - level
+    return _mask_of(_flattened(_grey(image), s)[0])
+
+
+def _flattened(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, float]:
+    """:func:`_flat`, denoised where the belt shows noise; and the noise left (sigma,
+    relative to the belt's light)."""
+    flat, not_belt = _flat(grey, s)
+    if _noise(flat, not_belt) > s.denoise_above:
+        flat = _denoised(flat, s)
+    return flat, _noise(flat, not_belt)
+
+
+def _mask_of(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Otsu's split of the flattened image: the mask, the image with the part above the
+    threshold, the threshold."""
+    scaled = np.clip(flat * 128.0, 0, 255).astype(np.uint8)
+    level, _ = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    mask, light_part = _otsu(scaled)
+    level = (float(level) + 0.5) / 128.0
+    if not light_part:
+        flat, level = 2.0 - flat, 2.0 - level
     return mask, flat, level
 
 
-def _cleaned(mask: np.ndarray, bbox: tuple[int, int, int, int], px: int) -> np.ndarray | None:
-    """An opening and a closing of the mask around one part (its box and a margin: a
-    tenth of the cost of doing it on the whole image), and the part's outer contour
-    found again there, in image pixels."""
+def _sixteenth(grey: np.ndarray) -> np.ndarray:
+    """The image at 1/16 of its size (float32, area means): where the light is judged."""
+    h, w = grey.shape
+    size = (max(w // 16, 2), max(h // 16, 2))
+    return cv2.resize(grey, size, interpolation=cv2.INTER_AREA).astype(np.float32)
+
+
+def _light(
+    grey: np.ndarray, small_grey: np.ndarray, mask: np.ndarray, s: ContourSettings
+) -> np.ndarray:
+    """The light on the belt, from the belt alone (float32, the image's size; ``mask``,
+    the parts white, at this size or smaller; ``small_grey``: :func:`_sixteenth` of the
+    image): a blur of
+    the image where no part is, over the blur of where no part is (at 1/16 scale:
+    light varies over a quarter of the view, and it is a hundred times faster); a place
+    with no belt near takes the light of the nearest belt."""
+    h, w = grey.shape
+    size = (max(w // 16, 2), max(h // 16, 2))
+    belt = cv2.resize((mask == 0).astype(np.float32), size, interpolation=cv2.INTER_AREA)
+    pure = (belt > 0.999).astype(np.float32)
+    small = small_grey * pure
+    sigma = max(s.light_blur_frac * max(h, w) / 4.0 / 16.0, 0.5)
+    num = cv2.GaussianBlur(small, (0, 0), sigma)
+    den = cv2.GaussianBlur(pure, (0, 0), sigma)
+    if float(pure.max()) == 0.0:  # no belt at all in view: no correction
+        return np.full((h, w), max(float(grey.mean()), 1.0), np.float32)
+    light = num / np.maximum(den, 1e-6)
+    weak = den < 1e-3  # far from any belt: the blur has nothing; widen until it has
+    while np.any(weak):
+        sigma *= 2.0
+        num2 = cv2.GaussianBlur(small, (0, 0), sigma)
+        den2 = cv2.GaussianBlur(pure, (0, 0), sigma)
+        light[weak] = num2[weak] / np.maximum(den2[weak], 1e-12)
+        weak &= den2 < 1e-3
+        if sigma > 4 * max(size):
+            light[weak] = float(small.sum() / max(pure.sum(), 1.0))
+            break
+    light = np.maximum(light, 1.0)
+    return cv2.resize(light, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _edge(
+    flat: np.ndarray, bbox: tuple[int, int, int, int], noise: float, s: ContourSettings
+) -> tuple[np.ndarray | None, list[tuple[str, float, float]], bool]:
+    """The part's outer edge in the box ``bbox`` of ``flat`` (the image over the belt's
+    light: the belt near 1, the part above): the iso-line halfway between the belt's
+    level around the part and the part's own, in image pixels. Also the places where
+    the grey dips inside the part, or rises outside it, and never reaches halfway (a gap
+    or a tab too narrow for the image): (kind, x, y [px]) of each; and whether the
+    edges are hard (a render's: the iso-line is then a staircase). ``noise``: the belt's
+    noise left in ``flat`` (sigma, relative to its light)."""
     x, y, bw, bh = bbox
-    m = px + 2
-    h, w = mask.shape
-    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + bw + m, w), min(y + bh + m, h)
-    crop = mask[y0:y1, x0:x1]
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (px, px))
-    crop = cv2.morphologyEx(cv2.morphologyEx(crop, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
-    found, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    if not found:
-        return None
-    best = max(found, key=cv2.contourArea)
-    return best[:, 0, :] + (x0, y0)
-
-
-def _refine(contour: np.ndarray, flat: np.ndarray, level: float) -> np.ndarray:
-    """Move each point along its normal to where the flattened image crosses ``level``."""
-    pts = contour.astype(np.float64)
-    n = len(pts)
-    if n < 5:
-        return pts
-    tangent = np.roll(pts, -2, axis=0) - np.roll(pts, 2, axis=0)
-    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
-    tangent = tangent / np.maximum(norm, 1e-9)
-    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-    offsets = np.linspace(-2.0, 2.0, 17)
-    samples = pts[:, None, :] + offsets[None, :, None] * normal[:, None, :]
-    # Sample a float copy of just the part's neighbourhood (bilinear).
     h, w = flat.shape
-    x0, y0 = max(int(pts[:, 0].min()) - 4, 0), max(int(pts[:, 1].min()) - 4, 0)
-    x1, y1 = min(int(pts[:, 0].max()) + 5, w), min(int(pts[:, 1].max()) + 5, h)
-    crop = flat[y0:y1, x0:x1].astype(np.float32)
-    mx = (samples[..., 0] - x0).astype(np.float32)
-    my = (samples[..., 1] - y0).astype(np.float32)
-    vals = cv2.remap(crop, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    above = vals >= level
-    out = pts.copy()
-    # The crossing nearest the pixel contour, interpolated between the two samples.
-    change = above[:, 1:] != above[:, :-1]
-    centre = len(offsets) // 2
-    idx = np.arange(len(offsets) - 1)
-    dist = np.where(change, np.abs(idx + 0.5 - centre), np.inf)
-    best = np.argmin(dist, axis=1)
-    ok = np.isfinite(dist[np.arange(n), best])
-    v0 = vals[np.arange(n), best]
-    v1 = vals[np.arange(n), best + 1]
-    frac = np.clip((level - v0) / np.where(np.abs(v1 - v0) > 1e-9, v1 - v0, 1.0), 0.0, 1.0)
-    step = offsets[1] - offsets[0]
-    shift = offsets[best] + frac * step
-    out[ok] = pts[ok] + shift[ok, None] * normal[ok]
-    return out
+    m = s.edge_margin_px
+    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + bw + m, w), min(y + bh + m, h)
+    crop = flat[y0:y1, x0:x1]
+    # the two levels: the part's interior and the belt's ring, by the crossing of Otsu's
+    # split within the box (robust to the share of each)
+    sample = crop[::2, ::2]  # (the levels from every 4th pixel: as good, 4 times cheaper)
+    lo_q, hi_q = np.percentile(sample, (10.0, 90.0))
+    split = 0.5 * (lo_q + hi_q)
+    inside = sample >= split
+    part_level = float(np.median(sample[inside])) if inside.any() else hi_q
+    belt_level = float(np.median(sample[~inside])) if (~inside).any() else lo_q
+    level = 0.5 * (part_level + belt_level)
+    loops = iso_loops(crop, level)
+    if not loops:
+        return None, [], False
+    loop = loops[0]
+    # hard edges (a render's, no pixel partly covered): hardly a pixel between the two
+    # levels along the edge, where a camera's (area-sampled, blurred) has one or more
+    # for each pixel of its length
+    c = part_level - belt_level
+    between = np.count_nonzero((crop > belt_level + 0.2 * c) & (crop < part_level - 0.2 * c))
+    length = float(np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1)))
+    hard = between < 0.3 * length
+    # dips inside the loop (more than 6 px in: a part's side face or bevel seen beside
+    # its edge is no gap) and rises outside it (4 to 8 px out): valleys
+    # (ridges) narrower than 8 px, a quarter of the contrast deep (a black, white
+    # top-hat: a step, a part's side face or bevel seen at its edge, or a slowly wrong
+    # light makes neither)
+    region = np.zeros(crop.shape, np.uint8)
+    cv2.fillPoly(region, [np.round(loop * 16).astype(np.int32).reshape(-1, 1, 2)], 1, shift=4)
+    ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
+    inner = cv2.erode(region, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (13, 13))) > 0
+    # (a tab left out starts at the edge: sought in a band 4 to 8 px out, not further)
+    band = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (17, 17))
+    outer = (cv2.dilate(region, ball) == 0) & (cv2.dilate(region, band) > 0)
+    # (and well above the noise: the closing's value is itself a few sigma up)
+    step = max(0.25 * (part_level - belt_level), _NOISE_STEPS * noise)
+    gaps = []
+    # (a dip that reaches halfway is a hole the image shows, and its rim is no gap; a
+    # rise that does is another part)
+    near = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+    below = cv2.dilate((crop < level).astype(np.uint8), near) > 0
+    above = cv2.dilate((crop >= level).astype(np.uint8), near) > 0
+    for kind, where in (
+        ("gap", inner & ~below & (cv2.morphologyEx(crop, cv2.MORPH_CLOSE, ball) - crop > step)),
+        ("tab", outer & ~above & (crop - cv2.morphologyEx(crop, cv2.MORPH_OPEN, ball) > step)),
+    ):
+        if not where.any():
+            continue
+        n, _, stats, cents = cv2.connectedComponentsWithStats(where.astype(np.uint8), 8)
+        for k in range(1, n):
+            if stats[k, cv2.CC_STAT_AREA] >= s.gap_min_px:
+                gaps.append((kind, float(cents[k, 0] + x0), float(cents[k, 1] + y0)))
+    return loop + (x0, y0), gaps, hard
 
 
 def find_part_contours(
@@ -205,8 +363,12 @@ def find_part_contours(
         touches the image border.
     """
     s = settings or ContourSettings()
-    mask, flat, level = part_mask(image, s)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    flat, noise = _flattened(_grey(image), s)
+    mask, flat, _ = _mask_of(flat)
+    if s.morph_px > 1:  # specks, pinholes and ragged edges: for finding the parts only
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (s.morph_px, s.morph_px))
+        mask = cv2.morphologyEx(cv2.morphologyEx(mask, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     h, w = mask.shape
     parts = []
     for c in contours:
@@ -219,12 +381,7 @@ def find_part_contours(
         x, y, bw, bh = cv2.boundingRect(c)
         if x <= 0 or y <= 0 or x + bw >= w or y + bh >= h:
             raise PartCutError((x, y, bw, bh))
-        pts = c[:, 0, :]
-        if s.morph_px > 1:
-            pts = _cleaned(mask, (x, y, bw, bh), s.morph_px)
-            if pts is None:
-                continue
-        parts.append((area, pts))
+        parts.append((area, (x, y, bw, bh)))
     if not parts:
         raise NoPartError(
             "no part in view: nothing differs from the belt by more than noise "
@@ -232,12 +389,53 @@ def find_part_contours(
         )
     parts.sort(key=lambda p: -p[0])
     out = []
-    for _, c in parts:
-        refined = _refine(c, flat, level)
-        if _signed_area(refined) < 0:  # one orientation for every contour
-            refined = refined[::-1]
-        out.append(refined)
+    for _, bbox in parts:
+        edge, gaps, hard = _edge(flat, bbox, noise, s)
+        if edge is None:
+            continue
+        for kind, gx, gy in gaps:
+            warnings.warn(NarrowFeatureWarning(kind, gx, gy), stacklevel=2)
+        if hard:  # a staircase of half-pixel steps: smoothed along its length
+            edge = _smoothed(edge, s.smooth_px)
+        if _signed_area(edge) < 0:  # one orientation for every contour
+            edge = edge[::-1]
+        # and one start: the topmost point (the leftmost of those), as OpenCV's
+        # contours begin
+        first = int(np.lexsort((edge[:, 0], np.round(edge[:, 1], 6)))[0])
+        out.append(np.roll(edge, -first, axis=0))
+    if not out:
+        raise NoPartError("no part in view: no edge found around the parts' places")
     return out
+
+
+def _smoothed(loop: np.ndarray, sigma_px: float) -> np.ndarray:
+    """The closed loop resampled every half pixel along its length and smoothed there by
+    a Gaussian of ``sigma_px``: an image with hard edges (no pixel partly covered, a
+    render's) gives a staircase of half-pixel steps that would turn a tangent tool to
+    and fro."""
+    closed = np.vstack([loop, loop[:1]])
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+    n = max(int(s[-1] / 0.5), 8)
+    t = np.arange(n) * (s[-1] / n)
+    pts = np.column_stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])])
+    if sigma_px <= 0:
+        return pts
+    half = int(np.ceil(3.0 * sigma_px / (s[-1] / n)))
+    k = np.exp(-0.5 * ((np.arange(-half, half + 1) * (s[-1] / n)) / sigma_px) ** 2)
+    k /= k.sum()
+    wrapped = np.vstack([pts[-half:], pts, pts[:half]]) if half else pts
+    return np.column_stack([np.convolve(wrapped[:, i], k, mode="valid") for i in range(2)])
+
+
+def _noise(flat: np.ndarray, mask: np.ndarray) -> float:
+    """The belt's noise in ``flat`` (the belt near 1): a robust sigma of the difference
+    of neighbouring pixels on a sample of the belt."""
+    sub = flat[::4, ::4]
+    belt = mask[::4, ::4] == 0
+    d = (sub[:, 1:] - sub[:, :-1])[belt[:, 1:] & belt[:, :-1]]
+    if d.size < 16:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
 
 
 def _signed_area(pts: np.ndarray) -> float:
