@@ -41,6 +41,8 @@ _EVENT_COLOURS = {
     "two_parts": "tab:olive",
     "part_left_unworked": "tab:cyan",
     "part_unreachable": "tab:gray",
+    # what the vision could not resolve (a gap closed, a tab left out)
+    "narrow_feature": "gold",
 }
 
 

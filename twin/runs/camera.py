@@ -21,6 +21,7 @@ import pickle
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -34,6 +35,7 @@ from control.path import PathEnd, PreparedSegment, Waypoints, prepare_segment
 from twin.files.scene import Scene
 from twin.plants.base import Plant
 from twin.runs.watch import Look, SeenPart, SeenParts, Watcher
+from vision.contours import NarrowFeatureWarning
 from vision.plan import plan_image, write_overlay
 from vision.toolpath import ToolPathSettings
 
@@ -64,6 +66,8 @@ class CaptureResult:
         contour_m: The contour found, in the cell frame at the capture (N, 3) [m].
         z_top_m: The plane it was mapped to: the part's top [m].
         offset_m, height_m: The tool path's offset from the edge and height above it [m].
+        narrow: What the vision said of gaps and tabs too narrow for the image
+            (:class:`vision.NarrowFeatureWarning`): the contour closed or left them out.
     """
 
     time_s: float
@@ -80,6 +84,7 @@ class CaptureResult:
     z_top_m: float = 0.0
     offset_m: float = 0.0
     height_m: float = 0.0
+    narrow: tuple[str, ...] = ()
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -95,6 +100,8 @@ class CaptureResult:
         }
         if self.seen is not None:
             out["seen"] = self.seen.summary()
+        if self.narrow:
+            out["narrow_features"] = list(self.narrow)
         return out
 
 
@@ -149,9 +156,12 @@ class Capture:
         """Plan the path from ``image`` (BGR) taken at ``t_s`` with the axis at ``q7_m``
         (``contour_px``: the part's contour when already found; ``part_tag``: the files'
         part tag, else the scene part's)."""
-        contour_px, contour_m, cell_segments = plan_image(
-            image, self.camera, self.z_top_m, self.settings, contour_px
-        )
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", NarrowFeatureWarning)
+            contour_px, contour_m, cell_segments = plan_image(
+                image, self.camera, self.z_top_m, self.settings, contour_px
+            )
+        narrow = tuple(str(w.message) for w in caught if w.category is NarrowFeatureWarning)
         part = self.tag if part_tag is None else part_tag
         axis = self.scene.axis
         # The camera sees the cell frame (the base frame at q7 = 0); on a conveyor, the
@@ -192,6 +202,7 @@ class Capture:
             z_top_m=self.z_top_m,
             offset_m=st.offset_m,
             height_m=st.height_m,
+            narrow=narrow,
         )
 
 

@@ -204,6 +204,8 @@ class _CaseLoop:
             if not self.pending and not self.parts.pending:
                 self.path.finish()
             r.captures.append(shot)
+            for said in shot.narrow:  # what the vision could not resolve, in the record
+                self.emit(Event("narrow_feature", shot.time_s, None, f"part {shot.part_index + 1}: {said}"))
             self.parts.accept(done)
             r.path_length_m = self.path.length_m
             self.t_max = max(self.t_max, t_s + 1.5 * r.path_length_m / c.tool_speed_m_s + 10.0)
