@@ -39,11 +39,11 @@ from numba import njit, types, void
 A, M, IA = f8[:], f8[:, :], i8[:]
 R, RM = types.Array(f8, 1, "A", readonly=True), types.Array(f8, 2, "A", readonly=True)
 
-SHOULDER_EPS_M = 1e-9
-WRIST_EPS = 1e-9
-UNIT_TOL = 1e-6
-_UNIT_TOL2 = 2.0 * UNIT_TOL
-_REACH_TOL = 1e-12
+SHOULDER_EPS_M = 1e-9  # the wrist centre this near the z' axis: q1 undefined [m]
+WRIST_EPS = 1e-9  # |sin q5| below this: q4 undefined
+UNIT_TOL = 1e-6  # on |a| = |b| = 1 and a . b = 0 of a tool frame
+_UNIT_TOL2 = 2.0 * UNIT_TOL  # on |a|^2 - 1, the same to first order
+_REACH_TOL = 1e-12  # |c3| up to 1 + this is clipped to 1 (rounding at full stretch)
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 

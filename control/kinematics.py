@@ -54,18 +54,14 @@ __all__ = [
     "ik_all",
 ]
 
-SHOULDER_EPS_M = 1e-9
+SHOULDER_EPS_M = core.SHOULDER_EPS_M
 """Wrist-centre distance from the z' axis below which q1 is undefined [m]."""
-WRIST_EPS = 1e-9
+WRIST_EPS = core.WRIST_EPS
 """|sin q5| below which q4 is undefined."""
-UNIT_TOL = 1e-6
+UNIT_TOL = core.UNIT_TOL
 """Tolerance on |a| = |b| = 1 and a . b = 0 for input tool frames."""
 _UNIT_TOL2 = 2.0 * UNIT_TOL  # on |a|^2 - 1, the same tolerance to first order
-_REACH_TOL = 1e-12  # |c3| up to 1 + this is clipped to 1 (rounding at full stretch)
 
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
-_HALF_PI = 0.5 * math.pi
 
 CONFIGURATIONS: tuple[tuple[int, int, int], ...] = tuple(
     (k1, k2, k3) for k1 in (0, 1) for k2 in (1, -1) for k3 in (1, -1)
