@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 __all__ = ["denoised", "flattened", "otsu"]
 
 _OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
+_NEAR_PX = 64  # how far from the parts a pixel off the light is sought [px]
 
 
 def otsu(img: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -68,15 +69,23 @@ def _flat(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, np.ndarray]
     not_belt = _filled(rough, 4, s)
     small_grey = _sixteenth(grey)
     light = _light(grey, small_grey, not_belt, s)
-    smooth = denoised(grey.astype(np.float32), s)
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-    grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-    for _ in range(2):
-        # judged pixel by pixel: a tooth and the belt between teeth both stand out from a
-        # light the teeth pulled their way, where their mean would not
-        off = (np.abs(smooth / light - 1.0) > _OFF_LIGHT).astype(np.uint8) * 255
-        off = cv2.dilate(cv2.morphologyEx(off, cv2.MORPH_OPEN, k), grow)
-        light = _light(grey, small_grey, cv2.bitwise_or(not_belt, off), s)
+    # (sought within _NEAR_PX of the parts: what pulls the light near them is theirs)
+    ys, xs = np.nonzero(not_belt[::4, ::4])
+    if len(ys):
+        h, w = grey.shape
+        y0, y1 = max(4 * ys.min() - _NEAR_PX, 0), min(4 * ys.max() + _NEAR_PX, h)
+        x0, x1 = max(4 * xs.min() - _NEAR_PX, 0), min(4 * xs.max() + _NEAR_PX, w)
+        near = (slice(y0, y1), slice(x0, x1))
+        smooth = denoised(grey[near].astype(np.float32), s)
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+        grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
+        off = np.zeros_like(not_belt)
+        for _ in range(2):
+            # judged pixel by pixel: a tooth and the belt between teeth both stand out
+            # from a light the teeth pulled their way, where their mean would not
+            far = (np.abs(smooth / light[near] - 1.0) > _OFF_LIGHT).astype(np.uint8) * 255
+            off[near] = cv2.dilate(cv2.morphologyEx(far, cv2.MORPH_OPEN, k), grow)
+            light = _light(grey, small_grey, cv2.bitwise_or(not_belt, off), s)
     return grey.astype(np.float32) / light, not_belt
 
 
