@@ -131,8 +131,9 @@ def test_segments_prepared_elsewhere_attach_to_the_same_path():
 
 def test_a_segment_sampled_in_the_thread_joins_where_the_path_ends():
     """The wall clock's segment sampler (twin.runs.segments): nothing until the thread
-    is done, then the very samples an append makes; asked again from the new end when
-    the path grew meanwhile (another segment came first), never attached stale."""
+    is done, then the very samples an append makes (kept while the end stays, as the
+    loop asks ahead of a segment's arrival); asked again from the new end when the path
+    grew meanwhile (another segment came first), never attached stale."""
     from twin.runs.segments import SegmentPreparer
 
     first, second, third = _segments()
@@ -153,6 +154,7 @@ def test_a_segment_sampled_in_the_thread_joins_where_the_path_ends():
             time.sleep(0.005)
         assert got is not None
         assert (got.start.segments, got.start.length_m) == (2, path.length_m)
+        assert prep.ready(path.end(), third) is got  # kept until used: not sampled anew
         path.attach(got)
     finally:
         prep.close()

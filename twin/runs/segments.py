@@ -46,10 +46,8 @@ class SegmentPreparer:
         if self._job is not None:
             job_w, job_key, fut = self._job
             if job_w is w and job_key == key:
-                if not fut.done():
-                    return None
-                self._job = None
-                return fut.result()  # its error, if any, raised in the loop
+                # (kept while the end stays: asked ahead of the arrival, it is not redone)
+                return fut.result() if fut.done() else None  # its error raised in the loop
             fut.cancel()
         self._job = (w, key, self._pool.submit(prepare_segment, end, w))
         return None
