@@ -80,3 +80,31 @@ def test_bad_part_file_names_the_key(tmp_path):
     with pytest.raises(DataFileError) as err:
         load_part(bad)
     assert err.value.key == "outline_mm"
+
+
+def test_a_slot_the_camera_cannot_resolve_goes_into_the_record(tmp_path):
+    """A capture of the bracket with a 2 px cut into it, blurred 1.8 px as a poor lens would:
+    the vision reports the cut it closed (vision.NarrowFeatureWarning), and the capture
+    keeps it for events.jsonl and summary.json; the sharp picture reports nothing."""
+    import cv2
+
+    from twin.runs.camera import Capture
+
+    text = part_scene_text(
+        "bracket", scheme="rail", camera_height_m=HEIGHT_M, fov_deg=FOV_DEG, size_px=SIZE
+    )
+    scene = load_scene(write_scene(tmp_path, "cut", text + "\n[vision]\ncapture_s = 1.0\n"))
+    with Cell(scene, scene.twin) as cell:
+        bgr = cell.render()[:, :, ::-1].copy()
+    mask = _part_pixels(bgr[:, :, ::-1])
+    ys, xs = np.nonzero(mask)
+    top, x = int(ys.min()), int(np.median(xs[ys == ys.min()]))
+    cut = bgr.copy()
+    cut[top : top + 40, x : x + 2] = bgr[2, 2]  # a 2 px slot down from the top edge
+    capture = Capture(scene, 0)
+    sharp = capture.take(cut, 0.0, 0.0, None, "sharp_")
+    assert sharp.narrow == () and "narrow_features" not in sharp.summary()
+    blurred = cv2.GaussianBlur(cut, (0, 0), 1.8)
+    shot = capture.take(blurred, 0.0, 0.0, None, "blurred_")
+    assert shot.narrow and "gap or slot" in shot.narrow[0]
+    assert shot.summary()["narrow_features"] == list(shot.narrow)
