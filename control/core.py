@@ -19,9 +19,10 @@ Data layouts (float arrays):
   centre's distance from z' [m]), and the value an error is about (the distance out of
   reach [m], rho, or the signed sin q5).
 
-Each kernel has its one signature (float64 arrays of any layout; an int or a list
-passed in is converted, never compiled for anew): compiled when this module is first
-imported, cached beside this file (``cache=True``); nothing compiles in a period.
+Each kernel has its one signature (float64 arrays of any layout; an int passed for a
+float is converted, never compiled for anew; an array of another type is refused):
+compiled when this module is first imported, cached beside this file
+(``cache=True``); nothing compiles in a period.
 """
 
 from __future__ import annotations

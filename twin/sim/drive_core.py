@@ -13,9 +13,10 @@ period is one call with no Python objects in it:
   (a voltage hit the supply in the last control step), 0.0 or 1.0.
 
 Each kernel has its one signature (float64 arrays of any layout, float64 and int64
-scalars: an int or a list passed in is converted, never compiled for anew), so it is
-compiled when this module is first imported and cached beside this file
-(``cache=True``): a later process loads it, and nothing compiles in a period.
+scalars: an int passed for a float is converted, never compiled for anew; an array of
+another type is refused), so it is compiled when this module is first imported and
+cached beside this file (``cache=True``): a later process loads it, and nothing
+compiles in a period.
 """
 
 from __future__ import annotations
