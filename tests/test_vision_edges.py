@@ -13,7 +13,7 @@ import pytest
 
 from vision.contours import NarrowFeatureWarning, find_part_contours
 from vision.edge_images import edge_errors_px, hard_images, reported
-from vision.isoline import iso_loops
+from vision.isoline import iso_loops, signed_area
 
 # (mean, p99, max) [px] each part is held to, per condition. The targets:
 # clean and gradient 0.15 / 0.5 / 1.0, blurred and noisy 0.35 / 1.0 / 3.0. Where a part
@@ -90,10 +90,5 @@ def test_iso_lines_of_a_known_surface():
     assert np.max(np.abs(r - 20.0)) < 0.01
     steps = np.linalg.norm(np.diff(np.vstack([loop, loop[:1]]), axis=0), axis=1)
     assert steps.max() < 1.5  # neighbours along the loop, not a jumble
-    assert abs(abs(_area(loop)) - math.pi * 400.0) < 2.0
+    assert abs(abs(signed_area(loop)) - math.pi * 400.0) < 2.0
     assert iso_loops(F, 1000.0 - 35.0**2) == []  # a circle larger than the view
-
-
-def _area(p):
-    x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))

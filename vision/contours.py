@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 
 from control.errors import TwincellError
-from vision.isoline import iso_loops
+from vision.isoline import iso_loops, signed_area
 from vision.light import flattened, otsu
 
 __all__ = [
@@ -279,7 +279,7 @@ def find_part_contours(
             warnings.warn(NarrowFeatureWarning(kind, gx, gy), stacklevel=2)
         if hard:  # a staircase of half-pixel steps: smoothed along its length
             edge = _smoothed(edge, s.smooth_px)
-        if _signed_area(edge) < 0:  # one orientation for every contour
+        if signed_area(edge) < 0:  # one orientation for every contour
             edge = edge[::-1]
         # and one start: the topmost point (the leftmost of those), as OpenCV's
         # contours begin
@@ -307,8 +307,3 @@ def _smoothed(loop: np.ndarray, sigma_px: float) -> np.ndarray:
     k /= k.sum()
     wrapped = np.vstack([pts[-half:], pts, pts[:half]]) if half else pts
     return np.column_stack([np.convolve(wrapped[:, i], k, mode="valid") for i in range(2)])
-
-
-def _signed_area(pts: np.ndarray) -> float:
-    x, y = pts[:, 0], pts[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))

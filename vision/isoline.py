@@ -19,7 +19,7 @@ from numba import float64 as f8
 from numba import int64 as i8
 from numba import njit, types
 
-__all__ = ["iso_loops"]
+__all__ = ["iso_loops", "signed_area"]
 
 _RM = types.Array(f8, 2, "A", readonly=True)
 
@@ -151,9 +151,11 @@ def iso_loops(F: np.ndarray, level: float) -> list[np.ndarray]:
         raise ValueError(f"expected a 2-D image of at least 2 x 2, got shape {F.shape}")
     pts, starts = _loops(F, float(level), _SEGMENTS)
     loops = [pts[starts[k] : starts[k + 1]] for k in range(len(starts) - 1)]
-    return sorted(loops, key=lambda p: -abs(_area(p)))
+    return sorted(loops, key=lambda p: -abs(signed_area(p)))
 
 
-def _area(p: np.ndarray) -> float:
+def signed_area(p: np.ndarray) -> float:
+    """The shoelace area of the closed polygon ``p`` (N, 2): positive counter-clockwise
+    in (x, y)."""
     x, y = p[:, 0], p[:, 1]
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))

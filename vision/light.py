@@ -21,7 +21,7 @@ import numpy as np
 if TYPE_CHECKING:
     from vision.contours import ContourSettings
 
-__all__ = ["denoised", "flattened", "otsu"]
+__all__ = ["flattened", "otsu"]
 
 _OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
 _NEAR_PX = 64  # how far from the parts a pixel off the light is sought [px]
@@ -52,7 +52,7 @@ def _filled(mask: np.ndarray, grow_px: int, s: ContourSettings) -> np.ndarray:
     return out
 
 
-def denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:
+def _denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:
     if s.denoise_px <= 0:
         return img
     k = 2 * int(math.ceil(2.0 * s.denoise_px)) + 1
@@ -76,7 +76,7 @@ def _flat(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, np.ndarray]
         y0, y1 = max(4 * ys.min() - _NEAR_PX, 0), min(4 * ys.max() + _NEAR_PX, h)
         x0, x1 = max(4 * xs.min() - _NEAR_PX, 0), min(4 * xs.max() + _NEAR_PX, w)
         near = (slice(y0, y1), slice(x0, x1))
-        smooth = denoised(grey[near].astype(np.float32), s)
+        smooth = _denoised(grey[near].astype(np.float32), s)
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
         grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
         off = np.zeros_like(not_belt)
@@ -99,7 +99,7 @@ def _self_flattened(grey: np.ndarray, s: ContourSettings) -> np.ndarray:
     sigma = s.light_blur_frac * max(h, w) / 4.0 / 16.0
     small = cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
     light = cv2.resize(cv2.max(small, 1), (w, h), interpolation=cv2.INTER_LINEAR)
-    return denoised(cv2.divide(grey, light, scale=128.0), s)
+    return _denoised(cv2.divide(grey, light, scale=128.0), s)
 
 
 def flattened(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, float]:
@@ -107,7 +107,7 @@ def flattened(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, float]:
     relative to the belt's light)."""
     flat, not_belt = _flat(grey, s)
     if _noise(flat, not_belt) > s.denoise_above:
-        flat = denoised(flat, s)
+        flat = _denoised(flat, s)
     return flat, _noise(flat, not_belt)
 
 

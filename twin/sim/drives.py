@@ -130,24 +130,6 @@ class Drives:
         self.X[:] = 0.0
         self.F[:] = 0.0
 
-    def friction(self, qd: Sequence[float]) -> list[float]:
-        """Friction torque (force) opposing the joint speeds, as the controller is told."""
-        return core.friction(self.P, core.P_VISC, core.P_COUL, _f64(qd)).tolist()
-
-    def plant_friction(self, qd: Sequence[float]) -> list[float]:
-        """Friction torque (force) opposing the joint speeds, as it is."""
-        return core.friction(self.P, core.P_PLANT_VISC, core.P_PLANT_COUL, _f64(qd)).tolist()
-
-    def advance_currents(self, qd: Sequence[float]) -> list[float]:
-        """Integrate L di/dt = K_y U - R i - K_w n qd over one period (the plant's
-        resistance); returns the motor torques (forces) n K_M i at its end."""
-        return core.advance_currents(self.P, self.S, self.X, _f64(qd)).tolist()
-
-    def set_voltages(self, volts: Sequence[float]) -> None:
-        """Open-loop voltages (before the amplifiers' gain), limited to the supply."""
-        lim = self.settings.supply_V
-        self.X[core.X_VOLTAGE] = np.clip(_f64(volts), -lim, lim)
-
     def override_voltage(self, joint: int, volts: float) -> None:
         """Drive one coordinate (0-based) open loop for the coming period; the others keep
         what :meth:`control` set."""
