@@ -33,7 +33,8 @@ __all__ = [
 ]
 
 _TURN_BLEND_M = 0.05  # decay length of the turn-rate correction at joins [m]
-_SAMPLE_STEP_M = 2e-4  # arc-length spacing of the stored samples [m]
+_SAMPLE_STEP_M = 2e-4  # arc-length spacing of the stored samples, at most [m]
+_CHORD_M = 1e-6  # how far the chord between two samples may stray from the spline [m]
 
 
 def frame_from_ab(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -263,8 +264,7 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
     rd = spline(ud)
     sd = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rd, axis=0), axis=1))])
     seg_len = float(sd[-1])
-    n = max(2, int(np.ceil(seg_len / _SAMPLE_STEP_M)) + 1)
-    s_uniform = np.linspace(0.0, seg_len, n)
+    s_uniform = _sample_arcs(spline, ud, sd)
     u_at = np.interp(s_uniform, sd, ud)
     r_s = spline(u_at)
     rots = rot_spline(u_at)
@@ -297,6 +297,21 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
     return PreparedSegment(
         end, new_end, s_out, list(map(tuple, r_s[first:].tolist())), a_out, b_out, seg_labels
     )
+
+
+def _sample_arcs(spline: CubicSpline, ud: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """Arc lengths to store samples at, from 0 to the end (``sd[-1]``): every
+    ``_SAMPLE_STEP_M``, closer where the path bends so that the chords the program device
+    streams between samples stay within ``_CHORD_M`` of the spline (h^2 kappa / 8): a
+    corner a tenth of a millimetre round gets samples 40 um apart."""
+    d1, d2 = spline(ud, 1), spline(ud, 2)
+    speed = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
+    kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / speed**3
+    h = np.minimum(_SAMPLE_STEP_M, np.sqrt(8.0 * _CHORD_M / np.maximum(kappa, 1e-12)))
+    # samples where the count of steps, the integral of ds / h, passes a whole number
+    count = np.concatenate([[0.0], np.cumsum(np.diff(sd) * 0.5 * (1 / h[1:] + 1 / h[:-1]))])
+    n = max(1, int(np.ceil(count[-1])))
+    return np.interp(np.linspace(0.0, count[-1], n + 1), count, sd)
 
 
 def _match_turn_rate(tail: tuple, rots: Rotation, s: np.ndarray) -> Rotation:

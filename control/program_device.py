@@ -3,11 +3,21 @@
 It walks the path at constant tool speed and never looks past what has been appended.
 When it catches up with the end of a path that is not finished, the tool holds its last
 pose and the PD says so (``dry``); that is reported, not an error.
+
+With an acceleration limit it slows where the path bends more tightly than the tool's
+speed allows (a corner a tenth of a millimetre round, which a path within a tolerance
+of a sharp-cornered part has): the speed at most sqrt(a / kappa) there, reached by
+braking at most ``a`` before it and regained at most ``a`` after, over what is appended
+(at the end of a path still growing, as if it went on straight; at the end of a finished
+one, braking to a stop).
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
+
+import numpy as np
 
 from control.errors import InputError
 from control.path import PathSample, SplinePath
@@ -41,6 +51,9 @@ class ProgramDevice:
         ramp_s: Time to reach ``speed_m_s`` from rest at the start, along a smoothstep
             (3 x^2 - 2 x^3) of the speed; 0 starts at full speed. A ramp delays every
             later point by ``ramp_s / 2``.
+        accel_m_s2: The tool's acceleration limit along and across the path [m/s^2]:
+            slower where the path bends (see the module); None: the constant speed
+            everywhere (the paper's).
     """
 
     def __init__(
@@ -50,19 +63,33 @@ class ProgramDevice:
         dt_s: float,
         config: tuple[int, int, int],
         ramp_s: float = 0.0,
+        accel_m_s2: float | None = None,
     ) -> None:
         if not speed_m_s > 0 or not dt_s > 0:
             raise InputError("speed_m_s/dt_s", f"expected positive values, got {speed_m_s}, {dt_s}")
         if not ramp_s >= 0:
             raise InputError("ramp_s", f"expected a non-negative time, got {ramp_s}")
+        if accel_m_s2 is not None and not (accel_m_s2 > 0 and math.isfinite(accel_m_s2)):
+            raise InputError("accel_m_s2", f"expected a positive acceleration, got {accel_m_s2}")
         self.path = path
         self.step_m = speed_m_s * dt_s
         self.config = config
         self.ramp_periods = ramp_s / dt_s
+        self.accel_m_s2 = accel_m_s2
+        self.dt_s = dt_s
         self.s_m = 0.0
+        self.slowest_m_s = speed_m_s
+        """The lowest speed the acceleration limit asked for so far, the stop at the end
+        of the path aside [m/s]."""
+        self._stop_m = 0.0 if accel_m_s2 is None else speed_m_s**2 / (2.0 * accel_m_s2)
+        self._speed = speed_m_s
         self._hint = 0
         self._started = False
         self._k = 0
+        self._last_step = 0.0
+        self._env: list[float] = []  # the highest speed at each sample [m/s]
+        self._vlim2: np.ndarray = np.zeros(0)  # the bend's own limit there, squared
+        self._env_finished = False  # whether the envelope brakes to the path's end
 
     def step(self) -> PDOutput:
         """Advance one period (the first call gives the start point) and return the reference."""
@@ -74,6 +101,8 @@ class ProgramDevice:
                 # Mean of the smoothstep over the period, so the ramp's delay is exact.
                 x0, x1 = (self._k - 1) / self.ramp_periods, self._k / self.ramp_periods
                 step *= (x1**3 - x1**4 / 2 - x0**3 + x0**4 / 2) * self.ramp_periods
+            if self.accel_m_s2 is not None:
+                step = self._limited(step)
             target = self.s_m + step
         else:
             target, self._started = 0.0, True
@@ -85,6 +114,58 @@ class ProgramDevice:
                 done = True
             else:
                 dry = self.s_m >= end
+        self._last_step = target - self.s_m
         self.s_m = target
         sample, self._hint = path.sample(target, self._hint)
         return PDOutput(sample, dry, done)
+
+    def _limited(self, step: float) -> float:
+        """This period's step under the acceleration limit: no faster than the envelope
+        where the tool is, and no more than ``a dt`` faster than the last period."""
+        if len(self._env) != len(self.path.s_list) or self._env_finished != self.path.finished:
+            self._envelope()
+        dt = self.dt_s
+        env, i = self._env, self._hint
+        s_list = self.path.s_list
+        v_env = env[i]
+        if i + 1 < len(env):  # v^2 between the samples about the tool (braking: exact)
+            t = (self.s_m - s_list[i]) / (s_list[i + 1] - s_list[i])
+            t = min(max(t, 0.0), 1.0)
+            v_env = math.sqrt((1.0 - t) * env[i] ** 2 + t * env[i + 1] ** 2)
+        # no faster than lets the period's end be within the envelope, which falls (v^2)
+        # by 2 a per metre when braking: v^2 = E - 2 a v dt
+        adt = self.accel_m_s2 * dt
+        v_env = math.sqrt(adt * adt + v_env * v_env) - adt
+        v = max(min(step / dt, v_env, self._last_step / dt + adt), adt)  # adt: the stop
+        stopping = self.path.finished and self.path.length_m - self.s_m < self._stop_m
+        if v_env < self.slowest_m_s and not stopping:  # a bend asks for it
+            self.slowest_m_s = v_env
+        return v * dt
+
+    def _envelope(self) -> None:
+        """The speed envelope over the samples from the tool's on (segments appended):
+        each bend's sqrt(a / kappa), and braking at ``a`` before it."""
+        s_list, r_list = self.path.s_list, self.path.r_list
+        n_old, n = len(self._vlim2), len(s_list)
+        lo = max(0, n_old - 1)  # the join's sample gets its far neighbour now
+        s = np.asarray(s_list[max(0, lo - 1) :])
+        r = np.asarray(r_list[max(0, lo - 1) :])
+        kappa = np.zeros(len(s))
+        if len(s) >= 3:
+            h1, h2 = np.diff(s)[:-1], np.diff(s)[1:]
+            d1 = (r[1:-1] - r[:-2]) / np.maximum(h1, 1e-12)[:, None]
+            d2 = (r[2:] - r[1:-1]) / np.maximum(h2, 1e-12)[:, None]
+            kappa[1:-1] = np.linalg.norm(d2 - d1, axis=1) * 2.0 / np.maximum(h1 + h2, 1e-12)
+        vlim2 = self.accel_m_s2 / np.maximum(kappa, 1e-12)
+        first = lo - max(0, lo - 1)
+        self._vlim2 = np.concatenate([self._vlim2[:lo], vlim2[first:]])
+        # the end of a finished path is a stop; else as if straight (a segment continues it)
+        self._env_finished = self.path.finished
+        self._vlim2[-1] = 0.0 if self._env_finished else np.inf
+        # v(s)^2 = min over s' >= s of vlim(s')^2 + 2 a (s' - s), from the tool on
+        i0 = min(self._hint, n - 1)
+        s_all = np.asarray(s_list[i0:])
+        key = self._vlim2[i0:] + 2.0 * self.accel_m_s2 * s_all
+        reach = np.minimum.accumulate(key[::-1])[::-1] - 2.0 * self.accel_m_s2 * s_all
+        env = np.sqrt(np.maximum(reach, 0.0))
+        self._env = self._env[:i0] + env.tolist()

@@ -176,6 +176,26 @@ def test_arrivals_must_come_one_after_another(tmp_path):
         load_scene(write_scene(tmp_path, "bad", bad))
 
 
+def test_every_part_lies_on_the_belt_and_its_own_turn_is_checked(tmp_path):
+    """The belt is made with its top at the first part's bottom: a part put 2 mm into
+    it (the default job's L plate was) is refused, naming the part and both heights; a
+    part's own ``turn_mm`` below 0 is refused too."""
+    from twin.files.toml import DataFileError
+
+    text = _two_part_scene(tmp_path).path.read_text()
+    second = "position_m = [0.0, 0.75, 0.0]\nyaw_deg = -20.0\n"
+    assert text.count(second) == 1
+    sunk = text.replace(second, second.replace("0.0]", "-0.002]"))
+    with pytest.raises(DataFileError, match=r"part\[1\]\.position_m.*-2\.0 mm.*0\.0 mm"):
+        load_scene(write_scene(tmp_path, "sunk", sunk))
+    turned = text.replace(second, second + "turn_mm = -5.0\n")
+    with pytest.raises(DataFileError, match=r"part\[1\]\.turn_mm"):
+        load_scene(write_scene(tmp_path, "turned", turned))
+    assert load_scene(
+        write_scene(tmp_path, "fine", text.replace(second, second + "turn_mm = 5.0\n"))
+    )
+
+
 def test_the_workers_answer_goes_in_messages_a_pipe_takes_in_one_write():
     """A camera's contour (a point a pixel: thousands) and the path's samples travel to
     the loop in messages under 16 KB each (the loop never waits on half a message), and

@@ -160,3 +160,64 @@ def test_a_segment_sampled_in_the_thread_joins_where_the_path_ends():
         prep.close()
     assert path.s_list == whole.s_list
     assert path.r_list == whole.r_list
+
+
+def _corner_path() -> SplinePath:
+    """Along x, a corner a fraction of a millimetre round, then along y (the kind a path
+    within a tolerance of a sharp-cornered part has)."""
+    rc = 2e-4
+    arc = [
+        (0.03 - rc + rc * np.sin(t), rc - rc * np.cos(t), 0.0) for t in np.linspace(0, np.pi / 2, 7)
+    ]
+    along_x = [(x, 0.0, 0.0) for x in np.arange(0.0, 0.0298, 1e-3)]
+    along_y = [(0.03, y, 0.0) for y in np.arange(1.2e-3, 0.03, 1e-3)]
+    r = np.array(along_x + arc + along_y)
+    a = np.tile([0.0, 0.0, -1.0], (len(r), 1))
+    b = np.tile([1.0, 0.0, 0.0], (len(r), 1))
+    path = SplinePath()
+    path.append(Waypoints(r, a, b))
+    path.finish()
+    return path
+
+
+def _speeds(pd: ProgramDevice, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    s = []
+    for _ in range(100_000):
+        o = pd.step()
+        s.append(o.sample.s_m)
+        if o.done:
+            break
+    s = np.asarray(s)
+    return s[1:], np.diff(s) / dt
+
+
+def test_an_acceleration_limit_slows_the_tool_round_a_tight_corner_only():
+    """The speed round the corner within sqrt(a / kappa) of the path there, no change
+    of speed from one period to the next above a dt, and full speed on the straights;
+    without the limit, the paper's constant speed through the corner."""
+    dt, v, a = 0.005, 0.025, 0.5
+    s, speed = _speeds(ProgramDevice(_corner_path(), v, dt, (0, -1, 1)), dt)
+    assert np.allclose(speed[:-1], v)
+    path = _corner_path()
+    pd = ProgramDevice(path, v, dt, (0, -1, 1), accel_m_s2=a)
+    s, speed = _speeds(pd, dt)
+    # the path's curvature at each period's place, from its stored samples
+    ps, pr = np.asarray(path.s_list), np.asarray(path.r_list)
+    h = np.diff(ps)
+    d = np.diff(pr, axis=0) / h[:, None]
+    kappa = np.zeros(len(ps))
+    kappa[1:-1] = np.linalg.norm(np.diff(d, axis=0), axis=1) * 2 / (h[:-1] + h[1:])
+    k_at = np.interp(s, ps, kappa)
+    tight = k_at > 1000.0  # a bend under 1 mm round
+    assert tight.any()
+    assert np.all(speed[tight] <= np.sqrt(a / k_at[tight]) * 1.3 + a * dt)
+    assert speed.min() < 0.4 * v
+    # a dt a period (braking on speeds taken at each period's start overshoots that by
+    # (a dt)^2 / 2v, and the last period is cut short by the path's end)
+    change = np.abs(np.diff(speed))[:-1]
+    assert np.all(change <= a * dt * 1.1)
+    straight = (s > 0.005) & (s < 0.015)
+    assert np.allclose(speed[straight], v)
+    assert 0 < pd.slowest_m_s < 0.4 * v
+    with pytest.raises(InputError, match="positive acceleration"):
+        ProgramDevice(path, v, dt, (0, -1, 1), accel_m_s2=0.0)

@@ -106,3 +106,32 @@ def test_clear_errors(tmp_path):
     cam = CameraModel.look_at((0, 0, 1), (0, 0, 0), (0, 1, 0), 40.0, (640, 480))
     with pytest.raises(CalibrationError, match="640 x 480"):
         cam.check_image(np.zeros((960, 1280, 3), np.uint8))
+
+
+def test_a_thick_part_off_the_camera_s_axis_is_not_taken_for_its_sides(tmp_path):
+    """The L plate (8 mm thick) 0.15 m off the camera's axis shows the faces of its sides
+    turned towards the camera: on the top's plane the silhouette is 2.4 mm too large
+    there. Its top and bottom together give the outline back."""
+    scene = _scene(tmp_path, "lplate", position=(-0.63, 0.81), yaw_deg=17.0)
+    image = _render(scene)
+    contour = find_part_contours(image)[0]
+    placed = scene.part
+    cam = CameraModel.look_at(
+        scene.camera.position_m, scene.camera.target_m, scene.camera.up, FOV_DEG, SIZE
+    )
+    thick = placed.part.thickness_m
+    top_only = _errors_mm(scene, contour)
+    both = cam.silhouette_to_part(contour, thick, thick)
+    assert np.allclose(both[:, 2], thick)
+    c, s = math.cos(-placed.yaw_rad), math.sin(-placed.yaw_rad)
+    d = both[:, :2] - np.asarray(placed.position_m[:2])
+    local = np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]])
+    ring = placed.part.polygon.exterior
+    err = np.array([ring.distance(Point(x, y)) for x, y in local]) * 1000.0
+    assert top_only.max() > 1.5, top_only.max()
+    # the largest at the concave corner, which the sides seen partly fill (0.53 mm)
+    assert err.mean() <= 0.15 and err.max() <= 0.65, (err.mean(), err.max())
+    # 0 thick: the top's plane alone
+    assert np.allclose(
+        cam.silhouette_to_part(contour, thick, 0.0), cam.pixels_to_plane(contour, thick)
+    )

@@ -190,3 +190,33 @@ def test_within_a_tolerance_the_approach_lands_level_and_the_paper_s_dives(tmp_p
     assert back[1].end_tangent is None
     saved = json.loads((tmp_path / "p.json").read_text())
     assert 0.0 < saved["path_error_mm"] <= 0.05 + 1e-4
+
+
+def test_the_tilt_turns_through_a_sharp_corner_over_its_turn_length():
+    """The L plate within a tolerance: knots a fraction of a millimetre apart round each
+    corner. The tilt's direction turns over ``turn_m`` of contour (a Gaussian of sigma
+    turn / 4 on the heading: a 90 degree corner at most (pi / 2) / (sigma sqrt(2 pi))
+    rad per metre), where the spline's own heading at the knots turns in a millimetre;
+    the tool's position is the same either way."""
+    from scenes import SCENES_DIR
+
+    lplate = load_scene(SCENES_DIR / "rv2fb_cell.toml").parts[1].part.outline_m
+
+    def turn_rate(st: ToolPathSettings) -> tuple[float, np.ndarray]:
+        c = tool_path(lplate, 0.0, st)[1]
+        az = np.unwrap(np.arctan2(c.a[:, 1], c.a[:, 0]))
+        ds = np.linalg.norm(np.diff(c.r, axis=0), axis=1)
+        return float(np.max(np.abs(np.diff(az)) / ds)), c.r
+
+    for turn in (0.02, 0.04):
+        rate, r = turn_rate(ToolPathSettings(pieces=None, tilt_deg=20.0, turn_m=turn))
+        sigma = turn / 4.0
+        assert rate <= 1.1 * (math.pi / 2) / (sigma * math.sqrt(2 * math.pi)), (turn, rate)
+    sharp, r0 = turn_rate(ToolPathSettings(pieces=None, tilt_deg=20.0, turn_m=0.0))
+    assert sharp > 1000.0  # rad/m: a quarter turn within 1.5 mm
+    assert np.array_equal(r, r0)
+    # the default: the tolerance's 20 mm, the paper's pieces' own heading
+    assert ToolPathSettings(pieces=None).turn_length_m == 0.02
+    assert ToolPathSettings(pieces=39).turn_length_m == 0.0
+    with pytest.raises(ValueError, match="turn_m"):
+        ToolPathSettings(turn_m=-1.0)

@@ -89,6 +89,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         raise TwincellError(
             f"{scene.path}: no [part] to take the top face's height from; give --z-mm"
         )
+    if args.thickness_mm is not None:
+        if args.thickness_mm < 0:
+            raise TwincellError(f"plan: --thickness-mm must be 0 or more, got {args.thickness_mm}")
+        thickness = args.thickness_mm / 1000.0
+    else:
+        thickness = scene.part.part.thickness_m if scene.part is not None else 0.0
     if args.pieces is not None and args.path_tolerance_mm is not None:
         raise TwincellError("plan: give --pieces or --path-tolerance-mm, not both")
     settings = ToolPathSettings(
@@ -98,11 +104,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         tilt_deg=args.tilt_deg,
         height_m=args.height_mm / 1000.0,
         approach_m=args.approach_mm / 1000.0,
+        turn_m=None if args.turn_mm is None else args.turn_mm / 1000.0,
     )
     if bool(args.images) == bool(args.camera):
         raise TwincellError("plan: give camera images, or --camera SOURCE (one of the two)")
     if args.camera:
-        return _plan_camera(args, scene, camera, z_top, settings)
+        return _plan_camera(args, scene, camera, z_top, thickness, settings)
     out = Path(args.output)
     single = len(args.images) == 1 and out.suffix == ".json"
     if not single:
@@ -111,7 +118,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         image = cv2.imread(name, cv2.IMREAD_COLOR)
         if image is None:
             raise TwincellError(f"{name}: not an image OpenCV can read")
-        contour_px, contour_m, segments = plan_image(image, camera, z_top, settings)
+        contour_px, contour_m, segments = plan_image(
+            image, camera, z_top, settings, thickness_m=thickness
+        )
         target = out if single else out / f"{Path(name).stem}.path.json"
         source = {"image": str(name), "scene": str(scene.path)}
         write_path_file(target, segments, contour_m, settings, source)
@@ -128,7 +137,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plan_camera(args, scene, camera, z_top: float, settings) -> int:
+def _plan_camera(args, scene, camera, z_top: float, thickness: float, settings) -> int:
     """``twincell plan --camera``: the parts that arrive in a camera's view, planned."""
     from vision.arrival import ArrivalDetector, ArrivalSettings
     from vision.plan import plan_arrivals
@@ -152,7 +161,15 @@ def _plan_camera(args, scene, camera, z_top: float, settings) -> int:
     with open_source(args.camera, (cam.width_px, cam.height_px), cam.fps, cam.exposure) as src:
         try:
             planned = plan_arrivals(
-                src, ArrivalDetector(arrival), camera, z_top, settings, folder, args.parts, said
+                src,
+                ArrivalDetector(arrival),
+                camera,
+                z_top,
+                settings,
+                folder,
+                args.parts,
+                said,
+                thickness_m=thickness,
             )
         except KeyboardInterrupt:
             print("interrupted (Ctrl-C): the parts planned so far are written")
@@ -432,9 +449,21 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
         "contour (0.05 is a fine one; sharp corners then get knots close together)",
     )
     p.add_argument("--tilt-deg", type=float, default=0.0, help="tool tilt across the path (0)")
+    p.add_argument(
+        "--turn-mm",
+        type=float,
+        help="the tilt's direction turns through a corner over this much contour (default: "
+        "0 with --pieces, the spline's own heading; 20 with --path-tolerance-mm)",
+    )
     p.add_argument("--height-mm", type=float, default=0.0, help="tool above the top face (0)")
     p.add_argument("--approach-mm", type=float, default=50.0, help="approach height (50)")
     p.add_argument("--z-mm", type=float, help="top face height (default: from the scene's part)")
+    p.add_argument(
+        "--thickness-mm",
+        type=float,
+        help="the part's thickness, so that the sides the camera sees off its axis are not "
+        "taken for the top (default: the scene's part's; 0 with no part)",
+    )
     p.set_defaults(func=_cmd_plan)
 
 

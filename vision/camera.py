@@ -15,6 +15,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from shapely.geometry import Polygon
 
 from vision.contours import VisionError
 
@@ -28,6 +29,9 @@ __all__ = [
     "calibrate_extrinsic",
     "write_calibration",
 ]
+
+
+_SILHOUETTE_LEVELS = 9  # heights a silhouette is seen at, top to bottom
 
 
 class CalibrationError(VisionError):
@@ -106,6 +110,37 @@ class CameraModel:
         if np.any(t <= 0):
             raise CalibrationError("the part's plane is behind the camera")
         return self.p_cell_cam_m + t[:, None] * rays
+
+    def silhouette_to_part(
+        self, pts_px: np.ndarray, z_top_m: float, thickness_m: float
+    ) -> np.ndarray:
+        """A part's outline (N, 3) on its top face z = ``z_top_m`` from its silhouette
+        ``pts_px`` (a closed contour), for a part with vertical sides ``thickness_m``
+        thick [m].
+
+        Off the camera's axis the faces of the sides turned towards it are seen too, and
+        the silhouette there is the bottom's edge, which the top's plane would put too
+        far out. Seen on the top's plane the silhouette is the part swept towards the
+        camera's foot; seen on the bottom's, swept away from it; on the planes between,
+        partly either way: their intersection (at ``_SILHOUETTE_LEVELS`` heights) is the
+        part's outline, exactly for a convex part. A concave corner that a ray from the
+        camera passes in and out of within the thickness stays partly filled (measured:
+        0.5 mm at the L plate's, 2.4 mm of side seen). 0 thick: the silhouette on the
+        top's plane.
+        """
+        top = self.pixels_to_plane(pts_px, z_top_m)
+        if not thickness_m > 0:
+            return top
+        both = Polygon(top[:, :2]).buffer(0)
+        for k in range(1, _SILHOUETTE_LEVELS):
+            z = z_top_m - thickness_m * k / (_SILHOUETTE_LEVELS - 1)
+            both = both.intersection(Polygon(self.pixels_to_plane(pts_px, z)[:, :2]).buffer(0))
+        if both.geom_type == "MultiPolygon":
+            both = max(both.geoms, key=lambda g: g.area)
+        if both.geom_type != "Polygon" or both.is_empty:
+            raise VisionError("the part's silhouette at its top and bottom do not overlap")
+        ring = np.asarray(both.exterior.coords)[:-1]
+        return np.column_stack([ring, np.full(len(ring), z_top_m)])
 
     def project(self, points_m: np.ndarray) -> np.ndarray:
         """Cell-frame points (N, 3) [m] to image points (N, 2) [px]."""

@@ -41,13 +41,16 @@ def plan_image(
     z_top_m: float,
     settings: ToolPathSettings,
     contour_px: np.ndarray | None = None,
+    thickness_m: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, list[Waypoints]]:
     """The largest part's contour in pixels and in metres, and its tool path
-    (``contour_px``: the part's contour in ``image`` when already found)."""
+    (``contour_px``: the part's contour in ``image`` when already found; ``thickness_m``:
+    the part's, so that the sides the camera sees are not taken for its top, see
+    :meth:`vision.camera.CameraModel.silhouette_to_part`)."""
     camera.check_image(image)
     if contour_px is None:
         contour_px = find_part_contours(image)[0]
-    contour_m = camera.pixels_to_plane(contour_px, z_top_m)
+    contour_m = camera.silhouette_to_part(contour_px, z_top_m, thickness_m)
     return contour_px, contour_m, tool_path(contour_m, z_top_m, settings)
 
 
@@ -159,11 +162,12 @@ def plan_arrivals(
     folder: Path,
     parts: int | None = None,
     on_event: Callable[[SceneEvent], None] | None = None,
+    thickness_m: float = 0.0,
 ) -> list[PlannedPart]:
     """Watch ``source`` until it ends (or ``parts`` parts have arrived): each part that
     arrives is planned from the frame it arrived in, and its path file (``partN.path.json``),
     overlay and frame (``partN.frame.png``) written to ``folder``; every event goes to
-    ``on_event`` as it happens."""
+    ``on_event`` as it happens (``thickness_m``: see :func:`plan_image`)."""
     folder.mkdir(parents=True, exist_ok=True)
     out: list[PlannedPart] = []
     while parts is None or len(out) < parts:
@@ -177,7 +181,7 @@ def plan_arrivals(
                 continue
             n = len(out) + 1
             contour_px, contour_m, segments = plan_image(
-                frame.image, camera, z_top_m, settings, event.contour_px
+                frame.image, camera, z_top_m, settings, event.contour_px, thickness_m
             )
             stem = folder / f"part{n}"
             path_file, overlay = stem.with_suffix(".path.json"), Path(f"{stem}.overlay.png")

@@ -16,6 +16,12 @@ closed contour, which a wrist joint with a 360-degree range cannot follow withou
 reaching a limit) or keeps one direction in the cell frame (``"fixed"``, at
 ``b_azimuth_deg``, made perpendicular to a): for a tool symmetric about its axis (a
 deburring spindle, a pen) the roll is free, and a fixed one needs no wrist turn.
+
+The tilt's direction follows the contour's heading smoothed over ``turn_m`` of its
+length: where the contour turns a sharp corner, the tool's position turns with it but
+its axis turns over that length, which a wrist can follow at the tool's speed (a tilt
+that turned with a corner a fraction of a millimetre round would swing the wrist in one
+period). ``turn_m`` 0: the heading of the spline through the knots, at each knot.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
@@ -53,6 +60,10 @@ class ToolPathSettings:
         b_azimuth_deg: Direction of a fixed b in the cell frame's x-y plane, from x [deg].
         start_near_m: The contour starts at its point nearest this (x, y) of the cell
             frame [m]; None: wherever the contour's first point happens to be.
+        turn_m: Length of contour over which the tilt's direction turns through a
+            corner [m] (a Gaussian of sigma ``turn_m / 4`` on the heading); 0: the
+            spline's own heading at the knots; None: 0 with ``pieces``, else
+            ``TURN_M``.
     """
 
     offset_m: float = 0.0
@@ -65,13 +76,24 @@ class ToolPathSettings:
     b_azimuth_deg: float = 0.0
     start_near_m: tuple[float, float] | None = None
     path_tolerance_m: float = 5e-5
+    turn_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.b_mode not in B_MODES:
             raise ValueError(f"b_mode must be one of {B_MODES}, got {self.b_mode!r}")
+        if self.turn_m is not None and not self.turn_m >= 0:
+            raise ValueError(f"turn_m must be 0 or more, got {self.turn_m}")
+
+    @property
+    def turn_length_m(self) -> float:
+        """``turn_m`` with its default filled in [m]."""
+        if self.turn_m is not None:
+            return self.turn_m
+        return 0.0 if self.pieces is not None else TURN_M
 
 
 B_MODES = ("tangent", "fixed")
+TURN_M = 0.02  # the tilt turns through a corner over 20 mm of contour, within a tolerance
 LANDING_M = 1e-3  # within a tolerance, the approach turns level over its last mm [m]
 
 
@@ -104,6 +126,26 @@ def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndar
     spline = CubicSpline(u, knots, bc_type="periodic")  # in the ring's arc length
     d = spline(u[:-1], 1)
     return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _smoothed_headings(ring: np.ndarray, at: np.ndarray, turn_m: float) -> np.ndarray:
+    """Unit headings (len(at), 2) of the closed counter-clockwise ``ring`` at arc lengths
+    ``at``, the heading angle smoothed by a Gaussian of sigma ``turn_m / 4`` of arc
+    length (round the ring: the angle less its steady 2 pi a lap is periodic)."""
+    s = _arc(ring)
+    total = s[-1]
+    step = min(2e-4, turn_m / 40.0)
+    n = max(16, math.ceil(total / step))
+    fine_s = np.linspace(0.0, total, n + 1)
+    fine = np.column_stack([np.interp(fine_s, s, ring[:, k]) for k in range(2)])
+    d = np.diff(fine, axis=0)
+    theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    mid = 0.5 * (fine_s[:-1] + fine_s[1:])
+    lap = (theta[-1] - theta[0]) + np.angle(np.exp(1j * (theta[0] - theta[-1])))  # 2 pi
+    wobble = theta - lap * mid / total
+    smooth = gaussian_filter1d(wobble, sigma=turn_m / 4.0 / (total / n), mode="wrap")
+    th = np.interp(at, mid, smooth, period=total) + lap * at / total
+    return np.column_stack([np.cos(th), np.sin(th)])
 
 
 def polyline_distances(points: np.ndarray, line: np.ndarray) -> np.ndarray:
@@ -209,6 +251,14 @@ def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndar
     return u
 
 
+def _simplify_m(st: ToolPathSettings) -> float:
+    """The contour's simplification: ``simplify_m``, or within a tolerance a fifth of it
+    at most (the fit takes the rest, so the path stays within it of the contour itself)."""
+    if st.pieces is not None:
+        return st.simplify_m
+    return min(st.simplify_m, 0.2 * st.path_tolerance_m)
+
+
 def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
     """The closed ring the tool follows (first point = last), counter-clockwise from
     above: the contour simplified, repaired where it touches itself, offset, and begun
@@ -218,7 +268,7 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
         raise VisionError(f"expected a contour of shape (N, 2) or (N, 3), got {pts.shape}")
     # Simplified first (a pixel contour has a point per pixel), then repaired where it
     # touches itself.
-    poly = Polygon(pts[:, :2]).simplify(st.simplify_m, preserve_topology=False).buffer(0)
+    poly = Polygon(pts[:, :2]).simplify(_simplify_m(st), preserve_topology=False).buffer(0)
     if poly.geom_type != "Polygon" or poly.area < 1e-8:
         raise VisionError("the contour encloses no area; no tool path")
     if st.offset_m:
@@ -276,14 +326,17 @@ def tool_path(
     if st.pieces is not None:
         u = np.linspace(0.0, _arc(ring)[-1], st.pieces + 1)
     else:
-        u = _fitted_arcs(ring, st.path_tolerance_m)
+        u = _fitted_arcs(ring, st.path_tolerance_m - _simplify_m(st))
     knots, tangents = _closed_spline(ring, u)
     z = z_m + st.height_m
     tilt = math.radians(st.tilt_deg)
-    outward = np.column_stack([tangents[:, 1], -tangents[:, 0], np.zeros(len(tangents))])
+    heading = tangents
+    if st.turn_length_m > 0:
+        heading = _smoothed_headings(ring, u[:-1], st.turn_length_m)
+    outward = np.column_stack([heading[:, 1], -heading[:, 0], np.zeros(len(heading))])
     a = np.tile([0.0, 0.0, -math.cos(tilt)], (len(knots), 1)) + math.sin(tilt) * outward
     if st.b_mode == "tangent":
-        b = np.column_stack([tangents, np.zeros(len(tangents))])
+        b = np.column_stack([heading, np.zeros(len(heading))])  # the turn's, with a
     else:
         az = math.radians(st.b_azimuth_deg)
         d = np.array([math.cos(az), math.sin(az), 0.0])

@@ -61,6 +61,10 @@ class ControlSettings:
         v7_m_s: Speed of q7 while the switch is on [m/s].
         deadband: Switch hysteresis on the margin (0: the paper's plain switch).
         speed_ramp_s: Time for the tool to reach its speed from rest at the start [s].
+        path_accel_m_s2: The tool's acceleration limit, along and across the path: the
+            program device slows where the path bends tightly
+            (:class:`control.program_device.ProgramDevice`); None: the constant speed
+            everywhere (the paper's).
     """
 
     dt_s: float
@@ -71,6 +75,7 @@ class ControlSettings:
     v7_m_s: float
     deadband: float
     speed_ramp_s: float = 0.0
+    path_accel_m_s2: float | None = None
 
 
 @dataclass(frozen=True)
@@ -156,6 +161,9 @@ def _load_control(top: Table) -> ControlSettings:
         v7_m_s=c.number("v7_m_s", positive=True),
         deadband=c.number("deadband", 0.0),
         speed_ramp_s=c.number("speed_ramp_s", 0.0),
+        path_accel_m_s2=(
+            c.number("path_accel_m_s2", positive=True) if c.has("path_accel_m_s2") else None
+        ),
     )
     if control.speed_ramp_s < 0:
         raise c.error("speed_ramp_s", "expected a non-negative time [s]")

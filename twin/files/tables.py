@@ -46,8 +46,8 @@ class PlacedPart:
         yaw_rad: Rotation of the part about z' [rad].
         arrive_s: When it is put in its place [s]; it is taken away when the next part
             arrives (the production chain: one part in the cell at a time).
-        tool: This part's own values of ``[vision]``'s ``tilt_deg``, ``b_azimuth_deg``
-            and ``start_near_m`` (its program: how the tool meets this part), as
+        tool: This part's own values of ``[vision]``'s ``tilt_deg``, ``b_azimuth_deg``,
+            ``turn_m`` and ``start_near_m`` (its program: how the tool meets this part), as
             (key, value) pairs; the rest come from ``[vision]``.
     """
 
@@ -67,7 +67,7 @@ class VisionSettings:
         capture_s: When the image is taken, after the part's arrival [s]; the path it
             gives arrives then.
         offset_m, pieces, path_tolerance_m, tilt_deg, height_m, approach_m, b_mode,
-            b_azimuth_deg, start_near_m: See :class:`vision.toolpath.ToolPathSettings`
+            b_azimuth_deg, start_near_m, turn_m: See :class:`vision.toolpath.ToolPathSettings`
             (``pieces`` None: as few as keep the path within the tolerance).
         arrival: When a part a real camera sees counts as arrived (``arrive_frames``,
             ``arrive_still_px``, ``arrive_area``): :class:`vision.arrival.ArrivalSettings`.
@@ -83,6 +83,7 @@ class VisionSettings:
     b_mode: str = "tangent"
     b_azimuth_deg: float = 0.0
     start_near_m: tuple[float, float] | None = None
+    turn_m: float | None = None
     arrival: ArrivalSettings = ArrivalSettings()
 
 
@@ -245,12 +246,25 @@ def load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
         for key in ("tilt_deg", "b_azimuth_deg"):
             if pt.has(key):
                 tool.append((key, pt.number(key)))
+        if pt.has("turn_mm"):
+            turn = pt.number("turn_mm")
+            if turn < 0:
+                raise pt.error("turn_mm", f"expected 0 or more, got {turn:g}")
+            tool.append(("turn_m", turn / 1000.0))
         if pt.has("start_near_mm"):
             tool.append(("start_near_m", tuple(v / 1000.0 for v in pt.numbers("start_near_mm", 2))))
+        position = tuple(pt.numbers("position_m", 3))
+        if parts and abs(position[2] - parts[0].position_m[2]) > 1e-4:
+            # the belt (or table) is made with its top at the first part's bottom
+            raise pt.error(
+                "position_m",
+                f"the part's bottom at z = {position[2] * 1000.0:.1f} mm is not on the belt's "
+                f"top, {parts[0].position_m[2] * 1000.0:.1f} mm (the first part's bottom)",
+            )
         parts.append(
             PlacedPart(
                 load_part(part_file),
-                tuple(pt.numbers("position_m", 3)),
+                position,
                 math.radians(pt.number("yaw_deg", 0.0)),
                 arrive,
                 tuple(tool),
@@ -324,8 +338,11 @@ def load_vision(
             if vt.has("start_near_mm")
             else None
         ),
+        turn_m=vt.number("turn_mm", 0.0) / 1000.0 if vt.has("turn_mm") else None,
         arrival=_arrival(vt),
     )
+    if vision.turn_m is not None and vision.turn_m < 0:
+        raise vt.error("turn_mm", f"expected 0 or more, got {vision.turn_m * 1000.0:g}")
     if vision.b_mode not in B_MODES:
         raise vt.error("b_mode", f"expected one of {', '.join(B_MODES)}, got {vision.b_mode!r}")
     vt.done()

@@ -135,11 +135,13 @@ class Capture:
                 b_mode=v.b_mode,
                 b_azimuth_deg=v.b_azimuth_deg,
                 start_near_m=v.start_near_m,
+                turn_m=v.turn_m,
             ),
             **dict(placed.tool),  # the part's own program, where it has one
         )
         self.camera = scene.camera.model()
         self.z_top_m = placed.position_m[2] + placed.part.thickness_m
+        self.thickness_m = placed.part.thickness_m
         # one part: "held_camera.png"; several: "held_part2_camera.png"
         self.tag = "" if len(scene.parts) == 1 else f"_part{index + 1}"
 
@@ -159,7 +161,7 @@ class Capture:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", NarrowFeatureWarning)
             contour_px, contour_m, cell_segments = plan_image(
-                image, self.camera, self.z_top_m, self.settings, contour_px
+                image, self.camera, self.z_top_m, self.settings, contour_px, self.thickness_m
             )
         narrow = tuple(str(w.message) for w in caught if w.category is NarrowFeatureWarning)
         part = self.tag if part_tag is None else part_tag

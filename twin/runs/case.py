@@ -125,7 +125,9 @@ class _CaseLoop:
         self.scene, self.case, self.config, self.log, self.plant = scene, case, config, log, plant
         self.detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
         self.path = SplinePath()
-        self.pd = ProgramDevice(self.path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
+        self.pd = ProgramDevice(
+            self.path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s, c.path_accel_m_s2
+        )
         self.pending = list(scene.segments)
         total = _total_length(scene)
         self.result = CaseResult(case, path_length_m=total, dynamic=plant.dynamic)
@@ -339,6 +341,8 @@ class _CaseLoop:
             )
             raise
         finally:
+            if self.pd.accel_m_s2 is not None:
+                self.result.tool_speed_min_m_s = self.pd.slowest_m_s
             try:
                 self.plant.finish(reason)
             finally:

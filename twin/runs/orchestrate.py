@@ -105,6 +105,7 @@ def _summary_head(scene: Scene, config: tuple[int, int, int], dynamic: bool) -> 
         "dq7_m": c.dq7_m,
         "deadband": c.deadband,
         "speed_ramp_s": c.speed_ramp_s,
+        "path_accel_m_s2": c.path_accel_m_s2,
         "finished": False,
         # the report's verdict: each part's D_part (or D) against this
         "inspection": {"tolerance_mm": round(scene.tolerance_m * 1000.0, 6)},

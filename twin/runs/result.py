@@ -27,6 +27,7 @@ class CaseResult:
     switch_periods: int = 0
     periods: int = 0
     max_step_ratio: float = 0.0
+    tool_speed_min_m_s: float | None = None  # where the path bends (an acceleration limit)
     events: list[Event] = field(default_factory=list)
     dynamic: bool = False
     D_max_mm: float = 0.0
@@ -141,6 +142,11 @@ class CaseResult:
             "q7_moving_periods": self.switch_periods,
             "dry_periods": self.dry_periods,
             "max_joint_step_over_speed_limit": round(self.max_step_ratio, 6),
+            # the program device's slowest, round the path's tightest bend (null: the
+            # constant speed, no acceleration limit)
+            "tool_speed_min_m_s": (
+                None if self.tool_speed_min_m_s is None else round(self.tool_speed_min_m_s, 6)
+            ),
             "events": [e.as_dict() for e in self.events],
             "events_by_kind": by_kind,
             "dynamic": self.dynamic,

@@ -296,7 +296,7 @@ class SeenParts:
             conn.send(("event", "part_unreachable", f.time_s, detail))
             return 0
         placed = self.scene.parts[cap.index]
-        contour_m = cap.camera.pixels_to_plane(e.contour_px, cap.z_top_m)
+        contour_m = cap.camera.silhouette_to_part(e.contour_px, cap.z_top_m, cap.thickness_m)
         mesh = seen_part_mesh(contour_m, cap.z_top_m, placed.part.thickness_m)
         mesh_file = self.folder / f"{self.case}{tag}.obj"
         mesh.export(mesh_file)
