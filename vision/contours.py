@@ -28,7 +28,7 @@ import numpy as np
 
 from control.errors import TwincellError
 from vision.isoline import iso_loops, signed_area
-from vision.light import flattened, otsu
+from vision.light import belt_light, flat_in, flattened, otsu
 
 __all__ = [
     "ContourSettings",
@@ -176,7 +176,7 @@ def _edge(
     crop = flat[y0:y1, x0:x1]
     # the two levels: the part's interior and the belt's ring, by the crossing of Otsu's
     # split within the box (robust to the share of each)
-    sample = crop[::2, ::2]  # (the levels from every 4th pixel: as good, 4 times cheaper)
+    sample = crop[::3, ::3]  # (the levels from every 9th pixel: as good, 9 times cheaper)
     lo_q, hi_q = np.percentile(sample, (10.0, 90.0))
     split = 0.5 * (lo_q + hi_q)
     inside = sample >= split
@@ -201,11 +201,10 @@ def _edge(
     # light makes neither)
     region = np.zeros(crop.shape, np.uint8)
     cv2.fillPoly(region, [np.round(loop * 16).astype(np.int32).reshape(-1, 1, 2)], 1, shift=4)
-    ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-    inner = cv2.erode(region, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (13, 13))) > 0
-    # (a tab left out starts at the edge: sought in a band 4 to 8 px out, not further)
-    band = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (17, 17))
-    outer = (cv2.dilate(region, ball) == 0) & (cv2.dilate(region, band) > 0)
+    # (distances to the loop's inside and outside, for the bands: 6 px in, 4 to 8 px out)
+    inner = cv2.distanceTransform(region, cv2.DIST_L2, cv2.DIST_MASK_3) > 6.0
+    out_d = cv2.distanceTransform(1 - region, cv2.DIST_L2, cv2.DIST_MASK_3)
+    outer = (out_d > 4.0) & (out_d <= 8.0)
     # (and well above the noise: the closing's value is itself a few sigma up)
     step = max(0.25 * (part_level - belt_level), _NOISE_STEPS * noise)
     gaps = []
@@ -214,9 +213,16 @@ def _edge(
     near = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
     below = cv2.dilate((crop < level).astype(np.uint8), near) > 0
     above = cv2.dilate((crop >= level).astype(np.uint8), near) > 0
+    # the top-hats on the grey in 1/64 steps of the contrast (uint8: four times faster
+    # than on floats; the step is 16 of them)
+    unit = (part_level - belt_level) / 64.0
+    grey8 = np.clip((crop - belt_level) / unit + 64.0, 0, 255).astype(np.uint8)
+    ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
+    dip = cv2.morphologyEx(grey8, cv2.MORPH_BLACKHAT, ball)
+    rise = cv2.morphologyEx(grey8, cv2.MORPH_TOPHAT, ball)
     for kind, where in (
-        ("gap", inner & ~below & (cv2.morphologyEx(crop, cv2.MORPH_CLOSE, ball) - crop > step)),
-        ("tab", outer & ~above & (crop - cv2.morphologyEx(crop, cv2.MORPH_OPEN, ball) > step)),
+        ("gap", inner & ~below & (dip > step / unit)),
+        ("tab", outer & ~above & (rise > step / unit)),
     ):
         if not where.any():
             continue
@@ -245,13 +251,16 @@ def find_part_contours(
         touches the image border.
     """
     s = settings or ContourSettings()
-    flat, noise = flattened(_grey(image), s)
+    grey = _grey(image)
+    light = belt_light(grey, s)
+    flat, noise = flat_in(grey, light, s)  # the parts' neighbourhood only
     mask, flat, _ = _mask_of(flat)
+    oy, ox = light.near[0].start, light.near[1].start
+    h, w = grey.shape
     if s.morph_px > 1:  # specks, pinholes and ragged edges: for finding the parts only
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (s.morph_px, s.morph_px))
         mask = cv2.morphologyEx(cv2.morphologyEx(mask, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    h, w = mask.shape
     parts = []
     for c in contours:
         area = cv2.contourArea(c)
@@ -261,8 +270,8 @@ def find_part_contours(
         if hull <= 0 or area / hull < s.min_solidity:
             continue
         x, y, bw, bh = cv2.boundingRect(c)
-        if x <= 0 or y <= 0 or x + bw >= w or y + bh >= h:
-            raise PartCutError((x, y, bw, bh))
+        if x + ox <= 0 or y + oy <= 0 or x + ox + bw >= w or y + oy + bh >= h:
+            raise PartCutError((x + ox, y + oy, bw, bh))
         parts.append((area, (x, y, bw, bh)))
     if not parts:
         raise NoPartError(
@@ -275,8 +284,9 @@ def find_part_contours(
         edge, gaps, hard = _edge(flat, bbox, noise, s)
         if edge is None:
             continue
+        edge = edge + (ox, oy)
         for kind, gx, gy in gaps:
-            warnings.warn(NarrowFeatureWarning(kind, gx, gy), stacklevel=2)
+            warnings.warn(NarrowFeatureWarning(kind, gx + ox, gy + oy), stacklevel=2)
         if hard:  # a staircase of half-pixel steps: smoothed along its length
             edge = _smoothed(edge, s.smooth_px)
         if signed_area(edge) < 0:  # one orientation for every contour

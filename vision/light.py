@@ -1,18 +1,25 @@
 """The belt's light, and the image divided by it: where a part's edge is taken.
 
-The light is estimated from the belt alone. Where the parts roughly are comes first
-(the image over a heavy blur of itself, Otsu's split, holes filled, grown past the
-edges' blur); the light is then a blur of the image where no part is, normalised by
-the blur of where no part is, at 1/16 scale (light varies over a quarter of the view,
-and it is a hundred times faster); twice more it is estimated without the pixels far off
-it (a thin strip or a tooth the split missed). The image over that light has the belt
-near 1 everywhere and the part at its own constant ratio, so one level halfway between
-them places the edge under any smooth light.
+The light is estimated from the belt alone. Where the parts roughly are comes first,
+at a quarter of the resolution (the image over a heavy blur of itself, Otsu's split,
+holes filled, grown past the edges' blur); the light is then a blur of the image where
+no part is, normalised by the blur of where no part is, at 1/16 scale (light varies
+over a quarter of the view, and it is a hundred times faster); twice more it is
+estimated without the pixels far off it near the parts (a thin strip or a tooth the
+split missed). The image over that light has the belt near 1 everywhere and the part at
+its own constant ratio, so one level halfway between them places the edge under any
+smooth light.
+
+Only the parts' neighbourhood (``BeltLight.near``: where the rough split saw parts, and
+64 px round them) is looked at in full resolution; the light there is the 1/16 estimate
+bilinearly enlarged, as ``cv2.resize`` would make it for the whole image.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import cv2
@@ -21,10 +28,13 @@ import numpy as np
 if TYPE_CHECKING:
     from vision.contours import ContourSettings
 
-__all__ = ["flattened", "otsu"]
+__all__ = ["BeltLight", "belt_light", "flattened", "otsu"]
 
 _OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
 _NEAR_PX = 64  # how far from the parts a pixel off the light is sought [px]
+_Q = 4  # the rough look's and the noise sample's step [px]
+_S = 16  # the light's [px]
+_NOISE_SAMPLES = 20000  # differences the noise's sigma is taken from, at most
 
 
 def otsu(img: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -36,14 +46,11 @@ def otsu(img: np.ndarray) -> tuple[np.ndarray, bool]:
     return (mask if light_part else cv2.bitwise_not(mask)), light_part
 
 
-def _filled(mask: np.ndarray, grow_px: int, s: ContourSettings) -> np.ndarray:
-    """The mask's outer shapes of a part's size (after an opening: no specks) with their
-    holes filled, grown by ``grow_px``."""
-    if s.morph_px > 1:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (s.morph_px, s.morph_px))
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
+def _filled(mask: np.ndarray, grow_px: int, min_area_px: float) -> np.ndarray:
+    """The mask's outer shapes of a part's size with their holes filled, grown by
+    ``grow_px``."""
     found, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    found = [c for c in found if cv2.contourArea(c) >= s.min_area_px]
+    found = [c for c in found if cv2.contourArea(c) >= min_area_px]
     out = np.zeros_like(mask)
     cv2.drawContours(out, found, -1, 255, thickness=cv2.FILLED)
     if grow_px > 0:
@@ -59,83 +66,188 @@ def _denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:
     return cv2.GaussianBlur(img, (k, k), s.denoise_px)
 
 
-def _flat(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, np.ndarray]:
-    """The image over the belt's light (float32, the belt near 1), and where the parts
-    roughly are (uint8 0/255). Two passes: where the parts roughly are
-    (:func:`_self_flattened`, Otsu's split, holes filled, grown past the edges' blur),
-    then the light from the belt outside them; and twice more without what is far off
-    that light (a thin strip or a tooth the split missed)."""
-    rough, _ = otsu(_self_flattened(grey, s))
-    not_belt = _filled(rough, 4, s)
-    small_grey = _sixteenth(grey)
-    light = _light(grey, small_grey, not_belt, s)
-    # (sought within _NEAR_PX of the parts: what pulls the light near them is theirs)
-    ys, xs = np.nonzero(not_belt[::4, ::4])
-    if len(ys):
-        h, w = grey.shape
-        y0, y1 = max(4 * ys.min() - _NEAR_PX, 0), min(4 * ys.max() + _NEAR_PX, h)
-        x0, x1 = max(4 * xs.min() - _NEAR_PX, 0), min(4 * xs.max() + _NEAR_PX, w)
-        near = (slice(y0, y1), slice(x0, x1))
-        smooth = _denoised(grey[near].astype(np.float32), s)
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-        grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-        off = np.zeros_like(not_belt)
-        for _ in range(2):
-            # judged pixel by pixel: a tooth and the belt between teeth both stand out
-            # from a light the teeth pulled their way, where their mean would not
-            far = (np.abs(smooth / light[near] - 1.0) > _OFF_LIGHT).astype(np.uint8) * 255
-            off[near] = cv2.dilate(cv2.morphologyEx(far, cv2.MORPH_OPEN, k), grow)
-            light = _light(grey, small_grey, cv2.bitwise_or(not_belt, off), s)
-    return grey.astype(np.float32) / light, not_belt
+def _taps(at: np.ndarray, n_src: int, n_dst: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bilinear taps of an enlargement from ``n_src`` to ``n_dst`` samples at the
+    destination's ``at`` (cv2.resize's INTER_LINEAR: centres aligned, edges held)."""
+    f = (at + 0.5) * (n_src / n_dst) - 0.5
+    i0 = np.floor(f).astype(np.intp)
+    w = (f - i0).astype(np.float32)
+    low, high = i0 < 0, i0 >= n_src - 1
+    i0[low], w[low] = 0, 0.0
+    i0[high], w[high] = n_src - 1, 0.0
+    return i0, np.minimum(i0 + 1, n_src - 1), w
 
 
-def _self_flattened(grey: np.ndarray, s: ContourSettings) -> np.ndarray:
-    """The image over its own heavy blur (uint8, 128 where it equals the local light),
-    denoised: a gradient divided out well enough to find where the parts roughly are
-    (a large part dims its own middle: the holes that leaves are filled). The blur runs
-    on a 1/16 image: as good for light varying over a quarter of the view."""
+@dataclass(frozen=True)
+class BeltLight:
+    """The belt's light and where the parts are.
+
+    Attributes:
+        small: The light at 1/16 of the image's size (float32).
+        shape: The image's (height, width) [px].
+        rough: Where the parts roughly are, at a quarter of the size (uint8 0/255: block
+            (i, j) holds image pixels 4i..4i+3, 4j..4j+3).
+        near: The image's rows and columns (slices, on multiples of 4) round the parts:
+            the only place it is looked at in full.
+    """
+
+    small: np.ndarray
+    shape: tuple[int, int]
+    rough: np.ndarray
+    near: tuple[slice, slice]
+
+    def at(self, rows: slice, cols: slice, step: int = 1) -> np.ndarray:
+        """The light (float32) at the image's ``rows`` and ``cols`` (every ``step``th),
+        as ``cv2.resize`` enlarges :attr:`small` to the whole image."""
+        h, w = self.shape
+        hs, ws = self.small.shape
+        y0, y1, x0, x1 = _bounds(rows, cols, self.shape)
+        if step == 1 and (hs * _S, ws * _S) == (h, w):
+            # the blocks of the 1/16 light about the place, enlarged alone: the same
+            # taps as the whole's enlargement (one block more each side where there is)
+            b0, b1 = max(y0 // _S - 1, 0), min(-(-y1 // _S) + 1, hs)
+            c0, c1 = max(x0 // _S - 1, 0), min(-(-x1 // _S) + 1, ws)
+            part = self.small[b0:b1, c0:c1]
+            big = cv2.resize(part, ((c1 - c0) * _S, (b1 - b0) * _S), interpolation=cv2.INTER_LINEAR)
+            return big[y0 - b0 * _S : y1 - b0 * _S, x0 - c0 * _S : x1 - c0 * _S]
+        iy0, iy1, wy = _taps(np.arange(y0, y1, step), hs, h)
+        ix0, ix1, wx = _taps(np.arange(x0, x1, step), ws, w)
+        lines = np.unique(np.concatenate([iy0, iy1]))
+        band = self.small[lines]
+        across = band[:, ix0] * (1.0 - wx) + band[:, ix1] * wx
+        r0, r1 = np.searchsorted(lines, iy0), np.searchsorted(lines, iy1)
+        return across[r0] * (1.0 - wy)[:, None] + across[r1] * wy[:, None]
+
+    def noise(self, grey: np.ndarray) -> float:
+        """The belt's noise in the image over the light (sigma, relative to the light),
+        from every 4th pixel of the belt (:func:`_noise`)."""
+        hq, wq = self.rough.shape
+        rows, cols = slice(0, _Q * hq), slice(0, _Q * wq)
+        sub = grey[rows.start : rows.stop : _Q, cols.start : cols.stop : _Q] / self.at(
+            rows, cols, _Q
+        )
+        return _noise(sub, self.rough == 0)
+
+
+def _bounds(rows: slice, cols: slice, shape: tuple[int, int]) -> tuple[int, int, int, int]:
+    y0, y1, _ = rows.indices(shape[0])
+    x0, x1, _ = cols.indices(shape[1])
+    return y0, y1, x0, x1
+
+
+def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
+    """The light of the belt in the uint8 image ``grey``, from the belt alone, and where
+    the parts roughly are (see the module)."""
     h, w = grey.shape
-    small = cv2.resize(grey, (max(w // 16, 2), max(h // 16, 2)), interpolation=cv2.INTER_AREA)
-    sigma = s.light_blur_frac * max(h, w) / 4.0 / 16.0
+    hq, wq = h // _Q, w // _Q
+    quarter = cv2.resize(grey[: _Q * hq, : _Q * wq], (wq, hq), interpolation=cv2.INTER_AREA)
+    rough, _ = otsu(_self_flattened(quarter, s, (h, w)))
+    # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
+    rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
+    small_grey = _sixteenth(grey, quarter)
+    light = BeltLight(_light(small_grey, rough, s, (h, w)), (h, w), rough, (slice(0, 0),) * 2)
+    ys, xs = np.nonzero(rough)
+    if not len(ys):
+        return dataclasses.replace(light, near=(slice(0, h), slice(0, w)))
+    # (sought within _NEAR_PX of the parts: what pulls the light near them is theirs)
+    y0 = max(_Q * ys.min() - _NEAR_PX, 0)
+    x0 = max(_Q * xs.min() - _NEAR_PX, 0)
+    y1 = min(_Q * (ys.max() + 1) + _NEAR_PX, _Q * hq)
+    x1 = min(_Q * (xs.max() + 1) + _NEAR_PX, _Q * wq)
+    near = (slice(y0, y1), slice(x0, x1))
+    smooth = _denoised(grey[near].astype(np.float32), s)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
+    grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
+    off = np.zeros_like(rough)
+    for _ in range(2):
+        # judged pixel by pixel: a tooth and the belt between teeth both stand out from
+        # a light the teeth pulled their way, where their mean would not
+        far = (np.abs(smooth / light.at(*near) - 1.0) > _OFF_LIGHT).astype(np.uint8) * 255
+        far = cv2.dilate(cv2.morphologyEx(far, cv2.MORPH_OPEN, k), grow)
+        # a quarter pixel is off where any of its 16 is (an area mean above 0)
+        size = ((x1 - x0) // _Q, (y1 - y0) // _Q)
+        blocks = cv2.resize(far, size, interpolation=cv2.INTER_AREA)
+        blocks = np.where(blocks > 0, 255, 0).astype(np.uint8)
+        here = off[y0 // _Q : y1 // _Q, x0 // _Q : x1 // _Q]
+        if np.array_equal(blocks, here):  # the light the same as the last pass's
+            break
+        here[...] = blocks
+        light = dataclasses.replace(light, small=_light(small_grey, rough | off, s, (h, w)))
+    return dataclasses.replace(light, near=near)
+
+
+def _self_flattened(quarter: np.ndarray, s: ContourSettings, shape: tuple[int, int]) -> np.ndarray:
+    """The quarter-size image over its own heavy blur (uint8, 128 where it equals the
+    local light), denoised: a gradient divided out well enough to find where the parts
+    roughly are (a large part dims its own middle: the holes that leaves are filled).
+    The blur runs at 1/16 of the image: as good for light varying over a quarter of the
+    view."""
+    h, w = shape
+    hq, wq = quarter.shape
+    f = _S // _Q
+    small = cv2.resize(quarter, (max(wq // f, 2), max(hq // f, 2)), interpolation=cv2.INTER_AREA)
+    sigma = s.light_blur_frac * max(h, w) / 4.0 / _S
     small = cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
-    light = cv2.resize(cv2.max(small, 1), (w, h), interpolation=cv2.INTER_LINEAR)
-    return _denoised(cv2.divide(grey, light, scale=128.0), s)
+    light = cv2.resize(cv2.max(small, 1), (wq, hq), interpolation=cv2.INTER_LINEAR)
+    out = cv2.divide(quarter, light, scale=128.0)
+    if s.denoise_px > 0:  # (a quarter pixel's mean is already a denoising of 4 px)
+        out = cv2.GaussianBlur(out, (3, 3), 0.5)
+    return out
+
+
+def flat_in(grey: np.ndarray, light: BeltLight, s: ContourSettings) -> tuple[np.ndarray, float]:
+    """The image over the light in :attr:`BeltLight.near` (float32, the belt near 1),
+    denoised where the belt shows noise; and the noise left there (sigma, relative to
+    the belt's light)."""
+    near = light.near
+    flat = grey[near].astype(np.float32) / light.at(*near)
+    noise = light.noise(grey)
+    if noise > s.denoise_above:
+        flat = _denoised(flat, s)
+        # the noise left, on the belt about the parts (near starts on multiples of 4)
+        y0, y1, x0, x1 = _bounds(*near, light.shape)
+        belt = light.rough[y0 // _Q : (y1 + _Q - 1) // _Q, x0 // _Q : (x1 + _Q - 1) // _Q] == 0
+        sub = flat[::_Q, ::_Q]
+        n, m = min(sub.shape[0], belt.shape[0]), min(sub.shape[1], belt.shape[1])
+        noise = _noise(sub[:n, :m], belt[:n, :m])
+    return flat, noise
 
 
 def flattened(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, float]:
-    """:func:`_flat`, denoised where the belt shows noise; and the noise left (sigma,
-    relative to the belt's light)."""
-    flat, not_belt = _flat(grey, s)
-    if _noise(flat, not_belt) > s.denoise_above:
-        flat = _denoised(flat, s)
-    return flat, _noise(flat, not_belt)
-
-
-def _sixteenth(grey: np.ndarray) -> np.ndarray:
-    """The image at 1/16 of its size (float32, area means): where the light is judged."""
+    """The whole image over the belt's light (float32), denoised where the belt shows
+    noise; and the noise left (:func:`flat_in` over the whole view)."""
     h, w = grey.shape
-    size = (max(w // 16, 2), max(h // 16, 2))
+    light = dataclasses.replace(belt_light(grey, s), near=(slice(0, h), slice(0, w)))
+    return flat_in(grey, light, s)
+
+
+def _sixteenth(grey: np.ndarray, quarter: np.ndarray) -> np.ndarray:
+    """The image at 1/16 of its size (float32, area means): where the light is judged;
+    from its ``quarter`` where that holds whole blocks of it."""
+    h, w = grey.shape
+    size = (max(w // _S, 2), max(h // _S, 2))
+    if (size[1] * _S, size[0] * _S) == (h, w):
+        return cv2.resize(quarter.astype(np.float32), size, interpolation=cv2.INTER_AREA)
     return cv2.resize(grey, size, interpolation=cv2.INTER_AREA).astype(np.float32)
 
 
 def _light(
-    grey: np.ndarray, small_grey: np.ndarray, mask: np.ndarray, s: ContourSettings
+    small_grey: np.ndarray, mask: np.ndarray, s: ContourSettings, shape: tuple[int, int]
 ) -> np.ndarray:
-    """The light on the belt, from the belt alone (float32, the image's size): a blur of
-    the image where no part is, over the blur of where no part is (at 1/16 scale: light
-    varies over a quarter of the view, and it is a hundred times faster); a place with no
-    belt near takes the light of the nearest belt. ``mask``: the parts white, at the
-    image's size or smaller; ``small_grey``: :func:`_sixteenth` of the image."""
-    h, w = grey.shape
-    size = (max(w // 16, 2), max(h // 16, 2))
+    """The light on the belt, from the belt alone (float32, at 1/16 of the image's
+    ``shape``): a blur of the image where no part is, over the blur of where no part is;
+    a place with no belt near takes the light of the nearest belt. ``mask``: the parts
+    white, at the image's size or smaller; ``small_grey``: :func:`_sixteenth` of it."""
+    h, w = shape
+    size = (small_grey.shape[1], small_grey.shape[0])
     belt = cv2.resize((mask == 0).astype(np.float32), size, interpolation=cv2.INTER_AREA)
     pure = (belt > 0.999).astype(np.float32)
     small = small_grey * pure
-    sigma = max(s.light_blur_frac * max(h, w) / 4.0 / 16.0, 0.5)
+    sigma = max(s.light_blur_frac * max(h, w) / 4.0 / _S, 0.5)
     num = cv2.GaussianBlur(small, (0, 0), sigma)
     den = cv2.GaussianBlur(pure, (0, 0), sigma)
     if float(pure.max()) == 0.0:  # no belt at all in view: no correction
-        return np.full((h, w), max(float(grey.mean()), 1.0), np.float32)
+        return np.full(small_grey.shape, max(float(small_grey.mean()), 1.0), np.float32)
     light = num / np.maximum(den, 1e-6)
     weak = den < 1e-3  # far from any belt: the blur has nothing; widen until it has
     while np.any(weak):
@@ -147,16 +259,15 @@ def _light(
         if sigma > 4 * max(size):
             light[weak] = float(small.sum() / max(pure.sum(), 1.0))
             break
-    light = np.maximum(light, 1.0)
-    return cv2.resize(light, (w, h), interpolation=cv2.INTER_LINEAR)
+    return np.maximum(light, 1.0).astype(np.float32)
 
 
-def _noise(flat: np.ndarray, mask: np.ndarray) -> float:
-    """The belt's noise in ``flat`` (the belt near 1): a robust sigma of the difference
-    of neighbouring pixels on a sample of the belt."""
-    sub = flat[::4, ::4]
-    belt = mask[::4, ::4] == 0
+def _noise(sub: np.ndarray, belt: np.ndarray) -> float:
+    """The belt's noise in ``sub`` (the image over its light, every 4th pixel; ``belt``
+    where it is belt): a robust sigma of the difference of neighbouring samples."""
     d = (sub[:, 1:] - sub[:, :-1])[belt[:, 1:] & belt[:, :-1]]
     if d.size < 16:
         return 0.0
+    if d.size > _NOISE_SAMPLES:  # (as good a sigma, and the medians 4 times cheaper)
+        d = d[:: d.size // _NOISE_SAMPLES]
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
