@@ -34,7 +34,7 @@ _OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
 _NEAR_PX = 64  # how far from the parts a pixel off the light is sought [px]
 _Q = 4  # the rough look's and the noise sample's step [px]
 _S = 16  # the light's [px]
-_NOISE_SAMPLES = 20000  # differences the noise's sigma is taken from, at most
+_NOISE_SAMPLES = 8000  # differences the noise's sigma is taken from, at most (1.6 %)
 
 
 def otsu(img: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -155,7 +155,7 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     y1 = min(_Q * (ys.max() + 1) + _NEAR_PX, _Q * hq)
     x1 = min(_Q * (xs.max() + 1) + _NEAR_PX, _Q * wq)
     near = (slice(y0, y1), slice(x0, x1))
-    smooth = _denoised(grey[near].astype(np.float32), s)
+    smooth = _denoised(grey[near], s).astype(np.float32)  # (in grey levels: for 20 %)
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
     grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
     off = np.zeros_like(rough)
@@ -240,8 +240,8 @@ def _light(
     white, at the image's size or smaller; ``small_grey``: :func:`_sixteenth` of it."""
     h, w = shape
     size = (small_grey.shape[1], small_grey.shape[0])
-    belt = cv2.resize((mask == 0).astype(np.float32), size, interpolation=cv2.INTER_AREA)
-    pure = (belt > 0.999).astype(np.float32)
+    # a 1/16 pixel is belt where none of the mask's under it is set (an area mean of 0)
+    pure = (cv2.resize(mask, size, interpolation=cv2.INTER_AREA) == 0).astype(np.float32)
     small = small_grey * pure
     sigma = max(s.light_blur_frac * max(h, w) / 4.0 / _S, 0.5)
     num = cv2.GaussianBlur(small, (0, 0), sigma)
