@@ -118,16 +118,6 @@ class BeltLight:
         r0, r1 = np.searchsorted(lines, iy0), np.searchsorted(lines, iy1)
         return across[r0] * (1.0 - wy)[:, None] + across[r1] * wy[:, None]
 
-    def noise(self, grey: np.ndarray) -> float:
-        """The belt's noise in the image over the light (sigma, relative to the light),
-        from every 4th pixel of the belt (:func:`_noise`)."""
-        hq, wq = self.rough.shape
-        rows, cols = slice(0, _Q * hq), slice(0, _Q * wq)
-        sub = grey[rows.start : rows.stop : _Q, cols.start : cols.stop : _Q] / self.at(
-            rows, cols, _Q
-        )
-        return _noise(sub, self.rough == 0)
-
 
 def _bounds(rows: slice, cols: slice, shape: tuple[int, int]) -> tuple[int, int, int, int]:
     y0, y1, _ = rows.indices(shape[0])
@@ -201,15 +191,20 @@ def flat_in(grey: np.ndarray, light: BeltLight, s: ContourSettings) -> tuple[np.
     the belt's light)."""
     near = light.near
     flat = grey[near].astype(np.float32) / light.at(*near)
-    noise = light.noise(grey)
+    # the noise on the belt about the parts (near starts on multiples of 4: its every
+    # 4th pixel is one of the rough mask's blocks)
+    y0, y1, x0, x1 = _bounds(*near, light.shape)
+    belt = light.rough[y0 // _Q : (y1 + _Q - 1) // _Q, x0 // _Q : (x1 + _Q - 1) // _Q] == 0
+
+    def noise_of(img: np.ndarray) -> float:
+        sub = img[::_Q, ::_Q]
+        n, m = min(sub.shape[0], belt.shape[0]), min(sub.shape[1], belt.shape[1])
+        return _noise(sub[:n, :m], belt[:n, :m])
+
+    noise = noise_of(flat)
     if noise > s.denoise_above:
         flat = _denoised(flat, s)
-        # the noise left, on the belt about the parts (near starts on multiples of 4)
-        y0, y1, x0, x1 = _bounds(*near, light.shape)
-        belt = light.rough[y0 // _Q : (y1 + _Q - 1) // _Q, x0 // _Q : (x1 + _Q - 1) // _Q] == 0
-        sub = flat[::_Q, ::_Q]
-        n, m = min(sub.shape[0], belt.shape[0]), min(sub.shape[1], belt.shape[1])
-        noise = _noise(sub[:n, :m], belt[:n, :m])
+        noise = noise_of(flat)
     return flat, noise
 
 
