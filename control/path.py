@@ -12,6 +12,8 @@ contour along it, not diving past it).
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -279,13 +281,17 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
         for lab, uk in zip(labels, u, strict=True)
         if lab and lab != "<continued>"
     ]
-    s_out = (offset + s_uniform[first:]).tolist()
-    a_out = list(map(tuple, a_s[first:].tolist()))
-    b_out = list(map(tuple, b_s[first:].tolist()))
+    with _no_gc():  # tens of thousands of small tuples: no collection in between
+        s_out = (offset + s_uniform[first:]).tolist()
+        r_out = list(map(tuple, r_s[first:].tolist()))
+        a_out = list(map(tuple, a_s[first:].tolist()))
+        b_out = list(map(tuple, b_s[first:].tolist()))
     tangent = spline(u[-1], 1)
-    samples_s = ([end.tail[-1][0]] if end.tail else []) + s_out
-    samples_ab = ([end.tail[-1][1:]] if end.tail else []) + list(zip(a_out, b_out, strict=True))
-    tail = tuple((samples_s[i], *samples_ab[i]) for i in (-2, -1)) if len(samples_s) >= 2 else None
+    # the path's last two samples after this segment (the join's from before it)
+    last = [(s, a_, b_) for s, a_, b_ in zip(s_out[-2:], a_out[-2:], b_out[-2:], strict=True)]
+    if len(last) < 2 and end.tail:
+        last = [end.tail[-1], *last]
+    tail = tuple(last[-2:]) if len(last) >= 2 else None
     new_end = PathEnd(
         end.segments + 1,
         offset + seg_len,
@@ -294,9 +300,21 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
         (a_s[-1], b_s[-1]),
         tail,
     )
-    return PreparedSegment(
-        end, new_end, s_out, list(map(tuple, r_s[first:].tolist())), a_out, b_out, seg_labels
-    )
+    return PreparedSegment(end, new_end, s_out, r_out, a_out, b_out, seg_labels)
+
+
+@contextlib.contextmanager
+def _no_gc():
+    """The cyclic collector off for a block (as it was after it): building many small
+    objects at once otherwise starts a collection every 700, each through every object
+    a run holds."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def _sample_arcs(spline: CubicSpline, ud: np.ndarray, sd: np.ndarray) -> np.ndarray:
