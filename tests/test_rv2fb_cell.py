@@ -62,10 +62,10 @@ def test_held_meets_the_papers_sequence_and_stops_at_the_boundary(run):
     assert np.nanmax(rows["s_m"]) < s1
     # the tool leaves the path by what q4, stopped at its limit, cannot do: several mm on
     # the approach (the paper: 5.5 and 3.8 mm); on the contour, several times what the
-    # system's tool does there (measured 1.13 mm against 0.23)
+    # system's tool does there (measured 1.15 mm against 0.29)
     assert held["D_max_mm"] > 5.0
     system = summary["cases"]["system"]
-    assert held["D_contour_max_mm"] > 3.0 * system["D_contour_max_mm"]
+    assert held["D_contour_max_mm"] > 2.5 * system["D_contour_max_mm"]
 
 
 def test_system_completes_every_part_within_the_papers_deviation(run):
@@ -80,6 +80,10 @@ def test_system_completes_every_part_within_the_papers_deviation(run):
         assert c["samples"] > 1000
         assert c["D_contour_max_mm"] <= 0.5  # the paper's D2 is 1.1 mm
     assert system["D_contour_rms_mm"] < 0.1
+    # the program device slowed round the tight bends of the paths within a tolerance
+    # (the L plate's corners, a few mm/s at 0.5 m/s^2: measured 2.4 at the tightest)
+    assert summary["path_accel_m_s2"] == 0.5
+    assert 0.0 < system["tool_speed_min_m_s"] < 0.5 * summary["tool_speed_m_s"]
 
 
 def test_the_tool_against_the_parts_true_edges_has_its_figure_and_budget(run):

@@ -152,6 +152,7 @@ _CASE_COLUMNS = (
     "D on the contour, rms [mm]",
     "D from the robot's feedback, max / on the contour [mm]",
     "q7 range [m]",
+    "slowest tool speed [mm/s]",
     "events",
 )
 
@@ -159,7 +160,7 @@ _CASE_COLUMNS = (
 def _case_row(case: str, c: dict | None) -> str:
     """The case's line of the cases' table."""
     if c is None:
-        return f"<tr><td>{case}</td><td colspan=8>not run (interrupted before it)</td></tr>"
+        return f"<tr><td>{case}</td><td colspan=9>not run (interrupted before it)</td></tr>"
     kinds = ", ".join(f"{k} x{len(v)}" for k, v in c.get("events_by_kind", {}).items()) or "none"
     end = "completed" if c.get("completed") else f"stopped at {_s(c.get('stopped_at_s'))}"
     q7 = c.get("q7_range_m") or []
@@ -174,6 +175,8 @@ def _case_row(case: str, c: dict | None) -> str:
         if c.get("D_robot_max_mm") is None
         else f"{_mm(c['D_robot_max_mm'])} / {_mm(c.get('D_robot_contour_max_mm'))}",
         " to ".join(f"{v:+.3f}" for v in q7) if q7 else "-",
+        # (where the program device slowed round a bend; "-": the constant speed)
+        "-" if c.get("tool_speed_min_m_s") is None else f"{c['tool_speed_min_m_s'] * 1000:.1f}",
         kinds,
     )
     return "<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in values) + "</tr>"
