@@ -82,7 +82,6 @@ class ProgramDevice:
         """The lowest speed the acceleration limit asked for so far, the stop at the end
         of the path aside [m/s]."""
         self._stop_m = 0.0 if accel_m_s2 is None else speed_m_s**2 / (2.0 * accel_m_s2)
-        self._speed = speed_m_s
         self._hint = 0
         self._started = False
         self._k = 0

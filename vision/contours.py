@@ -1,9 +1,11 @@
 """Part contours from a camera image (OpenCV).
 
-Finding the parts: grey conversion; the light's unevenness divided out (see below);
-denoising where the belt shows noise; the polarity decided from the image (a light part
-on a dark belt or the reverse: the border of the view is belt); Otsu's threshold; an
-opening and a closing; the outer contours; the parts chosen by area and solidity.
+Finding the parts: grey conversion; where they roughly are, at a quarter of the
+resolution, and from there on only their neighbourhood in full (:mod:`vision.light`);
+the light's unevenness divided out (see below); denoising where the belt shows noise;
+the polarity decided from the image (a light part on a dark belt or the reverse: the
+border of the neighbourhood is belt); Otsu's threshold; an opening and a closing; the
+outer contours; the parts chosen by area and solidity.
 
 Where a part's edge is (morphology finds parts, it never places edges): the light is
 estimated from the belt alone (a blur of the image where no part is, normalised by the
