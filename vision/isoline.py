@@ -49,6 +49,18 @@ _SEGMENTS = np.array(
 )
 
 
+@njit(i8(_RM, f8, i8, i8), cache=True)
+def _case(F, level, i, j):
+    """The cell (i, j)'s case: bit 0 top-left, 1 top-right, 2 bottom-right, 3 bottom-left
+    at or above the level."""
+    return (
+        (1 if F[i, j] >= level else 0)
+        | (2 if F[i, j + 1] >= level else 0)
+        | (4 if F[i + 1, j + 1] >= level else 0)
+        | (8 if F[i + 1, j] >= level else 0)
+    )
+
+
 @njit(types.Tuple((f8[:, :], i8[:]))(_RM, f8, types.Array(i8, 2, "C", readonly=True)), cache=True)
 def _loops(F, level, table):
     """The closed iso-loops of ``F`` at ``level``: all their points (P, 2) in (x, y), and
@@ -56,62 +68,79 @@ def _loops(F, level, table):
     h, w = F.shape
     n_h = h * (w - 1)  # horizontal edges (i, j)-(i, j+1): id i * (w - 1) + j
     n_edges = n_h + (h - 1) * w  # vertical edges (i, j)-(i+1, j): n_h + i * w + j
-    ex = np.empty(n_edges)
-    ey = np.empty(n_edges)
-    # each edge joins at most two segments: their other ends
-    link = np.full((n_edges, 2), -1, dtype=np.int64)
-    border = np.zeros(n_edges, dtype=np.bool_)
+    # the cut cells first (few: a loop's length), so the cut edges get compact slots
+    n_cut = 0
     for i in range(h - 1):
         for j in range(w - 1):
-            a, b = F[i, j], F[i, j + 1]
-            c, d = F[i + 1, j + 1], F[i + 1, j]
-            case = (
-                (1 if a >= level else 0)
-                | (2 if b >= level else 0)
-                | (4 if c >= level else 0)
-                | (8 if d >= level else 0)
-            )
+            c = _case(F, level, i, j)
+            if c != 0 and c != 15:
+                n_cut += 1
+    cap = 4 * n_cut + 4  # a cell cuts at most 4 edges
+    slot = np.full(n_edges, -1, dtype=np.int32)  # an edge's slot, once cut
+    ex = np.empty(cap)
+    ey = np.empty(cap)
+    # each cut edge joins at most two segments: their other ends' slots
+    link = np.full((cap, 2), -1, dtype=np.int64)
+    border = np.zeros(cap, dtype=np.bool_)
+    n_slots = 0
+    seg = np.empty(4, dtype=np.int64)
+    ids = np.empty(4, dtype=np.int64)
+    ks = np.empty(2, dtype=np.int64)
+    for i in range(h - 1):
+        for j in range(w - 1):
+            case = _case(F, level, i, j)
             if case == 0 or case == 15:
                 continue
-            ids = np.empty(4, dtype=np.int64)
             ids[0] = i * (w - 1) + j  # top
             ids[1] = n_h + i * w + j + 1  # right
             ids[2] = (i + 1) * (w - 1) + j  # bottom
             ids[3] = n_h + i * w + j  # left
-            seg = table[case].copy()
+            for q in range(4):
+                seg[q] = table[case, q]
             if case == 5 or case == 10:
-                centre_above = (a + b + c + d) * 0.25 >= level
-                if centre_above:  # the above corners joined: the below ones cut off
-                    seg[0], seg[1], seg[2], seg[3] = (3, 2, 1, 0) if case == 5 else (0, 3, 2, 1)
+                a, b = F[i, j], F[i, j + 1]
+                c, d = F[i + 1, j + 1], F[i + 1, j]
+                if (a + b + c + d) * 0.25 >= level:  # the above corners joined
+                    if case == 5:
+                        seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
+                    else:
+                        seg[0], seg[1], seg[2], seg[3] = 0, 3, 2, 1
             for k in range(0, 4, 2):
                 if seg[k] < 0:
                     break
-                for side in (seg[k], seg[k + 1]):
+                for m in range(2):
+                    side = seg[k + m]
                     e = ids[side]
-                    if side == 0 or side == 2:
-                        ii = i if side == 0 else i + 1
-                        v0, v1 = F[ii, j], F[ii, j + 1]
-                        ex[e] = j + (level - v0) / (v1 - v0)
-                        ey[e] = ii
-                        border[e] = ii == 0 or ii == h - 1
+                    t = slot[e]
+                    if t < 0:  # first cut of this edge: its point
+                        t = n_slots
+                        slot[e] = t
+                        n_slots += 1
+                        if side == 0 or side == 2:
+                            ii = i if side == 0 else i + 1
+                            v0, v1 = F[ii, j], F[ii, j + 1]
+                            ex[t] = j + (level - v0) / (v1 - v0)
+                            ey[t] = ii
+                            border[t] = ii == 0 or ii == h - 1
+                        else:
+                            jj = j + 1 if side == 1 else j
+                            v0, v1 = F[i, jj], F[i + 1, jj]
+                            ex[t] = jj
+                            ey[t] = i + (level - v0) / (v1 - v0)
+                            border[t] = jj == 0 or jj == w - 1
+                    ks[m] = t
+                for m in range(2):
+                    t, other = ks[m], ks[1 - m]
+                    if link[t, 0] < 0:
+                        link[t, 0] = other
                     else:
-                        jj = j + 1 if side == 1 else j
-                        v0, v1 = F[i, jj], F[i + 1, jj]
-                        ex[e] = jj
-                        ey[e] = i + (level - v0) / (v1 - v0)
-                        border[e] = jj == 0 or jj == w - 1
-                e0, e1 = ids[seg[k]], ids[seg[k + 1]]
-                for e, other in ((e0, e1), (e1, e0)):
-                    if link[e, 0] < 0:
-                        link[e, 0] = other
-                    else:
-                        link[e, 1] = other
-    used = np.zeros(n_edges, dtype=np.bool_)
-    pts = np.empty((n_edges, 2))
-    starts = np.empty(n_edges + 1, dtype=np.int64)
+                        link[t, 1] = other
+    used = np.zeros(n_slots, dtype=np.bool_)
+    pts = np.empty((n_slots, 2))
+    starts = np.empty(n_slots + 1, dtype=np.int64)
     n_pts = 0
     n_loops = 0
-    for e0 in range(n_edges):
+    for e0 in range(n_slots):
         if used[e0] or link[e0, 0] < 0 or link[e0, 1] < 0:
             continue
         # walk from e0 until it closes (or runs into an open end: a loop at the border)
