@@ -201,12 +201,6 @@ def _edge(
     # (ridges) narrower than 8 px, a quarter of the contrast deep (a black, white
     # top-hat: a step, a part's side face or bevel seen at its edge, or a slowly wrong
     # light makes neither)
-    region = np.zeros(crop.shape, np.uint8)
-    cv2.fillPoly(region, [np.round(loop * 16).astype(np.int32).reshape(-1, 1, 2)], 1, shift=4)
-    # (distances to the loop's inside and outside, for the bands: 6 px in, 4 to 8 px out)
-    inner = cv2.distanceTransform(region, cv2.DIST_L2, cv2.DIST_MASK_3) > 6.0
-    out_d = cv2.distanceTransform(1 - region, cv2.DIST_L2, cv2.DIST_MASK_3)
-    outer = (out_d > 4.0) & (out_d <= 8.0)
     # (and well above the noise: the closing's value is itself a few sigma up)
     step = max(0.25 * (part_level - belt_level), _NOISE_STEPS * noise)
     gaps = []
@@ -222,10 +216,23 @@ def _edge(
     ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
     dip = cv2.morphologyEx(grey8, cv2.MORPH_BLACKHAT, ball)
     rise = cv2.morphologyEx(grey8, cv2.MORPH_TOPHAT, ball)
+    region = None
     for kind, where in (
-        ("gap", inner & ~below & (dip > step / unit)),
-        ("tab", outer & ~above & (rise > step / unit)),
+        ("gap", ~below & (dip > step / unit)),
+        ("tab", ~above & (rise > step / unit)),
     ):
+        if not where.any():  # (most images: no band needed)
+            continue
+        # the bands, by the distance from the loop's inside (outside): 6 px in, 4 to 8 out
+        if region is None:
+            region = np.zeros(crop.shape, np.uint8)
+            loop16 = np.round(loop * 16).astype(np.int32).reshape(-1, 1, 2)
+            cv2.fillPoly(region, [loop16], 1, shift=4)
+        if kind == "gap":
+            where &= cv2.distanceTransform(region, cv2.DIST_L2, cv2.DIST_MASK_3) > 6.0
+        else:
+            out_d = cv2.distanceTransform(1 - region, cv2.DIST_L2, cv2.DIST_MASK_3)
+            where &= (out_d > 4.0) & (out_d <= 8.0)
         if not where.any():
             continue
         n, _, stats, cents = cv2.connectedComponentsWithStats(where.astype(np.uint8), 8)
