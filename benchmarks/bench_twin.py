@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pybullet as pb
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -79,14 +80,33 @@ def main() -> int:
             simulated, wall = _run_parallel(scene, config, Path(tmp))
             rtf_par.append(simulated / wall)
 
-        # The peer: the same world stepped by PyBullet alone, no drives, no control.
+        # The peers: the same world stepped by PyBullet alone, no drives, no control; and
+        # the calls a physics step cannot do without (the state read, the torques given,
+        # the step), and those with the model calls the drives' rotors need (the plant's
+        # mass matrix and bias, and the told bodies' with a mismatch).
         plant = TwinPlant(scene)
-        cid = plant.cell.cid
+        cell = plant.cell
+        cid = cell.cid
         n = 5000
         t0 = time.perf_counter()
         for _ in range(n):
             pb.stepSimulation(physicsClientId=cid)
         bare_us = (time.perf_counter() - t0) / n * 1e6
+        tau = np.zeros(7)
+        t0 = time.perf_counter()
+        for _ in range(n):
+            cell.state()
+            cell.apply(tau)
+        calls_us = (time.perf_counter() - t0) / n * 1e6
+        t0 = time.perf_counter()
+        for _ in range(n):
+            q, qd = cell.state()
+            model = cell.model(q, qd)
+            if cell.drives.needs_model:
+                cell.told_model(q, qd, model)
+            cell.apply(tau)
+        model_us = (time.perf_counter() - t0) / n * 1e6
+        substeps = plant.substeps
         plant.close()
 
         prof = cProfile.Profile()
@@ -108,6 +128,16 @@ def main() -> int:
     print(f"wall time per control period: median {med_us:.1f} us")
     print(f"pybullet stepSimulation alone, same world: {bare_us:.1f} us per step")
     print(f"ratio whole period / bare physics step: {med_us / bare_us:.1f}x")
+    unavoidable = substeps * calls_us
+    print(
+        f"the calls a period cannot avoid ({substeps} x state read, torques, step): "
+        f"{unavoidable:.1f} us; ratio whole period / them: {med_us / unavoidable:.1f}x "
+        "(target 4x)"
+    )
+    print(
+        f"with the rotors' model calls too: {substeps * model_us:.1f} us; ratio "
+        f"{med_us / (substeps * model_us):.1f}x"
+    )
     out = io.StringIO()
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(10)
     print(f"profile of one system case ({res.periods} periods), by own time:")
