@@ -62,7 +62,7 @@ def test_held_meets_the_papers_sequence_and_stops_at_the_boundary(run):
     assert np.nanmax(rows["s_m"]) < s1
     # the tool leaves the path by what q4, stopped at its limit, cannot do: several mm on
     # the approach (the paper: 5.5 and 3.8 mm); on the contour, several times what the
-    # system's tool does there (measured 1.15 mm against 0.29)
+    # system's tool does there (measured 1.1-1.9 mm against 0.23-0.31)
     assert held["D_max_mm"] > 5.0
     system = summary["cases"]["system"]
     assert held["D_contour_max_mm"] > 2.5 * system["D_contour_max_mm"]
@@ -106,7 +106,8 @@ def test_the_tool_against_the_parts_true_edges_has_its_figure_and_budget(run):
         assert c["D_part_max_mm"] <= b["vision_max_mm"] + b["path_max_mm"] + b["tracking_max_mm"]
         assert c["D_part_max_mm"] >= 0.5 * b["path_max_mm"]
         # the path within its tolerance of the contour seen (0.05 mm), checked where the
-        # tool was; the end to end figure: the goal 0.3 mm, measured 0.29 and 0.31 mm
+        # tool was; the end to end figure: the goal 0.3 mm, measured 0.25-0.30 and
+        # 0.29-0.31 mm (the contour's last digits move the path, and the tracking)
         assert b["path_max_mm"] <= 0.05 + 1e-3
         assert c["D_part_max_mm"] <= 0.35
 
