@@ -131,6 +131,10 @@ def test_plan_command_writes_a_path_the_program_device_streams(tmp_path, capsys)
     bad.write_text("not an image")
     assert main(["plan", str(bad), "--scene", str(scene_path), "-o", str(tmp_path / "x.json")]) == 1
     assert "not an image" in capsys.readouterr().err
+    for flag in ("--turn-mm", "--thickness-mm"):  # a negative length is named
+        args = ["plan", str(bad), "--scene", str(scene_path), "-o", str(tmp_path / "x.json")]
+        assert main([*args, flag, "-2"]) == 1
+        assert f"{flag} must be 0 or more" in capsys.readouterr().err
 
 
 def test_a_path_within_its_tolerance_of_the_contour_with_few_knots():

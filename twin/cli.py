@@ -97,6 +97,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         thickness = scene.part.part.thickness_m if scene.part is not None else 0.0
     if args.pieces is not None and args.path_tolerance_mm is not None:
         raise TwincellError("plan: give --pieces or --path-tolerance-mm, not both")
+    if args.turn_mm is not None and args.turn_mm < 0:
+        raise TwincellError(f"plan: --turn-mm must be 0 or more, got {args.turn_mm}")
     settings = ToolPathSettings(
         offset_m=args.offset_mm / 1000.0,
         pieces=None if args.path_tolerance_mm is not None else (args.pieces or 39),
