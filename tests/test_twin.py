@@ -219,14 +219,15 @@ def test_every_compiled_kernel_has_its_one_signature():
     from numba.core.registry import CPUDispatcher
 
     from control import core, kinematics
+    from vision import isoline
 
     kernels = [
         (mod.__name__, name, obj)
-        for mod in (core, drive_core, kinematics)
+        for mod in (core, drive_core, kinematics, isoline)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]
-    assert len(kernels) >= 15
+    assert len(kernels) >= 17
     for mod, name, k in kernels:
         assert len(k.signatures) == 1 and not k._can_compile, (mod, name)
     assert drive_core.wrap_pi(7) == pytest.approx(math.remainder(7, 2 * math.pi))
