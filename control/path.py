@@ -13,6 +13,7 @@ contour along it, not diving past it).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import gc
 import math
 from dataclasses import dataclass
@@ -108,6 +109,8 @@ class SplinePath:
         self.r_list: list[tuple[float, float, float]] = []
         self.a_list: list[tuple[float, float, float]] = []
         self.b_list: list[tuple[float, float, float]] = []
+        self.k_list: list[float] = []
+        """The curvature at each sample [1/m]."""
 
     @property
     def length_m(self) -> float:
@@ -152,6 +155,7 @@ class SplinePath:
         self.r_list.extend(seg.r)
         self.a_list.extend(seg.a)
         self.b_list.extend(seg.b)
+        self.k_list.extend(seg.kappa)
         self.labels.extend(seg.labels)
         e = seg.end
         self._segments, self._length = e.segments, e.length_m
@@ -228,6 +232,9 @@ class PreparedSegment:
     a: list[tuple[float, float, float]]
     b: list[tuple[float, float, float]]
     labels: list[tuple[str, float]]
+    kappa: list[float] = dataclasses.field(default_factory=list)
+    """The path's curvature at each sample [1/m] (what a speed limit round bends needs,
+    worked out here, off the loop that attaches the segment)."""
 
 
 def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
@@ -269,6 +276,7 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
     s_uniform = _sample_arcs(spline, ud, sd)
     u_at = np.interp(s_uniform, sd, ud)
     r_s = spline(u_at)
+    kappa = _curvature(spline, u_at)
     rots = rot_spline(u_at)
     if end.tail is not None:
         rots = _match_turn_rate(end.tail, rots, s_uniform)
@@ -286,6 +294,7 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
         r_out = list(map(tuple, r_s[first:].tolist()))
         a_out = list(map(tuple, a_s[first:].tolist()))
         b_out = list(map(tuple, b_s[first:].tolist()))
+        k_out = kappa[first:].tolist()
     tangent = spline(u[-1], 1)
     # the path's last two samples after this segment (the join's from before it)
     last = [(s, a_, b_) for s, a_, b_ in zip(s_out[-2:], a_out[-2:], b_out[-2:], strict=True)]
@@ -300,7 +309,7 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
         (a_s[-1], b_s[-1]),
         tail,
     )
-    return PreparedSegment(end, new_end, s_out, r_out, a_out, b_out, seg_labels)
+    return PreparedSegment(end, new_end, s_out, r_out, a_out, b_out, seg_labels, k_out)
 
 
 @contextlib.contextmanager
@@ -317,14 +326,19 @@ def _no_gc():
             gc.enable()
 
 
+def _curvature(spline: CubicSpline, u: np.ndarray) -> np.ndarray:
+    """The spline's curvature at parameters ``u`` [1/m]: |r' x r''| / |r'|^3."""
+    d1, d2 = spline(u, 1), spline(u, 2)
+    speed = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
+    return np.linalg.norm(np.cross(d1, d2), axis=1) / speed**3
+
+
 def _sample_arcs(spline: CubicSpline, ud: np.ndarray, sd: np.ndarray) -> np.ndarray:
     """Arc lengths to store samples at, from 0 to the end (``sd[-1]``): every
     ``_SAMPLE_STEP_M``, closer where the path bends so that the chords the program device
     streams between samples stay within ``_CHORD_M`` of the spline (h^2 kappa / 8): a
     corner a tenth of a millimetre round gets samples 40 um apart."""
-    d1, d2 = spline(ud, 1), spline(ud, 2)
-    speed = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
-    kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / speed**3
+    kappa = _curvature(spline, ud)
     h = np.minimum(_SAMPLE_STEP_M, np.sqrt(8.0 * _CHORD_M / np.maximum(kappa, 1e-12)))
     # samples where the count of steps, the integral of ds / h, passes a whole number
     count = np.concatenate([[0.0], np.cumsum(np.diff(sd) * 0.5 * (1 / h[1:] + 1 / h[:-1]))])

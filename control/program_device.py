@@ -86,8 +86,9 @@ class ProgramDevice:
         self._started = False
         self._k = 0
         self._last_step = 0.0
-        self._env: list[float] = []  # the highest speed at each sample [m/s]
-        self._vlim2: np.ndarray = np.zeros(0)  # the bend's own limit there, squared
+        self._env = np.zeros(0)  # the highest speed at each sample [m/s]
+        self._vlim2 = np.zeros(0)  # the bend's own limit there, squared
+        self._s = np.zeros(0)  # the samples' arc lengths [m]
         self._env_finished = False  # whether the envelope brakes to the path's end
 
     def step(self) -> PDOutput:
@@ -126,11 +127,11 @@ class ProgramDevice:
         dt = self.dt_s
         env, i = self._env, self._hint
         s_list = self.path.s_list
-        v_env = env[i]
+        v_env = float(env[i])
         if i + 1 < len(env):  # v^2 between the samples about the tool (braking: exact)
             t = (self.s_m - s_list[i]) / (s_list[i + 1] - s_list[i])
             t = min(max(t, 0.0), 1.0)
-            v_env = math.sqrt((1.0 - t) * env[i] ** 2 + t * env[i + 1] ** 2)
+            v_env = math.sqrt((1.0 - t) * v_env**2 + t * float(env[i + 1]) ** 2)
         # no faster than lets the period's end be within the envelope, which falls (v^2)
         # by 2 a per metre when braking: v^2 = E - 2 a v dt
         adt = self.accel_m_s2 * dt
@@ -143,28 +144,23 @@ class ProgramDevice:
 
     def _envelope(self) -> None:
         """The speed envelope over the samples from the tool's on (segments appended):
-        each bend's sqrt(a / kappa), and braking at ``a`` before it."""
-        s_list, r_list = self.path.s_list, self.path.r_list
-        n_old, n = len(self._vlim2), len(s_list)
-        lo = max(0, n_old - 1)  # the join's sample gets its far neighbour now
-        s = np.asarray(s_list[max(0, lo - 1) :])
-        r = np.asarray(r_list[max(0, lo - 1) :])
-        kappa = np.zeros(len(s))
-        if len(s) >= 3:
-            h1, h2 = np.diff(s)[:-1], np.diff(s)[1:]
-            d1 = (r[1:-1] - r[:-2]) / np.maximum(h1, 1e-12)[:, None]
-            d2 = (r[2:] - r[1:-1]) / np.maximum(h2, 1e-12)[:, None]
-            kappa[1:-1] = np.linalg.norm(d2 - d1, axis=1) * 2.0 / np.maximum(h1 + h2, 1e-12)
-        vlim2 = self.accel_m_s2 / np.maximum(kappa, 1e-12)
-        first = lo - max(0, lo - 1)
-        self._vlim2 = np.concatenate([self._vlim2[:lo], vlim2[first:]])
+        each bend's sqrt(a / kappa) (the path's curvature at its samples, worked out when
+        each segment was prepared), and braking at ``a`` before it."""
+        path, a = self.path, self.accel_m_s2
+        n_old, n = len(self._vlim2), len(path.s_list)
+        if n > n_old:
+            kappa = np.asarray(path.k_list[n_old:], dtype=float)
+            self._vlim2 = np.concatenate([self._vlim2, a / np.maximum(kappa, 1e-12)])
+            self._s = np.concatenate([self._s, path.s_list[n_old:]])
+            self._env = np.concatenate([self._env, np.zeros(n - n_old)])
+            if n_old:  # the old end's own limit back (it stood for the end)
+                self._vlim2[n_old - 1] = a / max(path.k_list[n_old - 1], 1e-12)
         # the end of a finished path is a stop; else as if straight (a segment continues it)
-        self._env_finished = self.path.finished
+        self._env_finished = path.finished
         self._vlim2[-1] = 0.0 if self._env_finished else np.inf
         # v(s)^2 = min over s' >= s of vlim(s')^2 + 2 a (s' - s), from the tool on
         i0 = min(self._hint, n - 1)
-        s_all = np.asarray(s_list[i0:])
-        key = self._vlim2[i0:] + 2.0 * self.accel_m_s2 * s_all
-        reach = np.minimum.accumulate(key[::-1])[::-1] - 2.0 * self.accel_m_s2 * s_all
-        env = np.sqrt(np.maximum(reach, 0.0))
-        self._env = self._env[:i0] + env.tolist()
+        s_all = self._s[i0:]
+        key = self._vlim2[i0:] + 2.0 * a * s_all
+        reach = np.minimum.accumulate(key[::-1])[::-1] - 2.0 * a * s_all
+        self._env[i0:] = np.sqrt(np.maximum(reach, 0.0))

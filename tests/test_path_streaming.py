@@ -122,6 +122,7 @@ def test_segments_prepared_elsewhere_attach_to_the_same_path():
         parts.attach(pickle.loads(pickle.dumps(prepare_segment(end, w))))
     assert parts.s_list == whole.s_list and parts.r_list == whole.r_list
     assert parts.a_list == whole.a_list and parts.b_list == whole.b_list
+    assert parts.k_list == whole.k_list and len(whole.k_list) == len(whole.s_list)
     assert parts.labels == whole.labels and parts.length_m == whole.length_m
     stale = prepare_segment(whole.end(), _segments()[1])
     whole.append(_segments()[2])

@@ -252,7 +252,7 @@ def _prepared(end: PathEnd, segments: list[Waypoints]) -> list[PreparedSegment]:
 def _send_done(conn, job: int, shot: CaptureResult, prepared: list[PreparedSegment]) -> None:
     """The answer in messages of at most :data:`_CHUNK_SAMPLES` samples each (each under
     the 16 KB that a pipe takes in one write: the loop never reads half a message)."""
-    heads = [dataclasses.replace(p, s=[], r=[], a=[], b=[]) for p in prepared]
+    heads = [dataclasses.replace(p, s=[], r=[], a=[], b=[], kappa=[]) for p in prepared]
     contour = shot.contour_m
     conn.send(("head", job, dataclasses.replace(shot, contour_m=None), heads))
     if contour is not None:  # a camera's contour: a point a pixel, thousands
@@ -261,7 +261,7 @@ def _send_done(conn, job: int, shot: CaptureResult, prepared: list[PreparedSegme
     for i, p in enumerate(prepared):
         for k in range(0, len(p.s), _CHUNK_SAMPLES):
             sl = slice(k, k + _CHUNK_SAMPLES)
-            conn.send(("part", job, i, p.s[sl], p.r[sl], p.a[sl], p.b[sl]))
+            conn.send(("part", job, i, p.s[sl], p.r[sl], p.a[sl], p.b[sl], p.kappa[sl]))
     conn.send(("done", job))
 
 
@@ -447,9 +447,9 @@ class CameraWorker:
             return None
         shot, heads, contour = self._partial[job]
         if kind == "part":
-            i, s, r, a, b = msg[2:]
+            i, s, r, a, b, kappa = msg[2:]
             h = heads[i]
-            h.s.extend(s), h.r.extend(r), h.a.extend(a), h.b.extend(b)
+            h.s.extend(s), h.r.extend(r), h.a.extend(a), h.b.extend(b), h.kappa.extend(kappa)
             return None
         if kind == "contour":
             contour.append(msg[2])
