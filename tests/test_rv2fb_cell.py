@@ -62,7 +62,7 @@ def test_held_meets_the_papers_sequence_and_stops_at_the_boundary(run):
     assert np.nanmax(rows["s_m"]) < s1
     # the tool leaves the path by what q4, stopped at its limit, cannot do: several mm on
     # the approach (the paper: 5.5 and 3.8 mm); on the contour, several times what the
-    # system's tool does there (measured 1.1-1.9 mm against 0.23-0.31)
+    # system's tool does there (measured 1.1-1.9 mm against 0.23-0.41)
     assert held["D_max_mm"] > 5.0
     system = summary["cases"]["system"]
     assert held["D_contour_max_mm"] > 2.5 * system["D_contour_max_mm"]
