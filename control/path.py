@@ -16,6 +16,7 @@ import contextlib
 import dataclasses
 import gc
 import math
+import threading
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -316,7 +317,11 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
 def _no_gc():
     """The cyclic collector off for a block (as it was after it): building many small
     objects at once otherwise starts a collection every 700, each through every object
-    a run holds."""
+    a run holds. In the main thread only: the switch is the process's, and a thread
+    that turned it back on could do so inside a real-time loop that turned it off."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     was = gc.isenabled()
     gc.disable()
     try:

@@ -222,3 +222,31 @@ def test_an_acceleration_limit_slows_the_tool_round_a_tight_corner_only():
     assert 0 < pd.slowest_m_s < 0.4 * v
     with pytest.raises(InputError, match="positive acceleration"):
         ProgramDevice(path, v, dt, (0, -1, 1), accel_m_s2=0.0)
+
+
+def test_sampling_a_segment_in_a_thread_leaves_the_collector_alone(monkeypatch):
+    """A real-time loop turns the cyclic collector off for its run; a segment sampled in
+    a thread meanwhile must not switch it (a thread that found it on and turned it back
+    on after would undo the loop's). The main thread's sampling turns it off for the
+    while, and back on as it was."""
+    import gc
+    import threading
+    import types
+
+    from control import path as path_module
+
+    calls = []
+    spy = types.SimpleNamespace(
+        isenabled=gc.isenabled,
+        disable=lambda: calls.append(("disable", threading.current_thread().name)),
+        enable=lambda: calls.append(("enable", threading.current_thread().name)),
+    )
+    monkeypatch.setattr(path_module, "gc", spy)
+    segs = _segments()
+    t = threading.Thread(target=lambda: SplinePath().append(segs[0]), name="sampler")
+    t.start()
+    t.join(timeout=30)
+    assert not t.is_alive() and calls == []
+    SplinePath().append(segs[0])
+    main = threading.main_thread().name
+    assert calls == [("disable", main)] + ([("enable", main)] if gc.isenabled() else [])
