@@ -246,7 +246,7 @@ def load_scene(path: Path) -> Scene:
     events = _load_events(top)
     segments = _load_path(top)
     twin = load_twin(top, control.dt_s, path.parent)
-    parts = load_parts(top, path.parent)
+    parts = load_parts(top, path.parent, on_belt=axis.kind == "conveyor")
     camera = load_camera(top, path.parent)
     vision = load_vision(top, parts, camera)
     lockstep = load_lockstep(top)

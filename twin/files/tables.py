@@ -223,8 +223,9 @@ def load_lockstep(top: Table) -> DivergenceSettings | None:
     return out
 
 
-def load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
-    """``[part]`` (one part) or ``[[part]]`` (several, one after another)."""
+def load_parts(top: Table, folder: Path, on_belt: bool = False) -> tuple[PlacedPart, ...]:
+    """``[part]`` (one part) or ``[[part]]`` (several, one after another); ``on_belt``:
+    they lie on a conveyor's belt, whose top is the first part's bottom."""
     raw = top.raw("part", None)
     if raw is None:
         return ()
@@ -254,8 +255,8 @@ def load_parts(top: Table, folder: Path) -> tuple[PlacedPart, ...]:
         if pt.has("start_near_mm"):
             tool.append(("start_near_m", tuple(v / 1000.0 for v in pt.numbers("start_near_mm", 2))))
         position = tuple(pt.numbers("position_m", 3))
-        if parts and abs(position[2] - parts[0].position_m[2]) > 1e-4:
-            # the belt (or table) is made with its top at the first part's bottom
+        if on_belt and parts and abs(position[2] - parts[0].position_m[2]) > 1e-4:
+            # the belt is made with its top at the first part's bottom
             raise pt.error(
                 "position_m",
                 f"the part's bottom at z = {position[2] * 1000.0:.1f} mm is not on the belt's "
