@@ -169,6 +169,16 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
     print(
         f"  {case:<6}: {end}, events: {kinds or 'none'}, q7 in [{lo:+.3f}, {hi:+.3f}] m{deviation}"
     )
+    extra = []
+    parts = [c for c in case_summary.get("contours", []) if c.get("D_part_max_mm") is not None]
+    if parts:  # the answer the report leads with: the tool against the parts' real edges
+        each = ", ".join(f"part {c['part']} {c['D_part_max_mm']:.3f}" for c in parts)
+        extra.append(f"the tool against the parts' true edges, D_part max [mm]: {each}")
+    if case_summary.get("tool_speed_min_m_s") is not None:
+        v = case_summary["tool_speed_min_m_s"] * 1000.0
+        extra.append(f"the tool slowed to {v:.1f} mm/s round the tightest bend")
+    if extra:
+        print("          " + "; ".join(extra))
     lockstep = case_summary.get("lockstep")
     if lockstep is not None:
         if not lockstep["realtime"]["sched_fifo"]:
