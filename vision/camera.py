@@ -100,9 +100,16 @@ class CameraModel:
     def pixels_to_plane(self, pts_px: np.ndarray, z_m: float) -> np.ndarray:
         """Image points (N, 2) to the points (N, 3) of the plane z = ``z_m`` (cell
         frame) they see [m]."""
+        return self._on_plane(self._rays(pts_px), z_m)
+
+    def _rays(self, pts_px: np.ndarray) -> np.ndarray:
+        """The cell-frame directions (N, 3) of the rays through image points (N, 2)."""
         pts = np.asarray(pts_px, dtype=np.float64).reshape(-1, 1, 2)
         norm = cv2.undistortPoints(pts, self.K, self.dist).reshape(-1, 2)
-        rays = np.column_stack([norm, np.ones(len(norm))]) @ self.R_cell_cam.T
+        return np.column_stack([norm, np.ones(len(norm))]) @ self.R_cell_cam.T
+
+    def _on_plane(self, rays: np.ndarray, z_m: float) -> np.ndarray:
+        """Where ``rays`` from the camera meet the plane z = ``z_m`` (N, 3) [m]."""
         dz = rays[:, 2]
         if np.any(np.abs(dz) < 1e-12):
             raise CalibrationError("a ray runs parallel to the part's plane")
@@ -128,13 +135,14 @@ class CameraModel:
         0.5 mm at the L plate's, 2.4 mm of side seen). 0 thick: the silhouette on the
         top's plane.
         """
-        top = self.pixels_to_plane(pts_px, z_top_m)
+        rays = self._rays(pts_px)  # (undistorted once: only the plane changes)
+        top = self._on_plane(rays, z_top_m)
         if not thickness_m > 0:
             return top
         both = Polygon(top[:, :2]).buffer(0)
         for k in range(1, _SILHOUETTE_LEVELS):
             z = z_top_m - thickness_m * k / (_SILHOUETTE_LEVELS - 1)
-            both = both.intersection(Polygon(self.pixels_to_plane(pts_px, z)[:, :2]).buffer(0))
+            both = both.intersection(Polygon(self._on_plane(rays, z)[:, :2]).buffer(0))
         if both.geom_type == "MultiPolygon":
             both = max(both.geoms, key=lambda g: g.area)
         if both.geom_type != "Polygon" or both.is_empty:
