@@ -60,7 +60,7 @@ WRIST_EPS = core.WRIST_EPS
 """|sin q5| below which q4 is undefined."""
 UNIT_TOL = core.UNIT_TOL
 """Tolerance on |a| = |b| = 1 and a . b = 0 for input tool frames."""
-_UNIT_TOL2 = 2.0 * UNIT_TOL  # on |a|^2 - 1, the same tolerance to first order
+_UNIT_TOL2 = core._UNIT_TOL2  # on |a|^2 - 1, the same tolerance to first order
 
 
 CONFIGURATIONS: tuple[tuple[int, int, int], ...] = tuple(
