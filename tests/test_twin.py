@@ -211,6 +211,47 @@ def test_the_run_log_keeps_every_cell_as_written(tmp_path):
     assert second["margin"] == "a, b" and second["div_rad"] == "0.25"
 
 
+def test_the_compiled_cells_are_pythons_own_digits():
+    """The run log's compiled formatter against Python's %.9g, cell for cell: numbers of
+    every size, short decimals, exact ties (half-even in Python, the kernel hands them
+    back), integers of ten digits, zeros of both signs, infinities, NaN, the empty cell;
+    an integer column's whole values whole, its fractions as any other number."""
+    from twin.runs.cells import EMPTY, format_rows
+
+    rng = np.random.default_rng(7)
+    n = 200_000
+    x = rng.standard_normal(n) * 10.0 ** rng.integers(-30, 30, n)
+    x[::7] = np.round(x[::7] * 1e3, 2)
+    x[::11] = rng.integers(-(10**10), 10**10, x[::11].shape).astype(float)
+    x[::13] = (rng.integers(0, 10**9, x[::13].shape) + 0.5) * 10.0 ** rng.integers(
+        -9, 3, x[::13].shape
+    )
+    x[:10] = [0.0, -0.0, np.inf, -np.inf, np.nan, 1e22, 1e-4, 9.9999999997, 999999999.5, 5e-324]
+    text = format_rows(x, np.zeros(8, dtype=bool)).decode()
+    assert text.count("\r\n") == n // 8 and text.endswith("\r\n")
+    assert text.replace("\r\n", ",").split(",")[:-1] == [f"{v:.9g}" for v in x]
+    row = np.array([4294967295.0, 2.5, -3.0, EMPTY, np.nan, 1 / 3])
+    whole = np.array([True, True, True, True, False, False])
+    assert format_rows(row, whole) == b"4294967295,2.5,-3,,nan,0.333333333\r\n"
+    with pytest.raises(ValueError, match="whole rows"):
+        format_rows(row[:5], whole)
+
+
+def test_a_row_of_the_wrong_kind_leaves_the_log_as_it_was(tmp_path):
+    from twin.runs.cells import EMPTY
+    from twin.runs.folder import CSV_COLUMNS, CaseLog
+
+    with CaseLog(tmp_path / "x.csv") as log:
+        log.cells([1.0] * len(CSV_COLUMNS))
+        with pytest.raises(ValueError, match="numbers or EMPTY"):
+            log.cells([2.0] * 10 + ["text"] + [2.0] * (len(CSV_COLUMNS) - 11))
+        with pytest.raises(ValueError, match=f"has {len(CSV_COLUMNS)} cells"):
+            log.cells([2.0])
+        log.cells([EMPTY] * len(CSV_COLUMNS))
+    lines = (tmp_path / "x.csv").read_text().splitlines()
+    assert lines[1:] == [",".join(["1"] * len(CSV_COLUMNS)), "," * (len(CSV_COLUMNS) - 1)]
+
+
 def test_every_compiled_kernel_has_its_one_signature():
     """A numba kernel without a signature compiles anew for each new argument type, the
     first time in a run's period (tens of milliseconds: the controller misses its
@@ -219,15 +260,16 @@ def test_every_compiled_kernel_has_its_one_signature():
     from numba.core.registry import CPUDispatcher
 
     from control import core, kinematics
+    from twin.runs import cells
     from vision import isoline
 
     kernels = [
         (mod.__name__, name, obj)
-        for mod in (core, drive_core, kinematics, isoline)
+        for mod in (core, drive_core, kinematics, isoline, cells)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]
-    assert len(kernels) >= 17
+    assert len(kernels) >= 18
     for mod, name, k in kernels:
         assert len(k.signatures) == 1 and not k._can_compile, (mod, name)
     assert drive_core.wrap_pi(7) == pytest.approx(math.remainder(7, 2 * math.pi))

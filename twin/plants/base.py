@@ -4,6 +4,7 @@ implement :class:`Plant`, so the loop never asks what it has."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -44,8 +45,8 @@ class Plant(Protocol):
         """Drive towards the references for one control period (``q_ref`` None: hold
         where the references last were, an emergency stop)."""
 
-    def tcp_base(self) -> np.ndarray:
-        """The actual TCP in the base frame [m], as last measured."""
+    def tcp_base(self) -> Sequence[float]:
+        """The actual TCP in the base frame [m], as last measured (x, y, z)."""
 
     def voltages(self) -> list[float]:
         """Drive voltages q1..q7 [V]."""

@@ -293,7 +293,7 @@ class LockstepPlant:
             return None
         return fk(self.scene.robot.geometry, self._robot_q).r
 
-    def tcp_base(self) -> np.ndarray:
+    def tcp_base(self) -> tuple[float, float, float]:
         return self.twin.tcp_base()
 
     def voltages(self) -> list[float]:

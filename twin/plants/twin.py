@@ -104,7 +104,7 @@ class TwinPlant:
         """Part ``index`` arrives, the axis at ``q7_m`` (see :meth:`Cell.show_part`)."""
         self.cell.show_part(index, q7_m)
 
-    def tcp_base(self) -> np.ndarray:
+    def tcp_base(self) -> tuple[float, float, float]:
         return self.cell.tcp_base(self._q[6])
 
     def voltages(self) -> list[float]:

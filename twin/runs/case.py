@@ -13,7 +13,7 @@ import dataclasses
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,8 @@ from twin.plants.base import Plant
 from twin.plants.kinematic import KinematicPlant
 from twin.runs.accuracy import ContourAccuracy
 from twin.runs.camera import PartsInTheLoop
-from twin.runs.folder import CaseLog
+from twin.runs.cells import EMPTY
+from twin.runs.folder import CSV_GROUPS, CaseLog
 from twin.runs.result import CaseResult
 from twin.runs.segments import SegmentPreparer
 
@@ -140,6 +141,7 @@ class _CaseLoop:
         self.prev_q: tuple[float, ...] | None = None
         self.ev_out = None
         self.segments = SegmentPreparer() if plant.wall_clock else None
+        self.to_path = _path_frame(scene.axis)
 
     def admit(self, t_s: float, threaded: bool = True) -> None:
         """Append the segments that have arrived by ``t_s`` (those later than a picture
@@ -274,57 +276,45 @@ class _CaseLoop:
         on_contour = self.result.contour_at(smp.s_m)
         accuracy = on_contour[9] if on_contour is not None else None
         plant = self.plant
-        q = out.q if out.q is not None else (math.nan,) * 6
-        D_part = None
+        q = out.q if out.q is not None else _NANS6
+        D_part = EMPTY
         if plant.dynamic:
-            tcp = self.scene.axis.to_path(plant.tcp_base(), q7_m).tolist()
+            tcp = self.to_path(plant.tcp_base(), q7_m)
             D_mm = 1000.0 * math.dist(tcp, smp.r)
             self.result.add_deviation(D_mm, on_contour)
             if accuracy is not None:
                 D_part = accuracy.add(tcp, smp.r)
-            actual = {
-                "r_act": tcp,
-                "D_mm": D_mm,
-                "q_act": q_act,
-                "U": plant.voltages(),
-                "I": plant.currents(),
-            }
+                if D_part is None:
+                    D_part = EMPTY
+            actual = [*tcp, D_mm, *q_act, *plant.voltages(), *plant.currents()]
         else:  # the actual is the reference
-            actual = {"r_act": smp.r, "D_mm": 0.0, "q_act": q}
+            actual = [*smp.r, 0.0, *q, *_EMPTY14]
             if accuracy is not None:
                 accuracy.add(None, smp.r)
         devices = plant.log_columns()
         fb = plant.feedback_tcp_base()
+        D_robot = EMPTY
         if fb is not None:  # the tool where the robot's own feedback puts it
-            fb_path = self.scene.axis.to_path(fb, q7_m).tolist()
+            fb_path = self.to_path(fb, q7_m)
             D_robot = 1000.0 * math.dist(fb_path, smp.r)
             self.result.add_robot_deviation(D_robot, on_contour)
             if accuracy is not None:
                 accuracy.add_robot(fb_path)
-            devices = {**devices, "D_robot_mm": D_robot}
         if self.log is None:
             return
-        self.log.row(
-            t_s=t_s,
-            s_m=smp.s_m,
-            r=smp.r,
-            a=smp.a,
-            b=smp.b,
-            q=q,
-            q7_m=q7_m,
-            q7_ref_m=out.q7_ref_m,
-            q7_vel_m_s=out.q7_velocity_m_s,
-            J=out.J,
-            margin=_finite(out.margin),
-            margin_plus=_finite(out.margin_plus),
-            switch=int(out.switch_on),
-            dry=int(pd_out.dry),
-            **actual,
-            devices=devices,
-            contour_part=0 if on_contour is None else on_contour[0] + 1,
-            robot=devices,
-            D_part_mm=D_part,
-        )
+        if devices:
+            extra = [devices.get(c, EMPTY) for c in _DEVICE_COLUMNS]
+            extra.append(0 if on_contour is None else on_contour[0] + 1)
+            extra += [D_robot, devices.get("robot_ccount", EMPTY), devices.get("robot_tcount", EMPTY)]
+        else:
+            extra = [*_EMPTY10, 0 if on_contour is None else on_contour[0] + 1, D_robot, EMPTY, EMPTY]
+        self.log.cells(
+            [
+                t_s, smp.s_m, *smp.r, *smp.a, *smp.b, *q, q7_m, out.q7_ref_m,
+                out.q7_velocity_m_s, *out.J, out.margin, out.margin_plus, int(out.switch_on),
+                int(pd_out.dry), *actual, *extra, D_part,
+            ]
+        )  # fmt: skip
 
     def run(self, ev_out, progress: Callable[[float], None] | None) -> CaseResult:
         """The case, period by period; however it ends (the path's end, a stop, an
@@ -392,8 +382,28 @@ class _CaseLoop:
             k += 1
 
 
-def _finite(v: float) -> float | str:
-    return v if math.isfinite(v) else "inf"
+_NANS6 = (math.nan,) * 6
+_EMPTY10, _EMPTY14 = [EMPTY] * 10, [EMPTY] * 14
+_DEVICE_COLUMNS = dict(CSV_GROUPS)["devices"]
+
+
+def _path_frame(axis) -> Callable[[Sequence[float], float], tuple[float, float, float]]:
+    """``axis.to_path`` of one point, in plain floats (a few times quicker than numpy's
+    for three numbers, once a period)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (tuple(map(float, row)) for row in axis.R_base_path)
+    p0, p1, p2 = map(float, axis.p_base_path_m)
+    c0, c1, c2 = (axis.sign * float(v) for v in axis.direction)
+
+    def to_path(r_base: Sequence[float], q7_m: float) -> tuple[float, float, float]:
+        x, y, z = r_base
+        d0, d1, d2 = x - p0 - q7_m * c0, y - p1 - q7_m * c1, z - p2 - q7_m * c2
+        return (
+            r00 * d0 + r10 * d1 + r20 * d2,
+            r01 * d0 + r11 * d1 + r21 * d2,
+            r02 * d0 + r12 * d1 + r22 * d2,
+        )
+
+    return to_path
 
 
 def _total_length(scene: Scene) -> float:

@@ -13,15 +13,18 @@ Layout (a documented format users script against; keys and columns are only adde
 
 from __future__ import annotations
 
+import array
 import csv
+import io
 import json
 import os
-import re
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from twin.runs.cells import EMPTY, format_rows
 
 __all__ = ["CSV_COLUMNS", "CSV_GROUPS", "CaseLog", "new_run_folder", "write_json"]
 
@@ -80,45 +83,54 @@ outline, less the tool's offset and height (:mod:`twin.runs.accuracy`; on a cont
 whose part's outline is known, else empty)."""
 
 FLUSH_ROWS = 200
-_GROUP_CELLS = [(name, cols, [""] * len(cols)) for name, cols in CSV_GROUPS]
-_NEEDS_QUOTES = re.compile(r'[,"\r\n]')  # a text cell the CSV must quote
-
-
-def _cell_format(t: type) -> str:
-    """A CSV cell's format by its value's type: text as it is, integers whole (a
-    controller's 32-bit counter has ten digits), other numbers to 9 significant."""
-    if t is str:
-        return "%s"
-    if issubclass(t, (int, np.integer)):
-        return "%d"
-    return "%.9g"
+_INTEGER_COLUMNS = frozenset({"switch", "dry", "contour_part", "robot_ccount", "robot_tcount"})
+_WHOLE = np.array([c in _INTEGER_COLUMNS for c in CSV_COLUMNS])
+_GROUP_CELLS = [(name, cols, [EMPTY] * len(cols)) for name, cols in CSV_GROUPS]
+_NUMBERS = (float, int, np.floating, np.integer)
 
 
 class CaseLog:
-    """Incremental CSV of one case; use as a context manager."""
+    """Incremental CSV of one case; use as a context manager.
+
+    A row's numbers go to nine significant digits (``%.9g``), the integer columns'
+    (``switch``, ``dry``, ``contour_part``, the robot's counters) whole; an empty cell
+    is :data:`twin.runs.cells.EMPTY` (or None, or left out, in :meth:`row`). The rows
+    are kept as numbers and written every ``FLUSH_ROWS`` rows (and at the end, however
+    the case ends) by one compiled call (:mod:`twin.runs.cells`)."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self._file = self.path.open("w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(CSV_COLUMNS)
+        self._file = self.path.open("wb")
+        self._file.write((",".join(CSV_COLUMNS) + "\r\n").encode())
+        self._cells = array.array("d")
         self._pending = 0
-        # One format for a whole row, by the types of its cells (numbers %.9g, text and
-        # empty cells as they are): several times faster than a value at a time, which
-        # matters at a row per millisecond of simulation. A run has a handful of them.
-        self._formats: dict[tuple[type, ...], tuple[str, tuple[int, ...]]] = {}
+
+    def cells(self, values: list[float]) -> None:
+        """One row, its cells in :data:`CSV_COLUMNS` order: numbers, or ``EMPTY``."""
+        if len(values) != len(CSV_COLUMNS):
+            raise ValueError(f"a row has {len(CSV_COLUMNS)} cells, got {len(values)}")
+        n = len(self._cells)
+        try:
+            self._cells.extend(values)
+        except TypeError as e:
+            del self._cells[n:]  # (the cells before the bad one went in)
+            raise ValueError(f"a row's cells are numbers or EMPTY: {e}") from e
+        self._pending += 1
+        if self._pending >= FLUSH_ROWS:
+            self.flush()
 
     def row(self, **groups: object) -> None:
         """One row, by the group names of :data:`CSV_GROUPS`: a number for a one-column
-        group, a sequence for the others, and for ``devices`` a dict by column name. A
-        group left out (or None, or a short sequence) leaves its cells empty."""
+        group, a sequence for the others, and for ``devices`` and ``robot`` a dict by
+        column name. A group left out (or None, or a short sequence) leaves its cells
+        empty; a text cell is written as it is (quoted where the CSV needs it)."""
         values: list[object] = []
         for name, cols, empty in _GROUP_CELLS:
             v = groups.pop(name, None)
             if v is None:
                 values += empty
             elif type(v) is dict:
-                values += [v.get(c, "") for c in cols]
+                values += [v.get(c, EMPTY) for c in cols]
             elif len(cols) == 1 and not isinstance(v, (list, tuple)):
                 values.append(v)
             else:
@@ -127,25 +139,30 @@ class CaseLog:
                 values += empty[: len(cols) - (len(values) - n)]
         if groups:
             raise ValueError(f"unknown CSV groups: {', '.join(sorted(groups))}")
-        types = tuple(map(type, values))
-        entry = self._formats.get(types)
-        if entry is None:
-            texts = tuple(i for i, t in enumerate(types) if t is str)
-            entry = self._formats[types] = (",".join(map(_cell_format, types)) + "\r\n", texts)
-        fmt, texts = entry
-        if any(_NEEDS_QUOTES.search(values[i]) for i in texts if values[i]):
-            self._writer.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in values])
-        else:
-            self._file.write(fmt % tuple(values))
-        self._pending += 1
-        if self._pending >= FLUSH_ROWS:
-            self._file.flush()
-            self._pending = 0
+        values = [EMPTY if v is None else v for v in values]
+        if all(isinstance(v, _NUMBERS) for v in values):
+            self.cells(values)
+            return
+        self.flush()  # a row with text: the csv module's quoting, after the rows before
+        text = io.StringIO()
+        cells = format_rows(np.array([v if isinstance(v, _NUMBERS) else EMPTY for v in values]), _WHOLE)
+        numbers = cells.decode().rstrip("\r\n").split(",")
+        csv.writer(text).writerow([v if isinstance(v, str) else t for v, t in zip(values, numbers, strict=True)])
+        self._file.write(text.getvalue().encode())
+
+    def flush(self) -> None:
+        """The rows kept so far to the file, and the file to the disk's cache."""
+        if self._pending:
+            cells, self._cells, self._pending = self._cells, array.array("d"), 0
+            self._file.write(format_rows(np.frombuffer(cells, dtype=np.float64), _WHOLE))
+        self._file.flush()
 
     def close(self) -> None:
         if not self._file.closed:
-            self._file.flush()
-            self._file.close()
+            try:
+                self.flush()
+            finally:
+                self._file.close()
 
     def __enter__(self) -> CaseLog:
         return self

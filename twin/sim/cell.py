@@ -65,6 +65,7 @@ class Cell:
         self.drives = Drives(told, settings.physics_dt_s, _plant_drives(told, self.mismatch))
         self._rail = scene.axis.kind == "rail"
         self._c = np.asarray(scene.axis.direction, dtype=float)
+        self._c_floats = tuple(float(v) for v in self._c)
         self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.cid < 0:
             raise TwincellError("PyBullet could not open a window (no display?); drop --gui")
@@ -279,13 +280,15 @@ class Cell:
             M[6, 6], h[6] = self._belt_model
         return M, h
 
-    def tcp_base(self, q7: float) -> np.ndarray:
+    def tcp_base(self, q7: float) -> tuple[float, float, float]:
         """The actual TCP in the arm's base frame [m]."""
-        state = pb.getLinkState(
+        x, y, z = pb.getLinkState(
             self.arm, self._tcp_link, computeForwardKinematics=True, physicsClientId=self.cid
-        )
-        pos = np.asarray(state[4])
-        return pos - q7 * self._c if self._rail else pos
+        )[4]
+        if self._rail:
+            c0, c1, c2 = self._c_floats
+            return (x - q7 * c0, y - q7 * c1, z - q7 * c2)
+        return (x, y, z)
 
     # --- one period --------------------------------------------------------------------
 
