@@ -18,15 +18,15 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import pybullet as pb
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from control.path import SplinePath  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.twin import TwinPlant  # noqa: E402
-from twin.runs.case import CASES, initial_config, run_case  # noqa: E402
+from twin.runs.case import CASES, build_cycle, initial_config, run_case  # noqa: E402
 from twin.runs.folder import CaseLog  # noqa: E402
 
 
@@ -84,28 +84,43 @@ def main() -> int:
         # the calls a physics step cannot do without (the state read, the torques given,
         # the step), and those with the model calls the drives' rotors need (the plant's
         # mass matrix and bias, and the told bodies' with a mismatch).
+        # Each is timed from the path's first pose, the arm held there by its weight's
+        # torques (a falling arm meets its limits, and PyBullet's step slows), five times
+        # over 1000 steps: the median.
         plant = TwinPlant(scene)
         cell = plant.cell
         cid = cell.cid
-        n = 5000
-        t0 = time.perf_counter()
-        for _ in range(n):
-            pb.stepSimulation(physicsClientId=cid)
-        bare_us = (time.perf_counter() - t0) / n * 1e6
-        tau = np.zeros(7)
-        t0 = time.perf_counter()
-        for _ in range(n):
-            cell.state()
-            cell.apply(tau)
-        calls_us = (time.perf_counter() - t0) / n * 1e6
-        t0 = time.perf_counter()
-        for _ in range(n):
-            q, qd = cell.state()
-            model = cell.model(q, qd)
-            if cell.drives.needs_model:
-                cell.told_model(q, qd, model)
-            cell.apply(tau)
-        model_us = (time.perf_counter() - t0) / n * 1e6
+        path = SplinePath()
+        path.append(scene.segments[0].waypoints)
+        q7 = scene.q7_start_m
+        q0 = build_cycle(scene, config, True).step(path.sample(0.0)[0], q7, q7).q
+
+        def timed(body) -> float:
+            runs = []
+            for _ in range(5):
+                cell.reset(q0, q7)
+                q, qd = cell.sense()
+                tau = cell.readings(q, qd)[14:21].tolist()  # h at rest: gravity
+                t0 = time.perf_counter()
+                for _ in range(1000):
+                    body(tau)
+                runs.append((time.perf_counter() - t0) / 1000 * 1e6)
+            return statistics.median(runs)
+
+        def calls(tau):
+            cell.sense()
+            cell.apply_world(tau)
+
+        def with_model(tau):
+            q, qd = cell.sense()
+            cell.readings(q, qd)
+            if cell.drives.needs_model and cell.told_differs:
+                cell.readings(q, qd, told=True)
+            cell.apply_world(tau)
+
+        bare_us = timed(lambda tau: pb.stepSimulation(physicsClientId=cid))
+        calls_us = timed(calls)
+        model_us = timed(with_model)
         substeps = plant.substeps
         plant.close()
 

@@ -316,3 +316,58 @@ def cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res) ->
     v = relay_decide(relay, cfg[6], T[4], margin, margin_plus)
     res[C_SW], res[C_V] = relay[0], v
     res[C_Q7] = min(max(q7_ref + v * cfg[4], T[5]), T[6])
+
+
+# --- events (control.events) ------------------------------------------------------------
+
+# EC (constants, rows of 7): the band edges that count as "at the limit" (lower, upper),
+# 1.0 where a step of more than pi is a wrap at +-pi, the largest step that is not a jump
+# (inf for q7), 1 / (the joint's top speed x the period) (0 for q7); [EC_J, 0..1]: the
+# shoulder's J2 and the wrist's J3 thresholds
+EC_LO, EC_HI, EC_WRAPS, EC_ALLOWED, EC_INV_STEP, EC_J = range(6)
+# ES (state, rows of 7): the last references, whether at the limit, whether jumping, the
+# period's steps; [ES_FLAGS]: 0 there is a last reference, 1 in the shoulder, 2 in the
+# wrist, 3 the largest step over its speed so far
+ES_LAST, ES_AT, ES_JUMP, ES_STEP, ES_FLAGS = range(5)
+# what began, the bits of events_step's result
+EV_LIMIT, EV_WRAP, EV_JUMP = 1, 1 << 7, 1 << 14  # each shifted by the joint (0..6)
+EV_SHOULDER, EV_WRIST = 1 << 21, 1 << 22
+
+
+@njit(i8(RM, M, R, R), cache=True)
+def events_step(EC, ES, values, J):
+    """One period of the event detector on references ``values`` (q1..q6, q7) and
+    ``J``: the events that began, as bits (``EV_*``), the steps in ``ES[ES_STEP]``."""
+    began = 0
+    has_last = ES[ES_FLAGS, 0] > 0.5
+    worst = ES[ES_FLAGS, 3]
+    for i in range(7):
+        v = values[i]
+        at = v <= EC[EC_LO, i] or v >= EC[EC_HI, i]
+        step = v - ES[ES_LAST, i] if has_last else 0.0
+        ES[ES_STEP, i] = step
+        wrapped = EC[EC_WRAPS, i] > 0.5 and abs(step) > _PI
+        if wrapped:
+            began |= EV_WRAP << i
+        elif at and ES[ES_AT, i] < 0.5:
+            began |= EV_LIMIT << i
+        ES[ES_AT, i] = 1.0 if at else 0.0
+        if i < 6 and has_last:
+            # a wrap from +pi to -pi is a jump too: the joint cannot pass its limit
+            jumping = abs(step) > EC[EC_ALLOWED, i]
+            if jumping and ES[ES_JUMP, i] < 0.5:
+                began |= EV_JUMP << i
+            ES[ES_JUMP, i] = 1.0 if jumping else 0.0
+            worst = max(worst, abs(step) * EC[EC_INV_STEP, i])
+        ES[ES_LAST, i] = v
+    shoulder = J[1] >= EC[EC_J, 0]
+    if shoulder and ES[ES_FLAGS, 1] < 0.5:
+        began |= EV_SHOULDER
+    wrist = J[2] >= EC[EC_J, 1]
+    if wrist and ES[ES_FLAGS, 2] < 0.5:
+        began |= EV_WRIST
+    ES[ES_FLAGS, 0] = 1.0
+    ES[ES_FLAGS, 1] = 1.0 if shoulder else 0.0
+    ES[ES_FLAGS, 2] = 1.0 if wrist else 0.0
+    ES[ES_FLAGS, 3] = worst
+    return began

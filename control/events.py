@@ -19,6 +19,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from control import core
 from control.limits import JointLimits
 
 __all__ = ["EVENT_KINDS", "Event", "EventDetector", "EventSettings"]
@@ -70,7 +73,8 @@ class EventSettings:
 
 @dataclass
 class EventDetector:
-    """Feeds on one period's references at a time and returns the events that began.
+    """Feeds on one period's references at a time and returns the events that began
+    (:func:`control.core.events_step`).
 
     Args:
         limits: Limits of q1..q7.
@@ -83,61 +87,63 @@ class EventDetector:
     qd_max_rad_s: Sequence[float]
     dt_s: float
     settings: EventSettings = field(default_factory=EventSettings)
-    _prev: tuple[float, ...] | None = None
-    _at_limit: list[bool] = field(default_factory=lambda: [False] * 7)
-    _jumping: list[bool] = field(default_factory=lambda: [False] * 6)
-    _in_shoulder: bool = False
-    _in_wrist: bool = False
 
     def __post_init__(self) -> None:
         s, lim = self.settings, self.limits
         tol = s.limit_tol_rad
         # Per coordinate: the band edges that count as "at the limit", whether a step of
         # more than pi is a wrap at +-pi, and the largest step that is not a jump.
-        self._near = tuple(
-            (lo + tol, hi - tol) for lo, hi in zip(lim.lower, lim.upper, strict=True)
-        )
-        self._wraps = tuple(
-            i < 6 and _wraps_at_pi(lo, hi)
-            for i, (lo, hi) in enumerate(zip(lim.lower, lim.upper, strict=True))
-        )
-        self._allowed = tuple(s.jump_factor * v * self.dt_s for v in self.qd_max_rad_s)
+        ec = np.zeros((core.EC_J + 1, 7))
+        ec[core.EC_LO] = [lo + tol for lo in lim.lower]
+        ec[core.EC_HI] = [hi - tol for hi in lim.upper]
+        ec[core.EC_WRAPS, :6] = [
+            _wraps_at_pi(lo, hi) for lo, hi in zip(lim.lower[:6], lim.upper[:6], strict=True)
+        ]
+        ec[core.EC_ALLOWED] = [s.jump_factor * v * self.dt_s for v in self.qd_max_rad_s] + [
+            math.inf
+        ]
+        ec[core.EC_INV_STEP, :6] = [1.0 / (v * self.dt_s) for v in self.qd_max_rad_s]
+        ec[core.EC_J, :2] = s.shoulder_J2, s.wrist_J3
+        self._ec = ec
+        self._es = np.zeros((core.ES_FLAGS + 1, 7))
+
+    @property
+    def max_step_ratio(self) -> float:
+        """The largest step of q1..q6 in one period so far over what its top speed
+        allows in one period."""
+        return float(self._es[core.ES_FLAGS, 3])
 
     def update(
         self, t_s: float, q: Sequence[float], q7_m: float, J: Sequence[float]
     ) -> list[Event]:
         """Events that begin at time ``t_s`` given references q1..q6, q7 and J1..J4."""
-        s = self.settings
+        values = np.array([*q, q7_m])
+        began = core.events_step(self._ec, self._es, values, np.asarray(J, dtype=float))
+        if not began:
+            return []
         out: list[Event] = []
-        values = (*q, q7_m)
-        prev = self._prev
-        at_limit, jumping_now = self._at_limit, self._jumping
         for i in range(7):
             v = values[i]
-            lo, hi = self._near[i]
-            at = v <= lo or v >= hi
-            step = v - prev[i] if prev is not None else 0.0
-            wrapped = self._wraps[i] and abs(step) > math.pi
-            if (at and not at_limit[i]) or wrapped:
-                how = "wraps from one limit to the other" if wrapped else "at its limit"
-                out.append(Event("joint_limit", t_s, i + 1, f"q{i + 1} {how} ({v:+.4f})"))
-            at_limit[i] = at
-            if i < 6 and prev is not None:
-                # A wrap from +pi to -pi is a jump too: the joint cannot pass its limit.
-                jumping = abs(step) > self._allowed[i]
-                if jumping and not jumping_now[i]:
-                    detail = f"q{i + 1} steps {step:+.4f} rad in one period"
-                    out.append(Event("jump", t_s, i + 1, detail))
-                jumping_now[i] = jumping
-        shoulder = J[1] >= s.shoulder_J2
-        if shoulder and not self._in_shoulder:
+            if began & (core.EV_WRAP << i):
+                out.append(
+                    Event(
+                        "joint_limit",
+                        t_s,
+                        i + 1,
+                        f"q{i + 1} wraps from one limit to the other ({v:+.4f})",
+                    )
+                )
+            elif began & (core.EV_LIMIT << i):
+                out.append(Event("joint_limit", t_s, i + 1, f"q{i + 1} at its limit ({v:+.4f})"))
+            if began & (core.EV_JUMP << i):
+                step = self._es[core.ES_STEP, i]
+                out.append(
+                    Event("jump", t_s, i + 1, f"q{i + 1} steps {step:+.4f} rad in one period")
+                )
+        if began & core.EV_SHOULDER:
             out.append(Event("shoulder_singularity", t_s, None, f"J2 = {J[1]:.4f}"))
-        self._in_shoulder = shoulder
-        wrist = J[2] >= s.wrist_J3
-        if wrist and not self._in_wrist:
+        if began & core.EV_WRIST:
             out.append(Event("wrist_singularity", t_s, None, f"J3 = {J[2]:.4f}, q5 = {q[4]:+.4f}"))
-        self._in_wrist = wrist
-        self._prev = values
         return out
 
     @staticmethod

@@ -8,11 +8,12 @@ import numpy as np
 from control.errors import TwincellError
 from twin.files.scene import Scene
 from twin.sim import drive_core
-from twin.sim.cell import Cell, wrap_pi
+from twin.sim.cell import Cell
 
 __all__ = ["TwinPlant"]
 
 _Q7_VEL_FILTER_S = 0.15  # time constant of the low-pass on the q7 velocity feed-forward [s]
+_HELD = (0.0,) * 6  # the arm's command in an emergency stop (the kernel holds the last)
 
 
 class TwinPlant:
@@ -38,10 +39,14 @@ class TwinPlant:
         self.dt_s = scene.control.dt_s
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
-        self._qd: list[float] = [0.0] * 7
-        self._prev_ref: list[float] = [0.0] * 7
-        self._prev_qd_ref: list[float] = [0.0] * 7
-        self._q7_vel = 0.0
+        self._sensed: tuple[list[float], list[float]] = ([0.0] * 7, [0.0] * 7)
+        self._rail = scene.axis.kind == "rail"
+        self._h_dt = self.dt_s / self.substeps
+        # the references between periods (twin.sim.drive_core.REF_*), and the command's
+        # last two cells (CMD_DT, CMD_GAIN): the relay's velocity steps are low-passed
+        # before they feed the q7 loop forward
+        self._ref = np.zeros((5, 7))
+        self._timing = (self.dt_s, min(1.0, self.dt_s / _Q7_VEL_FILTER_S))
         # The joints stop at their limits, as the robot's own controller stops them
         # there: a reference past a limit (a wrap the IK makes at +-pi, say) is held at it.
         self._lo = np.array(scene.limits.lower, dtype=float)
@@ -49,13 +54,14 @@ class TwinPlant:
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         self.cell.reset(tuple(q), q7_m)
-        self._prev_ref = [*q, q7_m]
-        self._prev_qd_ref = [0.0] * 7
-        self._q7_vel = 0.0
+        self._ref[:] = 0.0
+        self._ref[drive_core.REF_LAST] = [*q, q7_m]
         self.measure()
 
     def measure(self) -> tuple[list[float], float]:
-        self._q, self._qd = self.cell.state()
+        self._sensed = self.cell.sense()
+        q = self._sensed[0]
+        self._q = [*q[1:], q[0]] if self._rail else q
         return self._q[:6], self._q[6]
 
     def last_q(self) -> list[float]:
@@ -67,32 +73,21 @@ class TwinPlant:
         return self._q[6]
 
     def actuate(self, q_ref: tuple[float, ...] | None, q7_ref_m: float, q7_vel_m_s: float) -> None:
-        dt = self.dt_s
-        prev = self._prev_ref
-        if q_ref is None:  # emergency stop: hold where the references last were
-            q_ref = tuple(prev[:6])
-        # The relay's velocity steps (often every period while it chatters), low-passed
-        # before they feed the q7 loop forward.
-        self._q7_vel += (q7_vel_m_s - self._q7_vel) * min(1.0, dt / _Q7_VEL_FILTER_S)
-        qd_ref = [wrap_pi(q_ref[j] - prev[j]) / dt for j in range(6)] + [self._q7_vel]
-        qdd_ref = [(qd_ref[j] - self._prev_qd_ref[j]) / dt for j in range(6)] + [0.0]
-        self._prev_ref = [*q_ref, q7_ref_m]
-        self._prev_qd_ref = qd_ref
+        """The control period's physics periods: the drives follow ``q_ref`` (None: the
+        emergency stop, held where the references last were) and q7's reference and
+        velocity (:func:`twin.sim.drive_core.physics_step`, one call each)."""
         cell, d = self.cell, self.cell.drives
-        q, qd = self._q, self._qd
-        ref = np.array([*q_ref, q7_ref_m])
-        qd_ref_a, qdd_ref_a = np.array(qd_ref), np.array(qdd_ref)
-        h_dt = dt / self.substeps
+        stop = q_ref is None
+        cmd = np.array([*(q_ref or _HELD), q7_ref_m, q7_vel_m_s, float(stop), *self._timing])
+        told = d.needs_model and cell.told_differs
         for sub in range(self.substeps):
-            if sub:
-                q, qd = cell.state()
-            M, h = cell.model(q, qd)
-            Mt, ht = cell.told_model(q, qd, (M, h)) if d.needs_model else (M, h)
-            tau = drive_core.substep(
-                d.P, d.S, d.X, d.F, ref, qd_ref_a, qdd_ref_a, sub * h_dt, self._lo, self._hi,
-                np.asarray(q), np.asarray(qd), M, h, Mt, ht,
+            q, qd = self._sensed if sub == 0 else cell.sense()
+            plant = cell.readings(q, qd)
+            tau = drive_core.physics_step(
+                d.P, d.S, d.X, d.F, self._ref, cmd, sub, sub * self._h_dt, self._lo, self._hi,
+                plant, cell.readings(q, qd, told=True) if told else plant, cell.layout,
             )  # fmt: skip
-            cell.apply(tau)
+            cell.apply_world(tau.tolist())
         if self.gui:  # the window shows the part riding the belt
             cell.place_parts(cell.state()[0][6])
 
@@ -108,10 +103,10 @@ class TwinPlant:
         return self.cell.tcp_base(self._q[6])
 
     def voltages(self) -> list[float]:
-        return list(self.cell.drives.voltage_V)
+        return self.cell.drives.voltage_V.tolist()
 
     def currents(self) -> list[float]:
-        return list(self.cell.drives.current_A)
+        return self.cell.drives.current_A.tolist()
 
     def finish(self, reason: str | None) -> None:
         pass  # nothing outside the process moves

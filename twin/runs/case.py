@@ -137,8 +137,6 @@ class _CaseLoop:
         self.parts = PartsInTheLoop(scene, plant, self.folder, case, camera, config, parts)
         if self.parts.last_capture_s is not None:
             self.t_max = max(self.t_max, self.parts.last_capture_s + 10.0)
-        self.inv_step = [1.0 / (v * c.dt_s) for v in scene.robot.qd_max_rad_s]
-        self.prev_q: tuple[float, ...] | None = None
         self.ev_out = None
         self.segments = SegmentPreparer() if plant.wall_clock else None
         self.to_path = _path_frame(scene.axis)
@@ -149,6 +147,8 @@ class _CaseLoop:
         (unless a camera's path is still to come). On a wall clock (and ``threaded``) a
         segment is sampled in :attr:`segments`' thread, from before it arrives, and
         joins when ready."""
+        if not self.pending:
+            return
         waiting = self.parts.waiting_since_s  # a picture's path, due before what follows
         while self.pending:
             seg = self.pending[0]
@@ -262,13 +262,7 @@ class _CaseLoop:
             self.emit(e)
             if ending is None and e.kind in self.plant.ends_on:
                 ending = f"{e.kind} of q{e.joint} at {t_s:.3f} s: this plant stops there"
-        r, prev = self.result, self.prev_q
-        if prev is not None:
-            for j in range(6):
-                ratio = abs(out.q[j] - prev[j]) * self.inv_step[j]
-                if ratio > r.max_step_ratio:
-                    r.max_step_ratio = ratio
-        self.prev_q = out.q
+        self.result.max_step_ratio = self.detector.max_step_ratio
         return ending
 
     def record(self, t_s: float, smp, out, pd_out, q_act: list[float], q7_m: float) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import tempfile
 from dataclasses import replace
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from twin.files.drives import DriveSettings, MismatchDraw
 from twin.files.robot import RobotDescription
 from twin.files.scene import Scene
 from twin.files.tables import CellSettings, PlacedPart
+from twin.sim import drive_core
 from twin.sim.bullet import pb
 from twin.sim.drives import Drives
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
@@ -33,11 +35,12 @@ from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
 
 __all__ = ["Cell", "wrap_pi"]
 
-_PERM = np.array([1, 2, 3, 4, 5, 6, 0])  # PyBullet's joint order (q7 first) to q1..q7
 _ZEROS7 = [0.0] * 7
 _ZEROS6 = [0.0] * 6
 _PERM_BACK = np.array([6, 0, 1, 2, 3, 4, 5])  # q1..q7 to PyBullet's order
 _ALL6, _ALL7 = list(range(6)), list(range(7))
+_TORQUE = pb.TORQUE_CONTROL
+_SIZE_BELT, _SIZE_RAIL = drive_core.READINGS_SIZE
 _HIDDEN_Z_M = -20.0  # where the parts not in the cell wait, out of every view
 _TWO_PI = 2.0 * math.pi
 
@@ -64,6 +67,8 @@ class Cell:
         told = settings.drives
         self.drives = Drives(told, settings.physics_dt_s, _plant_drives(told, self.mismatch))
         self._rail = scene.axis.kind == "rail"
+        self.layout = drive_core.LAYOUT_RAIL if self._rail else drive_core.LAYOUT_BELT
+        """How :meth:`readings` lays out the world's numbers (twin.sim.drive_core)."""
         self._c = np.asarray(scene.axis.direction, dtype=float)
         self._c_floats = tuple(float(v) for v in self._c)
         self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
@@ -235,49 +240,59 @@ class Cell:
         self.drives.reset()
 
     def state(self) -> tuple[list[float], list[float]]:
-        """Measured q1..q6, q7 and their speeds (the twin's sensors)."""
-        cid = self.cid
+        """Measured q1..q7 and their speeds (the twin's sensors)."""
+        q, qd = self.sense()
         if self._rail:
-            states = pb.getJointStates(self.arm, range(7), physicsClientId=cid)
-            q = [s[0] for s in states[1:]] + [states[0][0]]
-            qd = [s[1] for s in states[1:]] + [states[0][1]]
-        else:
-            states = pb.getJointStates(self.arm, range(6), physicsClientId=cid)
-            belt = pb.getJointState(self.conveyor, 0, physicsClientId=cid)
-            q = [s[0] for s in states] + [belt[0]]
-            qd = [s[1] for s in states] + [belt[1]]
+            return [*q[1:], q[0]], [*qd[1:], qd[0]]
         return q, qd
 
-    def model(self, q: list[float], qd: list[float]) -> tuple[np.ndarray, list[float]]:
+    def sense(self) -> tuple[list[float], list[float]]:
+        """The joints' positions and speeds in the world's order (:attr:`layout`)."""
+        cid = self.cid
+        if self._rail:
+            states = pb.getJointStates(self.arm, _ALL7, physicsClientId=cid)
+            return [s[0] for s in states], [s[1] for s in states]
+        states = pb.getJointStates(self.arm, _ALL6, physicsClientId=cid)
+        belt = pb.getJointState(self.conveyor, 0, physicsClientId=cid)
+        return [s[0] for s in states] + [belt[0]], [s[1] for s in states] + [belt[1]]
+
+    def readings(self, q: list[float], qd: list[float], told: bool = False) -> np.ndarray:
+        """At the world-order state (q, qd) (:meth:`sense`), the state and the links'
+        model (mass matrix, bias) in one array, in the world's :attr:`layout`
+        (:data:`twin.sim.drive_core.LAYOUT_RAIL`, ``LAYOUT_BELT``); ``told``: of the
+        bodies as the controllers are told they are (the same without a mismatch)."""
+        arm, cid = (
+            (self._told_arm, self._told_cid) if told and self._told_cid else (self.arm, self.cid)
+        )
+        if self._rail:
+            Mb = pb.calculateMassMatrix(arm, q, physicsClientId=cid)
+            hb = pb.calculateInverseDynamics(arm, q, qd, _ZEROS7, physicsClientId=cid)
+            return np.fromiter(chain(q, qd, hb, *Mb), float, _SIZE_RAIL)
+        Mb = pb.calculateMassMatrix(arm, q[:6], physicsClientId=cid)
+        hb = pb.calculateInverseDynamics(arm, q[:6], qd[:6], _ZEROS6, physicsClientId=cid)
+        # the belt: one body on a straight joint (the same as told): a constant mass,
+        # and a bias that is its weight along the axis only
+        mass, bias = self._belt_model
+        return np.fromiter(chain(q, qd, hb, (bias,), *Mb, (mass,)), float, _SIZE_BELT)
+
+    @property
+    def told_differs(self) -> bool:
+        """The controllers are told of other bodies than these (a mismatch draw)."""
+        return self._told_cid is not None
+
+    def model(self, q: list[float], qd: list[float]) -> tuple[np.ndarray, np.ndarray]:
         """Joint-space mass matrix of the links (7 x 7, q1..q7 order) and the bias h, of
         the bodies as they are."""
-        return self._model(self.arm, self.cid, q, qd)
+        return self._model(q, qd, False)
 
-    def told_model(
-        self, q: list[float], qd: list[float], plant: tuple[np.ndarray, list[float]] | None = None
-    ) -> tuple[np.ndarray, list[float]]:
-        """The same of the bodies as the controllers are told they are (``plant``, the
-        plant's model at (q, qd), is that when there is no mismatch)."""
-        if self._told_cid is None:
-            return plant if plant is not None else self.model(q, qd)
-        return self._model(self._told_arm, self._told_cid, q, qd)
+    def told_model(self, q: list[float], qd: list[float]) -> tuple[np.ndarray, np.ndarray]:
+        """The same of the bodies as the controllers are told they are."""
+        return self._model(q, qd, True)
 
-    def _model(self, arm: int, cid: int, q: list[float], qd: list[float]):
-        if self._rail:
-            order = [q[6], *q[:6]]
-            vel = [qd[6], *qd[:6]]
-            Mb = np.array(pb.calculateMassMatrix(arm, order, physicsClientId=cid))
-            hb = pb.calculateInverseDynamics(arm, order, vel, _ZEROS7, physicsClientId=cid)
-            M = Mb[_PERM][:, _PERM]
-            h = np.array([*hb[1:], hb[0]])
-        else:
-            M = np.zeros((7, 7))
-            M[:6, :6] = pb.calculateMassMatrix(arm, q[:6], physicsClientId=cid)
-            h = np.empty(7)
-            h[:6] = pb.calculateInverseDynamics(arm, q[:6], qd[:6], _ZEROS6, physicsClientId=cid)
-            # the belt: one body on a straight joint (the same as told): a constant mass,
-            # and a bias that is its weight along the axis only
-            M[6, 6], h[6] = self._belt_model
+    def _model(self, q: list[float], qd: list[float], told: bool):
+        qw, qdw = ([q[6], *q[:6]], [qd[6], *qd[:6]]) if self._rail else (list(q), list(qd))
+        M, h = np.empty((7, 7)), np.empty(7)
+        drive_core.unpack(self.readings(qw, qdw, told), self.layout, np.empty(7), np.empty(7), h, M)
         return M, h
 
     def tcp_base(self, q7: float) -> tuple[float, float, float]:
@@ -303,18 +318,20 @@ class Cell:
 
     def apply(self, tau: np.ndarray) -> None:
         """Give the links ``tau`` (q1..q7 order) and step the physics one period."""
+        tau = np.asarray(tau, dtype=float)
+        self.apply_world((tau[_PERM_BACK] if self._rail else tau).tolist())
+
+    def apply_world(self, tau: list[float]) -> None:
+        """Give the links ``tau`` (the world's joint order, :meth:`sense`'s) and step the
+        physics one period."""
         cid = self.cid
         if self._rail:
-            pb.setJointMotorControlArray(
-                self.arm, _ALL7, pb.TORQUE_CONTROL, forces=tau[_PERM_BACK], physicsClientId=cid
-            )
+            pb.setJointMotorControlArray(self.arm, _ALL7, _TORQUE, forces=tau, physicsClientId=cid)
         else:
             pb.setJointMotorControlArray(
-                self.arm, _ALL6, pb.TORQUE_CONTROL, forces=tau[:6], physicsClientId=cid
+                self.arm, _ALL6, _TORQUE, forces=tau[:6], physicsClientId=cid
             )
-            pb.setJointMotorControl2(
-                self.conveyor, 0, pb.TORQUE_CONTROL, force=float(tau[6]), physicsClientId=cid
-            )
+            pb.setJointMotorControl2(self.conveyor, 0, _TORQUE, force=tau[6], physicsClientId=cid)
         pb.stepSimulation(physicsClientId=cid)
 
     def close(self) -> None:

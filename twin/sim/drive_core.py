@@ -12,6 +12,12 @@ period is one call with no Python objects in it:
 - ``F`` (2,): ``F_STARTED`` (the observers have their first speed), ``F_SATURATED``
   (a voltage hit the supply in the last control step), 0.0 or 1.0.
 
+The twin's period is :func:`physics_step`, one call per physics period between the
+PyBullet calls: it takes the world's readings as PyBullet gives them (state, mass
+matrix, bias in one array, the world's joint order: ``LAYOUT_*``), the cycle's command
+(``CMD_*``) and the references kept between periods (``REF_*``), and returns the links'
+torques in the world's order.
+
 Each kernel has its one signature (float64 arrays of any layout, float64 and int64
 scalars: an int passed for a float is converted, never compiled for anew; an array of
 another type is refused), so it is compiled when this module is first imported and
@@ -225,3 +231,95 @@ def substep(P, S, X, F, q_ref, qd_ref, qdd_ref, ahead_s, lo, hi, q, qd, M, h, Mt
             qdd_sub[j] = 0.0
     control_voltages(P, S, X, F, target, qd_sub, qdd_sub, q, qd, Mt, ht)
     return link_torques(P, S, X, qd, M, h)
+
+
+# --- a whole physics period from PyBullet's numbers as they come ----------------------
+
+# The world's readings in one array (:func:`Cell.readings`), in its own joint order:
+# LAYOUT_RAIL: the arm's seven joints, the rail first: q, qd, h (7 each), then M (7 x 7);
+# LAYOUT_BELT: the arm's six, then the belt: q, qd, h (7 each), the arm's M (6 x 6),
+# the belt's mass last (its own body: nothing couples it to the arm).
+LAYOUT_BELT, LAYOUT_RAIL = 0, 1
+READINGS_SIZE = (21 + 36 + 1, 21 + 49)
+
+# The references between control periods, rows of REF (5, 7): the last period's
+# references (q1..q7) and speeds (q7's: the filtered feed-forward), and the period's
+# references, speeds and accelerations.
+REF_LAST, REF_LAST_QD, REF_Q, REF_QD, REF_QDD = 0, 1, 2, 3, 4
+# cmd: q1..q6 references [rad], q7's [m], q7's velocity [m/s], 1.0 for an emergency
+# stop (the arm's references held where they last were), the control period [s], the
+# low-pass gain of q7's velocity per period
+CMD_Q7, CMD_V7, CMD_STOP, CMD_DT, CMD_GAIN = 6, 7, 8, 9, 10
+N_CMD = 11
+
+
+@njit(void(R, i8, A, A, A, M), cache=True)
+def unpack(w, layout, q, qd, h, Mq):
+    """Readings ``w`` in the world's ``layout`` into q, qd, h and M in q1..q7 order."""
+    if layout == LAYOUT_RAIL:
+        for j in range(7):
+            a = (j + 1) % 7  # q_j is PyBullet's joint a (the rail is its joint 0)
+            q[j], qd[j], h[j] = w[a], w[7 + a], w[14 + a]
+            for k in range(7):
+                Mq[j, k] = w[21 + 7 * a + (k + 1) % 7]
+    else:
+        for j in range(7):
+            q[j], qd[j], h[j] = w[j], w[7 + j], w[14 + j]
+        Mq[:, :] = 0.0
+        for j in range(6):
+            for k in range(6):
+                Mq[j, k] = w[21 + 6 * j + k]
+        Mq[6, 6] = w[57]
+
+
+@njit(void(M, R), cache=True)
+def period_references(REF, cmd):
+    """The control period's references from the cycle's (``cmd``): speeds and
+    accelerations by differences with the last period's (the revolute joints the short
+    way round), q7's speed the relay's low-passed (its steps, often every period while
+    it chatters, are not fed forward raw)."""
+    dt = cmd[CMD_DT]
+    if cmd[CMD_STOP] < 0.5:
+        for j in range(6):
+            REF[REF_Q, j] = cmd[j]
+    else:
+        for j in range(6):
+            REF[REF_Q, j] = REF[REF_LAST, j]
+    REF[REF_Q, 6] = cmd[CMD_Q7]
+    v7 = REF[REF_LAST_QD, 6]
+    v7 += (cmd[CMD_V7] - v7) * cmd[CMD_GAIN]
+    for j in range(6):
+        REF[REF_QD, j] = wrap_pi(REF[REF_Q, j] - REF[REF_LAST, j]) / dt
+    REF[REF_QD, 6] = v7
+    for j in range(6):
+        REF[REF_QDD, j] = (REF[REF_QD, j] - REF[REF_LAST_QD, j]) / dt
+    REF[REF_QDD, 6] = 0.0
+    for j in range(7):
+        REF[REF_LAST, j] = REF[REF_Q, j]
+        REF[REF_LAST_QD, j] = REF[REF_QD, j]
+
+
+@njit(A(RM, R, M, A, M, R, i8, f8, R, R, R, R, i8), cache=True)
+def physics_step(P, S, X, F, REF, cmd, sub, ahead_s, lo, hi, plant, told, layout):
+    """Physics period ``sub`` of a control period (the first takes the cycle's ``cmd``
+    into ``REF``): :func:`substep` on the plant's readings (``plant``; ``told``: the
+    controller's, for computed torque: any array otherwise); the links' torques in the
+    world's joint order."""
+    if sub == 0:
+        period_references(REF, cmd)
+    q, qd, h = np.empty(7), np.empty(7), np.empty(7)
+    Mq = np.empty((7, 7))
+    unpack(plant, layout, q, qd, h, Mq)
+    Mt, ht = Mq, h
+    if S[S_MODEL] > 0.5:
+        Mt, ht = np.empty((7, 7)), np.empty(7)
+        unpack(told, layout, np.empty(7), np.empty(7), ht, Mt)
+    tau = substep(
+        P, S, X, F, REF[REF_Q], REF[REF_QD], REF[REF_QDD], ahead_s, lo, hi, q, qd, Mq, h, Mt, ht
+    )
+    if layout == LAYOUT_RAIL:
+        out = np.empty(7)
+        for j in range(7):
+            out[(j + 1) % 7] = tau[j]
+        return out
+    return tau
