@@ -15,7 +15,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import gc
-import math
 import threading
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -25,6 +24,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
 from control.errors import InputError
+from control.stream_core import N_SAMPLE, sample_at
 
 __all__ = [
     "PathEnd",
@@ -38,6 +38,7 @@ __all__ = [
 
 _TURN_BLEND_M = 0.05  # decay length of the turn-rate correction at joins [m]
 _SAMPLE_STEP_M = 2e-4  # arc-length spacing of the stored samples, at most [m]
+_ROWS_AT_FIRST = 1 << 15  # the sample array's first size (it doubles when full)
 _CHORD_M = 1e-6  # how far the chord between two samples may stray from the spline [m]
 
 
@@ -112,6 +113,15 @@ class SplinePath:
         self.b_list: list[tuple[float, float, float]] = []
         self.k_list: list[float] = []
         """The curvature at each sample [1/m]."""
+        self._buf = np.empty((_ROWS_AT_FIRST, N_SAMPLE))  # the same samples, one array
+        self._n = 0
+        self._out = np.empty(N_SAMPLE)
+
+    @property
+    def samples(self) -> np.ndarray:
+        """The stored samples (n, :data:`control.stream_core.N_SAMPLE`): s [m], r [m],
+        a, b (a view: it grows with the path)."""
+        return self._buf[: self._n]
 
     @property
     def length_m(self) -> float:
@@ -152,6 +162,18 @@ class SplinePath:
             raise InputError(
                 "path", "the segment was prepared on another end of the path (prepare it again)"
             )
+        rows = seg.rows
+        if rows is None:
+            rows = (
+                np.column_stack([seg.s, seg.r, seg.a, seg.b]) if seg.s else np.zeros((0, N_SAMPLE))
+            )
+        n, m = self._n, len(rows)
+        if n + m > len(self._buf):  # (room for twice as many: a copy now and then)
+            grown = np.empty((2 * (n + m), N_SAMPLE))
+            grown[:n] = self._buf[:n]
+            self._buf = grown
+        self._buf[n : n + m] = rows
+        self._n = n + m
         self.s_list.extend(seg.s)
         self.r_list.extend(seg.r)
         self.a_list.extend(seg.a)
@@ -164,40 +186,14 @@ class SplinePath:
 
     def sample(self, s_m: float, hint: int = 0) -> tuple[PathSample, int]:
         """The reference at arc length ``s_m`` (clamped to what is appended) and the index
-        of the sample below it (pass it back as ``hint`` for the next, later, call)."""
-        s_list = self.s_list
-        if not s_list:
+        of the sample below it (pass it back as ``hint`` for the next, later, call);
+        :func:`control.stream_core.sample_at`."""
+        if not self._n:
             raise InputError("path", "the path is empty; append a segment first")
-        last = len(s_list) - 1
-        if s_m >= s_list[last]:
-            return PathSample(
-                self.r_list[last], self.a_list[last], self.b_list[last], s_list[last]
-            ), last
-        if s_m <= 0.0:
-            return PathSample(self.r_list[0], self.a_list[0], self.b_list[0], 0.0), 0
-        i = min(max(hint, 0), last - 1)
-        if s_list[i] > s_m:
-            i = 0
-        while s_list[i + 1] < s_m:
-            i += 1
-        s0 = s_list[i]
-        t = (s_m - s0) / (s_list[i + 1] - s0)
-        x0, y0, z0 = self.r_list[i]
-        x1, y1, z1 = self.r_list[i + 1]
-        r = (x0 + t * (x1 - x0), y0 + t * (y1 - y0), z0 + t * (z1 - z0))
-        x0, y0, z0 = self.a_list[i]
-        x1, y1, z1 = self.a_list[i + 1]
-        ax, ay, az = x0 + t * (x1 - x0), y0 + t * (y1 - y0), z0 + t * (z1 - z0)
-        x0, y0, z0 = self.b_list[i]
-        x1, y1, z1 = self.b_list[i + 1]
-        bx, by, bz = x0 + t * (x1 - x0), y0 + t * (y1 - y0), z0 + t * (z1 - z0)
-        # Re-orthonormalise (Gram-Schmidt) after the linear blend of neighbouring samples.
-        na = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
-        ax, ay, az = ax * na, ay * na, az * na
-        d = ax * bx + ay * by + az * bz
-        bx, by, bz = bx - d * ax, by - d * ay, bz - d * az
-        nb = 1.0 / math.sqrt(bx * bx + by * by + bz * bz)
-        return PathSample(r, (ax, ay, az), (bx * nb, by * nb, bz * nb), s_m), i
+        out = self._out
+        i = sample_at(self._buf, self._n, s_m, hint, out)
+        s, x, y, z, ax, ay, az, bx, by, bz = out.tolist()
+        return PathSample((x, y, z), (ax, ay, az), (bx, by, bz), s), i
 
 
 @dataclass(frozen=True)
@@ -236,6 +232,9 @@ class PreparedSegment:
     kappa: list[float] = dataclasses.field(default_factory=list)
     """The path's curvature at each sample [1/m] (what a speed limit round bends needs,
     worked out here, off the loop that attaches the segment)."""
+    rows: np.ndarray | None = None
+    """The same samples as one array (n, :data:`control.stream_core.N_SAMPLE`): s, r, a,
+    b (None: made from the lists when attached)."""
 
 
 def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
@@ -296,6 +295,7 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
         a_out = list(map(tuple, a_s[first:].tolist()))
         b_out = list(map(tuple, b_s[first:].tolist()))
         k_out = kappa[first:].tolist()
+    rows = np.column_stack([offset + s_uniform[first:], r_s[first:], a_s[first:], b_s[first:]])
     tangent = spline(u[-1], 1)
     # the path's last two samples after this segment (the join's from before it)
     last = [(s, a_, b_) for s, a_, b_ in zip(s_out[-2:], a_out[-2:], b_out[-2:], strict=True)]
@@ -310,7 +310,7 @@ def prepare_segment(end: PathEnd, w: Waypoints) -> PreparedSegment:
         (a_s[-1], b_s[-1]),
         tail,
     )
-    return PreparedSegment(end, new_end, s_out, r_out, a_out, b_out, seg_labels, k_out)
+    return PreparedSegment(end, new_end, s_out, r_out, a_out, b_out, seg_labels, k_out, rows)
 
 
 @contextlib.contextmanager

@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from control import stream_core as sc
 from control.errors import InputError
 from control.path import PathSample, SplinePath
 
@@ -77,70 +78,58 @@ class ProgramDevice:
         self.ramp_periods = ramp_s / dt_s
         self.accel_m_s2 = accel_m_s2
         self.dt_s = dt_s
-        self.s_m = 0.0
-        self.slowest_m_s = speed_m_s
-        """The lowest speed the acceleration limit asked for so far, the stop at the end
-        of the path aside [m/s]."""
-        self._stop_m = 0.0 if accel_m_s2 is None else speed_m_s**2 / (2.0 * accel_m_s2)
-        self._hint = 0
-        self._started = False
-        self._k = 0
-        self._last_step = 0.0
+        # the compiled core's state and constants (control.stream_core.pd_step)
+        self._st = np.zeros(sc.N_PD)
+        self._st[sc.PD_SLOWEST] = speed_m_s
+        stop_m = 0.0 if accel_m_s2 is None else speed_m_s**2 / (2.0 * accel_m_s2)
+        self._c = np.array(
+            [
+                self.step_m,
+                self.ramp_periods,
+                math.nan if accel_m_s2 is None else accel_m_s2,
+                dt_s,
+                stop_m,
+            ]
+        )
+        self._out = np.empty(sc.N_SAMPLE)
         self._env = np.zeros(0)  # the highest speed at each sample [m/s]
         self._vlim2 = np.zeros(0)  # the bend's own limit there, squared
         self._s = np.zeros(0)  # the samples' arc lengths [m]
         self._env_finished = False  # whether the envelope brakes to the path's end
 
-    def step(self) -> PDOutput:
-        """Advance one period (the first call gives the start point) and return the reference."""
-        path = self.path
-        if self._started:
-            self._k += 1
-            step = self.step_m
-            if self._k < self.ramp_periods:
-                # Mean of the smoothstep over the period, so the ramp's delay is exact.
-                x0, x1 = (self._k - 1) / self.ramp_periods, self._k / self.ramp_periods
-                step *= (x1**3 - x1**4 / 2 - x0**3 + x0**4 / 2) * self.ramp_periods
-            if self.accel_m_s2 is not None:
-                step = self._limited(step)
-            target = self.s_m + step
-        else:
-            target, self._started = 0.0, True
-        end = path.length_m
-        dry = done = False
-        if target >= end:
-            target = end
-            if path.finished:
-                done = True
-            else:
-                dry = self.s_m >= end
-        self._last_step = target - self.s_m
-        self.s_m = target
-        sample, self._hint = path.sample(target, self._hint)
-        return PDOutput(sample, dry, done)
+    @property
+    def s_m(self) -> float:
+        """The arc length reached [m]."""
+        return float(self._st[sc.PD_S])
 
-    def _limited(self, step: float) -> float:
-        """This period's step under the acceleration limit: no faster than the envelope
-        where the tool is, and no more than ``a dt`` faster than the last period."""
-        if len(self._env) != len(self.path.s_list) or self._env_finished != self.path.finished:
+    @property
+    def slowest_m_s(self) -> float:
+        """The lowest speed the acceleration limit asked for so far, the stop at the end
+        of the path aside [m/s]."""
+        return float(self._st[sc.PD_SLOWEST])
+
+    def step(self) -> PDOutput:
+        """Advance one period (the first call gives the start point) and return the
+        reference (:func:`control.stream_core.pd_step`)."""
+        flags = self.advance(self._out)
+        s, x, y, z, ax, ay, az, bx, by, bz = self._out.tolist()
+        sample = PathSample((x, y, z), (ax, ay, az), (bx, by, bz), s)
+        return PDOutput(sample, bool(flags & sc.DRY), bool(flags & sc.DONE))
+
+    def advance(self, out: np.ndarray) -> int:
+        """:meth:`step` into ``out`` (:data:`control.stream_core.N_SAMPLE`,): s, r, a, b;
+        returns the ``DRY`` and ``DONE`` bits."""
+        path = self.path
+        if not len(path.s_list):
+            raise InputError("path", "the path is empty; append a segment first")
+        if self.accel_m_s2 is not None and (
+            len(self._env) != len(path.s_list) or self._env_finished != path.finished
+        ):
             self._envelope()
-        dt = self.dt_s
-        env, i = self._env, self._hint
-        s_list = self.path.s_list
-        v_env = float(env[i])
-        if i + 1 < len(env):  # v^2 between the samples about the tool (braking: exact)
-            t = (self.s_m - s_list[i]) / (s_list[i + 1] - s_list[i])
-            t = min(max(t, 0.0), 1.0)
-            v_env = math.sqrt((1.0 - t) * v_env**2 + t * float(env[i + 1]) ** 2)
-        # no faster than lets the period's end be within the envelope, which falls (v^2)
-        # by 2 a per metre when braking: v^2 = E - 2 a v dt
-        adt = self.accel_m_s2 * dt
-        v_env = math.sqrt(adt * adt + v_env * v_env) - adt
-        v = max(min(step / dt, v_env, self._last_step / dt + adt), adt)  # adt: the stop
-        stopping = self.path.finished and self.path.length_m - self.s_m < self._stop_m
-        if v_env < self.slowest_m_s and not stopping:  # a bend asks for it
-            self.slowest_m_s = v_env
-        return v * dt
+        samples = path.samples
+        return sc.pd_step(
+            self._st, self._c, samples, len(samples), path.length_m, path.finished, self._env, out
+        )
 
     def _envelope(self) -> None:
         """The speed envelope over the samples from the tool's on (segments appended):
@@ -159,7 +148,7 @@ class ProgramDevice:
         self._env_finished = path.finished
         self._vlim2[-1] = 0.0 if self._env_finished else np.inf
         # v(s)^2 = min over s' >= s of vlim(s')^2 + 2 a (s' - s), from the tool on
-        i0 = min(self._hint, n - 1)
+        i0 = min(int(self._st[sc.PD_HINT]), n - 1)
         s_all = self._s[i0:]
         key = self._vlim2[i0:] + 2.0 * a * s_all
         reach = np.minimum.accumulate(key[::-1])[::-1] - 2.0 * a * s_all

@@ -259,17 +259,17 @@ def test_every_compiled_kernel_has_its_one_signature():
     is declared is converted, not compiled for."""
     from numba.core.registry import CPUDispatcher
 
-    from control import core, kinematics
+    from control import core, kinematics, stream_core
     from twin.runs import cells
     from vision import isoline
 
     kernels = [
         (mod.__name__, name, obj)
-        for mod in (core, drive_core, kinematics, isoline, cells)
+        for mod in (core, drive_core, kinematics, isoline, cells, stream_core)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]
-    assert len(kernels) >= 18
+    assert len(kernels) >= 25
     for mod, name, k in kernels:
         assert len(k.signatures) == 1 and not k._can_compile, (mod, name)
     assert drive_core.wrap_pi(7) == pytest.approx(math.remainder(7, 2 * math.pi))

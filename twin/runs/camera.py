@@ -32,6 +32,7 @@ import numpy as np
 
 from control.errors import TwincellError
 from control.path import PathEnd, PreparedSegment, Waypoints, prepare_segment
+from control.stream_core import N_SAMPLE
 from twin.files.scene import Scene
 from twin.plants.base import Plant
 from twin.runs.watch import Look, SeenPart, SeenParts, Watcher
@@ -252,16 +253,16 @@ def _prepared(end: PathEnd, segments: list[Waypoints]) -> list[PreparedSegment]:
 def _send_done(conn, job: int, shot: CaptureResult, prepared: list[PreparedSegment]) -> None:
     """The answer in messages of at most :data:`_CHUNK_SAMPLES` samples each (each under
     the 16 KB that a pipe takes in one write: the loop never reads half a message)."""
-    heads = [dataclasses.replace(p, s=[], r=[], a=[], b=[], kappa=[]) for p in prepared]
+    heads = [dataclasses.replace(p, s=[], r=[], a=[], b=[], kappa=[], rows=None) for p in prepared]
     contour = shot.contour_m
     conn.send(("head", job, dataclasses.replace(shot, contour_m=None), heads))
     if contour is not None:  # a camera's contour: a point a pixel, thousands
         for k in range(0, len(contour), _CHUNK_CONTOUR):
             conn.send(("contour", job, contour[k : k + _CHUNK_CONTOUR]))
-    for i, p in enumerate(prepared):
-        for k in range(0, len(p.s), _CHUNK_SAMPLES):
-            sl = slice(k, k + _CHUNK_SAMPLES)
-            conn.send(("part", job, i, p.s[sl], p.r[sl], p.a[sl], p.b[sl], p.kappa[sl]))
+    for i, p in enumerate(prepared):  # the samples' rows, the curvature their last column
+        rows = np.column_stack([p.rows, p.kappa])
+        for k in range(0, len(rows), _CHUNK_SAMPLES):
+            conn.send(("part", job, i, rows[k : k + _CHUNK_SAMPLES]))
     conn.send(("done", job))
 
 
@@ -443,13 +444,16 @@ class CameraWorker:
             self.looked, self.ended, self.frames = msg[1], msg[2], msg[3]
             return None
         if kind == "head":
-            self._partial[job] = (msg[2], msg[3], [])
+            self._partial[job] = (msg[2], msg[3], [], [[] for _ in msg[3]])
             return None
-        shot, heads, contour = self._partial[job]
-        if kind == "part":
-            i, s, r, a, b, kappa = msg[2:]
+        shot, heads, contour, rows = self._partial[job]
+        if kind == "part":  # (a hundred samples: tens of microseconds)
+            i, chunk = msg[2], msg[3]
             h = heads[i]
-            h.s.extend(s), h.r.extend(r), h.a.extend(a), h.b.extend(b), h.kappa.extend(kappa)
+            rows[i].append(chunk[:, :N_SAMPLE])
+            s, x, y, z, ax, ay, az, bx, by, bz, kappa = chunk.T.tolist()
+            h.s.extend(s), h.kappa.extend(kappa)
+            h.r.extend(zip(x, y, z)), h.a.extend(zip(ax, ay, az)), h.b.extend(zip(bx, by, bz))
             return None
         if kind == "contour":
             contour.append(msg[2])
@@ -457,6 +461,10 @@ class CameraWorker:
         del self._partial[job]
         if contour:
             shot = dataclasses.replace(shot, contour_m=np.concatenate(contour))
+        heads = [
+            dataclasses.replace(h, rows=np.concatenate(r) if r else None)
+            for h, r in zip(heads, rows, strict=True)
+        ]
         return ShotDone(job, shot, heads)
 
     def close(self) -> None:
