@@ -187,7 +187,34 @@ class ControlCycle:
             self._G, self._LIM, self._T, self._frame, R, self._cfg, self._prev,
             self.relay.state, q7_measured_m, q7_ref_m, self._res,
         )  # fmt: skip
-        res = self._res.tolist()
+        return self.output(self._res.tolist(), q7_ref_m)
+
+    def kernel_data(self) -> tuple[np.ndarray, ...]:
+        """The arrays :func:`control.core.cycle_step` takes before its two q7 (the same
+        arrays for the cycle's life: a caller may keep them), its ``res`` last."""
+        return (
+            self._G,
+            self._LIM,
+            self._T,
+            self._frame,
+            self._cfg,
+            self._prev,
+            self.relay.state,
+            self._res,
+        )
+
+    def last_slots(self) -> list[float]:
+        """The last period's ``res`` (:data:`control.core.N_CYCLE`,)."""
+        return self._res.tolist()
+
+    def output(self, res: list[float], q7_ref_m: float) -> CycleOutput:
+        """The period's output from ``cycle_step``'s slots (``q7_ref_m``: the reference it
+        was given).
+
+        Raises:
+            ShoulderSingularityError, WristSingularityError: the first period's pose is
+                singular (no earlier solve to keep q1 or q4 from).
+        """
         r_base = (res[19], res[20], res[21])
         flags = int(res[22])
         if flags & _STOP:

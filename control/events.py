@@ -119,8 +119,19 @@ class EventDetector:
         """Events that begin at time ``t_s`` given references q1..q6, q7 and J1..J4."""
         values = np.array([*q, q7_m])
         began = core.events_step(self._ec, self._es, values, np.asarray(J, dtype=float))
-        if not began:
-            return []
+        return self.events(began, t_s, values.tolist(), J) if began else []
+
+    def kernel_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """The constants and state :func:`control.core.events_step` takes (the same arrays
+        for the detector's life)."""
+        return self._ec, self._es
+
+    def events(
+        self, began: int, t_s: float, values: Sequence[float], J: Sequence[float]
+    ) -> list[Event]:
+        """The events ``events_step``'s bits ``began`` name, at ``t_s``, of references
+        ``values`` (q1..q6, q7) and ``J``."""
+        q = values
         out: list[Event] = []
         for i in range(7):
             v = values[i]

@@ -119,6 +119,18 @@ class ProgramDevice:
     def advance(self, out: np.ndarray) -> int:
         """:meth:`step` into ``out`` (:data:`control.stream_core.N_SAMPLE`,): s, r, a, b;
         returns the ``DRY`` and ``DONE`` bits."""
+        samples, end_m, finished, env = self.prepare()
+        return sc.pd_step(self._st, self._c, samples, len(samples), end_m, finished, env, out)
+
+    def kernel_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """The state and constants :func:`control.stream_core.pd_step` takes (the same
+        arrays for the PD's life: a caller may keep them)."""
+        return self._st, self._c
+
+    def prepare(self) -> tuple[np.ndarray, float, bool, np.ndarray]:
+        """The rest of a period's data for ``pd_step``, as the path is now: its samples,
+        length and whether it is finished, and the speed envelope (worked out anew when
+        the path grew or was finished)."""
         path = self.path
         if not len(path.s_list):
             raise InputError("path", "the path is empty; append a segment first")
@@ -126,10 +138,7 @@ class ProgramDevice:
             len(self._env) != len(path.s_list) or self._env_finished != path.finished
         ):
             self._envelope()
-        samples = path.samples
-        return sc.pd_step(
-            self._st, self._c, samples, len(samples), path.length_m, path.finished, self._env, out
-        )
+        return path.samples, path.length_m, path.finished, self._env
 
     def _envelope(self) -> None:
         """The speed envelope over the samples from the tool's on (segments appended):

@@ -23,7 +23,9 @@ from control.cycle import ControlCycle
 from control.errors import TwincellError
 from control.events import Event, EventDetector
 from control.path import SplinePath
+from control.period import P_Q, P_Q7, P_Q7_REF, P_R, P_S, P_SW, P_V7, STOP, ControlPeriod
 from control.program_device import ProgramDevice
+from control.stream_core import DONE, DRY
 from control.relay import Relay
 from twin.files.scene import Scene
 from twin.plants.base import Plant
@@ -140,6 +142,7 @@ class _CaseLoop:
         self.ev_out = None
         self.segments = SegmentPreparer() if plant.wall_clock else None
         self.to_path = _path_frame(scene.axis)
+        self.period: ControlPeriod | None = None  # the PD, cycle and detector, once started
 
     def admit(self, t_s: float, threaded: bool = True) -> None:
         """Append the segments that have arrived by ``t_s`` (those later than a picture
@@ -250,65 +253,61 @@ class _CaseLoop:
             self.ev_out.write(json.dumps({"case": self.case, **e.as_dict()}) + "\n")
             self.ev_out.flush()
 
-    def events(self, t_s: float, out, q7_m: float, s_m: float) -> str | None:
-        """The period's events, and the largest joint step against its speed; returns
-        why the motion must end here (the boundary, or an event the plant ends on)."""
-        if out.q is None:
+    def events(self, t_s: float, bits: int, cells: list[float]) -> str | None:
+        """The period's events (``bits``, ``cells``: :meth:`ControlPeriod.step`'s);
+        returns why the motion must end here (the boundary, or an event the plant ends
+        on)."""
+        if bits & STOP:
+            s_m = cells[P_S]
             e = EventDetector.boundary(t_s, f"out of reach at s = {s_m:.4f} m; emergency stop")
             self.emit(e)
             return e.detail
         ending = None
-        for e in self.detector.update(t_s, out.q, q7_m, out.J):
+        for e in self.period.events(bits, t_s, cells):
             self.emit(e)
             if ending is None and e.kind in self.plant.ends_on:
                 ending = f"{e.kind} of q{e.joint} at {t_s:.3f} s: this plant stops there"
-        self.result.max_step_ratio = self.detector.max_step_ratio
         return ending
 
-    def record(self, t_s: float, smp, out, pd_out, q_act: list[float], q7_m: float) -> None:
-        """The deviation and the period's row."""
-        on_contour = self.result.contour_at(smp.s_m)
+    def record(self, cells: list[float], q_act: list[float]) -> None:
+        """The deviation and the period's row (``cells``: the period's first cells)."""
+        s_m, r_ref, q7_m = cells[P_S], cells[P_R : P_R + 3], cells[P_Q7]
+        on_contour = self.result.contour_at(s_m)
         accuracy = on_contour[9] if on_contour is not None else None
         plant = self.plant
-        q = out.q if out.q is not None else _NANS6
         D_part = EMPTY
         if plant.dynamic:
             tcp = self.to_path(plant.tcp_base(), q7_m)
-            D_mm = 1000.0 * math.dist(tcp, smp.r)
+            D_mm = 1000.0 * math.dist(tcp, r_ref)
             self.result.add_deviation(D_mm, on_contour)
             if accuracy is not None:
-                D_part = accuracy.add(tcp, smp.r)
+                D_part = accuracy.add(tcp, r_ref)
                 if D_part is None:
                     D_part = EMPTY
             actual = [*tcp, D_mm, *q_act, *plant.voltages(), *plant.currents()]
         else:  # the actual is the reference
-            actual = [*smp.r, 0.0, *q, *_EMPTY14]
+            actual = [*r_ref, 0.0, *cells[P_Q : P_Q + 6], *_EMPTY14]
             if accuracy is not None:
-                accuracy.add(None, smp.r)
+                accuracy.add(None, r_ref)
         devices = plant.log_columns()
         fb = plant.feedback_tcp_base()
         D_robot = EMPTY
         if fb is not None:  # the tool where the robot's own feedback puts it
             fb_path = self.to_path(fb, q7_m)
-            D_robot = 1000.0 * math.dist(fb_path, smp.r)
+            D_robot = 1000.0 * math.dist(fb_path, r_ref)
             self.result.add_robot_deviation(D_robot, on_contour)
             if accuracy is not None:
                 accuracy.add_robot(fb_path)
         if self.log is None:
             return
+        part = 0 if on_contour is None else on_contour[0] + 1
         if devices:
             extra = [devices.get(c, EMPTY) for c in _DEVICE_COLUMNS]
-            extra.append(0 if on_contour is None else on_contour[0] + 1)
+            extra.append(part)
             extra += [D_robot, devices.get("robot_ccount", EMPTY), devices.get("robot_tcount", EMPTY)]
         else:
-            extra = [*_EMPTY10, 0 if on_contour is None else on_contour[0] + 1, D_robot, EMPTY, EMPTY]
-        self.log.cells(
-            [
-                t_s, smp.s_m, *smp.r, *smp.a, *smp.b, *q, q7_m, out.q7_ref_m,
-                out.q7_velocity_m_s, *out.J, out.margin, out.margin_plus, int(out.switch_on),
-                int(pd_out.dry), *actual, *extra, D_part,
-            ]
-        )  # fmt: skip
+            extra = [*_EMPTY10, part, D_robot, EMPTY, EMPTY]
+        self.log.cells([*cells, *actual, *extra, D_part])
 
     def run(self, ev_out, progress: Callable[[float], None] | None) -> CaseResult:
         """The case, period by period; however it ends (the path's end, a stop, an
@@ -325,6 +324,7 @@ class _CaseLoop:
             )
             raise
         finally:
+            self.result.max_step_ratio = self.detector.max_step_ratio
             if self.pd.accel_m_s2 is not None:
                 self.result.tool_speed_min_m_s = self.pd.slowest_m_s
             try:
@@ -341,42 +341,48 @@ class _CaseLoop:
         """The periods; returns why the motion ended (None: the path's end)."""
         r, plant, dt = self.result, self.plant, self.scene.control.dt_s
         q7_meas = q7_ref = self.scene.q7_start_m
-        cycle = self.start(q7_meas)
+        self.period = period = ControlPeriod(self.pd, self.start(q7_meas), self.detector)
         k = 0
         while True:
             t = k * dt
-            self.admit(t)
+            if self.pending:
+                self.admit(t)
             # the sensors first: a picture taken now shows the belt where they read it
             q_act, q7_meas = plant.measure()
             self.take_pictures(t, q_act, q7_meas)
-            pd_out = self.pd.step()
-            out = cycle.step(pd_out.sample, q7_meas, q7_ref)
-            r.periods, r.duration_s, r.s_reached_m = k + 1, t, pd_out.sample.s_m
-            r.q7_min_m, r.q7_max_m = min(r.q7_min_m, q7_meas), max(r.q7_max_m, q7_meas)
-            ending = self.events(t, out, q7_meas, pd_out.sample.s_m)
-            r.dry_periods += pd_out.dry
-            r.switch_periods += out.switch_on
-            self.record(t, pd_out.sample, out, pd_out, q_act, q7_meas)
-            if ending is not None and out.q is not None:  # an event this plant ends on
+            bits = period.step(t, q7_meas, q7_ref)
+            cells = period.per.tolist()
+            if bits & STOP:
+                period.stopped(q7_ref)  # (raises for a singular first pose)
+            r.periods, r.duration_s, r.s_reached_m = k + 1, t, cells[P_S]
+            if q7_meas < r.q7_min_m:
+                r.q7_min_m = q7_meas
+            if q7_meas > r.q7_max_m:
+                r.q7_max_m = q7_meas
+            ending = self.events(t, bits, cells) if bits & _EVENTFUL else None
+            r.dry_periods += bits & DRY
+            r.switch_periods += cells[P_SW] > 0.5
+            self.record(cells, q_act)
+            if ending is not None and not bits & STOP:  # an event this plant ends on
                 self.emit(Event("safe_stop", t, None, ending))
             if ending is not None or t > self.t_max:
                 r.stopped_at_s = t
                 return ending or "the time limit"
-            if pd_out.done:
+            if bits & DONE:
                 r.completed = True
                 return None
             if progress is not None and k % 500 == 0:
-                progress(pd_out.sample.s_m / r.path_length_m)
-            plant.actuate(out.q, q7_ref, out.q7_velocity_m_s)
+                progress(cells[P_S] / r.path_length_m)
+            plant.actuate(tuple(cells[P_Q : P_Q + 6]), q7_ref, cells[P_V7])
             if plant.stop_reason is not None:
                 self.emit(Event("safe_stop", t, None, plant.stop_reason))
                 r.stopped_at_s = t
                 return plant.stop_reason
-            q7_ref = out.q7_ref_m
+            q7_ref = cells[P_Q7_REF]
             k += 1
 
 
-_NANS6 = (math.nan,) * 6
+_EVENTFUL = ~(DRY | DONE)  # a period's bits when it has events (or stops)
 _EMPTY10, _EMPTY14 = [EMPTY] * 10, [EMPTY] * 14
 _DEVICE_COLUMNS = dict(CSV_GROUPS)["devices"]
 

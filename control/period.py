@@ -1,0 +1,123 @@
+"""One control period's work in one compiled call: the program device's reference
+(:mod:`control.stream_core`), the cycle's two solves, indicators and relay
+(:func:`control.core.cycle_step`) and the event detector's step
+(:func:`control.core.events_step`), each the kernel its Python face runs.
+
+The period's numbers land in :attr:`ControlPeriod.per`, laid out as the first
+:data:`N_HEAD` cells of the run log's row (``t_s`` .. ``dry``, :data:`P_*`), so that a
+run loop copies them into its row as they are.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import boolean as b1
+from numba import float64 as f8
+from numba import int64 as i8
+from numba import njit, types
+
+from control import core
+from control import stream_core as sc
+from control.cycle import ControlCycle, CycleOutput
+from control.events import Event, EventDetector
+from control.program_device import ProgramDevice
+
+__all__ = ["ControlPeriod"]
+
+A, M = f8[:], f8[:, :]
+R, RM = types.Array(f8, 1, "A", readonly=True), types.Array(f8, 2, "A", readonly=True)
+
+# per: t [s], then the reference (s [m], r [m], a, b), q1..q6 [rad], q7 measured [m], the
+# next q7 reference [m], its velocity [m/s], J1..J4, m, m+, the switch, dry (1.0 / 0.0)
+P_T, P_S, P_R, P_A, P_B, P_Q, P_Q7, P_Q7_REF, P_V7, P_J, P_M, P_MP, P_SW, P_DRY = (
+    0, 1, 2, 5, 8, 11, 17, 18, 19, 20, 24, 25, 26, 27,
+)  # fmt: skip
+N_HEAD = 28
+# control_period's result: the PD's DRY and DONE bits, STOP (the cycle found no pose at
+# the measured q7: the boundary, or a singular first pose), and the events that began
+# (core.EV_*) shifted by EVENTS_SHIFT
+STOP = 4
+EVENTS_SHIFT = 3
+_STOP_FLAGS = core.UNREACHABLE | core.SHOULDER | core.WRIST
+
+
+@njit(
+    i8(A, R, RM, i8, f8, b1, R, R, RM, R, RM, R, A, A, A, f8, f8, RM, M, f8, A),
+    cache=True,
+)
+def control_period(
+    st, c, samples, n, end_m, finished, env,
+    G, LIM, T, frame, cfg, prev, relay, res, q7_meas, q7_ref,
+    EC, ES, t_s, per,
+):  # fmt: skip  # pragma: no cover (compiled)
+    """The PD's period into ``per[P_S:P_S + 10]``, the cycle on it at ``q7_meas`` (its
+    slots in ``res``), the events of its references; the period's cells in ``per``."""
+    flags = sc.pd_step(st, c, samples, n, end_m, finished, env, per[P_S : P_S + sc.N_SAMPLE])
+    per[P_T] = t_s
+    ref = np.empty((3, 3))
+    for i in range(9):
+        ref[i // 3, i % 3] = per[P_R + i]
+    core.cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res)
+    per[P_Q7] = q7_meas
+    per[P_DRY] = 1.0 if flags & sc.DRY else 0.0
+    if int(res[core.C_FLAGS]) & _STOP_FLAGS:  # as CycleOutput has it for no pose
+        for j in range(6):
+            per[P_Q + j] = math.nan
+        for j in range(4):
+            per[P_J + j] = 0.0
+        per[P_Q7_REF], per[P_V7] = q7_ref, 0.0
+        per[P_M], per[P_MP], per[P_SW] = math.inf, math.inf, 0.0
+        return flags | STOP
+    for j in range(6):
+        per[P_Q + j] = res[core.C_Q + j]
+    for j in range(4):
+        per[P_J + j] = res[core.C_J + j]
+    per[P_Q7_REF], per[P_V7] = res[core.C_Q7], res[core.C_V]
+    per[P_M], per[P_MP] = res[core.C_M], res[core.C_MP]
+    per[P_SW] = 1.0 if res[core.C_SW] > 0.5 else 0.0
+    began = core.events_step(EC, ES, per[P_Q : P_Q + 7], per[P_J : P_J + 4])
+    return flags | (began << EVENTS_SHIFT)
+
+
+class ControlPeriod:
+    """A run's PD, cycle and event detector, a period at a time in one compiled call
+    (:func:`control_period`); each keeps its own state, as when run through its own
+    Python face.
+
+    Args:
+        pd: The program device (its path may grow between periods).
+        cycle: The control cycle.
+        detector: The event detector.
+    """
+
+    def __init__(self, pd: ProgramDevice, cycle: ControlCycle, detector: EventDetector) -> None:
+        self.pd, self.cycle, self.detector = pd, cycle, detector
+        self.per = np.zeros(N_HEAD)
+        """The last period's cells (:data:`P_*`)."""
+        self._pd_data = pd.kernel_data()
+        self._cycle_data = cycle.kernel_data()
+        self._events_data = detector.kernel_data()
+
+    def step(self, t_s: float, q7_measured_m: float, q7_ref_m: float) -> int:
+        """One period at time ``t_s`` with q7 measured and its present reference; returns
+        the result bits (``sc.DRY``, ``sc.DONE``, :data:`STOP`, the events'), the cells in
+        :attr:`per`."""
+        samples, end_m, finished, env = self.pd.prepare()
+        return control_period(
+            *self._pd_data, samples, len(samples), end_m, finished, env,
+            *self._cycle_data, q7_measured_m, q7_ref_m, *self._events_data, t_s, self.per,
+        )  # fmt: skip
+
+    def stopped(self, q7_ref_m: float) -> CycleOutput:
+        """After a :data:`STOP`: the cycle's output for no pose (or its error raised, for
+        a singular first pose; see :meth:`ControlCycle.step`)."""
+        return self.cycle.output(self.cycle.last_slots(), q7_ref_m)
+
+    def events(self, bits: int, t_s: float, cells: list[float]) -> list[Event]:
+        """The events ``bits`` say began, ``cells`` the period's (``per.tolist()``)."""
+        began = bits >> EVENTS_SHIFT
+        if not began:
+            return []
+        return self.detector.events(began, t_s, cells[P_Q : P_Q + 7], cells[P_J : P_J + 4])
