@@ -26,13 +26,30 @@ from control.path import SplinePath  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.twin import TwinPlant  # noqa: E402
-from twin.runs.case import CASES, build_cycle, initial_config, run_case  # noqa: E402
+from twin.runs.case import CASES, _CaseLoop, build_cycle, initial_config, run_case  # noqa: E402
 from twin.runs.folder import CaseLog  # noqa: E402
 
+_SETUP = [0.0]  # the cases' time before their first period [s] (the start's wrapper)
 
-def _run_both(scene, config, folder: Path) -> tuple[float, float, int]:
+
+def _timed_start(start):
+    def wrapped(self, q7_m):
+        t0 = time.perf_counter()
+        try:
+            return start(self, q7_m)
+        finally:
+            _SETUP[0] += time.perf_counter() - t0
+
+    return wrapped
+
+
+def _run_both(scene, config, folder: Path) -> tuple[float, float, int, float]:
+    """Both cases one after the other: simulated and wall time [s], periods, and the
+    wall time before the first periods (the path known from the start sampled, the
+    plant started) [s]."""
     simulated = wall = 0.0
     periods = 0
+    _SETUP[0] = 0.0
     for case in CASES:
         plant = TwinPlant(scene)
         t0 = time.perf_counter()
@@ -42,7 +59,7 @@ def _run_both(scene, config, folder: Path) -> tuple[float, float, int]:
         plant.close()
         simulated += res.duration_s
         periods += res.periods
-    return simulated, wall, periods
+    return simulated, wall, periods, _SETUP[0]
 
 
 def _run_parallel(scene, config, folder: Path) -> tuple[float, float]:
@@ -70,11 +87,13 @@ def main() -> int:
     scene = load_scene(Path(args.scene))
     config = initial_config(scene)
     with tempfile.TemporaryDirectory() as tmp:
-        rtf, per_period = [], []
+        rtf, per_period, loop_period = [], [], []
+        _CaseLoop.start = _timed_start(_CaseLoop.start)
         for _ in range(args.repeat):
-            simulated, wall, periods = _run_both(scene, config, Path(tmp))
+            simulated, wall, periods, setup = _run_both(scene, config, Path(tmp))
             rtf.append(simulated / wall)
             per_period.append(wall / periods * 1e6)
+            loop_period.append((wall - setup) / periods * 1e6)
         rtf_par = []
         for _ in range(args.repeat):
             simulated, wall = _run_parallel(scene, config, Path(tmp))
@@ -140,7 +159,11 @@ def main() -> int:
         f"real-time factor, side by side in two processes: median "
         f"{statistics.median(rtf_par):.2f} (runs: {', '.join(f'{r:.2f}' for r in rtf_par)})"
     )
-    print(f"wall time per control period: median {med_us:.1f} us")
+    print(
+        f"wall time per control period: median {med_us:.1f} us "
+        f"({statistics.median(loop_period):.1f} us without the cases' set-up before "
+        "their first period)"
+    )
     print(f"pybullet stepSimulation alone, same world: {bare_us:.1f} us per step")
     print(f"ratio whole period / bare physics step: {med_us / bare_us:.1f}x")
     unavoidable = substeps * calls_us
