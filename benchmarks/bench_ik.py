@@ -26,6 +26,7 @@ import pybullet as pb
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from control import core  # noqa: E402
 from control.cycle import AxisScheme, ControlCycle  # noqa: E402
 from control.ik_batch import ik_batch  # noqa: E402
 from control.indicators import Thresholds, indicators  # noqa: E402
@@ -89,6 +90,11 @@ def main() -> int:
     )  # fmt: skip
     samples = [(PathSample(tuple(r), tuple(a), tuple(b), 0.0), 0.0, 0.0) for r, a, b in frames]
     t_step_cycle = _median_us(ccycle.step, samples, 100)
+    # the same cycle as the twin's period runs it: its compiled core, no Python face
+    # (control.period.control_period calls it so, after the PD's reference)
+    G, LIM, T, frame, cfg, prev, relay, res = ccycle.kernel_data()
+    kernel = [(G, LIM, T, frame, np.array(f), cfg, prev, relay, 0.0, 0.0, res) for f in frames]
+    t_core_cycle = _median_us(core.cycle_step, kernel, 100)
 
     R = np.array([f[0] for f in frames])
     A = np.array([f[1] for f in frames])
@@ -164,11 +170,13 @@ def main() -> int:
         f"a-error median {statistics.median(pb_err_a):.2e}"
     )
     print(f"ControlCycle.step (2 solves, J, relay):  median {t_step_cycle:8.2f} us")
+    print(f"its compiled core, core.cycle_step:      median {t_core_cycle:8.2f} us")
     print(f"pybullet stepSimulation, same arm:       median {t_step:8.2f} us")
     print(f"ik / step:                               {t_ik / t_step:8.3f}   (target <= 0.15)")
     print(
         f"control cycle / step:                    {t_step_cycle / t_step:8.3f}   (target <= 0.5)"
     )
+    print(f"core.cycle_step / step:                  {t_core_cycle / t_step:8.3f}")
     print(
         f"ik_batch solves per step's time:         {batch_rate * t_step * 1e-6:8.1f}"
         "   (target >= 100)"
