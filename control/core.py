@@ -171,8 +171,10 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
 
 @njit(i8(R, R, R), cache=True)
 def frame_flags(r, a, b) -> int:
-    """:data:`BAD_FRAME` unless r, a, b are finite and a, b orthonormal (within
-    :data:`UNIT_TOL`); 0 otherwise."""
+    """:data:`BAD_FRAME` unless r, a, b are three vectors, finite, and a, b orthonormal
+    (within :data:`UNIT_TOL`); 0 otherwise."""
+    if r.shape[0] != 3 or a.shape[0] != 3 or b.shape[0] != 3:
+        return BAD_FRAME
     s = 0.0
     for i in range(3):
         s += r[i] + a[i] + b[i]

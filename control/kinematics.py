@@ -201,7 +201,6 @@ def check_config(config: Sequence[int]) -> tuple[int, int, int]:
     return k1, k2, k3
 
 
-_ndarray, _asarray, _F8 = np.ndarray, np.asarray, np.dtype(np.float64)
 _VALID_CONFIGS = frozenset((k1, k2, k3) for k1 in (-1, 0, 1) for k2 in (1, -1) for k3 in (1, -1))
 
 
@@ -329,22 +328,17 @@ def ik(
         q1p, q4p = float(qp[0]), float(qp[3])
     out = np.empty(core.N_SOLVE)
     has_prev, G = q_prev is not None, geom.ik_array
-    try:  # the common case, three float arrays of shape (3,), at the least cost
-        if type(r) is _ndarray and type(a) is _ndarray and type(b) is _ndarray:
-            r_, a_, b_ = r, a, b
-        else:
-            r_, a_, b_ = _asarray(r, float), _asarray(a, float), _asarray(b, float)
-        plain = r_.shape == a_.shape == b_.shape == (3,) and r_.dtype == a_.dtype == b_.dtype == _F8
-    except (TypeError, ValueError):
-        plain = False
-    flags = core.ik_checked(G, r_, a_, b_, k1, k2, k3, q1p, q4p, has_prev, out) if plain else -1
+    try:  # the common case, three float64 vectors (the kernel checks their shape)
+        flags = core.ik_checked(G, r, a, b, k1, k2, k3, q1p, q4p, has_prev, out)
+    except TypeError:  # not float64 vectors: made so below, or refused
+        flags = -1
     if flags == -1 or flags & core.BAD_FRAME:
         f = _check_frame(r, a, b)  # raises, naming what is wrong
         r_, a_, b_ = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
         flags = core.ik_checked(G, r_, a_, b_, k1, k2, k3, q1p, q4p, has_prev, out)
     if flags & ~core.DEGENERATE:
         _raise(flags, out, geom)
-    return out[:6].copy()
+    return out[:6]
 
 
 def ik_all(
