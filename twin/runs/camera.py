@@ -14,6 +14,7 @@ path grows when all of it is there (the tool waits at the path's end meanwhile).
 from __future__ import annotations
 
 import bisect
+import math
 import contextlib
 import dataclasses
 import os
@@ -575,6 +576,21 @@ class PartsInTheLoop:
     @property
     def last_capture_s(self) -> float | None:
         return self.captures[-1].time_s if self.captures else None
+
+    def quiet_until_s(self, t_s: float) -> float:
+        """After :meth:`arrive` and :meth:`due` at ``t_s``: the time before which they
+        have nothing to do (no part arrives, no picture is due, none is in flight, no
+        camera watched); -inf when that is now."""
+        if self.watching or self.in_flight:
+            return -math.inf
+        nxt = math.inf
+        if len(self.arrivals) > 1 or self.present is None:
+            k = bisect.bisect_right(self.arrivals, t_s + 1e-12)
+            if k < len(self.arrivals):
+                nxt = self.arrivals[k] - 1e-12
+        if self.captures:
+            nxt = min(nxt, self.captures[0].time_s - 1e-12)
+        return nxt
 
     def arrive(self, t_s: float, q7_m: float) -> None:
         """At ``t_s`` the next part arrives (the last leaves) when its time has come."""

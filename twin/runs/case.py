@@ -143,6 +143,7 @@ class _CaseLoop:
         self.segments = SegmentPreparer() if plant.wall_clock else None
         self.to_path = _path_frame(scene.axis)
         self.period: ControlPeriod | None = None  # the PD, cycle and detector, once started
+        self.quiet_until_s = -math.inf  # no part or picture is due before (take_pictures)
 
     def admit(self, t_s: float, threaded: bool = True) -> None:
         """Append the segments that have arrived by ``t_s`` (those later than a picture
@@ -188,6 +189,8 @@ class _CaseLoop:
     def take_pictures(self, t_s: float, q: list[float], q7_m: float) -> None:
         """The parts that arrive by ``t_s``, the pictures due (of the cell as it is: the
         joints at ``q``, the axis at ``q7_m``), and the paths that are ready, appended."""
+        if t_s < self.quiet_until_s:
+            return
         self.parts.arrive(t_s, q7_m)
         r, c = self.result, self.scene.control
         for done in self.parts.due(t_s, q, q7_m, self.path.end):
@@ -223,6 +226,7 @@ class _CaseLoop:
                 self.t_max = max(self.t_max, t_s + 10.0)
             elif not self.pending and not self.path.finished:
                 self.path.finish()  # the source has ended: nothing more comes
+        self.quiet_until_s = self.parts.quiet_until_s(t_s)
 
     def _accuracy(self, shot) -> ContourAccuracy | None:
         """The end-to-end figures' gatherer of a part's contour: against the scene's part
