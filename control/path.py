@@ -137,6 +137,12 @@ class SplinePath:
         """Declare the path complete (its end is then the end of the motion)."""
         self._finished = True
 
+    @property
+    def end_key(self) -> tuple[int, float]:
+        """(segments, length [m]) of the end now: which end a segment was prepared on
+        (its ``start``'s) without making the whole :class:`PathEnd`."""
+        return self._segments, self._length
+
     def end(self) -> PathEnd:
         """Where the path ends now: what a segment continuing it is prepared from."""
         tail = None

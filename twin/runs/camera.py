@@ -571,7 +571,9 @@ class PartsInTheLoop:
         """The time of the oldest picture whose path has not come yet (None: none): a
         segment the scene gives for later must wait behind it, the path's order being
         the order things arrived in."""
-        return min((t for _, t in self.in_flight.values()), default=None)
+        if not self.in_flight:
+            return None
+        return min(t for _, t in self.in_flight.values())
 
     @property
     def last_capture_s(self) -> float | None:

@@ -22,7 +22,7 @@ from control.configuration import choose_config
 from control.cycle import ControlCycle
 from control.errors import TwincellError
 from control.events import Event, EventDetector
-from control.path import SplinePath
+from control.path import PreparedSegment, SplinePath, prepare_segment
 from control.period import P_Q, P_Q7, P_Q7_REF, P_R, P_S, P_SW, P_V7, STOP, ControlPeriod
 from control.program_device import ProgramDevice
 from control.stream_core import DONE, DRY
@@ -132,7 +132,9 @@ class _CaseLoop:
             self.path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s, c.path_accel_m_s2
         )
         self.pending = list(scene.segments)
-        total = _total_length(scene)
+        # the scene's segments sampled once, back to back (their length estimates the
+        # path's; the path takes them as they are while its end is theirs)
+        total, self._sampled = _sampled_back_to_back(scene)
         self.result = CaseResult(case, path_length_m=total, dynamic=plant.dynamic)
         self.t_max = self.pending[-1].arrive_s + 1.5 * total / c.tool_speed_m_s + 10.0
         self.folder = log.path.parent if log is not None else None
@@ -159,7 +161,15 @@ class _CaseLoop:
             if waiting is not None and seg.arrive_s >= waiting:
                 break
             arrived = seg.arrive_s <= t_s + 1e-12
-            if self.segments is None or not threaded:
+            sampled = self._sampled.get(id(seg))
+            if sampled is not None and self.path.end_key == (
+                sampled.start.segments,
+                sampled.start.length_m,
+            ):
+                if not arrived:
+                    break
+                self.path.attach(sampled)  # (the same as sampled now: the same end)
+            elif self.segments is None or not threaded:
                 if not arrived:
                     break
                 self.path.append(seg.waypoints)
@@ -410,13 +420,18 @@ def _path_frame(axis) -> Callable[[Sequence[float], float], tuple[float, float, 
     return to_path
 
 
-def _total_length(scene: Scene) -> float:
+def _sampled_back_to_back(scene: Scene) -> tuple[float, dict[int, PreparedSegment]]:
     """The static segments' length back to back (an estimate for the progress bar and
-    the time limit: the camera's paths come between them)."""
+    the time limit: the camera's paths come between them), and each segment so sampled
+    by its ``id`` (a segment that only returns to where the last ended, a camera's path
+    coming between, is left out)."""
     path = SplinePath()
+    sampled: dict[int, PreparedSegment] = {}
     for seg in scene.segments:
         w = seg.waypoints
         if path.length_m > 0 and all(np.allclose(r, path.r_list[-1]) for r in w.r):
             continue  # it only returns to where the last ended (a camera path comes between)
-        path.append(w)
-    return path.length_m
+        prepared = prepare_segment(path.end(), w)
+        path.attach(prepared)
+        sampled[id(seg)] = prepared
+    return path.length_m, sampled
