@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pybullet as pb
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -87,25 +88,15 @@ def main() -> int:
     scene = load_scene(Path(args.scene))
     config = initial_config(scene)
     with tempfile.TemporaryDirectory() as tmp:
-        rtf, per_period, loop_period = [], [], []
-        _CaseLoop.start = _timed_start(_CaseLoop.start)
-        for _ in range(args.repeat):
-            simulated, wall, periods, setup = _run_both(scene, config, Path(tmp))
-            rtf.append(simulated / wall)
-            per_period.append(wall / periods * 1e6)
-            loop_period.append((wall - setup) / periods * 1e6)
-        rtf_par = []
-        for _ in range(args.repeat):
-            simulated, wall = _run_parallel(scene, config, Path(tmp))
-            rtf_par.append(simulated / wall)
-
         # The peers: the same world stepped by PyBullet alone, no drives, no control; and
         # the calls a physics step cannot do without (the state read, the torques given,
         # the step), and those with the model calls the drives' rotors need (the plant's
-        # mass matrix and bias, and the told bodies' with a mismatch).
-        # Each is timed from the path's first pose, the arm held there by its weight's
-        # torques (a falling arm meets its limits, and PyBullet's step slows), five times
-        # over 1000 steps: the median.
+        # mass matrix and bias, and the told bodies' with a mismatch). Each is timed from
+        # the path's first pose, the arm held there by its weight's torques (a falling arm
+        # meets its limits, and PyBullet's step slows), three times over 1000 steps (the
+        # median), just before and just after each repeat's runs: the ratios are each
+        # repeat's period against the mean of its two (this machine's speed drifts by tens
+        # of per cent within minutes).
         plant = TwinPlant(scene)
         cell = plant.cell
         cid = cell.cid
@@ -116,7 +107,7 @@ def main() -> int:
 
         def timed(body) -> float:
             runs = []
-            for _ in range(5):
+            for _ in range(3):
                 cell.reset(q0, q7)
                 q, qd = cell.sense()
                 tau = cell.readings(q, qd)[14:21].tolist()  # h at rest: gravity
@@ -137,10 +128,26 @@ def main() -> int:
                 cell.readings(q, qd, told=True)
             cell.apply_world(tau)
 
-        bare_us = timed(lambda tau: pb.stepSimulation(physicsClientId=cid))
-        calls_us = timed(calls)
-        model_us = timed(with_model)
+        def yardsticks() -> np.ndarray:
+            bare = timed(lambda tau: pb.stepSimulation(physicsClientId=cid))
+            return np.array([bare, timed(calls), timed(with_model)])
+
         substeps = plant.substeps
+        rtf, per_period, loop_period, sticks = [], [], [], []
+        _CaseLoop.start = _timed_start(_CaseLoop.start)
+        for _ in range(args.repeat):
+            before = yardsticks()
+            simulated, wall, periods, setup = _run_both(scene, config, Path(tmp))
+            sticks.append((before + yardsticks()) / 2)
+            rtf.append(simulated / wall)
+            per_period.append(wall / periods * 1e6)
+            loop_period.append((wall - setup) / periods * 1e6)
+        rtf_par, steps_par = [], []
+        for _ in range(args.repeat):
+            before = yardsticks()[0]
+            simulated, wall = _run_parallel(scene, config, Path(tmp))
+            steps_par.append((before + yardsticks()[0]) / 2)
+            rtf_par.append(simulated / wall)
         plant.close()
 
         prof = cProfile.Profile()
@@ -150,6 +157,11 @@ def main() -> int:
         prof.disable()
         plant.close()
     med_rtf, med_us = statistics.median(rtf), statistics.median(per_period)
+    sticks_a = np.array(sticks)
+    bare_us, calls_us, model_us = np.median(sticks_a, axis=0)
+    ratio = [p / (substeps * c) for p, c in zip(per_period, sticks_a[:, 1], strict=True)]
+    ratio_model = [p / (substeps * m) for p, m in zip(per_period, sticks_a[:, 2], strict=True)]
+    scaled = [r * s / 11.5 for r, s in zip(rtf_par, steps_par, strict=True)]
     print(f"scene {scene.name}: both cases, {args.repeat} runs, python {sys.version.split()[0]}")
     print(
         f"real-time factor, one case after the other: median {med_rtf:.2f} "
@@ -157,7 +169,10 @@ def main() -> int:
     )
     print(
         f"real-time factor, side by side in two processes: median "
-        f"{statistics.median(rtf_par):.2f} (runs: {', '.join(f'{r:.2f}' for r in rtf_par)})"
+        f"{statistics.median(rtf_par):.2f} (runs: {', '.join(f'{r:.2f}' for r in rtf_par)}); "
+        f"PyBullet's step then {statistics.median(steps_par):.1f} us, so on an 11.5 us-step "
+        f"machine about {statistics.median(scaled):.1f} (target 20; all of the period "
+        "scaled as the step)"
     )
     print(
         f"wall time per control period: median {med_us:.1f} us "
@@ -166,15 +181,15 @@ def main() -> int:
     )
     print(f"pybullet stepSimulation alone, same world: {bare_us:.1f} us per step")
     print(f"ratio whole period / bare physics step: {med_us / bare_us:.1f}x")
-    unavoidable = substeps * calls_us
     print(
         f"the calls a period cannot avoid ({substeps} x state read, torques, step): "
-        f"{unavoidable:.1f} us; ratio whole period / them: {med_us / unavoidable:.1f}x "
-        "(target 4x)"
+        f"{substeps * calls_us:.1f} us; ratio whole period / them, each repeat against its "
+        f"own: median {statistics.median(ratio):.2f}x "
+        f"(runs: {', '.join(f'{r:.2f}' for r in ratio)}; target 4x)"
     )
     print(
-        f"with the rotors' model calls too: {substeps * model_us:.1f} us; ratio "
-        f"{med_us / (substeps * model_us):.1f}x"
+        f"with the rotors' model calls too: {substeps * model_us:.1f} us; ratio median "
+        f"{statistics.median(ratio_model):.2f}x"
     )
     out = io.StringIO()
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(10)
