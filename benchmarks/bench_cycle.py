@@ -1,6 +1,7 @@
 """Benchmark of one full control cycle (PD sample, two IK solves, indicators, relay) on
-the paper_sim scene, against PyBullet's calculateInverseKinematics on the same arm in
-the same run (two of its solves would be the peer's cycle).
+the paper_sim scene, through the Python faces and as the twin's period runs it (with the
+event detector, one compiled call), against PyBullet's calculateInverseKinematics on the
+same arm in the same run (two of its solves would be the peer's cycle).
 
 Run: .venv/bin/python benchmarks/bench_cycle.py
 """
@@ -19,8 +20,11 @@ from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from control.events import EventDetector  # noqa: E402
 from control.path import SplinePath  # noqa: E402
+from control.period import P_Q7_REF, STOP, ControlPeriod  # noqa: E402
 from control.program_device import ProgramDevice  # noqa: E402
+from control.stream_core import DONE  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.runs.case import build_cycle, initial_config  # noqa: E402
@@ -52,6 +56,28 @@ def main() -> int:
                 break
             q7 = q7_ref = out.q7_ref_m
     us = np.asarray(times) * 1e6
+    # the same as the twin's loop runs it: the PD, the cycle and the event detector in
+    # one compiled call a period (control.period.ControlPeriod)
+    period_times = []
+    for _ in range(rounds):
+        path = SplinePath()
+        for seg in scene.segments:
+            path.append(seg.waypoints)
+        path.finish()
+        pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
+        detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
+        period = ControlPeriod(pd, build_cycle(scene, config, hold_q7=False), detector)
+        q7 = q7_ref = scene.q7_start_m
+        k = 0
+        while True:
+            t0 = perf()
+            bits = period.step(k * c.dt_s, q7, q7_ref)
+            period_times.append(perf() - t0)
+            if bits & (STOP | DONE):
+                break
+            q7 = q7_ref = float(period.per[P_Q7_REF])
+            k += 1
+    us_period = np.asarray(period_times) * 1e6
 
     cid = pb.connect(pb.DIRECT)
     with tempfile.TemporaryDirectory() as tmp:
@@ -72,6 +98,10 @@ def main() -> int:
     print(f"scene paper_sim, {len(us)} cycles ({rounds} rounds), python {sys.version.split()[0]}")
     print(f"full control cycle: median {med:.2f} us, p99 {p99:.2f} us, max {us.max():.1f} us")
     print(f"against the real controller's period 7.1 ms: {7100 / p99:.0f}x headroom at p99")
+    print(
+        f"the same with the event detector, as the twin's period runs it (one compiled "
+        f"call): median {np.median(us_period):.2f} us, p99 {np.percentile(us_period, 99):.2f} us"
+    )
     print(f"pybullet calculateInverseKinematics (default settings): median {pb_us:.2f} us")
     print(f"ratio: two pybullet solves / our whole cycle = {2 * pb_us / med:.1f}x")
     return 0
