@@ -250,3 +250,31 @@ def test_sampling_a_segment_in_a_thread_leaves_the_collector_alone(monkeypatch):
     SplinePath().append(segs[0])
     main = threading.main_thread().name
     assert calls == [("disable", main)] + ([("enable", main)] if gc.isenabled() else [])
+
+
+def test_a_run_samples_each_of_the_scenes_segments_once(monkeypatch):
+    """The length estimate's samples are the path's (paper_sim's two segments were
+    sampled twice a case, a tenth of its run), and a run still gives the references a
+    path sampled on its own does."""
+    import control.path
+    from scenes import SCENES_DIR
+    from twin.files.scene import load_scene
+    from twin.runs import case as case_module
+
+    scene = load_scene(SCENES_DIR / "paper_sim.toml")
+    config = case_module.initial_config(scene)
+    calls = []
+    real = control.path.prepare_segment
+
+    def counted(end, w):
+        calls.append(end.segments)
+        return real(end, w)
+
+    monkeypatch.setattr(control.path, "prepare_segment", counted)
+    monkeypatch.setattr(case_module, "prepare_segment", counted)
+    res = case_module.run_case(scene, "system", config)
+    assert res.completed and sorted(calls) == [0, 1]
+    whole = SplinePath()
+    for seg in scene.segments:
+        whole.attach(real(whole.end(), seg.waypoints))
+    assert res.path_length_m == whole.length_m
