@@ -31,6 +31,16 @@ from twin.runs.case import build_cycle, initial_config  # noqa: E402
 from twin.sim.urdf import arm_urdf  # noqa: E402
 
 
+def _program_device(scene, config) -> ProgramDevice:
+    """A PD on the scene's whole path, finished."""
+    path = SplinePath()
+    for seg in scene.segments:
+        path.append(seg.waypoints)
+    path.finish()
+    c = scene.control
+    return ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
+
+
 def main() -> int:
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
     c = scene.control
@@ -39,11 +49,7 @@ def main() -> int:
     perf = time.perf_counter
     rounds = 3  # the whole path three times: one burst of the VM does not move the median
     for _ in range(rounds):
-        path = SplinePath()
-        for seg in scene.segments:
-            path.append(seg.waypoints)
-        path.finish()
-        pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
+        pd = _program_device(scene, config)
         cycle = build_cycle(scene, config, hold_q7=False)
         q7 = q7_ref = scene.q7_start_m
         while True:
@@ -60,11 +66,7 @@ def main() -> int:
     # one compiled call a period (control.period.ControlPeriod)
     period_times = []
     for _ in range(rounds):
-        path = SplinePath()
-        for seg in scene.segments:
-            path.append(seg.waypoints)
-        path.finish()
-        pd = ProgramDevice(path, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s)
+        pd = _program_device(scene, config)
         detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
         period = ControlPeriod(pd, build_cycle(scene, config, hold_q7=False), detector)
         q7 = q7_ref = scene.q7_start_m
