@@ -10,7 +10,6 @@ plant's measurements every period, and logs every period and event as it goes.
 from __future__ import annotations
 
 import dataclasses
-
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -25,15 +24,15 @@ from control.events import Event, EventDetector
 from control.path import PreparedSegment, SplinePath, prepare_segment
 from control.period import P_Q, P_Q7, P_Q7_REF, P_R, P_S, P_SW, P_V7, STOP, ControlPeriod
 from control.program_device import ProgramDevice
-from control.stream_core import DONE, DRY
 from control.relay import Relay
+from control.stream_core import DONE, DRY
 from twin.files.scene import Scene
 from twin.plants.base import Plant
 from twin.plants.kinematic import KinematicPlant
 from twin.runs.accuracy import ContourAccuracy
-from twin.runs.camera import PartsInTheLoop
 from twin.runs.cells import EMPTY
 from twin.runs.folder import CSV_GROUPS, CaseLog
+from twin.runs.parts import PartsInTheLoop
 from twin.runs.result import CaseResult
 from twin.runs.segments import SegmentPreparer
 
@@ -225,7 +224,8 @@ class _CaseLoop:
                 self.path.finish()
             r.captures.append(shot)
             for said in shot.narrow:  # what the vision could not resolve, in the record
-                self.emit(Event("narrow_feature", shot.time_s, None, f"part {shot.part_index + 1}: {said}"))
+                detail = f"part {shot.part_index + 1}: {said}"
+                self.emit(Event("narrow_feature", shot.time_s, None, detail))
             self.parts.accept(done)
             r.path_length_m = self.path.length_m
             self.t_max = max(self.t_max, t_s + 1.5 * r.path_length_m / c.tool_speed_m_s + 10.0)
@@ -318,7 +318,8 @@ class _CaseLoop:
         if devices:
             extra = [devices.get(c, EMPTY) for c in _DEVICE_COLUMNS]
             extra.append(part)
-            extra += [D_robot, devices.get("robot_ccount", EMPTY), devices.get("robot_tcount", EMPTY)]
+            extra.append(D_robot)
+            extra += [devices.get(c, EMPTY) for c in ("robot_ccount", "robot_tcount")]
         else:
             extra = [*_EMPTY10, part, D_robot, EMPTY, EMPTY]
         self.log.cells([*cells, *actual, *extra, D_part])
@@ -404,7 +405,8 @@ _DEVICE_COLUMNS = dict(CSV_GROUPS)["devices"]
 def _path_frame(axis) -> Callable[[Sequence[float], float], tuple[float, float, float]]:
     """``axis.to_path`` of one point, in plain floats (a few times quicker than numpy's
     for three numbers, once a period)."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (tuple(map(float, row)) for row in axis.R_base_path)
+    rows = (tuple(map(float, row)) for row in axis.R_base_path)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
     p0, p1, p2 = map(float, axis.p_base_path_m)
     c0, c1, c2 = (axis.sign * float(v) for v in axis.direction)
 

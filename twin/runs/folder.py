@@ -145,9 +145,10 @@ class CaseLog:
             return
         self.flush()  # a row with text: the csv module's quoting, after the rows before
         text = io.StringIO()
-        cells = format_rows(np.array([v if isinstance(v, _NUMBERS) else EMPTY for v in values]), _WHOLE)
-        numbers = cells.decode().rstrip("\r\n").split(",")
-        csv.writer(text).writerow([v if isinstance(v, str) else t for v, t in zip(values, numbers, strict=True)])
+        numeric = np.array([v if isinstance(v, _NUMBERS) else EMPTY for v in values])
+        numbers = format_rows(numeric, _WHOLE).decode().rstrip("\r\n").split(",")
+        texts = [v if isinstance(v, str) else t for v, t in zip(values, numbers, strict=True)]
+        csv.writer(text).writerow(texts)
         self._file.write(text.getvalue().encode())
 
     def flush(self) -> None:

@@ -11,6 +11,7 @@ for nothing, and the same scene gives the same run.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from concurrent.futures import Future, ThreadPoolExecutor
 
@@ -22,10 +23,8 @@ __all__ = ["SegmentPreparer"]
 def _normal_priority() -> None:
     """The worker thread off SCHED_FIFO (a thread inherits its creator's policy)."""
     if hasattr(os, "sched_setscheduler"):
-        try:
+        with contextlib.suppress(OSError):
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        except OSError:
-            pass
 
 
 class SegmentPreparer:
