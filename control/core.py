@@ -50,6 +50,7 @@ _TWO_PI = 2.0 * math.pi
 
 # a solve's flags
 UNREACHABLE, SHOULDER, WRIST, DEGENERATE, BAD_FRAME = 1, 2, 4, 8, 16
+NO_POSE = UNREACHABLE | SHOULDER | WRIST  # the flags of a solve that gives no pose
 
 G_L1, G_L2, G_L3E, G_L4, G_COS_T, G_SIN_T, G_THETA, G_SUMSQ, G_INV2, G_L3, G_D23 = range(11)
 N_GEOM = 11
@@ -288,7 +289,7 @@ def cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res) ->
     res[C_FLAGS] = f
     res[C_FLAGS_P] = 0.0
     res[C_ERR] = out[O_ERR]
-    if f & (UNREACHABLE | SHOULDER | WRIST):
+    if f & NO_POSE:
         return
     for j in range(6):
         res[C_Q + j] = out[j]

@@ -217,7 +217,7 @@ class ControlCycle:
         """
         r_base = (res[19], res[20], res[21])
         flags = int(res[22])
-        if flags & _STOP:
+        if flags & core.NO_POSE:
             # as the formulas meet them: the shoulder, the reach (the boundary), the wrist
             if flags & core.SHOULDER or not flags & core.UNREACHABLE:
                 err = np.zeros(core.N_SOLVE)
@@ -232,6 +232,3 @@ class ControlCycle:
         if not self.hold_q7 and not int(res[23]) & core.UNREACHABLE:
             J_plus = (res[10], res[11], res[12], res[13])
         return CycleOutput(q, J, J_plus, res[14], res[15], res[16] > 0.5, res[17], res[18], r_base)
-
-
-_STOP = core.UNREACHABLE | core.SHOULDER | core.WRIST

@@ -40,7 +40,6 @@ N_HEAD = 28
 # (core.EV_*) shifted by EVENTS_SHIFT
 STOP = 4
 EVENTS_SHIFT = 3
-_STOP_FLAGS = core.UNREACHABLE | core.SHOULDER | core.WRIST
 
 
 @njit(
@@ -62,7 +61,7 @@ def control_period(
     core.cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res)
     per[P_Q7] = q7_meas
     per[P_DRY] = 1.0 if flags & sc.DRY else 0.0
-    if int(res[core.C_FLAGS]) & _STOP_FLAGS:  # as CycleOutput has it for no pose
+    if int(res[core.C_FLAGS]) & core.NO_POSE:  # as CycleOutput has it for no pose
         for j in range(6):
             per[P_Q + j] = math.nan
         for j in range(4):

@@ -111,16 +111,13 @@ class ProgramDevice:
     def step(self) -> PDOutput:
         """Advance one period (the first call gives the start point) and return the
         reference (:func:`control.stream_core.pd_step`)."""
-        flags = self.advance(self._out)
+        samples, end_m, finished, env = self.prepare()
+        flags = sc.pd_step(
+            self._st, self._c, samples, len(samples), end_m, finished, env, self._out
+        )
         s, x, y, z, ax, ay, az, bx, by, bz = self._out.tolist()
         sample = PathSample((x, y, z), (ax, ay, az), (bx, by, bz), s)
         return PDOutput(sample, bool(flags & sc.DRY), bool(flags & sc.DONE))
-
-    def advance(self, out: np.ndarray) -> int:
-        """:meth:`step` into ``out`` (:data:`control.stream_core.N_SAMPLE`,): s, r, a, b;
-        returns the ``DRY`` and ``DONE`` bits."""
-        samples, end_m, finished, env = self.prepare()
-        return sc.pd_step(self._st, self._c, samples, len(samples), end_m, finished, env, out)
 
     def kernel_data(self) -> tuple[np.ndarray, np.ndarray]:
         """The state and constants :func:`control.stream_core.pd_step` takes (the same
