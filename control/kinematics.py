@@ -188,6 +188,16 @@ def _fk_points(L1, L2, L3, L4, d23, q):
     return out
 
 
+@njit(types.UniTuple(f8, 3)(R, R, types.int64), cache=True)
+def tool_point(G, q, start):
+    """The tool centre point [m] in the base frame at the joint angles
+    ``q[start:start + 6]`` (a plant's readings, say), ``G`` the arm's ``ik_array``:
+    :func:`fk`'s r, for a run's period (one call, no arrays returned)."""
+    L1, L2, L3, L4, d23 = G[core.G_L1], G[core.G_L2], G[core.G_L3], G[core.G_L4], G[core.G_D23]
+    p = _fk_points(L1, L2, L3, L4, d23, q[start : start + 6])
+    return p[0, 0], p[0, 1], p[0, 2]
+
+
 def check_config(config: Sequence[int]) -> tuple[int, int, int]:
     """Return ``config`` as a tuple (k1, k2, k3), or raise :class:`InputError`."""
     try:

@@ -187,6 +187,27 @@ def test_the_belts_model_is_what_pybullet_computes_at_any_state():
             assert not M[6, :6].any() and not M[:6, 6].any()
 
 
+@pytest.mark.parametrize("name", ["paper_sim.toml", "rv2fb_cell.toml"])
+def test_the_measured_tool_is_where_pybullet_puts_the_tool_link(name):
+    """The twin's actual TCP is the forward kinematics of its measured joints: the same
+    point PyBullet's link state gives of its links, on the rail (the base moving with
+    q7) and beside the conveyor, at poses all over the joints' ranges."""
+    scene = load_scene(SCENES_DIR / name)
+    plant = TwinPlant(scene)
+    rng = np.random.default_rng(7)
+    try:
+        for _ in range(20):
+            q = tuple(rng.uniform(-3.0, 3.0, 6))
+            q7 = float(rng.uniform(-0.4, 0.4))
+            plant.start(q, q7)
+            got = plant.tcp_base()
+            want = plant.cell.tcp_base(plant.last_q7())
+            assert max(abs(g - w) for g, w in zip(got, want, strict=True)) < 1e-7
+            assert plant.last_q7() == pytest.approx(q7, abs=1e-12)
+    finally:
+        plant.close()
+
+
 @pytest.mark.parametrize("x", [0.0, 3.0, -3.2, 7.0, -9.5, math.pi, -math.pi, 1e3, 2.5e-17])
 def test_the_compiled_wrap_is_math_remainder(x):
     assert drive_core.wrap_pi(x) == pytest.approx(math.remainder(x, 2 * math.pi), abs=1e-12)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from control.errors import TwincellError
+from control.kinematics import tool_point
 from twin.files.scene import Scene
 from twin.sim import drive_core
 from twin.sim.cell import Cell
@@ -40,7 +41,10 @@ class TwinPlant:
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
         self._sensed: tuple[list[float], list[float]] = ([0.0] * 7, [0.0] * 7)
+        self._readings = np.zeros(1)  # the sensed state's (Cell.readings)
         self._rail = scene.axis.kind == "rail"
+        self._q_start = 1 if self._rail else 0  # q1 in the world's order (Cell.layout)
+        self._G = self.cell.geom.ik_array
         self._h_dt = self.dt_s / self.substeps
         # the references between periods (twin.sim.drive_core.REF_*), and the command's
         # last two cells (CMD_DT, CMD_GAIN): the relay's velocity steps are low-passed
@@ -60,6 +64,7 @@ class TwinPlant:
 
     def measure(self) -> tuple[list[float], float]:
         self._sensed = self.cell.sense()
+        self._readings = self.cell.readings(*self._sensed)  # the drives' first physics step's
         q = self._sensed[0]
         self._q = [*q[1:], q[0]] if self._rail else q
         return self._q[:6], self._q[6]
@@ -81,8 +86,12 @@ class TwinPlant:
         cmd = np.array([*(q_ref or _HELD), q7_ref_m, q7_vel_m_s, float(stop), *self._timing])
         told = d.needs_model and cell.told_differs
         for sub in range(self.substeps):
-            q, qd = self._sensed if sub == 0 else cell.sense()
-            plant = cell.readings(q, qd)
+            if sub == 0:
+                q, qd = self._sensed
+                plant = self._readings
+            else:
+                q, qd = cell.sense()
+                plant = cell.readings(q, qd)
             tau = drive_core.physics_step(
                 d.P, d.S, d.X, d.F, self._ref, cmd, sub, sub * self._h_dt, self._lo, self._hi,
                 plant, cell.readings(q, qd, told=True) if told else plant, cell.layout,
@@ -100,7 +109,10 @@ class TwinPlant:
         self.cell.show_part(index, q7_m)
 
     def tcp_base(self) -> tuple[float, float, float]:
-        return self.cell.tcp_base(self._q[6])
+        """The actual TCP in the arm's base frame [m] as last measured: the forward
+        kinematics of the measured joints (the point PyBullet's link state gives of the
+        same rigid links, :meth:`Cell.tcp_base`, to its rounding; a tenth of the cost)."""
+        return tool_point(self._G, self._readings, self._q_start)
 
     def voltages(self) -> list[float]:
         return self.cell.drives.voltage_V.tolist()
