@@ -46,15 +46,17 @@ class TwinPlant:
         self._q_start = 1 if self._rail else 0  # q1 in the world's order (Cell.layout)
         self._G = self.cell.geom.ik_array
         self._h_dt = self.dt_s / self.substeps
-        # the references between periods (twin.sim.drive_core.REF_*), and the command's
-        # last two cells (CMD_DT, CMD_GAIN): the relay's velocity steps are low-passed
-        # before they feed the q7 loop forward
-        self._ref = np.zeros((5, 7))
-        self._timing = (self.dt_s, min(1.0, self.dt_s / _Q7_VEL_FILTER_S))
+        # the references between periods (twin.sim.drive_core.REF_*), the limits, the
+        # command, in one array (drive_core.twin_views); the command's last two cells
+        # (CMD_DT, CMD_GAIN): the relay's velocity steps are low-passed before they feed
+        # the q7 loop forward
+        self._T = np.zeros(drive_core.N_TWIN)
+        self._ref, lo, hi, self._cmd = drive_core.twin_views(self._T)
+        self._cmd[drive_core.CMD_DT] = self.dt_s
+        self._cmd[drive_core.CMD_GAIN] = min(1.0, self.dt_s / _Q7_VEL_FILTER_S)
         # The joints stop at their limits, as the robot's own controller stops them
         # there: a reference past a limit (a wrap the IK makes at +-pi, say) is held at it.
-        self._lo = np.array(scene.limits.lower, dtype=float)
-        self._hi = np.array(scene.limits.upper, dtype=float)
+        lo[:], hi[:] = scene.limits.lower, scene.limits.upper
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         self.cell.reset(tuple(q), q7_m)
@@ -82,8 +84,11 @@ class TwinPlant:
         emergency stop, held where the references last were) and q7's reference and
         velocity (:func:`twin.sim.drive_core.physics_step`, one call each)."""
         cell, d = self.cell, self.cell.drives
-        stop = q_ref is None
-        cmd = np.array([*(q_ref or _HELD), q7_ref_m, q7_vel_m_s, float(stop), *self._timing])
+        cmd = self._cmd
+        cmd[:6] = q_ref or _HELD
+        cmd[drive_core.CMD_Q7] = q7_ref_m
+        cmd[drive_core.CMD_V7] = q7_vel_m_s
+        cmd[drive_core.CMD_STOP] = 1.0 if q_ref is None else 0.0
         told = d.needs_model and cell.told_differs
         for sub in range(self.substeps):
             if sub == 0:
@@ -93,10 +98,10 @@ class TwinPlant:
                 q, qd = cell.sense()
                 plant = cell.readings(q, qd)
             tau = drive_core.physics_step(
-                d.P, d.S, d.X, d.F, self._ref, cmd, sub, sub * self._h_dt, self._lo, self._hi,
+                d.W, self._T, sub, sub * self._h_dt,
                 plant, cell.readings(q, qd, told=True) if told else plant, cell.layout,
             )  # fmt: skip
-            cell.apply_world(tau.tolist())
+            cell.apply_world(tau)
         if self.gui:  # the window shows the part riding the belt
             cell.place_parts(cell.state()[0][6])
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Sequence
 from dataclasses import replace
 from itertools import chain
 from pathlib import Path
@@ -321,7 +322,7 @@ class Cell:
         tau = np.asarray(tau, dtype=float)
         self.apply_world((tau[_PERM_BACK] if self._rail else tau).tolist())
 
-    def apply_world(self, tau: list[float]) -> None:
+    def apply_world(self, tau: Sequence[float]) -> None:
         """Give the links ``tau`` (the world's joint order, :meth:`sense`'s) and step the
         physics one period."""
         cid = self.cid

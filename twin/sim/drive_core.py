@@ -12,6 +12,12 @@ period is one call with no Python objects in it:
 - ``F`` (2,): ``F_STARTED`` (the observers have their first speed), ``F_SATURATED``
   (a voltage hit the supply in the last control step), 0.0 or 1.0.
 
+The four live in one array, the drives' workspace ``W`` (:data:`N_WORK`,; P, S, X, F
+are views of it, :func:`work_views`), and a twin's own numbers (the references ``REF``,
+the joints' limits, the command ``cmd``) in another, ``T`` (:data:`N_TWIN`,;
+:func:`twin_views`): a period's call passes two arrays, not eight (numba's dispatch
+costs about 60 ns an argument).
+
 The twin's period is :func:`physics_step`, one call per physics period between the
 PyBullet calls: it takes the world's readings as PyBullet gives them (state, mass
 matrix, bias in one array, the world's joint order: ``LAYOUT_*``), the cycle's command
@@ -71,7 +77,15 @@ S_MODEL = 11  # 1.0: computed torque (needs the told M and h), else PID + observ
 N_SCALARS = 12
 
 X_CURRENT, X_VOLTAGE, X_INTEGRAL, X_OBSERVER, X_DISTURBANCE = 0, 1, 2, 3, 4
+N_STATE = 5
 F_STARTED, F_SATURATED = 0, 1
+N_FLAGS = 2
+
+# --- W: P, S, X, F back to back
+W_S = N_ROWS * 7
+W_X = W_S + N_SCALARS
+W_F = W_X + N_STATE * 7
+N_WORK = W_F + N_FLAGS
 
 COULOMB_SMOOTH = 1e-3  # [rad/s] or [m/s]: width of the tanh that smooths Coulomb friction
 _TWO_PI = 2.0 * math.pi
@@ -252,6 +266,27 @@ REF_LAST, REF_LAST_QD, REF_Q, REF_QD, REF_QDD = 0, 1, 2, 3, 4
 CMD_Q7, CMD_V7, CMD_STOP, CMD_DT, CMD_GAIN = 6, 7, 8, 9, 10
 N_CMD = 11
 
+# --- T: REF (5, 7), the joints' lower and upper limits (7 each), cmd, back to back
+T_LO = 5 * 7
+T_HI = T_LO + 7
+T_CMD = T_HI + 7
+N_TWIN = T_CMD + N_CMD
+
+
+def work_views(W: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """P, S, X, F as views of the workspace ``W`` (:data:`N_WORK`,)."""
+    return (
+        W[:W_S].reshape(N_ROWS, 7),
+        W[W_S:W_X],
+        W[W_X:W_F].reshape(N_STATE, 7),
+        W[W_F:N_WORK],
+    )
+
+
+def twin_views(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """REF, lo, hi, cmd as views of a twin's ``T`` (:data:`N_TWIN`,)."""
+    return T[:T_LO].reshape(5, 7), T[T_LO:T_HI], T[T_HI:T_CMD], T[T_CMD:N_TWIN]
+
 
 @njit(void(R, i8, A, A, A, M), cache=True)
 def unpack(w, layout, q, qd, h, Mq):
@@ -299,12 +334,19 @@ def period_references(REF, cmd):
         REF[REF_LAST_QD, j] = REF[REF_QD, j]
 
 
-@njit(A(RM, R, M, A, M, R, i8, f8, R, R, R, R, i8), cache=True)
-def physics_step(P, S, X, F, REF, cmd, sub, ahead_s, lo, hi, plant, told, layout):
-    """Physics period ``sub`` of a control period (the first takes the cycle's ``cmd``
-    into ``REF``): :func:`substep` on the plant's readings (``plant``; ``told``: the
-    controller's, for computed torque: any array otherwise); the links' torques in the
-    world's joint order."""
+@njit(types.UniTuple(f8, 7)(f8[::1], f8[::1], i8, f8, R, R, i8), cache=True)
+def physics_step(W, T, sub, ahead_s, plant, told, layout):
+    """Physics period ``sub`` of a control period (the first takes the cycle's command
+    into the references), the drives' workspace ``W`` and the twin's ``T``:
+    :func:`substep` on the plant's readings (``plant``; ``told``: the controller's, for
+    computed torque: any array otherwise); the links' torques in the world's joint
+    order."""
+    P = W[:W_S].reshape((N_ROWS, 7))
+    S = W[W_S:W_X]
+    X = W[W_X:W_F].reshape((N_STATE, 7))
+    F = W[W_F:N_WORK]
+    REF = T[:T_LO].reshape((5, 7))
+    lo, hi, cmd = T[T_LO:T_HI], T[T_HI:T_CMD], T[T_CMD:N_TWIN]
     if sub == 0:
         period_references(REF, cmd)
     q, qd, h = np.empty(7), np.empty(7), np.empty(7)
@@ -317,9 +359,6 @@ def physics_step(P, S, X, F, REF, cmd, sub, ahead_s, lo, hi, plant, told, layout
     tau = substep(
         P, S, X, F, REF[REF_Q], REF[REF_QD], REF[REF_QDD], ahead_s, lo, hi, q, qd, Mq, h, Mt, ht
     )
-    if layout == LAYOUT_RAIL:
-        out = np.empty(7)
-        for j in range(7):
-            out[(j + 1) % 7] = tau[j]
-        return out
-    return tau
+    if layout == LAYOUT_RAIL:  # the rail is PyBullet's joint 0
+        return tau[6], tau[0], tau[1], tau[2], tau[3], tau[4], tau[5]
+    return tau[0], tau[1], tau[2], tau[3], tau[4], tau[5], tau[6]

@@ -78,7 +78,9 @@ class Drives:
         n = s.transmission
         self.reflected = s.reflected_inertia
         self.needs_model = s.controller == "computed_torque"
-        P = np.zeros((core.N_ROWS, 7))
+        self.W = np.zeros(core.N_WORK)
+        """P, S, X and F in one array (:func:`twin.sim.drive_core.work_views`)."""
+        P, S, self.X, self.F = core.work_views(self.W)
         P[core.P_OMEGA] = s.omega_rad_s
         P[core.P_R] = s.R_ohm
         P[core.P_DECAY] = [math.exp(-r * dt_s / lh) for r, lh in zip(s.R_ohm, s.L_H, strict=True)]
@@ -92,7 +94,6 @@ class Drives:
             math.exp(-r * dt_s / lh) for r, lh in zip(p.R_ohm, p.L_H, strict=True)
         ]
         P[core.P_PLANT_VISC], P[core.P_PLANT_COUL] = p.viscous, p.coulomb
-        S = np.zeros(core.N_SCALARS)
         S[core.S_ZETA], S[core.S_KI], S[core.S_DT] = s.zeta, s.ki_per_s3, dt_s
         S[core.S_LIM], S[core.S_KY], S[core.S_PLANT_KY] = s.supply_V, s.amp_gain, p.amp_gain
         S[core.S_OBS_G] = s.observer_rad_s
@@ -102,8 +103,6 @@ class Drives:
             S[core.S_KP7], S[core.S_KI7] = s.q7_pi
         S[core.S_MODEL] = 1.0 if self.needs_model else 0.0
         self.P, self.S = P, S
-        self.X = np.zeros((5, 7))
-        self.F = np.zeros(2)
         self._none = np.zeros((7, 7)), np.zeros(7)  # the model pid_dob is not given
 
     @property
