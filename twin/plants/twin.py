@@ -45,6 +45,8 @@ class TwinPlant:
         self._rail = scene.axis.kind == "rail"
         self._q_start = 1 if self._rail else 0  # q1 in the world's order (Cell.layout)
         self._G = self.cell.geom.ik_array
+        drives = self.cell.drives  # their state's rows, views kept for the log's row
+        self._volts, self._amps = drives.voltage_V, drives.current_A
         self._h_dt = self.dt_s / self.substeps
         # the references between periods (twin.sim.drive_core.REF_*), the limits, the
         # command, in one array (drive_core.twin_views); the command's last two cells
@@ -120,10 +122,10 @@ class TwinPlant:
         return tool_point(self._G, self._readings, self._q_start)
 
     def voltages(self) -> list[float]:
-        return self.cell.drives.voltage_V.tolist()
+        return self._volts.tolist()
 
     def currents(self) -> list[float]:
-        return self.cell.drives.current_A.tolist()
+        return self._amps.tolist()
 
     def finish(self, reason: str | None) -> None:
         pass  # nothing outside the process moves

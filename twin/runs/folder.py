@@ -109,11 +109,9 @@ class CaseLog:
         """One row, its cells in :data:`CSV_COLUMNS` order: numbers, or ``EMPTY``."""
         if len(values) != len(CSV_COLUMNS):
             raise ValueError(f"a row has {len(CSV_COLUMNS)} cells, got {len(values)}")
-        n = len(self._cells)
-        try:
-            self._cells.extend(values)
+        try:  # (all or nothing: a bad cell leaves the cells as they were)
+            self._cells.fromlist(values if type(values) is list else list(values))
         except TypeError as e:
-            del self._cells[n:]  # (the cells before the bad one went in)
             raise ValueError(f"a row's cells are numbers or EMPTY: {e}") from e
         self._pending += 1
         if self._pending >= FLUSH_ROWS:
