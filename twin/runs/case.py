@@ -145,6 +145,7 @@ class _CaseLoop:
         self.to_path = _path_frame(scene.axis)
         self.period: ControlPeriod | None = None  # the PD, cycle and detector, once started
         self.quiet_until_s = -math.inf  # no part or picture is due before (take_pictures)
+        self._admit_from_s = -math.inf  # no segment can join before (admit, no thread)
 
     def admit(self, t_s: float, threaded: bool = True) -> None:
         """Append the segments that have arrived by ``t_s`` (those later than a picture
@@ -152,7 +153,7 @@ class _CaseLoop:
         (unless a camera's path is still to come). On a wall clock (and ``threaded``) a
         segment is sampled in :attr:`segments`' thread, from before it arrives, and
         joins when ready."""
-        if not self.pending:
+        if not self.pending or t_s < self._admit_from_s:
             return
         waiting = self.parts.waiting_since_s  # a picture's path, due before what follows
         while self.pending:
@@ -160,6 +161,9 @@ class _CaseLoop:
             if waiting is not None and seg.arrive_s >= waiting:
                 break
             arrived = seg.arrive_s <= t_s + 1e-12
+            if not arrived and self.segments is None:  # nothing to do before it arrives
+                self._admit_from_s = seg.arrive_s - 1e-12
+                break
             sampled = self._sampled.get(id(seg))
             if sampled is not None and self.path.end_key == (
                 sampled.start.segments,
