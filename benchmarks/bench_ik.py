@@ -92,8 +92,8 @@ def main() -> int:
     t_step_cycle = _median_us(ccycle.step, samples, 100)
     # the same cycle as the twin's period runs it: its compiled core, no Python face
     # (control.period.control_period calls it so, after the PD's reference)
-    G, LIM, T, frame, cfg, prev, relay, res = ccycle.kernel_data()
-    kernel = [(G, LIM, T, frame, np.array(f), cfg, prev, relay, 0.0, 0.0, res) for f in frames]
+    W, relay = ccycle.kernel_data()
+    kernel = [(W, np.array(f), relay, 0.0, 0.0) for f in frames]
     t_core_cycle = _median_us(core.cycle_step, kernel, 100)
 
     R = np.array([f[0] for f in frames])

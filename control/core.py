@@ -70,9 +70,11 @@ def geometry_array(L1, L2, L3, L4, d23) -> np.ndarray:
 @njit(i8(R, R, R, R, i8, i8, i8, f8, f8, b1, A), cache=True)
 def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     """One configuration's IK of the tool frame (r, a, b) in the base frame into
-    ``out``; the flags. With ``has_prev``, q1 (shoulder) and q4 (wrist) are kept from
-    ``q1_prev``, ``q4_prev`` at a singular pose; without, the pose is flagged and the
-    solve goes on with 0 there (a batch's rows are zeroed by the caller).
+    ``out`` (q1..q6, and the rest of :data:`N_SOLVE` when it has room for them: an
+    ``out`` of six is q alone); the flags. With ``has_prev``, q1 (shoulder) and q4
+    (wrist) are kept from ``q1_prev``, ``q4_prev`` at a singular pose; without, the pose
+    is flagged and the solve goes on with 0 there (a batch's rows are zeroed by the
+    caller).
 
     The arm plane is worked in with the signed radial coordinate ``rs`` of the wrist
     centre (rho in front, -rho for the shoulder-back solutions), which folds (8) into
@@ -88,12 +90,12 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     Rx = r[0] - L4 * ax
     Ry = r[1] - L4 * ay
     rho = math.sqrt(Rx * Rx + Ry * Ry)
-    out[O_RHO] = rho
+    err = 0.0  # the value an error is about
     k1_turn = 0
     if rho < SHOULDER_EPS_M:
         if not has_prev:
             flags |= SHOULDER
-            out[O_ERR] = rho
+            err = rho
         q1 = q1_prev if has_prev else 0.0
         k1_turn = k1
         s1, c1 = math.sin(q1), math.cos(q1)
@@ -115,7 +117,7 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     if not -1.0 <= c3 <= 1.0:
         if not -1.0 - _REACH_TOL <= c3 <= 1.0 + _REACH_TOL:
             if not flags & SHOULDER:
-                out[O_ERR] = math.sqrt(d2)
+                err = math.sqrt(d2)
             flags |= UNREACHABLE
         c3 = 1.0 if c3 > 0.0 else -1.0
     s3 = k2 * math.sqrt(1.0 - c3 * c3)  # (5)
@@ -150,7 +152,7 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     if s5_abs < WRIST_EPS:
         if not has_prev:
             if not flags & (SHOULDER | UNREACHABLE):
-                out[O_ERR] = k3 * s5_abs
+                err = k3 * s5_abs
             flags |= WRIST
         q4 = q4_prev if has_prev else 0.0
         s4, c4 = math.sin(q4), math.cos(q4)
@@ -166,7 +168,8 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     s6 = b_f * (a_n * s4 - a_e2 * c4) + a_f * (b_e2 * c4 - b_n * s4)
     q6 = math.atan2(s6, b_n * c4 + b_e2 * s4)
     out[0], out[1], out[2], out[3], out[4], out[5] = q1, q2, q3, q4, q5, q6
-    out[O_K1] = k1_turn
+    if out.shape[0] >= N_SOLVE:
+        out[O_K1], out[O_RHO], out[O_ERR] = k1_turn, rho, err
     return flags
 
 
@@ -191,13 +194,28 @@ def frame_flags(r, a, b) -> int:
     return 0
 
 
-@njit(i8(R, R, R, R, i8, i8, i8, f8, f8, b1, A), cache=True)
-def ik_checked(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
-    """:func:`solve` after :func:`frame_flags` (nothing solved on a bad frame)."""
+HAS_PREV = 16  # in an ik_one code: q holds the previous q1, q4 on entry
+
+
+def config_code(k1: int, k2: int, k3: int) -> int:
+    """The code of configuration K in :func:`ik_one` (0..11; add :data:`HAS_PREV`)."""
+    return (k1 + 1) + 3 * ((k2 + 1) // 2) + 6 * ((k3 + 1) // 2)
+
+
+@njit(i8(R, R, R, R, i8, A), cache=True)
+def ik_one(G, r, a, b, code, q) -> int:
+    """:func:`solve` after :func:`frame_flags` (nothing solved on a bad frame) as
+    :func:`control.kinematics.ik` calls it, in six arguments (numba's dispatch costs
+    about 60 ns an argument): the configuration in ``code`` (:func:`config_code`),
+    q1..q6 into ``q`` (6,); with ``code & HAS_PREV``, q[0] and q[3] hold the previous
+    q1 and q4 on entry. The flags; ``q`` is left as it was on a bad frame."""
     bad = frame_flags(r, a, b)
     if bad:
         return bad
-    return solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out)
+    c = code & 15
+    k1, k2, k3 = c % 3 - 1, 2 * ((c // 3) % 2) - 1, 2 * (c // 6) - 1
+    has_prev = code & HAS_PREV != 0
+    return solve(G, r, a, b, k1, k2, k3, q[0], q[3], has_prev, q)
 
 
 @njit(void(R, RM, RM, RM, i8, i8, i8, M, IA), cache=True)
@@ -261,18 +279,46 @@ C_Q, C_J, C_JP, C_M, C_MP, C_SW, C_V, C_Q7, C_RB, C_FLAGS, C_FLAGS_P, C_ERR = (
 )  # fmt: skip
 N_CYCLE = 25
 
+# A cycle's workspace W, back to back: G (N_GEOM,), LIM (3, 7), T (7,), frame (5, 3),
+# cfg (7,), prev (7,), res (N_CYCLE,) (see cycle_step); one array, so that a period's
+# call passes one argument for them, not seven (numba's dispatch: ~60 ns an argument)
+CW_LIM = N_GEOM
+CW_T = CW_LIM + 21
+CW_FRAME = CW_T + 7
+CW_CFG = CW_FRAME + 15
+CW_PREV = CW_CFG + 7
+CW_RES = CW_PREV + 7
+N_CW = CW_RES + N_CYCLE
 
-@njit(void(R, RM, R, RM, RM, R, A, A, f8, f8, A), cache=True)
-def cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res) -> None:
-    """One control period (SPEC section 5) into ``res`` (:data:`N_CYCLE`,).
+
+def cycle_views(W: np.ndarray) -> tuple[np.ndarray, ...]:
+    """G, LIM, T, frame, cfg, prev, res as views of a cycle's workspace (:data:`N_CW`,)."""
+    return (
+        W[:CW_LIM],
+        W[CW_LIM:CW_T].reshape(3, 7),
+        W[CW_T:CW_FRAME],
+        W[CW_FRAME:CW_CFG].reshape(5, 3),
+        W[CW_CFG:CW_PREV],
+        W[CW_PREV:CW_RES],
+        W[CW_RES:N_CW],
+    )
+
+
+@njit(void(f8[::1], RM, A, f8, f8), cache=True)
+def cycle_step(W, ref, relay, q7_meas, q7_ref) -> None:
+    """One control period (SPEC section 5) into ``res`` (:data:`N_CYCLE`,), the
+    workspace ``W`` holding (:func:`cycle_views`):
 
     ``frame`` (5, 3): R_base_path's rows, p_base_path, s c (the signed axis direction);
-    ``ref`` (3, 3): the PD's r, a, b in the path frame; ``cfg`` (7,): k1, k2, k3, dq7,
-    dt, hold (1.0: q7 held), and the relay's v7; ``T`` (7,): the thresholds J1..J4, the
-    deadband, the q7 range; ``prev`` (7,): the last q1..q6 and (slot 6) whether there
-    is one; ``relay`` (1,): the switch's state. An unreachable pose at the measured q7 (the
-    boundary) or a singular one without a last solve flags ``res[C_FLAGS]`` and leaves
-    the rest of the period undone."""
+    ``cfg`` (7,): k1, k2, k3, dq7, dt, hold (1.0: q7 held), and the relay's v7; ``T``
+    (7,): the thresholds J1..J4, the deadband, the q7 range; ``prev`` (7,): the last
+    q1..q6 and (slot 6) whether there is one. ``ref`` (3, 3): the PD's r, a, b in the
+    path frame; ``relay`` (1,): the switch's state. An unreachable pose at the measured q7
+    (the boundary) or a singular one without a last solve flags ``res[C_FLAGS]`` and
+    leaves the rest of the period undone."""
+    G, LIM, T = W[:CW_LIM], W[CW_LIM:CW_T].reshape((3, 7)), W[CW_T:CW_FRAME]
+    frame, cfg = W[CW_FRAME:CW_CFG].reshape((5, 3)), W[CW_CFG:CW_PREV]
+    prev, res = W[CW_PREV:CW_RES], W[CW_RES:N_CW]
     rb = np.empty(3)
     a = np.empty(3)
     b = np.empty(3)
@@ -319,6 +365,16 @@ def cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res) ->
     v = relay_decide(relay, cfg[6], T[4], margin, margin_plus)
     res[C_SW], res[C_V] = relay[0], v
     res[C_Q7] = min(max(q7_ref + v * cfg[4], T[5]), T[6])
+
+
+@njit(void(f8[::1], types.UniTuple(f8, 9), A, f8, f8), cache=True)
+def cycle_step_at(W, ref, relay, q7_meas, q7_ref) -> None:
+    """:func:`cycle_step` of a reference given as nine numbers (r, a, b: a PathSample's
+    three tuples added, cheaper to pass than to copy into an array from Python)."""
+    R3 = np.empty((3, 3))
+    for i in range(9):
+        R3[i // 3, i % 3] = ref[i]
+    cycle_step(W, R3, relay, q7_meas, q7_ref)
 
 
 # --- events (control.events) ------------------------------------------------------------

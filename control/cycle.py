@@ -150,24 +150,18 @@ class ControlCycle:
         self.dq7_m = dq7_m
         self.dt_s = dt_s
         self.hold_q7 = hold_q7
-        # the compiled core's data (control.core.cycle_step)
-        self._G = geom.ik_array
-        self._LIM = limits_array(geom, limits)
-        self._T = np.array(
-            [*self.thresholds, relay.deadband, limits.lower[6], limits.upper[6]], dtype=float
-        )
-        self._frame = np.vstack(
-            [
-                np.asarray(axis.R_base_path, dtype=float),
-                np.asarray(axis.p_base_path_m, dtype=float),
-                axis.sign * np.asarray(axis.direction, dtype=float),
-            ]
-        )
+        # the compiled core's data (control.core.cycle_step), one array (cycle_views)
+        self._W = np.zeros(core.N_CW)
+        G, LIM, T, frame, cfg, self._prev, self._res = core.cycle_views(self._W)
+        G[:] = geom.ik_array
+        LIM[:] = limits_array(geom, limits)
+        T[:] = [*self.thresholds, relay.deadband, limits.lower[6], limits.upper[6]]
+        frame[:3] = np.asarray(axis.R_base_path, dtype=float)
+        frame[3] = np.asarray(axis.p_base_path_m, dtype=float)
+        frame[4] = axis.sign * np.asarray(axis.direction, dtype=float)
         k1, k2, k3 = self.config
-        self._cfg = np.array([k1, k2, k3, dq7_m, dt_s, float(hold_q7), relay.v7_m_s])
-        self._prev = np.zeros(7)  # the last q1..q6, and [6]: whether there is one
-        self._ref = np.empty((3, 3))
-        self._res = np.empty(core.N_CYCLE)
+        cfg[:] = [k1, k2, k3, dq7_m, dt_s, float(hold_q7), relay.v7_m_s]
+        # prev: the last q1..q6, and [6]: whether there is one
 
     def step(self, ref: PathSample, q7_measured_m: float, q7_ref_m: float) -> CycleOutput:
         """One period (:func:`control.core.cycle_step`).
@@ -181,27 +175,16 @@ class ControlCycle:
             ShoulderSingularityError, WristSingularityError: the first period's pose is
                 singular (no earlier solve to keep q1 or q4 from).
         """
-        R = self._ref
-        R[0], R[1], R[2] = ref.r, ref.a, ref.b
-        core.cycle_step(
-            self._G, self._LIM, self._T, self._frame, R, self._cfg, self._prev,
-            self.relay.state, q7_measured_m, q7_ref_m, self._res,
-        )  # fmt: skip
+        core.cycle_step_at(
+            self._W, ref.r + ref.a + ref.b, self.relay.state, q7_measured_m, q7_ref_m
+        )
         return self.output(self._res.tolist(), q7_ref_m)
 
-    def kernel_data(self) -> tuple[np.ndarray, ...]:
-        """The arrays :func:`control.core.cycle_step` takes before its two q7 (the same
-        arrays for the cycle's life: a caller may keep them), its ``res`` last."""
-        return (
-            self._G,
-            self._LIM,
-            self._T,
-            self._frame,
-            self._cfg,
-            self._prev,
-            self.relay.state,
-            self._res,
-        )
+    def kernel_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arrays :func:`control.core.cycle_step` takes besides the reference and the
+        two q7: the workspace (its slots in ``W[core.CW_RES:]``) and the relay's state
+        (the same arrays for the cycle's life: a caller may keep them)."""
+        return self._W, self.relay.state
 
     def last_slots(self) -> list[float]:
         """The last period's ``res`` (:data:`control.core.N_CYCLE`,)."""

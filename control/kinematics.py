@@ -211,7 +211,13 @@ def check_config(config: Sequence[int]) -> tuple[int, int, int]:
     return k1, k2, k3
 
 
-_VALID_CONFIGS = frozenset((k1, k2, k3) for k1 in (-1, 0, 1) for k2 in (1, -1) for k3 in (1, -1))
+_empty = np.empty  # (ik's one allocation, without the attribute look-up)
+_CODES = {  # each configuration's code in control.core.ik_one
+    (k1, k2, k3): core.config_code(k1, k2, k3)
+    for k1 in (-1, 0, 1)
+    for k2 in (1, -1)
+    for k3 in (1, -1)
+}
 
 
 def _vec3(name: str, v: object) -> list[float]:
@@ -327,28 +333,33 @@ def ik(
         UnreachableError: the wrist centre is out of reach.
         ShoulderSingularityError, WristSingularityError: singular pose, no q_prev.
     """
-    if type(config) is not tuple or config not in _VALID_CONFIGS:
-        config = check_config(config)
-    k1, k2, k3 = config
-    q1p = q4p = 0.0
+    try:
+        code = _CODES[config]
+    except (KeyError, TypeError):  # not a tuple K: made one, or refused
+        code = _CODES[check_config(config)]
+    q = _empty(6)
     if q_prev is not None:
         qp = np.asarray(q_prev, dtype=float)
         if qp.shape != (6,) or not np.all(np.isfinite(qp)):
             raise InputError("q_prev", f"expected 6 finite joint angles, got {q_prev!r}")
-        q1p, q4p = float(qp[0]), float(qp[3])
-    out = np.empty(core.N_SOLVE)
-    has_prev, G = q_prev is not None, geom.ik_array
+        q[0], q[3] = qp[0], qp[3]
+        code |= core.HAS_PREV
+    G = geom.ik_array
     try:  # the common case, three float64 vectors (the kernel checks their shape)
-        flags = core.ik_checked(G, r, a, b, k1, k2, k3, q1p, q4p, has_prev, out)
+        flags = core.ik_one(G, r, a, b, code, q)
     except TypeError:  # not float64 vectors: made so below, or refused
         flags = -1
     if flags == -1 or flags & core.BAD_FRAME:
         f = _check_frame(r, a, b)  # raises, naming what is wrong
-        r_, a_, b_ = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
-        flags = core.ik_checked(G, r_, a_, b_, k1, k2, k3, q1p, q4p, has_prev, out)
-    if flags & ~core.DEGENERATE:
+        r, a, b = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
+        flags = core.ik_one(G, r, a, b, code, q)
+    if flags & ~core.DEGENERATE:  # the solve once more, for the value the error is about
+        out = np.empty(core.N_SOLVE)
+        k1, k2, k3 = check_config(config)
+        q1p, q4p = (float(qp[0]), float(qp[3])) if q_prev is not None else (0.0, 0.0)
+        core.solve(G, r, a, b, k1, k2, k3, q1p, q4p, q_prev is not None, out)
         _raise(flags, out, geom)
-    return out[:6]
+    return q
 
 
 def ik_all(

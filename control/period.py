@@ -42,13 +42,10 @@ STOP = 4
 EVENTS_SHIFT = 3
 
 
-@njit(
-    i8(A, R, RM, i8, f8, b1, R, R, RM, R, RM, R, A, A, A, f8, f8, RM, M, f8, A),
-    cache=True,
-)
+@njit(i8(A, R, RM, i8, f8, b1, R, f8[::1], A, f8, f8, RM, M, f8, A), cache=True)
 def control_period(
     st, c, samples, n, end_m, finished, env,
-    G, LIM, T, frame, cfg, prev, relay, res, q7_meas, q7_ref,
+    W, relay, q7_meas, q7_ref,
     EC, ES, t_s, per,
 ):  # fmt: skip  # pragma: no cover (compiled)
     """The PD's period into ``per[P_S:P_S + 10]``, the cycle on it at ``q7_meas`` (its
@@ -58,7 +55,8 @@ def control_period(
     ref = np.empty((3, 3))
     for i in range(9):
         ref[i // 3, i % 3] = per[P_R + i]
-    core.cycle_step(G, LIM, T, frame, ref, cfg, prev, relay, q7_meas, q7_ref, res)
+    core.cycle_step(W, ref, relay, q7_meas, q7_ref)
+    res = W[core.CW_RES : core.N_CW]
     per[P_Q7] = q7_meas
     per[P_DRY] = 1.0 if flags & sc.DRY else 0.0
     if int(res[core.C_FLAGS]) & core.NO_POSE:  # as CycleOutput has it for no pose

@@ -280,13 +280,13 @@ def test_every_compiled_kernel_has_its_one_signature():
     is declared is converted, not compiled for."""
     from numba.core.registry import CPUDispatcher
 
-    from control import core, kinematics, stream_core
+    from control import core, kinematics, period, stream_core
     from twin.runs import cells
     from vision import isoline
 
     kernels = [
         (mod.__name__, name, obj)
-        for mod in (core, drive_core, kinematics, isoline, cells, stream_core)
+        for mod in (core, drive_core, kinematics, isoline, cells, stream_core, period)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]
