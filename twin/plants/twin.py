@@ -40,7 +40,7 @@ class TwinPlant:
         self.dt_s = scene.control.dt_s
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
-        self._sensed: tuple[list[float], list[float]] = ([0.0] * 7, [0.0] * 7)
+        self._sensed: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0,) * 7, (0.0,) * 7)
         self._readings = np.zeros(1)  # the sensed state's (Cell.readings)
         self._rail = scene.axis.kind == "rail"
         self._q_start = 1 if self._rail else 0  # q1 in the world's order (Cell.layout)
@@ -70,7 +70,7 @@ class TwinPlant:
         self._sensed = self.cell.sense()
         self._readings = self.cell.readings(*self._sensed)  # the drives' first physics step's
         q = self._sensed[0]
-        self._q = [*q[1:], q[0]] if self._rail else q
+        self._q = [*q[1:], q[0]] if self._rail else list(q)
         return self._q[:6], self._q[6]
 
     def last_q(self) -> list[float]:

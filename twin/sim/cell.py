@@ -18,7 +18,6 @@ import math
 import tempfile
 from collections.abc import Sequence
 from dataclasses import replace
-from itertools import chain
 from pathlib import Path
 
 import numpy as np
@@ -245,21 +244,23 @@ class Cell:
         q, qd = self.sense()
         if self._rail:
             return [*q[1:], q[0]], [*qd[1:], qd[0]]
-        return q, qd
+        return list(q), list(qd)
 
-    def sense(self) -> tuple[list[float], list[float]]:
+    def sense(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The joints' positions and speeds in the world's order (:attr:`layout`)."""
         cid = self.cid
         if self._rail:
-            states = pb.getJointStates(self.arm, _ALL7, physicsClientId=cid)
-            return [s[0] for s in states], [s[1] for s in states]
-        states = pb.getJointStates(self.arm, _ALL6, physicsClientId=cid)
+            q, qd, _, _ = zip(*pb.getJointStates(self.arm, _ALL7, physicsClientId=cid), strict=True)
+            return q, qd
+        q, qd, _, _ = zip(*pb.getJointStates(self.arm, _ALL6, physicsClientId=cid), strict=True)
         belt = pb.getJointState(self.conveyor, 0, physicsClientId=cid)
-        return [s[0] for s in states] + [belt[0]], [s[1] for s in states] + [belt[1]]
+        return (*q, belt[0]), (*qd, belt[1])
 
-    def readings(self, q: list[float], qd: list[float], told: bool = False) -> np.ndarray:
-        """At the world-order state (q, qd) (:meth:`sense`), the state and the links'
-        model (mass matrix, bias) in one array, in the world's :attr:`layout`
+    def readings(
+        self, q: tuple[float, ...], qd: tuple[float, ...], told: bool = False
+    ) -> np.ndarray:
+        """At the world-order state (q, qd) (:meth:`sense`'s tuples), the state and the
+        links' model (mass matrix, bias) in one array, in the world's :attr:`layout`
         (:data:`twin.sim.drive_core.LAYOUT_RAIL`, ``LAYOUT_BELT``); ``told``: of the
         bodies as the controllers are told they are (the same without a mismatch)."""
         arm, cid = (
@@ -268,13 +269,17 @@ class Cell:
         if self._rail:
             Mb = pb.calculateMassMatrix(arm, q, physicsClientId=cid)
             hb = pb.calculateInverseDynamics(arm, q, qd, _ZEROS7, physicsClientId=cid)
-            return np.fromiter(chain(q, qd, hb, *Mb), float, _SIZE_RAIL)
+            out = np.empty(_SIZE_RAIL)
+            drive_core.pack_rail(q, qd, hb, Mb, out)
+            return out
         Mb = pb.calculateMassMatrix(arm, q[:6], physicsClientId=cid)
         hb = pb.calculateInverseDynamics(arm, q[:6], qd[:6], _ZEROS6, physicsClientId=cid)
         # the belt: one body on a straight joint (the same as told): a constant mass,
         # and a bias that is its weight along the axis only
         mass, bias = self._belt_model
-        return np.fromiter(chain(q, qd, hb, (bias,), *Mb, (mass,)), float, _SIZE_BELT)
+        out = np.empty(_SIZE_BELT)
+        drive_core.pack_belt(q, qd, hb, Mb, bias, mass, out)
+        return out
 
     @property
     def told_differs(self) -> bool:
@@ -291,7 +296,8 @@ class Cell:
         return self._model(q, qd, True)
 
     def _model(self, q: list[float], qd: list[float], told: bool):
-        qw, qdw = ([q[6], *q[:6]], [qd[6], *qd[:6]]) if self._rail else (list(q), list(qd))
+        q, qd = tuple(map(float, q)), tuple(map(float, qd))
+        qw, qdw = ((q[6], *q[:6]), (qd[6], *qd[:6])) if self._rail else (q, qd)
         M, h = np.empty((7, 7)), np.empty(7)
         drive_core.unpack(self.readings(qw, qdw, told), self.layout, np.empty(7), np.empty(7), h, M)
         return M, h
