@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from scenes import SCENES_DIR, movable_text
@@ -96,9 +97,12 @@ def test_a_mismatch_draw_moves_the_bodies_not_what_the_controllers_are_told(tmp_
             assert plant[name] == pytest.approx(nominal[name] * draw.link_mass[k], rel=1e-9)
         assert plant["tcp"] == pytest.approx(max(draw.payload_kg, 1e-3))
         assert 0.0 <= draw.payload_kg <= 2.0
-        # the computed-torque controller is told the nominal arm, in a world of its own
-        assert cell._told_cid is not None
-        assert _link_masses(cell._told_arm, cell._told_cid) == pytest.approx(nominal)
+        # the computed-torque controller is told the nominal arm: its model is the exact
+        # cell's, the plant's another
+        q, qd = (0.1, 0.3, 0.4, -1.6, 0.2, 1.0, -0.3), (0.05, 0.2, -0.1, 0.3, 0.0, 0.1, 0.2)
+        assert cell.told_differs and not told.told_differs
+        assert cell.readings(q, qd, told=True) == pytest.approx(told.readings(q, qd), rel=1e-12)
+        assert np.abs(cell.readings(q, qd) - told.readings(q, qd)).max() > 1e-3
         # the drives: the plant's resistances and friction, the controller's as told
         d = cell.drives
         assert d.settings == scene.twin.drives

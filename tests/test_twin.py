@@ -208,6 +208,36 @@ def test_the_measured_tool_is_where_pybullet_puts_the_tool_link(name):
         plant.close()
 
 
+@pytest.mark.parametrize("name", ["paper_sim.toml", "rv2fb_cell.toml"])
+def test_the_links_model_is_what_pybullet_computes_of_the_same_bodies(name):
+    """The mass matrix and bias the rotors' solve takes (twin.sim.dynamics) are PyBullet's
+    own calculateMassMatrix and calculateInverseDynamics of the bodies it steps (the
+    scene's mismatch draw on them), at states all over the joints' ranges and speeds: on
+    the rail (its carriage the first joint) and beside the conveyor."""
+    scene = load_scene(SCENES_DIR / name)
+    assert scene.twin.mismatch is not None
+    rng = np.random.default_rng(11)
+    with Cell(scene, scene.twin) as cell:
+        n = 7 if cell.layout == drive_core.LAYOUT_RAIL else 6
+        for _ in range(25):
+            q, qd = rng.uniform(-3.0, 3.0, 7), rng.uniform(-2.0, 2.0, 7)
+            q[0 if n == 7 else 6] = rng.uniform(-0.4, 0.4)  # the axis [m]
+            w = cell.readings(tuple(q), tuple(qd))
+            M, h = np.empty((7, 7)), np.empty(7)
+            drive_core.unpack(w, cell.layout, np.empty(7), np.empty(7), h, M)
+            qa, qda = q[:n].tolist(), qd[:n].tolist()
+            Mp = np.array(pb.calculateMassMatrix(cell.arm, qa, physicsClientId=cell.cid))
+            hp = pb.calculateInverseDynamics(cell.arm, qa, qda, [0.0] * n, physicsClientId=cell.cid)
+            if n == 7:  # the world's order (the rail first) against q1..q7's
+                order = [1, 2, 3, 4, 5, 6, 0]
+                Mp, hp = Mp[np.ix_(order, order)], np.asarray(hp)[order]
+                M_arm, h_arm = M, h
+            else:
+                M_arm, h_arm = M[:6, :6], h[:6]
+            assert np.abs(M_arm - Mp).max() <= 1e-12 * np.abs(Mp).max()
+            assert np.abs(h_arm - hp).max() <= 1e-12 * np.abs(hp).max()
+
+
 @pytest.mark.parametrize("x", [0.0, 3.0, -3.2, 7.0, -9.5, math.pi, -math.pi, 1e3, 2.5e-17])
 def test_the_compiled_wrap_is_math_remainder(x):
     assert drive_core.wrap_pi(x) == pytest.approx(math.remainder(x, 2 * math.pi), abs=1e-12)
@@ -282,11 +312,12 @@ def test_every_compiled_kernel_has_its_one_signature():
 
     from control import core, kinematics, period, stream_core
     from twin.runs import cells
+    from twin.sim import dynamics
     from vision import isoline
 
     kernels = [
         (mod.__name__, name, obj)
-        for mod in (core, drive_core, kinematics, isoline, cells, stream_core, period)
+        for mod in (core, drive_core, kinematics, isoline, cells, stream_core, period, dynamics)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]

@@ -30,13 +30,12 @@ from twin.files.tables import CellSettings, PlacedPart
 from twin.sim import drive_core
 from twin.sim.bullet import pb
 from twin.sim.drives import Drives
+from twin.sim.dynamics import chain_array, readings_belt, readings_rail
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
 from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
 
 __all__ = ["Cell", "wrap_pi"]
 
-_ZEROS7 = [0.0] * 7
-_ZEROS6 = [0.0] * 6
 _PERM_BACK = np.array([6, 0, 1, 2, 3, 4, 5])  # q1..q7 to PyBullet's order
 _ALL6, _ALL7 = list(range(6)), list(range(7))
 _TORQUE = pb.TORQUE_CONTROL
@@ -91,15 +90,15 @@ class Cell:
             flags = pb.URDF_USE_INERTIA_FROM_FILE
             return pb.loadURDF(str(path), useFixedBase=True, flags=flags, physicsClientId=client)
 
-        self.arm = load_arm(_plant_inertias(told_inertias, self.mismatch), cid, "arm.urdf")
-        # The arm as the computed-torque controller is told it is, in a world of its own
-        # (for its mass matrix and inverse dynamics only), when that is not the plant.
-        self._told_cid: int | None = None
-        self._told_arm = self.arm
+        plant_inertias = _plant_inertias(told_inertias, self.mismatch)
+        self.arm = load_arm(plant_inertias, cid, "arm.urdf")
+        # The links' model (mass matrix, bias) of the bodies as they are, for the rotors'
+        # solve, and as the computed-torque controller is told they are (the same chain
+        # PyBullet was given: twin.sim.dynamics)
+        self._chain = chain_array(self.geom, plant_inertias, rail_axis)
+        self._told_chain = self._chain
         if self.drives.needs_model and self.mismatch is not None:
-            self._told_cid = pb.connect(pb.DIRECT)
-            self._told_arm = load_arm(told_inertias, self._told_cid, "arm_told.urdf")
-            pb.setGravity(0.0, 0.0, -9.81, physicsClientId=self._told_cid)
+            self._told_chain = chain_array(self.geom, told_inertias, rail_axis)
         n_arm = pb.getNumJoints(self.arm, physicsClientId=cid)
         self._arm_joints = list(range(1, 7)) if self._rail else list(range(0, 6))
         self._tcp_link = n_arm - 1
@@ -260,31 +259,27 @@ class Cell:
         self, q: tuple[float, ...], qd: tuple[float, ...], told: bool = False
     ) -> np.ndarray:
         """At the world-order state (q, qd) (:meth:`sense`'s tuples), the state and the
-        links' model (mass matrix, bias) in one array, in the world's :attr:`layout`
-        (:data:`twin.sim.drive_core.LAYOUT_RAIL`, ``LAYOUT_BELT``); ``told``: of the
-        bodies as the controllers are told they are (the same without a mismatch)."""
-        arm, cid = (
-            (self._told_arm, self._told_cid) if told and self._told_cid else (self.arm, self.cid)
-        )
+        links' model (mass matrix, bias: what PyBullet's calculateMassMatrix and
+        calculateInverseDynamics give, :mod:`twin.sim.dynamics`) in one array, in the
+        world's :attr:`layout` (:data:`twin.sim.drive_core.LAYOUT_RAIL`, ``LAYOUT_BELT``);
+        ``told``: of the bodies as the controllers are told they are (the same without a
+        mismatch)."""
+        chain = self._told_chain if told else self._chain
         if self._rail:
-            Mb = pb.calculateMassMatrix(arm, q, physicsClientId=cid)
-            hb = pb.calculateInverseDynamics(arm, q, qd, _ZEROS7, physicsClientId=cid)
             out = np.empty(_SIZE_RAIL)
-            drive_core.pack_rail(q, qd, hb, Mb, out)
+            readings_rail(chain, q, qd, out)
             return out
-        Mb = pb.calculateMassMatrix(arm, q[:6], physicsClientId=cid)
-        hb = pb.calculateInverseDynamics(arm, q[:6], qd[:6], _ZEROS6, physicsClientId=cid)
         # the belt: one body on a straight joint (the same as told): a constant mass,
         # and a bias that is its weight along the axis only
         mass, bias = self._belt_model
         out = np.empty(_SIZE_BELT)
-        drive_core.pack_belt(q, qd, hb, Mb, bias, mass, out)
+        readings_belt(chain, q, qd, bias, mass, out)
         return out
 
     @property
     def told_differs(self) -> bool:
         """The controllers are told of other bodies than these (a mismatch draw)."""
-        return self._told_cid is not None
+        return self._told_chain is not self._chain
 
     def model(self, q: list[float], qd: list[float]) -> tuple[np.ndarray, np.ndarray]:
         """Joint-space mass matrix of the links (7 x 7, q1..q7 order) and the bias h, of
@@ -342,8 +337,6 @@ class Cell:
         pb.stepSimulation(physicsClientId=cid)
 
     def close(self) -> None:
-        if self._told_cid is not None and pb.isConnected(self._told_cid):
-            pb.disconnect(self._told_cid)
         if pb.isConnected(self.cid):
             pb.disconnect(self.cid)
         self._tmp.cleanup()

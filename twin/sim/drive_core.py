@@ -288,37 +288,6 @@ def twin_views(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     return T[:T_LO].reshape(5, 7), T[T_LO:T_HI], T[T_HI:T_CMD], T[T_CMD:N_TWIN]
 
 
-_T7, _T6 = types.UniTuple(f8, 7), types.UniTuple(f8, 6)
-
-
-@njit(void(_T7, _T7, _T7, types.UniTuple(_T7, 7), A), cache=True)
-def pack_rail(q, qd, h, M, out):
-    """The readings of LAYOUT_RAIL into ``out`` from PyBullet's tuples as they come
-    (passing them costs less than making an array of them in Python)."""
-    for j in range(7):
-        out[j], out[7 + j], out[14 + j] = q[j], qd[j], h[j]
-    for j in range(7):
-        row = M[j]
-        for k in range(7):
-            out[21 + 7 * j + k] = row[k]
-
-
-@njit(void(_T7, _T7, _T6, types.UniTuple(_T6, 6), f8, f8, A), cache=True)
-def pack_belt(q, qd, h, M, bias, mass, out):
-    """The readings of LAYOUT_BELT into ``out`` (see :func:`pack_rail`): the arm's h and
-    M, the belt's ``bias`` and ``mass``."""
-    for j in range(7):
-        out[j], out[7 + j] = q[j], qd[j]
-    for j in range(6):
-        out[14 + j] = h[j]
-    out[20] = bias
-    for j in range(6):
-        row = M[j]
-        for k in range(6):
-            out[21 + 6 * j + k] = row[k]
-    out[57] = mass
-
-
 @njit(void(R, i8, A, A, A, M), cache=True)
 def unpack(w, layout, q, qd, h, Mq):
     """Readings ``w`` in the world's ``layout`` into q, qd, h and M in q1..q7 order."""

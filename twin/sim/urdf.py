@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from control.kinematics import ArmGeometry
 from twin.files.robot import LinkMasses
 
-__all__ = ["LinkInertia", "arm_urdf", "conveyor_urdf", "link_inertias"]
+__all__ = ["ARM_LINKS", "LinkInertia", "arm_joints", "arm_urdf", "conveyor_urdf", "link_inertias"]
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,24 @@ def _joint(
     return out + "  </joint>\n"
 
 
+ARM_LINKS = ("base", "link1", "link2", "link3", "link4", "link5", "link6", "tcp")
+
+
+def arm_joints(geom: ArmGeometry) -> list[tuple[str, tuple[float, ...], tuple[float, ...]]]:
+    """The arm's joints from the base to the tool, each (name, its origin in the parent
+    link's frame [m], its axis; the tool's fixed joint has none): the frames are
+    parallel at q = 0."""
+    return [
+        ("q1", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+        ("q2", (0.0, 0.0, geom.L1), (1.0, 0.0, 0.0)),
+        ("q3", (0.0, geom.L2, 0.0), (1.0, 0.0, 0.0)),
+        ("q4", (0.0, geom.L3, geom.d23), (0.0, 1.0, 0.0)),
+        ("q5", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+        ("q6", (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+        ("tcp_fixed", (0.0, geom.L4, 0.0), ()),
+    ]
+
+
 def arm_urdf(
     geom: ArmGeometry,
     name: str = "arm",
@@ -102,16 +120,8 @@ def arm_urdf(
     """
     inertias = inertias or {}
     meshes = meshes or {}
-    links = ["base", "link1", "link2", "link3", "link4", "link5", "link6", "tcp"]
-    joints = [
-        ("q1", (0.0, 0.0, 0.0), "0 0 1"),
-        ("q2", (0.0, 0.0, geom.L1), "1 0 0"),
-        ("q3", (0.0, geom.L2, 0.0), "1 0 0"),
-        ("q4", (0.0, geom.L3, geom.d23), "0 1 0"),
-        ("q5", (0.0, 0.0, 0.0), "0 0 1"),
-        ("q6", (0.0, 0.0, 0.0), "0 1 0"),
-        ("tcp_fixed", (0.0, geom.L4, 0.0), ""),
-    ]
+    links = list(ARM_LINKS)
+    joints = [(n, xyz, " ".join(f"{v:g}" for v in axis)) for n, xyz, axis in arm_joints(geom)]
     out = f'<?xml version="1.0"?>\n<robot name="{name}">\n'
     if rail_axis is not None:
         out += _link("rail", inertias.get("rail", _DEFAULT), meshes.get("rail"))
