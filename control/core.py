@@ -67,14 +67,19 @@ def geometry_array(L1, L2, L3, L4, d23) -> np.ndarray:
     )
 
 
-@njit(i8(R, R, R, R, i8, i8, i8, f8, f8, b1, A), cache=True)
-def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
-    """One configuration's IK of the tool frame (r, a, b) in the base frame into
-    ``out`` (q1..q6, and the rest of :data:`N_SOLVE` when it has room for them: an
-    ``out`` of six is q alone); the flags. With ``has_prev``, q1 (shoulder) and q4
-    (wrist) are kept from ``q1_prev``, ``q4_prev`` at a singular pose; without, the pose
-    is flagged and the solve goes on with 0 there (a batch's rows are zeroed by the
-    caller).
+_V6 = types.UniTuple(f8, 6)
+
+
+@njit(
+    types.Tuple((i8, _V6, _V6, f8, f8, f8))(R, R, R, R, i8, i8, i8, f8, f8, b1),
+    cache=True,
+    inline="always",
+)
+def solve_pairs(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev):
+    """:func:`solve` up to its six atan2: the flags, the atan2's arguments Y, X of
+    q1..q6 (each q from its atan2 as :func:`solve_finish` has it), rho (the wrist
+    centre's distance from z' [m]), the value an error is about, and |sin q5|. A batch
+    takes its atan2 in one vectorised pass (:func:`atan2_many`); a single solve, math's.
 
     The arm plane is worked in with the signed radial coordinate ``rs`` of the wrist
     centre (rho in front, -rho for the shoulder-back solutions), which folds (8) into
@@ -91,23 +96,20 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     Ry = r[1] - L4 * ay
     rho = math.sqrt(Rx * Rx + Ry * Ry)
     err = 0.0  # the value an error is about
-    k1_turn = 0
     if rho < SHOULDER_EPS_M:
         if not has_prev:
             flags |= SHOULDER
             err = rho
         q1 = q1_prev if has_prev else 0.0
-        k1_turn = k1
         s1, c1 = math.sin(q1), math.cos(q1)
         rs = Ry * c1 - Rx * s1
+        y1, x1 = 0.0, 1.0
     else:
-        q1 = -math.atan2(Rx, Ry)  # (2), in [-pi, pi]
+        y1, x1 = Rx, Ry  # (2): q1 = -atan2(Rx, Ry), in [-pi, pi]
         s1 = -Rx / rho
         c1 = Ry / rho
         rs = rho
         if k1 != 0:
-            k1_turn = 1 if q1 <= 0.0 else -1
-            q1 += _PI * k1_turn
             s1 = -s1
             c1 = -c1
             rs = -rho
@@ -121,16 +123,13 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
             flags |= UNREACHABLE
         c3 = 1.0 if c3 > 0.0 else -1.0
     s3 = k2 * math.sqrt(1.0 - c3 * c3)  # (5)
-    q3 = math.atan2(s3, c3) - G[G_THETA]  # (3), (21)
-    if q3 < -_PI:
-        q3 += _TWO_PI
+    # (3), (21): q3 = atan2(s3, c3) - theta
     # (6)-(9): q2 = alpha - phi, (rs, h) = d (cos alpha, sin alpha) and
     # (L2 + L3e c3, L3e s3) = d (cos phi, sin phi)
     X = L2 + L3e * c3
     Y = L3e * s3
     d2c2 = rs * X + h * Y
     d2s2 = h * X - rs * Y
-    q2 = math.atan2(d2s2, d2c2)
     if d2 > 0.0:
         # the forearm (offset included) runs from the elbow L2 (c2, s2) to (rs, h) at
         # the angle q2 + q3 + theta
@@ -141,6 +140,10 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
         s23 = (fz * cos_t - fr * sin_t) / L3e
     else:  # the wrist centre on the shoulder (only when L2 = L3e): q2 is free
         flags |= DEGENERATE
+        q3 = math.atan2(s3, c3) - G[G_THETA]
+        if q3 < -_PI:
+            q3 += _TWO_PI
+        q2 = math.atan2(d2s2, d2c2)
         s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
     # a in the arm-plane frame (f, n, e2): a = c5 f + s5 (-c4 e2 + s4 n)
     a_e2 = ax * c1 + ay * s1
@@ -148,7 +151,7 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     a_f = a_r * c23 + az * s23
     a_n = az * c23 - a_r * s23
     s5_abs = math.sqrt(a_e2 * a_e2 + a_n * a_n)
-    q5 = k3 * math.atan2(s5_abs, a_f)  # (13)
+    # (13): q5 = k3 atan2(s5_abs, a_f)
     if s5_abs < WRIST_EPS:
         if not has_prev:
             if not flags & (SHOULDER | UNREACHABLE):
@@ -156,18 +159,62 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
             flags |= WRIST
         q4 = q4_prev if has_prev else 0.0
         s4, c4 = math.sin(q4), math.cos(q4)
-    else:  # (14)
+        y4, x4 = 0.0, 1.0
+    else:  # (14): q4 = atan2(s4, c4)
         s4 = k3 * a_n / s5_abs
         c4 = -k3 * a_e2 / s5_abs
-        q4 = math.atan2(s4, c4)
+        y4, x4 = s4, c4
     # (15): b = c6 e5 + s6 (a x e5), e5 = (0, c4, s4) in (f, n, e2)
     b_e2 = bx * c1 + by * s1
     b_r = by * c1 - bx * s1
     b_f = b_r * c23 + bz * s23
     b_n = bz * c23 - b_r * s23
     s6 = b_f * (a_n * s4 - a_e2 * c4) + a_f * (b_e2 * c4 - b_n * s4)
-    q6 = math.atan2(s6, b_n * c4 + b_e2 * s4)
-    out[0], out[1], out[2], out[3], out[4], out[5] = q1, q2, q3, q4, q5, q6
+    # q6 = atan2(s6, b_n c4 + b_e2 s4)
+    Y = (y1, d2s2, s3, y4, s5_abs, s6)
+    X = (x1, d2c2, c3, x4, a_f, b_n * c4 + b_e2 * s4)
+    return flags, Y, X, rho, err, s5_abs
+
+
+@njit(types.Tuple((_V6, i8))(f8, _V6, i8, i8, f8, f8, f8, f8, b1), cache=True, inline="always")
+def solve_finish(theta, A, k1, k3, rho, s5_abs, q1_prev, q4_prev, has_prev):
+    """q1..q6 from the atan2 ``A`` of :func:`solve_pairs`'s pairs (at a singular pose
+    q1 or q4 kept, or 0), and the actual k1 turn."""
+    if rho < SHOULDER_EPS_M:
+        q1 = q1_prev if has_prev else 0.0
+        k1_turn = k1
+    else:
+        q1 = -A[0]
+        k1_turn = 0
+        if k1 != 0:
+            k1_turn = 1 if q1 <= 0.0 else -1
+            q1 += _PI * k1_turn
+    q3 = A[2] - theta
+    if q3 < -_PI:
+        q3 += _TWO_PI
+    q4 = (q4_prev if has_prev else 0.0) if s5_abs < WRIST_EPS else A[3]
+    return (q1, A[1], q3, q4, k3 * A[4], A[5]), k1_turn
+
+
+@njit(i8(R, R, R, R, i8, i8, i8, f8, f8, b1, A), cache=True)
+def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
+    """One configuration's IK of the tool frame (r, a, b) in the base frame into
+    ``out`` (q1..q6, and the rest of :data:`N_SOLVE` when it has room for them: an
+    ``out`` of six is q alone); the flags. With ``has_prev``, q1 (shoulder) and q4
+    (wrist) are kept from ``q1_prev``, ``q4_prev`` at a singular pose; without, the pose
+    is flagged and the solve goes on with 0 there (a batch's rows are zeroed by the
+    caller). The formulas: :func:`solve_pairs`, :func:`solve_finish`."""
+    flags, Y, X, rho, err, s5_abs = solve_pairs(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev)
+    A6 = (
+        math.atan2(Y[0], X[0]),
+        math.atan2(Y[1], X[1]),
+        math.atan2(Y[2], X[2]),
+        math.atan2(Y[3], X[3]),
+        math.atan2(Y[4], X[4]),
+        math.atan2(Y[5], X[5]),
+    )
+    q, k1_turn = solve_finish(G[G_THETA], A6, k1, k3, rho, s5_abs, q1_prev, q4_prev, has_prev)
+    out[0], out[1], out[2], out[3], out[4], out[5] = q
     if out.shape[0] >= N_SOLVE:
         out[O_K1], out[O_RHO], out[O_ERR] = k1_turn, rho, err
     return flags
@@ -218,16 +265,91 @@ def ik_one(G, r, a, b, code, q) -> int:
     return solve(G, r, a, b, k1, k2, k3, q[0], q[3], has_prev, q)
 
 
+# atan2 for a batch, in a form the compiler vectorises (selects, no branches, no libm
+# call): the reduction to [0, 1] by |y|, |x|, then Cephes' atan (the rational P/Q on
+# |u| <= 0.66, u = (t - 1) / (t + 1) above): within 2 ulp of math.atan2, signed zeros
+# and the axes as it has them
+_AT_P = (
+    -8.750608600031904122785e-1,
+    -1.615753718733365076637e1,
+    -7.500855792314704667340e1,
+    -1.228866684490136173410e2,
+    -6.485021904942025371773e1,
+)
+_AT_Q = (
+    2.485846490142306297962e1,
+    1.650270098316988542046e2,
+    4.328810604912902668951e2,
+    4.853903996359136964868e2,
+    1.945506571482613964425e2,
+)
+_MOREBITS = 6.123233995736765886130e-17  # pi/2 - its double
+
+
+@njit(f8(f8, f8), cache=True, inline="always", error_model="numpy")
+def atan2_select(y, x) -> float:
+    """atan2(y, x) of finite y, x without a branch (see above)."""
+    ax, ay = abs(x), abs(y)
+    steep = ay > ax
+    num = ax if steep else ay
+    den = ay if steep else ax
+    t = num / den if den > 0.0 else 0.0
+    big = t > 0.66
+    u = (t - 1.0) / (t + 1.0) if big else t
+    z = u * u
+    p0, p1, p2, p3, p4 = _AT_P
+    q0, q1, q2, q3, q4 = _AT_Q
+    p = (((p0 * z + p1) * z + p2) * z + p3) * z + p4
+    q = ((((z + q0) * z + q1) * z + q2) * z + q3) * z + q4
+    r = u + u * (z * p / q)
+    r = (0.25 * _PI + 0.5 * _MOREBITS + r) if big else r
+    r = (0.5 * _PI - r + _MOREBITS) if steep else r
+    r = (_PI - r) if math.copysign(1.0, x) < 0.0 else r
+    return math.copysign(r, y)
+
+
+@njit(void(f8[::1], f8[::1], f8[::1]), cache=True, error_model="numpy")
+def atan2_many(y, x, out) -> None:
+    """out = atan2(y, x), element by element (:func:`atan2_select`, vectorised)."""
+    for i in range(y.shape[0]):
+        out[i] = atan2_select(y[i], x[i])
+
+
 @njit(void(R, RM, RM, RM, i8, i8, i8, M, IA), cache=True)
 def solve_many(G, r, a, b, k1, k2, k3, q, flags) -> None:
-    """:func:`solve` of N poses (rows of r, a, b) into ``q`` (N, 6) and ``flags`` (N,);
-    a row with any flag is zeros."""
-    out = np.empty(N_SOLVE)
-    for i in range(r.shape[0]):
-        f = solve(G, r[i], a[i], b[i], k1, k2, k3, 0.0, 0.0, False, out)
+    """:func:`solve` of N poses (rows of r, a, b) into ``q`` (N, 6) and ``flags`` (N,):
+    each frame checked (:func:`frame_flags`), the pairs (:func:`solve_pairs`), their
+    atan2 in one vectorised pass (:func:`atan2_many`, within 2 ulp of math's), the
+    angles (:func:`solve_finish`); a row with any flag is zeros."""
+    n = r.shape[0]
+    Y, X, A6 = np.empty(6 * n), np.empty(6 * n), np.empty(6 * n)
+    rho, s5 = np.empty(n), np.empty(n)
+    for i in range(n):
+        f = frame_flags(r[i], a[i], b[i])
+        if f == 0:
+            f, Yi, Xi, rho_i, _, s5_i = solve_pairs(
+                G, r[i], a[i], b[i], k1, k2, k3, 0.0, 0.0, False
+            )
+            rho[i], s5[i] = rho_i, s5_i
+            for j in range(6):
+                Y[6 * i + j], X[6 * i + j] = Yi[j], Xi[j]
+        else:
+            rho[i] = s5[i] = 1.0
+            for j in range(6):
+                Y[6 * i + j], X[6 * i + j] = 0.0, 1.0
         flags[i] = f
+    atan2_many(Y, X, A6)
+    theta = G[G_THETA]
+    for i in range(n):
+        if flags[i]:
+            for j in range(6):
+                q[i, j] = 0.0
+            continue
+        k = 6 * i
+        A_i = (A6[k], A6[k + 1], A6[k + 2], A6[k + 3], A6[k + 4], A6[k + 5])
+        qi, _ = solve_finish(theta, A_i, k1, k3, rho[i], s5[i], 0.0, 0.0, False)
         for j in range(6):
-            q[i, j] = 0.0 if f else out[j]
+            q[i, j] = qi[j]
 
 
 @njit(void(R, RM, R, f8, b1, f8, A), cache=True)

@@ -39,10 +39,15 @@ class BatchIK:
         return self.reachable & ~self.shoulder_singular & ~self.wrist_singular
 
 
-def _check_batch(name: str, v: object) -> np.ndarray:
-    arr = np.ascontiguousarray(v, dtype=float)
+def _shaped(name: str, v: object) -> np.ndarray:
+    arr = np.asarray(v, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(name, f"expected an array of shape (N, 3), got shape {arr.shape}")
+    return arr
+
+
+def _check_batch(name: str, v: object) -> np.ndarray:
+    arr = _shaped(name, v)
     if not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0])
         raise InputError(name, f"expected finite components, row {bad} is {arr[bad].tolist()}")
@@ -85,12 +90,19 @@ def ik_batch(
         InputError: arrays of the wrong shape, non-finite, or not orthonormal frames.
     """
     k1, k2, k3 = check_config(config)
-    r, a, b = _check_poses(r, a, b)
+    r, a, b = _shaped("r", r), _shaped("a", a), _shaped("b", b)
+    if not (r.shape == a.shape == b.shape):
+        raise InputError("r, a, b", f"shapes differ: {r.shape}, {a.shape}, {b.shape}")
 
     n = len(r)
     q = np.empty((n, 6))
     flags = np.empty(n, dtype=np.int64)
     core.solve_many(geom.ik_array, r, a, b, k1, k2, k3, q, flags)
+    bad = flags & core.BAD_FRAME
+    if bad.any():  # the kernel checks each frame; this says what is wrong
+        _check_poses(r, a, b)
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError("r, a, b", f"row {i} is not a finite orthonormal frame")
     return BatchIK(
         q=q,
         reachable=(flags & core.UNREACHABLE) == 0,

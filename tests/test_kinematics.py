@@ -92,3 +92,49 @@ def test_batch_flags_unreachable_and_singular(geom):
     res = ik_batch(geom, up, np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]), (0, 1, 1))
     assert res.shoulder_singular[0] and not res.valid[0]
     assert np.all(res.q == 0.0)
+
+
+def test_batch_refuses_a_bad_frame_naming_its_row(geom):
+    """The frames are checked in the compiled loop; a bad one is refused with what is
+    wrong and where (a NaN, a vector that is not a unit one, two that are not at right
+    angles), never solved."""
+    from control.errors import InputError
+
+    rng = np.random.default_rng(5)
+    poses = [fk(geom, q) for q in rng.uniform(-np.pi, np.pi, (20, 6))]
+    r = np.array([p.r for p in poses])
+    a = np.array([p.a for p in poses])
+    b = np.array([p.b for p in poses])
+    for name, row, change, says in (
+        ("r", 3, lambda v: np.nan, "row 3"),
+        ("a", 7, lambda v: 1.01 * v, "row 7 has norm 1.01"),
+        ("b", 11, lambda v: (v + 0.01 * a[11]) / np.linalg.norm(v + 0.01 * a[11]), "row 11"),
+    ):
+        arrays = {"r": r.copy(), "a": a.copy(), "b": b.copy()}
+        arrays[name][row] = change(arrays[name][row])
+        with pytest.raises(InputError, match=says):
+            ik_batch(geom, arrays["r"], arrays["a"], arrays["b"], (0, -1, 1))
+    assert ik_batch(geom, r, a, b, (0, -1, 1)).q.shape == (20, 6)
+
+
+def test_the_batchs_atan2_is_maths_to_two_ulp():
+    """The batch's vectorised atan2 (control.core.atan2_select) against math.atan2: random
+    pairs of one scale (every ratio, both reductions) and over 600 orders of magnitude,
+    and the signed zeros and axes exactly."""
+    import math
+
+    from control import core
+
+    rng = np.random.default_rng(6)
+    wide = 10.0 ** rng.uniform(-300, 300, (2, 50_000))  # |y| / |x| anything
+    y = np.concatenate([rng.standard_normal(200_000), rng.standard_normal(50_000) * wide[0]])
+    x = np.concatenate([rng.standard_normal(200_000), rng.standard_normal(50_000) * wide[1]])
+    got = np.empty_like(y)
+    core.atan2_many(y, x, got)
+    want = np.array([math.atan2(v, u) for v, u in zip(y, x, strict=True)])
+    assert (np.abs(got - want) <= 2.0 * np.spacing(np.abs(want))).all()
+    for v in (0.0, -0.0, 1.0, -1.0, 1e-300):
+        for u in (0.0, -0.0, 1.0, -1.0, 1e-300):
+            e = math.atan2(v, u)
+            g = core.atan2_select(v, u)
+            assert g == e and math.copysign(1.0, g) == math.copysign(1.0, e), (v, u)
