@@ -29,6 +29,7 @@ from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.twin import TwinPlant  # noqa: E402
 from twin.runs.case import CASES, _CaseLoop, build_cycle, initial_config, run_case  # noqa: E402
 from twin.runs.folder import CaseLog  # noqa: E402
+from twin.sim import drive_core  # noqa: E402
 
 _SETUP = [0.0]  # the cases' time before their first period [s] (the start's wrapper)
 
@@ -90,8 +91,10 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         # The peers: the same world stepped by PyBullet alone, no drives, no control; and
         # the calls a physics step cannot do without (the state read, the torques given,
-        # the step), and those with the model calls the drives' rotors need (the plant's
-        # mass matrix and bias, and the told bodies' with a mismatch). Each is timed from
+        # the step), and those with the model the drives' rotors need (the plant's mass
+        # matrix and bias, and the told bodies' with a mismatch: twin.sim.dynamics,
+        # compiled; PyBullet's calculateMassMatrix and calculateInverseDynamics of the
+        # same bodies timed apart, for scale). Each is timed from
         # the path's first pose, the arm held there by its weight's torques (a falling arm
         # meets its limits, and PyBullet's step slows), three times over 1000 steps (the
         # median), just before and just after each repeat's runs: the ratios are each
@@ -128,9 +131,18 @@ def main() -> int:
                 cell.readings(q, qd, told=True)
             cell.apply_world(tau)
 
+        n_arm = 7 if cell.layout == drive_core.LAYOUT_RAIL else 6
+        zeros = [0.0] * n_arm
+
+        def with_pybullets_model(tau):  # the model as PyBullet would give it (for scale)
+            q, qd = cell.sense()
+            pb.calculateMassMatrix(cell.arm, q[:n_arm], physicsClientId=cid)
+            pb.calculateInverseDynamics(cell.arm, q[:n_arm], qd[:n_arm], zeros, physicsClientId=cid)
+            cell.apply_world(tau)
+
         def yardsticks() -> np.ndarray:
             bare = timed(lambda tau: pb.stepSimulation(physicsClientId=cid))
-            return np.array([bare, timed(calls), timed(with_model)])
+            return np.array([bare, timed(calls), timed(with_model), timed(with_pybullets_model)])
 
         substeps = plant.substeps
         rtf, per_period, loop_period, sticks = [], [], [], []
@@ -158,7 +170,7 @@ def main() -> int:
         plant.close()
     med_rtf, med_us = statistics.median(rtf), statistics.median(per_period)
     sticks_a = np.array(sticks)
-    bare_us, calls_us, model_us = np.median(sticks_a, axis=0)
+    bare_us, calls_us, model_us, pb_model_us = np.median(sticks_a, axis=0)
     ratio = [p / (substeps * c) for p, c in zip(per_period, sticks_a[:, 1], strict=True)]
     ratio_model = [p / (substeps * m) for p, m in zip(per_period, sticks_a[:, 2], strict=True)]
     scaled = [r * s / 11.5 for r, s in zip(rtf_par, steps_par, strict=True)]
@@ -188,8 +200,10 @@ def main() -> int:
         f"(runs: {', '.join(f'{r:.2f}' for r in ratio)}; target 4x)"
     )
     print(
-        f"with the rotors' model calls too: {substeps * model_us:.1f} us; ratio median "
-        f"{statistics.median(ratio_model):.2f}x"
+        f"with the rotors' model (twin.sim.dynamics) too: {substeps * model_us:.1f} us; "
+        f"ratio median "
+        f"{statistics.median(ratio_model):.2f}x (with PyBullet's calculateMassMatrix and "
+        f"calculateInverseDynamics instead: {substeps * pb_model_us:.1f} us)"
     )
     out = io.StringIO()
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(10)

@@ -212,6 +212,8 @@ def check_config(config: Sequence[int]) -> tuple[int, int, int]:
 
 
 _empty = np.empty  # (ik's one allocation, without the attribute look-up)
+_ik_one = core.ik_one
+_NOT_CLEAN = ~core.DEGENERATE  # the flags of a solve that gives no pose (or -1: not run)
 _CODES = {  # each configuration's code in control.core.ik_one
     (k1, k2, k3): core.config_code(k1, k2, k3)
     for k1 in (-1, 0, 1)
@@ -346,19 +348,20 @@ def ik(
         code |= core.HAS_PREV
     G = geom.ik_array
     try:  # the common case, three float64 vectors (the kernel checks their shape)
-        flags = core.ik_one(G, r, a, b, code, q)
+        flags = _ik_one(G, r, a, b, code, q)
     except TypeError:  # not float64 vectors: made so below, or refused
         flags = -1
-    if flags == -1 or flags & core.BAD_FRAME:
-        f = _check_frame(r, a, b)  # raises, naming what is wrong
-        r, a, b = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
-        flags = core.ik_one(G, r, a, b, code, q)
-    if flags & ~core.DEGENERATE:  # the solve once more, for the value the error is about
-        out = np.empty(core.N_SOLVE)
-        k1, k2, k3 = check_config(config)
-        q1p, q4p = (float(qp[0]), float(qp[3])) if q_prev is not None else (0.0, 0.0)
-        core.solve(G, r, a, b, k1, k2, k3, q1p, q4p, q_prev is not None, out)
-        _raise(flags, out, geom)
+    if flags & _NOT_CLEAN:  # (one test in the common case: a pose, singular or not)
+        if flags == -1 or flags & core.BAD_FRAME:
+            f = _check_frame(r, a, b)  # raises, naming what is wrong
+            r, a, b = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
+            flags = _ik_one(G, r, a, b, code, q)
+        if flags & _NOT_CLEAN:  # the solve once more, for the value the error is about
+            out = np.empty(core.N_SOLVE)
+            k1, k2, k3 = check_config(config)
+            q1p, q4p = (float(qp[0]), float(qp[3])) if q_prev is not None else (0.0, 0.0)
+            core.solve(G, r, a, b, k1, k2, k3, q1p, q4p, q_prev is not None, out)
+            _raise(flags, out, geom)
     return q
 
 
