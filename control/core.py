@@ -315,41 +315,49 @@ def atan2_many(y, x, out) -> None:
         out[i] = atan2_select(y[i], x[i])
 
 
-@njit(void(R, RM, RM, RM, i8, i8, i8, M, IA), cache=True)
+_BLOCK = 512  # poses a pass of solve_many (its scratch, 80 KB, stays in the cache)
+
+
+@njit(void(R, RM, RM, RM, i8, i8, i8, M, IA), cache=True, nogil=True)
 def solve_many(G, r, a, b, k1, k2, k3, q, flags) -> None:
-    """:func:`solve` of N poses (rows of r, a, b) into ``q`` (N, 6) and ``flags`` (N,):
-    each frame checked (:func:`frame_flags`), the pairs (:func:`solve_pairs`), their
-    atan2 in one vectorised pass (:func:`atan2_many`, within 2 ulp of math's), the
-    angles (:func:`solve_finish`); a row with any flag is zeros."""
+    """:func:`solve` of N poses (rows of r, a, b) into ``q`` (N, 6) and ``flags`` (N,),
+    :data:`_BLOCK` poses a pass: each frame checked (:func:`frame_flags`), the pairs
+    (:func:`solve_pairs`), their atan2 in one vectorised pass (:func:`atan2_many`,
+    within 2 ulp of math's), the angles (:func:`solve_finish`); a row with any flag is
+    zeros. Without the GIL: threads may share a batch."""
     n = r.shape[0]
-    Y, X, A6 = np.empty(6 * n), np.empty(6 * n), np.empty(6 * n)
-    rho, s5 = np.empty(n), np.empty(n)
-    for i in range(n):
-        f = frame_flags(r[i], a[i], b[i])
-        if f == 0:
-            f, Yi, Xi, rho_i, _, s5_i = solve_pairs(
-                G, r[i], a[i], b[i], k1, k2, k3, 0.0, 0.0, False
-            )
-            rho[i], s5[i] = rho_i, s5_i
-            for j in range(6):
-                Y[6 * i + j], X[6 * i + j] = Yi[j], Xi[j]
-        else:
-            rho[i] = s5[i] = 1.0
-            for j in range(6):
-                Y[6 * i + j], X[6 * i + j] = 0.0, 1.0
-        flags[i] = f
-    atan2_many(Y, X, A6)
+    Y, X, A6 = np.empty(6 * _BLOCK), np.empty(6 * _BLOCK), np.empty(6 * _BLOCK)
+    rho, s5 = np.empty(_BLOCK), np.empty(_BLOCK)
     theta = G[G_THETA]
-    for i in range(n):
-        if flags[i]:
+    for start in range(0, n, _BLOCK):
+        m = min(_BLOCK, n - start)
+        for k in range(m):
+            i = start + k
+            f = frame_flags(r[i], a[i], b[i])
+            if f == 0:
+                f, Yi, Xi, rho_i, _, s5_i = solve_pairs(
+                    G, r[i], a[i], b[i], k1, k2, k3, 0.0, 0.0, False
+                )
+                rho[k], s5[k] = rho_i, s5_i
+                for j in range(6):
+                    Y[6 * k + j], X[6 * k + j] = Yi[j], Xi[j]
+            else:
+                rho[k] = s5[k] = 1.0
+                for j in range(6):
+                    Y[6 * k + j], X[6 * k + j] = 0.0, 1.0
+            flags[i] = f
+        atan2_many(Y[: 6 * m], X[: 6 * m], A6[: 6 * m])
+        for k in range(m):
+            i = start + k
+            if flags[i]:
+                for j in range(6):
+                    q[i, j] = 0.0
+                continue
+            c = 6 * k
+            A_k = (A6[c], A6[c + 1], A6[c + 2], A6[c + 3], A6[c + 4], A6[c + 5])
+            qk, _ = solve_finish(theta, A_k, k1, k3, rho[k], s5[k], 0.0, 0.0, False)
             for j in range(6):
-                q[i, j] = 0.0
-            continue
-        k = 6 * i
-        A_i = (A6[k], A6[k + 1], A6[k + 2], A6[k + 3], A6[k + 4], A6[k + 5])
-        qi, _ = solve_finish(theta, A_i, k1, k3, rho[i], s5[i], 0.0, 0.0, False)
-        for j in range(6):
-            q[i, j] = qi[j]
+                q[i, j] = qk[j]
 
 
 @njit(void(R, RM, R, f8, b1, f8, A), cache=True)
