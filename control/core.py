@@ -67,6 +67,56 @@ def geometry_array(L1, L2, L3, L4, d23) -> np.ndarray:
     )
 
 
+# atan2 for the solves, in a form the compiler vectorises for a batch (selects, no branches, no libm
+# call): the reduction to [0, 1] by |y|, |x|, then Cephes' atan (the rational P/Q on
+# |u| <= 0.66, u = (t - 1) / (t + 1) above): within 2 ulp of math.atan2, signed zeros
+# and the axes as it has them
+_AT_P = (
+    -8.750608600031904122785e-1,
+    -1.615753718733365076637e1,
+    -7.500855792314704667340e1,
+    -1.228866684490136173410e2,
+    -6.485021904942025371773e1,
+)
+_AT_Q = (
+    2.485846490142306297962e1,
+    1.650270098316988542046e2,
+    4.328810604912902668951e2,
+    4.853903996359136964868e2,
+    1.945506571482613964425e2,
+)
+_MOREBITS = 6.123233995736765886130e-17  # pi/2 - its double
+
+
+@njit(f8(f8, f8), cache=True, inline="always", error_model="numpy")
+def atan2_select(y, x) -> float:
+    """atan2(y, x) of finite y, x without a branch (see above)."""
+    ax, ay = abs(x), abs(y)
+    steep = ay > ax
+    num = ax if steep else ay
+    den = ay if steep else ax
+    t = num / den if den > 0.0 else 0.0
+    big = t > 0.66
+    u = (t - 1.0) / (t + 1.0) if big else t
+    z = u * u
+    p0, p1, p2, p3, p4 = _AT_P
+    q0, q1, q2, q3, q4 = _AT_Q
+    p = (((p0 * z + p1) * z + p2) * z + p3) * z + p4
+    q = ((((z + q0) * z + q1) * z + q2) * z + q3) * z + q4
+    r = u + u * (z * p / q)
+    r = (0.25 * _PI + 0.5 * _MOREBITS + r) if big else r
+    r = (0.5 * _PI - r + _MOREBITS) if steep else r
+    r = (_PI - r) if math.copysign(1.0, x) < 0.0 else r
+    return math.copysign(r, y)
+
+
+@njit(void(f8[::1], f8[::1], f8[::1]), cache=True, error_model="numpy")
+def atan2_many(y, x, out) -> None:
+    """out = atan2(y, x), element by element (:func:`atan2_select`, vectorised)."""
+    for i in range(y.shape[0]):
+        out[i] = atan2_select(y[i], x[i])
+
+
 _V6 = types.UniTuple(f8, 6)
 
 
@@ -79,7 +129,8 @@ def solve_pairs(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev):
     """:func:`solve` up to its six atan2: the flags, the atan2's arguments Y, X of
     q1..q6 (each q from its atan2 as :func:`solve_finish` has it), rho (the wrist
     centre's distance from z' [m]), the value an error is about, and |sin q5|. A batch
-    takes its atan2 in one vectorised pass (:func:`atan2_many`); a single solve, math's.
+    takes its atan2 in one vectorised pass (:func:`atan2_many`), a single solve one by
+    one: the same function (:func:`atan2_select`), the same numbers.
 
     The arm plane is worked in with the signed radial coordinate ``rs`` of the wrist
     centre (rho in front, -rho for the shoulder-back solutions), which folds (8) into
@@ -140,10 +191,10 @@ def solve_pairs(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev):
         s23 = (fz * cos_t - fr * sin_t) / L3e
     else:  # the wrist centre on the shoulder (only when L2 = L3e): q2 is free
         flags |= DEGENERATE
-        q3 = math.atan2(s3, c3) - G[G_THETA]
+        q3 = atan2_select(s3, c3) - G[G_THETA]
         if q3 < -_PI:
             q3 += _TWO_PI
-        q2 = math.atan2(d2s2, d2c2)
+        q2 = atan2_select(d2s2, d2c2)
         s23, c23 = math.sin(q2 + q3), math.cos(q2 + q3)
     # a in the arm-plane frame (f, n, e2): a = c5 f + s5 (-c4 e2 + s4 n)
     a_e2 = ax * c1 + ay * s1
@@ -203,15 +254,16 @@ def solve(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev, out) -> int:
     ``out`` of six is q alone); the flags. With ``has_prev``, q1 (shoulder) and q4
     (wrist) are kept from ``q1_prev``, ``q4_prev`` at a singular pose; without, the pose
     is flagged and the solve goes on with 0 there (a batch's rows are zeroed by the
-    caller). The formulas: :func:`solve_pairs`, :func:`solve_finish`."""
+    caller). The formulas: :func:`solve_pairs`, :func:`solve_finish`, their atan2
+    :func:`atan2_select` (a batch's are the same numbers)."""
     flags, Y, X, rho, err, s5_abs = solve_pairs(G, r, a, b, k1, k2, k3, q1_prev, q4_prev, has_prev)
     A6 = (
-        math.atan2(Y[0], X[0]),
-        math.atan2(Y[1], X[1]),
-        math.atan2(Y[2], X[2]),
-        math.atan2(Y[3], X[3]),
-        math.atan2(Y[4], X[4]),
-        math.atan2(Y[5], X[5]),
+        atan2_select(Y[0], X[0]),
+        atan2_select(Y[1], X[1]),
+        atan2_select(Y[2], X[2]),
+        atan2_select(Y[3], X[3]),
+        atan2_select(Y[4], X[4]),
+        atan2_select(Y[5], X[5]),
     )
     q, k1_turn = solve_finish(G[G_THETA], A6, k1, k3, rho, s5_abs, q1_prev, q4_prev, has_prev)
     out[0], out[1], out[2], out[3], out[4], out[5] = q
@@ -263,56 +315,6 @@ def ik_one(G, r, a, b, code, q) -> int:
     k1, k2, k3 = c % 3 - 1, 2 * ((c // 3) % 2) - 1, 2 * (c // 6) - 1
     has_prev = code & HAS_PREV != 0
     return solve(G, r, a, b, k1, k2, k3, q[0], q[3], has_prev, q)
-
-
-# atan2 for a batch, in a form the compiler vectorises (selects, no branches, no libm
-# call): the reduction to [0, 1] by |y|, |x|, then Cephes' atan (the rational P/Q on
-# |u| <= 0.66, u = (t - 1) / (t + 1) above): within 2 ulp of math.atan2, signed zeros
-# and the axes as it has them
-_AT_P = (
-    -8.750608600031904122785e-1,
-    -1.615753718733365076637e1,
-    -7.500855792314704667340e1,
-    -1.228866684490136173410e2,
-    -6.485021904942025371773e1,
-)
-_AT_Q = (
-    2.485846490142306297962e1,
-    1.650270098316988542046e2,
-    4.328810604912902668951e2,
-    4.853903996359136964868e2,
-    1.945506571482613964425e2,
-)
-_MOREBITS = 6.123233995736765886130e-17  # pi/2 - its double
-
-
-@njit(f8(f8, f8), cache=True, inline="always", error_model="numpy")
-def atan2_select(y, x) -> float:
-    """atan2(y, x) of finite y, x without a branch (see above)."""
-    ax, ay = abs(x), abs(y)
-    steep = ay > ax
-    num = ax if steep else ay
-    den = ay if steep else ax
-    t = num / den if den > 0.0 else 0.0
-    big = t > 0.66
-    u = (t - 1.0) / (t + 1.0) if big else t
-    z = u * u
-    p0, p1, p2, p3, p4 = _AT_P
-    q0, q1, q2, q3, q4 = _AT_Q
-    p = (((p0 * z + p1) * z + p2) * z + p3) * z + p4
-    q = ((((z + q0) * z + q1) * z + q2) * z + q3) * z + q4
-    r = u + u * (z * p / q)
-    r = (0.25 * _PI + 0.5 * _MOREBITS + r) if big else r
-    r = (0.5 * _PI - r + _MOREBITS) if steep else r
-    r = (_PI - r) if math.copysign(1.0, x) < 0.0 else r
-    return math.copysign(r, y)
-
-
-@njit(void(f8[::1], f8[::1], f8[::1]), cache=True, error_model="numpy")
-def atan2_many(y, x, out) -> None:
-    """out = atan2(y, x), element by element (:func:`atan2_select`, vectorised)."""
-    for i in range(y.shape[0]):
-        out[i] = atan2_select(y[i], x[i])
 
 
 _BLOCK = 512  # poses a pass of solve_many (its scratch, 80 KB, stays in the cache)

@@ -77,7 +77,7 @@ def test_batch_equals_scalar(geom, config):
     res = ik_batch(geom, r, a, b, config)
     assert res.valid.all()
     ref = np.array([ik(geom, r[i], a[i], b[i], config) for i in range(len(r))])
-    assert np.abs(res.q - ref).max() < 1e-9
+    assert (res.q == ref).all()  # one set of formulas, one atan2: the same numbers
 
 
 def test_batch_flags_unreachable_and_singular(geom):
