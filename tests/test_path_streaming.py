@@ -278,3 +278,35 @@ def test_a_run_samples_each_of_the_scenes_segments_once(monkeypatch):
     for seg in scene.segments:
         whole.attach(real(whole.end(), seg.waypoints))
     assert res.path_length_m == whole.length_m
+
+
+def test_a_late_segment_joins_in_the_first_period_it_has_arrived(tmp_path):
+    """paper_sim with its second segment known only well after the first is drawn: the
+    tool waits (dry periods), and the segment joins in the first period at or after its
+    arrival, not a period later (the loop skips its look at the pending segments until
+    one can arrive)."""
+    import csv
+    import dataclasses
+
+    from scenes import SCENES_DIR
+    from twin.files.scene import load_scene
+    from twin.runs import case as case_module
+    from twin.runs.folder import CaseLog
+
+    scene = load_scene(SCENES_DIR / "paper_sim.toml")
+    first, second = scene.segments[0], scene.segments[1]
+    arrive_s = 12.0173  # between two periods, after the first segment's end
+    scene = dataclasses.replace(
+        scene, segments=(first, dataclasses.replace(second, arrive_s=arrive_s))
+    )
+    config = case_module.initial_config(scene)
+    with CaseLog(tmp_path / "late.csv") as log:
+        res = case_module.run_case(scene, "system", config, log)
+    assert res.completed
+    with (tmp_path / "late.csv").open() as f:
+        rows = [(float(r["t_s"]), r["dry"] == "1") for r in csv.DictReader(f)]
+    dry_t = [t for t, dry in rows if dry]
+    assert dry_t and dry_t[-1] < arrive_s  # it waited, until the segment came
+    resumed = next(t for t, dry in rows if t > dry_t[-1])
+    dt = scene.control.dt_s
+    assert resumed >= arrive_s - 1e-9 and resumed < arrive_s + dt - 1e-9

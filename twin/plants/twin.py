@@ -41,7 +41,7 @@ class TwinPlant:
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
         self._sensed: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0,) * 7, (0.0,) * 7)
-        self._readings = np.zeros(1)  # the sensed state's (Cell.readings)
+        self._readings = np.zeros(drive_core.READINGS_SIZE[self.cell.layout])  # (measure's)
         self._rail = scene.axis.kind == "rail"
         self._q_start = 1 if self._rail else 0  # q1 in the world's order (Cell.layout)
         self._G = self.cell.geom.ik_array
@@ -68,7 +68,8 @@ class TwinPlant:
 
     def measure(self) -> tuple[list[float], float]:
         self._sensed = self.cell.sense()
-        self._readings = self.cell.readings(*self._sensed)  # the drives' first physics step's
+        # the sensed state's readings: the drives' first physics step's, the tool's
+        self._readings = self.cell.readings(*self._sensed)
         q = self._sensed[0]
         self._q = [*q[1:], q[0]] if self._rail else list(q)
         return self._q[:6], self._q[6]
@@ -118,7 +119,7 @@ class TwinPlant:
     def tcp_base(self) -> tuple[float, float, float]:
         """The actual TCP in the arm's base frame [m] as last measured: the forward
         kinematics of the measured joints (the point PyBullet's link state gives of the
-        same rigid links, :meth:`Cell.tcp_base`, to its rounding; a tenth of the cost)."""
+        same rigid links, :meth:`Cell.tcp_base`, to its rounding; a fifth of the cost)."""
         return tool_point(self._G, self._readings, self._q_start)
 
     def voltages(self) -> list[float]:

@@ -298,7 +298,10 @@ class Cell:
         return M, h
 
     def tcp_base(self, q7: float) -> tuple[float, float, float]:
-        """The actual TCP in the arm's base frame [m]."""
+        """The actual TCP in the arm's base frame [m], from PyBullet's link state (at
+        q7 [m]; a run takes the forward kinematics of the measured joints instead,
+        :meth:`twin.plants.TwinPlant.tcp_base`: the same point to PyBullet's rounding,
+        at a fifth of the cost)."""
         x, y, z = pb.getLinkState(
             self.arm, self._tcp_link, computeForwardKinematics=True, physicsClientId=self.cid
         )[4]
