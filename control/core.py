@@ -17,7 +17,13 @@ Data layouts (float arrays):
   theta) on the lower [0] and upper [1] side;
 - one solve's ``out`` (:data:`N_SOLVE`,): q1..q6, the actual k1 turn, rho (the wrist
   centre's distance from z' [m]), and the value an error is about (the distance out of
-  reach [m], rho, or the signed sin q5).
+  reach [m], rho, or the signed sin q5);
+- a control cycle's workspace ``W`` (:data:`N_CW`,): its constants, last solve and
+  slots back to back (:func:`cycle_views`), one argument for seven.
+
+The solves' atan2 is :func:`atan2_select` (branch-free, within 2 ulp of math's), so
+that a batch takes its poses' atan2 in one vectorised pass and gives the numbers a
+single solve gives.
 
 Each kernel has its one signature (float64 arrays of any layout; an int passed for a
 float is converted, never compiled for anew; an array of another type is refused):
@@ -67,10 +73,10 @@ def geometry_array(L1, L2, L3, L4, d23) -> np.ndarray:
     )
 
 
-# atan2 for the solves, in a form the compiler vectorises for a batch (selects, no branches, no libm
-# call): the reduction to [0, 1] by |y|, |x|, then Cephes' atan (the rational P/Q on
-# |u| <= 0.66, u = (t - 1) / (t + 1) above): within 2 ulp of math.atan2, signed zeros
-# and the axes as it has them
+# atan2 for the solves, in a form the compiler vectorises for a batch (selects, no
+# branches, no libm call): the reduction to [0, 1] by |y|, |x|, then Cephes' atan (its
+# rational P/Q on |u| <= 0.66, u = (t - 1) / (t + 1) above): within 2 ulp of math.atan2,
+# signed zeros and the axes as it has them
 _AT_P = (
     -8.750608600031904122785e-1,
     -1.615753718733365076637e1,
