@@ -19,8 +19,9 @@ the joints' limits, the command ``cmd``) in another, ``T`` (:data:`N_TWIN`,;
 costs about 60 ns an argument).
 
 The twin's period is :func:`physics_step`, one call per physics period between the
-PyBullet calls: it takes the world's readings as PyBullet gives them (state, mass
-matrix, bias in one array, the world's joint order: ``LAYOUT_*``), the cycle's command
+PyBullet calls: it takes the world's readings (PyBullet's state, and the links' mass
+matrix and bias, :mod:`twin.sim.dynamics`, in one array, the world's joint order:
+``LAYOUT_*``), the cycle's command
 (``CMD_*``) and the references kept between periods (``REF_*``), and returns the links'
 torques in the world's order.
 
