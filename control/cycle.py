@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from control import core
+from control import core, ik_core
 from control.errors import InputError
 from control.indicators import Thresholds, limits_array
 from control.kinematics import ArmGeometry, _raise, check_config
@@ -200,18 +200,18 @@ class ControlCycle:
         """
         r_base = (res[19], res[20], res[21])
         flags = int(res[22])
-        if flags & core.NO_POSE:
+        if flags & ik_core.NO_POSE:
             # as the formulas meet them: the shoulder, the reach (the boundary), the wrist
-            if flags & core.SHOULDER or not flags & core.UNREACHABLE:
-                err = np.zeros(core.N_SOLVE)
-                err[core.O_ERR] = res[core.C_ERR]
-                _raise(flags & ~core.UNREACHABLE, err, self.geom)
+            if flags & ik_core.SHOULDER or not flags & ik_core.UNREACHABLE:
+                err = np.zeros(ik_core.N_SOLVE)
+                err[ik_core.O_ERR] = res[core.C_ERR]
+                _raise(flags & ~ik_core.UNREACHABLE, err, self.geom)
             return CycleOutput(
                 None, (0.0, 0.0, 0.0, 0.0), None, math.inf, math.inf, False, 0.0, q7_ref_m, r_base
             )
         q = (res[0], res[1], res[2], res[3], res[4], res[5])
         J = (res[6], res[7], res[8], res[9])
         J_plus = None
-        if not self.hold_q7 and not int(res[23]) & core.UNREACHABLE:
+        if not self.hold_q7 and not int(res[23]) & ik_core.UNREACHABLE:
             J_plus = (res[10], res[11], res[12], res[13])
         return CycleOutput(q, J, J_plus, res[14], res[15], res[16] > 0.5, res[17], res[18], r_base)

@@ -1,6 +1,6 @@
 """Analytic IK of one configuration for many poses, for choosing configurations and
 scanning paths: the compiled solve that :func:`control.kinematics.ik` runs
-(:func:`control.core.solve`, SPEC section 3), in a compiled loop. Singular and
+(:func:`control.ik_core.solve`, SPEC section 3), in a compiled loop. Singular and
 unreachable poses do not raise: they are flagged, and their rows hold zeros, never NaN.
 """
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from control import core
+from control import ik_core
 from control.errors import InputError
 from control.kinematics import UNIT_TOL, ArmGeometry, check_config
 
@@ -97,15 +97,15 @@ def ik_batch(
     n = len(r)
     q = np.empty((n, 6))
     flags = np.empty(n, dtype=np.int64)
-    core.solve_many(geom.ik_array, r, a, b, k1, k2, k3, q, flags)
-    bad = flags & core.BAD_FRAME
+    ik_core.solve_many(geom.ik_array, r, a, b, k1, k2, k3, q, flags)
+    bad = flags & ik_core.BAD_FRAME
     if bad.any():  # the kernel checks each frame; this says what is wrong
         _check_poses(r, a, b)
         i = int(np.flatnonzero(bad)[0])
         raise InputError("r, a, b", f"row {i} is not a finite orthonormal frame")
     return BatchIK(
         q=q,
-        reachable=(flags & core.UNREACHABLE) == 0,
-        shoulder_singular=(flags & core.SHOULDER) != 0,
-        wrist_singular=(flags & core.WRIST) != 0,
+        reachable=(flags & ik_core.UNREACHABLE) == 0,
+        shoulder_singular=(flags & ik_core.SHOULDER) != 0,
+        wrist_singular=(flags & ik_core.WRIST) != 0,
     )

@@ -30,7 +30,7 @@ import numpy as np
 from numba import float64 as f8
 from numba import njit, types
 
-from control import core
+from control import ik_core
 from control.errors import (
     InputError,
     ShoulderSingularityError,
@@ -54,13 +54,13 @@ __all__ = [
     "ik_all",
 ]
 
-SHOULDER_EPS_M = core.SHOULDER_EPS_M
+SHOULDER_EPS_M = ik_core.SHOULDER_EPS_M
 """Wrist-centre distance from the z' axis below which q1 is undefined [m]."""
-WRIST_EPS = core.WRIST_EPS
+WRIST_EPS = ik_core.WRIST_EPS
 """|sin q5| below which q4 is undefined."""
-UNIT_TOL = core.UNIT_TOL
+UNIT_TOL = ik_core.UNIT_TOL
 """Tolerance on |a| = |b| = 1 and a . b = 0 for input tool frames."""
-_UNIT_TOL2 = core._UNIT_TOL2  # on |a|^2 - 1, the same tolerance to first order
+_UNIT_TOL2 = ik_core._UNIT_TOL2  # on |a|^2 - 1, the same tolerance to first order
 
 
 CONFIGURATIONS: tuple[tuple[int, int, int], ...] = tuple(
@@ -105,7 +105,7 @@ class ArmGeometry:
         object.__setattr__(self, "L3e", math.hypot(self.d23, self.L3))
         object.__setattr__(self, "theta", math.atan2(self.d23, self.L3))
         # The compiled core's constants of this arm (control.core's G)
-        G = core.geometry_array(self.L1, self.L2, self.L3, self.L4, self.d23)
+        G = ik_core.geometry_array(self.L1, self.L2, self.L3, self.L4, self.d23)
         object.__setattr__(self, "ik_array", G)
 
     @property
@@ -193,7 +193,13 @@ def tool_point(G, q, start):
     """The tool centre point [m] in the base frame at the joint angles
     ``q[start:start + 6]`` (a plant's readings, say), ``G`` the arm's ``ik_array``:
     :func:`fk`'s r, for a run's period (one call, no arrays returned)."""
-    L1, L2, L3, L4, d23 = G[core.G_L1], G[core.G_L2], G[core.G_L3], G[core.G_L4], G[core.G_D23]
+    L1, L2, L3, L4, d23 = (
+        G[ik_core.G_L1],
+        G[ik_core.G_L2],
+        G[ik_core.G_L3],
+        G[ik_core.G_L4],
+        G[ik_core.G_D23],
+    )
     p = _fk_points(L1, L2, L3, L4, d23, q[start : start + 6])
     return p[0, 0], p[0, 1], p[0, 2]
 
@@ -212,10 +218,10 @@ def check_config(config: Sequence[int]) -> tuple[int, int, int]:
 
 
 _empty = np.empty  # (ik's one allocation, without the attribute look-up)
-_ik_one = core.ik_one
-_NOT_CLEAN = ~core.DEGENERATE  # the flags of a solve that gives no pose (or -1: not run)
-_CODES = {  # each configuration's code in control.core.ik_one
-    (k1, k2, k3): core.config_code(k1, k2, k3)
+_ik_one = ik_core.ik_one
+_NOT_CLEAN = ~ik_core.DEGENERATE  # the flags of a solve that gives no pose (or -1: not run)
+_CODES = {  # each configuration's code in control.ik_core.ik_one
+    (k1, k2, k3): ik_core.config_code(k1, k2, k3)
     for k1 in (-1, 0, 1)
     for k2 in (1, -1)
     for k3 in (1, -1)
@@ -282,10 +288,10 @@ def _solve(
 ) -> tuple[float, float, float, float, float, float, int, float]:
     """The IK on plain floats: q1..q6, the actual sign of k1 (0, +1 or -1) and the wrist
     centre's distance from the z' axis [m] (the rho of J2); the compiled
-    :func:`control.core.solve`, its flags raised as the project's errors."""
-    out = np.empty(core.N_SOLVE)
+    :func:`control.ik_core.solve`, its flags raised as the project's errors."""
+    out = np.empty(ik_core.N_SOLVE)
     has_prev = q1_prev is not None
-    flags = core.solve(
+    flags = ik_core.solve(
         geom.ik_array, np.array((rx, ry, rz)), np.array((ax, ay, az)), np.array((bx, by, bz)),
         k1, k2, k3, q1_prev if has_prev else 0.0, q4_prev if has_prev else 0.0, has_prev, out,
     )  # fmt: skip
@@ -297,14 +303,14 @@ def _solve(
 
 def _raise(flags: int, out: np.ndarray, geom: ArmGeometry) -> None:
     """The error a solve's flags name (in the order the formulas meet them)."""
-    err = float(out[core.O_ERR])
-    if flags & core.BAD_FRAME:
+    err = float(out[ik_core.O_ERR])
+    if flags & ik_core.BAD_FRAME:
         raise InputError("r, a, b", "expected finite r and orthonormal a, b")
-    if flags & core.SHOULDER:
+    if flags & ik_core.SHOULDER:
         raise ShoulderSingularityError(err)
-    if flags & core.UNREACHABLE:
+    if flags & ik_core.UNREACHABLE:
         raise UnreachableError(err, abs(geom.L2 - geom.L3e), geom.L2 + geom.L3e)
-    if flags & core.WRIST:
+    if flags & ik_core.WRIST:
         raise WristSingularityError(err)
 
 
@@ -345,22 +351,22 @@ def ik(
         if qp.shape != (6,) or not np.all(np.isfinite(qp)):
             raise InputError("q_prev", f"expected 6 finite joint angles, got {q_prev!r}")
         q[0], q[3] = qp[0], qp[3]
-        code |= core.HAS_PREV
+        code |= ik_core.HAS_PREV
     G = geom.ik_array
     try:  # the common case, three float64 vectors (the kernel checks their shape)
         flags = _ik_one(G, r, a, b, code, q)
     except TypeError:  # not float64 vectors: made so below, or refused
         flags = -1
     if flags & _NOT_CLEAN:  # (one test in the common case: a pose, singular or not)
-        if flags == -1 or flags & core.BAD_FRAME:
+        if flags == -1 or flags & ik_core.BAD_FRAME:
             f = _check_frame(r, a, b)  # raises, naming what is wrong
             r, a, b = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
             flags = _ik_one(G, r, a, b, code, q)
         if flags & _NOT_CLEAN:  # the solve once more, for the value the error is about
-            out = np.empty(core.N_SOLVE)
+            out = np.empty(ik_core.N_SOLVE)
             k1, k2, k3 = check_config(config)
             q1p, q4p = (float(qp[0]), float(qp[3])) if q_prev is not None else (0.0, 0.0)
-            core.solve(G, r, a, b, k1, k2, k3, q1p, q4p, q_prev is not None, out)
+            ik_core.solve(G, r, a, b, k1, k2, k3, q1p, q4p, q_prev is not None, out)
             _raise(flags, out, geom)
     return q
 
@@ -382,14 +388,14 @@ def ik_all(
     f = _check_frame(r, a, b)
     r_, a_, b_ = np.array(f[0:3]), np.array(f[3:6]), np.array(f[6:9])
     out: dict[tuple[int, int, int], np.ndarray] = {}
-    sol = np.empty(core.N_SOLVE)
+    sol = np.empty(ik_core.N_SOLVE)
     for k1, k2, k3 in CONFIGURATIONS:
-        flags = core.solve(geom.ik_array, r_, a_, b_, k1, k2, k3, 0.0, 0.0, False, sol)
-        if flags & core.SHOULDER:
+        flags = ik_core.solve(geom.ik_array, r_, a_, b_, k1, k2, k3, 0.0, 0.0, False, sol)
+        if flags & ik_core.SHOULDER:
             continue
-        if flags & core.UNREACHABLE:
+        if flags & ik_core.UNREACHABLE:
             return {}
-        if flags & core.WRIST:
+        if flags & ik_core.WRIST:
             continue
-        out[(int(sol[core.O_K1]), k2, k3)] = sol[:6].copy()
+        out[(int(sol[ik_core.O_K1]), k2, k3)] = sol[:6].copy()
     return out

@@ -18,7 +18,7 @@ from numba import float64 as f8
 from numba import int64 as i8
 from numba import njit, types
 
-from control import core
+from control import core, ik_core
 from control import stream_core as sc
 from control.cycle import ControlCycle, CycleOutput
 from control.events import Event, EventDetector
@@ -59,7 +59,7 @@ def control_period(
     res = W[core.CW_RES : core.N_CW]
     per[P_Q7] = q7_meas
     per[P_DRY] = 1.0 if flags & sc.DRY else 0.0
-    if int(res[core.C_FLAGS]) & core.NO_POSE:  # as CycleOutput has it for no pose
+    if int(res[core.C_FLAGS]) & ik_core.NO_POSE:  # as CycleOutput has it for no pose
         for j in range(6):
             per[P_Q + j] = math.nan
         for j in range(4):

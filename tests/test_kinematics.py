@@ -118,23 +118,23 @@ def test_batch_refuses_a_bad_frame_naming_its_row(geom):
 
 
 def test_the_batchs_atan2_is_maths_to_two_ulp():
-    """The batch's vectorised atan2 (control.core.atan2_select) against math.atan2: random
+    """The batch's vectorised atan2 (control.ik_core.atan2_select) against math.atan2: random
     pairs of one scale (every ratio, both reductions) and over 600 orders of magnitude,
     and the signed zeros and axes exactly."""
     import math
 
-    from control import core
+    from control import ik_core
 
     rng = np.random.default_rng(6)
     wide = 10.0 ** rng.uniform(-300, 300, (2, 50_000))  # |y| / |x| anything
     y = np.concatenate([rng.standard_normal(200_000), rng.standard_normal(50_000) * wide[0]])
     x = np.concatenate([rng.standard_normal(200_000), rng.standard_normal(50_000) * wide[1]])
     got = np.empty_like(y)
-    core.atan2_many(y, x, got)
+    ik_core.atan2_many(y, x, got)
     want = np.array([math.atan2(v, u) for v, u in zip(y, x, strict=True)])
     assert (np.abs(got - want) <= 2.0 * np.spacing(np.abs(want))).all()
     for v in (0.0, -0.0, 1.0, -1.0, 1e-300):
         for u in (0.0, -0.0, 1.0, -1.0, 1e-300):
             e = math.atan2(v, u)
-            g = core.atan2_select(v, u)
+            g = ik_core.atan2_select(v, u)
             assert g == e and math.copysign(1.0, g) == math.copysign(1.0, e), (v, u)
