@@ -2,6 +2,8 @@
 controller and the program device. No I/O, no PyBullet; imports nothing of the project
 but itself."""
 
+# first: drops the compiled kernels cached of older sources (control.kernel_cache)
+from control import kernel_cache  # noqa: F401
 from control.configuration import ConfigChoice, NoConfigurationError, choose_config
 from control.errors import (
     InputError,
