@@ -104,6 +104,9 @@ class SplinePath:
         self._end_ab: tuple[np.ndarray, np.ndarray] | None = None
         self._finished = False
         self._segments = 0
+        self.revision = 0
+        """Counts the path's changes (a segment attached, the path finished): what was
+        taken from it at one revision holds until the next."""
         self.labels: list[tuple[str, float]] = []
         """(label, arc length [m]) of every labelled waypoint appended so far."""
         # Flattened samples for fast streaming (pure-Python lists).
@@ -136,6 +139,7 @@ class SplinePath:
     def finish(self) -> None:
         """Declare the path complete (its end is then the end of the motion)."""
         self._finished = True
+        self.revision += 1
 
     @property
     def end_key(self) -> tuple[int, float]:
@@ -180,6 +184,7 @@ class SplinePath:
             self._buf = grown
         self._buf[n : n + m] = rows
         self._n = n + m
+        self.revision += 1
         self.s_list.extend(seg.s)
         self.r_list.extend(seg.r)
         self.a_list.extend(seg.a)

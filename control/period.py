@@ -93,19 +93,23 @@ class ControlPeriod:
         self.pd, self.cycle, self.detector = pd, cycle, detector
         self.per = np.zeros(N_HEAD)
         """The last period's cells (:data:`P_*`)."""
-        self._pd_data = pd.kernel_data()
-        self._cycle_data = cycle.kernel_data()
-        self._events_data = detector.kernel_data()
+        # control_period's arguments but the period's own (q7, t): the path's part
+        # (ProgramDevice.prepare) taken anew when the path changed (its revision)
+        self._head: tuple = ()
+        self._tail = (*detector.kernel_data(),)
+        self._cycle = (*cycle.kernel_data(),)
+        self._revision = -1
 
     def step(self, t_s: float, q7_measured_m: float, q7_ref_m: float) -> int:
         """One period at time ``t_s`` with q7 measured and its present reference; returns
         the result bits (``sc.DRY``, ``sc.DONE``, :data:`STOP`, the events'), the cells in
         :attr:`per`."""
-        samples, end_m, finished, env = self.pd.prepare()
-        return control_period(
-            *self._pd_data, samples, len(samples), end_m, finished, env,
-            *self._cycle_data, q7_measured_m, q7_ref_m, *self._events_data, t_s, self.per,
-        )  # fmt: skip
+        if self.pd.path.revision != self._revision:
+            samples, end_m, finished, env = self.pd.prepare()
+            st, c = self.pd.kernel_data()
+            self._head = (st, c, samples, len(samples), end_m, finished, env, *self._cycle)
+            self._revision = self.pd.path.revision
+        return control_period(*self._head, q7_measured_m, q7_ref_m, *self._tail, t_s, self.per)
 
     def stopped(self, q7_ref_m: float) -> CycleOutput:
         """After a :data:`STOP`: the cycle's output for no pose (or its error raised, for

@@ -310,3 +310,47 @@ def test_a_late_segment_joins_in_the_first_period_it_has_arrived(tmp_path):
     resumed = next(t for t, dry in rows if t > dry_t[-1])
     dt = scene.control.dt_s
     assert resumed >= arrive_s - 1e-9 and resumed < arrive_s + dt - 1e-9
+
+
+def test_the_compiled_period_follows_the_path_as_it_grows_and_ends():
+    """The twin's period (control.period.ControlPeriod, which keeps the path's part of
+    its arguments between changes) gives the program device's own references period
+    for period while the path grows by a segment (not finished yet: the tool rides on
+    into it) and then ends (its last period DONE), as ProgramDevice.step on the same
+    path at the same times does."""
+    from control.events import EventDetector
+    from control.period import P_S, ControlPeriod
+    from control.stream_core import DONE, DRY, N_SAMPLE
+    from scenes import SCENES_DIR
+    from twin.files.scene import load_scene
+    from twin.runs.case import build_cycle, initial_config
+
+    scene = load_scene(SCENES_DIR / "paper_sim.toml")
+    c, config = scene.control, initial_config(scene)
+    first, second = scene.segments[0].waypoints, scene.segments[1].waypoints
+    paths = SplinePath(), SplinePath()
+    pds = [ProgramDevice(p, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s) for p in paths]
+    detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
+    period = ControlPeriod(pds[1], build_cycle(scene, config, hold_q7=False), detector)
+    for p in paths:
+        p.append(first)
+    first_periods = round(paths[0].length_m / (c.tool_speed_m_s * c.dt_s))
+    grow_at, finish_at = first_periods // 2, first_periods + 300
+    q7 = scene.q7_start_m  # (held: the references are the PD's whatever the cycle does)
+    for k in range(10 * first_periods):
+        if k == grow_at:
+            for p in paths:
+                p.append(second)
+        if k == finish_at:
+            for p in paths:
+                p.finish()
+        want = pds[0].step()
+        bits = period.step(k * c.dt_s, q7, q7)
+        got = period.per[P_S : P_S + N_SAMPLE]
+        assert got[0] == want.sample.s_m and tuple(got[1:4]) == want.sample.r, k
+        assert bool(bits & DRY) == want.dry and bool(bits & DONE) == want.done, k
+        if want.done:
+            break
+    else:
+        raise AssertionError("the path never ended")
+    assert k > finish_at and pds[0].s_m > paths[0].length_m - 1e-9

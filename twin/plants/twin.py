@@ -41,7 +41,10 @@ class TwinPlant:
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7
         self._sensed: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0,) * 7, (0.0,) * 7)
-        self._readings = np.zeros(drive_core.READINGS_SIZE[self.cell.layout])  # (measure's)
+        # the readings (Cell.readings) of the sensed state, of the physics steps after the
+        # period's first, and of the told bodies: written in place, a period after another
+        size = drive_core.READINGS_SIZE[self.cell.layout]
+        self._readings, self._later, self._told = np.zeros(size), np.zeros(size), np.zeros(size)
         self._rail = scene.axis.kind == "rail"
         self._q_start = 1 if self._rail else 0  # q1 in the world's order (Cell.layout)
         self._G = self.cell.geom.ik_array
@@ -69,7 +72,7 @@ class TwinPlant:
     def measure(self) -> tuple[list[float], float]:
         self._sensed = self.cell.sense()
         # the sensed state's readings: the drives' first physics step's, the tool's
-        self._readings = self.cell.readings(*self._sensed)
+        self.cell.readings(*self._sensed, out=self._readings)
         q = self._sensed[0]
         self._q = [*q[1:], q[0]] if self._rail else list(q)
         return self._q[:6], self._q[6]
@@ -99,10 +102,10 @@ class TwinPlant:
                 plant = self._readings
             else:
                 q, qd = cell.sense()
-                plant = cell.readings(q, qd)
+                plant = cell.readings(q, qd, out=self._later)
             tau = drive_core.physics_step(
-                d.W, self._T, sub, sub * self._h_dt,
-                plant, cell.readings(q, qd, told=True) if told else plant, cell.layout,
+                d.W, self._T, sub, sub * self._h_dt, plant,
+                cell.readings(q, qd, True, self._told) if told else plant, cell.layout,
             )  # fmt: skip
             cell.apply_world(tau)
         if self.gui:  # the window shows the part riding the belt

@@ -256,23 +256,30 @@ class Cell:
         return (*q, belt[0]), (*qd, belt[1])
 
     def readings(
-        self, q: tuple[float, ...], qd: tuple[float, ...], told: bool = False
+        self,
+        q: tuple[float, ...],
+        qd: tuple[float, ...],
+        told: bool = False,
+        out: np.ndarray | None = None,
     ) -> np.ndarray:
         """At the world-order state (q, qd) (:meth:`sense`'s tuples), the state and the
         links' model (mass matrix, bias: what PyBullet's calculateMassMatrix and
         calculateInverseDynamics give, :mod:`twin.sim.dynamics`) in one array, in the
         world's :attr:`layout` (:data:`twin.sim.drive_core.LAYOUT_RAIL`, ``LAYOUT_BELT``);
         ``told``: of the bodies as the controllers are told they are (the same without a
-        mismatch)."""
+        mismatch). ``out``: an array of :data:`twin.sim.drive_core.READINGS_SIZE` to
+        write them in (a new one without)."""
         chain = self._told_chain if told else self._chain
         if self._rail:
-            out = np.empty(_SIZE_RAIL)
+            if out is None:
+                out = np.empty(_SIZE_RAIL)
             readings_rail(chain, q, qd, out)
             return out
         # the belt: one body on a straight joint (the same as told): a constant mass,
         # and a bias that is its weight along the axis only
         mass, bias = self._belt_model
-        out = np.empty(_SIZE_BELT)
+        if out is None:
+            out = np.empty(_SIZE_BELT)
         readings_belt(chain, q, qd, bias, mass, out)
         return out
 
