@@ -20,18 +20,15 @@ from control.indicators import Thresholds
 from control.kinematics import check_config
 from control.limits import JointLimits
 from control.path import Waypoints
+from twin.files.camera import CameraSettings, VisionSettings, load_camera, load_vision
 from twin.files.robot import RobotDescription, load_robot
 from twin.files.tables import (
-    CameraSettings,
     CellSettings,
     DivergenceSettings,
     PlacedPart,
-    VisionSettings,
-    load_camera,
     load_lockstep,
     load_parts,
     load_twin,
-    load_vision,
 )
 from twin.files.toml import Table, read_toml
 

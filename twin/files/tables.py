@@ -1,6 +1,6 @@
-"""The twin's tables of a scene file: the drives (``[drives]``, ``[twin]``), the part
-(``[part]``), the camera (``[camera]``, with an optional calibration file) and the
-camera in the loop (``[vision]``), read into frozen dataclasses."""
+"""The twin's tables of a scene file: the drives (``[drives]``, ``[twin]``), the parts
+(``[part]``, ``[[part]]``) and the lockstep's divergence limits (``[lockstep]``), read
+into frozen dataclasses (the camera's tables: :mod:`twin.files.camera`)."""
 
 from __future__ import annotations
 
@@ -8,28 +8,19 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from control.errors import TwincellError
 from hardware.conveyor_drive import ConveyorDrive, load_conveyor_drive
 from twin.files.drives import DriveSettings, ModelMismatch
 from twin.files.part import Part, load_part
-from twin.files.toml import Table, read_toml
-from vision.arrival import ArrivalSettings
-from vision.camera import CameraModel
-from vision.toolpath import B_MODES
+from twin.files.toml import Table
 
 __all__ = [
-    "CameraSettings",
     "CellSettings",
     "DivergenceSettings",
     "PlacedPart",
-    "VisionSettings",
-    "load_camera",
     "load_lockstep",
     "load_parts",
     "load_twin",
-    "load_vision",
 ]
 
 
@@ -56,85 +47,6 @@ class PlacedPart:
     yaw_rad: float
     arrive_s: float = 0.0
     tool: tuple[tuple[str, object], ...] = ()
-
-
-@dataclass(frozen=True)
-class VisionSettings:
-    """The camera in the loop (``[vision]``): when the picture is taken and how the tool
-    follows the part's contour.
-
-    Attributes:
-        capture_s: When the image is taken, after the part's arrival [s]; the path it
-            gives arrives then.
-        offset_m, pieces, path_tolerance_m, tilt_deg, height_m, approach_m, b_mode,
-            b_azimuth_deg, start_near_m, turn_m: See :class:`vision.toolpath.ToolPathSettings`
-            (``pieces`` None: as few as keep the path within the tolerance).
-        arrival: When a part a real camera sees counts as arrived (``arrive_frames``,
-            ``arrive_still_px``, ``arrive_area``): :class:`vision.arrival.ArrivalSettings`.
-    """
-
-    capture_s: float
-    offset_m: float = 0.0
-    pieces: int | None = 39
-    path_tolerance_m: float = 5e-5
-    tilt_deg: float = 0.0
-    height_m: float = 0.0
-    approach_m: float = 0.05
-    b_mode: str = "tangent"
-    b_azimuth_deg: float = 0.0
-    start_near_m: tuple[float, float] | None = None
-    turn_m: float | None = None
-    arrival: ArrivalSettings = ArrivalSettings()
-
-
-@dataclass(frozen=True)
-class CameraSettings:
-    """The cell's camera (``[camera]``), a pinhole looking from ``position_m`` at
-    ``target_m`` (base frame at q7 = 0), with its vertical field of view and image size.
-    """
-
-    position_m: tuple[float, float, float]
-    target_m: tuple[float, float, float]
-    up: tuple[float, float, float]
-    fov_deg: float
-    width_px: int
-    height_px: int
-    K: tuple[tuple[float, ...], ...] | None = None
-    dist: tuple[float, ...] | None = None
-    fps: float | None = None  # asked of a real camera (and a recording's clock)
-    exposure: float | None = None  # asked of a real camera, in its driver's units
-    R_cell_cam: tuple[tuple[float, ...], ...] | None = None  # calibrated pose, if any
-    p_cell_cam_m: tuple[float, float, float] | None = None
-
-    def nominal(self) -> CameraModel:
-        """The scene's look-at: the ideal pinhole of the field of view (the twin's
-        camera as the scene places it)."""
-        return CameraModel.look_at(
-            self.position_m, self.target_m, self.up, self.fov_deg, (self.width_px, self.height_px)
-        )
-
-    def model(self) -> CameraModel:
-        """The camera model: calibrated intrinsics when the scene names a calibration
-        file (a real camera), else the ideal pinhole of the field of view (the twin's);
-        the calibrated pose when the file has one (``calibrate --extrinsic``), else the
-        look-at."""
-        ideal = self.nominal()
-        K = ideal.K if self.K is None else np.asarray(self.K, dtype=float)
-        dist = ideal.dist if self.dist is None else np.asarray(self.dist, dtype=float)
-        R, p = ideal.R_cell_cam, ideal.p_cell_cam_m
-        if self.R_cell_cam is not None:
-            R = np.asarray(self.R_cell_cam, dtype=float)
-            p = np.asarray(self.p_cell_cam_m, dtype=float)
-        return CameraModel(K, dist, ideal.size_px, R, p)
-
-    def view_m(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
-        """Eye, target and up for the twin's renderer: the calibrated pose where there is
-        one (so the twin sees what the real camera sees), else the scene's look-at."""
-        if self.R_cell_cam is None:
-            return self.position_m, self.target_m, self.up
-        R = np.asarray(self.R_cell_cam, dtype=float)
-        p = np.asarray(self.p_cell_cam_m, dtype=float)
-        return tuple(p), tuple(p + R[:, 2]), tuple(-R[:, 1])
 
 
 @dataclass(frozen=True)
@@ -273,149 +185,6 @@ def load_parts(top: Table, folder: Path, on_belt: bool = False) -> tuple[PlacedP
         )
         pt.done()
     return tuple(parts)
-
-
-def load_camera(top: Table, folder: Path) -> CameraSettings | None:
-    cam = top.table("camera", required=False)
-    if cam is None:
-        return None
-    size = cam.numbers("size_px", 2)
-    if any(v < 16 or v != int(v) for v in size):
-        raise cam.error("size_px", f"expected two whole numbers of at least 16, got {size}")
-    fov = cam.number("fov_deg", positive=True)
-    if fov >= 170:
-        raise cam.error("fov_deg", "expected a field of view below 170 deg")
-    K = dist = pose = None
-    if cam.raw("calibration", None) is not None:
-        K, dist, pose = _load_calibration(cam, folder, (int(size[0]), int(size[1])))
-    camera = CameraSettings(
-        tuple(cam.numbers("position_m", 3)),
-        tuple(cam.numbers("target_m", 3)),
-        tuple(cam.numbers("up", 3, [0.0, 1.0, 0.0])),
-        fov,
-        int(size[0]),
-        int(size[1]),
-        K,
-        dist,
-        fps=cam.number("fps", positive=True) if cam.has("fps") else None,
-        exposure=cam.number("exposure") if cam.has("exposure") else None,
-        R_cell_cam=None if pose is None else pose[0],
-        p_cell_cam_m=None if pose is None else pose[1],
-    )
-    cam.done()
-    return camera
-
-
-def load_vision(
-    top: Table, parts: tuple[PlacedPart, ...], camera: CameraSettings | None
-) -> VisionSettings | None:
-    vt = top.table("vision", required=False)
-    if vt is None:
-        return None
-    if not parts or camera is None:
-        raise vt.error("", "a camera-made path needs the scene's [part] and [camera]")
-    # The paper's 39 even pieces unless a tolerance is asked for (the fewest knots within
-    # it: near-sharp corners, which the arm may not turn at the tool's speed)
-    if vt.has("pieces") and vt.has("path_tolerance_mm"):
-        raise vt.error("pieces", "give pieces or path_tolerance_mm, not both")
-    pieces = None
-    if not vt.has("path_tolerance_mm"):
-        pieces = vt.number("pieces", 39)
-        if pieces < 4 or pieces != int(pieces):
-            raise vt.error("pieces", f"expected a whole number of at least 4, got {pieces}")
-        pieces = int(pieces)
-    vision = VisionSettings(
-        capture_s=vt.number("capture_s", 0.0),
-        offset_m=vt.number("offset_mm", 0.0) / 1000.0,
-        pieces=pieces,
-        path_tolerance_m=vt.number("path_tolerance_mm", 0.05, positive=True) / 1000.0,
-        tilt_deg=vt.number("tilt_deg", 0.0),
-        height_m=vt.number("height_mm", 0.0) / 1000.0,
-        approach_m=vt.number("approach_mm", 50.0) / 1000.0,
-        b_mode=vt.string("b_mode", "tangent"),
-        b_azimuth_deg=vt.number("b_azimuth_deg", 0.0),
-        start_near_m=(
-            tuple(v / 1000.0 for v in vt.numbers("start_near_mm", 2))
-            if vt.has("start_near_mm")
-            else None
-        ),
-        turn_m=vt.number("turn_mm", 0.0) / 1000.0 if vt.has("turn_mm") else None,
-        arrival=_arrival(vt),
-    )
-    if vision.turn_m is not None and vision.turn_m < 0:
-        raise vt.error("turn_mm", f"expected 0 or more, got {vision.turn_m * 1000.0:g}")
-    if vision.b_mode not in B_MODES:
-        raise vt.error("b_mode", f"expected one of {', '.join(B_MODES)}, got {vision.b_mode!r}")
-    vt.done()
-    return vision
-
-
-def _arrival(vt: Table) -> ArrivalSettings:
-    frames = vt.number("arrive_frames", ArrivalSettings.still_frames)
-    if frames < 2 or frames != int(frames):
-        raise vt.error("arrive_frames", f"expected a whole number of at least 2, got {frames}")
-    return ArrivalSettings(
-        still_frames=int(frames),
-        still_px=vt.number("arrive_still_px", ArrivalSettings.still_px, positive=True),
-        still_area=vt.number("arrive_area", ArrivalSettings.still_area, positive=True),
-    )
-
-
-def _matrix3(t: Table, key: str, what: str) -> tuple[tuple[float, ...], ...]:
-    m = t.raw(key, None)
-    if not (
-        isinstance(m, list)
-        and len(m) == 3
-        and all(
-            isinstance(r, list)
-            and len(r) == 3
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in r)
-            for r in m
-        )
-    ):
-        raise t.error(key, f"expected a 3 x 3 matrix {what}")
-    return tuple(tuple(float(v) for v in row) for row in m)
-
-
-def _load_extrinsic(t: Table) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...]] | None:
-    """The camera's pose from a calibration file's ``[extrinsic]`` (None: it has none)."""
-    e = t.table("extrinsic", required=False)
-    if e is None:
-        return None
-    R = _matrix3(e, "R_cell_cam", "(the camera's axes as columns)")
-    if not np.allclose(np.asarray(R) @ np.asarray(R).T, np.eye(3), atol=1e-6):
-        raise e.error("R_cell_cam", "expected a rotation matrix (orthonormal)")
-    p = tuple(e.numbers("p_cell_cam_m", 3))
-    _matrix3(e, "board_R_cell", "(the board's axes as columns)")
-    e.numbers("board_origin_m", 3)
-    e.number("reprojection_px", 0.0)
-    e.done()
-    return R, p
-
-
-def _load_calibration(
-    cam: Table, folder: Path, size: tuple[int, int]
-) -> tuple[tuple[tuple[float, ...], ...], tuple[float, ...], tuple | None]:
-    """K, distortion and the pose (None: the look-at) from the calibration file the
-    scene's camera names."""
-    file = (folder / cam.string("calibration")).resolve()
-    if not file.is_file():
-        raise cam.error("calibration", f"no calibration file at {file}")
-    t = Table(file, read_toml(file))
-    K = _matrix3(t, "K", "[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]")
-    dist = t.numbers("dist", 5)
-    calib_size = tuple(int(v) for v in t.numbers("size_px", 2))
-    t.number("rms_px", 0.0)
-    t.number("images", 0.0)
-    pose = _load_extrinsic(t)
-    t.done()
-    if calib_size != size:
-        raise cam.error(
-            "calibration",
-            f"{file.name} is for {calib_size[0]} x {calib_size[1]} px images, the camera "
-            f"gives {size[0]} x {size[1]} px; calibrate in this camera mode",
-        )
-    return K, tuple(dist), pose
 
 
 _Q7_FROM_DRIVE = {
