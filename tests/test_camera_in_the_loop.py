@@ -204,7 +204,8 @@ def test_the_workers_answer_goes_in_messages_a_pipe_takes_in_one_write():
     import types
 
     from control.path import SplinePath
-    from twin.runs.camera import CameraWorker, CaptureResult, _prepared, _send_done
+    from twin.runs.camera import CameraWorker, _prepared, _send_done
+    from twin.runs.capture import CaptureResult
     from vision.toolpath import ToolPathSettings, tool_path
 
     outline = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])

@@ -88,7 +88,7 @@ def test_a_slot_the_camera_cannot_resolve_goes_into_the_record(tmp_path):
     keeps it for events.jsonl and summary.json; the sharp picture reports nothing."""
     import cv2
 
-    from twin.runs.camera import Capture
+    from twin.runs.capture import Capture
 
     text = part_scene_text(
         "bracket", scheme="rail", camera_height_m=HEIGHT_M, fov_deg=FOV_DEG, size_px=SIZE

@@ -14,7 +14,8 @@ from control.errors import TwincellError
 from control.path import PathEnd
 from twin.files.scene import Scene
 from twin.plants.base import Plant
-from twin.runs.camera import CameraWorker, Capture, ShotDone
+from twin.runs.camera import CameraWorker, ShotDone
+from twin.runs.capture import Capture
 
 __all__ = ["PartsInTheLoop"]
 

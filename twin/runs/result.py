@@ -35,7 +35,7 @@ class CaseResult:
     D_robot_max_mm: float = 0.0  # from the real robot's own feedback (hardware runs)
     D_robot_sum_sq_mm2: float = 0.0
     robot_periods: int = 0
-    captures: list = field(default_factory=list)  # twin.runs.camera.CaptureResult, in order
+    captures: list = field(default_factory=list)  # twin.runs.capture.CaptureResult, in order
     # per part's contour: [part index, s start, s end, D max, sum of D^2, samples, the
     # same three from the robot's own feedback, and its twin.runs.accuracy.ContourAccuracy
     # or None]

@@ -253,7 +253,7 @@ class SeenParts:
 
     Args:
         scene: The scene. config: The run's configuration K.
-        captures: The scene parts' :class:`twin.runs.camera.Capture` (the k-th seen part
+        captures: The scene parts' :class:`twin.runs.capture.Capture` (the k-th seen part
             is planned with the k-th, the last beyond).
         cell: The worker's own cell (the twin's copy is rendered in it).
         folder: Where the files go (None: a temporary folder). case: Their prefix.

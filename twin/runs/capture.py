@@ -1,0 +1,185 @@
+"""One picture of a part turned into its tool path: :class:`Capture` plans it (the vision
+pipeline, :func:`vision.plan.plan_image`, the path frame, the picture and its overlay
+saved), :class:`CaptureResult` is what it gave. The camera's worker process
+(:mod:`twin.runs.camera`) runs it out of the control loop."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from control.errors import TwincellError
+from control.path import Waypoints
+from twin.files.scene import Scene
+from twin.runs.watch import SeenPart
+from vision.contours import NarrowFeatureWarning
+from vision.plan import plan_image, write_overlay
+from vision.toolpath import ToolPathSettings
+
+__all__ = ["Capture", "CaptureResult"]
+
+
+@dataclass(frozen=True)
+class CaptureResult:
+    """What one capture gave.
+
+    Attributes:
+        time_s: When the image was taken [s].
+        q7_m: The axis position then [m].
+        contour_points: Points of the part's contour found.
+        segments: The tool path in the path frame, for the program device.
+        image: Where the image was saved (None when not saved).
+        part_index: Which of the scene's parts (0: the first).
+        part_name: Its name.
+        q7_arrive_m: The axis position when the part arrived [m].
+        path_at_s: When its path joined the program device's [s] (the worker's time to
+            it; the same period in simulated time).
+        seen: The part a real camera saw (its copy in the twin), or None.
+        contour_m: The contour found, in the cell frame at the capture (N, 3) [m].
+        z_top_m: The plane it was mapped to: the part's top [m].
+        offset_m, height_m: The tool path's offset from the edge and height above it [m].
+        narrow: What the vision said of gaps and tabs too narrow for the image
+            (:class:`vision.NarrowFeatureWarning`): the contour closed or left them out.
+    """
+
+    time_s: float
+    q7_m: float
+    contour_points: int
+    segments: list[Waypoints]
+    image: Path | None
+    part_index: int = 0
+    part_name: str = ""
+    q7_arrive_m: float = 0.0
+    path_at_s: float | None = None
+    seen: SeenPart | None = None
+    contour_m: np.ndarray | None = None
+    z_top_m: float = 0.0
+    offset_m: float = 0.0
+    height_m: float = 0.0
+    narrow: tuple[str, ...] = ()
+
+    def summary(self) -> dict[str, object]:
+        out: dict[str, object] = {
+            "part": self.part_index + 1,
+            "part_name": self.part_name,
+            "q7_arrive_m": round(self.q7_arrive_m, 6),
+            "time_s": round(self.time_s, 6),
+            "path_at_s": None if self.path_at_s is None else round(self.path_at_s, 6),
+            "q7_m": round(self.q7_m, 6),
+            "contour_points": self.contour_points,
+            "spline_pieces": len(self.segments[1].r) - 1,
+            "image": self.image.name if self.image else None,
+        }
+        if self.seen is not None:
+            out["seen"] = self.seen.summary()
+        if self.narrow:
+            out["narrow_features"] = list(self.narrow)
+        return out
+
+
+class Capture:
+    """Takes the scene's picture and plans its path.
+
+    Args:
+        scene: A scene with ``[vision]``, ``[camera]`` and ``[part]``.
+        index: Which of the scene's parts (0: the first); it is photographed
+            ``[vision] capture_s`` after its arrival.
+    """
+
+    def __init__(self, scene: Scene, index: int = 0) -> None:
+        if scene.vision is None or scene.camera is None or not scene.parts:
+            raise TwincellError(
+                f"{scene.path}: a camera-made path needs [vision], [camera], [part]"
+            )
+        v = scene.vision
+        placed = scene.parts[index]
+        self.scene = scene
+        self.index = index
+        self.time_s = placed.arrive_s + v.capture_s
+        self.settings = dataclasses.replace(
+            ToolPathSettings(
+                offset_m=v.offset_m,
+                pieces=v.pieces,
+                path_tolerance_m=v.path_tolerance_m,
+                tilt_deg=v.tilt_deg,
+                height_m=v.height_m,
+                approach_m=v.approach_m,
+                b_mode=v.b_mode,
+                b_azimuth_deg=v.b_azimuth_deg,
+                start_near_m=v.start_near_m,
+                turn_m=v.turn_m,
+            ),
+            **dict(placed.tool),  # the part's own program, where it has one
+        )
+        self.camera = scene.camera.model()
+        self.z_top_m = placed.position_m[2] + placed.part.thickness_m
+        self.thickness_m = placed.part.thickness_m
+        # one part: "held_camera.png"; several: "held_part2_camera.png"
+        self.tag = "" if len(scene.parts) == 1 else f"_part{index + 1}"
+
+    def take(
+        self,
+        image: np.ndarray,
+        t_s: float,
+        q7_m: float,
+        folder: Path | None,
+        tag: str,
+        contour_px: np.ndarray | None = None,
+        part_tag: str | None = None,
+    ) -> CaptureResult:
+        """Plan the path from ``image`` (BGR) taken at ``t_s`` with the axis at ``q7_m``
+        (``contour_px``: the part's contour when already found; ``part_tag``: the files'
+        part tag, else the scene part's)."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", NarrowFeatureWarning)
+            contour_px, contour_m, cell_segments = plan_image(
+                image, self.camera, self.z_top_m, self.settings, contour_px, self.thickness_m
+            )
+        narrow = tuple(str(w.message) for w in caught if w.category is NarrowFeatureWarning)
+        part = self.tag if part_tag is None else part_tag
+        axis = self.scene.axis
+        # The camera sees the cell frame (the base frame at q7 = 0); on a conveyor, the
+        # base frame itself, with the part ridden along by q7.
+        q7_seen = q7_m if axis.kind == "conveyor" else 0.0
+        segments = [
+            Waypoints(
+                axis.to_path(w.r, q7_seen),
+                axis.rotate_to_path(w.a),
+                axis.rotate_to_path(w.b),
+                w.label,
+                None if w.end_tangent is None else axis.rotate_to_path(w.end_tangent),
+            )
+            for w in cell_segments
+        ]
+        saved = None
+        if folder is not None:
+            saved = folder / f"{tag}{part}_camera.png"
+            cv2.imwrite(str(saved), image)
+            write_overlay(
+                folder / f"{tag}{part}_camera_overlay.png",
+                image,
+                self.camera,
+                contour_px,
+                cell_segments,
+            )
+        name = self.scene.parts[self.index].part.name
+        st = self.settings
+        return CaptureResult(
+            t_s,
+            q7_m,
+            len(contour_px),
+            segments,
+            saved,
+            self.index,
+            name,
+            contour_m=np.asarray(contour_m),
+            z_top_m=self.z_top_m,
+            offset_m=st.offset_m,
+            height_m=st.height_m,
+            narrow=narrow,
+        )
