@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from control.cycle import ControlCycle
 from control.errors import TwincellError
 from control.events import Event, EventDetector
 from control.path import PreparedSegment, SplinePath, prepare_segment
-from control.period import P_Q, P_Q7, P_Q7_REF, P_R, P_S, P_SW, P_V7, STOP, ControlPeriod
+from control.period import P_Q, P_Q7_REF, P_S, P_SW, P_V7, STOP, ControlPeriod
 from control.program_device import ProgramDevice
 from control.relay import Relay
 from control.stream_core import DONE, DRY
@@ -30,9 +30,9 @@ from twin.files.scene import Scene
 from twin.plants.base import Plant
 from twin.plants.kinematic import KinematicPlant
 from twin.runs.accuracy import ContourAccuracy
-from twin.runs.cells import EMPTY
-from twin.runs.folder import CSV_GROUPS, CaseLog
+from twin.runs.folder import CaseLog
 from twin.runs.parts import PartsInTheLoop
+from twin.runs.record import PeriodRecorder
 from twin.runs.result import CaseResult
 from twin.runs.segments import SegmentPreparer
 
@@ -142,7 +142,7 @@ class _CaseLoop:
             self.t_max = max(self.t_max, self.parts.last_capture_s + 10.0)
         self.ev_out = None
         self.segments = SegmentPreparer() if plant.wall_clock else None
-        self.to_path = _path_frame(scene.axis)
+        self.recorder = PeriodRecorder(self.result, plant, log, scene.axis)
         self.period: ControlPeriod | None = None  # the PD, cycle and detector, once started
         self.quiet_until_s = -math.inf  # no part or picture is due before (take_pictures)
         self._admit_from_s = -math.inf  # no segment can join before (admit, no thread)
@@ -287,47 +287,6 @@ class _CaseLoop:
                 ending = f"{e.kind} of q{e.joint} at {t_s:.3f} s: this plant stops there"
         return ending
 
-    def record(self, cells: list[float], q_act: list[float]) -> None:
-        """The deviation and the period's row (``cells``: the period's first cells)."""
-        s_m, r_ref, q7_m = cells[P_S], cells[P_R : P_R + 3], cells[P_Q7]
-        on_contour = self.result.contour_at(s_m)
-        accuracy = on_contour[9] if on_contour is not None else None
-        plant = self.plant
-        D_part = EMPTY
-        if plant.dynamic:
-            tcp = self.to_path(plant.tcp_base(), q7_m)
-            D_mm = 1000.0 * math.dist(tcp, r_ref)
-            self.result.add_deviation(D_mm, on_contour)
-            if accuracy is not None:
-                D_part = accuracy.add(tcp, r_ref)
-                if D_part is None:
-                    D_part = EMPTY
-            actual = [*tcp, D_mm, *q_act, *plant.voltages(), *plant.currents()]
-        else:  # the actual is the reference
-            actual = [*r_ref, 0.0, *cells[P_Q : P_Q + 6], *_EMPTY14]
-            if accuracy is not None:
-                accuracy.add(None, r_ref)
-        devices = plant.log_columns()
-        fb = plant.feedback_tcp_base()
-        D_robot = EMPTY
-        if fb is not None:  # the tool where the robot's own feedback puts it
-            fb_path = self.to_path(fb, q7_m)
-            D_robot = 1000.0 * math.dist(fb_path, r_ref)
-            self.result.add_robot_deviation(D_robot, on_contour)
-            if accuracy is not None:
-                accuracy.add_robot(fb_path)
-        if self.log is None:
-            return
-        part = 0 if on_contour is None else on_contour[0] + 1
-        if devices:
-            extra = [devices.get(c, EMPTY) for c in _DEVICE_COLUMNS]
-            extra.append(part)
-            extra.append(D_robot)
-            extra += [devices.get(c, EMPTY) for c in ("robot_ccount", "robot_tcount")]
-        else:
-            extra = [*_EMPTY10, part, D_robot, EMPTY, EMPTY]
-        self.log.cells([*cells, *actual, *extra, D_part])
-
     def run(self, ev_out, progress: Callable[[float], None] | None) -> CaseResult:
         """The case, period by period; however it ends (the path's end, a stop, an
         exception, Ctrl-C), the plant is brought to rest through its ``finish``."""
@@ -361,6 +320,7 @@ class _CaseLoop:
         r, plant, dt = self.result, self.plant, self.scene.control.dt_s
         q7_meas = q7_ref = self.scene.q7_start_m
         self.period = period = ControlPeriod(self.pd, self.start(q7_meas), self.detector)
+        record = self.recorder.record
         k = 0
         while True:
             t = k * dt
@@ -381,7 +341,7 @@ class _CaseLoop:
             ending = self.events(t, bits, cells) if bits & _EVENTFUL else None
             r.dry_periods += bits & DRY
             r.switch_periods += cells[P_SW] > 0.5
-            self.record(cells, q_act)
+            record(cells, q_act)
             if ending is not None and not bits & STOP:  # an event this plant ends on
                 self.emit(Event("safe_stop", t, None, ending))
             if ending is not None or t > self.t_max:
@@ -402,28 +362,6 @@ class _CaseLoop:
 
 
 _EVENTFUL = ~(DRY | DONE)  # a period's bits when it has events (or stops)
-_EMPTY10, _EMPTY14 = [EMPTY] * 10, [EMPTY] * 14
-_DEVICE_COLUMNS = dict(CSV_GROUPS)["devices"]
-
-
-def _path_frame(axis) -> Callable[[Sequence[float], float], tuple[float, float, float]]:
-    """``axis.to_path`` of one point, in plain floats (a few times quicker than numpy's
-    for three numbers, once a period)."""
-    rows = (tuple(map(float, row)) for row in axis.R_base_path)
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
-    p0, p1, p2 = map(float, axis.p_base_path_m)
-    c0, c1, c2 = (axis.sign * float(v) for v in axis.direction)
-
-    def to_path(r_base: Sequence[float], q7_m: float) -> tuple[float, float, float]:
-        x, y, z = r_base
-        d0, d1, d2 = x - p0 - q7_m * c0, y - p1 - q7_m * c1, z - p2 - q7_m * c2
-        return (
-            r00 * d0 + r10 * d1 + r20 * d2,
-            r01 * d0 + r11 * d1 + r21 * d2,
-            r02 * d0 + r12 * d1 + r22 * d2,
-        )
-
-    return to_path
 
 
 def _sampled_back_to_back(scene: Scene) -> tuple[float, dict[int, PreparedSegment]]:
