@@ -152,6 +152,7 @@ class ControlCycle:
         self.hold_q7 = hold_q7
         # the compiled core's data (control.core.cycle_step), one array (cycle_views)
         self._W = np.zeros(core.N_CW)
+        # (prev: the last q1..q6, and [6]: whether there is one)
         G, LIM, T, frame, cfg, self._prev, self._res = core.cycle_views(self._W)
         G[:] = geom.ik_array
         LIM[:] = limits_array(geom, limits)
@@ -161,7 +162,6 @@ class ControlCycle:
         frame[4] = axis.sign * np.asarray(axis.direction, dtype=float)
         k1, k2, k3 = self.config
         cfg[:] = [k1, k2, k3, dq7_m, dt_s, float(hold_q7), relay.v7_m_s]
-        # prev: the last q1..q6, and [6]: whether there is one
 
     def step(self, ref: PathSample, q7_measured_m: float, q7_ref_m: float) -> CycleOutput:
         """One period (:func:`control.core.cycle_step`).

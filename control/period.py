@@ -96,8 +96,9 @@ class ControlPeriod:
         # control_period's arguments but the period's own (q7, t): the path's part
         # (ProgramDevice.prepare) taken anew when the path changed (its revision)
         self._head: tuple = ()
-        self._tail = (*detector.kernel_data(),)
+        self._pd = (*pd.kernel_data(),)
         self._cycle = (*cycle.kernel_data(),)
+        self._tail = (*detector.kernel_data(),)
         self._revision = -1
 
     def step(self, t_s: float, q7_measured_m: float, q7_ref_m: float) -> int:
@@ -106,8 +107,7 @@ class ControlPeriod:
         :attr:`per`."""
         if self.pd.path.revision != self._revision:
             samples, end_m, finished, env = self.pd.prepare()
-            st, c = self.pd.kernel_data()
-            self._head = (st, c, samples, len(samples), end_m, finished, env, *self._cycle)
+            self._head = (*self._pd, samples, len(samples), end_m, finished, env, *self._cycle)
             self._revision = self.pd.path.revision
         return control_period(*self._head, q7_measured_m, q7_ref_m, *self._tail, t_s, self.per)
 
