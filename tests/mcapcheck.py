@@ -20,11 +20,41 @@ from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
 from control.kinematics import fk
-from twin.recording.frames import compose
 from twin.sim.cell import HIDDEN_Z_M
 from twin.sim.urdf import ARM_LINKS, arm_urdf
 
 PERIODIC = ("/tf", "/control", "/deviation", "/drives", "/joints")
+
+
+def matrix_from_quat(quat) -> np.ndarray:
+    """A unit quaternion (x, y, z, w) as a rotation matrix (3, 3)."""
+    x, y, z, w = quat
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def compose(frames, child: str, root: str = "world") -> np.ndarray:
+    """The 4x4 transform of ``child`` in ``root`` through ``frames`` ((parent, child,
+    translation, quaternion x y z w) each; a viewer's walk up a tree: each frame found by
+    its child's name)."""
+    by_child = {f[1]: f for f in frames}
+    T = np.eye(4)
+    name = child
+    while name != root:
+        if name not in by_child:
+            raise KeyError(f"no frame leads from {root!r} to {child!r} (stuck at {name!r})")
+        parent, _, p, quat = by_child[name]
+        step = np.eye(4)
+        step[:3, :3] = matrix_from_quat(quat)
+        step[:3, 3] = p
+        T = step @ T
+        name = parent
+    return T
 
 
 def read_mcap(path: Path) -> dict[str, list[tuple[int, str, object]]]:

@@ -25,11 +25,13 @@ from scenes import SCENES_DIR
 from twin.cli import main
 from twin.files.scene import load_scene
 from twin.recording import CaseRecording
-from twin.recording.frames import CellFrames, compose, matrix_from_quat, quat_from_matrix
+from twin.recording.frames import CellFrames, quat_from_matrix
 from twin.recording.model import cell_model
+from twin.recording.packing import SignalPacker, TransformsPacker, slot_values
+from twin.recording.schemas import SIGNALS, message_classes
 from twin.runs.folder import CSV_COLUMNS
 
-from .mcapcheck import check_case, csv_rows, read_mcap, read_truncated
+from .mcapcheck import check_case, compose, csv_rows, matrix_from_quat, read_mcap, read_truncated
 
 PAPER = SCENES_DIR / "paper_sim.toml"
 CELL = SCENES_DIR / "rv2fb_cell.toml"
@@ -73,6 +75,86 @@ def _random_rotation(rng) -> np.ndarray:
     Q, R = np.linalg.qr(rng.normal(size=(3, 3)))
     Q = Q @ np.diag(np.sign(np.diag(R)))
     return Q if np.linalg.det(Q) > 0 else -Q
+
+
+def test_packed_transforms_are_what_the_sdk_encodes():
+    """A batch of /tf messages packed with numpy (twin/recording/packing) decodes with
+    protobuf to what Foxglove's SDK encodes for the same frames, stamps of every length
+    (a zero second, a zero nanosecond, the most seconds the SDK takes) and both trees."""
+    from foxglove import messages as m
+    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+
+    scene = load_scene(CELL)
+    frames = CellFrames(cell_model(scene))
+    slots = frames.slots(1) + frames.slots(None, "robot/")
+    rng = np.random.default_rng(2)
+    B = 64
+    t_ns = [0, 1, 127, 128, 999_999_999, 10**9, 10**9 + 1, (2**32 - 1) * 10**9 + 5] + [
+        int(v) for v in rng.integers(0, 10**12, B - 8)
+    ]
+    q, q7 = rng.uniform(-np.pi, np.pi, (B, 6)), rng.uniform(-0.5, 0.5, B)
+    travel = rng.uniform(-0.5, 0.5, B)
+    P, Q = slot_values(slots, frames.c, q, q7, travel)
+    names = [(s.parent, s.child) for s in slots]
+    packed = TransformsPacker().pack(t_ns, names, P, Q)
+    assert len(packed) == B
+    for k in range(B):
+        ours = FrameTransforms.FromString(packed[k])
+        sdk = m.FrameTransforms(
+            transforms=[
+                m.FrameTransform(
+                    timestamp=m.Timestamp(t_ns[k] // 10**9, t_ns[k] % 10**9),
+                    parent_frame_id=parent,
+                    child_frame_id=child,
+                    translation=m.Vector3(x=p[0], y=p[1], z=p[2]),
+                    rotation=m.Quaternion(x=r[0], y=r[1], z=r[2], w=r[3]),
+                )
+                for parent, child, p, r in frames.moving(q[k], q7[k], (1, q7[k] - travel[k]))
+                + frames.moving(q[k], q7[k], None, "robot/")
+            ]
+        ).encode()
+        theirs = FrameTransforms.FromString(sdk)
+        assert len(ours.transforms) == len(theirs.transforms) == len(slots)
+        for a, b in zip(ours.transforms, theirs.transforms, strict=True):
+            assert (a.timestamp.seconds, a.timestamp.nanos) == (
+                b.timestamp.seconds,
+                b.timestamp.nanos,
+            )
+            assert (a.parent_frame_id, a.child_frame_id) == (b.parent_frame_id, b.child_frame_id)
+            for u, v in ((a.translation, b.translation), (a.rotation, b.rotation)):
+                assert np.allclose([u.x, u.y, u.z], [v.x, v.y, v.z], rtol=0, atol=1e-15)
+            assert abs(a.rotation.w - b.rotation.w) <= 1e-15
+
+
+def test_packed_signals_are_what_protobuf_encodes():
+    """A batch of rows with NaN cells scattered, whole NaN groups and a value beyond a
+    float's range: each packed signal decodes to what protobuf's own message of it
+    holds, a NaN cell unset, a float beyond range infinite."""
+    classes = message_classes()
+    rng = np.random.default_rng(3)
+    B = 200
+    rows = rng.normal(0.0, 10.0, (B, len(CSV_COLUMNS)))
+    rows[rng.random(rows.shape) < 0.2] = np.nan
+    rows[: B // 2, [CSV_COLUMNS.index(f"q{i}_robot_rad") for i in range(1, 7)]] = np.nan
+    rows[5, CSV_COLUMNS.index("U1_V")] = 1e300
+    rows[6, CSV_COLUMNS.index("I2_A")] = -1e300
+    for sig in SIGNALS:
+        packed = SignalPacker(sig, CSV_COLUMNS).pack(rows)
+        cls = classes[sig.topic]
+        for k in range(B):
+            ours = cls.FromString(packed[k])
+            theirs = cls()
+            for name in sig.fields:
+                v = rows[k, CSV_COLUMNS.index(name)]
+                if not np.isnan(v):
+                    setattr(theirs, name, v)
+            for name, cols in sig.groups:
+                values = [rows[k, CSV_COLUMNS.index(c)] for c in cols]
+                if not np.isnan(values).any():
+                    getattr(theirs, name).extend(values)
+            assert ours == cls.FromString(theirs.SerializeToString()), (sig.topic, k)
+            if sig.topic == "/drives" and k in (5, 6):
+                assert np.isinf(ours.U1_V if k == 5 else ours.I2_A)
 
 
 def test_a_kinematic_run_is_recorded_whole(tmp_path):

@@ -5,6 +5,8 @@ columns. Made in the case's process from the scene."""
 
 from __future__ import annotations
 
+import array
+
 import numpy as np
 
 from twin.recording.frames import CellModel
@@ -39,9 +41,9 @@ def cell_model(scene) -> CellModel:
     if scene.camera is not None:
         m = scene.camera.model()
         camera = (
-            np.asarray(m.R_cell_cam, dtype=float),
+            _rows(m.R_cell_cam),
             tuple(float(v) for v in np.ravel(m.p_cell_cam_m)),
-            np.asarray(m.K, dtype=float),
+            _rows(m.K),
             tuple(float(v) for v in np.ravel(m.dist)),
             (int(m.size_px[0]), int(m.size_px[1])),
         )
@@ -50,7 +52,7 @@ def cell_model(scene) -> CellModel:
         rail=rail,
         direction=tuple(float(v) for v in axis.direction),
         p_path=tuple(float(v) for v in axis.p_base_path_m),
-        R_path=np.asarray(axis.R_base_path, dtype=float),
+        R_path=_rows(axis.R_base_path),
         parts=tuple(
             (f"part{i + 1}", tuple(float(v) for v in p.position_m), float(p.yaw_rad))
             for i, p in enumerate(scene.parts)
@@ -62,13 +64,18 @@ def cell_model(scene) -> CellModel:
     )
 
 
-def _corners(mesh) -> tuple[np.ndarray, np.ndarray]:
-    """A mesh as its vertices (float32: what a viewer draws) and its triangles' vertex
-    indices (the process's start is quicker the smaller what it is handed)."""
+def _corners(mesh) -> tuple[array.array, array.array]:
+    """A mesh as its vertices x y z each (float32: what a viewer draws) and its
+    triangles' vertex indices, three each (the process's start is quicker the smaller
+    what it is handed)."""
     return (
-        np.asarray(mesh.vertices, dtype=np.float32),
-        np.asarray(mesh.faces, dtype=np.int32),
+        array.array("f", np.asarray(mesh.vertices, dtype=np.float32).ravel().tobytes()),
+        array.array("i", np.asarray(mesh.faces, dtype=np.int32).ravel().tobytes()),
     )
+
+
+def _rows(matrix) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(float(v) for v in row) for row in np.asarray(matrix, dtype=float))
 
 
 _GREY = (0.6, 0.6, 0.65, 1.0)

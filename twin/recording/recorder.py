@@ -27,7 +27,7 @@ import numpy as np
 from control.errors import TwincellError
 from twin.recording.model import cell_model
 from twin.recording.wire import item_frame, period_frame
-from twin.recording.writer import Setup, serve
+from twin.recording.writer import Setup, process_main
 
 __all__ = ["BACKLOG_BYTES", "DEFAULT_HZ", "CaseRecording", "every_periods"]
 
@@ -83,7 +83,7 @@ class CaseRecording:
         said, ready = ctx.Pipe(duplex=False)  # (no queue: its lock would start a tracker)
         setup = Setup(str(self.path), case, cell_model(scene), live, os.getpid(), wall_clock)
         self._proc = ctx.Process(
-            target=serve, args=(setup, reader, ready), name=f"twincell-record-{case}"
+            target=process_main, args=(setup, reader, ready), name=f"twincell-record-{case}"
         )
         self._proc.start()
         reader.close()

@@ -32,7 +32,8 @@ def item_frame(kind: bytes, *fields: object) -> bytes:
 
 class FrameReader:
     """Frames from the bytes as they come: :meth:`feed` them, and take each whole frame
-    as (kind, fields) (a period's: ``(t_ns, row, part)``)."""
+    as (kind, fields); a period's fields are its body alone, as it came (a batch of
+    them is read at once: :func:`twin.recording.packing.period_array`)."""
 
     def __init__(self) -> None:
         self._buf = bytearray()
@@ -48,9 +49,7 @@ class FrameReader:
             body = bytes(buf[start : start + n])
             at = start + n
             if kind == b"p":
-                t_ns, index, q7 = _PERIOD.unpack_from(body)
-                row = array.array("d", body[_PERIOD.size :]).tolist()
-                yield kind, (t_ns, row, None if index < 0 else (index, q7))
+                yield kind, (body,)
             else:
                 yield kind, pickle.loads(body)
         del buf[:at]

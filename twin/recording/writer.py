@@ -16,16 +16,25 @@ import math
 import os
 import select
 import signal
+import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from twin.recording.frames import CellFrames
-from twin.recording.schemas import SIGNALS, file_descriptor_set, message_classes
+from twin.recording.packing import (
+    SignalPacker,
+    TransformsPacker,
+    groups,
+    period_array,
+    placed,
+    slot_values,
+)
+from twin.recording.schemas import SIGNALS, file_descriptor_set
 from twin.recording.wire import FrameReader
 
-__all__ = ["CHUNK_BYTES", "LIVE_HZ", "Setup", "serve"]
+__all__ = ["CHUNK_BYTES", "LIVE_HZ", "Setup", "process_main", "serve"]
 
 CHUNK_BYTES = 256 * 1024
 """An MCAP chunk's size before compression: what a run killed with SIGKILL can lose at
@@ -41,7 +50,12 @@ TRACE_PIECE_S = 1.0
 """The trace goes out in pieces of this long [s] (each an entity of its own: the
 recording's size grows with the trace, not with its square)."""
 
-_BATCH_S = 0.02  # (a pipe of 1 MiB holds some 2000 periods: seconds of any run)
+_BATCH_S = 0.25
+"""How long the process lets the pipe fill between reads [s]: a batch is packed at once
+(:mod:`.packing`; the bigger, the cheaper a period), and a pipe of 1 MiB holds some 1000
+recorded periods, seconds of any run."""
+
+_LIVE_BATCH_S = 0.02  # (with a live view: its 30 Hz)
 _LIVE_REPEAT_S = 2.0  # the cell, the path and the calibration again for a viewer that joins
 
 
@@ -57,6 +71,21 @@ class Setup:
     live: tuple[str, int] | None = None
     parent_pid: int = 0
     wall_clock: bool = False  # (a lockstep run: the recording yields to the cell)
+
+
+def process_main(setup: Setup, inbox, ready) -> None:
+    """The recording process: :func:`serve`, then its end without the interpreter's
+    teardown (the file is closed and the word sent; unloading numpy and the SDK took a
+    tenth of a second that the case waited for at its close)."""
+    code = 1
+    try:
+        serve(setup, inbox, ready)
+        code = 0
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
 
 
 def serve(setup: Setup, inbox, ready) -> None:
@@ -79,6 +108,7 @@ def serve(setup: Setup, inbox, ready) -> None:
     options = fmcap.MCAPWriteOptions(
         compression=fmcap.MCAPCompression.Zstd,
         chunk_size=CHUNK_BYTES,
+        compression_level=1,  # (zstd's fastest: half the default's time, 1 % larger)
         compression_threads=0,
         profile="",
     )
@@ -124,9 +154,15 @@ class _Out:
     def __init__(self, ctx) -> None:
         import foxglove
         from foxglove import channels as ch
+        from foxglove.messages import FrameTransforms
 
-        self.tf = ch.FrameTransformsChannel("/tf", context=ctx)
-        self.tf_static = ch.FrameTransformsChannel("/tf_static", context=ctx)
+        # a period's transforms and signals come packed (:mod:`.packing`): channels of
+        # their schema that take the bytes as they are
+        tf = FrameTransforms.get_schema()
+        self.tf = foxglove.Channel("/tf", schema=tf, message_encoding="protobuf", context=ctx)
+        self.tf_static = foxglove.Channel(
+            "/tf_static", schema=tf, message_encoding="protobuf", context=ctx
+        )
         self.cell = ch.SceneUpdateChannel("/cell", context=ctx)
         self.path = ch.SceneUpdateChannel("/path", context=ctx)
         self.trace = ch.SceneUpdateChannel("/tool/trace", context=ctx)
@@ -157,7 +193,6 @@ class _Writer:
         self.setup, self.outs = setup, outs
         self.model = model = setup.model
         self.col = {c: i for i, c in enumerate(model.columns)}
-        self.classes = message_classes()
         self.levels = _levels()
         self.live_dt_s = 1.0 / LIVE_HZ
         self.live_last = -math.inf
@@ -170,15 +205,9 @@ class _Writer:
         self.trace_pieces = 0
         self.recorded = 0
         self.frames = CellFrames(model)
-        self.still_sent: list | None = None
-        self._sig_cols = [
-            (
-                s.topic,
-                [(f, self.col[f]) for f in s.fields],
-                [(g, [self.col[c] for c in cols]) for g, cols in s.groups],
-            )
-            for s in SIGNALS
-        ]
+        self.still_part: int | None = None  # (the part whose still frames were sent)
+        self.transforms = TransformsPacker()
+        self.signals = [(s.topic, SignalPacker(s, model.columns)) for s in SIGNALS]
         self._q_act = [self.col[f"q{i}_act_rad"] for i in range(1, 7)]
         self._q_robot = [self.col[f"q{i}_robot_rad"] for i in range(1, 7)]
         self._r_act = [self.col[f"{c}_act_m"] for c in "xyz"]
@@ -204,83 +233,91 @@ class _Writer:
             if not data:
                 self._trace_piece(final=True)
                 return
+            periods: list[bytes] = []  # (packed a batch at a time: :mod:`.packing`)
             for kind, fields in frames.feed(data):
+                if kind == b"p":
+                    periods.append(fields[0])
+                    continue
+                if periods:  # (in the order they came)
+                    self._periods(periods)
+                    periods = []
                 if kind == b"x":
                     self._trace_piece(final=True)
                     return
                 getattr(self, _KINDS[kind])(*fields)
+            if periods:
+                self._periods(periods)
             self._repeat()
             # let the pipe fill a while: one read for many frames, and the case's writes
             # wake nobody (a reader waiting in select costs both sides a switch a frame)
-            time.sleep(_BATCH_S)
+            time.sleep(_LIVE_BATCH_S if len(self.outs) > 1 else _BATCH_S)
 
     # --- what comes -------------------------------------------------------------------
 
-    def _period(self, t_ns: int, row: list[float], part) -> None:
-        ts = _stamp(t_ns)
-        q = [row[i] for i in self._q_act]
-        q7 = row[self._q7]
-        cell = self.frames
-        frames = cell.moving(q, q7, part)
-        q_robot = [row[i] for i in self._q_robot]
-        if not any(v != v for v in q_robot):  # (NaN: no robot)
-            board = row[self._q7_board]
-            frames += cell.moving(q_robot, q7 if board != board else board, None, "robot/")
-        tf = self._transforms(ts, frames)
-        still = cell.still(part)
-        tf_still = None
-        if still != self.still_sent:
-            self.still_sent = still
-            tf_still = self._transforms(ts, still)
-            self.statics.append(("tf_static", tf_still, t_ns))
-        signals = []
-        for topic, fields, groups in self._sig_cols:
-            msg = self.classes[topic]()
-            for name, i in fields:
-                v = row[i]
-                if v == v:  # (NaN: the CSV's empty cell, left unset)
-                    setattr(msg, name, v)
-            for name, idx in groups:
-                values = [row[i] for i in idx]
-                if not any(v != v for v in values):
-                    getattr(msg, name).extend(values)
-            signals.append((topic, msg.SerializeToString()))
-        self.recorded += 1
+    def _periods(self, bodies: list[bytes]) -> None:
+        """Recorded periods (their frames' bodies), in the order they came."""
+        batch = period_array(bodies, len(self.model.columns))
+        rows, t_ns = batch["row"], batch["t_ns"].tolist()
+        tf = self._tf(rows, batch["part"], batch["q7_part"], t_ns)
+        signals = [(topic, packer.pack(rows)) for topic, packer in self.signals]
+        parts = batch["part"].tolist()
+        trace = rows[:, self._r_act].tolist()
+        live = None  # (the batch's last period goes to the live view, if it is due)
         now = time.monotonic()
-        live = now - self.live_last >= self.live_dt_s
-        if live:
-            self.live_last = now
-        for k, out in enumerate(self.outs):
-            if tf_still is not None:  # (to every sink: a viewer keeps the last of each)
-                out.tf_static.log(tf_still, log_time=t_ns)
-            if k > 0 and not live:
-                continue
-            out.tf.log(tf, log_time=t_ns)
-            for topic, data in signals:
-                out.signals[topic].log(data, log_time=t_ns)
-        if self.recorded % TRACE_EVERY == 1 or TRACE_EVERY == 1:
-            r = tuple(row[i] for i in self._r_act)
-            if not any(v != v for v in r):
-                if self.trace_start_ns is None:
-                    self.trace_start_ns = t_ns
-                self.trace.append(r)
-                if (t_ns - self.trace_start_ns) * 1e-9 >= TRACE_PIECE_S:
-                    self._trace_piece()
+        if len(self.outs) > 1 and now - self.live_last >= self.live_dt_s:
+            self.live_last, live = now, len(t_ns) - 1
+        file = self.outs[0]
+        for k, t in enumerate(t_ns):
+            index = parts[k]
+            if index != self.still_part:  # (to every sink: a viewer keeps the last of each)
+                self.still_part = index
+                tf_still = self._still(t, self.frames.still(None if index < 0 else (index, 0.0)))
+                self.statics.append(("tf_static", tf_still, t))
+                for out in self.outs:
+                    out.tf_static.log(tf_still, log_time=t)
+            for out in (file, self.outs[1]) if k == live else (file,):
+                out.tf.log(tf[k], log_time=t)
+                for topic, messages in signals:
+                    out.signals[topic].log(messages[k], log_time=t)
+            self.recorded += 1
+            if self.recorded % TRACE_EVERY == 1 or TRACE_EVERY == 1:
+                r = tuple(trace[k])
+                if not any(v != v for v in r):
+                    if self.trace_start_ns is None:
+                        self.trace_start_ns = t
+                    self.trace.append(r)
+                    if (t - self.trace_start_ns) * 1e-9 >= TRACE_PIECE_S:
+                        self._trace_piece()
 
-    def _transforms(self, ts, frames) -> object:
-        m = self.m
-        return m.FrameTransforms(
-            transforms=[
-                m.FrameTransform(
-                    timestamp=ts,
-                    parent_frame_id=parent,
-                    child_frame_id=child,
-                    translation=m.Vector3(x=p[0], y=p[1], z=p[2]),
-                    rotation=m.Quaternion(x=r[0], y=r[1], z=r[2], w=r[3]),
-                )
-                for parent, child, p, r in frames
-            ]
-        )
+    def _tf(self, rows: np.ndarray, part: np.ndarray, q7_part: np.ndarray, t_ns) -> list:
+        """The periods' ``/tf`` messages: the twin's tree, and the robot's where it has
+        feedback (a stretch of periods at a time with the same frames)."""
+        cell, c = self.frames, self.frames.c
+        q, q7 = rows[:, self._q_act], rows[:, self._q7]
+        q_robot = rows[:, self._q_robot]
+        robot = ~np.isnan(q_robot).any(axis=1)  # (NaN: no robot)
+        keys = list(zip(part.tolist(), robot.tolist(), strict=True))
+        parts = []
+        for (index, has_robot), idx in groups(keys):
+            one = idx if len(idx) < len(keys) else slice(None)
+            slots = cell.slots(None if index < 0 else index)
+            P, Q = slot_values(slots, c, q[one], q7[one], q7[one] - q7_part[one])
+            names = [(s.parent, s.child) for s in slots]
+            if has_robot:
+                board = rows[one, self._q7_board]
+                q7_robot = np.where(np.isnan(board), q7[one], board)
+                more = cell.slots(None, "robot/")
+                P2, Q2 = slot_values(more, c, q_robot[one], q7_robot, np.zeros(len(idx)))
+                P, Q = np.concatenate([P, P2], axis=1), np.concatenate([Q, Q2], axis=1)
+                names += [(s.parent, s.child) for s in more]
+            parts.append((idx, self.transforms.pack([t_ns[i] for i in idx], names, P, Q)))
+        return placed(len(keys), parts)
+
+    def _still(self, t_ns: int, frames: list) -> bytes:
+        names = [(f[0], f[1]) for f in frames]
+        P = np.array([[f[2] for f in frames]], dtype=float).reshape(1, -1, 3)
+        Q = np.array([[f[3] for f in frames]], dtype=float).reshape(1, -1, 4)
+        return self.transforms.pack([t_ns], names, P, Q)[0]
 
     def _event(self, t_ns: int, event: dict) -> None:
         m = self.m
@@ -333,7 +370,12 @@ class _Writer:
                 ident,
                 triangles=[
                     m.TriangleListPrimitive(
-                        points=self._points(vertices.astype(float)[faces.ravel()].tolist()),
+                        points=self._points(
+                            [
+                                (vertices[3 * i], vertices[3 * i + 1], vertices[3 * i + 2])
+                                for i in faces
+                            ]
+                        ),
                         color=_colour(m, rgba),
                     )
                 ],
@@ -385,7 +427,6 @@ class _Writer:
 
     def _calibration(self, t_ns: int) -> object:
         _, _, K, dist, (w, h) = self.model.camera
-        P = np.hstack([K, np.zeros((3, 1))])
         return self.m.CameraCalibration(
             timestamp=_stamp(t_ns),
             frame_id="camera",
@@ -393,9 +434,9 @@ class _Writer:
             height=int(h),
             distortion_model="plumb_bob",
             D=list(dist),
-            K=K.ravel().tolist(),
-            R=np.eye(3).ravel().tolist(),
-            P=P.ravel().tolist(),
+            K=[float(v) for k in K for v in k],
+            R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            P=[float(v) for k in K for v in (*k, 0.0)],
         )
 
     def _repeat(self) -> None:
@@ -411,7 +452,7 @@ class _Writer:
             getattr(live, name).log(msg, log_time=t_ns)
 
 
-_KINDS = {b"p": "_period", b"e": "_event", b"i": "_picture", b"s": "_path"}
+_KINDS = {b"e": "_event", b"i": "_picture", b"s": "_path"}
 
 
 def _colour(m, rgba) -> object:
