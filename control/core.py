@@ -75,7 +75,7 @@ def indicators(G, LIM, q, q7, has_q7, rho, J) -> None:
     J[3] = 1.0 - bend * (LIM[2, 0] if bend <= 0.0 else LIM[2, 1])  # (23)
 
 
-@njit(void(R, RM, RM, R, b1, M), cache=True)
+@njit(void(R, RM, RM, R, b1, M), cache=True, nogil=True)
 def indicators_many(G, LIM, q, q7, has_q7, J) -> None:
     """:func:`indicators` of N poses: q (N, 6), q7 (N,), into J (N, 4)."""
     for i in range(q.shape[0]):

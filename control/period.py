@@ -1,6 +1,7 @@
 """One control period's work in one compiled call: the program device's reference
 (:mod:`control.stream_core`), the cycle's two solves, indicators and relay
-(:func:`control.core.cycle_step`) and the event detector's step
+(:func:`control.core.cycle_step`), the planned q7 where there is a plan
+(:func:`control.q7_plan.plan_at`, the relay its guard) and the event detector's step
 (:func:`control.core.events_step`), each the kernel its Python face runs.
 
 The period's numbers land in :attr:`ControlPeriod.per`, laid out as the first
@@ -23,8 +24,9 @@ from control import stream_core as sc
 from control.cycle import ControlCycle, CycleOutput
 from control.events import Event, EventDetector
 from control.program_device import ProgramDevice
+from control.q7_plan import PLAN_EMPTY, AxisLimits, Q7Plan, plan_margin, plan_step
 
-__all__ = ["ControlPeriod"]
+__all__ = ["GUARD", "ControlPeriod"]
 
 A, M = f8[:], f8[:, :]
 R, RM = types.Array(f8, 1, "A", readonly=True), types.Array(f8, 2, "A", readonly=True)
@@ -40,16 +42,23 @@ N_HEAD = 28
 # (core.EV_*) shifted by EVENTS_SHIFT
 STOP = 4
 EVENTS_SHIFT = 3
+GUARD = 1 << 40
+"""A plan's guard took over this period: a margin crossed its threshold under the plan
+(by more than the plan's guard margin beyond what the plan itself foresaw there); the
+relay drives q7 until the next plan (:meth:`ControlPeriod.plan`)."""
+_PLAN_SUSPENDED = 1  # the plan table's head: [0, 1] 1.0 while the guard drives
 
 
-@njit(i8(A, R, RM, i8, f8, b1, R, f8[::1], A, f8, f8, RM, M, f8, A), cache=True)
+@njit(i8(A, R, RM, i8, f8, b1, R, f8[::1], A, M, f8, f8, RM, M, f8, A), cache=True)
 def control_period(
     st, c, samples, n, end_m, finished, env,
-    W, relay, q7_meas, q7_ref,
+    W, relay, plan, q7_meas, q7_ref,
     EC, ES, t_s, per,
 ):  # fmt: skip  # pragma: no cover (compiled)
     """The PD's period into ``per[P_S:P_S + 10]``, the cycle on it at ``q7_meas`` (its
-    slots in ``res``), the events of its references; the period's cells in ``per``."""
+    slots in ``res``), q7's next reference from ``plan`` (a table of
+    :meth:`control.q7_plan.Q7Plan.table`; none: the relay's) unless its guard drives,
+    the events of its references; the period's cells in ``per``."""
     flags = sc.pd_step(st, c, samples, n, end_m, finished, env, per[P_S : P_S + sc.N_SAMPLE])
     per[P_T] = t_s
     ref = np.empty((3, 3))
@@ -74,8 +83,18 @@ def control_period(
     per[P_Q7_REF], per[P_V7] = res[core.C_Q7], res[core.C_V]
     per[P_M], per[P_MP] = res[core.C_M], res[core.C_MP]
     per[P_SW] = 1.0 if res[core.C_SW] > 0.5 else 0.0
+    guard = 0
+    if plan[0, 0] > 0.5 and plan[0, _PLAN_SUSPENDED] < 0.5:
+        over = max(0.0, plan_margin(plan, per[P_S])) + plan[0, 2]
+        if res[core.C_M] > over:  # a margin crossed beyond the plan's: the relay takes over
+            plan[0, _PLAN_SUSPENDED] = 1.0
+            guard = GUARD
+        else:  # the plan's q7 where the tool is now, its speed the step's
+            dt = W[core.CW_CFG + 4]
+            nxt = plan_step(plan, per[P_S], q7_ref, dt)
+            per[P_Q7_REF], per[P_V7] = nxt, (nxt - q7_ref) / dt
     began = core.events_step(EC, ES, per[P_Q : P_Q + 7], per[P_J : P_J + 4])
-    return flags | (began << EVENTS_SHIFT)
+    return flags | guard | (began << EVENTS_SHIFT)
 
 
 class ControlPeriod:
@@ -100,17 +119,46 @@ class ControlPeriod:
         self._cycle = (*cycle.kernel_data(),)
         self._tail = (*detector.kernel_data(),)
         self._revision = -1
+        self._plan = PLAN_EMPTY.copy()
+        self.planned: Q7Plan | None = None
+        """The plan q7 follows (None: the relay's case)."""
+
+    def plan(
+        self,
+        plan: Q7Plan | None,
+        axis: AxisLimits | None = None,
+        guard_margin: float = 0.02,
+        v_now_m_s: float = 0.0,
+    ) -> None:
+        """q7 from now on from ``plan`` within ``axis``'s speed and acceleration, from
+        its velocity now (the relay its guard: see :data:`GUARD`), or the relay's
+        (None)."""
+        if plan is not None and axis is None:
+            raise ValueError("a plan needs the axis's limits its steps keep")
+        self.planned = plan
+        if plan is None:
+            self._plan = PLAN_EMPTY.copy()
+        else:
+            self._plan = plan.table(axis, guard_margin, v_now_m_s)
+
+    @property
+    def guarded(self) -> bool:
+        """Whether the plan's guard drives q7 (since a margin crossed under the plan,
+        until the next plan)."""
+        return bool(self._plan[0, _PLAN_SUSPENDED] > 0.5)
 
     def step(self, t_s: float, q7_measured_m: float, q7_ref_m: float) -> int:
         """One period at time ``t_s`` with q7 measured and its present reference; returns
-        the result bits (``sc.DRY``, ``sc.DONE``, :data:`STOP`, the events'), the cells in
-        :attr:`per`."""
+        the result bits (``sc.DRY``, ``sc.DONE``, :data:`STOP`, :data:`GUARD`, the
+        events'), the cells in :attr:`per`."""
         self.pd.follow(q7_measured_m)  # (the arm's cap ahead, at the q7 now)
         if self.pd.path.revision != self._revision:
             samples, end_m, finished, env = self.pd.prepare(q7_measured_m)
             self._head = (*self._pd, samples, len(samples), end_m, finished, env, *self._cycle)
             self._revision = self.pd.path.revision
-        return control_period(*self._head, q7_measured_m, q7_ref_m, *self._tail, t_s, self.per)
+        return control_period(
+            *self._head, self._plan, q7_measured_m, q7_ref_m, *self._tail, t_s, self.per
+        )
 
     def stopped(self, q7_ref_m: float) -> CycleOutput:
         """After a :data:`STOP`: the cycle's output for no pose (or its error raised, for
@@ -119,7 +167,7 @@ class ControlPeriod:
 
     def events(self, bits: int, t_s: float, cells: list[float]) -> list[Event]:
         """The events ``bits`` say began, ``cells`` the period's (``per.tolist()``)."""
-        began = bits >> EVENTS_SHIFT
+        began = (bits & ~GUARD) >> EVENTS_SHIFT
         if not began:
             return []
         return self.detector.events(began, t_s, cells[P_Q : P_Q + 7], cells[P_J : P_J + 4])

@@ -154,6 +154,15 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         help="with a real --camera: stop watching after N parts (a live camera: else Ctrl-C)",
     )
     p.add_argument(
+        "--q7",
+        choices=("relay", "planned", "both"),
+        help=(
+            "how q7 moves besides the held baseline: relay (the paper's system case), "
+            "planned (planned ahead over the known path, the relay its guard: the planned "
+            "case) or both, side by side (default: the scene's [control] q7_mode)"
+        ),
+    )
+    p.add_argument(
         "--held",
         action="store_true",
         help="with --robot or --conveyor: also run the held-q7 case, in the twin alone",

@@ -62,6 +62,17 @@ class ControlSettings:
             program device slows where the path bends tightly
             (:class:`control.program_device.ProgramDevice`); None: the constant speed
             everywhere (the paper's).
+        q7_mode: "relay" (the paper's, SPEC section 5) or "planned" (q7 planned ahead
+            over the known path, the relay its guard: :mod:`control.q7_plan`): the
+            system case's, unless ``twincell run --q7`` says otherwise.
+        q7_accel_m_s2: The q7 drive's acceleration the plan keeps to [m/s^2] (default:
+            full speed v7 in half a second).
+        plan_nodes: The plan's q7 grid: about this many nodes over the range.
+        plan_cap: The headroom below the thresholds the plan seeks (it counts no more).
+        plan_reversal_m: A reversal of q7 (or a start from rest) counted as this much
+            travel [m].
+        plan_guard_margin: The guard takes over where a measured margin passes the
+            plan's own there (or 0, where the plan's is below) by more than this.
     """
 
     dt_s: float
@@ -73,6 +84,19 @@ class ControlSettings:
     deadband: float
     speed_ramp_s: float = 0.0
     path_accel_m_s2: float | None = None
+    q7_mode: str = "relay"
+    q7_accel_m_s2: float = 0.0
+    plan_nodes: int = 1000
+    plan_cap: float = 0.02
+    plan_reversal_m: float = 0.005
+    plan_guard_margin: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not self.q7_accel_m_s2 > 0:  # (the default: full speed in half a second)
+            object.__setattr__(self, "q7_accel_m_s2", self.v7_m_s / 0.5)
+
+
+Q7_MODES = ("relay", "planned")
 
 
 @dataclass(frozen=True)
@@ -161,7 +185,20 @@ def _load_control(top: Table) -> ControlSettings:
         path_accel_m_s2=(
             c.number("path_accel_m_s2", positive=True) if c.has("path_accel_m_s2") else None
         ),
+        q7_mode=c.string("q7_mode", "relay"),
+        q7_accel_m_s2=(c.number("q7_accel_m_s2", positive=True) if c.has("q7_accel_m_s2") else 0.0),
+        plan_nodes=int(c.number("plan_nodes", 1000, positive=True)),
+        plan_cap=c.number("plan_cap", 0.02),
+        plan_reversal_m=c.number("plan_reversal_m", 0.005),
+        plan_guard_margin=c.number("plan_guard_margin", 0.02),
     )
+    if control.q7_mode not in Q7_MODES:
+        raise c.error("q7_mode", f"expected one of {', '.join(map(repr, Q7_MODES))}")
+    if not 10 <= control.plan_nodes <= 100000:
+        raise c.error("plan_nodes", "expected 10 to 100000 nodes")
+    for key in ("plan_cap", "plan_reversal_m", "plan_guard_margin"):
+        if getattr(control, key) < 0:
+            raise c.error(key, "expected a number >= 0")
     if control.speed_ramp_s < 0:
         raise c.error("speed_ramp_s", "expected a non-negative time [s]")
     if control.deadband < 0:

@@ -27,7 +27,7 @@ __all__ = [
     "save_figure",
 ]
 
-CASES = ("held", "system")
+CASES = ("held", "system", "planned")
 
 _EVENT_COLOURS = {
     "joint_limit": "tab:red",
@@ -128,7 +128,7 @@ def outline_path_frame(scene, index: int, q7_arrive_m: float) -> np.ndarray | No
 def seen_outline(summary: dict, part: int) -> np.ndarray | None:
     """Part ``part`` (from 1) as a real camera saw it: its outline in the path frame [m]
     (None: a part the scene put there)."""
-    for case in ("system", "held"):
+    for case in ("system", "planned", "held"):
         for cap in summary.get("cases", {}).get(case, {}).get("captures", []):
             if cap.get("part") == part and cap.get("seen"):
                 return np.asarray(cap["seen"]["outline_path_m"], dtype=float)
@@ -137,7 +137,7 @@ def seen_outline(summary: dict, part: int) -> np.ndarray | None:
 
 def q7_arrive(summary: dict, part: int) -> float:
     """The belt's q7 when part ``part`` (from 1) arrived, from the run's captures."""
-    for case in ("system", "held"):
+    for case in ("system", "planned", "held"):
         for cap in summary.get("cases", {}).get(case, {}).get("captures", []):
             if cap.get("part") == part:
                 return float(cap.get("q7_arrive_m", 0.0))

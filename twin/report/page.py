@@ -219,16 +219,65 @@ def _verdict_table(summary: dict) -> tuple[str, str]:
             html.escape(v["ended"]),
         )
         body.append("<tr>" + "".join(f"<td>{x}</td>" for x in cells) + "</tr>")
-    system = [v for v in rows if v["case"] == "system"]
+    lead = summary.get("lead_case", "system")
+    system = [v for v in rows if v["case"] == lead]
     passed = sum(v["passed"] for v in system)
+    who = "The system" if lead == "system" else "The planned q7"
     sentence = (
-        f"The system: {passed} of {len(system)} {'part' if len(system) == 1 else 'parts'} "
+        f"{who}: {passed} of {len(system)} {'part' if len(system) == 1 else 'parts'} "
         f"within {tol:.2f} mm"
         + (" (all)" if system and passed == len(system) else "")
         + ". The held case is the baseline (q7 held): it is expected to fail."
     )
     table = f'<table id="verdict">{head}{"".join(body)}</table>'
     return sentence, table
+
+
+def _q7_table(summary: dict) -> str:
+    """How each case moved q7 (the relay's system, the planned): the worst margin, its
+    reference's travel, reversals, peak speed and acceleration, the periods the relay
+    drove (the planned case's: its guard's), the plans and their making."""
+    cases = [
+        (case, c["q7"])
+        for case in CASES
+        if isinstance(c := summary.get("cases", {}).get(case), dict) and c.get("q7")
+    ]
+    if not cases:
+        return ""
+    head = (
+        "<tr><th>case</th><th>worst margin m</th><th>q7 travel [m]</th><th>reversals</th>"
+        "<th>peak speed [m/s]</th><th>peak acceleration [m/s&sup2;]</th>"
+        "<th>periods the relay drove</th><th>plans (making: median / max [ms])</th></tr>"
+    )
+
+    def cell(q, key, fmt):
+        v = q.get(key)
+        return "-" if v is None else format(v, fmt)
+
+    body = []
+    for case, q in cases:
+        plans = "-"
+        if q.get("plans"):
+            t = q["plan_time_ms"]
+            plans = f"{q['plans']} ({t['median']:.1f} / {t['max']:.1f})"
+        cells = (
+            case,
+            cell(q, "worst_margin", "+.4f"),
+            cell(q, "travel_m", ".3f"),
+            cell(q, "reversals", "d"),
+            cell(q, "speed_peak_m_s", ".4f"),
+            cell(q, "accel_peak_m_s2", ".2f"),
+            cell(q, "relay_periods", "d"),
+            plans,
+        )
+        body.append("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in cells) + "</tr>")
+    return (
+        "<h2>How q7 moved</h2><p>The worst margin is the largest m = max_i (J_i - J_ith) "
+        "of the case (below 0: every indicator under its threshold throughout). The "
+        "planned case plans q7 ahead over the path it knows; where a margin passes the "
+        "plan's own, its guard (the relay) drives until the next plan.</p>"
+        f'<table id="q7">{head}{"".join(body)}</table>'
+    )
 
 
 def _recordings(summary: dict) -> str:
@@ -258,7 +307,8 @@ def _recordings(summary: dict) -> str:
 
 def _page(summary: dict, camera: list[Path], figures: list[Path]) -> str:
     """The report's HTML."""
-    rows = [_case_row(case, summary.get("cases", {}).get(case)) for case in CASES]
+    run_cases = summary.get("run_cases") or ["held", "system"]  # (older runs: the two)
+    rows = [_case_row(case, summary.get("cases", {}).get(case)) for case in run_cases]
     state = (
         "finished" if summary.get("finished") else "interrupted: the report shows what was logged"
     )
@@ -303,6 +353,7 @@ deadband {summary.get("deadband")}.</p>
 supply {twin.get("supply_V", "-")} V; real-time factor {summary.get("real_time_factor", "-")}.</p>
 <table id="cases"><tr>{header}</tr>
 {"".join(rows)}</table>
+{_q7_table(summary)}
 {"<h2>The camera</h2><p>" + "".join(_thumbnail(p) for p in camera) + "</p>" if camera else ""}
 {_recordings(summary)}
 <h2>Figures</h2>

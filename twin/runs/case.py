@@ -23,7 +23,7 @@ from control.errors import TwincellError
 from control.events import Event, EventDetector
 from control.joint_envelope import JointEnvelope
 from control.path import PreparedSegment, SplinePath, prepare_segment
-from control.period import P_Q, P_Q7_REF, P_S, P_SW, P_V7, STOP, ControlPeriod
+from control.period import GUARD, P_M, P_Q, P_Q7_REF, P_S, P_SW, P_V7, STOP, ControlPeriod
 from control.program_device import ARM_Q7_M, ProgramDevice
 from control.relay import Relay
 from control.stream_core import DONE, DRY
@@ -33,8 +33,9 @@ from twin.plants.kinematic import KinematicPlant
 from twin.runs.accuracy import ContourAccuracy
 from twin.runs.folder import CaseLog
 from twin.runs.parts import PartsInTheLoop
+from twin.runs.q7_planning import CasePlanner
 from twin.runs.record import PeriodRecorder
-from twin.runs.result import CaseResult
+from twin.runs.result import CaseResult, Q7Figures
 from twin.runs.segments import SegmentError, SegmentPreparer
 
 __all__ = [
@@ -45,9 +46,12 @@ __all__ = [
     "case_result_of",
     "initial_config",
     "run_case",
+    "scene_path",
 ]
 
-CASES = ("held", "system")
+CASES = ("held", "system", "planned")
+"""The cases a run may hold: q7 held (the paper's baseline), moved by the relay (the
+paper's system) and planned ahead with the relay its guard (:mod:`control.q7_plan`)."""
 
 
 def initial_config(scene: Scene, stretch_m: float = 0.05) -> tuple[int, int, int]:
@@ -178,6 +182,7 @@ class _CaseLoop:
         # path's; the path takes them as they are while its end is theirs)
         total, self._sampled = _sampled_back_to_back(scene)
         self.result = CaseResult(case, path_length_m=total, dynamic=plant.dynamic)
+        self.result.q7 = Q7Figures(c.dt_s)
         self.t_max = self.pending[-1].arrive_s + 1.5 * total / c.tool_speed_m_s + 10.0
         self.folder = log.path.parent if log is not None else None
         self.parts = PartsInTheLoop(scene, plant, self.folder, case, camera, config, parts)
@@ -190,6 +195,9 @@ class _CaseLoop:
             self.result, plant, log, scene.axis, recording, self._part_in_cell
         )
         self.period: ControlPeriod | None = None  # the PD, cycle and detector, once started
+        self.planner = (
+            CasePlanner(scene, config, background=plant.wall_clock) if case == "planned" else None
+        )
         self.quiet_until_s = -math.inf  # no part or picture is due before (take_pictures)
         self._admit_from_s = -math.inf  # no segment can join before (admit, no thread)
 
@@ -392,6 +400,8 @@ class _CaseLoop:
                 self.parts.close()
                 if self.segments is not None:
                     self.segments.close()
+                if self.planner is not None:
+                    self.planner.close()
         if progress is not None:
             progress(r.s_reached_m / r.path_length_m)
         return r
@@ -442,7 +452,29 @@ class _CaseLoop:
                 r.stopped_at_s = t
                 return plant.stop_reason
             q7_ref = cells[P_Q7_REF]
+            r.q7.add(q7_ref, cells[P_M])
+            if self.planner is not None:
+                self._plan(t, bits, cells, q7_ref)
             k += 1
+
+    def _plan(self, t_s: float, bits: int, cells: list[float], q7_ref: float) -> None:
+        """The planned case after its period: the guard's event when it took over, and a
+        plan made anew where one is due (:class:`twin.runs.q7_planning.CasePlanner`)."""
+        r = self.result
+        if bits & GUARD:
+            self.emit(
+                Event(
+                    "q7_guard",
+                    t_s,
+                    None,
+                    f"margin {cells[P_M]:+.4f} over its threshold under the plan at "
+                    f"s = {cells[P_S]:.4f} m: the relay drives q7 until the next plan",
+                )
+            )
+        if self.period.guarded:
+            r.guard_periods += 1
+        if self.planner.after(self.period, cells[P_S], q7_ref, cells[P_V7], cells[P_SW] > 0.5):
+            r.plan_times_s.append(self.planner.times_s[-1])
 
 
 _EVENTFUL = ~(DRY | DONE)  # a period's bits when it has events (or stops)
@@ -461,6 +493,18 @@ def case_result_of(e: BaseException) -> CaseResult | None:
     """The record of the case that ``e`` ended (:func:`run_case` hands it up on the
     error it raises), or None when the error came before the case's loop."""
     return getattr(e, "case_result", None)
+
+
+def scene_path(scene: Scene) -> SplinePath:
+    """The scene's own segments as one finished path (no camera's path between them):
+    what a study of the path alone, a benchmark or a test plans over."""
+    path = SplinePath()
+    _, sampled = _sampled_back_to_back(scene)
+    for seg in scene.segments:
+        if id(seg) in sampled:
+            path.attach(sampled[id(seg)])
+    path.finish()
+    return path
 
 
 def _sampled_back_to_back(scene: Scene) -> tuple[float, dict[int, PreparedSegment]]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from control.errors import TwincellError
 from twin.files.scene import Scene, load_scene
-from twin.runs.case import CASES, case_result_of, initial_config, run_case
+from twin.runs.case import case_result_of, initial_config, run_case
 from twin.runs.folder import CaseLog, new_run_folder, write_json
 from twin.runs.progress import progress_bar
 
@@ -82,14 +82,19 @@ def _run_scene(scene, config, dynamic, hardware, camera, devices, args) -> int:
     summary["camera"] = camera or "twin"
     write_json(folder / "summary.json", summary)
     print(f"scene {scene.name}: K = {config}, run folder {folder}")
-    # On hardware only the system case runs (the held case drives the arm into its
-    # limits by design); it runs in lockstep with the twin, first (the devices are open
-    # from the start), then the held case in the twin alone with --held. A live camera is
-    # watched by one case only: the system's.
-    cases = CASES if not hardware else (("system", "held") if args.held else ("system",))
+    # The cases that move q7 (--q7, else the scene's q7_mode): the relay's system, the
+    # planned, or both; the first leads. On hardware it runs in lockstep with the twin,
+    # first (the devices are open from the start; the held case drives the arm into its
+    # limits by design), the other mover and, with --held, the held case after it in the
+    # twin alone. A live camera is watched by one case only: the lead's.
+    movers = moving_cases(scene, getattr(args, "q7", None))
+    cases = ("held", *movers) if not hardware else (*movers, *(("held",) if args.held else ()))
     if camera is not None and camera.startswith("device:") and len(cases) > 1:
-        print("  a live camera: the system case only (the held case would need its own parts)")
-        cases = ("system",)
+        print(f"  a live camera: the {movers[0]} case only (another would need its own parts)")
+        cases = movers[:1]
+    summary["lead_case"] = movers[0]
+    summary["run_cases"] = list(cases)
+    write_json(folder / "summary.json", summary)
     jobs = args.jobs if args.jobs is not None else min(2, os.cpu_count() or 1)
     parallel = dynamic and not hardware and not args.gui and len(cases) > 1 and jobs > 1
     if parallel:
@@ -372,7 +377,7 @@ def _run_one_by_one(
     hardware); (simulated, wall) [s]."""
     simulated = wall = 0.0
     for case in cases:
-        lockstep = devices is not None and case == "system"
+        lockstep = devices is not None and case == cases[0]
         plant = devices if lockstep else _plant(scene, args)
         settings = _recording_settings(scene, case, args, wall_clock=lockstep)
         t0 = time.perf_counter()
@@ -484,6 +489,14 @@ def _finish(folder: Path, summary: dict, scene: Scene, ended: str = "completed")
         print(f"  (no report of the failed run: {type(e).__name__}: {e})", file=sys.stderr)
 
 
+def moving_cases(scene: Scene, q7: str | None) -> tuple[str, ...]:
+    """The cases that move q7 (``--q7``, else the scene's ``q7_mode``): the relay's
+    ``system``, the ``planned``, or both; the first leads (in lockstep with hardware, the
+    live view's)."""
+    mode = q7 or scene.control.q7_mode
+    return {"relay": ("system",), "planned": ("planned",), "both": ("system", "planned")}[mode]
+
+
 def load_run_scene(path: str | Path, exact_model: bool = False) -> Scene:
     """The scene of a run; ``exact_model``: its twin without ``[twin.mismatch]`` (the
     bodies exactly what the controllers are told)."""
@@ -564,7 +577,7 @@ def _recording_settings(scene: Scene, case: str, args, wall_clock: bool) -> dict
     from twin.recording import every_periods
 
     live = None
-    if getattr(args, "live", False) and case == "system":
+    if getattr(args, "live", False) and case == moving_cases(scene, getattr(args, "q7", None))[0]:
         live = (args.live_host, args.live_port)
     return {
         "case": case,

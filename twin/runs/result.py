@@ -8,7 +8,52 @@ from dataclasses import dataclass, field
 from control.events import Event
 from twin.runs.accuracy import percentile
 
-__all__ = ["CaseResult"]
+__all__ = ["CaseResult", "Q7Figures"]
+
+
+@dataclass
+class Q7Figures:
+    """How q7's reference moved over a case, a period at a time (:meth:`add`), and the
+    worst margin: the figures that compare the relay with the plan."""
+
+    dt_s: float
+    worst_margin: float = -math.inf  # the largest m = max_i (J_i - J_ith) of the run
+    travel_m: float = 0.0
+    reversals: int = 0
+    speed_peak_m_s: float = 0.0
+    accel_peak_m_s2: float = 0.0
+    _last: float = math.nan
+    _speed: float = 0.0
+    _sign: int = 0
+
+    def add(self, q7_ref_m: float, margin: float) -> None:
+        if margin > self.worst_margin and margin != math.inf:
+            self.worst_margin = margin
+        if self._last != self._last:  # (the first)
+            self._last = q7_ref_m
+            return
+        step = q7_ref_m - self._last
+        self._last = q7_ref_m
+        speed = step / self.dt_s
+        accel = abs(speed - self._speed) / self.dt_s
+        self._speed = speed
+        self.travel_m += abs(step)
+        self.speed_peak_m_s = max(self.speed_peak_m_s, abs(speed))
+        self.accel_peak_m_s2 = max(self.accel_peak_m_s2, accel)
+        if abs(step) > 1e-12:
+            sign = 1 if step > 0 else -1
+            if self._sign and sign != self._sign:
+                self.reversals += 1
+            self._sign = sign
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "worst_margin": None if self.worst_margin == -math.inf else round(self.worst_margin, 6),
+            "travel_m": round(self.travel_m, 6),
+            "reversals": self.reversals,
+            "speed_peak_m_s": round(self.speed_peak_m_s, 6),
+            "accel_peak_m_s2": round(self.accel_peak_m_s2, 6),
+        }
 
 
 @dataclass
@@ -49,6 +94,24 @@ class CaseResult:
     # same three from the robot's own feedback, and its twin.runs.accuracy.ContourAccuracy
     # or None]
     contours: list[list] = field(default_factory=list)
+    q7: Q7Figures | None = None  # how q7's reference moved (set by the case loop)
+    guard_periods: int = 0  # the planned case: the periods its guard (the relay) drove
+    plan_times_s: list[float] = field(default_factory=list)  # each plan's making [s]
+
+    def q7_figures(self) -> dict[str, object]:
+        """The q7 figures of summary.json: its reference's travel, reversals, peak speed
+        and acceleration, the worst margin; the periods the relay drove (the system's
+        switch on; the planned case's guard) and the plans' making times."""
+        out: dict[str, object] = dict(self.q7.summary()) if self.q7 is not None else {}
+        out["relay_periods"] = self.guard_periods if self.name == "planned" else self.switch_periods
+        if self.plan_times_s:
+            times = sorted(self.plan_times_s)
+            out["plans"] = len(times)
+            out["plan_time_ms"] = {
+                "median": round(1e3 * times[len(times) // 2], 3),
+                "max": round(1e3 * times[-1], 3),
+            }
+        return out
 
     def contour_at(self, s_m: float) -> list | None:
         """The entry of :attr:`contours` whose stretch the arc length s_m is on."""
@@ -167,6 +230,7 @@ class CaseResult:
                 [round(self.q7_min_m, 6), round(self.q7_max_m, 6)] if self.periods else None
             ),
             "q7_moving_periods": self.switch_periods,
+            "q7": self.q7_figures(),
             "dry_periods": self.dry_periods,
             "max_joint_step_over_speed_limit": round(self.max_step_ratio, 6),
             # the program device's slowest, round the path's tightest bend (null: the

@@ -1,0 +1,176 @@
+"""The planned q7 (control/q7_plan.py, twin/runs/q7_planning.py): the programme against
+every way through a small grid, the plan's limits on a scene's path, and the planned
+case beside the relay's in a run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from control.program_device import ProgramDevice
+from control.q7_plan import (
+    AxisLimits,
+    _programme,
+    headroom_grid,
+    plan_grid,
+    plan_q7,
+    plan_step,
+    stations,
+)
+from scenes import SCENES_DIR
+from twin.cli import main
+from twin.files.scene import load_scene
+from twin.runs.case import initial_config, scene_path
+
+PAPER = SCENES_DIR / "paper_sim.toml"
+
+
+def _ways(K, G, j0, u0, U, A, rest):
+    """Every way through the grid by brute force: (nodes, velocities) of each."""
+    out = []
+
+    def go(k, j, u, js, us):
+        if k == K - 1:
+            out.append((js, us))
+            return
+        for un in range(max(-U, u - A), min(U, u + A) + 1):
+            jn = j + u + un
+            if not 0 <= jn < G or (k + 1 >= rest and un != 0):
+                continue
+            if u and un and (u > 0) != (un > 0):  # the turn inside the grid's range
+                beyond = u * u / abs(u - un)
+                if not 0 <= (j + beyond if u > 0 else j - beyond) <= G - 1:
+                    continue
+            go(k + 1, jn, un, js + [jn], us + [un])
+
+    go(0, j0, u0, [j0], [u0])
+    return out
+
+
+def _cost(H, js, us, cap, reversal):
+    short = sum((cap - H[k, j]) ** 2 for k, j in enumerate(js) if k > 0) * 1e6
+    travel = sum(abs(us[k] + us[k + 1]) for k in range(len(us) - 1))
+    starts = sum(
+        1
+        for k in range(len(us) - 1)
+        if us[k + 1] != 0 and (us[k] == 0 or (us[k] > 0) != (us[k + 1] > 0))
+    )
+    return short + travel + reversal * starts
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_programme_finds_the_best_way_through_a_small_grid(seed):
+    """On random headroom over 8 stations and 9 nodes (some nodes blocked), the
+    programme's way has the greatest worst headroom of all ways that end at rest, and
+    among those the least cost (shortfall, travel, starts), as a search of every way
+    finds."""
+    rng = np.random.default_rng(seed)
+    K, G, U, A, cap, reversal = 8, 9, 2, 1, 0.15, 1.5
+    H = np.minimum(rng.uniform(-0.1, 0.2, (K, G)), cap)
+    H[rng.random((K, G)) < 0.1] = -1e9
+    H[3] = -0.15  # (a station as bad everywhere: the worst ties, the rest decides)
+    j0, u0 = 4, 0
+    H[0, j0] = min(cap, abs(H[0, j0]))
+    js, us, ok = _programme(H, j0, u0, U, A, reversal)
+    ways = [w for w in _ways(K, G, j0, u0, U, A, K - 2) if w[1][-1] == 0]
+    assert ok and ways
+    worst = [min(H[k, j] for k, j in enumerate(w[0])) for w in ways]
+    best = max(worst)
+    assert min(H[k, j] for k, j in enumerate(js)) == pytest.approx(best, abs=1e-12)
+    kept = [w for w, v in zip(ways, worst, strict=True) if v >= best - 1e-9]
+    least = min(_cost(H, w[0], w[1], cap, reversal) for w in kept)
+    assert _cost(H, list(js), list(us), cap, reversal) == pytest.approx(least, rel=1e-9)
+
+
+def _paper_stations():
+    scene = load_scene(PAPER)
+    config = initial_config(scene)
+    c = scene.control
+    pd = ProgramDevice(scene_path(scene), c.tool_speed_m_s, c.dt_s, config)
+    samples = pd.prepare(0.0)[0]
+    return scene, config, samples
+
+
+def test_the_plan_keeps_the_drives_limits_and_ends_at_rest():
+    """paper_sim's whole path planned: q7 in its range, its speed and acceleration within
+    the drive's at every millisecond (between the stations too), at rest at the end; its
+    worst headroom above that of q7 held, the headroom it reports the indicators' there."""
+    scene, config, samples = _paper_stations()
+    lim, c = scene.limits, scene.control
+    axis = AxisLimits(lim.lower[6], lim.upper[6], c.v7_m_s, c.q7_accel_m_s2)
+    grid = plan_grid(axis, nodes=600)
+    s, idx, t = stations(samples[:, 0], np.full(len(samples), c.tool_speed_m_s), grid.tau_s)
+    rows = samples[idx]
+    plan = plan_q7(
+        scene.robot.geometry, lim, config, c.thresholds, scene.axis,
+        s, rows[:, 1:4], rows[:, 4:7], rows[:, 7:10], t, 0.0, axis, grid,
+    )  # fmt: skip
+    tt = np.arange(0.0, t[-1], 1e-3)
+    q = np.array([plan.at_t(x) for x in tt])
+    v, a = np.diff(q) / 1e-3, np.diff(q, 2) / 1e-6
+    assert q.min() >= axis.q7_min_m - 1e-12 and q.max() <= axis.q7_max_m + 1e-12
+    assert np.abs(v).max() <= axis.speed_m_s * (1 + 1e-6)
+    assert np.abs(a).max() <= axis.accel_m_s2 * (1 + 1e-3)
+    assert plan.v_m_s[-1] == 0.0 and plan.q7_m[-1] == plan.q7_m[-2]
+    assert plan.travel_m > 0.5  # (paper_sim needs the rail)
+    held = headroom_grid(
+        scene.robot.geometry, lim, config, c.thresholds, scene.axis,
+        rows[:, 1:4], rows[:, 4:7], rows[:, 7:10], np.array([0.0]),
+    )  # fmt: skip
+    assert plan.worst_headroom > held.min() + 0.1
+    again = [
+        headroom_grid(
+            scene.robot.geometry, lim, config, c.thresholds, scene.axis,
+            rows[k : k + 1, 1:4], rows[k : k + 1, 4:7], rows[k : k + 1, 7:10],
+            np.array([plan.q7_m[k]]),
+        )[0, 0]
+        for k in range(0, len(s), 7)
+    ]  # fmt: skip
+    assert np.allclose(again, plan.headroom[::7], atol=1e-12)
+
+
+def test_the_planned_case_runs_beside_the_relay(tmp_path):
+    """paper_sim, --q7 both, kinematic: three cases; the planned one completes, moves q7
+    within the drive's speed every period, reverses it far less than the relay, and says
+    how long its plans took; the guard's events are in events.jsonl."""
+    assert main(["run", str(PAPER), "--kinematic", "--q7", "both", "-o", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    cases = summary["cases"]
+    assert set(cases) == {"held", "system", "planned"}
+    planned, relay = cases["planned"]["q7"], cases["system"]["q7"]
+    assert cases["planned"]["completed"]
+    assert planned["speed_peak_m_s"] <= 0.5 * (1 + 1e-9)
+    assert planned["reversals"] * 20 < relay["reversals"]
+    assert planned["plans"] >= 1 and planned["plan_time_ms"]["max"] > 0
+    assert planned["worst_margin"] <= relay["worst_margin"]
+    guards = [
+        json.loads(line)
+        for line in (tmp_path / "events.jsonl").read_text().splitlines()
+        if '"q7_guard"' in line
+    ]
+    assert len(guards) == len(cases["planned"]["events_by_kind"].get("q7_guard", []))
+    assert (tmp_path / "planned.csv").exists()
+
+
+def test_the_period_s_step_keeps_the_drives_limits():
+    """plan_step, the control period's read of a plan: a plan that asks for twice the
+    drive's speed is followed within its speed and acceleration, from rest."""
+
+    s = np.linspace(0, 1, 11)
+    plan_table = np.zeros((12, 6))
+    plan_table[0] = [11, 0, 0.02, 0.0, 0.5, 4.0]
+    plan_table[1:, 0] = s
+    plan_table[1:, 1] = s  # (1 s a metre)
+    plan_table[1:, 2] = 5.0 * s  # (the plan asks for 5 m/s: twice the drive's)
+    plan_table[1:, 3] = 5.0
+    q7, v = 0.0, []
+    for k in range(1, 200):
+        nxt = plan_step(plan_table, k * 0.005, q7, 0.005)
+        v.append((nxt - q7) / 0.005)
+        q7 = nxt
+    v = np.array([0.0, *v])  # (from rest)
+    assert np.abs(v).max() <= 0.5 + 1e-12
+    assert np.abs(np.diff(v)).max() / 0.005 <= 4.0 + 1e-9
+    assert v[-1] == pytest.approx(0.5)  # (it reached the drive's speed, and held it)

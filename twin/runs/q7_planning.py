@@ -1,0 +1,255 @@
+"""The planned case's q7 planner in the loop (:mod:`control.q7_plan` is its math): when
+the axis is planned anew, from where, over what, and the record of it.
+
+A plan is made over the path the program device knows, from the tool's arc length to
+the path's known end, timed by the program device's speed (its envelope where it has
+one). It is made anew
+
+- when the path grew (a segment joined, a camera's path): the old plan holds up to one of
+  its stations ahead, and the new one goes on from that station's q7 and velocity (on the
+  same grid), so q7's reference never steps;
+- when the guard has driven (a margin passed the plan's own, and the relay took over) and
+  the relay has let go: from where the relay left q7, at rest.
+
+In simulated time (the twin alone, the kinematic stand-in) a plan is made between two
+periods, and the same scene gives the same run. On a wall clock (lockstep) it is made in
+a process of its own, started with the case, while the loop goes on (a plan takes tens
+to hundreds of milliseconds, a period has 7.1; a thread of the loop's process would take
+the interpreter's lock from the loop 5 ms at a time): the old plan holds up to a station
+far enough ahead for it, and a plan that comes too late for its station is made again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from control.period import ControlPeriod
+from control.q7_plan import AxisLimits, PlanGrid, Q7Plan, plan_grid, plan_q7, stations
+
+__all__ = ["CasePlanner"]
+
+_LEAD_S = 0.3  # on a wall clock: the least time ahead a plan starts (besides its making's)
+
+
+@dataclass(frozen=True)
+class _Ask:
+    """What a plan is made from: the stretch's samples and speeds from the start on, the
+    start (arc length, q7, velocity, the old plan's time there) and how much of the old
+    plan it keeps."""
+
+    rows: np.ndarray
+    speed: np.ndarray
+    s0: float
+    q7_0: float
+    v0: float
+    t_off: float
+    keep: int
+
+
+@dataclass(frozen=True)
+class _Model:
+    """The arm, the axis and the plan's settings: what a plan is made with (plain data,
+    for the planning process too)."""
+
+    geom: object
+    limits: object
+    config: tuple[int, int, int]
+    thresholds: object
+    scheme: object
+    axis: AxisLimits
+    grid: PlanGrid
+    cap: float
+    reversal_m: float
+    tool_speed_m_s: float
+
+
+def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
+    """The plan of ``ask`` and how long it took to make [s] (in the loop, or in the
+    planning process)."""
+    t0 = time.perf_counter()
+    s, idx, t = stations(ask.rows[:, 0], ask.speed, model.grid.tau_s)
+    s[0] = ask.s0
+    rows = ask.rows[idx]
+    axis = model.axis
+    new = plan_q7(
+        model.geom,
+        model.limits,
+        model.config,
+        model.thresholds,
+        model.scheme,
+        s,
+        rows[:, 1:4],
+        rows[:, 4:7],
+        rows[:, 7:10],
+        t + ask.t_off,
+        float(np.clip(ask.q7_0, axis.q7_min_m, axis.q7_max_m)),
+        axis,
+        model.grid,
+        v_start_m_s=ask.v0,
+        cap=model.cap,
+        reversal_m=model.reversal_m,
+    )
+    return new, time.perf_counter() - t0
+
+
+def _process_start() -> None:
+    """The planning process: below everything else of the cell (the loop, the devices,
+    their emulators, the camera's worker): it plans ahead, on what time is left."""
+    with contextlib.suppress(OSError):
+        os.nice(19)
+
+
+class CasePlanner:
+    """The plans of one case (see the module).
+
+    Args:
+        scene: The scene (its control settings: the plan's grid and limits).
+        config: K of the run.
+        background: Make the plans in a process of their own (a wall-clock run).
+    """
+
+    def __init__(self, scene, config: tuple[int, int, int], background: bool = False) -> None:
+        c, lim = scene.control, scene.limits
+        self.scene, self.config = scene, config
+        self.axis = AxisLimits(lim.lower[6], lim.upper[6], c.v7_m_s, c.q7_accel_m_s2)
+        self.grid = plan_grid(self.axis, nodes=c.plan_nodes)
+        self.model = _Model(
+            scene.robot.geometry,
+            scene.limits,
+            config,
+            c.thresholds,
+            scene.axis,
+            self.axis,
+            self.grid,
+            c.plan_cap,
+            c.plan_reversal_m,
+            c.tool_speed_m_s,
+        )
+        self.times_s: list[float] = []
+        """The time each plan took to make [s] (wall clock)."""
+        self.plans: list[Q7Plan] = []
+        self._revision = -1
+        self._pool: ProcessPoolExecutor | None = None
+        self._job: tuple[Future, _Ask, Q7Plan | None, bool] | None = None
+        if background:
+            self._pool = ProcessPoolExecutor(
+                max_workers=1,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_process_start,
+            )
+            # started, its kernels loaded, before the loop starts
+            self._pool.submit(_warm, self.model).result()
+
+    def after(
+        self, period: ControlPeriod, s_m: float, q7_ref_m: float, v_now_m_s: float, switch_on: bool
+    ) -> bool:
+        """After a period (the tool at ``s_m``, q7's reference ``q7_ref_m`` moving at
+        ``v_now_m_s``, the relay's switch ``switch_on``): a plan that is ready installed,
+        one asked for where due. Returns whether a plan was installed."""
+        if self._job is not None:
+            fut, ask, old, guarded = self._job
+            if not fut.done():
+                return False
+            self._job = None
+            new, took = fut.result()  # (its error raised in the loop)
+            if guarded != period.guarded or (ask.keep and s_m >= ask.s0):
+                self._revision = -1  # (too late for its station, or the guard took over)
+            else:
+                self._install(period, old, ask, new, took, v_now_m_s)
+                return True
+        if not self._due(period, switch_on):
+            return False
+        self._revision = period.pd.path.revision
+        ask = self._ask(period, s_m, q7_ref_m)
+        if self._pool is None:
+            new, took = _make(self.model, ask)
+            self._install(period, period.planned, ask, new, took, v_now_m_s)
+            return True
+        fut = self._pool.submit(_make, self.model, ask)
+        self._job = (fut, ask, period.planned, period.guarded)
+        return False
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def _due(self, period: ControlPeriod, switch_on: bool) -> bool:
+        """Whether q7 is to be planned anew: the path grew since the last plan, or the
+        guard has driven and the relay has let go."""
+        if period.guarded:
+            return not switch_on
+        return period.pd.path.revision != self._revision
+
+    def _ask(self, period: ControlPeriod, s_m: float, q7_ref_m: float) -> _Ask:
+        """A plan's inputs, taken in the loop (the path's samples are copied: it grows)."""
+        samples, _, _, env = period.pd.prepare()
+        old = period.planned
+        s0, q7_0, v0, t_off, keep = s_m, q7_ref_m, 0.0, 0.0, 0
+        if old is not None and not period.guarded:
+            ahead = int(np.searchsorted(old.s_m, s_m, side="right"))
+            if self._pool is not None and ahead < len(old.s_m):  # (far enough for its making)
+                lead = max(_LEAD_S, 3.0 * max(self.times_s[-3:], default=0.0))
+                t_now = old.t_s[max(ahead - 1, 0)]
+                while ahead < len(old.s_m) - 1 and old.t_s[ahead] - t_now < lead:
+                    ahead += 1
+            if ahead < len(old.s_m):  # (on from that station of the old plan)
+                s0, q7_0, v0 = old.s_m[ahead], old.q7_m[ahead], old.v_m_s[ahead]
+                t_off, keep = old.t_s[ahead], ahead
+        first = int(np.searchsorted(samples[:, 0], s0, side="left"))
+        first = max(0, min(first, len(samples) - 1))
+        rows = samples[first:].copy()
+        # the tool's speed: the program device's, below its envelope (the bends' and the
+        # arm's limits) where it has one
+        speed = np.full(len(rows), self.scene.control.tool_speed_m_s)
+        if len(env) == len(samples):
+            speed = np.minimum(speed, env[first:])
+        return _Ask(rows, speed, float(s0), float(q7_0), float(v0), float(t_off), keep)
+
+    def _install(
+        self,
+        period: ControlPeriod,
+        old: Q7Plan | None,
+        ask: _Ask,
+        new: Q7Plan,
+        took: float,
+        v: float,
+    ) -> None:
+        plan = _joined(old, ask.keep, new) if ask.keep and old is not None else new
+        period.plan(plan, self.axis, self.scene.control.plan_guard_margin, v)
+        self.plans.append(new)
+        self.times_s.append(took)
+
+
+def _warm(model: _Model) -> None:
+    """A plan of one station: the planning process's kernels loaded."""
+    q7 = 0.5 * (model.axis.q7_min_m + model.axis.q7_max_m)
+    row = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0]])
+    _make(model, _Ask(row, np.ones(1), 0.0, q7, 0.0, 0.0, 0))
+
+
+def _joined(old: Q7Plan, keep: int, new: Q7Plan) -> Q7Plan:
+    """``old``'s first ``keep`` stations, then ``new`` (which starts at ``old``'s station
+    ``keep``, in its state)."""
+    cat = np.concatenate
+    head = cat([old.headroom[:keep], new.headroom])
+    q7 = cat([old.q7_m[:keep], new.q7_m])
+    moving = np.sign(np.diff(q7))
+    moving = moving[moving != 0]
+    return Q7Plan(
+        s_m=cat([old.s_m[:keep], new.s_m]),
+        t_s=cat([old.t_s[:keep], new.t_s]),
+        q7_m=q7,
+        v_m_s=cat([old.v_m_s[:keep], new.v_m_s]),
+        headroom=head,
+        worst_headroom=float(head.min()),
+        travel_m=float(np.abs(np.diff(q7)).sum()),
+        reversals=int(np.count_nonzero(np.diff(moving))) if len(moving) > 1 else 0,
+        grid=new.grid,
+    )
