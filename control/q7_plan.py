@@ -44,12 +44,13 @@ from numba import boolean as b1
 from numba import float64 as f8
 from numba import int8 as i1
 from numba import int64 as i8
-from numba import njit, types
+from numba import njit, types, void
 
+from control import core
 from control.cycle import AxisScheme
 from control.errors import InputError
 from control.ik_batch import ik_batch
-from control.indicators import Thresholds, indicators_batch
+from control.indicators import Thresholds, limits_array
 from control.kinematics import ArmGeometry
 from control.limits import JointLimits
 
@@ -297,11 +298,46 @@ def headroom_grid(
     ab = np.repeat(scheme.rotate(np.asarray(a, dtype=float)), G, axis=0)
     bb = np.repeat(scheme.rotate(np.asarray(b, dtype=float)), G, axis=0)
     sol = ik_batch(geom, rb, ab, bb, config)
-    q7 = np.tile(np.asarray(q7_nodes, dtype=float), K)
-    J = indicators_batch(geom, limits, sol.q, q7)
-    m = np.max(J - np.asarray(thresholds.as_tuple()), axis=1)
-    out = np.where(sol.valid, -m, _BLOCKED)
-    return out.reshape(K, G)
+    out = np.empty((K, G))
+    _headroom(
+        geom.ik_array,
+        limits_array(geom, limits),
+        np.asarray(thresholds.as_tuple(), dtype=float),
+        sol.q,
+        np.asarray(q7_nodes, dtype=float),
+        sol.valid,
+        out,
+    )
+    return out
+
+
+@njit(
+    void(
+        types.Array(f8, 1, "A", readonly=True),
+        types.Array(f8, 2, "A", readonly=True),
+        types.Array(f8, 1, "A", readonly=True),
+        types.Array(f8, 2, "A", readonly=True),
+        types.Array(f8, 1, "A", readonly=True),
+        types.Array(b1, 1, "A", readonly=True),
+        f8[:, ::1],
+    ),
+    cache=True,
+    nogil=True,
+)
+def _headroom(G, LIM, T, q, q7, valid, out):  # pragma: no cover (compiled)
+    """-max_i (J_i - J_ith) of each solve (rows station by station, q7 node by node; the
+    indicators of :func:`control.core.indicators`), into ``out`` (K, G)."""
+    K, n = out.shape
+    J = np.empty(4)
+    for k in range(K):
+        for j in range(n):
+            i = k * n + j
+            if not valid[i]:
+                out[k, j] = _BLOCKED
+                continue
+            core.indicators(G, LIM, q[i], q7[j], True, -1.0, J)
+            m = max(max(J[0] - T[0], J[1] - T[1]), max(J[2] - T[2], J[3] - T[3]))
+            out[k, j] = -m
 
 
 def plan_q7(
@@ -419,7 +455,8 @@ def _bottleneck(H, j0, u0, U, A, rest):  # pragma: no cover (compiled)
     best = np.full((K, G, W), -np.inf)
     best[0, j0, u0 + U] = H[0, j0]
     for k in range(K - 1):
-        for j in range(G):
+        reach = (k + 1) * 2 * U  # (no node further from the start is reached by then)
+        for j in range(max(0, j0 - reach), min(G, j0 + reach + 1)):
             for ui in range(W):
                 b = best[k, j, ui]
                 if b == -np.inf:
@@ -456,7 +493,8 @@ def _cheapest(H, allowed, cap, j0, u0, U, A, reversal, rest):  # pragma: no cove
     pred = np.full((K, G, W), -1, dtype=np.int8)
     cost[0, j0, u0 + U] = 0.0  # (the start is where the axis is, allowed or not)
     for k in range(K - 1):
-        for j in range(G):
+        reach = (k + 1) * 2 * U  # (no node further from the start is reached by then)
+        for j in range(max(0, j0 - reach), min(G, j0 + reach + 1)):
             for ui in range(W):
                 c = cost[k, j, ui]
                 if c == np.inf:
