@@ -473,7 +473,15 @@ class _CaseLoop:
             )
         if self.period.guarded:
             r.guard_periods += 1
-        if self.planner.after(self.period, cells[P_S], q7_ref, cells[P_V7], cells[P_SW] > 0.5):
+        if self.planner.after(
+            self.period,
+            t_s,
+            cells[P_S],
+            q7_ref,
+            cells[P_V7],
+            cells[P_SW] > 0.5,
+            bool(bits & GUARD),
+        ):
             r.plan_times_s.append(self.planner.times_s[-1])
 
 

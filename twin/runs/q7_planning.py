@@ -8,8 +8,11 @@ one). It is made anew
 - when the path grew (a segment joined, a camera's path): the old plan holds up to one of
   its stations ahead, and the new one goes on from that station's q7 and velocity (on the
   same grid), so q7's reference never steps;
-- when the guard has driven (a margin passed the plan's own, and the relay took over) and
-  the relay has let go: from where the relay left q7, at rest.
+- when the guard took over (a margin passed the plan's own, and the relay drives): at
+  once, from where q7 is and how it moves (the plan knows the margin now, and may do
+  better than the relay from there); where the guard takes over again within
+  :data:`GUARD_HOLD_S` of such a plan (the model itself is off: a part not where it was
+  seen), the relay drives until it lets go, and q7 is planned from where it left it.
 
 In simulated time (the twin alone, the kinematic stand-in) a plan is made between two
 periods, and the same scene gives the same run. On a wall clock (lockstep) it is made in
@@ -22,6 +25,7 @@ far enough ahead for it, and a plan that comes too late for its station is made 
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing
 import os
 import time
@@ -36,6 +40,10 @@ from control.q7_plan import AxisLimits, PlanGrid, Q7Plan, plan_grid, plan_q7, st
 __all__ = ["CasePlanner"]
 
 _LEAD_S = 0.3  # on a wall clock: the least time ahead a plan starts (besides its making's)
+
+GUARD_HOLD_S = 1.0
+"""A guard that takes over again within this long [s] of the plan made for it keeps q7
+until the relay lets go (no plan at once: the plan's model is wrong there)."""
 
 
 @dataclass(frozen=True)
@@ -136,6 +144,9 @@ class CasePlanner:
         """The time each plan took to make [s] (wall clock)."""
         self.plans: list[Q7Plan] = []
         self._revision = -1
+        self._planned_at_s = -math.inf
+        self._guard_at_once = False
+        self._guard_planned = False  # (the last plan was made for the guard)
         self._pool: ProcessPoolExecutor | None = None
         self._job: tuple[Future, _Ask, Q7Plan | None, bool] | None = None
         if background:
@@ -148,11 +159,22 @@ class CasePlanner:
             self._pool.submit(_warm, self.model).result()
 
     def after(
-        self, period: ControlPeriod, s_m: float, q7_ref_m: float, v_now_m_s: float, switch_on: bool
+        self,
+        period: ControlPeriod,
+        t_s: float,
+        s_m: float,
+        q7_ref_m: float,
+        v_now_m_s: float,
+        switch_on: bool,
+        guard_began: bool = False,
     ) -> bool:
-        """After a period (the tool at ``s_m``, q7's reference ``q7_ref_m`` moving at
-        ``v_now_m_s``, the relay's switch ``switch_on``): a plan that is ready installed,
-        one asked for where due. Returns whether a plan was installed."""
+        """After the period at ``t_s`` (the tool at ``s_m``, q7's reference ``q7_ref_m``
+        moving at ``v_now_m_s``, the relay's switch ``switch_on``; ``guard_began``: the
+        guard took over in it): a plan that is ready installed, one asked for where due.
+        Returns whether a plan was installed."""
+        if guard_began:  # (at once, unless the guard's own plan was just as wrong)
+            again = self._guard_planned and t_s - self._planned_at_s <= GUARD_HOLD_S
+            self._guard_at_once = not again
         if self._job is not None:
             fut, ask, old, guarded = self._job
             if not fut.done():
@@ -167,7 +189,8 @@ class CasePlanner:
         if not self._due(period, switch_on):
             return False
         self._revision = period.pd.path.revision
-        ask = self._ask(period, s_m, q7_ref_m)
+        self._planned_at_s, self._guard_planned = t_s, period.guarded
+        ask = self._ask(period, s_m, q7_ref_m, v_now_m_s)
         if self._pool is None:
             new, took = _make(self.model, ask)
             self._install(period, period.planned, ask, new, took, v_now_m_s)
@@ -184,14 +207,15 @@ class CasePlanner:
         """Whether q7 is to be planned anew: the path grew since the last plan, or the
         guard has driven and the relay has let go."""
         if period.guarded:
-            return not switch_on
+            return self._guard_at_once or not switch_on
         return period.pd.path.revision != self._revision
 
-    def _ask(self, period: ControlPeriod, s_m: float, q7_ref_m: float) -> _Ask:
+    def _ask(self, period: ControlPeriod, s_m: float, q7_ref_m: float, v_m_s: float) -> _Ask:
         """A plan's inputs, taken in the loop (the path's samples are copied: it grows)."""
         samples, _, _, env = period.pd.prepare()
         old = period.planned
-        s0, q7_0, v0, t_off, keep = s_m, q7_ref_m, 0.0, 0.0, 0
+        # (from q7 as it is: at rest, or at the relay's v7 under the guard)
+        s0, q7_0, v0, t_off, keep = s_m, q7_ref_m, v_m_s if period.guarded else 0.0, 0.0, 0
         if old is not None and not period.guarded:
             ahead = int(np.searchsorted(old.s_m, s_m, side="right"))
             if self._pool is not None and ahead < len(old.s_m):  # (far enough for its making)
