@@ -2,12 +2,15 @@
 
 Layout (a documented format users script against; keys and columns are only added):
 
-- ``held.csv``, ``system.csv``: one row per control period (see :data:`CSV_COLUMNS`),
-  flushed every ``FLUSH_ROWS`` rows, so an interrupted run leaves what it had;
+- ``held.csv``, ``system.csv`` (and ``planned.csv``, the planned q7's case): one row
+  per control period (see :data:`CSV_COLUMNS`), flushed every ``FLUSH_ROWS`` rows, so an
+  interrupted run leaves what it had;
 - ``events.jsonl``: one JSON object per event, ``case`` added, written as it happens;
-- ``summary.json``: ``cases.held`` and ``cases.system``, each with ``completed``,
-  ``events`` (``kind``, ``time_s``, ``joint`` where it applies), ``events_by_kind``,
-  ``q7_range_m`` and more; rewritten after each case, ``finished`` false until the end;
+- ``summary.json``: ``run_cases`` (the cases the run holds, ``lead_case`` the one that
+  leads), ``cases.held``, ``cases.system`` (``cases.planned``), each with
+  ``completed``, ``events`` (``kind``, ``time_s``, ``joint`` where it applies),
+  ``events_by_kind``, ``q7_range_m``, ``q7`` (how q7 moved) and more; rewritten after
+  each case, ``finished`` false until the end;
 - ``*.png``: the figures.
 """
 
