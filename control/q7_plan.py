@@ -355,7 +355,7 @@ def plan_q7(
     axis: AxisLimits,
     grid: PlanGrid,
     v_start_m_s: float = 0.0,
-    cap: float = 0.02,
+    cap: float = 0.0,
     reversal_m: float = 0.005,
 ) -> Q7Plan:
     """The plan over stations at arc lengths ``s_m`` (K,), poses ``r``, ``a``, ``b``

@@ -68,7 +68,8 @@ class ControlSettings:
         q7_accel_m_s2: The q7 drive's acceleration the plan keeps to [m/s^2] (default:
             full speed v7 in half a second).
         plan_nodes: The plan's q7 grid: about this many nodes over the range.
-        plan_cap: The headroom below the thresholds the plan seeks (it counts no more).
+        plan_cap: The headroom below the thresholds the plan seeks (it counts no more;
+            0: the thresholds themselves, the least travel).
         plan_reversal_m: A reversal of q7 (or a start from rest) counted as this much
             travel [m].
         plan_guard_margin: The guard takes over where a measured margin passes the
@@ -87,7 +88,7 @@ class ControlSettings:
     q7_mode: str = "relay"
     q7_accel_m_s2: float = 0.0
     plan_nodes: int = 1000
-    plan_cap: float = 0.02
+    plan_cap: float = 0.0
     plan_reversal_m: float = 0.005
     plan_guard_margin: float = 0.02
 
@@ -188,7 +189,7 @@ def _load_control(top: Table) -> ControlSettings:
         q7_mode=c.string("q7_mode", "relay"),
         q7_accel_m_s2=(c.number("q7_accel_m_s2", positive=True) if c.has("q7_accel_m_s2") else 0.0),
         plan_nodes=int(c.number("plan_nodes", 1000, positive=True)),
-        plan_cap=c.number("plan_cap", 0.02),
+        plan_cap=c.number("plan_cap", 0.0),
         plan_reversal_m=c.number("plan_reversal_m", 0.005),
         plan_guard_margin=c.number("plan_guard_margin", 0.02),
     )
