@@ -204,8 +204,9 @@ class CasePlanner:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
     def _due(self, period: ControlPeriod, switch_on: bool) -> bool:
-        """Whether q7 is to be planned anew: the path grew since the last plan, or the
-        guard has driven and the relay has let go."""
+        """Whether q7 is to be planned anew: the path grew since the last plan; or the
+        guard took over (at once, unless it took over again soon after the plan made for
+        it: then once the relay has let go)."""
         if period.guarded:
             return self._guard_at_once or not switch_on
         return period.pd.path.revision != self._revision
