@@ -174,3 +174,22 @@ def test_the_period_s_step_keeps_the_drives_limits():
     assert np.abs(v).max() <= 0.5 + 1e-12
     assert np.abs(np.diff(v)).max() / 0.005 <= 4.0 + 1e-9
     assert v[-1] == pytest.approx(0.5)  # (it reached the drive's speed, and held it)
+
+
+@pytest.mark.parametrize(
+    "line, said",
+    [
+        ('q7_mode = "greedy"', "q7_mode: expected one of 'relay', 'planned'"),
+        ("plan_nodes = 1000.5", "plan_nodes: expected a whole number of nodes"),
+        ("plan_nodes = 4", "plan_nodes: expected 10 to 100000 nodes"),
+        ("plan_cap = -0.1", "plan_cap: expected a number >= 0"),
+    ],
+)
+def test_bad_plan_settings_are_named(tmp_path, line, said):
+    from control.errors import TwincellError
+
+    text = PAPER.read_text().replace("[control]\n", f"[control]\n{line}\n", 1)
+    scene = tmp_path / "paper_sim.toml"
+    scene.write_text(text.replace('robot = "robots/', f'robot = "{SCENES_DIR}/robots/'))
+    with pytest.raises(TwincellError, match=said.replace("(", r"\(").replace(")", r"\)")):
+        load_scene(scene)

@@ -195,6 +195,8 @@ def _load_control(top: Table) -> ControlSettings:
     )
     if control.q7_mode not in Q7_MODES:
         raise c.error("q7_mode", f"expected one of {', '.join(map(repr, Q7_MODES))}")
+    if c.has("plan_nodes") and c.number("plan_nodes") != control.plan_nodes:
+        raise c.error("plan_nodes", "expected a whole number of nodes")
     if not 10 <= control.plan_nodes <= 100000:
         raise c.error("plan_nodes", "expected 10 to 100000 nodes")
     for key in ("plan_cap", "plan_reversal_m", "plan_guard_margin"):
