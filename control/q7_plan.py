@@ -157,8 +157,6 @@ class Q7Plan:
     Attributes:
         s_m, t_s, q7_m, v_m_s: The stations (K,).
         headroom: -m at each station at the plan's q7 (K,).
-        worst_headroom: The least of ``headroom`` (negative: a threshold crossed).
-        travel_m: The plan's q7 travel; ``reversals``: its changes of direction.
         grid: The discretisation it was planned on.
     """
 
@@ -167,10 +165,40 @@ class Q7Plan:
     q7_m: np.ndarray
     v_m_s: np.ndarray
     headroom: np.ndarray
-    worst_headroom: float
-    travel_m: float
-    reversals: int
     grid: PlanGrid
+
+    @property
+    def worst_headroom(self) -> float:
+        """The least of :attr:`headroom` (negative: a threshold crossed)."""
+        return float(self.headroom.min())
+
+    @property
+    def travel_m(self) -> float:
+        """q7's travel over the plan [m]."""
+        return float(np.abs(np.diff(self.q7_m)).sum())
+
+    @property
+    def reversals(self) -> int:
+        """q7's changes of direction over the plan."""
+        dirs = np.sign(np.diff(self.q7_m))
+        moving = dirs[dirs != 0]
+        return int(np.count_nonzero(np.diff(moving))) if len(moving) > 1 else 0
+
+    def then(self, keep: int, new: Q7Plan) -> Q7Plan:
+        """This plan's first ``keep`` stations, then ``new`` (which starts at this plan's
+        station ``keep``, in its state: on the same grid)."""
+
+        def cat(name: str) -> np.ndarray:
+            return np.concatenate([getattr(self, name)[:keep], getattr(new, name)])
+
+        return Q7Plan(
+            s_m=cat("s_m"),
+            t_s=cat("t_s"),
+            q7_m=cat("q7_m"),
+            v_m_s=cat("v_m_s"),
+            headroom=cat("headroom"),
+            grid=new.grid,
+        )
 
     def table(
         self, axis: AxisLimits, guard_margin: float = 0.02, v_now_m_s: float = 0.0
@@ -198,18 +226,6 @@ class Q7Plan:
         a = (self.v_m_s[k + 1] - self.v_m_s[k]) / dt
         x = t_s - t[k]
         return float(self.q7_m[k] + self.v_m_s[k] * x + 0.5 * a * x * x)
-
-    def at_s(self, s_m: float) -> float:
-        """q7 where the tool is at arc length ``s_m``: the plan's time there (linear
-        between the stations' arc lengths), so that q7 keeps in step with the tool."""
-        s = self.s_m
-        if s_m <= s[0]:
-            return self.at_t(self.t_s[0])
-        if s_m >= s[-1]:
-            return self.at_t(self.t_s[-1])
-        k = int(np.searchsorted(s, s_m, side="right")) - 1
-        f = (s_m - s[k]) / (s[k + 1] - s[k]) if s[k + 1] > s[k] else 0.0
-        return self.at_t(self.t_s[k] + f * (self.t_s[k + 1] - self.t_s[k]))
 
 
 PLAN_EMPTY = np.zeros((1, 6))
@@ -246,7 +262,8 @@ def plan_margin(table, s_m):  # pragma: no cover (compiled)
 @njit(f8(types.Array(f8, 2, "A", readonly=True), f8), cache=True, nogil=True)
 def plan_at(table, s_m):  # pragma: no cover (compiled)
     """q7 [m] of the plan ``table`` (:meth:`Q7Plan.table`) where the tool is at ``s_m``:
-    :meth:`Q7Plan.at_s`, compiled for the control period."""
+    the plan's time there (linear between the stations' arc lengths, so that q7 keeps in
+    step with the tool), and :meth:`Q7Plan.at_t` at that time."""
     K = int(table[0, 0])
     if s_m <= table[1, 0]:
         k, x = 0, 0.0
@@ -390,20 +407,7 @@ def plan_q7(
         )
     q7 = nodes[j]
     v = u * grid.dv_m_s
-    head = H[np.arange(K), j]
-    dirs = np.sign(np.diff(q7))
-    moving = dirs[dirs != 0]
-    return Q7Plan(
-        s_m=s_m,
-        t_s=t_s,
-        q7_m=q7,
-        v_m_s=v,
-        headroom=head,
-        worst_headroom=float(head.min()),
-        travel_m=float(np.abs(np.diff(q7)).sum()),
-        reversals=int(np.count_nonzero(np.diff(moving))) if len(moving) > 1 else 0,
-        grid=grid,
-    )
+    return Q7Plan(s_m=s_m, t_s=t_s, q7_m=q7, v_m_s=v, headroom=H[np.arange(K), j], grid=grid)
 
 
 def _programme(H, j0, u0, U, A, reversal, at_rest=True):

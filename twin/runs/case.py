@@ -198,6 +198,8 @@ class _CaseLoop:
         self.planner = (
             CasePlanner(scene, config, background=plant.wall_clock) if case == "planned" else None
         )
+        if self.planner is not None:  # (the record and the planner keep one list)
+            self.result.plan_times_s = self.planner.times_s
         self.quiet_until_s = -math.inf  # no part or picture is due before (take_pictures)
         self._admit_from_s = -math.inf  # no segment can join before (admit, no thread)
 
@@ -473,16 +475,9 @@ class _CaseLoop:
             )
         if self.period.guarded:
             r.guard_periods += 1
-        if self.planner.after(
-            self.period,
-            t_s,
-            cells[P_S],
-            q7_ref,
-            cells[P_V7],
-            cells[P_SW] > 0.5,
-            bool(bits & GUARD),
-        ):
-            r.plan_times_s.append(self.planner.times_s[-1])
+        self.planner.after(
+            self.period, t_s, cells[P_S], q7_ref, cells[P_V7], cells[P_SW] > 0.5, bool(bits & GUARD)
+        )
 
 
 _EVENTFUL = ~(DRY | DONE)  # a period's bits when it has events (or stops)

@@ -75,7 +75,6 @@ class _Model:
     grid: PlanGrid
     cap: float
     reversal_m: float
-    tool_speed_m_s: float
 
 
 def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
@@ -138,11 +137,9 @@ class CasePlanner:
             self.grid,
             c.plan_cap,
             c.plan_reversal_m,
-            c.tool_speed_m_s,
         )
         self.times_s: list[float] = []
         """The time each plan took to make [s] (wall clock)."""
-        self.plans: list[Q7Plan] = []
         self._revision = -1
         self._planned_at_s = -math.inf
         self._guard_at_once = False
@@ -167,37 +164,36 @@ class CasePlanner:
         v_now_m_s: float,
         switch_on: bool,
         guard_began: bool = False,
-    ) -> bool:
+    ) -> None:
         """After the period at ``t_s`` (the tool at ``s_m``, q7's reference ``q7_ref_m``
         moving at ``v_now_m_s``, the relay's switch ``switch_on``; ``guard_began``: the
-        guard took over in it): a plan that is ready installed, one asked for where due.
-        Returns whether a plan was installed."""
+        guard took over in it): a plan that is ready installed, one asked for where due
+        (each one's making time in :attr:`times_s`)."""
         if guard_began:  # (at once, unless the guard's own plan was just as wrong)
             again = self._guard_planned and t_s - self._planned_at_s <= GUARD_HOLD_S
             self._guard_at_once = not again
         if self._job is not None:
             fut, ask, old, guarded = self._job
             if not fut.done():
-                return False
+                return
             self._job = None
             new, took = fut.result()  # (its error raised in the loop)
             if guarded != period.guarded or (ask.keep and s_m >= ask.s0):
                 self._revision = -1  # (too late for its station, or the guard took over)
             else:
                 self._install(period, old, ask, new, took, v_now_m_s)
-                return True
+                return
         if not self._due(period, switch_on):
-            return False
+            return
         self._revision = period.pd.path.revision
         self._planned_at_s, self._guard_planned = t_s, period.guarded
         ask = self._ask(period, s_m, q7_ref_m, v_now_m_s)
         if self._pool is None:
             new, took = _make(self.model, ask)
             self._install(period, period.planned, ask, new, took, v_now_m_s)
-            return True
+            return
         fut = self._pool.submit(_make, self.model, ask)
         self._job = (fut, ask, period.planned, period.guarded)
-        return False
 
     def close(self) -> None:
         if self._pool is not None:
@@ -246,9 +242,8 @@ class CasePlanner:
         took: float,
         v: float,
     ) -> None:
-        plan = _joined(old, ask.keep, new) if ask.keep and old is not None else new
+        plan = old.then(ask.keep, new) if ask.keep and old is not None else new
         period.plan(plan, self.axis, self.scene.control.plan_guard_margin, v)
-        self.plans.append(new)
         self.times_s.append(took)
 
 
@@ -257,24 +252,3 @@ def _warm(model: _Model) -> None:
     q7 = 0.5 * (model.axis.q7_min_m + model.axis.q7_max_m)
     row = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0]])
     _make(model, _Ask(row, np.ones(1), 0.0, q7, 0.0, 0.0, 0))
-
-
-def _joined(old: Q7Plan, keep: int, new: Q7Plan) -> Q7Plan:
-    """``old``'s first ``keep`` stations, then ``new`` (which starts at ``old``'s station
-    ``keep``, in its state)."""
-    cat = np.concatenate
-    head = cat([old.headroom[:keep], new.headroom])
-    q7 = cat([old.q7_m[:keep], new.q7_m])
-    moving = np.sign(np.diff(q7))
-    moving = moving[moving != 0]
-    return Q7Plan(
-        s_m=cat([old.s_m[:keep], new.s_m]),
-        t_s=cat([old.t_s[:keep], new.t_s]),
-        q7_m=q7,
-        v_m_s=cat([old.v_m_s[:keep], new.v_m_s]),
-        headroom=head,
-        worst_headroom=float(head.min()),
-        travel_m=float(np.abs(np.diff(q7)).sum()),
-        reversals=int(np.count_nonzero(np.diff(moving))) if len(moving) > 1 else 0,
-        grid=new.grid,
-    )
