@@ -42,7 +42,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import boolean as b1
 from numba import float64 as f8
-from numba import int8 as i1
 from numba import int64 as i8
 from numba import njit, types, void
 
@@ -53,6 +52,7 @@ from control.ik_batch import ik_batch
 from control.indicators import Thresholds, limits_array
 from control.kinematics import ArmGeometry
 from control.limits import JointLimits
+from control.q7_programme import programme
 
 __all__ = [
     "PLAN_EMPTY",
@@ -69,8 +69,6 @@ __all__ = [
 ]
 
 _BLOCKED = -1e9  # a node's headroom where the arm has no pose (unreachable, singular)
-_TIE = 1e-9  # headrooms this close count as equal (the first objective's ties)
-_SHORT = 1e6  # a unit of headroom short of the cap at one station, in grid steps of travel
 
 
 @dataclass(frozen=True)
@@ -400,144 +398,11 @@ def plan_q7(
     H = headroom_grid(geom, limits, config, thresholds, scheme, r, a, b, nodes)
     u0 = int(round(v_start_m_s / grid.dv_m_s))
     u0 = max(-grid.speeds, min(grid.speeds, u0))
-    j, u, ok = _programme(np.minimum(H, cap), below, u0, grid.speeds, grid.accels, reversal_m / h)
+    j, u, ok = programme(np.minimum(H, cap), below, u0, grid.speeds, grid.accels, reversal_m / h)
     if not ok:  # (no way to rest by the end: the best that keeps moving)
-        j, u, ok = _programme(
+        j, u, ok = programme(
             np.minimum(H, cap), below, u0, grid.speeds, grid.accels, reversal_m / h, False
         )
     q7 = nodes[j]
     v = u * grid.dv_m_s
     return Q7Plan(s_m=s_m, t_s=t_s, q7_m=q7, v_m_s=v, headroom=H[np.arange(K), j], grid=grid)
-
-
-def _programme(H, j0, u0, U, A, reversal, at_rest=True):
-    """The two passes of the programme over headroom ``H`` (K, G) capped: the best
-    worst headroom, then the least cost among the paths that reach it. Returns the
-    stations' node and velocity indices and whether the ending asked for was reachable."""
-    H = np.ascontiguousarray(H, dtype=float)
-    K, G = H.shape
-    rest = K - 2 if at_rest and K >= 3 else K  # (the last stretch at rest: see plan_q7)
-    best = _bottleneck(H, j0, u0, U, A, rest)
-    end = best[K - 1, :, U] if at_rest else best[K - 1].max(axis=1)
-    if not np.isfinite(end).any() or end.max() < -1e308:
-        return np.full(K, j0), np.zeros(K, dtype=np.int64), False
-    floor = end.max() - _TIE
-    allowed = np.minimum(floor, H.max()) <= H  # (the first objective's value, held)
-    cost, pred = _cheapest(H, allowed, H.max(), j0, u0, U, A, float(reversal), rest)
-    last = cost[K - 1, :, U] if at_rest else cost[K - 1].min(axis=1)
-    jK = int(np.argmin(last))
-    uK = U if at_rest else int(np.argmin(cost[K - 1, jK]))
-    if not np.isfinite(cost[K - 1, jK, uK]):
-        return np.full(K, j0), np.zeros(K, dtype=np.int64), False
-    js, us = _back(pred, jK, uK, U)
-    return js, us - U, True
-
-
-@njit(b1(i8, i8, i8, i8), cache=True, nogil=True)
-def _turn_inside(j, u, un, G):  # pragma: no cover (compiled)
-    """Whether q7 stays on the grid's range where it turns between two stations (its
-    velocity changes sign: the turning point lies beyond both ends)."""
-    if u == 0 or un == 0 or (u > 0) == (un > 0):
-        return True
-    # with velocities u and un (in steps of 2h / tau) at the ends, q7 turns u^2 / (u - un)
-    # grid steps beyond station k's node, in u's direction
-    beyond = u * u / abs(u - un)
-    at = j + beyond if u > 0 else j - beyond
-    return 0.0 <= at <= G - 1
-
-
-_H2 = types.Array(f8, 2, "C", readonly=True)
-
-
-@njit(f8[:, :, ::1](_H2, i8, i8, i8, i8, i8), cache=True, nogil=True)
-def _bottleneck(H, j0, u0, U, A, rest):  # pragma: no cover (compiled)
-    """best[k, j, u + U]: the greatest worst headroom of a way from the start to node j
-    at station k moving at velocity index u (-inf: none); from station ``rest`` on, at
-    rest."""
-    K, G = H.shape
-    W = 2 * U + 1
-    best = np.full((K, G, W), -np.inf)
-    best[0, j0, u0 + U] = H[0, j0]
-    for k in range(K - 1):
-        reach = (k + 1) * 2 * U  # (no node further from the start is reached by then)
-        for j in range(max(0, j0 - reach), min(G, j0 + reach + 1)):
-            for ui in range(W):
-                b = best[k, j, ui]
-                if b == -np.inf:
-                    continue
-                u = ui - U
-                for un in range(max(-U, u - A), min(U, u + A) + 1):
-                    jn = j + u + un
-                    if jn < 0 or jn >= G or not _turn_inside(j, u, un, G):
-                        continue
-                    if k + 1 >= rest and un != 0:
-                        continue
-                    v = min(b, H[k + 1, jn])
-                    if v > best[k + 1, jn, un + U]:
-                        best[k + 1, jn, un + U] = v
-    return best
-
-
-@njit(
-    types.Tuple((f8[:, :, ::1], i1[:, :, ::1]))(
-        _H2, types.Array(b1, 2, "C", readonly=True), f8, i8, i8, i8, i8, f8, i8
-    ),
-    cache=True,
-    nogil=True,
-)
-def _cheapest(H, allowed, cap, j0, u0, U, A, reversal, rest):  # pragma: no cover (compiled)
-    """cost[k, j, u + U]: the least cost of a way to node j at station k at velocity u
-    through ``allowed`` nodes: each node's headroom short of ``cap`` (H is capped), at
-    :data:`_SHORT` grid steps a unit, and the travel in grid steps, a start or a reversal
-    counted as ``reversal`` steps besides; at rest from station ``rest`` on; pred: the
-    velocity index it came from."""
-    K, G = H.shape
-    W = 2 * U + 1
-    cost = np.full((K, G, W), np.inf)
-    pred = np.full((K, G, W), -1, dtype=np.int8)
-    cost[0, j0, u0 + U] = 0.0  # (the start is where the axis is, allowed or not)
-    for k in range(K - 1):
-        reach = (k + 1) * 2 * U  # (no node further from the start is reached by then)
-        for j in range(max(0, j0 - reach), min(G, j0 + reach + 1)):
-            for ui in range(W):
-                c = cost[k, j, ui]
-                if c == np.inf:
-                    continue
-                u = ui - U
-                for un in range(max(-U, u - A), min(U, u + A) + 1):
-                    jn = j + u + un
-                    if jn < 0 or jn >= G or not allowed[k + 1, jn]:
-                        continue
-                    if not _turn_inside(j, u, un, G) or (k + 1 >= rest and un != 0):
-                        continue
-                    short = cap - H[k + 1, jn]
-                    step = abs(u + un) * 1.0 + _SHORT * short * short
-                    if un != 0 and (u == 0 or (u > 0) != (un > 0)):
-                        step += reversal
-                    v = c + step
-                    if v < cost[k + 1, jn, un + U]:
-                        cost[k + 1, jn, un + U] = v
-                        pred[k + 1, jn, un + U] = ui
-    return cost, pred
-
-
-@njit(
-    types.UniTuple(i8[::1], 2)(types.Array(i1, 3, "C", readonly=True), i8, i8, i8),
-    cache=True,
-    nogil=True,
-)
-def _back(pred, jK, uK, U):  # pragma: no cover (compiled)
-    """The way back from node jK at velocity index uK (with its offset U) at the last
-    station: the node and velocity index (offset) at each station."""
-    K = pred.shape[0]
-    js = np.empty(K, dtype=np.int64)
-    us = np.empty(K, dtype=np.int64)
-    j, ui = jK, uK
-    for k in range(K - 1, -1, -1):
-        js[k], us[k] = j, ui
-        if k == 0:
-            break
-        up = int(pred[k, j, ui])
-        j = j - (up - U) - (ui - U)
-        ui = up
-    return js, us

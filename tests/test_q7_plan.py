@@ -12,13 +12,13 @@ import pytest
 from control.program_device import ProgramDevice
 from control.q7_plan import (
     AxisLimits,
-    _programme,
     headroom_grid,
     plan_grid,
     plan_q7,
     plan_step,
     stations,
 )
+from control.q7_programme import programme
 from scenes import SCENES_DIR
 from twin.cli import main
 from twin.files.scene import load_scene
@@ -73,7 +73,7 @@ def test_the_programme_finds_the_best_way_through_a_small_grid(seed):
     H[3] = -0.15  # (a station as bad everywhere: the worst ties, the rest decides)
     j0, u0 = 4, 0
     H[0, j0] = min(cap, abs(H[0, j0]))
-    js, us, ok = _programme(H, j0, u0, U, A, reversal)
+    js, us, ok = programme(H, j0, u0, U, A, reversal)
     ways = [w for w in _ways(K, G, j0, u0, U, A, K - 2) if w[1][-1] == 0]
     assert ok and ways
     worst = [min(H[k, j] for k, j in enumerate(w[0])) for w in ways]
