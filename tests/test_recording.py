@@ -82,7 +82,14 @@ def test_packed_transforms_are_what_the_sdk_encodes():
     protobuf to what Foxglove's SDK encodes for the same frames, stamps of every length
     (a zero second, a zero nanosecond, the most seconds the SDK takes) and both trees."""
     from foxglove import messages as m
-    from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    # the message class from the schema the SDK itself puts in a recording
+    schema = m.FrameTransforms.get_schema()
+    pool = descriptor_pool.DescriptorPool()
+    for f in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(f)
+    FrameTransforms = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
 
     scene = load_scene(CELL)
     frames = CellFrames(cell_model(scene))
