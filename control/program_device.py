@@ -117,6 +117,21 @@ class ProgramDevice:
         self._acc = np.zeros(0)  # the acceleration along the path allowed at each [m/s^2]
         self._arm_q7, self._arm_from = math.inf, 0  # where and from which sample it was
 
+    def ramp_speed(self, s_m: np.ndarray) -> np.ndarray:
+        """The tool's speed over the start's ramp at arc lengths ``s_m`` [m/s] (its full
+        speed beyond): for a planner that times the path, as :meth:`prepare`'s envelope
+        does for the bends."""
+        s_m = np.asarray(s_m, dtype=float)
+        v = self.step_m / self.dt_s
+        T = self.ramp_periods * self.dt_s
+        if T <= 0.0:
+            return np.full(s_m.shape, v)
+        # the smoothstep in time, x = t / T: v(x) = V (3 x^2 - 2 x^3), s(x) = V T (x^3 - x^4 / 2)
+        x = np.linspace(0.0, 1.0, 257)
+        s_x = v * T * (x**3 - 0.5 * x**4)
+        on = np.interp(np.clip(s_m, 0.0, s_x[-1]), s_x, x)
+        return np.where(s_m < s_x[-1], v * (3.0 * on**2 - 2.0 * on**3), v)
+
     @property
     def s_m(self) -> float:
         """The arc length reached [m]."""

@@ -48,11 +48,12 @@ from numba import njit, types, void
 from control import core
 from control.cycle import AxisScheme
 from control.errors import InputError
+from control.events import EventSettings
 from control.ik_batch import ik_batch
 from control.indicators import Thresholds, limits_array
 from control.kinematics import ArmGeometry
 from control.limits import JointLimits
-from control.q7_programme import programme
+from control.q7_programme import EVENT, programme
 
 __all__ = [
     "PLAN_EMPTY",
@@ -69,6 +70,7 @@ __all__ = [
 ]
 
 _BLOCKED = -1e9  # a node's headroom where the arm has no pose (unreachable, singular)
+_STEP_RAD = 0.5 * math.pi  # a joint's step between stations that is no motion (a wrap)
 
 
 @dataclass(frozen=True)
@@ -109,13 +111,18 @@ class PlanGrid:
 
 
 def plan_grid(axis: AxisLimits, nodes: int = 1000, speeds: int = 4) -> PlanGrid:
-    """A grid of about ``nodes`` q7 nodes over the range with ``speeds`` velocity steps up
-    to the drive's speed: the stations' spacing follows (the axis crosses its range at
-    full speed in ``nodes / (2 speeds)`` stations)."""
+    """A grid of about ``nodes`` q7 nodes over the range with at least ``speeds`` velocity
+    steps up to the drive's speed: the stations' spacing follows (the axis crosses its
+    range at full speed in ``nodes / (2 speeds)`` stations). More steps where one
+    velocity step a station would pass the drive's acceleration (a slow drive's: the
+    spacing then grows until it does not)."""
     if nodes < 2 or speeds < 1:
         raise InputError("plan grid", f"expected nodes >= 2, speeds >= 1, got {nodes}, {speeds}")
     span = axis.q7_max_m - axis.q7_min_m
     h = span / nodes
+    # one step 2 h / tau a station of tau = 2 U h / v within a: U >= v / sqrt(2 h a)
+    least = axis.speed_m_s / math.sqrt(2.0 * h * axis.accel_m_s2)
+    speeds = max(speeds, int(math.ceil(least - 1e-9)))
     tau = 2.0 * speeds * h / axis.speed_m_s
     accels = max(1, int(math.floor(axis.accel_m_s2 * tau * tau / (2.0 * h) + 1e-9)))
     return PlanGrid(tau_s=tau, h_m=h, speeds=speeds, accels=accels)
@@ -130,11 +137,12 @@ def stations(
     their times [s]. The last station is a whole ``tau_s`` after the one before, at the
     stretch's end (the tool may get there sooner: q7 keeps its limits either way)."""
     s = np.asarray(s_m, dtype=float)
-    v = np.maximum(np.asarray(speed_m_s, dtype=float), 1e-6)
+    v = np.asarray(speed_m_s, dtype=float)
     if s.ndim != 1 or s.shape != v.shape or len(s) < 1:
         raise InputError("stations", f"expected two equal 1-D arrays, got {s.shape}, {v.shape}")
+    # (uniform acceleration between samples: from rest too)
     ds = np.diff(s)
-    t = np.concatenate([[0.0], np.cumsum(ds * 0.5 * (1.0 / v[1:] + 1.0 / v[:-1]))])
+    t = np.concatenate([[0.0], np.cumsum(2.0 * ds / np.maximum(v[1:] + v[:-1], 1e-9))])
     n = max(1, int(math.ceil(t[-1] / tau_s - 1e-9)))
     marks = tau_s * np.arange(n + 1)
     at = np.interp(marks, t, s)
@@ -257,16 +265,14 @@ def plan_margin(table, s_m):  # pragma: no cover (compiled)
     return max(table[lo, 4], table[lo + 1, 4])
 
 
-@njit(f8(types.Array(f8, 2, "A", readonly=True), f8), cache=True, nogil=True)
-def plan_at(table, s_m):  # pragma: no cover (compiled)
-    """q7 [m] of the plan ``table`` (:meth:`Q7Plan.table`) where the tool is at ``s_m``:
-    the plan's time there (linear between the stations' arc lengths, so that q7 keeps in
-    step with the tool), and :meth:`Q7Plan.at_t` at that time."""
+@njit(types.UniTuple(f8, 2)(types.Array(f8, 2, "A", readonly=True), f8), cache=True, nogil=True)
+def _plan_state(table, s_m):  # pragma: no cover (compiled)
+    """q7 [m] and its velocity in the plan's time [m/s] where the tool is at ``s_m``."""
     K = int(table[0, 0])
     if s_m <= table[1, 0]:
         k, x = 0, 0.0
     elif s_m >= table[K, 0]:
-        return table[K, 2]
+        return table[K, 2], 0.0
     else:
         lo = _row_before(table, s_m)
         k = lo - 1
@@ -276,25 +282,43 @@ def plan_at(table, s_m):  # pragma: no cover (compiled)
     row, nxt = table[k + 1], table[min(k + 2, K)]
     dt = nxt[1] - row[1]
     a = (nxt[3] - row[3]) / dt if dt > 0.0 else 0.0
-    return row[2] + row[3] * x + 0.5 * a * x * x
+    return row[2] + row[3] * x + 0.5 * a * x * x, row[3] + a * x
+
+
+@njit(f8(types.Array(f8, 2, "A", readonly=True), f8), cache=True, nogil=True)
+def plan_at(table, s_m):  # pragma: no cover (compiled)
+    """q7 [m] of the plan ``table`` (:meth:`Q7Plan.table`) where the tool is at ``s_m``:
+    the plan's time there (linear between the stations' arc lengths, so that q7 keeps in
+    step with the tool), and :meth:`Q7Plan.at_t` at that time."""
+    return _plan_state(table, s_m)[0]
 
 
 @njit(f8(types.Array(f8, 2, "A"), f8, f8, f8), cache=True, nogil=True)
 def plan_step(table, s_m, q7_ref_m, dt_s):  # pragma: no cover (compiled)
     """q7's next reference from the plan ``table`` where the tool is at ``s_m``, a step
     of ``dt_s`` from ``q7_ref_m`` within the drive's speed and acceleration (the table's
-    head keeps the velocity): the plan's q7 there, but where the tool runs ahead of the
-    plan's timing within a station (the envelope's speed varies inside it), q7 keeps its
-    limits and catches up."""
-    v = (plan_at(table, s_m) - q7_ref_m) / dt_s
+    head keeps the velocity): the plan's q7 there where the reference is on the plan;
+    where it is off it (the tool ran ahead of the plan's timing within a station, or the
+    plan began from another state), back onto it at the plan's velocity plus what can
+    still be braked in the distance left at half the acceleration (sqrt(a e): it closes
+    without overshooting)."""
+    q, vq = _plan_state(table, s_m)
     v_last, vmax, amax = table[0, 3], table[0, 4], table[0, 5]
+    e = q - q7_ref_m - vq * dt_s  # (off the plan after a step at its velocity)
+    close = min(abs(e) / dt_s, math.sqrt(amax * abs(e)))  # (braking at half the limit)
+    v = vq + close if e >= 0.0 else vq - close
     v = min(max(v, v_last - amax * dt_s), v_last + amax * dt_s)
     v = min(max(v, -vmax), vmax)
     table[0, 3] = v
     return q7_ref_m + v * dt_s
 
 
-def headroom_grid(
+def headroom_grid(*args, **kwargs) -> np.ndarray:
+    """-m at every station and q7 node (:func:`_grid`'s first)."""
+    return _grid(*args, **kwargs)[0]
+
+
+def _grid(
     geom: ArmGeometry,
     limits: JointLimits,
     config: tuple[int, int, int],
@@ -304,26 +328,37 @@ def headroom_grid(
     a: np.ndarray,
     b: np.ndarray,
     q7_nodes: np.ndarray,
-) -> np.ndarray:
+    events: EventSettings | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """-m at every station (poses ``r``, ``a``, ``b`` (K, 3) in the path frame) and every
-    q7 of ``q7_nodes`` (G,): (K, G); where the arm has no pose, a large negative."""
+    q7 of ``q7_nodes`` (G,): (K, G); where the arm has no pose, a large negative; where
+    it would meet an event (``events``' levels: a joint at its limit, a singularity
+    entered) :data:`control.q7_programme.EVENT`, below every node without one; and at
+    each station the count of wraps between neighbouring nodes up to each node (K, G)."""
     K, G = len(r), len(q7_nodes)
     shift = scheme.sign * np.asarray(q7_nodes)[None, :, None] * np.asarray(scheme.direction)
     rb = (scheme.to_base(np.asarray(r, dtype=float), 0.0)[:, None, :] + shift).reshape(-1, 3)
     ab = np.repeat(scheme.rotate(np.asarray(a, dtype=float)), G, axis=0)
     bb = np.repeat(scheme.rotate(np.asarray(b, dtype=float)), G, axis=0)
     sol = ik_batch(geom, rb, ab, bb, config)
+    ev = events or EventSettings()
+    # J1 where the joint of the narrowest range is within the detector's tolerance of a limit
+    span = min(hi - lo for lo, hi in zip(limits.lower, limits.upper, strict=True))
+    levels = np.array([1.0 - 2.0 * ev.limit_tol_rad / span, ev.shoulder_J2, ev.wrist_J3])
     out = np.empty((K, G))
+    wraps = np.empty((K, G), dtype=np.int64)
     _headroom(
         geom.ik_array,
         limits_array(geom, limits),
         np.asarray(thresholds.as_tuple(), dtype=float),
+        levels,
         sol.q,
         np.asarray(q7_nodes, dtype=float),
         sol.valid,
         out,
+        wraps,
     )
-    return out
+    return out, wraps
 
 
 @njit(
@@ -331,28 +366,51 @@ def headroom_grid(
         types.Array(f8, 1, "A", readonly=True),
         types.Array(f8, 2, "A", readonly=True),
         types.Array(f8, 1, "A", readonly=True),
+        types.Array(f8, 1, "A", readonly=True),
         types.Array(f8, 2, "A", readonly=True),
         types.Array(f8, 1, "A", readonly=True),
         types.Array(b1, 1, "A", readonly=True),
         f8[:, ::1],
+        i8[:, ::1],
     ),
     cache=True,
     nogil=True,
 )
-def _headroom(G, LIM, T, q, q7, valid, out):  # pragma: no cover (compiled)
+def _headroom(G, LIM, T, EV, q, q7, valid, out, wraps):  # pragma: no cover (compiled)
     """-max_i (J_i - J_ith) of each solve (rows station by station, q7 node by node; the
-    indicators of :func:`control.core.indicators`), into ``out`` (K, G)."""
+    indicators of :func:`control.core.indicators`), into ``out`` (K, G);
+    :data:`control.q7_programme.EVENT` where J1..J3 reach the events' levels ``EV``, or
+    where a joint steps by more than :data:`_STEP_RAD` from the station before at the
+    same q7 (it wrapped through its limit at +-pi, or flipped round a singularity,
+    between the two: the stations alone would not show it); ``wraps[k, j]``: how many
+    such steps there are between neighbouring nodes of station k up to node j (a step
+    of the plan across one wraps)."""
     K, n = out.shape
     J = np.empty(4)
     for k in range(K):
+        count = 0
         for j in range(n):
             i = k * n + j
+            if j > 0 and valid[i] and valid[i - 1]:
+                for d in range(6):
+                    if abs(q[i, d] - q[i - 1, d]) > _STEP_RAD:
+                        count += 1
+                        break
+            wraps[k, j] = count
             if not valid[i]:
                 out[k, j] = _BLOCKED
                 continue
             core.indicators(G, LIM, q[i], q7[j], True, -1.0, J)
+            if J[0] >= EV[0] or J[1] >= EV[1] or J[2] >= EV[2]:
+                out[k, j] = EVENT
+                continue
             m = max(max(J[0] - T[0], J[1] - T[1]), max(J[2] - T[2], J[3] - T[3]))
             out[k, j] = -m
+            if k > 0 and valid[i - n]:
+                for d in range(6):
+                    if abs(q[i, d] - q[i - n, d]) > _STEP_RAD:
+                        out[k, j] = EVENT
+                        break
 
 
 def plan_q7(
@@ -372,6 +430,7 @@ def plan_q7(
     v_start_m_s: float = 0.0,
     cap: float = 0.0,
     reversal_m: float = 0.005,
+    events: EventSettings | None = None,
 ) -> Q7Plan:
     """The plan over stations at arc lengths ``s_m`` (K,), poses ``r``, ``a``, ``b``
     (K, 3) in the path frame, times ``t_s`` (K,) spaced ``grid.tau_s`` (the last may be
@@ -395,14 +454,13 @@ def plan_q7(
     below = int(math.floor((q7_start_m - axis.q7_min_m) / h + 1e-9))
     above = int(math.floor((axis.q7_max_m - q7_start_m) / h + 1e-9))
     nodes = q7_start_m + h * np.arange(-below, above + 1)
-    H = headroom_grid(geom, limits, config, thresholds, scheme, r, a, b, nodes)
+    H, wraps = _grid(geom, limits, config, thresholds, scheme, r, a, b, nodes, events)
     u0 = int(round(v_start_m_s / grid.dv_m_s))
     u0 = max(-grid.speeds, min(grid.speeds, u0))
-    j, u, ok = programme(np.minimum(H, cap), below, u0, grid.speeds, grid.accels, reversal_m / h)
+    Hc, U, A = np.minimum(H, cap), grid.speeds, grid.accels
+    j, u, ok = programme(Hc, below, u0, U, A, reversal_m / h, wraps=wraps)
     if not ok:  # (no way to rest by the end: the best that keeps moving)
-        j, u, ok = programme(
-            np.minimum(H, cap), below, u0, grid.speeds, grid.accels, reversal_m / h, False
-        )
+        j, u, ok = programme(Hc, below, u0, U, A, reversal_m / h, False, wraps)
     q7 = nodes[j]
     v = u * grid.dv_m_s
     return Q7Plan(s_m=s_m, t_s=t_s, q7_m=q7, v_m_s=v, headroom=H[np.arange(K), j], grid=grid)

@@ -15,27 +15,33 @@ from numba import int8 as i1
 from numba import int64 as i8
 from numba import njit, types
 
-__all__ = ["SHORT", "programme"]
+__all__ = ["EVENT", "SHORT", "programme"]
 
 _TIE = 1e-9  # headrooms this close count as equal (the first objective's ties)
 SHORT = 1e6
 """A unit of headroom short of the cap at one station, squared, in grid steps of travel."""
+EVENT = -1.0
+"""The headroom of a node, or a step between stations, where an event would begin (a
+joint at its limit, a singularity entered, a joint wrapping): below any without one
+(-m >= -(1 - J_ith))."""
 
 
-def programme(H, j0, u0, U, A, reversal, at_rest=True):
+def programme(H, j0, u0, U, A, reversal, at_rest=True, wraps=None):
     """The two passes of the programme over headroom ``H`` (K, G) capped: the best
-    worst headroom, then the least cost among the paths that reach it. Returns the
+    worst headroom, then the least cost among the paths that reach it. ``wraps`` (K, G):
+    at each station, how many of the edges between neighbouring nodes up to each a joint
+    wraps across (a step that crosses one has :data:`EVENT`'s headroom). Returns the
     stations' node and velocity indices and whether the ending asked for was reachable."""
     H = np.ascontiguousarray(H, dtype=float)
     K, G = H.shape
+    wraps = np.zeros((K, G), dtype=np.int64) if wraps is None else np.ascontiguousarray(wraps)
     rest = K - 2 if at_rest and K >= 3 else K  # (the last stretch at rest: see plan_q7)
-    best = _bottleneck(H, j0, u0, U, A, rest)
+    best = _bottleneck(H, wraps, j0, u0, U, A, rest)
     end = best[K - 1, :, U] if at_rest else best[K - 1].max(axis=1)
-    if not np.isfinite(end).any() or end.max() < -1e308:
+    if not (end > -np.inf).any() or end.max() < -1e308:
         return np.full(K, j0), np.zeros(K, dtype=np.int64), False
-    floor = end.max() - _TIE
-    allowed = np.minimum(floor, H.max()) <= H  # (the first objective's value, held)
-    cost, pred = _cheapest(H, allowed, H.max(), j0, u0, U, A, float(reversal), rest)
+    floor = min(end.max() - _TIE, H.max())  # (the first objective's value, held)
+    cost, pred = _cheapest(H, wraps, floor, H.max(), j0, u0, U, A, float(reversal), rest)
     last = cost[K - 1, :, U] if at_rest else cost[K - 1].min(axis=1)
     jK = int(np.argmin(last))
     uK = U if at_rest else int(np.argmin(cost[K - 1, jK]))
@@ -59,17 +65,29 @@ def _turn_inside(j, u, un, G):  # pragma: no cover (compiled)
 
 
 _H2 = types.Array(f8, 2, "C", readonly=True)
+_W2 = types.Array(i8, 2, "C", readonly=True)
 
 
-@njit(f8[:, :, ::1](_H2, i8, i8, i8, i8, i8), cache=True, nogil=True)
-def _bottleneck(H, j0, u0, U, A, rest):  # pragma: no cover (compiled)
+@njit(f8(_H2, _W2, i8, i8, i8), cache=True, nogil=True)
+def _arrive(H, wraps, k, j, jn):  # pragma: no cover (compiled)
+    """The headroom of the step from node j at station k to node jn at the next: the
+    node's, or :data:`EVENT`'s where a joint wraps between j and jn at station k."""
+    lo, hi = (j, jn) if j < jn else (jn, j)
+    h = H[k + 1, jn]
+    if wraps[k, hi] != wraps[k, lo] and h > EVENT:
+        return EVENT
+    return h
+
+
+@njit(f8[:, :, ::1](_H2, _W2, i8, i8, i8, i8, i8), cache=True, nogil=True)
+def _bottleneck(H, wraps, j0, u0, U, A, rest):  # pragma: no cover (compiled)
     """best[k, j, u + U]: the greatest worst headroom of a way from the start to node j
-    at station k moving at velocity index u (-inf: none); from station ``rest`` on, at
-    rest."""
+    at station k moving at velocity index u, the start's own aside (-inf: none); from
+    station ``rest`` on, at rest."""
     K, G = H.shape
     W = 2 * U + 1
     best = np.full((K, G, W), -np.inf)
-    best[0, j0, u0 + U] = H[0, j0]
+    best[0, j0, u0 + U] = np.inf  # (the start is where the axis is: it does not count)
     for k in range(K - 1):
         reach = (k + 1) * 2 * U  # (no node further from the start is reached by then)
         for j in range(max(0, j0 - reach), min(G, j0 + reach + 1)):
@@ -84,25 +102,23 @@ def _bottleneck(H, j0, u0, U, A, rest):  # pragma: no cover (compiled)
                         continue
                     if k + 1 >= rest and un != 0:
                         continue
-                    v = min(b, H[k + 1, jn])
+                    v = min(b, _arrive(H, wraps, k, j, jn))
                     if v > best[k + 1, jn, un + U]:
                         best[k + 1, jn, un + U] = v
     return best
 
 
 @njit(
-    types.Tuple((f8[:, :, ::1], i1[:, :, ::1]))(
-        _H2, types.Array(b1, 2, "C", readonly=True), f8, i8, i8, i8, i8, f8, i8
-    ),
+    types.Tuple((f8[:, :, ::1], i1[:, :, ::1]))(_H2, _W2, f8, f8, i8, i8, i8, i8, f8, i8),
     cache=True,
     nogil=True,
 )
-def _cheapest(H, allowed, cap, j0, u0, U, A, reversal, rest):  # pragma: no cover (compiled)
+def _cheapest(H, wraps, floor, cap, j0, u0, U, A, reversal, rest):  # pragma: no cover
     """cost[k, j, u + U]: the least cost of a way to node j at station k at velocity u
-    through ``allowed`` nodes: each node's headroom short of ``cap`` (H is capped), at
-    :data:`SHORT` grid steps a unit, and the travel in grid steps, a start or a reversal
-    counted as ``reversal`` steps besides; at rest from station ``rest`` on; pred: the
-    velocity index it came from."""
+    through steps of headroom ``floor`` at least: each one's headroom short of ``cap``
+    (H is capped), at :data:`SHORT` grid steps a unit, and the travel in grid steps, a
+    start or a reversal counted as ``reversal`` steps besides; at rest from station
+    ``rest`` on; pred: the velocity index it came from."""
     K, G = H.shape
     W = 2 * U + 1
     cost = np.full((K, G, W), np.inf)
@@ -118,11 +134,14 @@ def _cheapest(H, allowed, cap, j0, u0, U, A, reversal, rest):  # pragma: no cove
                 u = ui - U
                 for un in range(max(-U, u - A), min(U, u + A) + 1):
                     jn = j + u + un
-                    if jn < 0 or jn >= G or not allowed[k + 1, jn]:
+                    if jn < 0 or jn >= G:
+                        continue
+                    h = _arrive(H, wraps, k, j, jn)
+                    if h < floor:
                         continue
                     if not _turn_inside(j, u, un, G) or (k + 1 >= rest and un != 0):
                         continue
-                    short = cap - H[k + 1, jn]
+                    short = cap - h
                     step = abs(u + un) * 1.0 + SHORT * short * short
                     if un != 0 and (u == 0 or (u > 0) != (un > 0)):
                         step += reversal

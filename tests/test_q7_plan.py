@@ -63,25 +63,54 @@ def _cost(H, js, us, cap, reversal):
 @pytest.mark.parametrize("seed", range(6))
 def test_the_programme_finds_the_best_way_through_a_small_grid(seed):
     """On random headroom over 8 stations and 9 nodes (some nodes blocked), the
-    programme's way has the greatest worst headroom of all ways that end at rest, and
-    among those the least cost (shortfall, travel, starts), as a search of every way
-    finds."""
+    programme's way has the greatest worst headroom of all ways that end at rest (the
+    start's aside: where the axis is, worse than all), and among those the least cost
+    (shortfall, travel, starts), as a search of every way finds."""
     rng = np.random.default_rng(seed)
     K, G, U, A, cap, reversal = 8, 9, 2, 1, 0.15, 1.5
     H = np.minimum(rng.uniform(-0.1, 0.2, (K, G)), cap)
     H[rng.random((K, G)) < 0.1] = -1e9
     H[3] = -0.15  # (a station as bad everywhere: the worst ties, the rest decides)
     j0, u0 = 4, 0
-    H[0, j0] = min(cap, abs(H[0, j0]))
+    H[0, j0] = -0.5
     js, us, ok = programme(H, j0, u0, U, A, reversal)
     ways = [w for w in _ways(K, G, j0, u0, U, A, K - 2) if w[1][-1] == 0]
     assert ok and ways
-    worst = [min(H[k, j] for k, j in enumerate(w[0])) for w in ways]
+    worst = [min(H[k, j] for k, j in enumerate(w[0]) if k) for w in ways]
     best = max(worst)
-    assert min(H[k, j] for k, j in enumerate(js)) == pytest.approx(best, abs=1e-12)
+    assert min(H[k, j] for k, j in enumerate(js) if k) == pytest.approx(best, abs=1e-12)
     kept = [w for w, v in zip(ways, worst, strict=True) if v >= best - 1e-9]
     least = min(_cost(H, w[0], w[1], cap, reversal) for w in kept)
     assert _cost(H, list(js), list(us), cap, reversal) == pytest.approx(least, rel=1e-9)
+
+
+def test_the_start_does_not_count_in_the_worst_headroom():
+    """Where the axis starts past a threshold, every way shares that start: the worst
+    headroom that matters is the rest's. Staying costs one deep dip (less shortfall in
+    all); leaving keeps a little headroom everywhere: the programme leaves."""
+    K, G, U, A, cap = 7, 5, 2, 1, 0.15
+    H = np.zeros((K, G))
+    H[:, 2] = cap
+    H[4, 2] = -0.05  # (the dip, where q7 stays)
+    H[0, 2] = -0.5  # (the start, past its threshold)
+    js, us, ok = programme(H, 2, 0, U, A, 1.5)
+    assert ok
+    assert min(H[k, j] for k, j in enumerate(js) if k) == 0.0
+
+
+def test_a_step_across_a_joint_s_wrap_counts_as_an_event():
+    """Below node 2 the headroom is the cap, from node 2 up it is 0; but a joint wraps
+    between nodes 1 and 2 at every station (its limit at +-pi lies between them): the
+    way across would meet the limit, so the programme stays with less headroom."""
+    K, G, U, A, cap = 6, 5, 2, 1, 0.15
+    H = np.full((K, G), cap)
+    H[:, 2:] = 0.0
+    wraps = np.zeros((K, G), dtype=np.int64)
+    wraps[:, 2:] = 1
+    js, _, ok = programme(H, 3, 0, U, A, 1.5, wraps=wraps)
+    assert ok and min(js) >= 2
+    js, _, ok = programme(H, 3, 0, U, A, 1.5)  # (no wrap: down to the cap)
+    assert ok and js[-1] < 2
 
 
 def _paper_stations():
@@ -93,13 +122,16 @@ def _paper_stations():
     return scene, config, samples
 
 
-def test_the_plan_keeps_the_drives_limits_and_ends_at_rest():
+@pytest.mark.parametrize("accel", [None, 0.5])
+def test_the_plan_keeps_the_drives_limits_and_ends_at_rest(accel):
     """paper_sim's whole path planned: q7 in its range, its speed and acceleration within
     the drive's at every millisecond (between the stations too), at rest at the end; its
-    worst headroom above that of q7 held, the headroom it reports the indicators' there."""
+    worst headroom above that of q7 held, the headroom it reports the indicators' there.
+    With the scene's acceleration, and with one so low that a velocity step a station at
+    the grid's first spacing would pass it."""
     scene, config, samples = _paper_stations()
     lim, c = scene.limits, scene.control
-    axis = AxisLimits(lim.lower[6], lim.upper[6], c.v7_m_s, c.q7_accel_m_s2)
+    axis = AxisLimits(lim.lower[6], lim.upper[6], c.v7_m_s, accel or c.q7_accel_m_s2)
     grid = plan_grid(axis, nodes=600)
     s, idx, t = stations(samples[:, 0], np.full(len(samples), c.tool_speed_m_s), grid.tau_s)
     rows = samples[idx]
@@ -174,6 +206,47 @@ def test_the_period_s_step_keeps_the_drives_limits():
     assert np.abs(v).max() <= 0.5 + 1e-12
     assert np.abs(np.diff(v)).max() / 0.005 <= 4.0 + 1e-9
     assert v[-1] == pytest.approx(0.5)  # (it reached the drive's speed, and held it)
+
+
+def test_the_period_s_step_comes_back_onto_a_plan_without_overshooting():
+    """Off its plan (it began moving away at the relay's full speed, as when a plan takes
+    over from the relay), the step brakes, comes back and settles on the plan, crossing
+    it once at most: the plan's velocity plus what can be braked in the distance left."""
+    s = np.linspace(0, 4, 41)
+    plan_table = np.zeros((42, 6))
+    plan_table[0] = [41, 0, 0.02, 0.5, 0.5, 4.0]  # (moving at +0.5 m/s now)
+    plan_table[1:, 0] = s
+    plan_table[1:, 1] = s  # (1 s a metre)
+    plan_table[1:, 2] = -0.1 * s  # (the plan goes the other way at 0.1 m/s)
+    plan_table[1:, 3] = -0.1
+    q7, err, v = 0.0, [], [0.5]
+    for k in range(1, 600):
+        nxt = plan_step(plan_table, k * 0.005, q7, 0.005)
+        v.append((nxt - q7) / 0.005)
+        q7 = nxt
+        err.append(q7 - (-0.1 * k * 0.005))
+    err, v = np.array(err), np.array(v)
+    assert np.abs(v).max() <= 0.5 + 1e-12 and np.abs(np.diff(v)).max() / 0.005 <= 4.0 + 1e-9
+    crossings = np.count_nonzero(np.diff(np.sign(err[np.abs(err) > 1e-9])))
+    assert crossings <= 1
+    assert np.abs(err[-100:]).max() < 1e-6  # (on the plan, and kept there)
+
+
+def test_the_stations_are_timed_over_the_start_s_ramp():
+    """From rest at the start (the program device's ramp): the stations' times are the
+    ramp's, finite at zero speed; the last sample is reached at the ramp's time."""
+    pd = ProgramDevice(scene_path(load_scene(PAPER)), 0.5, 0.001, (0, -1, 1), ramp_s=0.2)
+    s = np.linspace(0.0, 0.05, 501)  # (the ramp covers V T / 2 = 0.05 m)
+    v = pd.ramp_speed(s)
+    assert v[0] == 0.0 and v[-1] == pytest.approx(0.5) and np.all(np.diff(v) >= 0)
+    at, _, t = stations(s, v, 0.01)
+    assert t[-1] == pytest.approx(0.2, abs=0.01)
+    # each station where the smoothstep's s(t) = V T (x^3 - x^4 / 2) has the tool then,
+    # within 10 ms (the first sample's interval, from rest, is taken at uniform acceleration)
+    x = np.linspace(0.0, 1.0, 1001)
+    t_true = np.interp(at, 0.5 * 0.2 * (x**3 - 0.5 * x**4), 0.2 * x)
+    assert np.abs(t_true - t).max() < 0.01
+    assert np.all(pd.ramp_speed(np.array([0.06, 1.0])) == 0.5)
 
 
 @pytest.mark.parametrize(

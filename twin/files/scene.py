@@ -3,6 +3,11 @@
 A scene names its robot file (relative to the scene file), the control settings, the
 redundant axis, the event thresholds, and the path as segments of waypoints, each with
 the time it becomes known to the program device (``arrive_s``).
+
+A scene may start from another: ``base = "FILE"`` (relative to the scene) takes every
+table of that scene and lets this one override it key by key; a key holding tables in an
+array (``[[path.segment]]``, ``[[part]]``) or a value is replaced whole. The files the
+base names (its robot, drive, part and calibration files) stay relative to the base.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from twin.files.tables import (
     load_parts,
     load_twin,
 )
-from twin.files.toml import Table, read_toml
+from twin.files.toml import DataFileError, Table, read_toml
 
 __all__ = [
     "CameraSettings",
@@ -42,6 +47,7 @@ __all__ = [
     "Scene",
     "Segment",
     "load_scene",
+    "scene_data",
 ]
 
 
@@ -267,10 +273,66 @@ def _load_path(top: Table) -> tuple[Segment, ...]:
     return segments
 
 
+# The keys that name files, as (table, key); "part" is each [[part]]'s table.
+_FILE_KEYS = ((None, "robot"), ("drives", "q7_drive"), ("part", "file"), ("camera", "calibration"))
+
+
+def _rebased(data: dict, folder: Path) -> dict:
+    """``data`` (a base scene's) with the files it names made absolute from ``folder``."""
+    out = dict(data)
+    for table, key in _FILE_KEYS:
+        if table is None:
+            holders = [out]
+        else:
+            value = out.get(table)
+            if isinstance(value, dict):
+                holders = [dict(value)]
+                out[table] = holders[0]
+            elif isinstance(value, list):
+                holders = [dict(t) if isinstance(t, dict) else t for t in value]
+                out[table] = holders
+            else:
+                continue
+        for h in holders:
+            if isinstance(h, dict) and isinstance(h.get(key), str):
+                h[key] = str((folder / h[key]).resolve())
+    return out
+
+
+def _merged(base: dict, over: dict) -> dict:
+    """``over`` laid on ``base``: tables merged key by key, anything else replaced."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def scene_data(path: Path, _seen: tuple[Path, ...] = ()) -> dict:
+    """A scene file's tables with its ``base`` (and the base's own) laid under them."""
+    path = Path(path)
+    data = read_toml(path)
+    if "base" not in data:
+        return data
+    base = data.pop("base")
+    if not isinstance(base, str):
+        raise DataFileError(path, "base", f"expected a scene file name, got {base!r}")
+    file = (path.parent / base).resolve()
+    if file in _seen or file == path.resolve():
+        chain = " -> ".join(str(p) for p in (*_seen, path.resolve(), file))
+        raise DataFileError(path, "base", f"the bases go round in a circle: {chain}")
+    if not file.is_file():
+        raise DataFileError(path, "base", f"no scene file at {file}")
+    under = _rebased(scene_data(file, (*_seen, path.resolve())), file.parent)
+    return _merged(under, data)
+
+
 def load_scene(path: Path) -> Scene:
     """Read a scene file; :class:`DataFileError` names the file and any bad key."""
     path = Path(path)
-    top = Table(path, read_toml(path))
+    top = Table(path, scene_data(path))
     name = top.string("name")
     description = top.string("description", "")
     robot_file = (path.parent / top.string("robot")).resolve()

@@ -271,6 +271,8 @@ class _CaseLoop:
         # The segments known from the start are prepared before the plant starts: building
         # their splines takes a few ms, more than a real-time period has to spare.
         self.admit(0.0, threaded=False)
+        if self.planner is not None:
+            self.planner.first(self.pd, q7_m)
         first = build_cycle(self.scene, self.config, hold).step(
             self.path.sample(0.0)[0], q7_m, q7_m
         )
@@ -413,6 +415,8 @@ class _CaseLoop:
         r, plant, dt = self.result, self.plant, self.scene.control.dt_s
         q7_meas = q7_ref = self.scene.q7_start_m
         self.period = period = ControlPeriod(self.pd, self.start(q7_meas), self.detector)
+        if self.planner is not None:
+            self.planner.begin(period)
         record = self.recorder.record
         path_grew = self.recording.path_grew if self.recording is not None else None
         k = 0

@@ -75,6 +75,7 @@ class _Model:
     grid: PlanGrid
     cap: float
     reversal_m: float
+    events: object
 
 
 def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
@@ -102,6 +103,7 @@ def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
         v_start_m_s=ask.v0,
         cap=model.cap,
         reversal_m=model.reversal_m,
+        events=model.events,
     )
     return new, time.perf_counter() - t0
 
@@ -137,6 +139,7 @@ class CasePlanner:
             self.grid,
             c.plan_cap,
             c.plan_reversal_m,
+            scene.events,
         )
         self.times_s: list[float] = []
         """The time each plan took to make [s] (wall clock)."""
@@ -146,6 +149,7 @@ class CasePlanner:
         self._guard_planned = False  # (the last plan was made for the guard)
         self._pool: ProcessPoolExecutor | None = None
         self._job: tuple[Future, _Ask, Q7Plan | None, bool] | None = None
+        self._first: tuple[_Ask, Q7Plan, float] | None = None
         if background:
             self._pool = ProcessPoolExecutor(
                 max_workers=1,
@@ -187,13 +191,34 @@ class CasePlanner:
             return
         self._revision = period.pd.path.revision
         self._planned_at_s, self._guard_planned = t_s, period.guarded
-        ask = self._ask(period, s_m, q7_ref_m, v_now_m_s)
+        ask = self._ask(period.pd, period.planned, period.guarded, s_m, q7_ref_m, v_now_m_s)
         if self._pool is None:
             new, took = _make(self.model, ask)
             self._install(period, period.planned, ask, new, took, v_now_m_s)
             return
         fut = self._pool.submit(_make, self.model, ask)
         self._job = (fut, ask, period.planned, period.guarded)
+
+    def first(self, pd, q7_ref_m: float) -> None:
+        """The plan over the path the program device ``pd`` knows at the start, made
+        before the plant starts (waited for on a wall clock too: the loop's clock has not
+        started); :meth:`begin` gives it to the period."""
+        self._revision = pd.path.revision
+        self._planned_at_s, self._guard_planned = 0.0, False
+        ask = self._ask(pd, None, False, 0.0, q7_ref_m, 0.0)
+        if self._pool is None:
+            new, took = _make(self.model, ask)
+        else:
+            new, took = self._pool.submit(_make, self.model, ask).result()
+        self._first = (ask, new, took)
+
+    def begin(self, period: ControlPeriod) -> None:
+        """The first plan (:meth:`first`) given to the first period's (and no relay before
+        it)."""
+        if self._first is not None:
+            ask, new, took = self._first
+            self._first = None
+            self._install(period, None, ask, new, took, 0.0)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -207,13 +232,16 @@ class CasePlanner:
             return self._guard_at_once or not switch_on
         return period.pd.path.revision != self._revision
 
-    def _ask(self, period: ControlPeriod, s_m: float, q7_ref_m: float, v_m_s: float) -> _Ask:
-        """A plan's inputs, taken in the loop (the path's samples are copied: it grows)."""
-        samples, _, _, env = period.pd.prepare()
-        old = period.planned
-        # (from q7 as it is: at rest, or at the relay's v7 under the guard)
-        s0, q7_0, v0, t_off, keep = s_m, q7_ref_m, v_m_s if period.guarded else 0.0, 0.0, 0
-        if old is not None and not period.guarded:
+    def _ask(
+        self, pd, old: Q7Plan | None, guarded: bool, s_m: float, q7_ref_m: float, v_m_s: float
+    ) -> _Ask:
+        """A plan's inputs from the program device ``pd`` and the plan q7 follows, ``old``
+        (``guarded``: its guard drives), taken in the loop (the samples are copied: the
+        path grows)."""
+        samples, _, _, env = pd.prepare()
+        # (from q7 as it is, and as it moves: under the guard at the relay's v7)
+        s0, q7_0, v0, t_off, keep = s_m, q7_ref_m, v_m_s, 0.0, 0
+        if old is not None and not guarded:
             ahead = int(np.searchsorted(old.s_m, s_m, side="right"))
             if self._pool is not None and ahead < len(old.s_m):  # (far enough for its making)
                 lead = max(_LEAD_S, 3.0 * max(self.times_s[-3:], default=0.0))
@@ -226,9 +254,9 @@ class CasePlanner:
         first = int(np.searchsorted(samples[:, 0], s0, side="left"))
         first = max(0, min(first, len(samples) - 1))
         rows = samples[first:].copy()
-        # the tool's speed: the program device's, below its envelope (the bends' and the
-        # arm's limits) where it has one
-        speed = np.full(len(rows), self.scene.control.tool_speed_m_s)
+        # the tool's speed: the program device's over its ramp from rest at the start,
+        # below its envelope (the bends' and the arm's limits) where it has one
+        speed = pd.ramp_speed(rows[:, 0])
         if len(env) == len(samples):
             speed = np.minimum(speed, env[first:])
         return _Ask(rows, speed, float(s0), float(q7_0), float(v0), float(t_off), keep)
