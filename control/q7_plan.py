@@ -329,23 +329,39 @@ def _grid(
     b: np.ndarray,
     q7_nodes: np.ndarray,
     events: EventSettings | None = None,
+    reach: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """-m at every station (poses ``r``, ``a``, ``b`` (K, 3) in the path frame) and every
     q7 of ``q7_nodes`` (G,): (K, G); where the arm has no pose, a large negative; where
     it would meet an event (``events``' levels: a joint at its limit, a singularity
     entered) :data:`control.q7_programme.EVENT`, below every node without one; and at
-    each station the count of wraps between neighbouring nodes up to each node (K, G)."""
+    each station the count of wraps between neighbouring nodes up to each node (K, G).
+    ``reach`` (the start's node, the nodes a station at most): only the nodes a way from
+    the start can reach are solved (the others are left unreachable)."""
     K, G = len(r), len(q7_nodes)
-    shift = scheme.sign * np.asarray(q7_nodes)[None, :, None] * np.asarray(scheme.direction)
-    rb = (scheme.to_base(np.asarray(r, dtype=float), 0.0)[:, None, :] + shift).reshape(-1, 3)
-    ab = np.repeat(scheme.rotate(np.asarray(a, dtype=float)), G, axis=0)
-    bb = np.repeat(scheme.rotate(np.asarray(b, dtype=float)), G, axis=0)
+    q7_nodes = np.asarray(q7_nodes, dtype=float)
+    k = np.arange(K)
+    if reach is None:
+        lo, hi = np.zeros(K, dtype=np.int64), np.full(K, G - 1, dtype=np.int64)
+    else:  # (station k: the start's node +- k + 1 steps of reach: the nodes a way can be
+        # at, and those the next station's can be, for the wraps between the two)
+        j0, step = reach
+        lo, hi = np.maximum(0, j0 - (k + 1) * step), np.minimum(G - 1, j0 + (k + 1) * step)
+    width = hi - lo + 1
+    offset = np.concatenate([[0], np.cumsum(width)[:-1]])
+    # the band's nodes, station by station: their station and node
+    ks = np.repeat(k, width)
+    js = np.arange(int(width.sum())) - np.repeat(offset - lo, width)
+    r_b = scheme.to_base(np.asarray(r, dtype=float), 0.0)
+    rb = r_b[ks] + scheme.sign * q7_nodes[js, None] * np.asarray(scheme.direction)
+    ab = scheme.rotate(np.asarray(a, dtype=float))[ks]
+    bb = scheme.rotate(np.asarray(b, dtype=float))[ks]
     sol = ik_batch(geom, rb, ab, bb, config)
     ev = events or EventSettings()
     # J1 where the joint of the narrowest range is within the detector's tolerance of a limit
     span = min(hi - lo for lo, hi in zip(limits.lower, limits.upper, strict=True))
     levels = np.array([1.0 - 2.0 * ev.limit_tol_rad / span, ev.shoulder_J2, ev.wrist_J3])
-    out = np.empty((K, G))
+    out = np.full((K, G), _BLOCKED)
     wraps = np.empty((K, G), dtype=np.int64)
     _headroom(
         geom.ik_array,
@@ -353,12 +369,18 @@ def _grid(
         np.asarray(thresholds.as_tuple(), dtype=float),
         levels,
         sol.q,
-        np.asarray(q7_nodes, dtype=float),
+        q7_nodes,
         sol.valid,
+        np.ascontiguousarray(lo, dtype=np.int64),
+        np.ascontiguousarray(width, dtype=np.int64),
+        np.ascontiguousarray(offset, dtype=np.int64),
         out,
         wraps,
     )
     return out, wraps
+
+
+_I1 = types.Array(i8, 1, "C", readonly=True)
 
 
 @njit(
@@ -370,15 +392,19 @@ def _grid(
         types.Array(f8, 2, "A", readonly=True),
         types.Array(f8, 1, "A", readonly=True),
         types.Array(b1, 1, "A", readonly=True),
+        _I1,
+        _I1,
+        _I1,
         f8[:, ::1],
         i8[:, ::1],
     ),
     cache=True,
     nogil=True,
 )
-def _headroom(G, LIM, T, EV, q, q7, valid, out, wraps):  # pragma: no cover (compiled)
-    """-max_i (J_i - J_ith) of each solve (rows station by station, q7 node by node; the
-    indicators of :func:`control.core.indicators`), into ``out`` (K, G);
+def _headroom(G, LIM, T, EV, q, q7, valid, lo, width, offset, out, wraps):  # pragma: no cover
+    """-max_i (J_i - J_ith) of each solve (station k's nodes ``lo[k]`` on, ``width[k]`` of
+    them, from row ``offset[k]`` of ``q``; the indicators of
+    :func:`control.core.indicators`), into ``out`` (K, G);
     :data:`control.q7_programme.EVENT` where J1..J3 reach the events' levels ``EV``, or
     where a joint steps by more than :data:`_STEP_RAD` from the station before at the
     same q7 (it wrapped through its limit at +-pi, or flipped round a singularity,
@@ -389,16 +415,17 @@ def _headroom(G, LIM, T, EV, q, q7, valid, out, wraps):  # pragma: no cover (com
     J = np.empty(4)
     for k in range(K):
         count = 0
-        for j in range(n):
-            i = k * n + j
-            if j > 0 and valid[i] and valid[i - 1]:
+        for j in range(lo[k]):
+            wraps[k, j] = 0
+        for c in range(width[k]):
+            i, j = offset[k] + c, lo[k] + c
+            if c > 0 and valid[i] and valid[i - 1]:
                 for d in range(6):
                     if abs(q[i, d] - q[i - 1, d]) > _STEP_RAD:
                         count += 1
                         break
             wraps[k, j] = count
             if not valid[i]:
-                out[k, j] = _BLOCKED
                 continue
             core.indicators(G, LIM, q[i], q7[j], True, -1.0, J)
             if J[0] >= EV[0] or J[1] >= EV[1] or J[2] >= EV[2]:
@@ -406,11 +433,15 @@ def _headroom(G, LIM, T, EV, q, q7, valid, out, wraps):  # pragma: no cover (com
                 continue
             m = max(max(J[0] - T[0], J[1] - T[1]), max(J[2] - T[2], J[3] - T[3]))
             out[k, j] = -m
-            if k > 0 and valid[i - n]:
-                for d in range(6):
-                    if abs(q[i, d] - q[i - n, d]) > _STEP_RAD:
-                        out[k, j] = EVENT
-                        break
+            if k > 0 and lo[k - 1] <= j < lo[k - 1] + width[k - 1]:
+                up = offset[k - 1] + j - lo[k - 1]
+                if valid[up]:
+                    for d in range(6):
+                        if abs(q[i, d] - q[up, d]) > _STEP_RAD:
+                            out[k, j] = EVENT
+                            break
+        for j in range(lo[k] + width[k], n):
+            wraps[k, j] = count
 
 
 def plan_q7(
@@ -454,7 +485,8 @@ def plan_q7(
     below = int(math.floor((q7_start_m - axis.q7_min_m) / h + 1e-9))
     above = int(math.floor((axis.q7_max_m - q7_start_m) / h + 1e-9))
     nodes = q7_start_m + h * np.arange(-below, above + 1)
-    H, wraps = _grid(geom, limits, config, thresholds, scheme, r, a, b, nodes, events)
+    reach = (below, 2 * grid.speeds)  # (a station's travel: two velocities' steps at most)
+    H, wraps = _grid(geom, limits, config, thresholds, scheme, r, a, b, nodes, events, reach)
     u0 = int(round(v_start_m_s / grid.dv_m_s))
     u0 = max(-grid.speeds, min(grid.speeds, u0))
     Hc, U, A = np.minimum(H, cap), grid.speeds, grid.accels

@@ -41,7 +41,7 @@ def programme(H, j0, u0, U, A, reversal, at_rest=True, wraps=None):
     if not (end > -np.inf).any() or end.max() < -1e308:
         return np.full(K, j0), np.zeros(K, dtype=np.int64), False
     floor = min(end.max() - _TIE, H.max())  # (the first objective's value, held)
-    cost, pred = _cheapest(H, wraps, floor, H.max(), j0, u0, U, A, float(reversal), rest)
+    cost, pred = _cheapest(H, wraps, best, floor, H.max(), j0, u0, U, A, float(reversal), rest)
     last = cost[K - 1, :, U] if at_rest else cost[K - 1].min(axis=1)
     jK = int(np.argmin(last))
     uK = U if at_rest else int(np.argmin(cost[K - 1, jK]))
@@ -65,6 +65,15 @@ def _turn_inside(j, u, un, G):  # pragma: no cover (compiled)
 
 
 _H2 = types.Array(f8, 2, "C", readonly=True)
+
+
+@njit(types.UniTuple(i8, 2)(i8, i8, i8, i8), cache=True, nogil=True)
+def _band(j0, k, U, G):  # pragma: no cover (compiled)
+    """The nodes [lo, hi) a way from node j0 can be at by station k (a station's travel
+    is two velocities of U steps at most)."""
+    return max(0, j0 - 2 * U * k), min(G, j0 + 2 * U * k + 1)
+
+
 _W2 = types.Array(i8, 2, "C", readonly=True)
 
 
@@ -86,11 +95,15 @@ def _bottleneck(H, wraps, j0, u0, U, A, rest):  # pragma: no cover (compiled)
     station ``rest`` on, at rest."""
     K, G = H.shape
     W = 2 * U + 1
-    best = np.full((K, G, W), -np.inf)
+    best = np.empty((K, G, W))  # (set where a way can be: the band about the start)
+    best[0] = -np.inf
     best[0, j0, u0 + U] = np.inf  # (the start is where the axis is: it does not count)
+    lo1, hi1 = 0, G
     for k in range(K - 1):
-        reach = (k + 1) * 2 * U  # (no node further from the start is reached by then)
-        for j in range(max(0, j0 - reach), min(G, j0 + reach + 1)):
+        lo, hi = _band(j0, k, U, G)
+        lo1, hi1 = _band(j0, k + 1, U, G)
+        best[k + 1, lo1:hi1] = -np.inf
+        for j in range(lo, hi):
             for ui in range(W):
                 b = best[k, j, ui]
                 if b == -np.inf:
@@ -105,31 +118,40 @@ def _bottleneck(H, wraps, j0, u0, U, A, rest):  # pragma: no cover (compiled)
                     v = min(b, _arrive(H, wraps, k, j, jn))
                     if v > best[k + 1, jn, un + U]:
                         best[k + 1, jn, un + U] = v
+    best[K - 1, :lo1] = -np.inf  # (the last station's whole row is read)
+    best[K - 1, hi1:] = -np.inf
     return best
 
 
 @njit(
-    types.Tuple((f8[:, :, ::1], i1[:, :, ::1]))(_H2, _W2, f8, f8, i8, i8, i8, i8, f8, i8),
+    types.Tuple((f8[:, :, ::1], i1[:, :, ::1]))(
+        _H2, _W2, types.Array(f8, 3, "C", readonly=True), f8, f8, i8, i8, i8, i8, f8, i8
+    ),
     cache=True,
     nogil=True,
 )
-def _cheapest(H, wraps, floor, cap, j0, u0, U, A, reversal, rest):  # pragma: no cover
+def _cheapest(H, wraps, best, floor, cap, j0, u0, U, A, reversal, rest):  # pragma: no cover
     """cost[k, j, u + U]: the least cost of a way to node j at station k at velocity u
     through steps of headroom ``floor`` at least: each one's headroom short of ``cap``
     (H is capped), at :data:`SHORT` grid steps a unit, and the travel in grid steps, a
     start or a reversal counted as ``reversal`` steps besides; at rest from station
-    ``rest`` on; pred: the velocity index it came from."""
+    ``rest`` on; pred: the velocity index it came from. The states the first pass
+    (``best``) reached only below ``floor`` are passed by (no way on from them keeps it)."""
     K, G = H.shape
     W = 2 * U + 1
-    cost = np.full((K, G, W), np.inf)
-    pred = np.full((K, G, W), -1, dtype=np.int8)
+    cost = np.empty((K, G, W))  # (set in the band about the start, as best)
+    pred = np.empty((K, G, W), dtype=np.int8)  # (read along a way found only)
+    cost[0] = np.inf
     cost[0, j0, u0 + U] = 0.0  # (the start is where the axis is, allowed or not)
+    lo1, hi1 = 0, G
     for k in range(K - 1):
-        reach = (k + 1) * 2 * U  # (no node further from the start is reached by then)
-        for j in range(max(0, j0 - reach), min(G, j0 + reach + 1)):
+        lo, hi = _band(j0, k, U, G)
+        lo1, hi1 = _band(j0, k + 1, U, G)
+        cost[k + 1, lo1:hi1] = np.inf
+        for j in range(lo, hi):
             for ui in range(W):
                 c = cost[k, j, ui]
-                if c == np.inf:
+                if c == np.inf or best[k, j, ui] < floor:
                     continue
                 u = ui - U
                 for un in range(max(-U, u - A), min(U, u + A) + 1):
@@ -149,6 +171,8 @@ def _cheapest(H, wraps, floor, cap, j0, u0, U, A, reversal, rest):  # pragma: no
                     if v < cost[k + 1, jn, un + U]:
                         cost[k + 1, jn, un + U] = v
                         pred[k + 1, jn, un + U] = ui
+    cost[K - 1, :lo1] = np.inf  # (the last station's whole row is read)
+    cost[K - 1, hi1:] = np.inf
     return cost, pred
 
 

@@ -98,6 +98,30 @@ def test_the_start_does_not_count_in_the_worst_headroom():
     assert min(H[k, j] for k, j in enumerate(js) if k) == 0.0
 
 
+def test_only_the_nodes_a_way_can_reach_are_solved_and_they_are_as_the_whole_grid_s():
+    """The plan solves the band of nodes the start can reach by each station (and one
+    station's reach more, for the wraps between stations): there, the headroom and the
+    wraps a step can cross are the whole grid's; beyond it, nothing is reachable."""
+    from control.q7_plan import _grid
+
+    scene, config, samples = _paper_stations()
+    lim, c = scene.limits, scene.control
+    rows = samples[::200]
+    nodes = np.linspace(-1.0, 1.0, 201)
+    args = (scene.robot.geometry, lim, config, c.thresholds, scene.axis)
+    pose = (rows[:, 1:4], rows[:, 4:7], rows[:, 7:10], nodes)
+    H, W = _grid(*args, *pose)
+    j0, step = 100, 6
+    Hb, Wb = _grid(*args, *pose, reach=(j0, step))
+    for k in range(len(rows)):
+        lo, hi = max(0, j0 - k * step), min(len(nodes), j0 + k * step + 1)
+        assert np.array_equal(Hb[k, lo:hi], H[k, lo:hi])
+        lo, hi = max(0, j0 - (k + 1) * step), min(len(nodes), j0 + (k + 1) * step + 1)
+        assert np.array_equal(np.diff(Wb[k, lo:hi]), np.diff(W[k, lo:hi]))
+        assert (Hb[k, :lo] == -1e9).all() and (Hb[k, hi:] == -1e9).all()
+    assert (W > 0).any()  # (paper_sim's path wraps a joint somewhere on this grid)
+
+
 def test_a_step_across_a_joint_s_wrap_counts_as_an_event():
     """Below node 2 the headroom is the cap, from node 2 up it is 0; but a joint wraps
     between nodes 1 and 2 at every station (its limit at +-pi lies between them): the
