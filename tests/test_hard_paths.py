@@ -43,3 +43,32 @@ def test_the_plan_completes_where_the_relay_fails(path: Path):
     if plan.guard_periods == 0:
         assert plan.q7.accel_peak_m_s2 <= c.q7_accel_m_s2 * (1 + 1e-6)
     assert plan.q7.reversals <= relay.q7.reversals
+
+
+def test_the_guard_takes_over_where_the_plan_s_path_is_20_mm_off(monkeypatch):
+    """The plan made over the path 20 mm from the one the arm follows (the part not where
+    it was seen; here the planner's copy of the path moved along y): a margin passes the
+    plan's own, the relay takes over (``q7_guard``, named with its margin and arc
+    length) and the run completes; with the path where the plan has it, no guard."""
+    import dataclasses
+
+    import numpy as np
+
+    import twin.runs.q7_planning as planning
+
+    scene = load_scene(SCENES_DIR / "hard" / "slow_reach.toml")
+    config = initial_config(scene)
+    assert run_case(scene, "planned", config).guard_periods == 0
+    make = planning._make
+
+    def off_by_20_mm(model, ask):
+        rows = ask.rows.copy()
+        rows[:, 1:4] += np.array([0.0, 0.02, 0.0])
+        return make(model, dataclasses.replace(ask, rows=rows))
+
+    monkeypatch.setattr(planning, "_make", off_by_20_mm)
+    result = run_case(scene, "planned", config)
+    guards = [e for e in result.events if e.kind == "q7_guard"]
+    assert guards and result.guard_periods > 0
+    assert "over its threshold under the plan at s =" in guards[0].detail
+    assert result.completed and not _failures(result)
