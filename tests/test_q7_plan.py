@@ -210,6 +210,29 @@ def test_the_planned_case_runs_beside_the_relay(tmp_path):
     assert (tmp_path / "planned.csv").exists()
 
 
+def test_a_lockstep_run_s_planning_process_makes_the_twin_s_plan():
+    """The same path, the same start: the plan a wall-clock run makes in its planning
+    process (a spawned, niced process) is the twin's, made in the loop, number for number."""
+    from twin.runs.q7_planning import CasePlanner
+
+    scene = load_scene(PAPER)
+    config = initial_config(scene)
+    c = scene.control
+    plans = []
+    for background in (False, True):
+        pd = ProgramDevice(scene_path(scene), c.tool_speed_m_s, c.dt_s, config)
+        planner = CasePlanner(scene, config, background=background)
+        try:
+            planner.first(pd, scene.q7_start_m)
+            plans.append(planner._first[1])
+        finally:
+            planner.close()
+    twin, lockstep = plans
+    assert len(twin.s_m) > 10 and twin.travel_m > 0.1
+    for name in ("s_m", "t_s", "q7_m", "v_m_s", "headroom"):
+        assert np.array_equal(getattr(twin, name), getattr(lockstep, name)), name
+
+
 def test_the_period_s_step_keeps_the_drives_limits():
     """plan_step, the control period's read of a plan: a plan that asks for twice the
     drive's speed is followed within its speed and acceleration, from rest."""
