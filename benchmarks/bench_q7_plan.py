@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 
 from control.ik_batch import ik_batch  # noqa: E402
 from control.q7_plan import AxisLimits, plan_grid, plan_q7, stations  # noqa: E402
+from control.q7_programme import PlanWork  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.runs.case import initial_config  # noqa: E402
 
@@ -75,10 +76,12 @@ def main() -> None:
     ab = np.repeat(scene.axis.rotate(st[:, 4:7]), G, axis=0)
     bb = np.repeat(scene.axis.rotate(st[:, 7:10]), G, axis=0)
 
+    work = PlanWork()  # (the tables a case's planner keeps from plan to plan)
+
     def plan():
         return plan_q7(
             geom, lim, config, c.thresholds, scene.axis, s, st[:, 1:4], st[:, 4:7],
-            st[:, 7:10], t, 0.0, axis, grid,
+            st[:, 7:10], t, 0.0, axis, grid, work=work,
         )  # fmt: skip
 
     plan(), ik_batch(geom, rb, ab, bb, config)  # (compiled, warm)

@@ -53,7 +53,7 @@ from control.ik_batch import ik_batch
 from control.indicators import Thresholds, limits_array
 from control.kinematics import ArmGeometry
 from control.limits import JointLimits
-from control.q7_programme import EVENT, programme
+from control.q7_programme import EVENT, PlanWork, programme
 
 __all__ = [
     "PLAN_EMPTY",
@@ -349,13 +349,22 @@ def _grid(
         lo, hi = np.maximum(0, j0 - (k + 1) * step), np.minimum(G - 1, j0 + (k + 1) * step)
     width = hi - lo + 1
     offset = np.concatenate([[0], np.cumsum(width)[:-1]])
-    # the band's nodes, station by station: their station and node
-    ks = np.repeat(k, width)
-    js = np.arange(int(width.sum())) - np.repeat(offset - lo, width)
-    r_b = scheme.to_base(np.asarray(r, dtype=float), 0.0)
-    rb = r_b[ks] + scheme.sign * q7_nodes[js, None] * np.asarray(scheme.direction)
-    ab = scheme.rotate(np.asarray(a, dtype=float))[ks]
-    bb = scheme.rotate(np.asarray(b, dtype=float))[ks]
+    lo, width, offset = (np.ascontiguousarray(x, dtype=np.int64) for x in (lo, width, offset))
+    # the band's poses in the base frame, station by station, node by node
+    M = int(width.sum())
+    rb, ab, bb = np.empty((M, 3)), np.empty((M, 3)), np.empty((M, 3))
+    _band_poses(
+        np.ascontiguousarray(scheme.to_base(np.asarray(r, dtype=float), 0.0)),
+        np.ascontiguousarray(scheme.rotate(np.asarray(a, dtype=float))),
+        np.ascontiguousarray(scheme.rotate(np.asarray(b, dtype=float))),
+        np.ascontiguousarray(scheme.sign * q7_nodes[:, None] * np.asarray(scheme.direction)),
+        lo,
+        width,
+        offset,
+        rb,
+        ab,
+        bb,
+    )
     sol = ik_batch(geom, rb, ab, bb, config)
     ev = events or EventSettings()
     # J1 where the joint of the narrowest range is within the detector's tolerance of a limit
@@ -371,9 +380,9 @@ def _grid(
         sol.q,
         q7_nodes,
         sol.valid,
-        np.ascontiguousarray(lo, dtype=np.int64),
-        np.ascontiguousarray(width, dtype=np.int64),
-        np.ascontiguousarray(offset, dtype=np.int64),
+        lo,
+        width,
+        offset,
         out,
         wraps,
     )
@@ -381,6 +390,25 @@ def _grid(
 
 
 _I1 = types.Array(i8, 1, "C", readonly=True)
+_P2 = types.Array(f8, 2, "C", readonly=True)
+
+
+@njit(
+    void(_P2, _P2, _P2, _P2, _I1, _I1, _I1, f8[:, ::1], f8[:, ::1], f8[:, ::1]),
+    cache=True,
+    nogil=True,
+)
+def _band_poses(r, a, b, shift, lo, width, offset, rb, ab, bb):  # pragma: no cover
+    """Station k's poses (``r``, ``a``, ``b`` in the base frame at q7 = 0) at each of its
+    nodes ``lo[k]`` on (the base moved by ``shift`` of that node), from row
+    ``offset[k]``."""
+    for k in range(len(lo)):
+        for c in range(width[k]):
+            i, j = offset[k] + c, lo[k] + c
+            for d in range(3):
+                rb[i, d] = r[k, d] + shift[j, d]
+                ab[i, d] = a[k, d]
+                bb[i, d] = b[k, d]
 
 
 @njit(
@@ -462,10 +490,12 @@ def plan_q7(
     cap: float = 0.0,
     reversal_m: float = 0.005,
     events: EventSettings | None = None,
+    work: PlanWork | None = None,
 ) -> Q7Plan:
     """The plan over stations at arc lengths ``s_m`` (K,), poses ``r``, ``a``, ``b``
     (K, 3) in the path frame, times ``t_s`` (K,) spaced ``grid.tau_s`` (the last may be
-    nearer), from q7 = ``q7_start_m`` moving at ``v_start_m_s``.
+    nearer), from q7 = ``q7_start_m`` moving at ``v_start_m_s``; ``work``: the tables a
+    planner keeps from plan to plan (:class:`control.q7_programme.PlanWork`).
 
     Raises:
         InputError: a start outside the range, stations that do not match.
@@ -490,9 +520,9 @@ def plan_q7(
     u0 = int(round(v_start_m_s / grid.dv_m_s))
     u0 = max(-grid.speeds, min(grid.speeds, u0))
     Hc, U, A = np.minimum(H, cap), grid.speeds, grid.accels
-    j, u, ok = programme(Hc, below, u0, U, A, reversal_m / h, wraps=wraps)
+    j, u, ok = programme(Hc, below, u0, U, A, reversal_m / h, wraps=wraps, work=work)
     if not ok:  # (no way to rest by the end: the best that keeps moving)
-        j, u, ok = programme(Hc, below, u0, U, A, reversal_m / h, False, wraps)
+        j, u, ok = programme(Hc, below, u0, U, A, reversal_m / h, False, wraps, work)
     q7 = nodes[j]
     v = u * grid.dv_m_s
     return Q7Plan(s_m=s_m, t_s=t_s, q7_m=q7, v_m_s=v, headroom=H[np.arange(K), j], grid=grid)

@@ -13,9 +13,9 @@ from numba import boolean as b1
 from numba import float64 as f8
 from numba import int8 as i1
 from numba import int64 as i8
-from numba import njit, types
+from numba import njit, types, void
 
-__all__ = ["EVENT", "SHORT", "programme"]
+__all__ = ["EVENT", "SHORT", "PlanWork", "programme"]
 
 _TIE = 1e-9  # headrooms this close count as equal (the first objective's ties)
 SHORT = 1e6
@@ -26,22 +26,50 @@ joint at its limit, a singularity entered, a joint wrapping): below any without 
 (-m >= -(1 - J_ith))."""
 
 
-def programme(H, j0, u0, U, A, reversal, at_rest=True, wraps=None):
+class PlanWork:
+    """The programme's tables (K x G x velocities, megabytes each), kept from one plan to
+    the next by whoever plans again and again (a case's planner): fresh ones each plan
+    cost their pages' first touch, as much as the programme's own work. One planner at a
+    time uses one."""
+
+    def __init__(self) -> None:
+        self._best = np.empty(0)
+        self._cost = np.empty(0)
+        self._pred = np.empty(0, dtype=np.int8)
+
+    def tables(self, K: int, G: int, W: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """best, cost (float) and pred (int8) of shape (K, G, W), contents undefined."""
+        n = K * G * W
+        if self._best.size < n:
+            grown = int(n * 1.25)
+            self._best, self._cost = np.empty(grown), np.empty(grown)
+            self._pred = np.empty(grown, dtype=np.int8)
+        shape = (K, G, W)
+        return (
+            self._best[:n].reshape(shape),
+            self._cost[:n].reshape(shape),
+            self._pred[:n].reshape(shape),
+        )
+
+
+def programme(H, j0, u0, U, A, reversal, at_rest=True, wraps=None, work=None):
     """The two passes of the programme over headroom ``H`` (K, G) capped: the best
     worst headroom, then the least cost among the paths that reach it. ``wraps`` (K, G):
     at each station, how many of the edges between neighbouring nodes up to each a joint
-    wraps across (a step that crosses one has :data:`EVENT`'s headroom). Returns the
-    stations' node and velocity indices and whether the ending asked for was reachable."""
+    wraps across (a step that crosses one has :data:`EVENT`'s headroom); ``work``: the
+    :class:`PlanWork` to keep the tables in (None: new ones). Returns the stations' node
+    and velocity indices and whether the ending asked for was reachable."""
     H = np.ascontiguousarray(H, dtype=float)
     K, G = H.shape
     wraps = np.zeros((K, G), dtype=np.int64) if wraps is None else np.ascontiguousarray(wraps)
     rest = K - 2 if at_rest and K >= 3 else K  # (the last stretch at rest: see plan_q7)
-    best = _bottleneck(H, wraps, j0, u0, U, A, rest)
+    best, cost, pred = (work or PlanWork()).tables(K, G, 2 * U + 1)
+    _bottleneck(H, wraps, j0, u0, U, A, rest, best)
     end = best[K - 1, :, U] if at_rest else best[K - 1].max(axis=1)
     if not (end > -np.inf).any() or end.max() < -1e308:
         return np.full(K, j0), np.zeros(K, dtype=np.int64), False
     floor = min(end.max() - _TIE, H.max())  # (the first objective's value, held)
-    cost, pred = _cheapest(H, wraps, best, floor, H.max(), j0, u0, U, A, float(reversal), rest)
+    _cheapest(H, wraps, best, floor, H.max(), j0, u0, U, A, float(reversal), rest, cost, pred)
     last = cost[K - 1, :, U] if at_rest else cost[K - 1].min(axis=1)
     jK = int(np.argmin(last))
     uK = U if at_rest else int(np.argmin(cost[K - 1, jK]))
@@ -88,14 +116,14 @@ def _arrive(H, wraps, k, j, jn):  # pragma: no cover (compiled)
     return h
 
 
-@njit(f8[:, :, ::1](_H2, _W2, i8, i8, i8, i8, i8), cache=True, nogil=True)
-def _bottleneck(H, wraps, j0, u0, U, A, rest):  # pragma: no cover (compiled)
+@njit(void(_H2, _W2, i8, i8, i8, i8, i8, f8[:, :, ::1]), cache=True, nogil=True)
+def _bottleneck(H, wraps, j0, u0, U, A, rest, best):  # pragma: no cover (compiled)
     """best[k, j, u + U]: the greatest worst headroom of a way from the start to node j
     at station k moving at velocity index u, the start's own aside (-inf: none); from
     station ``rest`` on, at rest."""
     K, G = H.shape
     W = 2 * U + 1
-    best = np.empty((K, G, W))  # (set where a way can be: the band about the start)
+    # (set where a way can be: the band about the start; its contents come undefined)
     best[0] = -np.inf
     best[0, j0, u0 + U] = np.inf  # (the start is where the axis is: it does not count)
     lo1, hi1 = 0, G
@@ -120,17 +148,30 @@ def _bottleneck(H, wraps, j0, u0, U, A, rest):  # pragma: no cover (compiled)
                         best[k + 1, jn, un + U] = v
     best[K - 1, :lo1] = -np.inf  # (the last station's whole row is read)
     best[K - 1, hi1:] = -np.inf
-    return best
 
 
 @njit(
-    types.Tuple((f8[:, :, ::1], i1[:, :, ::1]))(
-        _H2, _W2, types.Array(f8, 3, "C", readonly=True), f8, f8, i8, i8, i8, i8, f8, i8
+    void(
+        _H2,
+        _W2,
+        types.Array(f8, 3, "C", readonly=True),
+        f8,
+        f8,
+        i8,
+        i8,
+        i8,
+        i8,
+        f8,
+        i8,
+        f8[:, :, ::1],
+        i1[:, :, ::1],
     ),
     cache=True,
     nogil=True,
 )
-def _cheapest(H, wraps, best, floor, cap, j0, u0, U, A, reversal, rest):  # pragma: no cover
+def _cheapest(  # pragma: no cover (compiled)
+    H, wraps, best, floor, cap, j0, u0, U, A, reversal, rest, cost, pred
+):
     """cost[k, j, u + U]: the least cost of a way to node j at station k at velocity u
     through steps of headroom ``floor`` at least: each one's headroom short of ``cap``
     (H is capped), at :data:`SHORT` grid steps a unit, and the travel in grid steps, a
@@ -139,8 +180,7 @@ def _cheapest(H, wraps, best, floor, cap, j0, u0, U, A, reversal, rest):  # prag
     (``best``) reached only below ``floor`` are passed by (no way on from them keeps it)."""
     K, G = H.shape
     W = 2 * U + 1
-    cost = np.empty((K, G, W))  # (set in the band about the start, as best)
-    pred = np.empty((K, G, W), dtype=np.int8)  # (read along a way found only)
+    # cost: set in the band about the start, as best; pred: read along a way found only
     cost[0] = np.inf
     cost[0, j0, u0 + U] = 0.0  # (the start is where the axis is, allowed or not)
     lo1, hi1 = 0, G
@@ -173,7 +213,6 @@ def _cheapest(H, wraps, best, floor, cap, j0, u0, U, A, reversal, rest):  # prag
                         pred[k + 1, jn, un + U] = ui
     cost[K - 1, :lo1] = np.inf  # (the last station's whole row is read)
     cost[K - 1, hi1:] = np.inf
-    return cost, pred
 
 
 @njit(

@@ -84,6 +84,24 @@ def test_the_programme_finds_the_best_way_through_a_small_grid(seed):
     assert _cost(H, list(js), list(us), cap, reversal) == pytest.approx(least, rel=1e-9)
 
 
+def test_tables_kept_from_plan_to_plan_give_the_plans_new_ones_give():
+    """A planner keeps the programme's tables (PlanWork): whatever a plan before left in
+    them (another size, junk), the next plan is the one fresh tables give."""
+    from control.q7_programme import PlanWork
+
+    rng = np.random.default_rng(7)
+    work = PlanWork()
+    for K, G in ((30, 40), (5, 60), (9, 25), (30, 40)):  # ((5, 60): a band narrower than G)
+        H = np.minimum(rng.uniform(-0.1, 0.2, (K, G)), 0.15)
+        H[rng.random((K, G)) < 0.1] = -1e9
+        best, cost, pred = work.tables(K, G, 5)
+        best[:], cost[:], pred[:] = np.nan, -1.0, 3  # (junk from before)
+        kept = programme(H, G // 2, 0, 2, 1, 1.5, work=work)
+        fresh = programme(H, G // 2, 0, 2, 1, 1.5)
+        assert kept[2] and np.array_equal(kept[0], fresh[0])
+        assert np.array_equal(kept[1], fresh[1])
+
+
 def test_the_start_does_not_count_in_the_worst_headroom():
     """Where the axis starts past a threshold, every way shares that start: the worst
     headroom that matters is the rest's. Staying costs one deep dip (less shortfall in

@@ -36,6 +36,7 @@ import numpy as np
 
 from control.period import ControlPeriod
 from control.q7_plan import AxisLimits, PlanGrid, Q7Plan, plan_grid, plan_q7, stations
+from control.q7_programme import PlanWork
 
 __all__ = ["CasePlanner"]
 
@@ -78,6 +79,10 @@ class _Model:
     events: object
 
 
+_WORK = PlanWork()  # the programme's tables, kept (one plan at a time: the loop's, or
+# the planning process's one worker)
+
+
 def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
     """The plan of ``ask`` and how long it took to make [s] (in the loop, or in the
     planning process)."""
@@ -104,6 +109,7 @@ def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
         cap=model.cap,
         reversal_m=model.reversal_m,
         events=model.events,
+        work=_WORK,
     )
     return new, time.perf_counter() - t0
 
