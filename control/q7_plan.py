@@ -313,9 +313,22 @@ def plan_step(table, s_m, q7_ref_m, dt_s):  # pragma: no cover (compiled)
     return q7_ref_m + v * dt_s
 
 
-def headroom_grid(*args, **kwargs) -> np.ndarray:
-    """-m at every station and q7 node (:func:`_grid`'s first)."""
-    return _grid(*args, **kwargs)[0]
+def headroom_grid(
+    geom: ArmGeometry,
+    limits: JointLimits,
+    config: tuple[int, int, int],
+    thresholds: Thresholds,
+    scheme: AxisScheme,
+    r: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    q7_nodes: np.ndarray,
+    events: EventSettings | None = None,
+) -> np.ndarray:
+    """-m at every station (poses ``r``, ``a``, ``b`` (K, 3) in the path frame) and every
+    q7 of ``q7_nodes`` (G,): (K, G); where the arm has no pose, a large negative; where
+    it would meet an event, :data:`control.q7_programme.EVENT` (:func:`_grid`)."""
+    return _grid(geom, limits, config, thresholds, scheme, r, a, b, q7_nodes, events)[0]
 
 
 def _grid(

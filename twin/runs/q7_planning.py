@@ -14,12 +14,14 @@ one). It is made anew
   :data:`GUARD_HOLD_S` of such a plan (the model itself is off: a part not where it was
   seen), the relay drives until it lets go, and q7 is planned from where it left it.
 
-In simulated time (the twin alone, the kinematic stand-in) a plan is made between two
-periods, and the same scene gives the same run. On a wall clock (lockstep) it is made in
-a process of its own, started with the case, while the loop goes on (a plan takes tens
-to hundreds of milliseconds, a period has 7.1; a thread of the loop's process would take
-the interpreter's lock from the loop 5 ms at a time): the old plan holds up to a station
-far enough ahead for it, and a plan that comes too late for its station is made again.
+The first plan, over the path known at the start, is made before the plant starts (so no
+period is the relay's for want of a plan). In simulated time (the twin alone, the
+kinematic stand-in) a plan is made between two periods, and the same scene gives the
+same run. On a wall clock (lockstep) it is made in a process of its own, started with
+the case, while the loop goes on (a plan takes tens to hundreds of milliseconds, a
+period has 7.1; a thread of the loop's process would take the interpreter's lock from
+the loop 5 ms at a time): the old plan holds up to a station far enough ahead for it,
+and a plan that comes too late for its station is made again.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from control.events import EventSettings
 from control.period import ControlPeriod
 from control.q7_plan import AxisLimits, PlanGrid, Q7Plan, plan_grid, plan_q7, stations
 from control.q7_programme import PlanWork
@@ -76,7 +79,7 @@ class _Model:
     grid: PlanGrid
     cap: float
     reversal_m: float
-    events: object
+    events: EventSettings
 
 
 _WORK = PlanWork()  # the programme's tables, kept (one plan at a time: the loop's, or
