@@ -381,7 +381,7 @@ def _grid(
     sol = ik_batch(geom, rb, ab, bb, config)
     ev = events or EventSettings()
     # J1 where the joint of the narrowest range is within the detector's tolerance of a limit
-    span = min(hi - lo for lo, hi in zip(limits.lower, limits.upper, strict=True))
+    span = min(top - bottom for bottom, top in zip(limits.lower, limits.upper, strict=True))
     levels = np.array([1.0 - 2.0 * ev.limit_tol_rad / span, ev.shoulder_J2, ev.wrist_J3])
     out = np.full((K, G), _BLOCKED)
     wraps = np.empty((K, G), dtype=np.int64)
