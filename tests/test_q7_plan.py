@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from control.program_device import ProgramDevice
+from control.q7_headroom import headroom_grid
 from control.q7_plan import (
     AxisLimits,
-    headroom_grid,
     plan_grid,
     plan_q7,
     plan_step,
@@ -120,17 +120,15 @@ def test_only_the_nodes_a_way_can_reach_are_solved_and_they_are_as_the_whole_gri
     """The plan solves the band of nodes the start can reach by each station (and one
     station's reach more, for the wraps between stations): there, the headroom and the
     wraps a step can cross are the whole grid's; beyond it, nothing is reachable."""
-    from control.q7_plan import _grid
-
     scene, config, samples = _paper_stations()
     lim, c = scene.limits, scene.control
     rows = samples[::200]
     nodes = np.linspace(-1.0, 1.0, 201)
     args = (scene.robot.geometry, lim, config, c.thresholds, scene.axis)
     pose = (rows[:, 1:4], rows[:, 4:7], rows[:, 7:10], nodes)
-    H, W = _grid(*args, *pose)
+    H, W = headroom_grid(*args, *pose)
     j0, step = 100, 6
-    Hb, Wb = _grid(*args, *pose, reach=(j0, step))
+    Hb, Wb = headroom_grid(*args, *pose, reach=(j0, step))
     for k in range(len(rows)):
         lo, hi = max(0, j0 - k * step), min(len(nodes), j0 + k * step + 1)
         assert np.array_equal(Hb[k, lo:hi], H[k, lo:hi])
@@ -192,14 +190,14 @@ def test_the_plan_keeps_the_drives_limits_and_ends_at_rest(accel):
     held = headroom_grid(
         scene.robot.geometry, lim, config, c.thresholds, scene.axis,
         rows[:, 1:4], rows[:, 4:7], rows[:, 7:10], np.array([0.0]),
-    )  # fmt: skip
+    )[0]  # fmt: skip
     assert plan.worst_headroom > held.min() + 0.1
     again = [
         headroom_grid(
             scene.robot.geometry, lim, config, c.thresholds, scene.axis,
             rows[k : k + 1, 1:4], rows[k : k + 1, 4:7], rows[k : k + 1, 7:10],
             np.array([plan.q7_m[k]]),
-        )[0, 0]
+        )[0][0, 0]
         for k in range(0, len(s), 7)
     ]  # fmt: skip
     assert np.allclose(again, plan.headroom[::7], atol=1e-12)
