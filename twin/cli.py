@@ -12,6 +12,7 @@ import numpy as np
 from control.errors import TwincellError
 from hardware.realtime import DEFAULT_PRIORITY
 from twin.cli_camera import add_calibrate, add_plan
+from twin.cli_parts import add_part, add_parts
 from twin.recording import DEFAULT_HZ
 
 __all__ = ["main"]
@@ -218,6 +219,15 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument(
+        "--parts-db",
+        metavar="PATH",
+        help=(
+            "the parts log each part inspected against its drawing goes to, one row when "
+            "it is done (SQLite; default: parts.sqlite beside the run folder, "
+            "runs/parts.sqlite); see twincell parts"
+        ),
+    )
+    p.add_argument(
         "--live",
         action="store_true",
         help=(
@@ -324,7 +334,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"twincell {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for add in (_add_robot, _add_run, add_plan, _add_inspect, add_calibrate, _add_faults):
+    for add in (
+        _add_robot,
+        _add_run,
+        add_plan,
+        _add_inspect,
+        add_calibrate,
+        _add_faults,
+        add_part,
+        add_parts,
+    ):
         add(sub)
     return parser
 

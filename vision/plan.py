@@ -28,11 +28,27 @@ __all__ = [
     "load_path_file",
     "plan_arrivals",
     "plan_image",
+    "seen_contour",
     "write_overlay",
     "write_path_file",
 ]
 
 PATH_FORMAT = "twincell-path/1"
+
+
+def seen_contour(
+    image: np.ndarray,
+    camera: CameraModel,
+    z_top_m: float,
+    contour_px: np.ndarray | None = None,
+    thickness_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The largest part's contour in ``image``, in pixels and in metres on the plane of its
+    top (see :func:`plan_image`)."""
+    camera.check_image(image)
+    if contour_px is None:
+        contour_px = find_part_contours(image)[0]
+    return contour_px, camera.silhouette_to_part(contour_px, z_top_m, thickness_m)
 
 
 def plan_image(
@@ -47,10 +63,7 @@ def plan_image(
     (``contour_px``: the part's contour in ``image`` when already found; ``thickness_m``:
     the part's, so that the sides the camera sees are not taken for its top, see
     :meth:`vision.camera.CameraModel.silhouette_to_part`)."""
-    camera.check_image(image)
-    if contour_px is None:
-        contour_px = find_part_contours(image)[0]
-    contour_m = camera.silhouette_to_part(contour_px, z_top_m, thickness_m)
+    contour_px, contour_m = seen_contour(image, camera, z_top_m, contour_px, thickness_m)
     return contour_px, contour_m, tool_path(contour_m, z_top_m, settings)
 
 

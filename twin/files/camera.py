@@ -16,7 +16,10 @@ from vision.arrival import ArrivalSettings
 from vision.camera import CameraModel
 from vision.toolpath import B_MODES, ToolPathSettings
 
-__all__ = ["CameraSettings", "VisionSettings", "load_camera", "load_vision"]
+__all__ = ["PATH_SOURCES", "CameraSettings", "VisionSettings", "load_camera", "load_vision"]
+
+PATH_SOURCES = ("image", "drawing")
+"""Where a part's tool path may come from (``[vision] path_from``)."""
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,9 @@ class VisionSettings:
             (``pieces`` None: as few as keep the path within the tolerance).
         arrival: When a part a real camera sees counts as arrived (``arrive_frames``,
             ``arrive_still_px``, ``arrive_area``): :class:`vision.arrival.ArrivalSettings`.
+        path_from: Where the tool path comes from: ``image``, the contour the camera saw;
+            ``drawing``, the part's drawing placed where the camera saw it (its exact
+            curves, no edge noise; every part needs a drawing).
     """
 
     capture_s: float
@@ -46,6 +52,7 @@ class VisionSettings:
     start_near_m: tuple[float, float] | None = None
     turn_m: float | None = None
     arrival: ArrivalSettings = ArrivalSettings()
+    path_from: str = "image"
 
     def tool_path(self, tool: tuple[tuple[str, object], ...] = ()) -> ToolPathSettings:
         """How the tool follows a part's contour: these settings, with a part's own
@@ -183,7 +190,19 @@ def load_vision(
         ),
         turn_m=vt.number("turn_mm", 0.0) / 1000.0 if vt.has("turn_mm") else None,
         arrival=_arrival(vt),
+        path_from=vt.string("path_from", "image"),
     )
+    if vision.path_from not in PATH_SOURCES:
+        raise vt.error(
+            "path_from", f"expected one of {', '.join(PATH_SOURCES)}, got {vision.path_from!r}"
+        )
+    if vision.path_from == "drawing":
+        for i, p in enumerate(parts):
+            if p.check is None:
+                raise vt.error(
+                    "path_from",
+                    f"a path from the drawing: part[{i}] ({p.part.name}) has no drawing",
+                )
     if vision.turn_m is not None and vision.turn_m < 0:
         raise vt.error("turn_mm", f"expected 0 or more, got {vision.turn_m * 1000.0:g}")
     if vision.b_mode not in B_MODES:

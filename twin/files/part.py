@@ -4,7 +4,9 @@
 A part file has ``name``, ``description``, ``thickness_m``, ``outline_mm`` (a closed
 polygon, the last point not repeated, in the part's own frame: x, y on its bottom face,
 z up), optionally ``holes_mm`` (a list of such polygons inside the outline), ``mass_kg``
-and ``colour`` (RGBA, 0..1).
+and ``colour`` (RGBA, 0..1); one imported from a drawing (``twincell part import``) also a
+``[drawing]`` table: its ``file`` (beside the part file), ``sha256``, ``units`` and
+``layer`` (the part is then checked against the drawing wherever it is placed).
 """
 
 from __future__ import annotations
@@ -17,7 +19,22 @@ from shapely.geometry import Polygon
 
 from twin.files.toml import Table, read_toml
 
-__all__ = ["Part", "load_part"]
+__all__ = ["DrawingSource", "Part", "load_part"]
+
+
+@dataclass(frozen=True)
+class DrawingSource:
+    """The drawing a part file was imported from.
+
+    Attributes:
+        file: The DXF. sha256: Its hash when imported. units: Its units then.
+        layer: The layer read (None: all).
+    """
+
+    file: Path
+    sha256: str
+    units: str
+    layer: str | None = None
 
 
 @dataclass(frozen=True)
@@ -33,6 +50,7 @@ class Part:
         mass_kg: Its mass [kg].
         colour: RGBA in 0..1.
         path: The file it was read from.
+        drawing: The drawing it was imported from, or None.
     """
 
     name: str
@@ -43,6 +61,7 @@ class Part:
     mass_kg: float
     colour: tuple[float, float, float, float]
     path: Path
+    drawing: DrawingSource | None = None
 
     @property
     def polygon(self) -> Polygon:
@@ -76,8 +95,18 @@ def load_part(path: Path) -> Part:
     )  # holes clockwise
     mass = top.number("mass_kg", 0.5, positive=True)
     colour = top.numbers("colour", 4, [0.85, 0.45, 0.1, 1.0])
+    drawing = None
+    dt = top.table("drawing", required=False)
+    if dt is not None:
+        drawing = DrawingSource(
+            (path.parent / dt.string("file")).resolve(),
+            dt.string("sha256"),
+            dt.string("units"),
+            dt.string("layer") if dt.has("layer") else None,
+        )
+        dt.done()
     top.done()
-    part = Part(name, description, thickness, outline, holes, mass, tuple(colour), path)
+    part = Part(name, description, thickness, outline, holes, mass, tuple(colour), path, drawing)
     poly = part.polygon
     if not poly.is_valid:
         raise top.error("outline_mm", "the outline crosses itself or a hole leaves it")

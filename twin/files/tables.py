@@ -10,6 +10,7 @@ from pathlib import Path
 
 from control.errors import TwincellError
 from hardware.conveyor_drive import ConveyorDrive, load_conveyor_drive
+from twin.files.drawing import PartCheck, load_check, part_from_drawing
 from twin.files.drives import DriveSettings, ModelMismatch
 from twin.files.part import Part, load_part
 from twin.files.toml import Table
@@ -40,6 +41,8 @@ class PlacedPart:
         tool: This part's own values of ``[vision]``'s ``tilt_deg``, ``b_azimuth_deg``,
             ``turn_m`` and ``start_near_m`` (its program: how the tool meets this part), as
             (key, value) pairs; the rest come from ``[vision]``.
+        check: Its drawing and how it is judged against it
+            (:class:`twin.files.drawing.PartCheck`), or None.
     """
 
     part: Part
@@ -47,6 +50,7 @@ class PlacedPart:
     yaw_rad: float
     arrive_s: float = 0.0
     tool: tuple[tuple[str, object], ...] = ()
+    check: PartCheck | None = None
 
 
 @dataclass(frozen=True)
@@ -171,9 +175,14 @@ def load_parts(top: Table, folder: Path, on_belt: bool = False) -> tuple[PlacedP
         raise top.error("part", "expected a [part] table or [[part]] tables")
     parts = []
     for pt in tables:
-        part_file = (folder / pt.string("file")).resolve()
-        if not part_file.is_file():
-            raise pt.error("file", f"no part file at {part_file}")
+        if pt.has("file") or not pt.has("drawing"):
+            part_file = (folder / pt.string("file")).resolve()
+            if not part_file.is_file():
+                raise pt.error("file", f"no part file at {part_file}")
+            part = load_part(part_file)
+        else:  # the part is its drawing
+            part = part_from_drawing(pt, folder)
+        check = load_check(pt, folder, part)
         arrive = pt.number("arrive_s", 0.0)
         if arrive < 0 or (parts and arrive <= parts[-1].arrive_s):
             raise pt.error("arrive_s", "expected arrival times from 0 on, each after the last")
@@ -198,11 +207,12 @@ def load_parts(top: Table, folder: Path, on_belt: bool = False) -> tuple[PlacedP
             )
         parts.append(
             PlacedPart(
-                load_part(part_file),
+                part,
                 position,
                 math.radians(pt.number("yaw_deg", 0.0)),
                 arrive,
                 tuple(tool),
+                check,
             )
         )
         pt.done()

@@ -87,6 +87,10 @@ class ContourAccuracy:
         found_outline: The contour the vision found, in the same frame (N, 2) [m].
         z_top_m: The part's top [m].
         offset_m, height_m: The tool path's offset from the edge and height above the top.
+        drawing_outline: The part's drawing placed where the camera saw it (the
+            registered pose), in the same frame (N, 2) [m], or None (no drawing): the
+            figure a real cell has, ``D_drawing``, by D_part's formula against it, from
+            the twin's tool and from the robot's own feedback.
     """
 
     def __init__(
@@ -98,6 +102,7 @@ class ContourAccuracy:
         z_top_m: float,
         offset_m: float,
         height_m: float,
+        drawing_outline: np.ndarray | None = None,
     ) -> None:
         self.axis = axis
         self.q7_frame_m = q7_frame_m
@@ -105,6 +110,8 @@ class ContourAccuracy:
         self.offset_m = offset_m
         self.found = OutlineDistance(found_outline)
         self.true = OutlineDistance(true_outline) if true_outline is not None else None
+        self.drawing = OutlineDistance(drawing_outline) if drawing_outline is not None else None
+        self._tools: list[list[float]] = []  # the twin's tool on the contour (with a drawing)
         self.D_part_mm: list[float] = []  # the twin's tool against the true outline
         self._refs: list[list[float]] = []  # the reference on the contour (path frame)
         self._robot: list[list[float]] = []  # the robot's own tool there (path frame)
@@ -124,6 +131,8 @@ class ContourAccuracy:
         the reference. Returns the period's D_part [mm] (None without a true outline or a
         tool)."""
         self._refs.append(ref_path)
+        if tool_path is not None and self.drawing is not None:
+            self._tools.append(tool_path)
         if self.true is None or tool_path is None:
             return None
         d = float(self._errors_mm(self.true, tool_path)[0])
@@ -139,6 +148,21 @@ class ContourAccuracy:
     def D_seen_mm(self) -> list[float]:
         """The robot's own tool against the contour seen, each period [mm]."""
         return self._errors_mm(self.found, self._robot).tolist() if self._robot else []
+
+    @property
+    def D_drawing_mm(self) -> list[float]:
+        """The twin's tool against the drawing placed where the camera saw the part [mm]."""
+        if self.drawing is None or not self._tools:
+            return []
+        return self._errors_mm(self.drawing, self._tools).tolist()
+
+    @property
+    def D_drawing_robot_mm(self) -> list[float]:
+        """The robot's own tool (its feedback) against the placed drawing [mm]: what a
+        real cell measures of its tool against the part's drawing."""
+        if self.drawing is None or not self._robot:
+            return []
+        return self._errors_mm(self.drawing, self._robot).tolist()
 
     @property
     def path_mm(self) -> list[float]:
@@ -163,9 +187,16 @@ class ContourAccuracy:
             }
 
         vision, path = self.vision_mm, self.path_mm
+        drawing = {}
+        if self.drawing is not None:
+            drawing = {
+                **stats(self.D_drawing_mm, "D_drawing"),
+                **stats(self.D_drawing_robot_mm, "D_drawing_robot"),
+            }
         return {
             **stats(self.D_part_mm, "D_part"),
             **stats(self.D_seen_mm, "D_part_robot"),
+            **drawing,
             "budget": {
                 "vision_max_mm": _r(max(vision)) if vision else None,
                 "vision_mean_mm": _r(float(np.mean(vision))) if vision else None,

@@ -134,7 +134,9 @@ def serve(requests: Connection, conn: Connection) -> None:
                     cell.reset(req.q, req.q7_m)
                     cell.show_part(req.present, req.present_q7_m)
                     image = cell.render()[:, :, ::-1].copy()
-                    shot = captures[req.capture].take(image, req.t_s, req.q7_m, folder, case)
+                    shot = captures[req.capture].take(
+                        image, req.t_s, req.q7_m, folder, case, q7_arrive_m=req.present_q7_m
+                    )
                     last[req.job] = shot
                 else:
                     shot = last[req.job]

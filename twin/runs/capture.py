@@ -15,9 +15,11 @@ import numpy as np
 from control.errors import TwincellError
 from control.path import Waypoints
 from twin.files.scene import Scene
+from twin.runs.against_drawing import check_seen_part, drawing_in_cell, write_profile
 from twin.runs.watch import SeenPart
 from vision.contours import NarrowFeatureWarning
-from vision.plan import plan_image, write_overlay
+from vision.plan import seen_contour, write_overlay
+from vision.toolpath import tool_path
 
 __all__ = ["Capture", "CaptureResult"]
 
@@ -43,6 +45,9 @@ class CaptureResult:
         offset_m, height_m: The tool path's offset from the edge and height above it [m].
         narrow: What the vision said of gaps and tabs too narrow for the image
             (:class:`vision.NarrowFeatureWarning`): the contour closed or left them out.
+        inspection: The part against its drawing (:meth:`inspection.Inspection.summary`,
+            with the drawing's ``drawing`` summary), or None without a drawing.
+        path_from: Where the path came from: ``image`` or ``drawing``.
     """
 
     time_s: float
@@ -60,6 +65,13 @@ class CaptureResult:
     offset_m: float = 0.0
     height_m: float = 0.0
     narrow: tuple[str, ...] = ()
+    inspection: dict | None = None
+    path_from: str = "image"
+
+    @property
+    def mismatch(self) -> bool:
+        """The part does not match its drawing (its profile out of tolerance)."""
+        return self.inspection is not None and self.inspection["verdict"] != "pass"
 
     def summary(self) -> dict[str, object]:
         out: dict[str, object] = {
@@ -77,6 +89,9 @@ class CaptureResult:
             out["seen"] = self.seen.summary()
         if self.narrow:
             out["narrow_features"] = list(self.narrow)
+        out["path_from"] = self.path_from
+        if self.inspection is not None:
+            out["inspection"] = self.inspection
         return out
 
 
@@ -103,6 +118,7 @@ class Capture:
         self.camera = scene.camera.model()
         self.z_top_m = placed.position_m[2] + placed.part.thickness_m
         self.thickness_m = placed.part.thickness_m
+        self.path_from = v.path_from
         # one part: "held_camera.png"; several: "held_part2_camera.png"
         self.tag = "" if len(scene.parts) == 1 else f"_part{index + 1}"
 
@@ -115,17 +131,31 @@ class Capture:
         tag: str,
         contour_px: np.ndarray | None = None,
         part_tag: str | None = None,
+        q7_arrive_m: float | None = None,
     ) -> CaptureResult:
         """Plan the path from ``image`` (BGR) taken at ``t_s`` with the axis at ``q7_m``
         (``contour_px``: the part's contour when already found; ``part_tag``: the files'
-        part tag, else the scene part's)."""
+        part tag, else the scene part's; ``q7_arrive_m``: the axis when the part arrived,
+        None: at the picture). A part with a drawing is inspected against it first, and
+        with ``[vision] path_from = "drawing"`` its path is the drawing's outline placed
+        where the camera saw it."""
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", NarrowFeatureWarning)
-            contour_px, contour_m, cell_segments = plan_image(
-                image, self.camera, self.z_top_m, self.settings, contour_px, self.thickness_m
+            contour_px, contour_m = seen_contour(
+                image, self.camera, self.z_top_m, contour_px, self.thickness_m
             )
         narrow = tuple(str(w.message) for w in caught if w.category is NarrowFeatureWarning)
         part = self.tag if part_tag is None else part_tag
+        placed = self.scene.parts[self.index]
+        inspection, ring = None, contour_m
+        if placed.check is not None:
+            result = check_seen_part(placed, contour_m, self._located(q7_m, q7_arrive_m))
+            inspection = {**result.summary(), "drawing": placed.check.drawing.summary()}
+            if folder is not None:
+                write_profile(folder / f"{tag}{part}_profile.csv", result)
+            if self.path_from == "drawing":
+                ring = drawing_in_cell(placed.check, inspection["pose"])
+        cell_segments = tool_path(ring, self.z_top_m, self.settings)
         axis = self.scene.axis
         # The camera sees the cell frame (the base frame at q7 = 0); on a conveyor, the
         # base frame itself, with the part ridden along by q7.
@@ -166,4 +196,18 @@ class Capture:
             offset_m=st.offset_m,
             height_m=st.height_m,
             narrow=narrow,
+            inspection=inspection,
+            path_from=self.path_from,
         )
+
+    def _located(self, q7_m: float, q7_arrive_m: float | None) -> tuple[float, float, float]:
+        """Where the scene put the part, at the picture (on a belt: carried on since it
+        arrived) [m, m, rad]."""
+        placed = self.scene.parts[self.index]
+        x, y = placed.position_m[0], placed.position_m[1]
+        axis = self.scene.axis
+        if axis.kind == "conveyor":
+            ride = q7_m - (q7_m if q7_arrive_m is None else q7_arrive_m)
+            x += ride * float(axis.direction[0])
+            y += ride * float(axis.direction[1])
+        return x, y, placed.yaw_rad

@@ -31,6 +31,7 @@ from twin.files.scene import Scene
 from twin.plants.base import Plant, reference_shaper
 from twin.plants.kinematic import KinematicPlant
 from twin.runs.accuracy import ContourAccuracy
+from twin.runs.against_drawing import drawing_in_cell
 from twin.runs.folder import CaseLog
 from twin.runs.parts import PartsInTheLoop
 from twin.runs.q7_planning import CasePlanner
@@ -117,6 +118,7 @@ def run_case(
     camera: str | None = None,
     parts: int | None = None,
     recording=None,
+    parts_log=None,
 ) -> CaseResult:
     """Run one case on a plant, whose sensors give the measured q7 and the actual arm.
 
@@ -137,11 +139,13 @@ def run_case(
         recording: Where the case is recorded as it goes besides ``log``
             (:class:`twin.recording.CaseRecording`: every few periods, the events, the
             pictures, the path as it grows), or None.
+        parts_log: Where each part inspected against its drawing goes when it is done
+            (:class:`twin.partslog.PartsLog`), or None.
     """
     if case not in CASES:
         raise ValueError(f"case must be one of {CASES}, got {case!r}")
     plant = plant or KinematicPlant(scene)
-    loop = _CaseLoop(scene, case, config, log, plant, camera, parts, recording)
+    loop = _CaseLoop(scene, case, config, log, plant, camera, parts, recording, parts_log)
     ev_out = events_file.open("a", encoding="utf-8") if events_file else None
     try:
         return loop.run(ev_out, progress)
@@ -163,8 +167,11 @@ class _CaseLoop:
         camera: str | None = None,
         parts: int | None = None,
         recording=None,
+        parts_log=None,
     ) -> None:
         c = scene.control
+        self.parts_log = parts_log
+        self._unlogged: list[tuple[list, object]] = []  # (contour row, its shot), by s
         self.scene, self.case, self.config, self.log, self.plant = scene, case, config, log, plant
         self.detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
         self.path = SplinePath()
@@ -234,6 +241,11 @@ class _CaseLoop:
     def _admit_one(self, seg, arrived: bool, threaded: bool) -> bool:
         """``seg`` joined the path, if it has arrived and (on a wall clock) its samples
         are ready; returns whether it joined."""
+        end_r = self.path.end().r if arrived else None
+        if end_r is not None:
+            there = np.linalg.norm(np.asarray(seg.waypoints.r) - end_r, axis=1) < 1e-9
+            if there.all():
+                return True  # the tool is there already (the part before it was left)
         sampled = self._sampled.get(id(seg))
         if sampled is not None and self.path.end_key == (
             sampled.start.segments,
@@ -297,14 +309,25 @@ class _CaseLoop:
                 self.parts.again(done, end)  # the path grew meanwhile
                 continue
             shot = dataclasses.replace(done.shot, path_at_s=t_s)
+            if shot.mismatch and not self._mismatch(shot):
+                r.captures.append(shot)  # (the part is left: its path not run)
+                if self.recording is not None:
+                    self.recording.picture(shot)
+                self.parts.accept(done)
+                if self.parts_log is not None:
+                    self.parts_log.part(shot, None)
+                if not self.pending and not self.parts.pending:
+                    self.path.finish()
+                continue
             approach, contour, ret = done.prepared
             self.path.attach(approach)
             s0 = self.path.length_m
             self.path.attach(contour)
-            r.contours.append(
-                [shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0, 0.0, 0.0, 0]
-                + [self._accuracy(shot)]
-            )
+            row = [shot.part_index, s0, self.path.length_m, 0.0, 0.0, 0, 0.0, 0.0, 0]
+            row.append(self._accuracy(shot))
+            r.contours.append(row)
+            if self.parts_log is not None and shot.inspection is not None:
+                self._unlogged.append((row, shot))
             self.path.attach(ret)
             if not self.pending and not self.parts.pending:
                 self.path.finish()
@@ -326,6 +349,23 @@ class _CaseLoop:
                 self.path.finish()  # the source has ended: nothing more comes
         self.quiet_until_s = self.parts.quiet_until_s(t_s)
 
+    def _mismatch(self, shot) -> bool:
+        """A part out of its drawing's tolerance: the event; whether its path is run all
+        the same (the part's ``on_mismatch``)."""
+        ins = shot.inspection
+        check = self.scene.parts[shot.part_index].check
+        run = check is not None and check.on_mismatch == "run"
+        tol = ins["tolerance_mm"]
+        detail = (
+            f"part {shot.part_index + 1} ({shot.part_name}) does not match its drawing "
+            f"{ins['drawing']['file']}: its profile {ins['profile_max_mm']:+.3f} mm at "
+            f"{ins['at_s_mm']:.1f} mm along it ({ins['at_entity']}), outside +-{tol / 2:g} mm "
+            f"({ins['mode']}); "
+            + ("its path is run all the same (on_mismatch = run)" if run else "left, not run")
+        )
+        self.emit(Event("part_mismatch", shot.time_s, None, detail))
+        return run
+
     def _accuracy(self, shot) -> ContourAccuracy | None:
         """The end-to-end figures' gatherer of a part's contour: against the scene's part
         where the twin's camera saw it (its outline known), else against the contour
@@ -345,8 +385,21 @@ class _CaseLoop:
             c, s_ = math.cos(placed.yaw_rad), math.sin(placed.yaw_rad)
             xy = np.asarray(placed.part.outline_m, dtype=float)
             true = xy @ np.array([[c, s_], [-s_, c]]) + np.asarray(placed.position_m[:2])
+        drawing = None
+        check = self.scene.parts[shot.part_index].check
+        if shot.inspection is not None and check is not None:
+            drawing = drawing_in_cell(check, shot.inspection["pose"])
+            if conveyor:
+                drawing = drawing - (shot.q7_m - q7_frame) * np.asarray(axis.direction)[:2]
         return ContourAccuracy(
-            axis, q7_frame, true, found[:, :2], shot.z_top_m, shot.offset_m, shot.height_m
+            axis,
+            q7_frame,
+            true,
+            found[:, :2],
+            shot.z_top_m,
+            shot.offset_m,
+            shot.height_m,
+            drawing,
         )
 
     def emit(self, e: Event) -> None:
@@ -398,6 +451,9 @@ class _CaseLoop:
                 r.tool_speed_min_m_s = self.pd.slowest_m_s
                 r.tool_speed_min_at_m = self.pd.slowest_at_m
                 r.tool_speed_min_cause = self.pd.slowest_cause()
+            for row, shot in self._unlogged:  # the parts the case ended on
+                self.parts_log.part(shot, row[9], contour_done=False)
+            self._unlogged.clear()
             try:
                 self.plant.finish(reason)
             finally:
@@ -442,6 +498,9 @@ class _CaseLoop:
             r.dry_periods += bits & DRY
             r.switch_periods += cells[P_SW] > 0.5
             record(cells, q_act)
+            if self._unlogged and cells[P_S] >= self._unlogged[0][0][2]:
+                row, shot = self._unlogged.pop(0)  # its contour is done
+                self.parts_log.part(shot, row[9])
             if ending is not None and not bits & STOP:  # an event this plant ends on
                 self.emit(Event("safe_stop", t, None, ending))
             if ending is not None or t > self.t_max:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from control.errors import TwincellError
 from twin.files.scene import Scene, load_scene
+from twin.partslog import open_parts_log, parts_db_path
 from twin.runs.case import case_result_of, initial_config, run_case
 from twin.runs.folder import CaseLog, new_run_folder, write_json
 from twin.runs.progress import progress_bar
@@ -218,6 +219,19 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
     if parts:  # the answer the report leads with: the tool against the parts' real edges
         each = ", ".join(f"part {c['part']} {c['D_part_max_mm']:.3f}" for c in parts)
         extra.append(f"the tool against the parts' true edges, D_part max [mm]: {each}")
+    for c in case_summary.get("captures", []):
+        ins = c.get("inspection")
+        if ins is None:
+            continue
+        d = next((x for x in case_summary.get("contours", []) if x["part"] == c["part"]), {})
+        d_drawing = d.get("D_drawing_robot_max_mm") or d.get("D_drawing_max_mm")
+        extra.append(
+            f"part {c['part']} against {ins['drawing']['file']}: {ins['verdict']}, profile "
+            f"{ins['profile_max_mm']:+.3f} mm (tolerance {ins['tolerance_mm']:g}), pose "
+            f"({ins['pose']['x_mm']:.2f}, {ins['pose']['y_mm']:.2f}) mm "
+            f"{ins['pose']['yaw_deg']:.2f} deg"
+            + ("" if d_drawing is None else f", D_drawing max {d_drawing:.3f} mm")
+        )
     if case_summary.get("tool_speed_min_m_s") is not None:
         v = case_summary["tool_speed_min_m_s"] * 1000.0
         where = case_summary.get("tool_speed_min_at_m")
@@ -286,6 +300,7 @@ def _run_side_by_side(
                     getattr(args, "parts", None),
                     getattr(args, "exact_model", False),
                     _recording_settings(scene, case, args, wall_clock=False),
+                    str(_parts_db(folder, args)),
                 )
                 for case in cases
             }
@@ -386,6 +401,7 @@ def _run_one_by_one(
             with (
                 CaseLog(folder / f"{case}.csv") as log,
                 _open_recording(folder, settings, scene) as rec,
+                open_parts_log(_parts_db(folder, args), folder.name, case, scene) as parts_log,
             ):
                 try:
                     result = run_case(
@@ -399,6 +415,7 @@ def _run_one_by_one(
                         camera,
                         getattr(args, "parts", None),
                         rec,
+                        parts_log,
                     )
                 finally:
                     recorded = rec.close() if rec is not None else None
@@ -516,6 +533,7 @@ def run_twin_case(
     parts: int | None = None,
     exact_model: bool = False,
     recording: dict | None = None,
+    parts_db: str | None = None,
 ) -> dict:
     """One case on its own twin, in a worker process: its CSV and events go into the run
     folder as in a sequential run; its progress into ``shares[case]`` (a shared dict);
@@ -527,7 +545,13 @@ def run_twin_case(
     plant = TwinPlant(scene)
     recorded = None
     try:
-        with CaseLog(out / f"{case}.csv") as log, _open_recording(out, recording, scene) as rec:
+        with (
+            CaseLog(out / f"{case}.csv") as log,
+            _open_recording(out, recording, scene) as rec,
+            open_parts_log(
+                None if parts_db is None else Path(parts_db), out.name, case, scene
+            ) as parts_log,
+        ):
             progress = None if shares is None else _Progress(shares, case)
             try:
                 result = run_case(
@@ -541,6 +565,7 @@ def run_twin_case(
                     camera,
                     parts,
                     rec,
+                    parts_log,
                 )
             finally:
                 recorded = rec.close() if rec is not None else None
@@ -554,6 +579,11 @@ def run_twin_case(
     if recorded is not None:
         out_summary["recording"] = recorded
     return out_summary
+
+
+def _parts_db(folder: Path, args) -> Path:
+    """The parts log the run writes (``--parts-db``, else beside the run folder)."""
+    return parts_db_path(folder, getattr(args, "parts_db", None))
 
 
 def _check_recording(scene: Scene, args) -> None:

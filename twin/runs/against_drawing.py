@@ -1,0 +1,70 @@
+"""A seen part against its drawing, in a run: the camera's contour (the cell frame at the
+picture) inspected against the part's drawing (:mod:`inspection`), the drawing placed
+where the camera saw the part, and the profile written for the report."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from inspection import DrawingSamples, Inspection, inspect, placed
+from twin.files.drawing import PartCheck
+from twin.files.tables import PlacedPart
+
+__all__ = ["check_seen_part", "drawing_in_cell", "write_profile"]
+
+_SAMPLES: dict[tuple[str, str | None, int], DrawingSamples] = {}  # per drawing, made once
+
+
+def samples_of(check: PartCheck) -> DrawingSamples:
+    d = check.drawing
+    key = (d.sha256, d.layer, len(d.outline_m))
+    if key not in _SAMPLES:
+        _SAMPLES[key] = DrawingSamples(d.outline_m)
+    return _SAMPLES[key]
+
+
+def check_seen_part(
+    placed_part: PlacedPart,
+    contour_m: np.ndarray,
+    located_xy_yaw: tuple[float, float, float],
+) -> Inspection:
+    """The contour seen (N, 2+) [m, cell frame at the picture] against the part's drawing:
+    best-fitted (a symmetric part's pose the one nearest the scene's yaw), or judged at
+    ``located_xy_yaw`` (where the scene put the part, carried to the picture's q7) as the
+    part's check says."""
+    check = placed_part.check
+    assert check is not None
+    return inspect(
+        np.asarray(contour_m, dtype=float)[:, :2],
+        samples_of(check),
+        check.tolerance_m,
+        check.mode,
+        located_xy_yaw,
+        check.entity_of_vertex(),
+    )
+
+
+def drawing_in_cell(check: PartCheck, pose: dict[str, float]) -> np.ndarray:
+    """The drawing's outline (N, 2) [m] at an inspection's pose (its summary's ``pose``,
+    in mm and degrees)."""
+    return placed(
+        check.drawing.outline_m,
+        pose["x_mm"] / 1000.0,
+        pose["y_mm"] / 1000.0,
+        math.radians(pose["yaw_deg"]),
+    )
+
+
+def write_profile(path: Path, result: Inspection) -> None:
+    """The profile deviation along the drawing as CSV: s_mm, deviation_mm, of (``drawing``:
+    the drawing's sample against the seen edge; ``seen``: a seen point against the
+    drawing)."""
+    dev = result.deviation
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(f"# profile tolerance {result.tolerance_m * 1e3:g} mm ({result.mode})\n")
+        f.write("s_mm,deviation_mm,of\n")
+        for s, d, mine in zip(dev.s_m, dev.dev_m, dev.of_drawing, strict=True):
+            f.write(f"{s * 1e3:.3f},{d * 1e3:.4f},{'drawing' if mine else 'seen'}\n")
