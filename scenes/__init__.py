@@ -10,12 +10,14 @@ it."""
 
 __all__ = ["SCENES_DIR", "movable_text"]
 
-_FILE_KEYS = re.compile(r'^(\s*(?:robot|file|q7_drive|calibration)\s*=\s*")([^"/][^"]*)"', re.M)
+_FILE_KEYS = re.compile(
+    r'^(\s*(?:robot|file|drawing|q7_drive|calibration)\s*=\s*")([^"/][^"]*)"', re.M
+)
 
 
 def movable_text(scene: Path | str) -> str:
-    """The text of a scene file whose files (``robot``, ``file``, ``q7_drive``,
-    ``calibration``) are named relative to it, with those names made absolute: a copy
+    """The text of a scene file whose files (``robot``, ``file``, ``drawing``,
+    ``q7_drive``, ``calibration``) are named relative to it, with those names made absolute: a copy
     of it works from any folder (tests write variants of the shipped scenes so)."""
     path = Path(scene)
     if not path.is_absolute():

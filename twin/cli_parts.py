@@ -71,5 +71,58 @@ def add_part(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=_cmd_part_import)
 
 
+def _cmd_parts(args: argparse.Namespace) -> int:
+    import datetime as dt
+
+    from twin.partslog import read_rows
+    from twin.partslog.page import parts_page, parts_table
+
+    db = Path(args.db)
+    if not db.is_file():
+        raise TwincellError(
+            f"{db}: no parts log there (a run writes one where a part has a drawing; "
+            "see twincell run --parts-db)"
+        )
+    since = None
+    if args.since:
+        try:
+            since = dt.datetime.fromisoformat(args.since)
+        except ValueError as e:
+            raise TwincellError(f"--since {args.since!r}: expected a date, 2026-12-21") from e
+        if since.tzinfo is None:
+            since = since.replace(tzinfo=dt.UTC)
+    rows = read_rows(db, args.part, since)
+    print(parts_table(rows))
+    out = Path(args.output) if args.output else db.with_name("parts.html")
+    page = parts_page(rows, out, db)
+    passed = sum(r["verdict"] == "pass" for r in rows)
+    print(f"{len(rows)} parts, {passed} in tolerance; {page}")
+    return 0
+
+
 def add_parts(sub: argparse._SubParsersAction) -> None:
-    """``twincell parts``: added with the parts log."""
+    """``twincell parts``."""
+    p = sub.add_parser(
+        "parts",
+        help="the parts log: every part inspected against its drawing, and parts.html",
+        description=(
+            "Print the parts log (one row per part a run inspected against its drawing: "
+            "the pose, the profile deviation and the verdict, the tool against the "
+            "drawing) and write parts.html beside it: per part name the profile deviation "
+            "and D_drawing over time as a control chart with the tolerance, and the pass "
+            "rate."
+        ),
+    )
+    p.add_argument(
+        "db",
+        nargs="?",
+        default="runs/parts.sqlite",
+        metavar="DB",
+        help="the parts log (default runs/parts.sqlite)",
+    )
+    p.add_argument("--part", metavar="NAME", help="only this part's rows")
+    p.add_argument("--since", metavar="DATE", help="only from this date (ISO, UTC): 2026-12-21")
+    p.add_argument(
+        "-o", "--output", metavar="HTML", help="the page (default: parts.html beside DB)"
+    )
+    p.set_defaults(func=_cmd_parts)

@@ -274,7 +274,13 @@ def _load_path(top: Table) -> tuple[Segment, ...]:
 
 
 # The keys that name files, as (table, key); "part" is each [[part]]'s table.
-_FILE_KEYS = ((None, "robot"), ("drives", "q7_drive"), ("part", "file"), ("camera", "calibration"))
+_FILE_KEYS = (
+    (None, "robot"),
+    ("drives", "q7_drive"),
+    ("part", "file"),
+    ("part", "drawing"),
+    ("camera", "calibration"),
+)
 
 
 def _rebased(data: dict, folder: Path) -> dict:

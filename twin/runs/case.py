@@ -315,7 +315,7 @@ class _CaseLoop:
                     self.recording.picture(shot)
                 self.parts.accept(done)
                 if self.parts_log is not None:
-                    self.parts_log.part(shot, None)
+                    self.parts_log.part(shot, None, contour_done=False)
                 if not self.pending and not self.parts.pending:
                     self.path.finish()
                 continue
