@@ -51,7 +51,7 @@ def profile_deviation(seen_in_drawing: np.ndarray, drawing: DrawingSamples) -> D
     """The seen contour (N, 2) [m], already in the drawing's frame, against the drawing."""
     seen = np.asarray(seen_in_drawing, dtype=float)
     seen_poly = Polygon(seen)
-    seen_line = DrawingSamples(seen)  # (for its nearest points only)
+    seen_line = DrawingSamples(seen, grid=False)  # (for its nearest points only)
     n = max(3, math.ceil(drawing.length / PROFILE_STEP_M))
     s_d = np.linspace(0.0, drawing.length, n, endpoint=False)
     seg = np.searchsorted(drawing.s0, s_d, side="right") - 1

@@ -15,12 +15,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 from control.errors import InputError
 
 __all__ = [
     "EQUAL_FIT",
+    "GRID_M",
     "SAMPLE_M",
     "SWEEP_DEG",
     "DrawingSamples",
@@ -32,6 +34,9 @@ __all__ = [
 SAMPLE_M = 0.2e-3
 """The drawing's sampling for the nearest-point search [m]."""
 
+GRID_M = 0.2e-3
+"""The nearest-sample lookup's cells [m] (finer for a small part)."""
+
 SWEEP_DEG = 15.0
 """The rotation sweep's step [deg]."""
 
@@ -40,6 +45,8 @@ EQUAL_FIT = 0.1
 
 _SCORE_POINTS = 160  # seen points a start is scored on
 _REFINED = 3  # best starts refined
+_FIT_POINTS = 320  # seen points the starts are refined on
+_POLISH = 2  # then steps on all of them
 _ITERATIONS = 40
 _CONVERGED_M = 1e-10  # an update this small ends the refinement
 
@@ -77,9 +84,11 @@ class DrawingSamples:
     Args:
         outline: The outline (N, 2) [m], counter-clockwise.
         step_m: The sampling [m].
+        grid: Nearest samples looked up in a grid made on first use (a drawing's, reused
+            part after part); else in the k-d tree (an outline used once).
     """
 
-    def __init__(self, outline: np.ndarray, step_m: float = SAMPLE_M) -> None:
+    def __init__(self, outline: np.ndarray, step_m: float = SAMPLE_M, grid: bool = True) -> None:
         p = np.asarray(outline, dtype=float)
         if p.ndim != 2 or p.shape[1] != 2 or len(p) < 3:
             raise InputError("outline", f"expected (N >= 3, 2) points, got {p.shape}")
@@ -90,7 +99,8 @@ class DrawingSamples:
         self.length = float(seg_len.sum())
         counts = np.maximum(1, np.ceil(seg_len / step_m).astype(int))
         seg = np.repeat(np.arange(len(p)), counts)
-        frac = np.concatenate([np.arange(k) / k for k in counts])
+        first = np.repeat(np.cumsum(counts) - counts, counts)
+        frac = (np.arange(len(seg)) - first) / counts[seg]
         self.seg = seg
         self.points = p[seg] + frac[:, None] * self.d[seg]
         self.s = self.s0[seg] + frac * seg_len[seg]
@@ -98,12 +108,47 @@ class DrawingSamples:
         self.normal = np.column_stack([t[:, 1], -t[:, 0]])  # outward for counter-clockwise
         self.tree = cKDTree(self.points)
         self.centroid, self.axis_rad, self.spread = _moments(p)
+        self._grid: tuple[np.ndarray, np.ndarray, float] | None = None
+        self.uses_grid = grid
+
+    def _lookup_grid(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The plane about the outline in cells of :data:`GRID_M` (or finer than a
+        1000th of its size), each cell holding its nearest sample: made once (a
+        Euclidean distance transform), then a point's nearest sample is one lookup."""
+        if self._grid is None:
+            lo, hi = self.points.min(axis=0), self.points.max(axis=0)
+            size = float(np.max(hi - lo))
+            h = min(GRID_M, size / 1000.0)
+            margin = 0.25 * size
+            origin = lo - margin
+            shape = tuple(np.ceil((hi - lo + 2 * margin) / h).astype(int) + 1)
+            cells = np.floor((self.points - origin) / h).astype(int)
+            label = np.zeros(shape, dtype=np.int32)
+            label[cells[:, 0], cells[:, 1]] = np.arange(1, len(cells) + 1)
+            _, (ix, iy) = distance_transform_edt(label == 0, return_indices=True)
+            self._grid = (label[ix, iy] - 1, origin, h)
+        return self._grid
+
+    def prepare(self) -> DrawingSamples:
+        """Make the lookup grid now (a tenth of a second), not at the first part."""
+        if self.uses_grid:
+            self._lookup_grid()
+        return self
+
+    def nearest_sample(self, q: np.ndarray) -> np.ndarray:
+        """The index of each point's nearest sample (M,) (to a grid cell's size; a point
+        beyond the grid: the sample nearest its edge)."""
+        grid, origin, h = self._lookup_grid()
+        c = np.floor((q - origin) / h).astype(int)
+        np.clip(c[:, 0], 0, grid.shape[0] - 1, out=c[:, 0])
+        np.clip(c[:, 1], 0, grid.shape[1] - 1, out=c[:, 1])
+        return grid[c[:, 0], c[:, 1]]
 
     def nearest(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points (M, 2) to their nearest places on the outline: the foot points, the
         segments and the arc lengths there (exact on the segment found and its two
         neighbours)."""
-        _, k = self.tree.query(q)
+        k = self.nearest_sample(q) if self.uses_grid else self.tree.query(q)[1]
         n = len(self.a)
         best_d = np.full(len(q), np.inf)
         foot = np.zeros_like(q)
@@ -153,32 +198,30 @@ class Registration:
 
 
 def _refine(
-    ds: DrawingSamples, seen: np.ndarray, yaw: float, t: np.ndarray
+    ds: DrawingSamples, seen: np.ndarray, yaw: float, t: np.ndarray, iterations: int = 0
 ) -> tuple[float, np.ndarray, float, int]:
     """Point-to-line Gauss-Newton from the pose (yaw, t) of seen -> drawing: the seen
-    points q = R(yaw) p + t against the drawing's lines."""
-    it = 0
-    while it < _ITERATIONS:
-        it += 1
+    points q = R(yaw) p + t against the lines of the drawing's segments their nearest
+    samples lie on (``iterations``: at most, else until converged); the rms of those
+    distances at the pose found."""
+    it, done = 0, False
+    while True:
         c, s = math.cos(yaw), math.sin(yaw)
         q = seen @ np.array([[c, s], [-s, c]]) + t
-        foot, seg, _ = ds.nearest(q)
+        seg = ds.seg[ds.nearest_sample(q)]
         n = ds.normal[seg]
-        r = np.sum((q - foot) * n, axis=1)
+        r = np.einsum("ij,ij->i", q - ds.a[seg], n)
+        if done or it >= (iterations or _ITERATIONS):
+            break
+        it += 1
         # d q / d yaw = R'(yaw) p = perp(q - t)
         dq = q - t
-        jy = -dq[:, 1] * n[:, 0] + dq[:, 0] * n[:, 1]
-        J = np.column_stack([jy, n[:, 0], n[:, 1]])
-        step, *_ = np.linalg.lstsq(J, -r, rcond=None)
+        J = np.column_stack([dq[:, 0] * n[:, 1] - dq[:, 1] * n[:, 0], n])
+        step = np.linalg.solve(J.T @ J, -(J.T @ r))
         yaw += float(step[0])
         t = t + step[1:]
-        if float(np.abs(step[1:]).max()) < _CONVERGED_M and abs(step[0]) < 1e-9:
-            break
-    c, s = math.cos(yaw), math.sin(yaw)
-    q = seen @ np.array([[c, s], [-s, c]]) + t
-    foot, _, _ = ds.nearest(q)
-    rms = float(np.sqrt(np.mean(np.sum((q - foot) ** 2, axis=1))))
-    return yaw, t, rms, it
+        done = float(np.abs(step[1:]).max()) < _CONVERGED_M and abs(step[0]) < 1e-9
+    return yaw, t, float(np.sqrt(np.mean(r * r))), it
 
 
 def register(
@@ -198,15 +241,25 @@ def register(
     rotations = [ds_axis - axis_seen for ds_axis in (drawing.axis_rad, drawing.axis_rad + math.pi)]
     rotations += list(np.radians(np.arange(0.0, 360.0, SWEEP_DEG)))
     pick = seen[np.linspace(0, len(seen) - 1, min(_SCORE_POINTS, len(seen))).astype(int)]
-    scored = []
-    for yaw in rotations:
-        c, s = math.cos(yaw), math.sin(yaw)
-        R = np.array([[c, s], [-s, c]])
-        t = drawing.centroid - c_seen @ R
-        d, _ = drawing.tree.query(pick @ R + t)
-        scored.append((float(np.mean(d * d)), yaw, t))
-    scored.sort(key=lambda x: x[0])
-    refined = [_refine(drawing, seen, yaw, t) for _, yaw, t in scored[:_REFINED]]
+    # every start's points in one query
+    yaws = np.asarray(rotations)
+    c, s = np.cos(yaws), np.sin(yaws)
+    R = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], 1)  # (K, 2, 2): p @ R[k]
+    t = drawing.centroid - np.einsum("j,kji->ki", c_seen, R)
+    moved = np.einsum("nj,kji->kni", pick, R) + t[:, None, :]
+    flat = moved.reshape(-1, 2)
+    d2 = np.sum((flat - drawing.points[drawing.nearest_sample(flat)]) ** 2, axis=1)
+    score = np.mean(d2.reshape(len(yaws), -1), axis=1)
+    scored = [(float(score[k]), float(yaws[k]), t[k]) for k in np.argsort(score, kind="stable")]
+    # the starts refined on a few hundred of the points, the poses kept polished on all
+    few = seen[np.linspace(0, len(seen) - 1, min(_FIT_POINTS, len(seen))).astype(int)]
+    refined = [_refine(drawing, few, yaw, t) for _, yaw, t in scored[:_REFINED]]
+    least = min(r[2] for r in refined)
+    refined = [
+        _refine(drawing, seen, r[0], r[1], _POLISH)
+        for r in refined
+        if r[2] <= least * (1.0 + 2.0 * EQUAL_FIT) + 1e-9
+    ]
     least = min(r[2] for r in refined)
 
     def off_prior(r) -> float:  # (seen -> drawing is -yaw: the drawing's pose is its inverse)

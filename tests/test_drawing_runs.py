@@ -6,7 +6,12 @@ where the camera saw the part; the parts log keeps a row per part."""
 from __future__ import annotations
 
 import json
+import signal
 import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +21,7 @@ from twin.cli import main
 from twin.files.part import load_part
 from twin.files.scene import load_scene
 
+ROOT = Path(__file__).resolve().parents[1]
 BASE = SCENES_DIR / "rv2fb_cell.toml"
 COVER_DXF = SCENES_DIR / "parts" / "cover.dxf"
 LPLATE_DXF = SCENES_DIR / "parts" / "lplate.dxf"
@@ -123,3 +129,34 @@ def test_a_scene_part_may_be_its_drawing_and_a_changed_drawing_is_noticed(tmp_pa
     )
     with pytest.raises(Exception, match="part.0. .bracket. has no drawing"):
         load_scene(tmp_path / "u.toml")
+
+
+def test_a_run_killed_after_its_first_part_leaves_that_row_and_a_readable_log(tmp_path):
+    """SIGKILL once the first part's row is in: the database opens, is whole, and holds
+    that row (written in its own transaction, WAL)."""
+    db = tmp_path / "parts.sqlite"
+    cmd = [sys.executable, "-m", "twin.launch", "run", str(BASE), "--kinematic"]
+    cmd += ["-o", str(tmp_path / "run"), "--parts-db", str(db)]
+    err = tmp_path / "stderr.txt"
+    with open(err, "wb") as err_file:
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err_file)
+    try:
+        deadline = time.monotonic() + 300.0
+        rows = 0
+        while time.monotonic() < deadline and proc.poll() is None and rows == 0:
+            time.sleep(0.05)
+            if db.is_file():
+                try:
+                    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+                    rows = con.execute("SELECT count(*) FROM parts").fetchone()[0]
+                    con.close()
+                except sqlite3.OperationalError:  # (made, not yet its table)
+                    rows = 0
+        assert rows == 1, err.read_text()
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait(30)
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    assert con.execute("SELECT part, verdict FROM parts").fetchall() == [("cover", "pass")]

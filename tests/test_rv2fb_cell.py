@@ -7,6 +7,7 @@ contour, D2 at most 1.1 mm, and the tool within 0.35 mm of each part's true edge
 from __future__ import annotations
 
 import json
+import sqlite3
 
 import numpy as np
 import pytest
@@ -31,7 +32,8 @@ def _q4_episodes(events: list[dict]) -> list[float]:
 def run(tmp_path_factory):
     """The whole dynamic run, as `make run` does it."""
     folder = tmp_path_factory.mktemp("rv2fb_cell")
-    assert main(["run", str(SCENE), "-o", str(folder)]) == 0
+    db = folder / "parts.sqlite"
+    assert main(["run", str(SCENE), "-o", str(folder), "--parts-db", str(db)]) == 0
     return folder, json.loads((folder / "summary.json").read_text())
 
 
@@ -163,3 +165,38 @@ def test_the_report_renders_in_a_browser_and_leads_with_the_verdict(run):
     for href in re.findall(r'<a href="([^"]+)" title=', dom):
         assert (folder / href).is_file(), href
     assert not re.search(r"\d\.\d{5,}", verdict)  # numbers rounded to what they mean
+
+
+def test_each_part_against_its_drawing(run, tmp_path, capsys):
+    """The cover and the L plate are checked against their drawings (scenes/parts/*.dxf):
+    neither flagged, each with its pose and profile; the tool against the drawing placed
+    where the camera saw the part (D_drawing, what a real cell can measure) within 0.05 mm
+    of the tool against the part's true edge (D_part, which only the twin knows). A second
+    run (kinematic) of the job into the same parts log: four rows, and its page."""
+    folder, summary = run
+    system = summary["cases"]["system"]
+    assert "part_mismatch" not in system["events_by_kind"]
+    for c in system["captures"]:
+        ins = c["inspection"]
+        assert ins["verdict"] == "pass" and ins["drawing"]["file"] in ("cover.dxf", "lplate.dxf")
+        assert abs(ins["profile_max_mm"]) < 0.5 * ins["tolerance_mm"]
+        assert ins["residual_mm"] < 0.15
+    for c in system["contours"]:
+        assert c["D_drawing_max_mm"] == pytest.approx(c["D_part_max_mm"], abs=0.05)
+        assert c["D_drawing_rms_mm"] == pytest.approx(c["D_part_rms_mm"], abs=0.05)
+    db = folder / "parts.sqlite"
+    again = tmp_path / "again"
+    assert main(["run", str(SCENE), "--kinematic", "-o", str(again), "--parts-db", str(db)]) == 0
+    capsys.readouterr()
+    assert main(["parts", str(db)]) == 0
+    said = capsys.readouterr().out
+    assert "4 parts, 4 in tolerance" in said
+    con = sqlite3.connect(db)
+    rows = con.execute(
+        "SELECT run, part, verdict, D_drawing_from FROM parts ORDER BY id"
+    ).fetchall()
+    assert [(r[1], r[2]) for r in rows] == [("cover", "pass"), ("lplate", "pass")] * 2
+    assert [r[0] for r in rows] == [folder.name] * 2 + ["again"] * 2
+    assert [r[3] for r in rows] == ["twin", "twin", None, None]  # (kinematic: no tool)
+    page = (folder / "parts.html").read_text()
+    assert page.count("data:image/png") == 2 and "pass rate" in page

@@ -13,7 +13,7 @@ from inspection import DrawingSamples, Inspection, inspect, placed
 from twin.files.drawing import PartCheck
 from twin.files.tables import PlacedPart
 
-__all__ = ["check_seen_part", "drawing_in_cell", "write_profile"]
+__all__ = ["check_seen_part", "drawing_in_cell", "samples_of", "write_profile"]
 
 _SAMPLES: dict[tuple[str, str | None, int], DrawingSamples] = {}  # per drawing, made once
 
@@ -22,7 +22,7 @@ def samples_of(check: PartCheck) -> DrawingSamples:
     d = check.drawing
     key = (d.sha256, d.layer, len(d.outline_m))
     if key not in _SAMPLES:
-        _SAMPLES[key] = DrawingSamples(d.outline_m)
+        _SAMPLES[key] = DrawingSamples(d.outline_m).prepare()
     return _SAMPLES[key]
 
 
