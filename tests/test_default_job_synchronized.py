@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -109,7 +110,22 @@ def test_the_synchronized_job_runs_to_its_end(runs):
         assert c["D_part_robot_max_mm"] <= 0.3, c
         assert c["budget"]["tracking_max_mm"] <= 0.25, c
         assert c["D_part_max_mm"] <= _D_PART_MAX_MM[c["part"]], c
+        # the robot's own tool against the part's drawing placed where the camera saw
+        # it: the figure a real cell has of its tool against the part
+        assert c["D_drawing_robot_max_mm"] <= _D_PART_MAX_MM[c["part"]] + 0.05, c
+        # the twin's tool: against the drawing as against the true edge, within what the
+        # drawing's place is known to (the registration's residual; measured 0.06 mm
+        # apart for the L plate, its residual 0.085)
+        ins = next(x["inspection"] for x in system["captures"] if x["part"] == c["part"])
+        assert c["D_drawing_max_mm"] == pytest.approx(
+            c["D_part_max_mm"], abs=max(0.05, ins["residual_mm"])
+        ), c
     assert (folder / "report.html").is_file()
+    # the parts log beside the run folder: its two parts, D_drawing from the robot's
+    con = sqlite3.connect(folder.parent / "parts.sqlite")
+    sql = "SELECT part, verdict, D_drawing_from FROM parts WHERE run = ? ORDER BY id"
+    rows = con.execute(sql, (folder.name,)).fetchall()
+    assert rows == [("cover", "pass", "robot"), ("lplate", "pass", "robot")]
 
 
 def test_the_twin_alone_predicts_the_synchronized_run(runs):

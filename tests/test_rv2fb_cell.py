@@ -200,3 +200,24 @@ def test_each_part_against_its_drawing(run, tmp_path, capsys):
     assert [r[3] for r in rows] == ["twin", "twin", None, None]  # (kinematic: no tool)
     page = (folder / "parts.html").read_text()
     assert page.count("data:image/png") == 2 and "pass rate" in page
+
+
+def test_the_path_from_the_drawing(run, tmp_path):
+    """``[vision] path_from = "drawing"``: the default job's paths are its parts' drawings
+    placed where the camera saw them: no edge noise, so fewer spline pieces within the
+    same tolerance, and the job completes (kinematic)."""
+    _, summary = run
+    scene = tmp_path / "from_drawing.toml"
+    scene.write_text(f'base = "{SCENE}"\n[vision]\npath_from = "drawing"\n')
+    out = tmp_path / "run"
+    assert (
+        main(["run", str(scene), "--kinematic", "-o", str(out), "--parts-db", str(tmp_path / "db")])
+        == 0
+    )
+    drawn = json.loads((out / "summary.json").read_text())["cases"]["system"]
+    assert drawn["completed"] and drawn["events"] == []
+    seen = {c["part"]: c for c in summary["cases"]["system"]["captures"]}
+    for c in drawn["captures"]:
+        assert c["path_from"] == "drawing" and c["inspection"]["verdict"] == "pass"
+        assert c["spline_pieces"] < seen[c["part"]]["spline_pieces"]
+        assert seen[c["part"]]["path_from"] == "image"

@@ -19,6 +19,7 @@ import cv2
 
 from control.errors import TwincellError
 from twin.report.data import CASES, read_case_csvs, read_events, run_scene
+from twin.report.drawings import drawings_section, profile_figures
 from twin.report.figures import report_figures
 
 __all__ = ["inspect_run", "verdicts"]
@@ -132,6 +133,7 @@ def inspect_run(folder: Path) -> Path:
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     data = read_case_csvs(folder)
     figures = report_figures(folder, data, read_events(folder), run_scene(summary), summary)
+    figures += profile_figures(folder, summary)
     existing = [folder / n for n in summary.get("figures", []) if (folder / n).is_file()]
     camera = (
         sorted(folder.glob("*_camera.png"))
@@ -326,7 +328,8 @@ def _page(summary: dict, camera: list[Path], figures: list[Path]) -> str:
     header = "".join(f"<th>{h}</th>" for h in _CASE_COLUMNS)
     sentence, verdict = _verdict_table(summary)
     contour = [p for p in figures if p.name.startswith("report_contour")]
-    others = [p for p in figures if p not in contour]
+    profiles = [p for p in figures if p.name.startswith("report_profile")]
+    others = [p for p in figures if p not in contour and p not in profiles]
     page = f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>twincell report: {name}</title>
 <style>body {{ font-family: sans-serif; max-width: 1150px; margin: 2em auto; }}
@@ -345,6 +348,8 @@ tool against its path (D). In hardware runs, the robot's own tool against the ed
 camera saw.</p>
 <h2>The parts and the tool</h2>
 {"".join(_embed(p) for p in contour) or "<p>No part in this scene.</p>"}
+{drawings_section(summary, profiles)}
+{"".join(_embed(p) for p in profiles)}
 <h2>The cases</h2>
 <p>Scene <code>{scene_file}</code>, mode {mode},
 K = {summary.get("config")}, thresholds {summary.get("thresholds")}, v7 {summary.get("v7_m_s")} m/s,
