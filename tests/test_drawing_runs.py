@@ -50,8 +50,9 @@ def _notch(outline_mm: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module")
 def wrong_parts(tmp_path_factory):
     """A kinematic run of the default job with three wrong parts under the camera, one
-    after another: the cover 2 % larger (left), the cover with a notch (run all the
-    same: on_mismatch = run) and the L plate mirrored (left)."""
+    after another: the cover 2 % larger (left), the L plate mirrored (left: the scene's
+    return to point 1 after it, where the tool already is, joins as nothing) and the
+    cover with a notch (run all the same: on_mismatch = run)."""
     folder = tmp_path_factory.mktemp("wrong_parts")
     cover = load_part(SCENES_DIR / "parts" / "cover.toml").outline_m * 1000.0
     lplate = load_part(SCENES_DIR / "parts" / "lplate.toml").outline_m * 1000.0
@@ -62,10 +63,10 @@ def wrong_parts(tmp_path_factory):
     scene.write_text(
         f'base = "{BASE}"\nname = "wrong_parts"\n'
         f'[[part]]\nfile = "{big}"\ndrawing = "{COVER_DXF}"\n{PLACE}\narrive_s = 0.0\n'
-        f'[[part]]\nfile = "{notched}"\ndrawing = "{COVER_DXF}"\n{PLACE}\narrive_s = 100.0\n'
-        'on_mismatch = "run"\n'
         f'[[part]]\nfile = "{mirrored}"\ndrawing = "{LPLATE_DXF}"\n{PLACE}\n'
-        "arrive_s = 200.0\ntilt_deg = 12.766\nb_azimuth_deg = 0.0\n"
+        "arrive_s = 100.0\ntilt_deg = 12.766\nb_azimuth_deg = 0.0\n"
+        f'[[part]]\nfile = "{notched}"\ndrawing = "{COVER_DXF}"\n{PLACE}\narrive_s = 200.0\n'
+        'on_mismatch = "run"\n'
     )
     out = folder / "run"
     db = folder / "parts.sqlite"
@@ -79,16 +80,16 @@ def test_wrong_parts_are_flagged_and_left(wrong_parts):
     assert system["completed"]
     flagged = [e for e in system["events"] if e["kind"] == "part_mismatch"]
     assert [e["detail"].split(" (")[0] for e in flagged] == ["part 1", "part 2", "part 3"]
-    assert "left, not run" in flagged[0]["detail"] and "left, not run" in flagged[2]["detail"]
-    assert "run all the same" in flagged[1]["detail"]
+    assert "left, not run" in flagged[0]["detail"] and "left, not run" in flagged[1]["detail"]
+    assert "run all the same" in flagged[2]["detail"]
     # only the part that said so was run
-    assert [c["part"] for c in system["contours"]] == [2]
+    assert [c["part"] for c in system["contours"]] == [3]
     ins = {c["part"]: c["inspection"] for c in system["captures"]}
     assert set(ins) == {1, 2, 3} and all(v["verdict"] == "fail" for v in ins.values())
     assert ins[1]["profile_max_mm"] > 1.0  # 2 % of 117 mm: over a millimetre out
-    assert ins[2]["profile_max_mm"] == pytest.approx(-1.0, abs=0.3)  # the notch
-    assert ins[2]["at_xy_mm"][1] == pytest.approx(-57.51, abs=0.5)  # on the bottom edge
-    assert abs(ins[3]["profile_max_mm"]) > 5.0  # the mirrored L
+    assert abs(ins[2]["profile_max_mm"]) > 5.0  # the mirrored L
+    assert ins[3]["profile_max_mm"] == pytest.approx(-1.0, abs=0.3)  # the notch
+    assert ins[3]["at_xy_mm"][1] == pytest.approx(-57.51, abs=0.5)  # on the bottom edge
     for n in (1, 2, 3):
         assert (out / f"system_part{n}_profile.csv").is_file()
 
@@ -98,7 +99,7 @@ def test_the_parts_log_has_every_inspected_part_of_the_system_case(wrong_parts):
     con = sqlite3.connect(db)
     sql = "SELECT part_no, verdict, ran, contour_done FROM parts ORDER BY id"
     rows = con.execute(sql).fetchall()
-    assert rows == [(1, "fail", 0, 0), (2, "fail", 1, 1), (3, "fail", 0, 0)]
+    assert rows == [(1, "fail", 0, 0), (2, "fail", 0, 0), (3, "fail", 1, 1)]
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
 
 

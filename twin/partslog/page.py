@@ -5,7 +5,6 @@ failed marked) and the tool against the drawing beside it; then every row."""
 from __future__ import annotations
 
 import base64
-import datetime as dt
 import html
 import io
 from pathlib import Path
@@ -14,6 +13,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["parts_page", "parts_table"]
 
@@ -56,57 +57,59 @@ def parts_table(rows: list[dict]) -> str:
 
 
 def _chart(name: str, rows: list[dict]) -> str:
-    """One part name's control chart as an embedded PNG."""
-    t = [dt.datetime.fromisoformat(r["time_utc"]) for r in rows]
-    prof = [r["profile_max_mm"] for r in rows]
-    tol = [r["tolerance_mm"] / 2.0 for r in rows]
+    """One part name's control chart as an embedded PNG: the parts in the order they were
+    done (the first's and last's times under the axis)."""
+    n = np.arange(1, len(rows) + 1)
+    prof = np.array([r["profile_max_mm"] for r in rows], dtype=float)
+    half = np.array([r["tolerance_mm"] / 2.0 for r in rows], dtype=float)
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True, constrained_layout=True)
-    ax.fill_between(t, [-x for x in tol], tol, step="mid", color="#dff0d8", label="tolerance zone")
-    ax.plot(t, prof, "o-", color="#1f77b4", ms=4, lw=1, label="profile deviation, worst")
-    bad = [(ti, p) for ti, p, r in zip(t, prof, rows, strict=True) if r["verdict"] != "pass"]
-    if bad:
-        ax.plot(
-            *zip(*bad, strict=True), "x", color="#d62728", ms=9, mew=2, label="out: part_mismatch"
-        )
-    ax.plot(t, [r["profile_rms_mm"] for r in rows], ".", color="#7f7f7f", label="rms")
+    edges = np.concatenate([[0.5], n + 0.5])
+    ax.stairs(half, edges, baseline=-half, fill=True, color="#dff0d8", label="tolerance zone")
+    ax.plot(n, prof, "o-", color="#1f77b4", ms=4, lw=1, label="profile deviation, worst")
+    bad = [r["verdict"] != "pass" for r in rows]
+    if any(bad):
+        ax.plot(n[bad], prof[bad], "x", color="#d62728", ms=9, mew=2, label="out: part_mismatch")
+    ax.plot(n, [r["profile_rms_mm"] for r in rows], ".", color="#7f7f7f", label="rms")
     ax.axhline(0.0, color="k", lw=0.5)
+    lim = 1.15 * max(float(np.max(np.abs(prof))), float(np.max(half)))
+    ax.set_ylim(-lim, lim)
     ax.set_ylabel("deviation [mm]\n(+: outside the drawing)")
     ax.set_title(f"{name}: the seen part against its drawing")
     ax.legend(loc="upper left", fontsize=8)
-    d = [
-        (ti, r["D_drawing_max_mm"], r["D_drawing_from"])
-        for ti, r in zip(t, rows, strict=True)
-        if r["D_drawing_max_mm"] is not None
-    ]
+    shown = False
     for source, colour in (("robot", "#2ca02c"), ("twin", "#ff7f0e")):
-        pts = [(ti, v) for ti, v, s in d if s == source]
-        if pts:
+        k = [i for i, r in enumerate(rows) if r["D_drawing_from"] == source]
+        if k:
+            v = [rows[i]["D_drawing_max_mm"] for i in k]
             bx.plot(
-                *zip(*pts, strict=True),
-                "o-",
-                color=colour,
-                ms=4,
-                lw=1,
-                label=f"D_drawing max, the {source}'s tool",
+                n[k], v, "o-", color=colour, ms=4, lw=1, label=f"D_drawing max, the {source}'s tool"
             )
-    part = [
-        (ti, r["D_part_max_mm"])
-        for ti, r in zip(t, rows, strict=True)
-        if r["D_part_max_mm"] is not None
-    ]
-    if part:
+            shown = True
+    k = [i for i, r in enumerate(rows) if r["D_part_max_mm"] is not None]
+    if k:
+        v = [rows[i]["D_part_max_mm"] for i in k]
         bx.plot(
-            *zip(*part, strict=True),
+            n[k],
+            v,
             "s",
             mfc="none",
             color="#9467bd",
-            ms=5,
+            ms=6,
             label="D_part max (twin: the true edge)",
         )
+        shown = True
+    tops = [r[k] for r in rows for k in ("D_drawing_max_mm", "D_part_max_mm") if r[k] is not None]
+    bx.set_ylim(0.0, 1.25 * max(tops) if tops else 1.0)
     bx.set_ylabel("tool against it [mm]")
-    bx.set_xlabel("when the part was done (UTC)")
-    if d or part:
-        bx.legend(loc="upper left", fontsize=8)
+    first, last = rows[0]["time_utc"][:16], rows[-1]["time_utc"][:16]
+    bx.set_xlabel(f"parts in the order done ({first} to {last} UTC)")
+    bx.set_xlim(0.5, len(rows) + 0.5)
+    if len(rows) <= 20:
+        bx.set_xticks(n)
+    else:
+        bx.xaxis.set_major_locator(MaxNLocator(integer=True))
+    if shown:
+        bx.legend(loc="lower left", fontsize=8)
     else:
         bx.text(
             0.5,
@@ -117,7 +120,6 @@ def _chart(name: str, rows: list[dict]) -> str:
             transform=bx.transAxes,
             color="#7f7f7f",
         )
-    fig.autofmt_xdate()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     plt.close(fig)

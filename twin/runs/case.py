@@ -172,6 +172,7 @@ class _CaseLoop:
         c = scene.control
         self.parts_log = parts_log
         self._unlogged: list[tuple[list, object]] = []  # (contour row, its shot), by s
+        self._left_part = False  # a part was left since the last segment joined
         self.scene, self.case, self.config, self.log, self.plant = scene, case, config, log, plant
         self.detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
         self.path = SplinePath()
@@ -235,17 +236,20 @@ class _CaseLoop:
             except TwincellError as e:
                 raise SegmentError(self._segment_name(seg), e) from e
             self.pending.pop(0)
+            self._left_part = False
             if not self.pending and not self.parts.pending:
                 self.path.finish()
 
     def _admit_one(self, seg, arrived: bool, threaded: bool) -> bool:
         """``seg`` joined the path, if it has arrived and (on a wall clock) its samples
         are ready; returns whether it joined."""
-        end_r = self.path.end().r if arrived else None
+        end_r = self.path.end().r if arrived and self._left_part else None
         if end_r is not None:
+            # the part before was left (its path not run): a segment that only brings the
+            # tool back where it already is joins as nothing (elsewhere it is an error)
             there = np.linalg.norm(np.asarray(seg.waypoints.r) - end_r, axis=1) < 1e-9
             if there.all():
-                return True  # the tool is there already (the part before it was left)
+                return True
         sampled = self._sampled.get(id(seg))
         if sampled is not None and self.path.end_key == (
             sampled.start.segments,
@@ -310,6 +314,7 @@ class _CaseLoop:
                 continue
             shot = dataclasses.replace(done.shot, path_at_s=t_s)
             if shot.mismatch and not self._mismatch(shot):
+                self._left_part = True
                 r.captures.append(shot)  # (the part is left: its path not run)
                 if self.recording is not None:
                     self.recording.picture(shot)
@@ -320,6 +325,7 @@ class _CaseLoop:
                     self.path.finish()
                 continue
             approach, contour, ret = done.prepared
+            self._left_part = False
             self.path.attach(approach)
             s0 = self.path.length_m
             self.path.attach(contour)
