@@ -99,7 +99,7 @@ def _row(run: str, case: str, shot, accuracy, contour_done: bool) -> tuple:
     the twin's tool) and the part's true edge (twin runs)."""
     ins = shot.inspection
     pose = ins["pose"]
-    figures = accuracy.figures(None) if accuracy is not None else {}
+    figures = accuracy.drawing_figures() if accuracy is not None else {}
     if figures.get("D_drawing_robot_max_mm") is not None:
         d_max, d_rms, d_from = (
             figures["D_drawing_robot_max_mm"],

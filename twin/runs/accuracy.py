@@ -178,6 +178,21 @@ class ContourAccuracy:
         back = np.abs(self.found.signed(self.true.resampled(0.5e-3)))
         return (1000.0 * np.concatenate([there, back])).tolist()
 
+    def drawing_figures(self) -> dict[str, float | None]:
+        """The parts log's figures only: D_drawing (the twin's tool and the robot's) and
+        D_part, max and rms [mm]. Against the drawing's few hundred vertices, not the
+        camera's contour of thousands: cheap enough for a thread beside a real-time loop
+        (:meth:`figures` is not: its vision and path figures take a second of numpy)."""
+        out: dict[str, float | None] = {}
+        for key, v in (
+            ("D_drawing", self.D_drawing_mm),
+            ("D_drawing_robot", self.D_drawing_robot_mm),
+            ("D_part", self.D_part_mm),
+        ):
+            out[f"{key}_max_mm"] = _r(max(v)) if v else None
+            out[f"{key}_rms_mm"] = _r(math.sqrt(sum(x * x for x in v) / len(v))) if v else None
+        return out
+
     def figures(self, tracking_max_mm: float | None) -> dict[str, object]:
         def stats(v: list[float], key: str) -> dict[str, float | None]:
             return {
