@@ -13,6 +13,7 @@ from control.errors import TwincellError
 from hardware.realtime import DEFAULT_PRIORITY
 from twin.cli_camera import add_calibrate, add_plan
 from twin.cli_parts import add_part, add_parts
+from twin.cli_study import add_study
 from twin.recording import DEFAULT_HZ
 
 __all__ = ["main"]
@@ -343,6 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_faults,
         add_part,
         add_parts,
+        add_study,
     ):
         add(sub)
     return parser

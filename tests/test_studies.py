@@ -1,0 +1,146 @@
+"""Studies (twincell study): a study file checked before any trial; trials that do not
+depend on how many workers ran them; a study stopped with SIGINT and resumed, and one
+whose worker was SIGKILLed mid-trial, giving the same trials as one never disturbed;
+best.toml runnable to the same figure. paper_sim, kinematic: a few seconds a trial."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from scenes import SCENES_DIR
+from twin.cli import main
+from twin.studies import StudyError, load_study
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _study(folder: Path, trials: int = 4, extra: str = "", param: str | None = None) -> Path:
+    path = folder / "study.toml"
+    param = param or 'key = "control.v7_m_s"\nrange = [0.15, 0.5]'
+    path.write_text(
+        f'name = "v7"\nscene = "{SCENES_DIR / "paper_sim.toml"}"\nmode = "kinematic"\n'
+        f'sampler = "tpe"\ntrials = {trials}\nbatch = 2\nseed = 3\nkeep = "best"\n'
+        f"[[param]]\n{param}\n"
+        '[[param]]\nkey = "control.thresholds[0]"\nrange = [0.6, 0.9]\nstep = 0.05\n'
+        '[[objective]]\nkey = "system.q7.travel_m"\n'
+        '[[constraint]]\nkey = "system.completed"\nequals = true\n' + extra
+    )
+    return path
+
+
+def _rows(folder: Path) -> list[tuple]:
+    """The trials' values and figures (not their seconds or workers)."""
+    with open(folder / "trials.csv", newline="") as f:
+        return [tuple(r[:6]) + (r[6],) for r in csv.reader(f)][1:]
+
+
+def test_a_bad_study_is_refused_before_any_trial(tmp_path):
+    with pytest.raises(StudyError, match="no key 'v8_m_s'"):
+        load_study(_study(tmp_path, param='key = "control.v8_m_s"\nrange = [0.1, 0.2]'))
+    with pytest.raises(StudyError, match="the scene reader refuses it"):
+        load_study(_study(tmp_path, param='key = "control.dt_s"\nrange = [-0.01, 0.01]'))
+    bad = _study(tmp_path, extra='[[objective]]\nkey = "system.D_parts_max_mm"\n')
+    with pytest.raises(StudyError, match="D_parts_max_mm"):
+        load_study(bad)
+    assert main(["study", str(bad), "-o", str(tmp_path / "out")]) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_trials_do_not_depend_on_the_workers_and_best_runs(tmp_path):
+    study = _study(tmp_path)
+    assert main(["study", str(study), "-o", str(tmp_path / "one"), "--workers", "1"]) == 0
+    assert main(["study", str(study), "-o", str(tmp_path / "two"), "--workers", "2"]) == 0
+    one, two = _rows(tmp_path / "one"), _rows(tmp_path / "two")
+    assert len(one) == 4 and one == two
+    assert {r[6] for r in one} == {"complete"}
+    # best.toml is the base scene with the best values: it runs to the same figure
+    best = min((r for r in one if r[5] == "True"), key=lambda r: float(r[3]))
+    out = tmp_path / "best_run"
+    assert main(["run", str(tmp_path / "one" / "best.toml"), "--kinematic", "-o", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["cases"]["system"]["q7"]["travel_m"] == pytest.approx(float(best[3]), abs=1e-9)
+    page = (tmp_path / "one" / "study.html").read_text()
+    assert page.count("data:image/png") == 3 and "best: trial" in page
+    # the study is there: a second start without --resume says so
+    assert main(["study", str(study), "-o", str(tmp_path / "one")]) == 1
+
+
+def _driver(study: Path, out: Path, *more: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "twin.launch", "study", str(study), "-o", str(out), *more]
+    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _wait_rows(out: Path, n: int, proc: subprocess.Popen, timeout_s: float = 300.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (out / "trials.csv").is_file() and len(_rows(out)) >= n:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"{n} trials were not written in time")
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            if ppid == pid:
+                out.append(int(d.name))
+    return out
+
+
+def test_a_stopped_study_resumes_and_a_killed_worker_is_run_again(tmp_path):
+    study = _study(tmp_path, trials=6)
+    ref = tmp_path / "ref"
+    assert main(["study", str(study), "-o", str(ref), "--workers", "2"]) == 0
+    # SIGINT once the first batch is told: the folder consistent, then --resume
+    out = tmp_path / "stopped"
+    proc = _driver(study, out, "--workers", "2")
+    try:
+        _wait_rows(out, 2, proc)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(60) == 130
+    finally:
+        proc.kill()
+    assert len(_rows(out)) < 6
+    assert main(["study", str(study), "-o", str(out), "--workers", "2", "--resume"]) == 0
+    assert _rows(out) == _rows(ref)
+    # a worker SIGKILLed in the middle of a trial (the second batch's begun): the trials
+    # of the broken pool are run again
+    out = tmp_path / "killed"
+    proc = _driver(study, out, "--workers", "2")
+    try:
+        _wait_rows(out, 2, proc)
+        deadline = time.monotonic() + 60
+        while not (out / "trials" / "00003" / "scene.toml").is_file():
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.02)
+        workers = []
+        while not workers and time.monotonic() < deadline:
+            workers = [
+                p
+                for p in _children(proc.pid)
+                if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text(errors="replace")
+            ]
+            time.sleep(0.05)
+        assert workers, "no worker process found"
+        os.kill(workers[0], signal.SIGKILL)
+        assert proc.wait(300) == 0
+    finally:
+        proc.kill()
+    assert _rows(out) == _rows(ref)
+    with open(out / "trials.csv", newline="") as f:
+        workers = {r["worker"] for r in csv.DictReader(f)}
+    assert len(workers) >= 3  # (the first pool's two, then the new pool's)

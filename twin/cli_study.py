@@ -1,0 +1,76 @@
+"""``twincell study``: a study file's trials on all cores or a Dask cluster."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["add_study"]
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from twin.studies import cluster_executor, load_study, local_executor, run_study
+    from twin.studies.outputs import best_trial
+
+    study = load_study(Path(args.study))  # (every key checked before a trial runs)
+    folder = Path(args.output)
+    if args.cluster:
+        make, where = cluster_executor(args.cluster), f"the cluster at {args.cluster}"
+    else:
+        workers = args.workers or os.cpu_count() or 1
+        make, where = local_executor(workers), f"{workers} local worker(s)"
+    print(
+        f"study {study.name}: {study.trials} trials of {study.scene.name} ({study.mode}), "
+        f"{study.sampler} sampler, seed {study.seed}, batches of {study.batch}, on {where}"
+    )
+    tty = sys.stderr.isatty()
+
+    def progress(line: str) -> None:
+        sys.stderr.write(("\r" + line + "   ") if tty else line + "\n")
+        sys.stderr.flush()
+
+    try:
+        optuna_study = run_study(study, folder, make, args.resume, progress)
+    except KeyboardInterrupt:
+        print(f"\nstopped: {folder} is consistent; go on with --resume", file=sys.stderr)
+        return 130
+    if tty:
+        sys.stderr.write("\n")
+    best = best_trial(study, optuna_study)
+    if best is None:
+        print(f"no trial met the constraints; {folder / 'trials.csv'}, {folder / 'study.html'}")
+        return 3
+    values = ", ".join(
+        f"{o.key} = {v:.6g}" for o, v in zip(study.objectives, best.values, strict=True)
+    )
+    print(
+        f"best: trial {best.number}, {values}; {folder / 'best.toml'} (twincell run it), "
+        f"{folder / 'trials.csv'}, {folder / 'study.html'}"
+    )
+    return 0
+
+
+def add_study(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "study",
+        help="search a cell's layout and settings with the whole pipeline in the loop",
+        description=(
+            "Run a study file's trials (scene keys varied within ranges, each trial the "
+            "whole pipeline: the twin's camera, the vision, the path, the run) with "
+            "Optuna's samplers (grid, random, TPE, NSGA-II), on local worker processes or "
+            "a Dask cluster, into DIR: trials.csv, best.toml (runnable with twincell run), "
+            "study.html and Optuna's journal (--resume goes on with a stopped study). A "
+            "study's results do not depend on how many workers ran it."
+        ),
+    )
+    p.add_argument("study", metavar="STUDY.toml")
+    p.add_argument("-o", "--output", metavar="DIR", required=True, help="the study's folder")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--workers", type=int, metavar="N", help="local worker processes (default: cores)"
+    )
+    g.add_argument("--cluster", metavar="tcp://HOST:8786", help="a Dask scheduler's address")
+    p.add_argument("--resume", action="store_true", help="go on with the study in DIR")
+    p.set_defaults(func=_cmd_study)

@@ -1,0 +1,18 @@
+"""Studies: a cell's layout and settings searched with the whole pipeline in the loop
+(the study file, :mod:`twin.studies.spec`; scene and summary keys, :mod:`.keys`; one
+trial in a worker, :mod:`.trial`; Optuna's ask and tell on an executor, :mod:`.driver`;
+what a study writes, :mod:`.outputs`)."""
+
+from twin.studies.driver import RETRIES, cluster_executor, local_executor, run_study
+from twin.studies.keys import StudyError
+from twin.studies.spec import Study, load_study
+
+__all__ = [
+    "RETRIES",
+    "Study",
+    "StudyError",
+    "cluster_executor",
+    "load_study",
+    "local_executor",
+    "run_study",
+]

@@ -1,0 +1,73 @@
+"""One trial of a study, in a worker process of its own (a local pool's or a Dask
+worker's): the scene with the trial's values written into its folder, the whole pipeline
+run on it (the twin's camera, the vision, the path, the run: ``twincell run``, with its
+own PyBullet client), and its figures read back from the run's summary.json. Workers
+know nothing of Optuna: a trial is plain data in and plain data out."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import socket
+import time
+import traceback
+from pathlib import Path
+
+__all__ = ["run_trial"]
+
+
+def run_trial(task: dict) -> dict:
+    """``task``: ``number``, ``values`` (scene key -> value), ``scene_data`` (the base's
+    tables), ``mode``, ``folder`` (the trial's), ``keys`` (the summary keys to read),
+    ``keep`` (its run folder kept). Returns ``number``, ``status`` (``complete`` or
+    ``failed``), ``figures`` (summary key -> value), ``error``, ``seconds``, ``worker``."""
+    from twin.cli import main
+    from twin.studies.keys import set_key, summary_value
+    from twin.studies.spec import write_scene
+
+    t0 = time.perf_counter()
+    folder = Path(task["folder"])
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {
+        "number": task["number"],
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "figures": {},
+        "error": None,
+    }
+    try:
+        data = task["scene_data"]
+        for key, v in task["values"].items():
+            data = set_key(data, key, v)
+        header = "\n".join(
+            f"study trial {task['number']}: {k} = {v!r}" for k, v in task["values"].items()
+        )
+        scene = write_scene(data, folder / "scene.toml", header)
+        argv = ["run", str(scene), "-o", str(folder / "run"), "--jobs", "1", "--no-mcap"]
+        argv += ["--parts-db", str(folder / "parts.sqlite")]
+        if task["mode"] == "kinematic":
+            argv.append("--kinematic")
+        with (
+            open(folder / "run.log", "w", encoding="utf-8") as log,
+            contextlib.redirect_stdout(log),
+            contextlib.redirect_stderr(log),
+        ):
+            code = main(argv)
+        summary_file = folder / "run" / "summary.json"
+        if not summary_file.is_file():
+            raise RuntimeError(
+                f"the run wrote no summary (exit code {code}); see {folder / 'run.log'}"
+            )
+        summary = json.loads(summary_file.read_text())
+        out["figures"] = {k: summary_value(summary, k) for k in task["keys"]}
+        out["status"] = "complete"
+    except Exception as e:  # the trial fails, the study goes on
+        out["status"] = "failed"
+        out["error"] = f"{type(e).__name__}: {e}"
+        (folder / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+    finally:
+        if not task["keep"]:
+            shutil.rmtree(folder / "run", ignore_errors=True)
+    out["seconds"] = round(time.perf_counter() - t0, 3)
+    return out
