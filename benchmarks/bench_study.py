@@ -1,10 +1,10 @@
 """A study's trials per minute on 1 and on 2 local workers, the same study and seed,
 and whether their trials are identical (the study's results must not depend on the
-workers). The study: paper_sim, kinematic, TPE over v7 and the first threshold (each
+workers). The study: paper_sim, kinematic, TPE over v7 and the first threshold in batches of 8 (each
 trial the whole run, a few seconds); ``--mode dynamic`` runs the twin's trials instead.
 The issue's target: 2 workers at least 1.7x the trials per minute of 1.
 
-Run: .venv/bin/python benchmarks/bench_study.py [--trials 12] [--mode kinematic]
+Run: .venv/bin/python benchmarks/bench_study.py [--trials 16] [--mode kinematic]
 """
 
 from __future__ import annotations
@@ -38,14 +38,14 @@ def _rows(folder: Path) -> list[tuple]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=12)
+    ap.add_argument("--trials", type=int, default=16)
     ap.add_argument("--mode", choices=("kinematic", "dynamic"), default="kinematic")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "study.toml"
         path.write_text(
             f'name = "bench"\nscene = "{SCENES_DIR / "paper_sim.toml"}"\nmode = "{args.mode}"\n'
-            f'sampler = "tpe"\ntrials = {args.trials}\nbatch = 4\nseed = 7\nkeep = "none"\n'
+            f'sampler = "tpe"\ntrials = {args.trials}\nbatch = 8\nseed = 7\nkeep = "none"\n'
             '[[param]]\nkey = "control.v7_m_s"\nrange = [0.15, 0.5]\n'
             '[[param]]\nkey = "control.thresholds[0]"\nrange = [0.6, 0.9]\nstep = 0.05\n'
             '[[objective]]\nkey = "system.q7.travel_m"\n'

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -32,6 +33,12 @@ RETRIES = 2
 """Runs again of a trial whose worker died, before it is recorded failed."""
 
 _JOURNAL = "journal.log"
+_ONE_THREAD = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "NUMBA_NUM_THREADS": "1",
+}
 
 
 def _optuna():
@@ -195,7 +202,20 @@ def local_executor(workers: int) -> Callable[[], concurrent.futures.Executor]:
     ctx = multiprocessing.get_context("spawn")  # (a fresh interpreter: its own PyBullet)
 
     def make() -> concurrent.futures.Executor:
-        return concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx)
+        # one thread a worker for BLAS and numba: the workers fill the cores (each with
+        # two threads, two workers ran 1.17x one; with one, 1.58x, measured)
+        saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+        os.environ.update(_ONE_THREAD)
+        try:
+            pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx)
+            pool.submit(int, 0).result()  # (its processes started now, with these)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+        return pool
 
     return make
 
@@ -270,7 +290,7 @@ def run_study(
             results = runner.run(tasks, done)
             for trial in asked:  # (in trial order, whichever finished first)
                 _tell(optuna_study, study, trial, results[trial.number])
-            write_outputs(study, optuna_study, folder)
+            write_outputs(study, optuna_study, folder, page=False)  # (the page at the end)
     finally:
         runner.close()
         write_outputs(study, optuna_study, folder)

@@ -52,7 +52,8 @@ def _pareto(study: Study, trials: list) -> list:
     ]
 
 
-def write_outputs(study: Study, optuna_study, folder: Path) -> None:
+def write_outputs(study: Study, optuna_study, folder: Path, page: bool = True) -> None:
+    """trials.csv and best.toml (and with ``page``, study.html)."""
     trials = sorted(optuna_study.get_trials(deepcopy=False), key=lambda t: t.number)
     keys = [p.key for p in study.params]
     obj = [o.key for o in study.objectives]
@@ -85,7 +86,8 @@ def write_outputs(study: Study, optuna_study, folder: Path) -> None:
             + "\n".join(f"{k} = {best.params[k]!r}" for k in keys)
         )
         write_scene(scene_with(study, dict(best.params)), folder / "best.toml", header)
-    _page(study, trials, best, folder)
+    if page:
+        _page(study, trials, best, folder)
 
 
 def _png(fig) -> str:
