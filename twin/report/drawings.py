@@ -113,9 +113,10 @@ def profile_figures(folder: Path, summary: dict) -> list[Path]:
         if case != lead:
             continue
         n = cap["part"]
-        tag = "" if len(summary["cases"][case]["captures"]) == 1 else f"_part{n}"
-        csv = folder / f"{case}{tag}_profile.csv"
-        if not csv.is_file():
+        # (one part in the scene: no part tag in the name)
+        named = (folder / f"{case}_part{n}_profile.csv", folder / f"{case}_profile.csv")
+        csv = next((f for f in named if f.is_file()), None)
+        if csv is None:
             continue
         data = _read_profile(csv)
         ins = cap["inspection"]

@@ -15,12 +15,12 @@ from twin.files.tables import PlacedPart
 
 __all__ = ["check_seen_part", "drawing_in_cell", "samples_of", "write_profile"]
 
-_SAMPLES: dict[tuple[str, str | None, int], DrawingSamples] = {}  # per drawing, made once
+_SAMPLES: dict[tuple, DrawingSamples] = {}  # per drawing as read, made once
 
 
 def samples_of(check: PartCheck) -> DrawingSamples:
     d = check.drawing
-    key = (d.sha256, d.layer, len(d.outline_m))
+    key = (d.sha256, d.layer, d.units, d.chord_m, len(d.outline_m))
     if key not in _SAMPLES:
         _SAMPLES[key] = DrawingSamples(d.outline_m).prepare()
     return _SAMPLES[key]
