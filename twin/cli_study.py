@@ -14,6 +14,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from twin.studies import cluster_executor, load_study, local_executor, run_study
     from twin.studies.outputs import best_trial
 
+    from control.errors import TwincellError
+
+    if args.workers is not None and args.workers < 1:
+        raise TwincellError(f"--workers: expected 1 or more, got {args.workers}")
     study = load_study(Path(args.study))  # (every key checked before a trial runs)
     folder = Path(args.output)
     if args.cluster:
