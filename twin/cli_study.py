@@ -11,10 +11,9 @@ __all__ = ["add_study"]
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
+    from control.errors import TwincellError
     from twin.studies import cluster_executor, load_study, local_executor, run_study
     from twin.studies.outputs import best_trial
-
-    from control.errors import TwincellError
 
     if args.workers is not None and args.workers < 1:
         raise TwincellError(f"--workers: expected 1 or more, got {args.workers}")
