@@ -74,8 +74,16 @@ def test_trials_do_not_depend_on_the_workers_and_best_runs(tmp_path):
     assert main(["study", str(study), "-o", str(tmp_path / "one")]) == 1
 
 
+# The driver as a terminal starts it: Ctrl-C raising KeyboardInterrupt (a suite started in
+# the background inherits SIGINT ignored, and would pass it on)
+_AS_AT_A_TERMINAL = (
+    "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "from twin.launch import main; sys.argv = ['twincell', *sys.argv[1:]]; sys.exit(main())"
+)
+
+
 def _driver(study: Path, out: Path, *more: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "twin.launch", "study", str(study), "-o", str(out), *more]
+    cmd = [sys.executable, "-c", _AS_AT_A_TERMINAL, "study", str(study), "-o", str(out), *more]
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 

@@ -17,8 +17,10 @@ raises is recorded failed with its error and the study goes on.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import math
 import os
+import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -102,6 +104,17 @@ def _open(study: Study, folder: Path, resume: bool):
     return optuna.create_study(
         study_name=study.name, storage=storage, directions=directions, load_if_exists=True
     )
+
+
+@contextlib.contextmanager
+def _deferred_stop():
+    """SIGINT and SIGTERM held back for the block (delivered at its end)."""
+    signals = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _task(study: Study, folder: Path, number: int, values: dict) -> dict:
@@ -257,6 +270,12 @@ def run_study(
     try:
         # the trials asked and not told (a stopped study's): run with their own values
         running = [t for t in optuna_study.get_trials(deepcopy=False) if t.state.name == "RUNNING"]
+        # a trial asked without all its values (the driver killed mid-ask): failed
+        for t in [t for t in running if set(t.params) != set(dists)]:
+            trial = optuna.trial.Trial(optuna_study, t._trial_id)
+            trial.set_user_attr("error", "asked incompletely: the driver was killed then")
+            optuna_study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            running.remove(t)
         if running:
             tasks = [_task(study, folder, t.number, dict(t.params)) for t in running]
             results = runner.run(tasks, lambda r: None)
@@ -270,7 +289,8 @@ def run_study(
             batch_index = told // study.batch
             optuna_study.sampler = _sampler(study, batch_index)
             size = min(study.batch, study.trials - told)
-            asked = [optuna_study.ask(dists) for _ in range(size)]
+            with _deferred_stop():  # (a batch is asked whole: each trial with all its values)
+                asked = [optuna_study.ask(dists) for _ in range(size)]
             tasks = [_task(study, folder, t.number, dict(t.params)) for t in asked]
             failed_now.clear()  # (this batch's, not yet told)
 
