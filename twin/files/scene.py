@@ -47,6 +47,7 @@ __all__ = [
     "Scene",
     "Segment",
     "load_scene",
+    "movable_scene_data",
     "scene_data",
 ]
 
@@ -333,6 +334,13 @@ def scene_data(path: Path, _seen: tuple[Path, ...] = ()) -> dict:
         raise DataFileError(path, "base", f"no scene file at {file}")
     under = _rebased(scene_data(file, (*_seen, path.resolve())), file.parent)
     return _merged(under, data)
+
+
+def movable_scene_data(path: Path) -> dict:
+    """A scene file's tables (its base laid under them) with every file it names made
+    absolute: written anywhere, they load as the file does (a study's trials)."""
+    path = Path(path)
+    return _rebased(scene_data(path), path.parent)
 
 
 def load_scene(path: Path) -> Scene:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import tomli_w
 
-from twin.files.scene import _rebased, load_scene, scene_data
+from twin.files.scene import load_scene, movable_scene_data
 from twin.files.toml import DataFileError, Table, read_toml
 from twin.runs.result import CaseResult
 from twin.studies.keys import StudyError, get_key, set_key
@@ -213,7 +213,7 @@ def load_study(path: Path) -> Study:
         tuple(params),
         tuple(objectives),
         tuple(constraints),
-        _rebased(scene_data(scene), scene.parent),
+        movable_scene_data(scene),
     )
     top.done()
     _check_params(study)
