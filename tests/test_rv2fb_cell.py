@@ -172,7 +172,10 @@ def test_each_part_against_its_drawing(run, tmp_path, capsys):
     neither flagged, each with its pose and profile; the tool against the drawing placed
     where the camera saw the part (D_drawing, what a real cell can measure) within 0.05 mm
     of the tool against the part's true edge (D_part, which only the twin knows). A second
-    run (kinematic) of the job into the same parts log: four rows, and its page."""
+    run of the job (kinematic, its paths from the drawings: ``[vision] path_from =
+    "drawing"``, the drawings placed where the camera saw the parts, no edge noise, so
+    fewer spline pieces within the same tolerance) into the same parts log: four rows, and
+    its page."""
     folder, summary = run
     system = summary["cases"]["system"]
     assert "part_mismatch" not in system["events_by_kind"]
@@ -181,43 +184,31 @@ def test_each_part_against_its_drawing(run, tmp_path, capsys):
         assert ins["verdict"] == "pass" and ins["drawing"]["file"] in ("cover.dxf", "lplate.dxf")
         assert abs(ins["profile_max_mm"]) < 0.5 * ins["tolerance_mm"]
         assert ins["residual_mm"] < 0.15
+        assert c["path_from"] == "image"
     for c in system["contours"]:
         assert c["D_drawing_max_mm"] == pytest.approx(c["D_part_max_mm"], abs=0.05)
         assert c["D_drawing_rms_mm"] == pytest.approx(c["D_part_rms_mm"], abs=0.05)
     db = folder / "parts.sqlite"
+    scene = tmp_path / "from_drawing.toml"
+    scene.write_text(f'base = "{SCENE}"\n[vision]\npath_from = "drawing"\n')
     again = tmp_path / "again"
-    assert main(["run", str(SCENE), "--kinematic", "-o", str(again), "--parts-db", str(db)]) == 0
+    assert main(["run", str(scene), "--kinematic", "-o", str(again), "--parts-db", str(db)]) == 0
+    drawn = json.loads((again / "summary.json").read_text())["cases"]["system"]
+    assert drawn["completed"] and drawn["events"] == []
+    seen = {c["part"]: c for c in system["captures"]}
+    for c in drawn["captures"]:
+        assert c["path_from"] == "drawing" and c["inspection"]["verdict"] == "pass"
+        assert c["spline_pieces"] < seen[c["part"]]["spline_pieces"]
     capsys.readouterr()
     assert main(["parts", str(db)]) == 0
     said = capsys.readouterr().out
     assert "4 parts, 4 in tolerance" in said
     con = sqlite3.connect(db)
-    rows = con.execute(
-        "SELECT run, part, verdict, D_drawing_from FROM parts ORDER BY id"
-    ).fetchall()
+    sql = "SELECT run, part, verdict, D_drawing_from, path_from FROM parts ORDER BY id"
+    rows = con.execute(sql).fetchall()
     assert [(r[1], r[2]) for r in rows] == [("cover", "pass"), ("lplate", "pass")] * 2
     assert [r[0] for r in rows] == [folder.name] * 2 + ["again"] * 2
     assert [r[3] for r in rows] == ["twin", "twin", None, None]  # (kinematic: no tool)
+    assert [r[4] for r in rows] == ["image", "image", "drawing", "drawing"]
     page = (folder / "parts.html").read_text()
     assert page.count("data:image/png") == 2 and "pass rate" in page
-
-
-def test_the_path_from_the_drawing(run, tmp_path):
-    """``[vision] path_from = "drawing"``: the default job's paths are its parts' drawings
-    placed where the camera saw them: no edge noise, so fewer spline pieces within the
-    same tolerance, and the job completes (kinematic)."""
-    _, summary = run
-    scene = tmp_path / "from_drawing.toml"
-    scene.write_text(f'base = "{SCENE}"\n[vision]\npath_from = "drawing"\n')
-    out = tmp_path / "run"
-    assert (
-        main(["run", str(scene), "--kinematic", "-o", str(out), "--parts-db", str(tmp_path / "db")])
-        == 0
-    )
-    drawn = json.loads((out / "summary.json").read_text())["cases"]["system"]
-    assert drawn["completed"] and drawn["events"] == []
-    seen = {c["part"]: c for c in summary["cases"]["system"]["captures"]}
-    for c in drawn["captures"]:
-        assert c["path_from"] == "drawing" and c["inspection"]["verdict"] == "pass"
-        assert c["spline_pieces"] < seen[c["part"]]["spline_pieces"]
-        assert seen[c["part"]]["path_from"] == "image"

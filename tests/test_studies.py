@@ -55,12 +55,20 @@ def test_a_bad_study_is_refused_before_any_trial(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_trials_do_not_depend_on_the_workers_and_best_runs(tmp_path):
-    study = _study(tmp_path)
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The study undisturbed, on 2 workers: its file and its folder."""
+    folder = tmp_path_factory.mktemp("study")
+    study = _study(folder)
+    assert main(["study", str(study), "-o", str(folder / "two"), "--workers", "2"]) == 0
+    return study, folder / "two"
+
+
+def test_trials_do_not_depend_on_the_workers_and_best_runs(reference, tmp_path):
+    study, two = reference
     assert main(["study", str(study), "-o", str(tmp_path / "one"), "--workers", "1"]) == 0
-    assert main(["study", str(study), "-o", str(tmp_path / "two"), "--workers", "2"]) == 0
-    one, two = _rows(tmp_path / "one"), _rows(tmp_path / "two")
-    assert len(one) == 4 and one == two
+    one = _rows(tmp_path / "one")
+    assert len(one) == 4 and one == _rows(two)
     assert {r[6] for r in one} == {"complete"}
     # best.toml is the base scene with the best values: it runs to the same figure
     best = min((r for r in one if r[5] == "True"), key=lambda r: float(r[3]))
@@ -109,10 +117,8 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-def test_a_stopped_study_resumes_and_a_killed_worker_is_run_again(tmp_path):
-    study = _study(tmp_path, trials=6)
-    ref = tmp_path / "ref"
-    assert main(["study", str(study), "-o", str(ref), "--workers", "2"]) == 0
+def test_a_stopped_study_resumes_and_a_killed_worker_is_run_again(reference, tmp_path):
+    study, ref = reference
     # SIGINT once the first batch is told: the folder consistent, then --resume
     out = tmp_path / "stopped"
     proc = _driver(study, out, "--workers", "2")
@@ -122,7 +128,7 @@ def test_a_stopped_study_resumes_and_a_killed_worker_is_run_again(tmp_path):
         assert proc.wait(60) == 130
     finally:
         proc.kill()
-    assert len(_rows(out)) < 6
+    assert sum(r[6] == "complete" for r in _rows(out)) < 4  # (the rest asked, running)
     assert main(["study", str(study), "-o", str(out), "--workers", "2", "--resume"]) == 0
     assert _rows(out) == _rows(ref)
     # a worker SIGKILLed in the middle of a trial (the second batch's begun): the trials
