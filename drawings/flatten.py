@@ -18,7 +18,7 @@ import numpy as np
 
 from drawings.errors import DrawingError
 
-__all__ = ["FlatEdge", "arc_points", "flatten_entity", "SUPPORTED"]
+__all__ = ["SUPPORTED", "FlatEdge", "arc_points", "entity_name", "flatten_entity"]
 
 SUPPORTED = ("LINE", "ARC", "CIRCLE", "ELLIPSE", "LWPOLYLINE", "POLYLINE", "SPLINE")
 """The DXF entity types that make outlines (INSERTs are expanded into them)."""
@@ -48,7 +48,7 @@ class FlatEdge:
     layer: str
 
     def name(self) -> str:
-        return f"{self.kind} #{self.handle} (layer {self.layer!r})"
+        return entity_name(self.kind, self.handle, self.layer)
 
 
 def _pieces(radius: float, sweep: float, tol: float) -> int:
@@ -127,8 +127,13 @@ def _ocs_to_wcs(entity, pts: np.ndarray, elevation: float) -> np.ndarray:
     return np.array([tuple(ocs.to_wcs((x, y, elevation)))[:2] for x, y in pts])
 
 
+def entity_name(kind: str, handle: str, layer: str) -> str:
+    """An entity as the messages name it: ``TYPE #handle (layer 'L')``."""
+    return f"{kind} #{handle} (layer {layer!r})"
+
+
 def _tag(entity) -> str:
-    return f"{entity.dxftype()} #{entity.dxf.handle} (layer {entity.dxf.layer!r})"
+    return entity_name(entity.dxftype(), entity.dxf.handle, entity.dxf.layer)
 
 
 def _planar(entity, z: np.ndarray) -> None:

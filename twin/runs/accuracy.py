@@ -183,23 +183,15 @@ class ContourAccuracy:
         D_part, max and rms [mm]. Against the drawing's few hundred vertices, not the
         camera's contour of thousands: cheap enough for a thread beside a real-time loop
         (:meth:`figures` is not: its vision and path figures take a second of numpy)."""
-        out: dict[str, float | None] = {}
-        for key, v in (
-            ("D_drawing", self.D_drawing_mm),
-            ("D_drawing_robot", self.D_drawing_robot_mm),
-            ("D_part", self.D_part_mm),
-        ):
-            out[f"{key}_max_mm"] = _r(max(v)) if v else None
-            out[f"{key}_rms_mm"] = _r(math.sqrt(sum(x * x for x in v) / len(v))) if v else None
-        return out
+        return {
+            **_max_rms(self.D_drawing_mm, "D_drawing"),
+            **_max_rms(self.D_drawing_robot_mm, "D_drawing_robot"),
+            **_max_rms(self.D_part_mm, "D_part"),
+        }
 
     def figures(self, tracking_max_mm: float | None) -> dict[str, object]:
         def stats(v: list[float], key: str) -> dict[str, float | None]:
-            return {
-                f"{key}_max_mm": _r(max(v)) if v else None,
-                f"{key}_rms_mm": _r(math.sqrt(sum(x * x for x in v) / len(v))) if v else None,
-                f"{key}_p95_mm": _r(percentile(v, 95.0)),
-            }
+            return {**_max_rms(v, key), f"{key}_p95_mm": _r(percentile(v, 95.0))}
 
         vision, path = self.vision_mm, self.path_mm
         drawing = {}
@@ -219,6 +211,14 @@ class ContourAccuracy:
                 "tracking_max_mm": _r(tracking_max_mm),
             },
         }
+
+
+def _max_rms(v: list[float], key: str) -> dict[str, float | None]:
+    """``KEY_max_mm`` and ``KEY_rms_mm`` of ``v`` (None for none)."""
+    return {
+        f"{key}_max_mm": _r(max(v)) if v else None,
+        f"{key}_rms_mm": _r(math.sqrt(sum(x * x for x in v) / len(v))) if v else None,
+    }
 
 
 def _r(x: float | None) -> float | None:

@@ -30,6 +30,7 @@ from control.errors import TwincellError
 from control.path import PathEnd, PreparedSegment, Waypoints, prepare_segment
 from control.stream_core import N_SAMPLE
 from twin.files.scene import Scene
+from twin.runs.against_drawing import samples_of
 from twin.runs.capture import Capture, CaptureResult
 from twin.runs.watch import Look, SeenParts, Watcher
 
@@ -108,6 +109,9 @@ def serve(requests: Connection, conn: Connection) -> None:
     scene, folder, case, source, config, parts = requests.recv()
 
     captures = [Capture(scene, i) for i in range(len(scene.parts))]
+    for placed in scene.parts:  # (the drawings' lookups made before the first picture)
+        if placed.check is not None:
+            samples_of(placed.check)
     try:
         watcher = Watcher(scene, source, parts) if source is not None else None
     except TwincellError as e:

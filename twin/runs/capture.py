@@ -15,12 +15,7 @@ import numpy as np
 from control.errors import TwincellError
 from control.path import Waypoints
 from twin.files.scene import Scene
-from twin.runs.against_drawing import (
-    check_seen_part,
-    drawing_in_cell,
-    samples_of,
-    write_profile,
-)
+from twin.runs.against_drawing import check_seen_part, drawing_in_cell, write_profile
 from twin.runs.watch import SeenPart
 from vision.contours import NarrowFeatureWarning
 from vision.plan import seen_contour, write_overlay
@@ -124,8 +119,6 @@ class Capture:
         self.z_top_m = placed.position_m[2] + placed.part.thickness_m
         self.thickness_m = placed.part.thickness_m
         self.path_from = v.path_from
-        if placed.check is not None:  # (its lookup made now, before the run's clock runs)
-            samples_of(placed.check)
         # one part: "held_camera.png"; several: "held_part2_camera.png"
         self.tag = "" if len(scene.parts) == 1 else f"_part{index + 1}"
 
