@@ -158,3 +158,81 @@ def test_a_stopped_study_resumes_and_a_killed_worker_is_run_again(reference, tmp
     with open(out / "trials.csv", newline="") as f:
         workers = {r["worker"] for r in csv.DictReader(f)}
     assert len(workers) >= 3  # (the first pool's two, then the new pool's)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_study_on_a_dask_cluster_survives_a_killed_worker(reference, tmp_path):
+    """A Dask scheduler and two workers on 127.0.0.1 (the ``dask`` command, real
+    processes); one SIGKILLed in the middle of a trial: the same trials as the local run."""
+    study, ref = reference
+    dask = str(Path(sys.executable).with_name("dask"))
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": ROOT}
+    # Dask's own re-run of a lost worker's task off: the driver's (twin.executors) runs it
+    # again, on KilledWorker
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+    env["DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES"] = "0"
+    procs = [
+        subprocess.Popen(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            env=env,
+            **quiet,
+        )
+    ]
+    try:
+        from distributed import Client
+
+        for name in ("w1", "w2"):
+            procs.append(
+                subprocess.Popen(
+                    [
+                        dask,
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--no-nanny",
+                        "--name",
+                        name,
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                    ],
+                    env=env,
+                    **quiet,
+                )  # fmt: skip
+            )
+        with Client(address, timeout="60s") as c:
+            c.wait_for_workers(2, timeout=120)
+        workers = {p.pid: p for p in procs[1:]}
+        out = tmp_path / "cluster"
+        proc = _driver(study, out, "--cluster", address)
+        procs.append(proc)
+        _wait_rows(out, 2, proc)
+        deadline = time.monotonic() + 60
+        while not (out / "trials" / "00003" / "run.log").is_file():
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.02)
+        # the second batch's two trials are on the two workers: either is mid-trial
+        killed = min(workers)
+        os.kill(killed, signal.SIGKILL)
+        assert proc.wait(300) == 0
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait(30)
+    assert _rows(out) == _rows(ref)
+    with open(out / "trials.csv", newline="") as f:
+        by = {int(r["number"]): r["worker"] for r in csv.DictReader(f)}
+    survivor = max(workers)
+    # the killed worker's trial ran again on the other; the second batch's both there
+    assert by[2].endswith(f":{survivor}") and by[3].endswith(f":{survivor}"), by
+    assert all(w.split(":")[-1] in {str(killed), str(survivor)} for w in by.values()), by

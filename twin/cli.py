@@ -12,6 +12,7 @@ import numpy as np
 from control.errors import TwincellError
 from hardware.realtime import DEFAULT_PRIORITY
 from twin.cli_camera import add_calibrate, add_plan
+from twin.cli_campaigns import add_faults, add_mismatch
 from twin.cli_parts import add_part, add_parts
 from twin.cli_study import add_study
 from twin.recording import DEFAULT_HZ
@@ -269,62 +270,6 @@ def _add_inspect(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_inspect)
 
 
-def _cmd_faults(args: argparse.Namespace) -> int:
-    """The fault campaign: faults.json and faults.html."""
-    from twin.files.scene import load_scene
-    from twin.report.faults import faults_page
-    from twin.runs.faults import FAULTS, SHORT, run_campaign
-
-    scene = load_scene(Path(args.scene))
-    known = [f.name for f in FAULTS]
-    faults = tuple(args.faults.split(",")) if args.faults else (SHORT if args.short else None)
-    for name in faults or ():
-        if name not in known:
-            raise TwincellError(f"--faults: no fault {name!r}; known: {', '.join(known)}")
-    points = (
-        tuple(args.points.split(",")) if args.points else (("contour",) if args.short else None)
-    )
-    for name in points or ():
-        if name not in ("approach", "contour", "switch"):
-            raise TwincellError(f"--points: expected approach, contour, switch; got {name!r}")
-    out = Path(args.output) if args.output else Path("runs") / f"{scene.name}-faults"
-    runs = run_campaign(scene, out, faults, points, progress=lambda s: print(f"  {s}", flush=True))
-    caught = sum(r.caught for r in runs)
-    for r in runs:
-        mark = "caught" if r.caught else "NOT CAUGHT"
-        stop = "" if r.periods_to_stop is None else f", stopped {r.periods_to_stop} periods after"
-        print(f"  {r.fault:<18} {r.point:<9} {mark}{stop}: {r.detail or 'completed'}")
-        for e in r.pre_empted:
-            print(f"  {'':<28} (run again: an earlier attempt ended first: {e})")
-    print(f"{caught} of {len(runs)} caught; {out / 'faults.json'}, {faults_page(out)}")
-    return 0 if caught == len(runs) else 3
-
-
-def _add_faults(sub: argparse._SubParsersAction) -> None:
-    """``twincell faults``."""
-    p = sub.add_parser(
-        "faults",
-        help="the fault campaign: every fault class in lockstep with the emulated devices",
-        description=(
-            "Run the scene's system case in lockstep with the emulated robot and conveyor "
-            "once per fault class and injection point (on the approach, on the contour, "
-            "near a q7 switch), and write faults.json and faults.html: per fault and "
-            "point, whether it was caught, the periods to the safe stop, the stop's peak "
-            "speed and acceleration, how far the robot and the belt went after the fault, "
-            "and whether every log row up to the stop is on disk. Exit code 3 when a "
-            "fault was not caught. Run it before going to the real cell."
-        ),
-    )
-    p.add_argument("scene", metavar="SCENE.toml", help="a scene with a robot controller")
-    p.add_argument("-o", "--output", metavar="DIR", help="folder (default runs/NAME-faults)")
-    p.add_argument("--faults", metavar="A,B", help="only these fault classes")
-    p.add_argument("--points", metavar="P,Q", help="only these points: approach,contour,switch")
-    p.add_argument(
-        "--short", action="store_true", help="a short campaign: four classes, on the contour"
-    )
-    p.set_defaults(func=_cmd_faults)
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twincell",
@@ -341,7 +286,8 @@ def build_parser() -> argparse.ArgumentParser:
         add_plan,
         _add_inspect,
         add_calibrate,
-        _add_faults,
+        add_faults,
+        add_mismatch,
         add_part,
         add_parts,
         add_study,

@@ -11,19 +11,13 @@ __all__ = ["add_study"]
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from control.errors import TwincellError
-    from twin.studies import cluster_executor, load_study, local_executor, run_study
+    from twin.executors import executor_from_args
+    from twin.studies import load_study, run_study
     from twin.studies.outputs import best_trial
 
-    if args.workers is not None and args.workers < 1:
-        raise TwincellError(f"--workers: expected 1 or more, got {args.workers}")
     study = load_study(Path(args.study))  # (every key checked before a trial runs)
     folder = Path(args.output)
-    if args.cluster:
-        make, where = cluster_executor(args.cluster), f"the cluster at {args.cluster}"
-    else:
-        workers = args.workers or os.cpu_count() or 1
-        make, where = local_executor(workers), f"{workers} local worker(s)"
+    make, where = executor_from_args(args, os.cpu_count() or 1)
     print(
         f"study {study.name}: {study.trials} trials of {study.scene.name} ({study.mode}), "
         f"{study.sampler} sampler, seed {study.seed}, batches of {study.batch}, on {where}"
@@ -56,6 +50,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def add_study(sub: argparse._SubParsersAction) -> None:
+    from twin.executors import add_executor_arguments
+
     p = sub.add_parser(
         "study",
         help="search a cell's layout and settings with the whole pipeline in the loop",
@@ -70,10 +66,6 @@ def add_study(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("study", metavar="STUDY.toml")
     p.add_argument("-o", "--output", metavar="DIR", required=True, help="the study's folder")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument(
-        "--workers", type=int, metavar="N", help="local worker processes (default: cores)"
-    )
-    g.add_argument("--cluster", metavar="tcp://HOST:8786", help="a Dask scheduler's address")
+    add_executor_arguments(p, "local worker processes (default: one a core)")
     p.add_argument("--resume", action="store_true", help="go on with the study in DIR")
     p.set_defaults(func=_cmd_study)

@@ -23,7 +23,7 @@ from control.errors import TwincellError
 from control.events import Event, EventDetector
 from control.joint_envelope import JointEnvelope
 from control.path import PreparedSegment, SplinePath, prepare_segment
-from control.period import GUARD, P_M, P_Q, P_Q7_REF, P_S, P_SW, P_V7, STOP, ControlPeriod
+from control.period import GUARD, P_J, P_M, P_Q, P_Q7_REF, P_S, P_SW, P_V7, STOP, ControlPeriod
 from control.program_device import ARM_Q7_M, ProgramDevice
 from control.relay import Relay
 from control.stream_core import DONE, DRY
@@ -523,7 +523,7 @@ class _CaseLoop:
                 r.stopped_at_s = t
                 return plant.stop_reason
             q7_ref = cells[P_Q7_REF]
-            r.q7.add(q7_ref, cells[P_M])
+            r.q7.add(q7_ref, cells[P_M], cells[P_J : P_J + 4])
             if self.planner is not None:
                 self._plan(t, bits, cells, q7_ref)
             k += 1

@@ -7,16 +7,24 @@ the run's log up to the stop is on disk.
 The injection points come from a kinematic dry run of the same case: on the approach
 (the path's first centimetres), on the contour (its middle), and near a q7 switch (the
 relay's first move), each a control period of the lockstep run.
+
+The runs are tasks on an executor (:mod:`twin.executors`: local processes or a Dask
+cluster), each in a process of its own (on a Dask worker, whose tasks run in threads, a
+child process: the run's SIGTERM handler and its fault need a main thread). Each run
+is in real time, its loop and the board's emulator beside it, so a campaign runs at most
+one a core (:func:`realtime_workers`); the table does not depend on how many ran at once.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import math
 import os
 import signal
 import socket
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,7 +41,17 @@ from twin.plants.lockstep import LockstepPlant
 from twin.runs.case import initial_config, run_case
 from twin.runs.folder import CaseLog, write_json
 
-__all__ = ["ATTEMPTS", "FAULTS", "SHORT", "Fault", "FaultRun", "injection_points", "run_campaign"]
+__all__ = [
+    "ATTEMPTS",
+    "FAULTS",
+    "SHORT",
+    "Fault",
+    "FaultRun",
+    "fault_task",
+    "injection_points",
+    "realtime_workers",
+    "run_campaign",
+]
 
 
 ATTEMPTS = 3
@@ -326,16 +344,71 @@ def _measure(out: FaultRun, plant: LockstepPlant, inj: _Injector, res, truth, fo
         )
 
 
+def realtime_workers(asked: int | None) -> tuple[int, str]:
+    """How many lockstep runs go at once on this machine, and why: one a core (each run
+    holds its period in real time, with the board's emulator and the robot's beside its
+    loop; two on one core would steal each other's periods, and a late period is a fault
+    the campaign did not inject)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = cores or 1
+    if asked is None:
+        return cores, f"one a core ({cores}): each run holds its period in real time"
+    if asked > cores:
+        return cores, (
+            f"{cores}, not {asked}: one a core, as each run holds its period in real time "
+            "(more would steal each other's periods)"
+        )
+    return asked, f"{asked} (asked; this machine has {cores} cores)"
+
+
+def fault_task(task: dict) -> dict:
+    """One fault at one point (all its attempts), as an executor's task: ``scene`` (a
+    scene file), ``fault``, ``point``, ``period``, ``folder``. Returns the run's record
+    with ``wall_s`` and ``worker``. Off a main thread (a Dask worker's), in a child
+    process."""
+    if threading.current_thread() is not threading.main_thread():
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as one:
+            return one.submit(fault_task, task).result()
+    from twin.files.scene import load_scene
+
+    t0 = time.monotonic()
+    scene = load_scene(Path(task["scene"]))
+    fault = {f.name: f for f in FAULTS}[task["fault"]]
+    run = _attempts(scene, fault, task["point"], task["period"], Path(task["folder"]))
+    return {
+        **run.as_dict(),
+        "wall_s": round(time.monotonic() - t0, 1),
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+    }
+
+
+def _lost(task: dict, why: str) -> dict:
+    """A run given up (its worker died every time): not caught, and why."""
+    return {
+        **FaultRun(task["fault"], task["point"], task["period"], detail=why).as_dict(),
+        "wall_s": None,
+        "worker": None,
+    }
+
+
 def run_campaign(
     scene: Scene,
     folder: Path,
     faults: tuple[str, ...] | None = None,
     points: tuple[str, ...] | None = None,
     progress: Callable[[str], None] | None = None,
+    make_executor=None,
 ) -> list[FaultRun]:
     """Every fault (or those named) at every injection point (or those named); writes
-    ``faults.json`` as it goes (and each run's log in its own folder) and returns the
-    runs."""
+    ``faults.json`` as runs finish (each run's log in its own folder; the runs in the
+    campaign's order, whichever finished first) and returns the runs. ``make_executor``
+    (:mod:`twin.executors`): where they run (default: one local process, one at a
+    time)."""
+    from twin.executors import TaskRunner, local_executor
+
     if scene.robot.joint_map is None:
         raise TwincellError(f"{scene.robot.path}: no [controller] table: no robot to fault")
     known = {f.name: f for f in FAULTS}
@@ -354,16 +427,40 @@ def run_campaign(
         "runs": [],
         "finished": False,
     }
-    runs = []
-    for fault in chosen:
-        for point in names:
-            if progress is not None:
-                progress(f"{fault.name} at {point}")
-            t0 = time.monotonic()
-            run = _attempts(scene, fault, point, where[point], folder / f"{fault.name}-{point}")
-            runs.append(run)
-            summary["runs"].append({**run.as_dict(), "wall_s": round(time.monotonic() - t0, 1)})
-            write_json(folder / "faults.json", summary)
+    tasks = [
+        {
+            "scene": str(Path(scene.path).resolve()),
+            "fault": fault.name,
+            "point": point,
+            "period": where[point],
+            "folder": str((folder / f"{fault.name}-{point}").resolve()),
+        }
+        for fault in chosen
+        for point in names
+    ]
+    order = {(t["fault"], t["point"]): i for i, t in enumerate(tasks)}
+    done: list[dict] = []
+
+    def finished(rec: dict) -> None:
+        done.append(rec)
+        summary["runs"] = sorted(done, key=lambda r: order[(r["fault"], r["point"])])
+        write_json(folder / "faults.json", summary)
+        if progress is not None:
+            progress(f"{len(done)}/{len(tasks)}: {rec['fault']} at {rec['point']}")
+
+    t0 = time.monotonic()
+    runner = TaskRunner(
+        make_executor or local_executor(1), fault_task, lambda t: (t["fault"], t["point"]), _lost
+    )
+    try:
+        runner.run(tasks, finished)
+    finally:
+        runner.close()
+    wall = time.monotonic() - t0
+    busy = sum(r["wall_s"] or 0.0 for r in done)
+    summary["wall_s"] = round(wall, 1)
+    summary["speed_up"] = round(busy / wall, 2) if wall > 0 else None
     summary["finished"] = True
     write_json(folder / "faults.json", summary)
-    return runs
+    fields = {f.name for f in dataclasses.fields(FaultRun)}
+    return [FaultRun(**{k: v for k, v in r.items() if k in fields}) for r in summary["runs"]]

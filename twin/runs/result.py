@@ -18,6 +18,8 @@ class Q7Figures:
 
     dt_s: float
     worst_margin: float = -math.inf  # the largest m = max_i (J_i - J_ith) of the run
+    # the largest of each indicator J1..J4 (J3 near 1: q5 near 0, the wrist's singular pose)
+    J_max: list[float] = field(default_factory=lambda: [-math.inf] * 4)
     travel_m: float = 0.0
     reversals: int = 0
     speed_peak_m_s: float = 0.0
@@ -26,9 +28,13 @@ class Q7Figures:
     _speed: float = 0.0
     _sign: int = 0
 
-    def add(self, q7_ref_m: float, margin: float) -> None:
+    def add(self, q7_ref_m: float, margin: float, J: list[float]) -> None:
         if margin > self.worst_margin and margin != math.inf:
             self.worst_margin = margin
+        jm = self.J_max
+        for i in range(4):
+            if jm[i] < J[i] <= 1.0:  # (a pose not found: no indicator)
+                jm[i] = J[i]
         if self._last != self._last:  # (the first)
             self._last = q7_ref_m
             return
@@ -209,6 +215,19 @@ class CaseResult:
             "peak_speed_ratio": round(shaper.peak_speed_ratio, 6),
         }
 
+    def indicator_figures(self) -> dict[str, float | None]:
+        """Each indicator's largest over the case (J3's: 1 - |q5| / pi at q5's nearest
+        to 0; null before the first period)."""
+        jm = self.q7.J_max if self.q7 is not None else [-math.inf] * 4
+        return {f"J{i + 1}": None if v == -math.inf else round(v, 6) for i, v in enumerate(jm)}
+
+    def end_on_contour(self) -> int | None:
+        """The part (1-based) on whose contour a stopped case ended; None otherwise."""
+        if self.completed or self.end_how == "running":
+            return None
+        st = self.contour_at(self.s_reached_m)
+        return None if st is None else st[0] + 1
+
     def summary(self) -> dict[str, object]:
         by_kind: dict[str, list[float]] = {}
         for e in self.events:
@@ -220,6 +239,7 @@ class CaseResult:
                 "how": self.end_how,
                 "reason": self.end_reason,
                 "at_s": round(self.duration_s, 6),
+                "on_contour": self.end_on_contour(),
             },
             "duration_s": round(self.duration_s, 6),
             "periods": self.periods,
@@ -247,6 +267,7 @@ class CaseResult:
             # the periods the shaping cut the cycle's joint references in, in every mode:
             # what the robot is sent, the twin alone is sent too
             "shaping": self.shaping,
+            "indicators_max": self.indicator_figures(),
             "events": [e.as_dict() for e in self.events],
             "events_by_kind": by_kind,
             "dynamic": self.dynamic,

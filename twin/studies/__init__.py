@@ -3,16 +3,13 @@
 trial in a worker, :mod:`.trial`; Optuna's ask and tell on an executor, :mod:`.driver`;
 what a study writes, :mod:`.outputs`)."""
 
-from twin.studies.driver import RETRIES, cluster_executor, local_executor, run_study
+from twin.studies.driver import run_study
 from twin.studies.keys import StudyError
 from twin.studies.spec import Study, load_study
 
 __all__ = [
-    "RETRIES",
     "Study",
     "StudyError",
-    "cluster_executor",
     "load_study",
-    "local_executor",
     "run_study",
 ]

@@ -10,8 +10,8 @@ driver) resumes with ``--resume``: the trials it had asked and not told are run 
 values they were given and told first, then the study goes on as if never stopped.
 
 A worker that dies in a trial (a process pool broken, a Dask worker killed) gets that
-trial run again, at most :data:`RETRIES` times, then it is recorded failed; a trial that
-raises is recorded failed with its error and the study goes on.
+trial run again, at most :data:`twin.executors.RETRIES` times, then it is recorded failed;
+a trial that raises is recorded failed with its error and the study goes on.
 """
 
 from __future__ import annotations
@@ -19,28 +19,19 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import math
-import os
 import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+from twin.executors import TaskRunner
 from twin.studies.keys import StudyError
 from twin.studies.spec import Study
 from twin.studies.trial import run_trial
 
-__all__ = ["RETRIES", "run_study"]
-
-RETRIES = 2
-"""Runs again of a trial whose worker died, before it is recorded failed."""
+__all__ = ["run_study"]
 
 _JOURNAL = "journal.log"
-_ONE_THREAD = {
-    "OMP_NUM_THREADS": "1",
-    "OPENBLAS_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-    "NUMBA_NUM_THREADS": "1",
-}
 
 
 def _optuna():
@@ -118,7 +109,9 @@ def _deferred_stop():
 
 
 def _task(study: Study, folder: Path, number: int, values: dict) -> dict:
-    keys = [o.key for o in study.objectives] + [c.key for c in study.constraints]
+    keys = list(
+        dict.fromkeys([o.key for o in study.objectives] + [c.key for c in study.constraints])
+    )
     return {
         "number": number,
         "values": values,
@@ -141,7 +134,7 @@ def _tell(optuna_study, study: Study, trial, result: dict) -> None:
         trial.set_user_attr(k, result.get(k))
     trial.set_user_attr("figures", figures)
     for c in study.constraints:
-        trial.set_constraint(c.key, c.violation(figures.get(c.key)))
+        trial.set_constraint(c.name, c.violation(figures.get(c.key)))
     numbers = all(
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values
     )
@@ -152,100 +145,6 @@ def _tell(optuna_study, study: Study, trial, result: dict) -> None:
         said = ", ".join(f"{o.key} = {v}" for o, v in zip(study.objectives, values, strict=True))
         trial.set_user_attr("error", f"no objective value: {said}")
     optuna_study.tell(trial, state=optuna.trial.TrialState.FAIL)
-
-
-class _Runner:
-    """Runs a batch's tasks on an executor, each again where its worker died."""
-
-    def __init__(self, make_executor: Callable[[], concurrent.futures.Executor]) -> None:
-        self.make = make_executor
-        self.executor = make_executor()
-
-    def run(self, tasks: list[dict], on_done: Callable[[dict], None]) -> dict[int, dict]:
-        results: dict[int, dict] = {}
-        tries = {t["number"]: 0 for t in tasks}
-        pending = list(tasks)
-        while pending:
-            try:
-                futures = {self.executor.submit(run_trial, t): t for t in pending}
-            except concurrent.futures.process.BrokenProcessPool:  # (a worker died idle)
-                self.executor.shutdown(wait=False, cancel_futures=True)
-                self.executor = self.make()
-                futures = {self.executor.submit(run_trial, t): t for t in pending}
-            pending = []
-            broken = False
-            for f in concurrent.futures.as_completed(futures):
-                task = futures[f]
-                try:
-                    res = f.result()
-                except (concurrent.futures.process.BrokenProcessPool, OSError) as e:
-                    broken = True
-                    res = self._died(task, tries, e, pending)
-                except Exception as e:  # a Dask worker lost (KilledWorker), and the like
-                    res = self._died(task, tries, e, pending)
-                if res is not None:
-                    results[task["number"]] = res
-                    on_done(res)
-            if broken:
-                self.executor.shutdown(wait=False, cancel_futures=True)
-                self.executor = self.make()
-        return results
-
-    def _died(self, task: dict, tries: dict, e: Exception, pending: list) -> dict | None:
-        tries[task["number"]] += 1
-        if tries[task["number"]] <= RETRIES:
-            pending.append(task)
-            return None
-        return {
-            "number": task["number"],
-            "status": "failed",
-            "error": f"its worker died {tries[task['number']]} times ({type(e).__name__}: {e})",
-            "figures": {},
-            "seconds": None,
-            "worker": None,
-        }
-
-    def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
-
-
-def local_executor(workers: int) -> Callable[[], concurrent.futures.Executor]:
-    import multiprocessing
-
-    ctx = multiprocessing.get_context("spawn")  # (a fresh interpreter: its own PyBullet)
-
-    def make() -> concurrent.futures.Executor:
-        # one thread a worker for BLAS and numba: the workers fill the cores (each with
-        # two threads, two workers ran 1.17x one; with one, 1.58x, measured)
-        saved = {k: os.environ.get(k) for k in _ONE_THREAD}
-        os.environ.update(_ONE_THREAD)
-        try:
-            pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx)
-            pool.submit(int, 0).result()  # (its processes started now, with these)
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
-        return pool
-
-    return make
-
-
-def cluster_executor(address: str) -> Callable[[], concurrent.futures.Executor]:
-    try:
-        from distributed import Client
-    except ImportError as e:
-        raise StudyError(
-            "--cluster needs Dask's distributed: pip install 'twincell[cluster]'"
-        ) from e
-    client = Client(address, timeout="30s")
-
-    def make() -> concurrent.futures.Executor:
-        return client.get_executor(pure=False)
-
-    return make
 
 
 def run_study(
@@ -263,7 +162,7 @@ def run_study(
     folder.mkdir(parents=True, exist_ok=True)
     optuna_study = _open(study, folder, resume)
     dists = _distributions(study)
-    runner = _Runner(make_executor)
+    runner = TaskRunner(make_executor, run_trial, lambda t: t["number"], _lost)
     t0 = time.perf_counter()
     ran = 0
     failed_now: list[int] = []
@@ -278,7 +177,7 @@ def run_study(
             running.remove(t)
         if running:
             tasks = [_task(study, folder, t.number, dict(t.params)) for t in running]
-            results = runner.run(tasks, lambda r: None)
+            results = runner.run(tasks)
             for t in sorted(running, key=lambda t: t.number):
                 trial = optuna.trial.Trial(optuna_study, t._trial_id)
                 _tell(optuna_study, study, trial, results[t.number])
@@ -315,6 +214,18 @@ def run_study(
         runner.close()
         write_outputs(study, optuna_study, folder)
     return optuna_study
+
+
+def _lost(task: dict, why: str) -> dict:
+    """A trial given up (its worker died every time): failed, and why."""
+    return {
+        "number": task["number"],
+        "status": "failed",
+        "error": why,
+        "figures": {},
+        "seconds": None,
+        "worker": None,
+    }
 
 
 def _progress_line(optuna_study, study: Study, done: int, ran: int, t0: float, failed: int) -> str:

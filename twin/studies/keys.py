@@ -4,7 +4,9 @@ A scene key is a path into a scene file's tables: ``part[0].position_m[0]``,
 ``vision.tilt_deg``, ``control.thresholds[3]`` (tables by name, arrays by index). A
 summary key is a case and a figure of its summary.json: ``system.D_part_max_mm``,
 ``system.q7.travel_m``, ``held.completed``, or a count of its events,
-``held.count.joint_limit`` (of a joint: ``held.count.joint_limit.q4``).
+``held.count.joint_limit`` (of a joint: ``held.count.joint_limit.q4``), or its events in
+time order, ``held.sequence`` (each ``KIND`` or ``KIND.qN``: ``["joint_limit.q4",
+"wrist_singularity", "boundary"]``), which a constraint's ``order`` is matched against.
 """
 
 from __future__ import annotations
@@ -14,7 +16,15 @@ import re
 
 from control.errors import TwincellError
 
-__all__ = ["StudyError", "get_key", "set_key", "summary_value", "parse_key"]
+__all__ = [
+    "StudyError",
+    "event_sequence",
+    "get_key",
+    "order_missing",
+    "parse_key",
+    "set_key",
+    "summary_value",
+]
 
 _PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
 
@@ -67,6 +77,8 @@ def summary_value(summary: dict, key: str) -> object:
     if case not in cases:
         raise StudyError(f"{key!r}: the run has no case {case!r} (it has {', '.join(cases)})")
     node: object = cases[case]
+    if rest == "sequence":
+        return event_sequence(node.get("events", []))
     if rest.startswith("count."):
         kind, _, joint = rest[len("count.") :].partition(".")
         events = node.get("events", [])
@@ -79,3 +91,22 @@ def summary_value(summary: dict, key: str) -> object:
             raise StudyError(f"{key!r}: the case's summary has no {step!r}")
         node = node[step]
     return node
+
+
+def event_sequence(events: list[dict]) -> list[str]:
+    """A case's events (summary.json's) in time order: ``KIND`` or ``KIND.qN``."""
+    out = []
+    for e in sorted(events, key=lambda e: e["time_s"]):
+        out.append(e["kind"] + (f".q{e['joint']}" if e.get("joint") is not None else ""))
+    return out
+
+
+def order_missing(sequence: list[str], order: list[str]) -> int:
+    """How many of ``order``'s events ``sequence`` lacks in that order (0: all of them,
+    in order, other events between them allowed): each taken at its first occurrence
+    after the one before."""
+    k = 0
+    for token in sequence:
+        if k < len(order) and token == order[k]:
+            k += 1
+    return len(order) - k

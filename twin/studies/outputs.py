@@ -57,7 +57,7 @@ def write_outputs(study: Study, optuna_study, folder: Path, page: bool = True) -
     trials = sorted(optuna_study.get_trials(deepcopy=False), key=lambda t: t.number)
     keys = [p.key for p in study.params]
     obj = [o.key for o in study.objectives]
-    con = [c.key for c in study.constraints]
+    con = [k for k in dict.fromkeys(c.key for c in study.constraints) if k not in obj]
     with open(folder / "trials.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(

@@ -23,6 +23,10 @@
     key = "held.count.joint_limit.q4"
     min = 2                          # or max, equals
 
+    [[constraint]]
+    key = "held.sequence"            # the case's events in time order
+    order = ["joint_limit.q4", "wrist_singularity", "boundary"]   # these, in this order
+
 A key the scene does not have, a range the scene reader refuses at either end, an
 objective or constraint no summary has: a :class:`StudyError` before any trial.
 """
@@ -39,7 +43,7 @@ import tomli_w
 from twin.files.scene import load_scene, movable_scene_data
 from twin.files.toml import DataFileError, Table, read_toml
 from twin.runs.result import CaseResult
-from twin.studies.keys import StudyError, get_key, set_key
+from twin.studies.keys import StudyError, get_key, order_missing, set_key
 
 __all__ = ["Constraint", "Objective", "Param", "Study", "load_study", "scene_with"]
 
@@ -67,15 +71,25 @@ class Objective:
 
 @dataclass(frozen=True)
 class Constraint:
-    """A summary key held within ``min``/``max`` or equal to ``equals``."""
+    """A summary key held within ``min``/``max`` or equal to ``equals``; or, for a
+    ``sequence``, events found in the ``order`` given."""
 
     key: str
     min: float | None = None
     max: float | None = None
     equals: object = None
+    order: tuple[str, ...] | None = None
+
+    @property
+    def name(self) -> str:
+        """Its name among the trial's constraints (a key may have two orders)."""
+        return self.key if self.order is None else f"{self.key} in order {' '.join(self.order)}"
 
     def violation(self, value: object) -> float:
-        """0 where met, else how far out (a missing figure: 1)."""
+        """0 where met, else how far out (a missing figure: 1; an order: the events of
+        it not found in it)."""
+        if self.order is not None:
+            return float(order_missing(list(value or []), list(self.order)))
         if self.equals is not None:
             return 0.0 if value == self.equals else 1.0
         if value is None or isinstance(value, bool) and (self.min or self.max):
@@ -123,7 +137,7 @@ def write_scene(data: dict, path: Path, header: str = "") -> Path:
 
 
 def _summary_fields() -> set[str]:
-    return set(CaseResult("system").summary()) | {"count", "lockstep", "recording"}
+    return set(CaseResult("system").summary()) | {"count", "sequence", "lockstep", "recording"}
 
 
 def _check_summary_key(path: Path, what: str, key: str) -> None:
@@ -133,7 +147,7 @@ def _check_summary_key(path: Path, what: str, key: str) -> None:
         raise StudyError(
             f"{path}: {what} {key!r}: expected CASE.FIGURE, CASE one of held, system, "
             "planned, FIGURE a key of its summary.json (D_part_max_mm, completed, "
-            "q7.travel_m, ...) or count.KIND[.qN]"
+            "q7.travel_m, indicators_max.J3, ...), count.KIND[.qN] or sequence"
         )
 
 
@@ -196,8 +210,13 @@ def load_study(path: Path) -> Study:
             t.number("min") if t.has("min") else None,
             t.number("max") if t.has("max") else None,
             t.raw("equals") if t.has("equals") else None,
+            tuple(_order(t)) if t.has("order") else None,
         )
         t.done()
+        if (c.order is not None) != c.key.endswith(".sequence"):
+            raise t.error(
+                "order", "an order is for a CASE.sequence key, and a sequence needs an order"
+            )
         _check_summary_key(path, "constraint", c.key)
         constraints.append(c)
     study = Study(
@@ -218,6 +237,25 @@ def load_study(path: Path) -> Study:
     top.done()
     _check_params(study)
     return study
+
+
+def _order(t: Table) -> list[str]:
+    """A constraint's ``order``: event kinds (``KIND`` or ``KIND.qN``), checked."""
+    from control.events import EVENT_KINDS
+
+    order = t.raw("order")
+    kinds = (*EVENT_KINDS, "part_mismatch", "narrow_feature")
+    if not isinstance(order, list) or not order:
+        raise t.error(
+            "order", 'expected a list of event kinds, e.g. ["joint_limit.q4", "boundary"]'
+        )
+    for token in order:
+        kind, _, joint = str(token).partition(".")
+        if kind not in kinds or joint and joint not in {f"q{i}" for i in range(1, 8)}:
+            raise t.error(
+                "order", f"{token!r}: expected KIND or KIND.qN, KIND one of {', '.join(kinds)}"
+            )
+    return [str(x) for x in order]
 
 
 def _check_params(study: Study) -> None:

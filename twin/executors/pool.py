@@ -1,0 +1,186 @@
+"""Executors for campaigns, and a runner that survives their workers' deaths.
+
+:func:`local_executor` makes a pool of spawned processes (a fresh interpreter each: its
+own PyBullet client, which cannot be shared between threads or passed between
+processes), BLAS and numba on one thread a worker; :func:`cluster_executor` Dask's
+``Client(address).get_executor()`` (the ``twincell[cluster]`` extra). Both are given as
+a function that makes the executor, so :class:`TaskRunner` can make a new one when a
+local pool breaks.
+
+A task whose worker died (a pool broken by a SIGKILLed process, a Dask worker lost) is
+run again, at most :data:`RETRIES` times, then given up: its result is what the caller's
+``lost`` says. A task that raises is the task's business: campaign tasks catch their own
+errors and return them as data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import os
+from collections.abc import Callable, Hashable, Sequence
+
+from control.errors import TwincellError
+
+__all__ = [
+    "RETRIES",
+    "TaskRunner",
+    "add_executor_arguments",
+    "cluster_executor",
+    "executor_from_args",
+    "local_executor",
+]
+
+RETRIES = 2
+"""Runs again of a task whose worker died, before it is given up."""
+
+_ONE_THREAD = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "NUMBA_NUM_THREADS": "1",
+}
+
+MakeExecutor = Callable[[], concurrent.futures.Executor]
+
+
+def local_executor(workers: int) -> MakeExecutor:
+    """A maker of a pool of ``workers`` spawned processes."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")  # (a fresh interpreter: its own PyBullet)
+
+    def make() -> concurrent.futures.Executor:
+        # one thread a worker for BLAS and numba: the workers fill the cores (each with
+        # two threads, two workers ran 1.17x one; with one, 1.58x, measured)
+        saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+        os.environ.update(_ONE_THREAD)
+        try:
+            pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx)
+            pool.submit(int, 0).result()  # (its processes started now, with these)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+        return pool
+
+    return make
+
+
+def cluster_executor(address: str) -> MakeExecutor:
+    """A maker of an executor on the Dask scheduler at ``address`` (connected now)."""
+    try:
+        from distributed import Client
+    except ImportError as e:
+        raise TwincellError(
+            "--cluster needs Dask's distributed: pip install 'twincell[cluster]'"
+        ) from e
+    try:
+        client = Client(address, timeout="30s")
+    except OSError as e:
+        raise TwincellError(f"--cluster {address}: no Dask scheduler answers there ({e})") from e
+
+    def make() -> concurrent.futures.Executor:
+        return client.get_executor(pure=False)  # (a trial run twice is run twice)
+
+    return make
+
+
+class TaskRunner:
+    """Runs tasks on an executor, each again where its worker died.
+
+    Args:
+        make_executor: Makes the executor (again, when a local pool broke).
+        fn: The task function (module level, picklable), ``fn(task) -> result``.
+        key: A task's identity in the results (``key(task)``).
+        lost: The result of a task given up: ``lost(task, why)``.
+    """
+
+    def __init__(
+        self,
+        make_executor: MakeExecutor,
+        fn: Callable[[dict], dict],
+        key: Callable[[dict], Hashable],
+        lost: Callable[[dict, str], dict],
+    ) -> None:
+        self.make, self.fn, self.key, self.lost = make_executor, fn, key, lost
+        self.executor = make_executor()
+
+    def _submit(self, tasks: Sequence[dict]) -> dict:
+        try:
+            return {self.executor.submit(self.fn, t): t for t in tasks}
+        except concurrent.futures.process.BrokenProcessPool:  # (a worker died idle)
+            self._renew()
+            return {self.executor.submit(self.fn, t): t for t in tasks}
+
+    def _renew(self) -> None:
+        _shutdown(self.executor, wait=False)
+        self.executor = self.make()
+
+    def run(self, tasks: Sequence[dict], on_done: Callable[[dict], None] | None = None) -> dict:
+        """Every task's result by its key; ``on_done(result)`` as each is in."""
+        results: dict = {}
+        tries = {self.key(t): 0 for t in tasks}
+        pending = list(tasks)
+        while pending:
+            futures = self._submit(pending)
+            pending = []
+            broken = False
+            for f in concurrent.futures.as_completed(futures):
+                task = futures[f]
+                try:
+                    res = f.result()
+                except (concurrent.futures.process.BrokenProcessPool, OSError) as e:
+                    broken = True
+                    res = self._died(task, tries, e, pending)
+                except Exception as e:  # a Dask worker lost (KilledWorker), and the like
+                    res = self._died(task, tries, e, pending)
+                if res is not None:
+                    results[self.key(task)] = res
+                    if on_done is not None:
+                        on_done(res)
+            if broken:
+                self._renew()
+        return results
+
+    def _died(self, task: dict, tries: dict, e: Exception, pending: list) -> dict | None:
+        k = self.key(task)
+        tries[k] += 1
+        if tries[k] <= RETRIES:
+            pending.append(task)
+            return None
+        return self.lost(task, f"its worker died {tries[k]} times ({type(e).__name__}: {e})")
+
+    def close(self) -> None:
+        _shutdown(self.executor, wait=True)
+
+
+def _shutdown(executor: concurrent.futures.Executor, wait: bool) -> None:
+    """Shut down, the tasks not begun cancelled (Dask's executor takes only ``wait``)."""
+    if isinstance(executor, concurrent.futures.ProcessPoolExecutor):
+        executor.shutdown(wait=wait, cancel_futures=True)
+    else:
+        executor.shutdown(wait=wait)
+
+
+def add_executor_arguments(p: argparse.ArgumentParser, workers_help: str) -> None:
+    """``--workers N`` and ``--cluster ADDRESS``, one or the other."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="N", help=workers_help)
+    g.add_argument(
+        "--cluster",
+        metavar="tcp://HOST:8786",
+        help="a Dask scheduler's address (pip install 'twincell[cluster]'; README: Studies)",
+    )
+
+
+def executor_from_args(args: argparse.Namespace, default_workers: int) -> tuple[MakeExecutor, str]:
+    """The executor maker ``--workers``/``--cluster`` ask for, and where it runs in words."""
+    if args.cluster:
+        return cluster_executor(args.cluster), f"the Dask cluster at {args.cluster}"
+    if args.workers is not None and args.workers < 1:
+        raise TwincellError(f"--workers: expected 1 or more, got {args.workers}")
+    workers = args.workers or default_workers
+    return local_executor(workers), f"{workers} local worker{'s' if workers > 1 else ''}"
