@@ -1,59 +1,28 @@
-"""Tracking on the twin when its bodies are not what its controllers are told: the
-system case of a scene over N draws of ``[twin.mismatch]`` (seeds 1..N), for each
-controller, against the same controller on the exact model (the yardstick, in the same
-run) and against the paper's figure (paper_sim: D2 <= 0.65 mm).
-
-Prints, per controller: D max on the exact model, then over the draws the worst, the
-median, the spread (best to worst) and the worst's draw; and whether the held case still
-fails as in the paper (one draw). Two processes, one draw each at a time.
+"""Tracking on the twin when its bodies are not what its controllers are told, against
+the paper: ``twincell mismatch``'s campaign (twin/runs/mismatch.py) over N draws for each
+controller, the exact model its yardstick in the same run, and the paper's figure
+(paper_sim: D2 <= 0.65 mm); and whether the held case still fails as in the paper (one
+draw).
 
 Run: .venv/bin/python benchmarks/bench_mismatch.py [--scene scenes/paper_sim.toml]
-     [--draws 20] [--controllers pid_dob,computed_torque]
+     [--draws 20] [--controllers pid_dob,computed_torque] [--jobs 2]
 """
 
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
-import dataclasses
-import statistics
 import sys
+import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
-from twin.files.drives import ModelMismatch  # noqa: E402
-from twin.files.scene import load_scene  # noqa: E402
-from twin.plants.twin import TwinPlant  # noqa: E402
+from twin.executors import local_executor  # noqa: E402
 from twin.runs.case import initial_config, run_case  # noqa: E402
+from twin.runs.mismatch import run_mismatch, scene_with_draw  # noqa: E402
 
 PAPER_D2_MM = 0.65
-
-
-def _scene(path: str, controller: str, seed: int | None):
-    scene = load_scene(Path(path))
-    drives = dataclasses.replace(scene.twin.drives, controller=controller)
-    base = scene.twin.mismatch or ModelMismatch()
-    mismatch = None if seed is None else dataclasses.replace(base, seed=seed)
-    twin = dataclasses.replace(scene.twin, drives=drives, mismatch=mismatch)
-    return dataclasses.replace(scene, twin=twin)
-
-
-def one_run(path: str, controller: str, seed: int | None, case: str = "system") -> dict:
-    """One case; its D figures and how it ended."""
-    scene = _scene(path, controller, seed)
-    plant = TwinPlant(scene)
-    try:
-        res = run_case(scene, case, initial_config(scene), plant=plant).summary()
-    finally:
-        plant.close()
-    return {
-        "seed": seed,
-        "completed": res["completed"],
-        "D_max_mm": res["D_max_mm"],
-        "events": res["events_by_kind"],
-    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,35 +33,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args(argv)
     controllers = args.controllers.split(",")
-    seeds = list(range(1, args.draws + 1))
-    with concurrent.futures.ProcessPoolExecutor(args.jobs) as pool:
-        jobs = {
-            (c, s): pool.submit(one_run, args.scene, c, s)
-            for c in controllers
-            for s in [None, *seeds]
-        }
-        held = {c: pool.submit(one_run, args.scene, c, 1, "held") for c in controllers}
-        results = {k: f.result() for k, f in jobs.items()}
-        held_results = {c: f.result() for c, f in held.items()}
-    print(
-        f"scene {args.scene}: the system case, {args.draws} mismatch draws (seeds 1..{args.draws})"
-    )
-    for c in controllers:
-        exact = results[(c, None)]
-        draws = [results[(c, s)] for s in seeds]
-        d = [r["D_max_mm"] for r in draws]
-        worst = max(draws, key=lambda r: r["D_max_mm"])
-        failed = [r["seed"] for r in draws if not r["completed"]]
-        print(
-            f"  {c:16s} exact model: D max {exact['D_max_mm']:.3f} mm | mismatch: worst "
-            f"{max(d):.3f} mm (seed {worst['seed']}), median {statistics.median(d):.3f}, "
-            f"best {min(d):.3f}, stdev {statistics.stdev(d) if len(d) > 1 else 0.0:.3f} | "
-            f"worst / exact {max(d) / exact['D_max_mm']:.2f}x, worst / paper's "
-            f"{PAPER_D2_MM} mm {max(d) / PAPER_D2_MM:.2f}x"
-            + (f" | not completed: seeds {failed}" if failed else "")
+    with tempfile.TemporaryDirectory() as tmp:
+        data = run_mismatch(
+            Path(args.scene), args.draws, controllers, Path(tmp), local_executor(args.jobs)
         )
-        h = held_results[c]
-        print(f"  {c:16s} held case (seed 1): completed {h['completed']}, events {h['events']}")
+    print(f"scene {args.scene}: the system case, {args.draws} mismatch draws, {data['figure']}")
+    for c, f in data["controllers"].items():
+        print(
+            f"  {c:16s} exact model {f['exact']:.3f} mm | mismatch: worst {f['worst']:.3f} mm "
+            f"(seed {f['worst_seed']}), median {f['median']:.3f}, best {f['best']:.3f} | "
+            f"worst / exact {f['worst'] / f['exact']:.2f}x, worst / paper's {PAPER_D2_MM} mm "
+            f"{f['worst'] / PAPER_D2_MM:.2f}x"
+            + (f" | not completed: seeds {f['not_completed']}" if f["not_completed"] else "")
+        )
+        scene = scene_with_draw(args.scene, c, 1)
+        held = run_case(scene, "held", initial_config(scene)).summary()
+        print(f"  {c:16s} held case (seed 1): completed {held['completed']}, "
+              f"events {held['events_by_kind']}")  # fmt: skip
+    print(f"{len(data['runs'])} runs, speed-up {data['speed_up']:.2f}x on {args.jobs} workers")
     return 0
 
 

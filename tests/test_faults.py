@@ -5,6 +5,7 @@ firmware on the emulated board (a pty)."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -15,23 +16,41 @@ from twin.cli import main
 from .machine import STOLEN_SKIP_S
 
 
-def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_path, capsys):
-    out = tmp_path / "faults"
+def _table(data: dict) -> list[tuple]:
+    """The campaign's table: each fault and point, caught or not, and what stopped it (its
+    figures left out; a burst the controller may or may not miss cycles for, its end)."""
+    return [
+        (r["fault"], r["point"], r["caught"],
+         None if r["fault"] == "lost_burst_10" else re.sub(r"[-+]?\d[\d.]*", "#", r["detail"]))
+        for r in data["runs"]
+    ]  # fmt: skip
+
+
+def _campaign(out, *more: str) -> tuple[int, dict, float]:
     before = stolen_s()
-    code = main(["faults", str(SCENES_DIR / "rv2fb_demo.toml"), "--short", "-o", str(out)])
-    stolen = stolen_s() - before
+    scene = str(SCENES_DIR / "rv2fb_demo.toml")
+    code = main(["faults", scene, "--short", "-o", str(out), *more])
+    return code, json.loads((out / "faults.json").read_text()), stolen_s() - before
+
+
+def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_path, capsys):
+    # one run at a time, then two at once (a core each): the same table
+    code, data, stolen = _campaign(tmp_path / "faults", "--workers", "1")
+    code2, data2, stolen2 = _campaign(tmp_path / "faults2", "--workers", "2")
+    stolen += stolen2
     text = capsys.readouterr().out
-    data = json.loads((out / "faults.json").read_text())
     runs = {r["fault"]: r for r in data["runs"]}
     # a fault never injected because every attempt's run ended first (the controller's
     # misses), while the hypervisor stole seconds: the machine's, not the code's (see
     # tests/machine.py); a fault injected and not caught still fails
-    never = [n for n, r in runs.items() if not r["injected"]]
-    if never and stolen >= STOLEN_SKIP_S * len(data["runs"]):
+    never = [r["fault"] for r in data["runs"] + data2["runs"] if not r["injected"]]
+    if never and stolen >= STOLEN_SKIP_S * 2 * len(data["runs"]):
         pytest.skip(
-            f"the hypervisor stole {stolen * 1e3:.0f} ms over the campaign, whose runs "
+            f"the hypervisor stole {stolen * 1e3:.0f} ms over the campaigns, whose runs "
             f"ended before injecting {', '.join(never)}: "
-            + "; ".join(runs[n]["detail"][:120] for n in never)
+            + "; ".join(
+                r["detail"][:120] for r in data["runs"] + data2["runs"] if not r["injected"]
+            )
         )
     assert data["finished"] and set(runs) == {
         "lost_burst_10",
@@ -39,7 +58,9 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
         "board_unplugged",
         "sigterm",
     }
-    assert code == 0, text
+    assert code == 0 and code2 == 0, text
+    assert data2["finished"] and _table(data2) == _table(data)
+    assert "2 run(s) at once" in text and "speed-up" in text
     for name, r in runs.items():
         assert r["caught"] and r["rows_on_disk"], (name, r)
         assert r["point"] == "contour"
@@ -56,5 +77,5 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
         assert r["robot_travel_mm"] <= path_mm + 2.0, (name, r)
     assert runs["stuck_joint"]["periods_to_stop"] <= 150
     assert runs["board_unplugged"]["belt_travel_mm"] is not None
-    page = (out / "faults.html").read_text()
+    page = (tmp_path / "faults" / "faults.html").read_text()
     assert "4 of 4 caught" in page and "emergency stop" in page

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from scenes import SCENES_DIR, movable_text
@@ -104,7 +105,15 @@ def test_run_command_writes_the_documented_folder(tmp_path, capsys):
         needed = ["t_s", "x_m", "y_m", "z_m", "q7_m", "J1", "J2", "J3", "J4"]
         needed += [f"q{i}_rad" for i in range(1, 7)]
         assert set(needed) <= set(header)
-    assert summary["cases"]["held"]["completed"] is False
+    held = summary["cases"]["held"]
+    assert held["completed"] is False
+    # the indicators' largest: J3's where q5 came nearest 0 (the wrist singularity's
+    # event at J3 >= 0.99), and the boundary stops the held case on no contour (no camera)
+    rows = np.genfromtxt(out / "held.csv", delimiter=",", names=True)
+    for j in ("J1", "J2", "J3", "J4"):
+        assert held["indicators_max"][j] == pytest.approx(np.nanmax(rows[j]), abs=1e-6)
+    assert held["indicators_max"]["J3"] >= 0.99 and "wrist_singularity" in held["events_by_kind"]
+    assert held["end"]["on_contour"] is None and held["end"]["how"] == "stopped"
     assert (out / "joints.png").stat().st_size > 10_000
     assert str(out) in capsys.readouterr().out
 

@@ -236,3 +236,36 @@ def test_a_study_on_a_dask_cluster_survives_a_killed_worker(reference, tmp_path)
     # the killed worker's trial ran again on the other; the second batch's both there
     assert by[2].endswith(f":{survivor}") and by[3].endswith(f":{survivor}"), by
     assert all(w.split(":")[-1] in {str(killed), str(survivor)} for w in by.values()), by
+
+
+def test_an_event_order_is_a_constraint(tmp_path):
+    from control.errors import TwincellError
+    from twin.studies.keys import order_missing, summary_value
+    from twin.studies.spec import Constraint
+
+    events = [
+        {"kind": "boundary", "time_s": 9.0},
+        {"kind": "joint_limit", "time_s": 1.0, "joint": 4},
+        {"kind": "wrist_singularity", "time_s": 2.0},
+        {"kind": "jump", "time_s": 1.1, "joint": 4},
+        {"kind": "joint_limit", "time_s": 5.0, "joint": 4},
+    ]
+    seq = summary_value({"cases": {"held": {"events": events}}}, "held.sequence")
+    assert seq == ["joint_limit.q4", "jump.q4", "wrist_singularity", "joint_limit.q4", "boundary"]
+    assert order_missing(seq, ["joint_limit.q4", "joint_limit.q4", "boundary"]) == 0
+    assert order_missing(seq, ["boundary", "joint_limit.q4"]) == 1  # (the order matters)
+    assert order_missing(seq, ["joint_limit.q4"] * 3 + ["boundary"]) == 1
+    c = Constraint("held.sequence", order=("wrist_singularity", "boundary"))
+    assert c.violation(seq) == 0.0 and c.violation([]) == 2.0 and c.violation(None) == 2.0
+    # an order names event kinds, and only a sequence has one
+    order = '[[constraint]]\nkey = "held.sequence"\norder = ["joint_limit.q9"]\n'
+    with pytest.raises(TwincellError, match="KIND or KIND.qN"):
+        load_study(_study(tmp_path, extra=order))
+    wrong = '[[constraint]]\nkey = "held.completed"\norder = ["boundary"]\n'
+    with pytest.raises(TwincellError, match="an order is for a CASE.sequence key"):
+        load_study(_study(tmp_path, extra=wrong))
+    ok = '[[constraint]]\nkey = "held.sequence"\norder = ["wrist_singularity", "boundary"]\n'
+    assert load_study(_study(tmp_path, extra=ok)).constraints[-1].order == (
+        "wrist_singularity",
+        "boundary",
+    )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from control.errors import TwincellError
@@ -125,11 +126,13 @@ def _cmd_mismatch(args: argparse.Namespace) -> int:
         f"mismatch of {scene.name}: the system case on the exact model and {args.draws} draws "
         f"(seeds 1..{args.draws}) for {', '.join(controllers)}, on {where}"
     )
+    tty = sys.stdout.isatty()
     data = run_mismatch(
         Path(args.scene), args.draws, controllers, out, make,
-        progress=lambda s: print(f"  {s}", end="\r", flush=True),
+        progress=lambda s: print(f"  {s}", end="\r" if tty else "\n", flush=True),
     )  # fmt: skip
-    print()
+    if tty:
+        print()
     fig = data["figure"]
     print(f"{fig} per controller (mm):")
     print(f"  {'controller':<16} {'exact':>7} {'worst':>7} {'seed':>5} {'median':>7} {'best':>7} "

@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 __all__ = ["mismatch_histogram"]
 
@@ -38,6 +39,7 @@ def mismatch_histogram(data: dict, path: Path) -> Path:
         failed = f", {len(c['not_completed'])} not completed" if c["not_completed"] else ""
         ax.set_title(f"{name}: {c['draws']} draws{failed}", fontsize=10)
         ax.set_ylabel("draws")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.legend(fontsize=8, loc="upper right")
     axes[-1, 0].set_xlabel(_LABEL.get(data["figure"], data["figure"]))
     fig.suptitle(f"{Path(data['scene']).name}: the twin's bodies off what its controllers are told")

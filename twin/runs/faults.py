@@ -448,10 +448,10 @@ def run_campaign(
         if progress is not None:
             progress(f"{len(done)}/{len(tasks)}: {rec['fault']} at {rec['point']}")
 
-    t0 = time.monotonic()
     runner = TaskRunner(
         make_executor or local_executor(1), fault_task, lambda t: (t["fault"], t["point"]), _lost
     )
+    t0 = time.monotonic()  # (the workers started: the runs' time alone)
     try:
         runner.run(tasks, finished)
     finally:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from twin.runs.folder import write_json
 
-__all__ = ["FIGURES", "mismatch_task", "run_mismatch", "summarize"]
+__all__ = ["FIGURES", "mismatch_task", "run_mismatch", "scene_with_draw", "summarize"]
 
 FIGURES = ("D_max_mm", "D_contour_max_mm", "D_part_max_mm")
 """The figures of each run: D over the whole path, on the contours, against the parts'
@@ -33,7 +33,9 @@ true edges (the last two where the scene has parts)."""
 _COLUMNS = ("controller", "seed", "completed", *FIGURES, "events", "seconds", "worker", "error")
 
 
-def _scene(path: str, controller: str, seed: int | None):
+def scene_with_draw(path: str, controller: str, seed: int | None):
+    """The scene at ``path`` with ``controller`` and the mismatch draw ``seed`` (None: the
+    exact model)."""
     from twin.files.drives import ModelMismatch
     from twin.files.scene import load_scene
 
@@ -59,7 +61,7 @@ def mismatch_task(task: dict) -> dict:
         "error": None,
     }
     try:
-        scene = _scene(task["scene"], task["controller"], task["seed"])
+        scene = scene_with_draw(task["scene"], task["controller"], task["seed"])
         plant = TwinPlant(scene)
         try:
             res = run_case(scene, "system", initial_config(scene), plant=plant).summary()

@@ -103,10 +103,13 @@ def event_sequence(events: list[dict]) -> list[str]:
 
 def order_missing(sequence: list[str], order: list[str]) -> int:
     """How many of ``order``'s events ``sequence`` lacks in that order (0: all of them,
-    in order, other events between them allowed): each taken at its first occurrence
-    after the one before."""
-    k = 0
+    in order, other events between them allowed): the length of ``order`` less the
+    longest common subsequence of the two."""
+    row = [0] * (len(order) + 1)
     for token in sequence:
-        if k < len(order) and token == order[k]:
-            k += 1
-    return len(order) - k
+        prev = 0  # (the row before's value at j - 1)
+        for j, want in enumerate(order, start=1):
+            here = row[j]
+            row[j] = prev + 1 if token == want else max(row[j], row[j - 1])
+            prev = here
+    return len(order) - row[-1]
