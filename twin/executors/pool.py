@@ -9,8 +9,8 @@ local pool breaks.
 
 A task whose worker died (a pool broken by a SIGKILLed process, a Dask worker lost) is
 run again, at most :data:`RETRIES` times, then given up: its result is what the caller's
-``lost`` says. A task that raises is the task's business: campaign tasks catch their own
-errors and return them as data.
+``lost`` says. A task that raises is given up at once, with what it raised (campaign
+tasks catch their own errors and return them as data: this is for the rest).
 """
 
 from __future__ import annotations
@@ -42,6 +42,9 @@ _ONE_THREAD = {
 }
 
 MakeExecutor = Callable[[], concurrent.futures.Executor]
+
+# Dask's exceptions for a task whose worker was lost (by name: Dask is an optional extra)
+_WORKER_LOST = {"KilledWorker", "CommClosedError", "FutureCancelledError", "CancelledError"}
 
 
 def local_executor(workers: int) -> MakeExecutor:
@@ -135,8 +138,11 @@ class TaskRunner:
                 except (concurrent.futures.process.BrokenProcessPool, OSError) as e:
                     broken = True
                     res = self._died(task, tries, e, pending)
-                except Exception as e:  # a Dask worker lost (KilledWorker), and the like
-                    res = self._died(task, tries, e, pending)
+                except Exception as e:
+                    if type(e).__name__ in _WORKER_LOST:
+                        res = self._died(task, tries, e, pending)
+                    else:  # the task itself raised: not run again
+                        res = self.lost(task, f"it raised {type(e).__name__}: {e}")
                 if res is not None:
                     results[self.key(task)] = res
                     if on_done is not None:
