@@ -9,8 +9,11 @@ local pool breaks.
 
 A task whose worker died (a pool broken by a SIGKILLed process, a Dask worker lost) is
 run again, at most :data:`RETRIES` times, then given up: its result is what the caller's
-``lost`` says. A task that raises is given up at once, with what it raised (campaign
-tasks catch their own errors and return them as data: this is for the rest).
+``lost`` says. A local pool breaks whole when one of its processes dies, failing every
+task in flight or queued without saying whose process it was: those tasks are then run
+one at a time, so a death counts against the task that died. A task that raises is
+given up at once, with what it raised (campaign tasks catch their own errors and return
+them as data: this is for the rest).
 """
 
 from __future__ import annotations
@@ -126,30 +129,66 @@ class TaskRunner:
         """Every task's result by its key; ``on_done(result)`` as each is in."""
         results: dict = {}
         tries = {self.key(t): 0 for t in tasks}
-        pending = list(tasks)
-        while pending:
-            futures = self._submit(pending)
-            pending = []
-            broken = False
-            for f in concurrent.futures.as_completed(futures):
-                task = futures[f]
-                try:
-                    res = f.result()
-                except (concurrent.futures.process.BrokenProcessPool, OSError) as e:
-                    broken = True
-                    res = self._died(task, tries, e, pending)
-                except Exception as e:
-                    if type(e).__name__ in _WORKER_LOST:
-                        res = self._died(task, tries, e, pending)
-                    else:  # the task itself raised: not run again
-                        res = self.lost(task, f"it raised {type(e).__name__}: {e}")
-                if res is not None:
-                    results[self.key(task)] = res
-                    if on_done is not None:
-                        on_done(res)
-            if broken:
-                self._renew()
+
+        def take(task: dict, res: dict | None) -> None:
+            if res is not None:
+                results[self.key(task)] = res
+                if on_done is not None:
+                    on_done(res)
+
+        pending, broken = self._pass(list(tasks), tries, take)
+        while pending:  # (a Dask worker's lost tasks: each known to be its worker's)
+            more, b = self._pass(pending, tries, take)
+            pending, broken = more, broken + b
+        # A local pool broke: every task in flight or queued failed with it, and which
+        # one's process died is not said. Each is run alone (on a new pool) until it
+        # ends: a death then is its own, counted, and run again at most RETRIES times.
+        for task in broken:
+            while True:
+                res, dead = self._run_alone(task, tries)
+                if not dead or res is not None:
+                    take(task, res)
+                    break
         return results
+
+    def _pass(self, tasks: list[dict], tries: dict, take) -> tuple[list[dict], list[dict]]:
+        """Tasks at once: those to run again (a worker lost, counted) and those a broken
+        pool failed (not counted)."""
+        futures = self._submit(tasks)
+        again: list[dict] = []
+        broken: list[dict] = []
+        for f in concurrent.futures.as_completed(futures):
+            task = futures[f]
+            res, dead = self._outcome(f, task, tries, again)
+            if dead == "pool":
+                broken.append(task)
+            else:
+                take(task, res)
+        if broken:
+            self._renew()
+        return again, broken
+
+    def _run_alone(self, task: dict, tries: dict) -> tuple[dict | None, bool]:
+        """``task`` alone: its result (None: to run again), and whether its worker died."""
+        f = next(iter(self._submit([task])))
+        res, dead = self._outcome(f, task, tries, [])
+        if dead == "pool":
+            self._renew()
+            res = self._died(task, tries, RuntimeError("its process died"), [])
+        return res, dead is not None
+
+    def _outcome(self, f, task: dict, tries: dict, again: list) -> tuple[dict | None, str | None]:
+        """A finished future's result and how its worker fared: None (it ran), "lost" (a
+        Dask worker lost: counted, ``again`` has the task when it may run again) or
+        "pool" (a local pool broke: not counted here)."""
+        try:
+            return f.result(), None
+        except (concurrent.futures.process.BrokenProcessPool, OSError):
+            return None, "pool"
+        except Exception as e:
+            if type(e).__name__ in _WORKER_LOST:
+                return self._died(task, tries, e, again), "lost"
+            return self.lost(task, f"it raised {type(e).__name__}: {e}"), None  # (not again)
 
     def _died(self, task: dict, tries: dict, e: Exception, pending: list) -> dict | None:
         k = self.key(task)
