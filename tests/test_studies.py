@@ -269,3 +269,13 @@ def test_an_event_order_is_a_constraint(tmp_path):
         "wrist_singularity",
         "boundary",
     )
+
+
+@pytest.mark.parametrize(
+    "path", sorted((SCENES_DIR / "studies").glob("*.toml")), ids=lambda p: p.stem
+)
+def test_the_shipped_studies_load(path):
+    """Every key in the shipped study files is the scene's, every range end the scene
+    reader takes, every objective and constraint a summary's."""
+    study = load_study(path)
+    assert study.params and study.objectives and study.trials >= study.batch
