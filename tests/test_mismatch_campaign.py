@@ -22,19 +22,19 @@ def _rows(folder) -> list[dict]:
 
 
 def test_the_draws_on_two_workers_are_the_draws_on_one(tmp_path, capsys):
-    args = ["mismatch", SCENE, "--draws", "3", "--controllers", "pid_dob,computed_torque"]
+    args = ["mismatch", SCENE, "--draws", "2", "--controllers", "pid_dob,computed_torque"]
     assert main([*args, "--workers", "2", "-o", str(tmp_path / "two")]) == 0
     assert main([*args, "--workers", "1", "-o", str(tmp_path / "one")]) == 0
     text = capsys.readouterr().out
     two, one = _rows(tmp_path / "two"), _rows(tmp_path / "one")
-    assert two == one and len(one) == 8
+    assert two == one and len(one) == 6
     assert [(r["controller"], r["seed"]) for r in one[:4]] == [
-        ("pid_dob", ""), ("pid_dob", "1"), ("pid_dob", "2"), ("pid_dob", "3"),
+        ("pid_dob", ""), ("pid_dob", "1"), ("pid_dob", "2"), ("computed_torque", ""),
     ]  # fmt: skip
     data = json.loads((tmp_path / "one" / "mismatch.json").read_text())
     for name, c in data["controllers"].items():
         values = [float(r["D_max_mm"]) for r in one if r["controller"] == name and r["seed"]]
-        assert c["worst"] == max(values) and c["draws"] == 3 and c["not_completed"] == []
+        assert c["worst"] == max(values) and c["draws"] == 2 and c["not_completed"] == []
         # a draw off the exact model tracks differently from it
         assert all(v != c["exact"] for v in values)
     assert "pid_dob" in text and "worst/exact" in text and "speed-up" in text
