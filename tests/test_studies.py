@@ -279,3 +279,38 @@ def test_the_shipped_studies_load(path):
     reader takes, every objective and constraint a summary's."""
     study = load_study(path)
     assert study.params and study.objectives and study.trials >= study.batch
+
+
+def test_a_shift_moves_several_keys_together(tmp_path):
+    """A param with ``shift``: one amount added to each of its keys (the parts and the
+    camera moved together), checked like a key."""
+    from control.errors import TwincellError
+    from twin.studies.spec import scene_values, scene_with
+
+    def study(param: str) -> Path:
+        path = tmp_path / "shift.toml"
+        path.write_text(
+            f'scene = "{SCENES_DIR / "rv2fb_cell.toml"}"\ntrials = 2\nbatch = 2\n'
+            f'[[param]]\n{param}\n[[objective]]\nkey = "system.D_part_max_mm"\n'
+        )
+        return path
+
+    keys = '["part[0].position_m[1]", "camera.position_m[1]", "camera.target_m[1]"]'
+    s = load_study(study(f'name = "cell_y"\nshift = {keys}\nrange = [-0.02, 0.0]'))
+    values = scene_values(s, {"cell_y": -0.01})
+    assert values == pytest.approx(
+        {
+            "part[0].position_m[1]": 0.3586,
+            "camera.position_m[1]": 0.3586,
+            "camera.target_m[1]": 0.3586,
+        }  # fmt: skip
+    )
+    data = scene_with(s, {"cell_y": -0.01})
+    assert data["camera"]["target_m"][1] == pytest.approx(0.3586)
+    assert data["part"][1]["position_m"][1] == pytest.approx(0.378)  # (not shifted)
+    with pytest.raises(TwincellError, match="a shift has a name"):
+        load_study(study(f'name = "y"\nkey = "vision.tilt_deg"\nshift = {keys}\nrange = [0, 1]'))
+    with pytest.raises(StudyError, match="is not a number"):
+        load_study(study('name = "m"\nshift = ["vision.b_mode"]\nrange = [0.0, 1.0]'))
+    with pytest.raises(StudyError, match="no key 'position'"):
+        load_study(study('name = "m"\nshift = ["camera.position"]\nrange = [0.0, 1.0]'))

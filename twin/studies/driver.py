@@ -109,12 +109,14 @@ def _deferred_stop():
 
 
 def _task(study: Study, folder: Path, number: int, values: dict) -> dict:
+    from twin.studies.spec import scene_values
+
     keys = list(
         dict.fromkeys([o.key for o in study.objectives] + [c.key for c in study.constraints])
     )
     return {
         "number": number,
-        "values": values,
+        "values": scene_values(study, values),
         "scene_data": study.base,
         "mode": study.mode,
         "folder": str(folder / "trials" / f"{number:05d}"),

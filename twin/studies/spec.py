@@ -45,7 +45,7 @@ from twin.files.toml import DataFileError, Table, read_toml
 from twin.runs.result import CaseResult
 from twin.studies.keys import StudyError, get_key, order_missing, set_key
 
-__all__ = ["Constraint", "Objective", "Param", "Study", "load_study", "scene_with"]
+__all__ = ["Constraint", "Objective", "Param", "Study", "load_study", "scene_values", "scene_with"]
 
 SAMPLERS = ("grid", "random", "tpe", "nsga2")
 MODES = ("kinematic", "dynamic")
@@ -54,13 +54,16 @@ KEEP = ("best", "all", "none")
 
 @dataclass(frozen=True)
 class Param:
-    """A scene key varied: in ``[lo, hi]`` (``step`` None: continuous) or ``choices``."""
+    """A scene key varied: in ``[lo, hi]`` (``step`` None: continuous) or ``choices``;
+    or, with ``shift``, an amount in ``[lo, hi]`` added to each of those scene keys (the
+    parts, the camera and the belt moved together: ``key`` is then the param's name)."""
 
     key: str
     lo: float | None = None
     hi: float | None = None
     step: float | None = None
     choices: tuple | None = None
+    shift: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -122,10 +125,24 @@ class Study:
     base: dict = dataclasses.field(repr=False, default_factory=dict)
 
 
+def scene_values(study: Study, values: dict[str, object]) -> dict[str, object]:
+    """A trial's values (by param) as scene keys and the values they take: a shift's
+    amount added to each of its keys' base values."""
+    out: dict[str, object] = {}
+    shifts = {p.key: p.shift for p in study.params if p.shift is not None}
+    for key, v in values.items():
+        if key in shifts:
+            for k in shifts[key]:
+                out[k] = round(float(get_key(study.base, k)) + float(v), 12)
+        else:
+            out[key] = v
+    return out
+
+
 def scene_with(study: Study, values: dict[str, object]) -> dict:
     """The base scene's tables with the study's values set (files named absolutely)."""
     data = study.base
-    for key, v in values.items():
+    for key, v in scene_values(study, values).items():
         data = set_key(data, key, v)
     return data
 
@@ -175,14 +192,18 @@ def load_study(path: Path) -> Study:
     params = []
     for i, raw in enumerate(top.raw("param", [])):
         t = Table(path, raw, f"param[{i}]")
-        key = t.string("key")
+        shift = tuple(str(k) for k in t.raw("shift")) if t.has("shift") else None
+        key = t.string("name") if shift is not None else t.string("key")
+        if shift is not None and (t.has("key") or t.has("choices") or not shift):
+            raise t.error("shift", "a shift has a name, its keys and a range (no key, no choices)")
         if t.has("choices"):
             p = Param(key, choices=tuple(t.raw("choices")))
         else:
             lo, hi = t.numbers("range", 2)
             if not lo < hi:
                 raise t.error("range", f"expected [low, high] with low < high, got {[lo, hi]}")
-            p = Param(key, lo, hi, t.number("step", positive=True) if t.has("step") else None)
+            step = t.number("step", positive=True) if t.has("step") else None
+            p = Param(key, lo, hi, step, shift=shift)
         t.done()
         params.append(p)
     if not params:
@@ -261,10 +282,13 @@ def _order(t: Table) -> list[str]:
 def _check_params(study: Study) -> None:
     """Every key the scene has, and the scene reader takes each end of every range."""
     for p in study.params:
-        try:
-            get_key(study.base, p.key)
-        except StudyError as e:
-            raise StudyError(f"{study.path}: param {e}") from None
+        for key in p.shift or (p.key,):
+            try:
+                value = get_key(study.base, key)
+            except StudyError as e:
+                raise StudyError(f"{study.path}: param {e}") from None
+            if p.shift is not None and not isinstance(value, (int, float)):
+                raise StudyError(f"{study.path}: param {p.key}: shift {key!r} is not a number")
     with tempfile.TemporaryDirectory() as tmp:
         for p in study.params:
             for v in p.choices if p.choices is not None else (p.lo, p.hi):
