@@ -7,6 +7,7 @@ import shutil
 
 from scenes import SCENES_DIR
 from twin.cli import main
+from twin.report.figures import plot_run
 
 
 def test_report_of_a_run_and_of_an_interrupted_one(tmp_path, capsys):
@@ -33,6 +34,11 @@ def test_report_of_a_run_and_of_an_interrupted_one(tmp_path, capsys):
     assert main(["inspect", str(cut)]) == 0
     page = (cut / "report.html").read_text()
     assert "interrupted" in page and "not run" in page
+
+    # A run that ended before its system case began (its camera refused a picture): the
+    # figures drawn, without a legend for what has no lines (warnings are errors here)
+    (cut / "system.csv").unlink()
+    assert plot_run(cut, (0.8, 0.8, 0.8, 0.7))
 
 
 def test_inspect_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
