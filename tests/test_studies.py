@@ -72,6 +72,10 @@ def test_trials_do_not_depend_on_the_workers_and_best_runs(reference, tmp_path):
     assert {r[6] for r in one} == {"complete"}
     # best.toml is the base scene with the best values: it runs to the same figure
     best = min((r for r in one if r[5] == "True"), key=lambda r: float(r[3]))
+    # keep = "best": the best trial's run folder alone is kept (every trial's scene and log)
+    runs = sorted(p.parent.name for p in (tmp_path / "one" / "trials").glob("*/run"))
+    assert runs == [f"{int(best[0]):05d}"]
+    assert len(list((tmp_path / "one" / "trials").glob("*/run.log"))) == 4
     out = tmp_path / "best_run"
     assert main(["run", str(tmp_path / "one" / "best.toml"), "--kinematic", "-o", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())

@@ -10,6 +10,7 @@ from twin.executors.pool import (
     cluster_executor,
     executor_from_args,
     local_executor,
+    worker_id,
 )
 
 __all__ = [
@@ -19,4 +20,5 @@ __all__ = [
     "cluster_executor",
     "executor_from_args",
     "local_executor",
+    "worker_id",
 ]

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import os
+import socket
 from collections.abc import Callable, Hashable, Sequence
 
 from control.errors import TwincellError
@@ -32,6 +33,7 @@ __all__ = [
     "cluster_executor",
     "executor_from_args",
     "local_executor",
+    "worker_id",
 ]
 
 RETRIES = 2
@@ -48,6 +50,11 @@ MakeExecutor = Callable[[], concurrent.futures.Executor]
 
 # Dask's exceptions for a task whose worker was lost (by name: Dask is an optional extra)
 _WORKER_LOST = {"KilledWorker", "CommClosedError", "FutureCancelledError", "CancelledError"}
+
+
+def worker_id() -> str:
+    """The process a task ran in, as its result says: ``host:pid``."""
+    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def local_executor(workers: int) -> MakeExecutor:

@@ -372,6 +372,7 @@ def fault_task(task: dict) -> dict:
         ctx = multiprocessing.get_context("spawn")
         with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as one:
             return one.submit(fault_task, task).result()
+    from twin.executors import worker_id
     from twin.files.scene import load_scene
 
     t0 = time.monotonic()
@@ -381,7 +382,7 @@ def fault_task(task: dict) -> dict:
     return {
         **run.as_dict(),
         "wall_s": round(time.monotonic() - t0, 1),
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "worker": worker_id(),
     }
 
 

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import os
-import socket
 import statistics
 import time
 from collections.abc import Callable
@@ -50,6 +48,7 @@ def scene_with_draw(path: str, controller: str, seed: int | None):
 def mismatch_task(task: dict) -> dict:
     """One run of the system case: ``scene`` (its file), ``controller``, ``seed`` (None:
     the exact model). Returns its figures, how it ended, ``seconds`` and ``worker``."""
+    from twin.executors import worker_id
     from twin.plants.twin import TwinPlant
     from twin.runs.case import initial_config, run_case
 
@@ -57,7 +56,7 @@ def mismatch_task(task: dict) -> dict:
     out = {
         "controller": task["controller"],
         "seed": task["seed"],
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "worker": worker_id(),
         "error": None,
     }
     try:

@@ -24,6 +24,7 @@ __all__ = [
     "parse_key",
     "set_key",
     "summary_value",
+    "with_values",
 ]
 
 _PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
@@ -68,6 +69,13 @@ def set_key(data: dict, key: str, value: object) -> dict:
         node = node[step]
     node[steps[-1]] = value
     return out
+
+
+def with_values(data: dict, values: dict[str, object]) -> dict:
+    """A copy of ``data`` with each scene key of ``values`` set (each key must exist)."""
+    for key, v in values.items():
+        data = set_key(data, key, v)
+    return data
 
 
 def summary_value(summary: dict, key: str) -> object:

@@ -10,6 +10,7 @@ import base64
 import csv
 import html
 import io
+import shutil
 from pathlib import Path
 
 import matplotlib
@@ -86,8 +87,18 @@ def write_outputs(study: Study, optuna_study, folder: Path, page: bool = True) -
             + "\n".join(f"{k} = {best.params[k]!r}" for k in keys)
         )
         write_scene(scene_with(study, dict(best.params)), folder / "best.toml", header)
+    if study.keep == "best":
+        _keep_best_run(trials, best, folder)
     if page:
         _page(study, trials, best, folder)
+
+
+def _keep_best_run(trials: list, best, folder: Path) -> None:
+    """``keep = "best"``: the run folders of the told trials but the best so far removed
+    (each trial's scene, log and error stay; a best superseded loses its run)."""
+    for t in trials:
+        if t.state.name != "RUNNING" and (best is None or t.number != best.number):
+            shutil.rmtree(folder / "trials" / f"{t.number:05d}" / "run", ignore_errors=True)
 
 
 def _png(fig) -> str:

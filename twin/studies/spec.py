@@ -43,7 +43,7 @@ import tomli_w
 from twin.files.scene import load_scene, movable_scene_data
 from twin.files.toml import DataFileError, Table, read_toml
 from twin.runs.result import CaseResult
-from twin.studies.keys import StudyError, get_key, order_missing, set_key
+from twin.studies.keys import StudyError, get_key, order_missing, with_values
 
 __all__ = ["Constraint", "Objective", "Param", "Study", "load_study", "scene_values", "scene_with"]
 
@@ -141,10 +141,7 @@ def scene_values(study: Study, values: dict[str, object]) -> dict[str, object]:
 
 def scene_with(study: Study, values: dict[str, object]) -> dict:
     """The base scene's tables with the study's values set (files named absolutely)."""
-    data = study.base
-    for key, v in scene_values(study, values).items():
-        data = set_key(data, key, v)
-    return data
+    return with_values(study.base, scene_values(study, values))
 
 
 def write_scene(data: dict, path: Path, header: str = "") -> Path:

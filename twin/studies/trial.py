@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import shutil
-import socket
 import time
 import traceback
 from pathlib import Path
@@ -24,7 +22,8 @@ def run_trial(task: dict) -> dict:
     ``keep`` (its run folder kept). Returns ``number``, ``status`` (``complete`` or
     ``failed``), ``figures`` (summary key -> value), ``error``, ``seconds``, ``worker``."""
     from twin.cli import main
-    from twin.studies.keys import set_key, summary_value
+    from twin.executors import worker_id
+    from twin.studies.keys import summary_value, with_values
     from twin.studies.spec import write_scene
 
     t0 = time.perf_counter()
@@ -32,14 +31,12 @@ def run_trial(task: dict) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     out = {
         "number": task["number"],
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "worker": worker_id(),
         "figures": {},
         "error": None,
     }
     try:
-        data = task["scene_data"]
-        for key, v in task["values"].items():
-            data = set_key(data, key, v)
+        data = with_values(task["scene_data"], task["values"])
         header = "\n".join(
             f"study trial {task['number']}: {k} = {v!r}" for k, v in task["values"].items()
         )
