@@ -11,9 +11,13 @@
 // Every pass of loop() takes a bounded number of received bytes and never waits to send
 // (a reply that does not fit the send buffer is dropped and counted), so the control step
 // and its checks run every millisecond whatever arrives on the line; the MCU's watchdog
-// resets the board if loop() ever stops passing.
+// resets the board if loop() ever stops passing. The millisecond is Timer2's (CTC, exactly
+// 1 kHz); between passes with nothing to do the MCU sleeps in idle mode until the next
+// interrupt (the tick, a received byte, an encoder edge), so a pass begins within a few
+// microseconds of what woke it.
 
 #include <Arduino.h>
+#include <avr/sleep.h>
 #include <avr/wdt.h>
 #include <stdlib.h>
 #include <string.h>
@@ -540,7 +544,39 @@ static void poll_serial() {
 
 // --- Arduino -------------------------------------------------------------------------
 
-static unsigned long next_control_us = 0;
+// Control ticks not yet run (Timer2's compare match, 1 kHz). A pass that ran long runs the
+// ticks it missed one after another, as the control step's integral expects.
+static volatile uint8_t control_ticks = 0;
+
+ISR(TIMER2_COMPA_vect) {
+  if (control_ticks < 255) control_ticks++;
+}
+
+// Timer2 in CTC mode: 16 MHz / 64 / (OCR2A + 1) = 1 kHz.
+static_assert(F_CPU / 64UL * CONTROL_PERIOD_US / 1000000UL <= 256,
+              "the control period does not fit Timer2 at a prescaler of 64");
+static void tick_setup() {
+  TCCR2A = _BV(WGM21);
+  TCCR2B = _BV(CS22);
+  OCR2A = (uint8_t)(F_CPU / 64UL / (1000000UL / CONTROL_PERIOD_US) - 1);
+  TCNT2 = 0;
+  TIMSK2 = _BV(OCIE2A);
+}
+
+// Idle sleep until the next interrupt, unless a tick or a received byte is waiting: the
+// check and the sleep with interrupts off, and SEI's next instruction is SLEEP, so an
+// interrupt that comes between them wakes it rather than being slept through.
+static void idle() {
+  set_sleep_mode(SLEEP_MODE_IDLE);
+  noInterrupts();
+  if (control_ticks == 0 && Serial.available() == 0) {
+    sleep_enable();
+    interrupts();
+    sleep_cpu();
+    sleep_disable();
+  }
+  interrupts();
+}
 
 void setup() {
   pwm_setup();
@@ -552,15 +588,18 @@ void setup() {
   attachInterrupt(digitalPinToInterrupt(PIN_ENC_B), encoder_isr, CHANGE);
   Serial.begin(SERIAL_BAUD);
   send_version("B");
-  next_control_us = micros();
+  tick_setup();
   wdt_enable(MCU_WATCHDOG);
 }
 
 void loop() {
   wdt_reset();
   poll_serial();
-  if ((long)(micros() - next_control_us) >= 0) {
-    next_control_us += CONTROL_PERIOD_US;
+  if (control_ticks > 0) {
+    noInterrupts();
+    control_ticks--;
+    interrupts();
     control_step();
   }
+  idle();
 }

@@ -118,6 +118,11 @@ static avr_cycle_count_t cycle_base; /* cycles before the last reset, if it zero
 
 static double emu_time(void) { return (double)(cycle_base + avr->cycle) / avr->frequency; }
 
+static void sleep_skip(avr_t *a, avr_cycle_count_t how_long) {
+	(void)a;
+	(void)how_long;
+}
+
 /* --- encoder ---------------------------------------------------------------------- */
 
 static const uint8_t GRAY[4] = {0, 1, 3, 2}; /* state = A | B << 1, forward order */
@@ -324,9 +329,18 @@ static void mcu_reset(const char *cause) {
 	after_reset(before, cause);
 }
 
+/* The model's timer is in simavr's list. Not avr_cycle_timer_status: it answers "1 +
+ * cycles left", which is 0 for a timer one cycle overdue, and a sleeping MCU's run ends one
+ * cycle past the event it skipped to. (Debian's simavr 1.6 keeps the list linked.) */
+static int model_timer_registered(void) {
+	for (avr_cycle_timer_slot_p t = avr->cycle_timers.timer; t; t = t->next)
+		if (t->timer == model_timer && t->param == NULL) return 1;
+	return 0;
+}
+
 /* A reset simavr made itself (the watchdog): the model's timer is gone. */
 static void check_reset(void) {
-	if (!avr_cycle_timer_status(avr, model_timer, NULL)) after_reset(last_cycle, "watchdog");
+	if (!model_timer_registered()) after_reset(last_cycle, "watchdog");
 	last_cycle = avr->cycle;
 }
 
@@ -502,6 +516,9 @@ int main(int argc, char **argv) {
 	avr_init(avr);
 	avr_load_firmware(avr, &fw);
 	avr->log = 0;
+	/* A sleeping MCU skips to its next event; this loop paces emulated time to the wall's
+	 * (simavr's own callback would usleep too, and the emulation would fall behind) */
+	avr->sleep = sleep_skip;
 
 	pin_a = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), IOPORT_IRQ_PIN2);
 	pin_b = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), IOPORT_IRQ_PIN3);
@@ -534,7 +551,10 @@ int main(int argc, char **argv) {
 
 	double wall0 = wall_now(), emu0 = emu_time(), next_report = 0.0;
 	while (!quit_flag) {
-		for (int k = 0; k < 4000; k++) {
+		/* at most 0.25 ms of the MCU's time between looks at the line and the clock: 4000
+		 * instructions awake, a few events asleep (each run skips to the next) */
+		avr_cycle_count_t until = avr->cycle + avr->frequency / 4000;
+		for (int k = 0; k < 4000 && avr->cycle < until; k++) {
 			int state = avr_run(avr);
 			if (state == cpu_Done || state == cpu_Crashed) {
 				fprintf(stderr, "conveyor_sim: the MCU stopped (state %d)\n", state);
