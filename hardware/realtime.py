@@ -28,6 +28,7 @@ __all__ = [
     "enter_realtime",
     "leave_realtime",
     "make_process_realtime",
+    "realtime_refused",
     "realtime_section",
     "stolen_s",
 ]
@@ -161,6 +162,22 @@ def leave_realtime(state: RealtimeState) -> None:
         if libc is not None:
             libc.munlockall()
         state._locked = False
+
+
+def realtime_refused(priority: int = DEFAULT_PRIORITY) -> str | None:
+    """Why this process may not run a thread under SCHED_FIFO at ``priority``, in words, or
+    None where it may: tried on the calling thread and put back at once."""
+    if not hasattr(os, "sched_setscheduler"):
+        return "SCHED_FIFO: not on this OS"
+    previous = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    if previous[0] == os.SCHED_FIFO:
+        return None
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as e:
+        return f"SCHED_FIFO: {e.strerror} (needs root or CAP_SYS_NICE)"
+    os.sched_setscheduler(0, previous[0], os.sched_param(previous[1]))
+    return None
 
 
 def make_process_realtime(pid: int, priority: int = EMULATOR_PRIORITY) -> bool:

@@ -5,7 +5,10 @@ firmware on the emulated board (a pty)."""
 from __future__ import annotations
 
 import json
-import re
+import os
+import shutil
+import subprocess
+import sys
 
 import pytest
 
@@ -15,15 +18,14 @@ from twin.cli import main
 
 from .machine import STOLEN_SKIP_S
 
-
-def _table(data: dict) -> list[tuple]:
-    """The campaign's table: each fault and point, caught or not, and what stopped it (its
-    figures left out; a burst the controller may or may not miss cycles for, its end)."""
-    return [
-        (r["fault"], r["point"], r["caught"],
-         None if r["fault"] == "lost_burst_10" else re.sub(r"[-+]?\d[\d.]*", "#", r["detail"]))
-        for r in data["runs"]
-    ]  # fmt: skip
+# What each fault of the short campaign is caught by, in the campaign's order (what one
+# run at a time gives: the table must not depend on how many ran at once).
+CAUGHT_BY = {
+    "lost_burst_10": None,  # the controller may or may not miss cycles for it: its end varies
+    "stuck_joint": "the robot's feedback of q",
+    "board_unplugged": "the conveyor: the conveyor's port failed",
+    "sigterm": "TerminatedError: SIGTERM",
+}
 
 
 def _campaign(out, *more: str) -> tuple[int, dict, float]:
@@ -34,36 +36,29 @@ def _campaign(out, *more: str) -> tuple[int, dict, float]:
 
 
 def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_path, capsys):
-    # one run at a time, then two at once (a core each): the same table
-    code, data, stolen = _campaign(tmp_path / "faults", "--workers", "1")
-    code2, data2, stolen2 = _campaign(tmp_path / "faults2", "--workers", "2")
-    stolen += stolen2
+    # two at once (a core each), where real time is permitted
+    code, data, stolen = _campaign(tmp_path / "faults", "--workers", "2")
     text = capsys.readouterr().out
     runs = {r["fault"]: r for r in data["runs"]}
     # a fault never injected because every attempt's run ended first (the controller's
     # misses), while the hypervisor stole seconds: the machine's, not the code's (see
     # tests/machine.py); a fault injected and not caught still fails
-    never = [r["fault"] for r in data["runs"] + data2["runs"] if not r["injected"]]
-    if never and stolen >= STOLEN_SKIP_S * 2 * len(data["runs"]):
+    never = [r["fault"] for r in data["runs"] if not r["injected"]]
+    if never and stolen >= STOLEN_SKIP_S * len(data["runs"]):
         pytest.skip(
-            f"the hypervisor stole {stolen * 1e3:.0f} ms over the campaigns, whose runs "
+            f"the hypervisor stole {stolen * 1e3:.0f} ms over the campaign, whose runs "
             f"ended before injecting {', '.join(never)}: "
-            + "; ".join(
-                r["detail"][:120] for r in data["runs"] + data2["runs"] if not r["injected"]
-            )
+            + "; ".join(r["detail"][:120] for r in data["runs"] if not r["injected"])
         )
-    assert data["finished"] and set(runs) == {
-        "lost_burst_10",
-        "stuck_joint",
-        "board_unplugged",
-        "sigterm",
-    }
-    assert code == 0 and code2 == 0, text
-    assert data2["finished"] and _table(data2) == _table(data)
-    assert "2 run(s) at once" in text and "speed-up" in text
+    assert data["finished"] and [r["fault"] for r in data["runs"]] == list(CAUGHT_BY)
+    assert code == 0, text
+    for r in data["runs"]:
+        cause = CAUGHT_BY[r["fault"]]
+        assert r["caught"] and r["point"] == "contour", (r["fault"], r)
+        assert cause is None or r["detail"].startswith(cause), (r["fault"], r["detail"])
+    assert ("2 run(s) at once" in text or "real time is refused" in text) and "speed-up" in text
     for name, r in runs.items():
-        assert r["caught"] and r["rows_on_disk"], (name, r)
-        assert r["point"] == "contour"
+        assert r["rows_on_disk"], (name, r)
     # a burst of ten lost replies is counted; the run goes on, or (the controller having
     # gone without commands while the link waited) stops safely
     assert runs["lost_burst_10"]["link"]["lost"] >= 10
@@ -79,3 +74,28 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
     assert runs["board_unplugged"]["belt_travel_mm"] is not None
     page = (tmp_path / "faults" / "faults.html").read_text()
     assert "4 of 4 caught" in page and "emergency stop" in page
+
+
+def test_runs_at_once_are_one_a_core_and_one_where_real_time_is_refused():
+    from twin.runs.faults import realtime_workers
+
+    cores = len(os.sched_getaffinity(0))
+    assert realtime_workers(cores + 1)[0] == cores
+    assert "one a core" in realtime_workers(cores + 1)[1]
+    if shutil.which("setpriv") is None:
+        pytest.skip("no setpriv to take CAP_SYS_NICE away")
+    # the same question asked by a process that may not use SCHED_FIFO (the capability
+    # dropped from its bounding set before its exec)
+    probe = (
+        "from hardware.realtime import realtime_refused\n"
+        "from twin.runs.faults import realtime_workers as w\n"
+        "print(realtime_refused())\nprint(w(2)[0], w(None)[0])\nprint(w(2)[1])"
+    )
+    out = subprocess.run(
+        ["setpriv", "--bounding-set=-sys_nice", sys.executable, "-c", probe],
+        capture_output=True, text=True, timeout=60, check=True,
+    ).stdout.splitlines()  # fmt: skip
+    if out[0] == "None":
+        pytest.skip("this process's SCHED_FIFO did not need CAP_SYS_NICE (RLIMIT_RTPRIO)")
+    assert out[1] == "1 1", out
+    assert "real time is refused here (SCHED_FIFO" in out[2], out

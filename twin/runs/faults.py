@@ -348,9 +348,18 @@ def realtime_workers(asked: int | None) -> tuple[int, str]:
     """How many lockstep runs go at once on this machine, and why: one a core (each run
     holds its period in real time, with the board's emulator and the robot's beside its
     loop; two on one core would steal each other's periods, and a late period is a fault
-    the campaign did not inject)."""
+    the campaign did not inject), and one at a time where SCHED_FIFO is refused (at normal
+    priority the runs share the cores with everything else)."""
+    from hardware.realtime import realtime_refused
+
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     cores = cores or 1
+    refused = realtime_refused()
+    if refused is not None and (asked is None or asked > 1):
+        return 1, (
+            f"1{'' if asked is None else f', not {asked}'}: real time is refused here "
+            f"({refused}), and runs at normal priority would steal each other's periods"
+        )
     if asked is None:
         return cores, f"one a core ({cores}): each run holds its period in real time"
     if asked > cores:
