@@ -34,7 +34,7 @@ conveyor-sim: system-packages
 test: $(STAMP) firmware conveyor-sim
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n auto --dist loadgroup
 
 format: $(STAMP)
 	$(BIN)/ruff format .

@@ -8,6 +8,35 @@ from control.kinematics import ArmGeometry
 from hardware.conveyor import ConveyorLink
 from hardware.conveyor_emulator import ConveyorEmulator
 
+# The modules whose tests hold a device's period in real time (lockstep with the emulated
+# robot or board): under pytest-xdist (`make test` runs `-n auto --dist loadgroup`) they
+# all go to one worker, one after another, while the others take the rest of the suite:
+# one real-time test at a time, beside a busy core, as they are written to pass.
+REALTIME_MODULES = frozenset(
+    {
+        "test_camera_replay",
+        "test_conveyor_board",
+        "test_conveyor_protocol",
+        "test_conveyor_safety",
+        "test_default_job_synchronized",
+        "test_faults",
+        "test_joint_envelope",
+        "test_lockstep",
+        "test_lockstep_conveyor",
+        "test_melfa",
+        "test_monitor",
+        "test_q7_plan",
+        "test_recording",
+    }
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.module is not None and item.module.__name__.rsplit(".", 1)[-1] in REALTIME_MODULES:
+            item.add_marker(pytest.mark.xdist_group("realtime"))
+
+
 PAPER_SIM = ArmGeometry(L1=0.5, L2=0.5, L3=0.5, L4=0.15)
 RV2FB = ArmGeometry(L1=0.295, L2=0.23, L3=0.27, L4=0.07, d23=0.05)
 
