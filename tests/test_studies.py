@@ -318,3 +318,27 @@ def test_a_shift_moves_several_keys_together(tmp_path):
         load_study(study('name = "m"\nshift = ["vision.b_mode"]\nrange = [0.0, 1.0]'))
     with pytest.raises(StudyError, match="no key 'position'"):
         load_study(study('name = "m"\nshift = ["camera.position"]\nrange = [0.0, 1.0]'))
+
+
+def test_a_run_that_ends_before_a_case_leaves_that_case_s_figures_null(tmp_path):
+    """The held case refused at its first picture (the camera moved so the belt's far edge
+    is in view): the run has no system case. The trial is complete with the held case's
+    figures, the system's null (its constraints unmet), and says why."""
+    study = tmp_path / "cut.toml"
+    study.write_text(
+        f'name = "cut"\nscene = "{SCENES_DIR / "rv2fb_cell.toml"}"\nmode = "kinematic"\n'
+        'sampler = "random"\ntrials = 1\nbatch = 1\nseed = 1\nkeep = "none"\n'
+        '[[param]]\nkey = "camera.position_m[1]"\nchoices = [0.44]\n'
+        '[[param]]\nkey = "camera.target_m[1]"\nchoices = [0.44]\n'
+        '[[objective]]\nkey = "held.indicators_max.J3"\ndirection = "maximize"\n'
+        '[[constraint]]\nkey = "system.completed"\nequals = true\n'
+    )
+    out = tmp_path / "out"
+    assert main(["study", str(study), "-o", str(out), "--workers", "1"]) == 3  # none feasible
+    with open(out / "trials.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["status"] == "complete", row
+    assert 0.0 < float(row["held.indicators_max.J3"]) < 1.0
+    assert row["system.completed"] == "" and row["feasible"] == "False", row
+    assert row["error"].startswith("the run ended before its system case: "), row
+    assert "touches the image border" in row["error"], row

@@ -57,8 +57,25 @@ def run_trial(task: dict) -> dict:
                 f"the run wrote no summary (exit code {code}); see {folder / 'run.log'}"
             )
         summary = json.loads(summary_file.read_text())
-        out["figures"] = {k: summary_value(summary, k) for k in task["keys"]}
+        cases = summary.get("cases", {})
+        # a case the run never reached (it ended in an earlier one): its figures null, so
+        # its constraints are unmet and the sampler still learns from the cases it ran
+        absent = sorted({k.partition(".")[0] for k in task["keys"]} - set(cases))
+        out["figures"] = {
+            k: None if k.partition(".")[0] in absent else summary_value(summary, k)
+            for k in task["keys"]
+        }
         out["status"] = "complete"
+        if absent:
+            why = [
+                c["end"]["reason"]
+                for c in cases.values()
+                if (c.get("end") or {}).get("how") == "error" and c["end"].get("reason")
+            ]
+            out["error"] = (
+                f"the run ended before its {', '.join(absent)} case"
+                f"{'s' if len(absent) > 1 else ''}: {why[-1] if why else summary.get('ended')}"
+            )
     except Exception as e:  # the trial fails, the study goes on
         out["status"] = "failed"
         out["error"] = f"{type(e).__name__}: {e}"
