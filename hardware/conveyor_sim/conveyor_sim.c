@@ -374,6 +374,9 @@ static void run_command(const char *line) {
 	           !(v & 1)) {
 		avr->sreg[S_I] = 0;
 		avr->pc = (avr_flashaddr_t)v;
+		/* awake, spinning there: an MCU left asleep with its interrupts off would be
+		 * taken by simavr for a program at its end, and the emulation would stop */
+		avr->state = cpu_Running;
 	} else {
 		fprintf(stderr, "conveyor_sim: unknown command: %s\n", line);
 		return;
