@@ -135,6 +135,31 @@ def test_a_stopped_study_resumes_and_a_killed_worker_is_run_again(reference, tmp
     assert sum(r[6] == "complete" for r in _rows(out)) < 4  # (the rest asked, running)
     assert main(["study", str(study), "-o", str(out), "--workers", "2", "--resume"]) == 0
     assert _rows(out) == _rows(ref)
+    # SIGTERM (a batch system ending the job) stops it the same way, and says so
+    out = tmp_path / "terminated"
+    cmd = [
+        sys.executable,
+        "-m",
+        "twin.launch",
+        "study",
+        str(study),
+        "-o",
+        str(out),
+        "--workers",
+        "2",
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        _wait_rows(out, 2, proc)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 143, err
+        assert "stopped by SIGTERM" in err
+        assert sum(r[6] == "complete" for r in _rows(out)) < 4
+    finally:
+        proc.kill()
     # a worker SIGKILLed in the middle of a trial (the second batch's begun): the trials
     # of the broken pool are run again
     out = tmp_path / "killed"
@@ -342,3 +367,32 @@ def test_a_run_that_ends_before_a_case_leaves_that_case_s_figures_null(tmp_path)
     assert row["system.completed"] == "" and row["feasible"] == "False", row
     assert row["error"].startswith("the run ended before its system case: "), row
     assert "touches the image border" in row["error"], row
+
+
+def test_a_stop_while_a_batch_is_asked_waits_for_the_batch():
+    """SIGTERM sent from another thread (as the kernel may hand a process's signal to any
+    of its threads) while a batch is asked: acted on once the batch is whole, not
+    between two of its asks."""
+    import threading
+
+    from twin.studies.driver import _deferred_stop
+
+    class StoppedError(Exception):
+        pass
+
+    def stop(signum, frame):
+        raise StoppedError
+
+    before = signal.signal(signal.SIGTERM, stop)
+    asked = []
+    try:
+        with pytest.raises(StoppedError), _deferred_stop():
+            t = threading.Thread(target=os.kill, args=(os.getpid(), signal.SIGTERM))
+            t.start()
+            t.join()
+            for k in range(200):  # (bytecodes run: a handler let through fires here)
+                time.sleep(0.001)
+                asked.append(k)
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    assert len(asked) == 200

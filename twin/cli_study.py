@@ -4,10 +4,20 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 __all__ = ["add_study"]
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM (a batch system ending the job, ``kill``): stopped as Ctrl-C stops."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -28,11 +38,17 @@ def _cmd_study(args: argparse.Namespace) -> int:
         sys.stderr.write(("\r" + line + "   ") if tty else line + "\n")
         sys.stderr.flush()
 
+    main_thread = threading.current_thread() is threading.main_thread()
+    before = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
     try:
         optuna_study = run_study(study, folder, make, args.resume, progress)
-    except KeyboardInterrupt:
-        print(f"\nstopped: {folder} is consistent; go on with --resume", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        how = "stopped by SIGTERM" if isinstance(e, _Terminated) else "stopped"
+        print(f"\n{how}: {folder} is consistent; go on with --resume", file=sys.stderr)
+        return 143 if isinstance(e, _Terminated) else 130
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, before)
     if tty:
         sys.stderr.write("\n")
     best = best_trial(study, optuna_study)

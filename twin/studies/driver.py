@@ -20,6 +20,7 @@ import concurrent.futures
 import contextlib
 import math
 import signal
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -99,13 +100,31 @@ def _open(study: Study, folder: Path, resume: bool):
 
 @contextlib.contextmanager
 def _deferred_stop():
-    """SIGINT and SIGTERM held back for the block (delivered at its end)."""
-    signals = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    """SIGINT and SIGTERM held back for the block (acted on at its end). By the handlers,
+    not the signal mask: the kernel hands a process's signal to any thread that does not
+    block it (the executor's own threads), and Python then runs the handler in the main
+    thread wherever it is; a stop could land between two asks of a batch, and the study
+    resumed would ask the rest of it in another state (seen: a resumed study's fourth
+    trial with other values). Off the main thread, nothing is held (no handlers there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+
+    def hold(signum: int, frame: object) -> None:
+        held.append(signum)
+
+    before = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is not signal.SIG_IGN:  # (ignored stays ignored)
+            before[sig] = signal.signal(sig, hold)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+        if held:
+            signal.raise_signal(held[0])  # (to the handler it had: KeyboardInterrupt, ...)
 
 
 def _task(study: Study, folder: Path, number: int, values: dict) -> dict:
