@@ -168,6 +168,7 @@ class ConveyorEmulator:
             a board whose auto-reset is cut keeps its state (and its faults) between runs.
         home_x_m: Where the axis's home switch opens (at or below this belt position
             [m]); None: no switch wired (the input rests open, at its pull-up).
+        firmware: The sketch's ELF (default: the one ``make firmware`` builds).
     """
 
     def __init__(
@@ -179,8 +180,10 @@ class ConveyorEmulator:
         realtime: bool = True,
         dtr_reset: bool = True,
         home_x_m: float | None = None,
+        firmware: Path = FIRMWARE_ELF,
     ) -> None:
         self.home_x_m = home_x_m
+        self.firmware = Path(firmware)
         self.realtime = realtime
         self.dtr_reset = dtr_reset
         self.belt = belt or BeltModel.from_drive(load_conveyor_drive())
@@ -204,7 +207,7 @@ class ConveyorEmulator:
         ensure_built()
         cmd = [
             str(SIM),
-            str(FIRMWARE_ELF),
+            str(self.firmware),
             "--speed",
             repr(float(self.speed)),
             "--x0",
@@ -213,7 +216,7 @@ class ConveyorEmulator:
             repr(float(self.report_ms)),
             *self.belt.args(),
         ]
-        addr = millis_address()
+        addr = millis_address(self.firmware)
         if addr is not None:
             cmd += ["--millis-addr", str(addr)]
         if not self.dtr_reset:

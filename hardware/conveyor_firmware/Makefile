@@ -18,9 +18,11 @@ CXX := avr-g++
 OBJCOPY := avr-objcopy
 SIZE := avr-size
 
+# EXTRA_DEFS: more -D flags (benchmarks/bench_board_sleep.py builds -DTWINCELL_BUSY_LOOP)
+EXTRA_DEFS ?=
 # DECIMAL_DIG: the 1.8.7 core's WString.cpp needs it and gcc-avr 5.4's C++ headers
 # do not declare it.
-DEFS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10807 -DARDUINO_AVR_NANO \
+DEFS := $(EXTRA_DEFS) -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10807 -DARDUINO_AVR_NANO \
 	-DARDUINO_ARCH_AVR -DDECIMAL_DIG=__DECIMAL_DIG__
 INCS := -I$(CORE) -I$(VARIANT) -I. -I$(BUILD)
 OPT := -Os -ffunction-sections -fdata-sections -Wall

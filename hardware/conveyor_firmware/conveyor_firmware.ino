@@ -567,6 +567,9 @@ static void tick_setup() {
 // check and the sleep with interrupts off, and SEI's next instruction is SLEEP, so an
 // interrupt that comes between them wakes it rather than being slept through.
 static void idle() {
+#ifdef TWINCELL_BUSY_LOOP  // (benchmarks/bench_board_sleep.py's yardstick: no sleep)
+  return;
+#endif
   set_sleep_mode(SLEEP_MODE_IDLE);
   noInterrupts();
   if (control_ticks == 0 && Serial.available() == 0) {
