@@ -33,7 +33,8 @@ REALTIME_MODULES = frozenset(
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
-        if item.module is not None and item.module.__name__.rsplit(".", 1)[-1] in REALTIME_MODULES:
+        module = getattr(item, "module", None)
+        if module is not None and module.__name__.rsplit(".", 1)[-1] in REALTIME_MODULES:
             item.add_marker(pytest.mark.xdist_group("realtime"))
 
 

@@ -16,6 +16,8 @@ from hardware.realtime import stolen_s
 from scenes import SCENES_DIR
 from twin.cli import main
 
+ROOT = SCENES_DIR.parent
+
 # What each fault of the short campaign is caught by, in the campaign's order (what one
 # run at a time gives: the table must not depend on how many ran at once).
 CAUGHT_BY = {
@@ -76,11 +78,15 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
 
 
 def test_runs_at_once_are_one_a_core_and_one_where_real_time_is_refused():
+    from hardware.realtime import realtime_refused
     from twin.runs.faults import realtime_workers
 
     cores = len(os.sched_getaffinity(0))
-    assert realtime_workers(cores + 1)[0] == cores
-    assert "one a core" in realtime_workers(cores + 1)[1]
+    if realtime_refused() is None:
+        assert realtime_workers(cores + 1)[0] == cores
+        assert "one a core" in realtime_workers(cores + 1)[1]
+    else:  # (this process itself may not: one at a time, said why)
+        assert realtime_workers(cores + 1)[0] == 1
     if shutil.which("setpriv") is None:
         pytest.skip("no setpriv to take CAP_SYS_NICE away")
     # the same question asked by a process that may not use SCHED_FIFO (the capability
@@ -92,7 +98,7 @@ def test_runs_at_once_are_one_a_core_and_one_where_real_time_is_refused():
     )
     out = subprocess.run(
         ["setpriv", "--bounding-set=-sys_nice", sys.executable, "-c", probe],
-        capture_output=True, text=True, timeout=60, check=True,
+        capture_output=True, text=True, timeout=60, check=True, cwd=ROOT,
     ).stdout.splitlines()  # fmt: skip
     if out[0] == "None":
         pytest.skip("this process's SCHED_FIFO did not need CAP_SYS_NICE (RLIMIT_RTPRIO)")

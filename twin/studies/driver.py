@@ -116,7 +116,8 @@ def _deferred_stop():
 
     before = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
-        if signal.getsignal(sig) is not signal.SIG_IGN:  # (ignored stays ignored)
+        # (ignored stays ignored; a handler not set from Python could not be put back)
+        if signal.getsignal(sig) not in (signal.SIG_IGN, None):
             before[sig] = signal.signal(sig, hold)
     try:
         yield
