@@ -70,8 +70,8 @@ def _measure(firmware: Path, seconds: float) -> tuple[float, float]:
         link.start(0.0, -0.3, 0.4)
         link.enable()
         with realtime_section(lock_memory=False):
-            standing = _phase(link, emu._proc.pid, lambda t: 0.0, seconds)
-            ramp = _phase(link, emu._proc.pid, lambda t: 0.0125 * t, seconds)  # v7
+            standing = _phase(link, emu.pid, lambda t: 0.0, seconds)
+            ramp = _phase(link, emu.pid, lambda t: 0.0125 * t, seconds)  # v7
     finally:
         link.close()
         emu.close()

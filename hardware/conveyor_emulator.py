@@ -240,6 +240,11 @@ class ConveyorEmulator:
             raise ConveyorError(f"the conveyor emulator did not start: {err}")
         return self
 
+    @property
+    def pid(self) -> int | None:
+        """The emulator's process id while it runs (its CPU time, its scheduling)."""
+        return None if self._proc is None else self._proc.pid
+
     def truth(self) -> BeltTruth | None:
         """The newest report of the model."""
         with self._lock:
