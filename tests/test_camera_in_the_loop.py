@@ -179,7 +179,8 @@ def test_arrivals_must_come_one_after_another(tmp_path):
 def test_every_part_lies_on_the_belt_and_its_own_turn_is_checked(tmp_path):
     """The belt is made with its top at the first part's bottom: a part put 2 mm into
     it (the default job's L plate was) is refused, naming the part and both heights; a
-    part's own ``turn_mm`` below 0 is refused too."""
+    part's own ``turn_mm`` below 0 is refused too, and so is a ``tilt_mode`` of neither
+    kind, the part's own or ``[vision]``'s."""
     from twin.files.toml import DataFileError
 
     text = _two_part_scene(tmp_path).path.read_text()
@@ -191,9 +192,17 @@ def test_every_part_lies_on_the_belt_and_its_own_turn_is_checked(tmp_path):
     turned = text.replace(second, second + "turn_mm = -5.0\n")
     with pytest.raises(DataFileError, match=r"part\[1\]\.turn_mm"):
         load_scene(write_scene(tmp_path, "turned", turned))
-    assert load_scene(
-        write_scene(tmp_path, "fine", text.replace(second, second + "turn_mm = 5.0\n"))
-    )
+    leaned = text.replace(second, second + 'tilt_mode = "radial"\n')
+    with pytest.raises(DataFileError, match=r"part\[1\]\.tilt_mode.*across, fixed"):
+        load_scene(write_scene(tmp_path, "leaned", leaned))
+    leaned = text.replace('b_mode = "fixed"\n', 'b_mode = "fixed"\ntilt_mode = "radial"\n')
+    with pytest.raises(DataFileError, match=r"vision\.tilt_mode"):
+        load_scene(write_scene(tmp_path, "leaned2", leaned))
+    fine = second + 'turn_mm = 5.0\ntilt_mode = "fixed"\ntilt_azimuth_deg = 90.0\n'
+    scene = load_scene(write_scene(tmp_path, "fine", text.replace(second, fine)))
+    tool = scene.vision.tool_path(scene.parts[1].tool)
+    assert (tool.tilt_mode, tool.tilt_azimuth_deg) == ("fixed", 90.0)
+    assert scene.vision.tool_path(scene.parts[0].tool).tilt_mode == "across"
 
 
 def test_the_workers_answer_goes_in_messages_a_pipe_takes_in_one_write():

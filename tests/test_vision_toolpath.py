@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -41,6 +42,28 @@ def test_fixed_b_keeps_its_direction_and_the_contour_starts_where_asked():
     # a b along the tool axis cannot be made perpendicular to it
     with pytest.raises(ValueError):
         ToolPathSettings(b_mode="sideways")
+
+
+def test_a_fixed_tilt_keeps_the_tool_axis_one_direction_round_the_contour():
+    st = ToolPathSettings(
+        pieces=39, tilt_deg=20.0, tilt_mode="fixed", tilt_azimuth_deg=120.0, b_mode="fixed"
+    )
+    approach, contour, ret = tool_path(SQUARE, 0.0, st)
+    want = [
+        math.sin(math.radians(20)) * math.cos(math.radians(120)),
+        math.sin(math.radians(20)) * math.sin(math.radians(120)),
+        -math.cos(math.radians(20)),
+    ]
+    for seg in (approach, contour, ret):
+        assert np.allclose(seg.a, want, atol=1e-12)
+    # with b fixed too the tool's whole orientation is one: the wrist need not turn
+    assert np.allclose(contour.b, contour.b[0], atol=1e-12)
+    # across the path the same tilt leans round the square: four directions
+    across = tool_path(SQUARE, 0.0, dataclasses.replace(st, tilt_mode="across"))[1]
+    lean = np.degrees(np.arctan2(across.a[:, 1], across.a[:, 0]))
+    assert np.ptp(lean) > 180.0
+    with pytest.raises(ValueError, match="tilt_mode"):
+        ToolPathSettings(tilt_mode="radial")
 
 
 def test_offset_knots_lie_on_the_offset_curve_with_an_orthonormal_tool_frame():
@@ -126,6 +149,14 @@ def test_plan_command_writes_a_path_the_program_device_streams(tmp_path, capsys)
         if pd.step().done:
             break
     assert pd.s_m == pytest.approx(path.length_m)
+    # --tilt-azimuth-deg leans the tool one way all round (the path above: 0 tilt)
+    assert len({tuple(np.round(a, 9)) for a in segments[1].a}) == 1
+    leaned = tmp_path / "leaned.json"
+    argv = [*argv[:4], "-o", str(leaned), "--tilt-deg", "10", "--tilt-azimuth-deg", "90"]
+    assert main(argv) == 0
+    a = load_path_file(leaned)[1].a
+    tilt = math.radians(10.0)
+    assert np.allclose(a, [0.0, math.sin(tilt), -math.cos(tilt)], atol=1e-12)
     # A file that is not an image is a clear error.
     bad = tmp_path / "bad.png"
     bad.write_text("not an image")

@@ -110,6 +110,9 @@ def _plan_settings(scene, placed, args: argparse.Namespace):
         "turn_m": args.turn_mm,
     }
     over = {k: (v / 1000.0 if k.endswith("_m") else v) for k, v in given.items() if v is not None}
+    if args.tilt_azimuth_deg is not None:
+        over["tilt_mode"] = "fixed"
+        over["tilt_azimuth_deg"] = args.tilt_azimuth_deg
     if args.pieces is not None:
         over["pieces"] = args.pieces
     if args.path_tolerance_mm is not None:
@@ -324,7 +327,14 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--tilt-deg",
         type=float,
-        help="tool tilt across the path (default: the part's or the scene's [vision], else 0)",
+        help="tool tilt from the vertical (default: the part's or the scene's [vision], else 0)",
+    )
+    p.add_argument(
+        "--tilt-azimuth-deg",
+        type=float,
+        help="lean the tool towards this one direction of the cell, from x, all round the "
+        "contour (tilt_mode fixed) instead of across the path (default: the part's or the "
+        "scene's [vision], else across)",
     )
     p.add_argument(
         "--turn-mm",

@@ -10,7 +10,12 @@ speed).
 Frames: the contour comes in the cell frame (metres, z up) on the part's top face; the
 path is in the same frame, ready for the program device (``control.path.Waypoints``).
 The tool vector a is the tool axis, pointing down at the part and tilted by
-``tilt_deg`` across the path (positive: its tip leans out of the part). b either runs
+``tilt_deg``: across the path (``tilt_mode = "across"``, positive: its tip leans out of
+the part; round a closed contour the axis sweeps a cone, and where the forearm lies
+inside that cone q4 turns a whole turn per contour), or towards one direction of the
+cell frame (``"fixed"``, at ``tilt_azimuth_deg``: the tool keeps one orientation, as a
+dispensing nozzle or a marking laser may, and the wrist moves only as the arm's position
+asks). b either runs
 along the path's tangent (``b_mode = "tangent"``: the tool turns once about a over a
 closed contour, which a wrist joint with a 360-degree range cannot follow without
 reaching a limit) or keeps one direction in the cell frame (``"fixed"``, at
@@ -39,7 +44,14 @@ from shapely.geometry.polygon import orient
 from control.path import Waypoints
 from vision.contours import VisionError
 
-__all__ = ["ToolPathSettings", "contour_path_error", "polyline_distances", "tool_path"]
+__all__ = [
+    "B_MODES",
+    "TILT_MODES",
+    "ToolPathSettings",
+    "contour_path_error",
+    "polyline_distances",
+    "tool_path",
+]
 
 
 @dataclass(frozen=True)
@@ -52,7 +64,11 @@ class ToolPathSettings:
             count, 39); None: as few as keep the path within ``path_tolerance_m``.
         path_tolerance_m: How far the program device's spline may stray from the
             (offset) contour, checked densely [m].
-        tilt_deg: Tilt of the tool axis from the vertical, across the path [deg].
+        tilt_deg: Tilt of the tool axis from the vertical [deg].
+        tilt_mode: "across" (the tilt across the path, positive outward) or "fixed"
+            (towards ``tilt_azimuth_deg``).
+        tilt_azimuth_deg: Where a fixed tilt leans the tool's tip, in the cell frame's
+            x-y plane, from x [deg].
         height_m: Tool centre above the part's top face [m].
         approach_m: Height of the approach and return point above the start [m].
         simplify_m: Tolerance of the contour's simplification before offsetting [m].
@@ -69,6 +85,8 @@ class ToolPathSettings:
     offset_m: float = 0.0
     pieces: int | None = 39
     tilt_deg: float = 0.0
+    tilt_mode: str = "across"
+    tilt_azimuth_deg: float = 0.0
     height_m: float = 0.0
     approach_m: float = 0.05
     simplify_m: float = 1e-4
@@ -81,6 +99,8 @@ class ToolPathSettings:
     def __post_init__(self) -> None:
         if self.b_mode not in B_MODES:
             raise ValueError(f"b_mode must be one of {B_MODES}, got {self.b_mode!r}")
+        if self.tilt_mode not in TILT_MODES:
+            raise ValueError(f"tilt_mode must be one of {TILT_MODES}, got {self.tilt_mode!r}")
         if self.turn_m is not None and not self.turn_m >= 0:
             raise ValueError(f"turn_m must be 0 or more, got {self.turn_m}")
 
@@ -93,6 +113,7 @@ class ToolPathSettings:
 
 
 B_MODES = ("tangent", "fixed")
+TILT_MODES = ("across", "fixed")
 TURN_M = 0.02  # the tilt turns through a corner over 20 mm of contour, within a tolerance
 LANDING_M = 1e-3  # within a tolerance, the approach turns level over its last mm [m]
 
@@ -333,18 +354,22 @@ def tool_path(
     heading = tangents
     if st.turn_length_m > 0:
         heading = _smoothed_headings(ring, u[:-1], st.turn_length_m)
-    outward = np.column_stack([heading[:, 1], -heading[:, 0], np.zeros(len(heading))])
-    a = np.tile([0.0, 0.0, -math.cos(tilt)], (len(knots), 1)) + math.sin(tilt) * outward
-    if st.b_mode == "tangent":
-        b = np.column_stack([heading, np.zeros(len(heading))])  # the turn's, with a
+    if st.tilt_mode == "across":
+        lean = np.column_stack([heading[:, 1], -heading[:, 0], np.zeros(len(heading))])
+    else:
+        az = math.radians(st.tilt_azimuth_deg)
+        lean = np.tile([math.cos(az), math.sin(az), 0.0], (len(knots), 1))
+    a = np.tile([0.0, 0.0, -math.cos(tilt)], (len(knots), 1)) + math.sin(tilt) * lean
+    if st.b_mode == "tangent":  # the turn's, with a (made perpendicular to a fixed tilt)
+        d = np.column_stack([heading, np.zeros(len(heading))])
     else:
         az = math.radians(st.b_azimuth_deg)
-        d = np.array([math.cos(az), math.sin(az), 0.0])
-        b = d - (a @ d)[:, None] * a
-        norm = np.linalg.norm(b, axis=1)
-        if norm.min() < 1e-6:
-            raise VisionError("a fixed b along the tool axis: choose another b_azimuth_deg")
-        b /= norm[:, None]
+        d = np.tile([math.cos(az), math.sin(az), 0.0], (len(knots), 1))
+    b = d - np.einsum("ij,ij->i", a, d)[:, None] * a
+    norm = np.linalg.norm(b, axis=1)
+    if norm.min() < 1e-6:
+        raise VisionError("a fixed b along the tool axis: choose another b_azimuth_deg")
+    b /= norm[:, None]
     r = np.column_stack([knots, np.full(len(knots), z)])
     labels = tuple(f"c{i}" for i in range(len(knots)))
     above = r[0] + [0.0, 0.0, st.approach_m]

@@ -14,7 +14,7 @@ from twin.files.tables import PlacedPart
 from twin.files.toml import Table, read_toml
 from vision.arrival import ArrivalSettings
 from vision.camera import CameraModel
-from vision.toolpath import B_MODES, ToolPathSettings
+from vision.toolpath import B_MODES, TILT_MODES, ToolPathSettings
 
 __all__ = ["PATH_SOURCES", "CameraSettings", "VisionSettings", "load_camera", "load_vision"]
 
@@ -30,8 +30,9 @@ class VisionSettings:
     Attributes:
         capture_s: When the image is taken, after the part's arrival [s]; the path it
             gives arrives then.
-        offset_m, pieces, path_tolerance_m, tilt_deg, height_m, approach_m, b_mode,
-            b_azimuth_deg, start_near_m, turn_m: See :class:`vision.toolpath.ToolPathSettings`
+        offset_m, pieces, path_tolerance_m, tilt_deg, tilt_mode, tilt_azimuth_deg,
+            height_m, approach_m, b_mode, b_azimuth_deg, start_near_m, turn_m: See
+            :class:`vision.toolpath.ToolPathSettings`
             (``pieces`` None: as few as keep the path within the tolerance).
         arrival: When a part a real camera sees counts as arrived (``arrive_frames``,
             ``arrive_still_px``, ``arrive_area``): :class:`vision.arrival.ArrivalSettings`.
@@ -45,6 +46,8 @@ class VisionSettings:
     pieces: int | None = 39
     path_tolerance_m: float = 5e-5
     tilt_deg: float = 0.0
+    tilt_mode: str = "across"
+    tilt_azimuth_deg: float = 0.0
     height_m: float = 0.0
     approach_m: float = 0.05
     b_mode: str = "tangent"
@@ -63,6 +66,8 @@ class VisionSettings:
                 pieces=self.pieces,
                 path_tolerance_m=self.path_tolerance_m,
                 tilt_deg=self.tilt_deg,
+                tilt_mode=self.tilt_mode,
+                tilt_azimuth_deg=self.tilt_azimuth_deg,
                 height_m=self.height_m,
                 approach_m=self.approach_m,
                 b_mode=self.b_mode,
@@ -179,6 +184,8 @@ def load_vision(
         pieces=pieces,
         path_tolerance_m=vt.number("path_tolerance_mm", 0.05, positive=True) / 1000.0,
         tilt_deg=vt.number("tilt_deg", 0.0),
+        tilt_mode=vt.string("tilt_mode", "across"),
+        tilt_azimuth_deg=vt.number("tilt_azimuth_deg", 0.0),
         height_m=vt.number("height_mm", 0.0) / 1000.0,
         approach_m=vt.number("approach_mm", 50.0) / 1000.0,
         b_mode=vt.string("b_mode", "tangent"),
@@ -207,6 +214,10 @@ def load_vision(
         raise vt.error("turn_mm", f"expected 0 or more, got {vision.turn_m * 1000.0:g}")
     if vision.b_mode not in B_MODES:
         raise vt.error("b_mode", f"expected one of {', '.join(B_MODES)}, got {vision.b_mode!r}")
+    if vision.tilt_mode not in TILT_MODES:
+        raise vt.error(
+            "tilt_mode", f"expected one of {', '.join(TILT_MODES)}, got {vision.tilt_mode!r}"
+        )
     vt.done()
     return vision
 

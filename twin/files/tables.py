@@ -14,6 +14,7 @@ from twin.files.drawing import PartCheck, load_check, part_from_drawing
 from twin.files.drives import DriveSettings, ModelMismatch
 from twin.files.part import Part, load_part
 from twin.files.toml import Table
+from vision.toolpath import TILT_MODES
 
 __all__ = [
     "CellSettings",
@@ -38,9 +39,10 @@ class PlacedPart:
         yaw_rad: Rotation of the part about z' [rad].
         arrive_s: When it is put in its place [s]; it is taken away when the next part
             arrives (the production chain: one part in the cell at a time).
-        tool: This part's own values of ``[vision]``'s ``tilt_deg``, ``b_azimuth_deg``,
-            ``turn_m`` and ``start_near_m`` (its program: how the tool meets this part), as
-            (key, value) pairs; the rest come from ``[vision]``.
+        tool: This part's own values of ``[vision]``'s ``tilt_deg``, ``tilt_mode``,
+            ``tilt_azimuth_deg``, ``b_azimuth_deg``, ``turn_m`` and ``start_near_m`` (its
+            program: how the tool meets this part), as (key, value) pairs; the rest come
+            from ``[vision]``.
         check: Its drawing and how it is judged against it
             (:class:`twin.files.drawing.PartCheck`), or None.
     """
@@ -187,9 +189,16 @@ def load_parts(top: Table, folder: Path, on_belt: bool = False) -> tuple[PlacedP
         if arrive < 0 or (parts and arrive <= parts[-1].arrive_s):
             raise pt.error("arrive_s", "expected arrival times from 0 on, each after the last")
         tool = []
-        for key in ("tilt_deg", "b_azimuth_deg"):
+        for key in ("tilt_deg", "tilt_azimuth_deg", "b_azimuth_deg"):
             if pt.has(key):
                 tool.append((key, pt.number(key)))
+        if pt.has("tilt_mode"):
+            mode = pt.string("tilt_mode")
+            if mode not in TILT_MODES:
+                raise pt.error(
+                    "tilt_mode", f"expected one of {', '.join(TILT_MODES)}, got {mode!r}"
+                )
+            tool.append(("tilt_mode", mode))
         if pt.has("turn_mm"):
             turn = pt.number("turn_mm")
             if turn < 0:
