@@ -8,10 +8,11 @@ With an acceleration limit it slows where the path bends more tightly than the t
 speed allows (a corner a tenth of a millimetre round, which a path within a tolerance
 of a sharp-cornered part has): the speed at most sqrt(a / kappa) there, reached by
 braking at most ``a`` before it and regained at most ``a`` after, over what is appended
-(at the end of a path still growing, as if it went on straight; at the end of a finished
-one, braking to a stop). Given the arm's own limit too (:mod:`control.joint_envelope`:
-where the joints would need more than a share of their speed or acceleration, near the
-wrist's singular pose, round a bend), it slows before that stretch the same way.
+(braking to a stop at its end, finished or still growing: the tool that catches up with
+a path still growing stops there within ``a``, not in one period). Given the arm's own
+limit too (:mod:`control.joint_envelope`: where the joints would need more than a share
+of their speed or acceleration, near the wrist's singular pose, round a bend), it slows
+before that stretch the same way.
 """
 
 from __future__ import annotations
@@ -223,9 +224,11 @@ class ProgramDevice:
         return i1
 
     def _end_limit(self) -> None:
-        """The path's last sample: a stop where it is finished; else as if straight (a
-        segment continues it)."""
-        self._vlim2[-1] = 0.0 if self._env_finished else np.inf
+        """The path's last sample: a stop, finished or not (what comes after is not known:
+        a segment appended before the tool gets there lifts it, and the brake is short,
+        v^2 / 2a: 0.6 mm at 25 mm/s and 0.5 m/s^2; running into the end at speed would
+        stop the tool in one period)."""
+        self._vlim2[-1] = 0.0
 
     def _reach(self, i0: int, i1: int) -> None:
         """The envelope at samples [i0, i1) from the limits there and the envelope at i1

@@ -224,6 +224,41 @@ def test_an_acceleration_limit_slows_the_tool_round_a_tight_corner_only():
         ProgramDevice(path, v, dt, (0, -1, 1), accel_m_s2=0.0)
 
 
+def test_a_path_still_growing_is_braked_to_at_its_end_and_left_at_speed_once_it_grows():
+    """With an acceleration limit the tool that catches up with a path still growing
+    stops at its end within the limit (running into it at speed stopped the tool in one
+    period: the default job's arm waiting at point 1 while the belt moved, its joints'
+    references cut by the shaping), and goes on from rest within it once a segment is
+    appended; a segment appended in time costs only the brake's last stretch."""
+    dt, v, a = 0.005, 0.025, 0.5
+    pts = [(x, 0.0, 0.0) for x in np.arange(0.0, 0.0101, 1e-3)]
+    more = [(0.01 + x, 0.0, 0.0) for x in np.arange(0.0, 0.0101, 1e-3)]
+    down, along = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0])
+
+    def seg(pts):
+        return Waypoints(np.array(pts), np.tile(down, (len(pts), 1)), np.tile(along, (len(pts), 1)))
+
+    path = SplinePath()
+    path.append(seg(pts))
+    pd = ProgramDevice(path, v, dt, (0, -1, 1), accel_m_s2=a)
+    s, dry = [], []
+    for k in range(2000):
+        if k == 800:  # long after the tool got to the first segment's end
+            path.append(seg(more))
+            path.finish()
+        o = pd.step()
+        s.append(o.sample.s_m)
+        dry.append(o.dry)
+        if o.done:
+            break
+    assert o.done and any(dry)
+    speed = np.diff(s) / dt
+    assert speed.max() == pytest.approx(v)
+    assert np.all(np.abs(np.diff(speed)) <= a * dt * 1.1)  # never a step: in, out, at the end
+    first = int(np.argmax(dry))  # where it stood: the first segment's end, at rest
+    assert s[first] == pytest.approx(0.01, abs=1e-9) and speed[first - 1] < 2 * a * dt
+
+
 def test_sampling_a_segment_in_a_thread_leaves_the_collector_alone(monkeypatch):
     """A real-time loop turns the cyclic collector off for its run; a segment sampled in
     a thread meanwhile must not switch it (a thread that found it on and turned it back
