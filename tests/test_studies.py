@@ -345,6 +345,36 @@ def test_a_shift_moves_several_keys_together(tmp_path):
         load_study(study('name = "m"\nshift = ["camera.position"]\nrange = [0.0, 1.0]'))
 
 
+def test_a_same_writes_one_value_to_several_keys_whatever_the_base_has(tmp_path):
+    """A param with ``same``: its value written to each of its keys (the camera right
+    over the part), so the trial does not depend on the base scene's values of them."""
+    from control.errors import TwincellError
+    from twin.studies.spec import scene_values, scene_with
+
+    def study(param: str):
+        path = tmp_path / "same.toml"
+        path.write_text(
+            f'name = "s"\nscene = "{SCENES_DIR / "rv2fb_cell.toml"}"\nmode = "kinematic"\n'
+            f"trials = 2\nbatch = 2\n[[param]]\n{param}\n"
+            '[[objective]]\nkey = "system.D_max_mm"\n'
+        )
+        return load_study(path)
+
+    keys = '["part[0].position_m[0]", "camera.position_m[0]", "camera.target_m[0]"]'
+    s = study(f'name = "cover_x"\nsame = {keys}\nrange = [-0.25, -0.15]')
+    assert scene_values(s, {"cover_x": -0.2}) == {
+        "part[0].position_m[0]": -0.2,
+        "camera.position_m[0]": -0.2,
+        "camera.target_m[0]": -0.2,
+    }
+    data = scene_with(s, {"cover_x": -0.2})
+    assert data["camera"]["target_m"][0] == data["part"][0]["position_m"][0] == -0.2
+    with pytest.raises(TwincellError, match="a same has a name"):
+        study(f'name = "x"\nkey = "vision.tilt_deg"\nsame = {keys}\nrange = [0, 1]')
+    with pytest.raises(StudyError, match="no key 'position'"):
+        study('name = "m"\nsame = ["camera.position"]\nrange = [0.0, 1.0]')
+
+
 def test_a_run_that_ends_before_a_case_leaves_that_case_s_figures_null(tmp_path):
     """The held case refused at its first picture (the camera moved so the belt's far edge
     is in view): the run has no system case. The trial is complete with the held case's

@@ -56,7 +56,10 @@ KEEP = ("best", "all", "none")
 class Param:
     """A scene key varied: in ``[lo, hi]`` (``step`` None: continuous) or ``choices``;
     or, with ``shift``, an amount in ``[lo, hi]`` added to each of those scene keys (the
-    parts, the camera and the belt moved together: ``key`` is then the param's name)."""
+    parts, the camera and the belt moved together: ``key`` is then the param's name);
+    or, with ``same``, one value written to each of those keys (the camera right over
+    the part wherever it lies: a study that does not depend on the base scene's values
+    of them, so the scene that takes its best is still its base)."""
 
     key: str
     lo: float | None = None
@@ -64,6 +67,12 @@ class Param:
     step: float | None = None
     choices: tuple | None = None
     shift: tuple[str, ...] | None = None
+    same: tuple[str, ...] | None = None
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The scene keys the param writes."""
+        return self.shift or self.same or (self.key,)
 
 
 @dataclass(frozen=True)
@@ -127,13 +136,16 @@ class Study:
 
 def scene_values(study: Study, values: dict[str, object]) -> dict[str, object]:
     """A trial's values (by param) as scene keys and the values they take: a shift's
-    amount added to each of its keys' base values."""
+    amount added to each of its keys' base values, a ``same`` value to each of its keys."""
     out: dict[str, object] = {}
-    shifts = {p.key: p.shift for p in study.params if p.shift is not None}
+    params = {p.key: p for p in study.params}
     for key, v in values.items():
-        if key in shifts:
-            for k in shifts[key]:
+        p = params.get(key)
+        if p is not None and p.shift is not None:
+            for k in p.shift:
                 out[k] = round(float(get_key(study.base, k)) + float(v), 12)
+        elif p is not None and p.same is not None:
+            out.update(dict.fromkeys(p.same, v))
         else:
             out[key] = v
     return out
@@ -190,17 +202,20 @@ def load_study(path: Path) -> Study:
     for i, raw in enumerate(top.raw("param", [])):
         t = Table(path, raw, f"param[{i}]")
         shift = tuple(str(k) for k in t.raw("shift")) if t.has("shift") else None
-        key = t.string("name") if shift is not None else t.string("key")
-        if shift is not None and (t.has("key") or t.has("choices") or not shift):
+        same = tuple(str(k) for k in t.raw("same")) if t.has("same") else None
+        key = t.string("name") if shift is not None or same is not None else t.string("key")
+        if shift is not None and (t.has("key") or t.has("choices") or same or not shift):
             raise t.error("shift", "a shift has a name, its keys and a range (no key, no choices)")
+        if same is not None and (t.has("key") or not same):
+            raise t.error("same", "a same has a name and its keys (no key)")
         if t.has("choices"):
-            p = Param(key, choices=tuple(t.raw("choices")))
+            p = Param(key, choices=tuple(t.raw("choices")), same=same)
         else:
             lo, hi = t.numbers("range", 2)
             if not lo < hi:
                 raise t.error("range", f"expected [low, high] with low < high, got {[lo, hi]}")
             step = t.number("step", positive=True) if t.has("step") else None
-            p = Param(key, lo, hi, step, shift=shift)
+            p = Param(key, lo, hi, step, shift=shift, same=same)
         t.done()
         params.append(p)
     if not params:
@@ -279,7 +294,7 @@ def _order(t: Table) -> list[str]:
 def _check_params(study: Study) -> None:
     """Every key the scene has, and the scene reader takes each end of every range."""
     for p in study.params:
-        for key in p.shift or (p.key,):
+        for key in p.keys:
             try:
                 value = get_key(study.base, key)
             except StudyError as e:
