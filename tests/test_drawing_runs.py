@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BASE = SCENES_DIR / "rv2fb_cell.toml"
 COVER_DXF = SCENES_DIR / "parts" / "cover.dxf"
 LPLATE_DXF = SCENES_DIR / "parts" / "lplate.dxf"
-PLACE = "position_m = [-0.1671, 0.3686, -0.0135]\nyaw_deg = 149.326"
+PLACE = "position_m = [-0.186062, 0.344158, -0.0135]\nyaw_deg = 19.2106"  # the cover's
 
 
 def _part_file(folder, name: str, outline_mm: np.ndarray, thickness_m: float) -> str:

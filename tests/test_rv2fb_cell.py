@@ -1,8 +1,8 @@
 """The default job: the paper's experimental cell (scenes/rv2fb_cell.toml), its parts
 seen by the camera, in the twin. With the conveyor held it must meet what the paper's
-experiment met (q4 at its limit, the boundary before the end of the contour; not the
-wrist's singular pose, see below); with the system it must complete every part's
-contour, D2 at most 1.1 mm, and the tool within 0.35 mm of each part's true edge."""
+experiment met (q4 at its limit twice, q5 through 0, the boundary before the end of the
+contour, in that order); with the system it must complete every part's contour with no
+event, D2 at most 1.1 mm, and the tool within 0.3 mm of each part's true edge."""
 
 from __future__ import annotations
 
@@ -38,36 +38,37 @@ def run(tmp_path_factory):
 
 
 def test_held_meets_the_papers_sequence_and_stops_at_the_boundary(run):
+    """The layout study's sequence (scenes/studies/rv2fb_cell_layout.toml): q4 at its
+    limit on the approach between 2 and 3, more than once (measured 33.2, 40.8, 52.3 s),
+    q5 through 0 after them, as the tool comes down onto the contour (53.8 s), and the
+    boundary's emergency stop on the contour (68.8 s). The paper had its second q4 limit
+    and the wrist's passage on the contour; ours are before it."""
     folder, summary = run
     held = summary["cases"]["held"]
-    v = summary["tool_speed_m_s"]
     contour = held["contours"][0]
     s0, s1 = contour["s_m"]
+    rows = np.genfromtxt(folder / "held.csv", delimiter=",", names=True)
 
-    def s_at(t: float) -> float:  # arc length at time t (the speed ramp delays by 0.1 s)
-        return v * (t - 0.1)
+    def s_at(t: float) -> float:  # the tool's arc length at time t
+        return float(np.interp(t, rows["t_s"], rows["s_m"]))
 
     q4 = _q4_episodes(held["events"])
-    assert q4 and s_at(q4[0]) < s0  # at its limit on the approach, between 2 and 3
-    # The paper's wrist passage (q5 = 0 at 6) is not met: on the contour q5 stays 13 deg
-    # or more from 0 (measured 17.9). The paper's 39 even pieces met it (q5 within 3.3
-    # deg) through the rotation spline between knots 12 mm apart, which lowered the
-    # tilt from 26 to 15 deg round each corner; the path within a tolerance keeps the
-    # tilt the scene asks for everywhere. Whatever the wrist does, it is before the stop.
-    rows = np.genfromtxt(folder / "held.csv", delimiter=",", names=True)
+    assert len(q4) >= 2 and all(s_at(t) < s0 for t in q4)  # on the approach
     wrist = [e["time_s"] for e in held["events"] if e["kind"] == "wrist_singularity"]
-    assert all(s0 <= s_at(t) <= s1 for t in wrist)
+    assert wrist and min(wrist) > q4[1] and all(s_at(t) < s0 for t in wrist)
+    assert np.nanmin(np.abs(rows["q5_rad"])) < np.radians(1.8)
     boundary = [e["time_s"] for e in held["events"] if e["kind"] == "boundary"]
     assert len(boundary) == 1 and boundary[0] > max(q4 + wrist)
     assert s0 < s_at(boundary[0]) < s1  # before the end of the contour
     assert not held["completed"] and held["stopped_at_s"] == pytest.approx(boundary[0])
+    assert held["end"]["on_contour"] == 1
     assert np.nanmax(rows["s_m"]) < s1
     # the tool leaves the path by what q4, stopped at its limit, cannot do: several mm on
-    # the approach (the paper: 5.5 and 3.8 mm); on the contour, several times what the
-    # system's tool does there (measured 1.1-1.9 mm against 0.23-0.41)
+    # the approach (measured 33 mm; the paper: 5.5 and 3.8 mm); on the contour, where
+    # neither limit falls here, more than the system's tool does (0.40 against 0.26 mm)
     assert held["D_max_mm"] > 5.0
     system = summary["cases"]["system"]
-    assert held["D_contour_max_mm"] > 2.5 * system["D_contour_max_mm"]
+    assert held["D_contour_max_mm"] > system["D_contour_max_mm"]
 
 
 def test_system_completes_every_part_within_the_papers_deviation(run):
@@ -108,10 +109,9 @@ def test_the_tool_against_the_parts_true_edges_has_its_figure_and_budget(run):
         assert c["D_part_max_mm"] <= b["vision_max_mm"] + b["path_max_mm"] + b["tracking_max_mm"]
         assert c["D_part_max_mm"] >= 0.5 * b["path_max_mm"]
         # the path within its tolerance of the contour seen (0.05 mm), checked where the
-        # tool was; the end to end figure: the goal 0.3 mm, measured 0.25-0.30 and
-        # 0.29-0.31 mm (the contour's last digits move the path, and the tracking)
+        # tool was; the end to end figure: the goal 0.3 mm, measured 0.271 and 0.218 mm
         assert b["path_max_mm"] <= 0.05 + 1e-3
-        assert c["D_part_max_mm"] <= 0.35
+        assert c["D_part_max_mm"] <= 0.3
 
 
 def test_the_run_folder_holds_the_pictures_and_the_report(run):

@@ -326,16 +326,17 @@ def test_a_shift_moves_several_keys_together(tmp_path):
 
     keys = '["part[0].position_m[1]", "camera.position_m[1]", "camera.target_m[1]"]'
     s = load_study(study(f'name = "cell_y"\nshift = {keys}\nrange = [-0.02, 0.0]'))
+    cover_y, camera_y = s.base["part"][0]["position_m"][1], s.base["camera"]["target_m"][1]
     values = scene_values(s, {"cell_y": -0.01})
     assert values == pytest.approx(
         {
-            "part[0].position_m[1]": 0.3586,
-            "camera.position_m[1]": 0.3586,
-            "camera.target_m[1]": 0.3586,
+            "part[0].position_m[1]": cover_y - 0.01,
+            "camera.position_m[1]": camera_y - 0.01,
+            "camera.target_m[1]": camera_y - 0.01,
         }  # fmt: skip
     )
     data = scene_with(s, {"cell_y": -0.01})
-    assert data["camera"]["target_m"][1] == pytest.approx(0.3586)
+    assert data["camera"]["target_m"][1] == pytest.approx(camera_y - 0.01)
     assert data["part"][1]["position_m"][1] == pytest.approx(0.378)  # (not shifted)
     with pytest.raises(TwincellError, match="a shift has a name"):
         load_study(study(f'name = "y"\nkey = "vision.tilt_deg"\nshift = {keys}\nrange = [0, 1]'))
@@ -376,15 +377,15 @@ def test_a_same_writes_one_value_to_several_keys_whatever_the_base_has(tmp_path)
 
 
 def test_a_run_that_ends_before_a_case_leaves_that_case_s_figures_null(tmp_path):
-    """The held case refused at its first picture (the camera moved so the belt's far edge
-    is in view): the run has no system case. The trial is complete with the held case's
+    """The held case refused at its first picture (the camera moved across the belt so the
+    cover touches the picture's border): the run has no system case. The trial is complete with the held case's
     figures, the system's null (its constraints unmet), and says why."""
     study = tmp_path / "cut.toml"
     study.write_text(
         f'name = "cut"\nscene = "{SCENES_DIR / "rv2fb_cell.toml"}"\nmode = "kinematic"\n'
         'sampler = "random"\ntrials = 1\nbatch = 1\nseed = 1\nkeep = "none"\n'
-        '[[param]]\nkey = "camera.position_m[1]"\nchoices = [0.44]\n'
-        '[[param]]\nkey = "camera.target_m[1]"\nchoices = [0.44]\n'
+        '[[param]]\nkey = "camera.position_m[1]"\nchoices = [0.52]\n'
+        '[[param]]\nkey = "camera.target_m[1]"\nchoices = [0.52]\n'
         '[[objective]]\nkey = "held.indicators_max.J3"\ndirection = "maximize"\n'
         '[[constraint]]\nkey = "system.completed"\nequals = true\n'
     )
