@@ -378,8 +378,9 @@ def test_a_same_writes_one_value_to_several_keys_whatever_the_base_has(tmp_path)
 
 def test_a_run_that_ends_before_a_case_leaves_that_case_s_figures_null(tmp_path):
     """The held case refused at its first picture (the camera moved across the belt so the
-    cover touches the picture's border): the run has no system case. The trial is complete with the held case's
-    figures, the system's null (its constraints unmet), and says why."""
+    cover touches the picture's border): the run has no system case. The trial is
+    complete with the held case's figures, the system's null (its constraints unmet), and
+    says why."""
     study = tmp_path / "cut.toml"
     study.write_text(
         f'name = "cut"\nscene = "{SCENES_DIR / "rv2fb_cell.toml"}"\nmode = "kinematic"\n'
