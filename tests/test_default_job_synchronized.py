@@ -148,7 +148,15 @@ def test_the_twin_alone_predicts_the_synchronized_run(runs):
     # the picture's pixel phase moves the contour seen (0.42 mm pixels): measured, the
     # two paths' lengths 3.6918 and 3.6937 m, 1.9 mm apart over two contours of 0.6 m
     assert abs(a["path_length_m"] - s["path_length_m"]) < 5e-3
-    assert abs(a["duration_s"] - s["duration_s"]) < 1.0
+    # the same time moving: the synchronized run also waits, in wall time, for each
+    # picture's plan from the vision's worker (the twin alone waits for it in simulated
+    # time), which a loaded machine makes longer (measured 5.42 s dry against 4.42); the
+    # time the tool moved, measured 153.26 against 153.18 s
+    dt = alone["dt_s"]
+    moving_a = a["duration_s"] - a["dry_periods"] * dt
+    moving_s = s["duration_s"] - s["dry_periods"] * dt
+    assert abs(moving_a - moving_s) < 1.0, (moving_a, moving_s)
+    assert abs(a["duration_s"] - s["duration_s"]) < 5.0
     assert abs(a["q7_moving_periods"] - s["q7_moving_periods"]) <= 0.05 * a["q7_moving_periods"]
     for ca, cs in zip(a["contours"], s["contours"], strict=True):
         ta, ts = ca["budget"]["tracking_max_mm"], cs["budget"]["tracking_max_mm"]
