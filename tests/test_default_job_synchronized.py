@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # Each part's D_part bound [mm]. The cover: the goal is 0.3, met by the twin alone
-# (measured 0.271); in lockstep 0.356, where the belt is the emulated board's: the layout
+# (measured 0.271); in lockstep 0.32-0.36, where the belt is the emulated board's: the layout
 # keeps the wrist near its singular pose (the paper's held sequence needs it there), so
 # J3 is over its threshold all along the contour and the relay reverses the belt 137
 # times on it, each reversal a one-period spike of D (p95 0.13 mm, the largest 0.30: the
@@ -163,7 +163,11 @@ def test_the_twin_alone_predicts_the_synchronized_run(runs):
         assert abs(ta - ts) <= 0.1, (ca, cs)  # the tracking, predicted
         assert ca["D_part_max_mm"] <= _D_PART_MAX_MM[ca["part"]], ca
         if ca["part"] == 1:
-            assert abs(ca["D_part_max_mm"] - cs["D_part_max_mm"]) <= 0.1, (ca, cs)
+            # its largest is one period's spike at a belt reversal (0.271 alone, 0.32-0.36
+            # in four lockstep runs); the p95 is the figure predicted closely (0.155
+            # alone, 0.140-0.144 in lockstep)
+            assert abs(ca["D_part_max_mm"] - cs["D_part_max_mm"]) <= 0.12, (ca, cs)
+            assert abs(ca["D_part_p95_mm"] - cs["D_part_p95_mm"]) <= 0.04, (ca, cs)
     assert a["tool_speed_min_cause"] == s["tool_speed_min_cause"]
 
 
