@@ -164,7 +164,7 @@ def test_the_twin_alone_predicts_the_synchronized_run(runs):
         assert ca["D_part_max_mm"] <= _D_PART_MAX_MM[ca["part"]], ca
         if ca["part"] == 1:
             # its largest is one period's spike at a belt reversal (0.271 alone, 0.32-0.36
-            # in four lockstep runs); the p95 is the figure predicted closely (0.155
+            # in five lockstep runs); the p95 is the figure predicted closely (0.155
             # alone, 0.140-0.144 in lockstep)
             assert abs(ca["D_part_max_mm"] - cs["D_part_max_mm"]) <= 0.12, (ca, cs)
             assert abs(ca["D_part_p95_mm"] - cs["D_part_p95_mm"]) <= 0.04, (ca, cs)
