@@ -184,11 +184,11 @@ def load_vision(
         pieces=pieces,
         path_tolerance_m=vt.number("path_tolerance_mm", 0.05, positive=True) / 1000.0,
         tilt_deg=vt.number("tilt_deg", 0.0),
-        tilt_mode=vt.string("tilt_mode", "across"),
+        tilt_mode=vt.choice("tilt_mode", TILT_MODES, "across"),
         tilt_azimuth_deg=vt.number("tilt_azimuth_deg", 0.0),
         height_m=vt.number("height_mm", 0.0) / 1000.0,
         approach_m=vt.number("approach_mm", 50.0) / 1000.0,
-        b_mode=vt.string("b_mode", "tangent"),
+        b_mode=vt.choice("b_mode", B_MODES, "tangent"),
         b_azimuth_deg=vt.number("b_azimuth_deg", 0.0),
         start_near_m=(
             tuple(v / 1000.0 for v in vt.numbers("start_near_mm", 2))
@@ -197,12 +197,8 @@ def load_vision(
         ),
         turn_m=vt.number("turn_mm", 0.0) / 1000.0 if vt.has("turn_mm") else None,
         arrival=_arrival(vt),
-        path_from=vt.string("path_from", "image"),
+        path_from=vt.choice("path_from", PATH_SOURCES, "image"),
     )
-    if vision.path_from not in PATH_SOURCES:
-        raise vt.error(
-            "path_from", f"expected one of {', '.join(PATH_SOURCES)}, got {vision.path_from!r}"
-        )
     if vision.path_from == "drawing":
         for i, p in enumerate(parts):
             if p.check is None:
@@ -212,12 +208,6 @@ def load_vision(
                 )
     if vision.turn_m is not None and vision.turn_m < 0:
         raise vt.error("turn_mm", f"expected 0 or more, got {vision.turn_m * 1000.0:g}")
-    if vision.b_mode not in B_MODES:
-        raise vt.error("b_mode", f"expected one of {', '.join(B_MODES)}, got {vision.b_mode!r}")
-    if vision.tilt_mode not in TILT_MODES:
-        raise vt.error(
-            "tilt_mode", f"expected one of {', '.join(TILT_MODES)}, got {vision.tilt_mode!r}"
-        )
     vt.done()
     return vision
 

@@ -193,12 +193,7 @@ def load_parts(top: Table, folder: Path, on_belt: bool = False) -> tuple[PlacedP
             if pt.has(key):
                 tool.append((key, pt.number(key)))
         if pt.has("tilt_mode"):
-            mode = pt.string("tilt_mode")
-            if mode not in TILT_MODES:
-                raise pt.error(
-                    "tilt_mode", f"expected one of {', '.join(TILT_MODES)}, got {mode!r}"
-                )
-            tool.append(("tilt_mode", mode))
+            tool.append(("tilt_mode", pt.choice("tilt_mode", TILT_MODES)))
         if pt.has("turn_mm"):
             turn = pt.number("turn_mm")
             if turn < 0:

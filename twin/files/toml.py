@@ -88,6 +88,13 @@ class Table:
             raise self.error(key, f"expected a string, got {value!r}")
         return value
 
+    def choice(self, key: str, allowed: tuple[str, ...], default: Any = None) -> str:
+        """A string that must be one of ``allowed``."""
+        value = self.string(key, default)
+        if value not in allowed:
+            raise self.error(key, f"expected one of {', '.join(allowed)}, got {value!r}")
+        return value
+
     def boolean(self, key: str, default: Any = None) -> bool:
         value = self._get(key, _REQUIRED if default is None else default)
         if not isinstance(value, bool):
