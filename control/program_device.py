@@ -114,7 +114,6 @@ class ProgramDevice:
         self._vlim2 = np.zeros(0)  # the bend's own limit there, squared
         self._bend2 = np.zeros(0)  # the bend's limit alone, squared (the arm's aside)
         self._s = np.zeros(0)  # the samples' arc lengths [m]
-        self._env_finished = False  # whether the envelope brakes to the path's end
         self._acc = np.zeros(0)  # the acceleration along the path allowed at each [m/s^2]
         self._arm_q7, self._arm_from = math.inf, 0  # where and from which sample it was
 
@@ -182,16 +181,14 @@ class ProgramDevice:
     def prepare(self, q7_m: float | None = None) -> tuple[np.ndarray, float, bool, np.ndarray]:
         """The rest of a period's data for ``pd_step``, as the path is now: its samples,
         length and whether it is finished, and the speed envelope (worked out anew when
-        the path grew or was finished; the arm's cap on new samples at ``q7_m``, the
+        the path grew; the arm's cap on new samples at ``q7_m``, the
         axis's measured q7 [m], when given)."""
         if q7_m is not None:
             self.q7_m = q7_m
         path = self.path
         if not len(path.s_list):
             raise InputError("path", "the path is empty; append a segment first")
-        if self.accel_m_s2 is not None and (
-            len(self._env) != len(path.s_list) or self._env_finished != path.finished
-        ):
+        if self.accel_m_s2 is not None and len(self._env) != len(path.s_list):
             self._envelope()
         return path.samples, path.length_m, path.finished, self._env
 
@@ -275,7 +272,6 @@ class ProgramDevice:
             self._env = np.concatenate([self._env, np.zeros(n - n_old)])
             if n_old:  # the old end's own limit back (it stood for the end)
                 self._vlim2[n_old - 1] = self._bend2[n_old - 1]
-        self._env_finished = path.finished
         self._end_limit()
         i0 = min(int(self._st[sc.PD_HINT]), n - 1)
         if self.joints is not None:
