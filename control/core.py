@@ -82,17 +82,75 @@ def indicators_many(G, LIM, q, q7, has_q7, J) -> None:
         indicators(G, LIM, q[i], q7[i], has_q7, -1.0, J[i])
 
 
-@njit(f8(A, f8, f8, f8, f8), cache=True)
-def relay_decide(on, v7, deadband, margin, margin_plus) -> float:
-    """The switch (``on[0]``, 1.0 while connected, with its hysteresis) and the relay's
-    q7 velocity [m/s]: +-v7 towards the side where m is lower, 0 while off."""
-    if on[0] > 0.5:
-        on[0] = 1.0 if margin > -deadband else 0.0
-    else:
-        on[0] = 1.0 if margin > 0.0 else 0.0
-    if on[0] < 0.5:
+# The relay's state ``st`` (:data:`N_RELAY`,): the switch (1.0 while connected), the
+# velocity reference it gave last [m/s], the direction it last moved (-1, 0, +1: the
+# last velocity of at least RS_THRESHOLD either way), the time since that direction began
+# [s], its reversals, the periods a reversal was held back; then its settings: the
+# hysteresis on the direction (on m+ - m), the least time between reversals [s], the
+# velocity's acceleration limit [m/s^2] (0: none), the slope |m+ - m| at which the speed
+# is v7 (0: v7 whatever the slope, the paper's), the period [s], the threshold speed of a
+# direction [m/s]
+RS_ON, RS_V, RS_DIR, RS_SINCE, RS_REVERSALS, RS_HELD = 0, 1, 2, 3, 4, 5
+RS_HYST, RS_DWELL, RS_ACCEL, RS_SLOPE, RS_DT, RS_THRESHOLD = 6, 7, 8, 9, 10, 11
+N_RELAY = 12
+
+
+@njit(void(A, f8), cache=True)
+def relay_follow(st, v) -> None:
+    """The velocity reference ``v`` [m/s] given this period (the relay's own or, under
+    a plan, the plan's) into the relay's state: its direction, the time since it began
+    and the reversals (a velocity of at least the threshold the other way)."""
+    st[RS_V] = v
+    st[RS_SINCE] += st[RS_DT]
+    if abs(v) >= st[RS_THRESHOLD]:
+        d = 1.0 if v > 0.0 else -1.0
+        if d != st[RS_DIR]:
+            if st[RS_DIR] != 0.0:
+                st[RS_REVERSALS] += 1.0
+            st[RS_DIR] = d
+            st[RS_SINCE] = 0.0
+
+
+@njit(f8(A, f8), cache=True)
+def relay_admit(st, v) -> float:
+    """``v`` [m/s], or 0 where it would reverse q7 (at least the threshold the other way
+    from the direction it last moved) sooner than the dwell after the last reversal:
+    the motor's rule, for the relay's velocity and for a plan's alike."""
+    if st[RS_DIR] != 0.0 and v * st[RS_DIR] < 0.0 and st[RS_SINCE] < st[RS_DWELL]:
+        st[RS_HELD] += 1.0
         return 0.0
-    return v7 if margin_plus < margin else -v7
+    return v
+
+
+@njit(f8(A, f8, f8, f8, f8), cache=True)
+def relay_decide(st, v7, deadband, margin, margin_plus) -> float:
+    """The switch (``st[RS_ON]``, with its hysteresis ``deadband``) and the relay's q7
+    velocity [m/s]: towards the side where m is lower (m+ at q7 + dq7), at v7 or (with a
+    slope setting) at v7 scaled by |m+ - m| over it; the direction kept unless m+ - m
+    says the other way by more than the hysteresis; no reversal sooner than the dwell
+    after the last (the velocity held at 0 meanwhile); the velocity's change within the
+    acceleration limit. 0 while off (reached within the limit)."""
+    if st[RS_ON] > 0.5:
+        st[RS_ON] = 1.0 if margin > -deadband else 0.0
+    else:
+        st[RS_ON] = 1.0 if margin > 0.0 else 0.0
+    target = 0.0
+    if st[RS_ON] > 0.5:
+        slope = margin_plus - margin  # > 0: moving q7 up makes m worse
+        d = 1.0 if slope < 0.0 else -1.0
+        if st[RS_DIR] != 0.0 and d != st[RS_DIR] and abs(slope) <= st[RS_HYST]:
+            d = st[RS_DIR]
+        speed = v7
+        if st[RS_SLOPE] > 0.0 and abs(slope) < st[RS_SLOPE]:
+            speed = v7 * abs(slope) / st[RS_SLOPE]
+        target = d * speed
+    target = relay_admit(st, target)  # (too soon to reverse: stop and wait)
+    v = target
+    if st[RS_ACCEL] > 0.0:
+        dv = st[RS_ACCEL] * st[RS_DT]
+        v = min(max(target, st[RS_V] - dv), st[RS_V] + dv)
+    relay_follow(st, v)
+    return v
 
 
 # cycle_step's output slots

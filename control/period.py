@@ -64,6 +64,8 @@ def control_period(
     ref = np.empty((3, 3))
     for i in range(9):
         ref[i // 3, i % 3] = per[P_R + i]
+    planning = plan[0, 0] > 0.5 and plan[0, _PLAN_SUSPENDED] < 0.5
+    before = relay.copy() if planning else relay  # (the plan's velocity replaces its own)
     core.cycle_step(W, ref, relay, q7_meas, q7_ref)
     res = W[core.CW_RES : core.N_CW]
     per[P_Q7] = q7_meas
@@ -84,7 +86,7 @@ def control_period(
     per[P_M], per[P_MP] = res[core.C_M], res[core.C_MP]
     per[P_SW] = 1.0 if res[core.C_SW] > 0.5 else 0.0
     guard = 0
-    if plan[0, 0] > 0.5 and plan[0, _PLAN_SUSPENDED] < 0.5:
+    if planning:
         over = max(0.0, plan_margin(plan, per[P_S])) + plan[0, 2]
         if res[core.C_M] > over:  # a margin crossed beyond the plan's: the relay takes over
             plan[0, _PLAN_SUSPENDED] = 1.0
@@ -92,7 +94,18 @@ def control_period(
         else:  # the plan's q7 where the tool is now, its speed the step's
             dt = W[core.CW_CFG + 4]
             nxt = plan_step(plan, per[P_S], q7_ref, dt)
-            per[P_Q7_REF], per[P_V7] = nxt, (nxt - q7_ref) / dt
+            # the relay's own decision undone but its switch: it starts from the plan's
+            # velocity, direction and reversals when its guard takes over; and the plan
+            # keeps the motor's rule as the relay does (a reversal too soon: it waits)
+            on = relay[core.RS_ON]
+            relay[:] = before
+            relay[core.RS_ON] = on
+            v = core.relay_admit(relay, (nxt - q7_ref) / dt)
+            if v == 0.0:
+                nxt = q7_ref
+                plan[0, 3] = 0.0  # (the plan's step goes on from rest)
+            per[P_Q7_REF], per[P_V7] = nxt, v
+            core.relay_follow(relay, v)
     began = core.events_step(EC, ES, per[P_Q : P_Q + 7], per[P_J : P_J + 4])
     return flags | guard | (began << EVENTS_SHIFT)
 

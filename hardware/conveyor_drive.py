@@ -18,6 +18,8 @@ DEFAULT_DRIVE_FILE = (
 )
 """The rv2fb cells' conveyor drive."""
 
+STANDARD_GRAVITY_M_S2 = 9.80665
+
 
 @dataclass(frozen=True)
 class ConveyorDrive:
@@ -34,6 +36,15 @@ class ConveyorDrive:
         supply_V: The driver's supply [V].
         counts_per_rev: Encoder counts per drum turn (quadrature).
         kp_V_m, ki_V_m_s: The PI on the belt's position error [V/m], [V/(m s)].
+        speed_max_m_s: The firmware's reference goes at most this fast [m/s].
+        reversal_min_s: The motor's least time between two reversals of the belt [s]
+            (a reversal: moving at least ``reversal_speed_m_s`` one way after moving so
+            the other); the firmware holds the belt at rest until it has passed.
+        reversal_speed_m_s: The belt's speed that counts as a direction [m/s].
+        accel_max_m_s2: The belt's largest acceleration [m/s^2]: the firmware's
+            reference never changes speed faster.
+        part_friction: The static friction coefficient of a part on the belt: the belt
+            slides it at accelerations above ``part_friction * g``.
         path: The file it was read from.
     """
 
@@ -51,7 +62,17 @@ class ConveyorDrive:
     counts_per_rev: int
     kp_V_m: float
     ki_V_m_s: float
+    speed_max_m_s: float
+    reversal_min_s: float
+    reversal_speed_m_s: float
+    accel_max_m_s2: float
+    part_friction: float
     path: Path
+
+    @property
+    def slide_accel_m_s2(self) -> float:
+        """The belt's acceleration above which a part on it slides [m/s^2]."""
+        return self.part_friction * STANDARD_GRAVITY_M_S2
 
     @property
     def m_per_count(self) -> float:
@@ -77,7 +98,7 @@ def load_conveyor_drive(path: Path = DEFAULT_DRIVE_FILE) -> ConveyorDrive:
         v = data[n]
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise TwincellError(f"{path}: {n}: expected a number, got {v!r}")
-        may_be_zero = n in ("viscous_N_s_m", "coulomb_N", "ki_V_m_s")
+        may_be_zero = n in ("viscous_N_s_m", "coulomb_N", "ki_V_m_s", "reversal_min_s")
         if v < 0 or (v == 0 and not may_be_zero):
             raise TwincellError(f"{path}: {n}: expected a positive number, got {v}")
         if n == "counts_per_rev" and v != int(v):
@@ -103,4 +124,8 @@ def firmware_header(drive: ConveyorDrive) -> str:
         f"#define SUPPLY_V {_c_float(drive.supply_V)}\n"
         f"#define KP_V_PER_M {_c_float(drive.kp_V_m)}\n"
         f"#define KI_V_PER_M_S {_c_float(drive.ki_V_m_s)}\n"
+        f"#define REF_SPEED_UM_S {_c_float(drive.speed_max_m_s * 1e6)}\n"
+        f"#define REVERSAL_MIN_MS {round(drive.reversal_min_s * 1000)}UL\n"
+        f"#define REVERSAL_SPEED_UM_S {_c_float(drive.reversal_speed_m_s * 1e6)}\n"
+        f"#define ACCEL_MAX_UM_S2 {_c_float(drive.accel_max_m_s2 * 1e6)}\n"
     )

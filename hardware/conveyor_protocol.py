@@ -46,6 +46,8 @@ FLAG_STALL = 128
 FLAG_HOMING = 256
 FLAG_HOMED = 512
 FLAG_HOME_FAULT = 1024
+FLAG_REVERSAL_WAIT = 2048  # a reversal asked too soon after the last: the belt held at rest
+FLAG_ACCEL_LIMIT = 4096  # the reference's change of speed cut to the belt's limit
 STOP_FAULTS = (
     FLAG_WATCHDOG
     | FLAG_POSITION
@@ -67,6 +69,8 @@ FLAG_NAMES = {
     FLAG_HOMING: "homing",
     FLAG_HOMED: "homed",
     FLAG_HOME_FAULT: "home switch",
+    FLAG_REVERSAL_WAIT: "reversal wait",
+    FLAG_ACCEL_LIMIT: "acceleration limit",
 }
 
 

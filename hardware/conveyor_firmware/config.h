@@ -22,7 +22,8 @@
 // The drive (SPEC section 9): E38S6 encoder counts per drum turn, the drum's radius, the
 // MD30B's supply and the paper's PI, U7 = kp e7 + kI integral(e7) (e7 in metres, U7 in
 // volts), come from scenes/drives/conveyor_belt.toml, the file the twin and the emulated
-// board read too: the build makes drive.h from it.
+// board read too: the build makes drive.h from it; so do the motor's rule (the
+// reference's largest speed and acceleration, the least time between reversals).
 #include "drive.h"
 #define INTEGRAL_LIMIT_M_S 0.08f  // anti-windup: |kI * integral| stays within SUPPLY_V
 
@@ -30,7 +31,6 @@
 #define DEFAULT_MIN_UM (-300000L)  // SPEC section 7: q7 in [-0.3, 0.4] m
 #define DEFAULT_MAX_UM (400000L)
 #define LIMIT_MARGIN_UM 5000L       // measured position past a limit by this: fault
-#define REF_SPEED_UM_S 100000.0f    // the reference is slewed at most this fast (12.5 mm/s nominal)
 #define SPEED_FAULT_UM_S 150000L    // measured speed above this: fault
 #define WATCHDOG_MS 200UL           // no valid command for this long while enabled: stop
 #define FOLLOW_LIMIT_UM 5000L       // |slewed reference - position| above this: fault

@@ -5,8 +5,10 @@
 // drives the Cytron MD30B with PWM (Timer1, 20 kHz) and direction, and talks to the PC
 // over the serial port in CRC-8 checked lines (protocol.md). The motor stops when the host
 // falls silent, when the belt leaves its limits, runs too fast, falls too far behind its
-// reference, stalls at full output, or the encoder makes errors; a step in the reference
-// is run as a ramp at the speed limit. H homes the axis on its switch.
+// reference, stalls at full output, or the encoder makes errors. The host's reference is
+// followed within the belt's acceleration and never reversed within the motor's least
+// time between reversals (both from the drive file): no host can make the motor buzz.
+// H homes the axis on its switch.
 //
 // Every pass of loop() takes a bounded number of received bytes and never waits to send
 // (a reply that does not fit the send buffer is dropped and counted), so the control step
@@ -90,6 +92,8 @@ enum {
   FLAG_HOMING = 256,
   FLAG_HOMED = 512,
   FLAG_HOME_FAULT = 1024,
+  FLAG_REVERSAL_WAIT = 2048,  // a reversal asked too soon after the last: held at rest
+  FLAG_ACCEL_LIMIT = 4096,    // the reference's speed change cut to the belt's limit
 };
 static const uint16_t STOP_FAULTS = FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED | FLAG_ENCODER |
                                     FLAG_FOLLOWING | FLAG_STALL | FLAG_HOME_FAULT;
@@ -98,7 +102,10 @@ static uint16_t flags = 0;
 static bool enabled = false;
 static int32_t min_um = DEFAULT_MIN_UM, max_um = DEFAULT_MAX_UM;
 static int32_t ref_um = 0;    // the host's reference
-static float cmd_um = 0.0f;   // the loop's: the reference slewed at REF_SPEED_UM_S
+static float cmd_um = 0.0f;   // the loop's: the reference as the motor's rule lets it go
+static float cmd_v = 0.0f;    // its speed [um/s]
+static int8_t run_dir = 0;    // the way it last moved at REVERSAL_SPEED_UM_S or more
+static unsigned long dir_since_ms = 0;  // when that way began
 static uint16_t ref_seq = 0;
 static float integral_m_s = 0.0f;
 static int16_t pwm_permille = 0;
@@ -161,6 +168,8 @@ static void stop_motor() {
 static void start_motor() {
   ref_um = pos_um;
   cmd_um = pos_um;
+  cmd_v = 0.0f;
+  flags &= ~(FLAG_REVERSAL_WAIT | FLAG_ACCEL_LIMIT);
   integral_m_s = 0.0f;
   enabled = true;
   flags |= FLAG_ENABLED;
@@ -220,6 +229,46 @@ static bool home_step() {
   return true;
 }
 
+// The motor's rule (the drive file's, drive.h): the loop's reference goes to the host's
+// at most REF_SPEED_UM_S, changes speed at most ACCEL_MAX_UM_S2 (braking so as to stop on
+// the host's reference, not past it), and never reverses within REVERSAL_MIN_MS of its
+// last reversal: asked sooner, it stops and waits at rest. Whatever the host sends (a
+// bug, noise on the line), the motor cannot buzz.
+static void follow_reference() {
+  const float dt = CONTROL_PERIOD_US * 1e-6f;
+  float e = (float)ref_um - cmd_um;
+  float speed = sqrtf(2.0f * ACCEL_MAX_UM_S2 * fabsf(e));  // what still stops on it
+  if (speed > fabsf(e) / dt) speed = fabsf(e) / dt;
+  if (speed > REF_SPEED_UM_S) speed = REF_SPEED_UM_S;
+  float want = e >= 0.0f ? speed : -speed;
+  unsigned long now = millis();
+  if (run_dir != 0 && want * run_dir < 0.0f && now - dir_since_ms < REVERSAL_MIN_MS) {
+    want = 0.0f;  // too soon to reverse: stop and wait
+    flags |= FLAG_REVERSAL_WAIT;
+  } else {
+    flags &= ~FLAG_REVERSAL_WAIT;
+  }
+  const float dv = ACCEL_MAX_UM_S2 * dt;
+  float v = want;
+  if (v > cmd_v + dv) v = cmd_v + dv;
+  if (v < cmd_v - dv) v = cmd_v - dv;
+  // (a cut of more than a step's worth: the host asked for more than the belt may do)
+  if (fabsf(v - want) > 2.0f * dv) {
+    flags |= FLAG_ACCEL_LIMIT;
+  } else {
+    flags &= ~FLAG_ACCEL_LIMIT;
+  }
+  cmd_v = v;
+  cmd_um += v * dt;
+  if (fabsf(v) >= REVERSAL_SPEED_UM_S) {
+    int8_t d = v > 0.0f ? 1 : -1;
+    if (d != run_dir) {
+      run_dir = d;
+      dir_since_ms = now;
+    }
+  }
+}
+
 static void control_step() {
   int32_t counts = read_counts();
   pos_um = (int32_t)(counts * UM_PER_COUNT);
@@ -249,12 +298,12 @@ static void control_step() {
     fault(FLAG_SPEED);
     return;
   }
-  // A step in the reference becomes a ramp at REF_SPEED_UM_S (the speed limit).
-  const float max_step = REF_SPEED_UM_S * (CONTROL_PERIOD_US * 1e-6f);
-  float d = ref_um - cmd_um;
-  if (d > max_step) d = max_step;
-  if (d < -max_step) d = -max_step;
-  cmd_um += d;
+  if (home_phase == HOME_IDLE) {
+    follow_reference();
+  } else {
+    cmd_um = ref_um;  // (homing moves its reference itself, at HOME_SPEED)
+    cmd_v = 0.0f;
+  }
   float e_um = cmd_um - pos_um;
   if (e_um > FOLLOW_LIMIT_UM || e_um < -FOLLOW_LIMIT_UM) {
     fault(FLAG_FOLLOWING);  // a dead encoder or a jam while the reference moves

@@ -12,6 +12,7 @@ base names (its robot, drive, part and calibration files) stay relative to the b
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,6 +82,16 @@ class ControlSettings:
             travel [m].
         plan_guard_margin: The guard takes over where a measured margin passes the
             plan's own there (or 0, where the plan's is below) by more than this.
+        reversal_dwell_s: The relay's least time between two reversals of q7 [s]
+            (:class:`control.relay.Relay`); default the q7 drive file's
+            ``reversal_min_s``, else 0 (the paper's relay).
+        direction_hysteresis: The relay keeps q7's direction unless m+ - m says the
+            other way by more than this (0: none).
+        relay_accel_m_s2: The relay's velocity reference changes at most this fast
+            [m/s^2]; default the q7 drive file's ``accel_max_m_s2``, else 0 (none: a step
+            to +-v7 in a period, the paper's).
+        relay_slope_full: The relay's speed is v7 where |m+ - m| is at least this, and
+            falls in proportion where the margin's slope is flatter (0: v7 always).
     """
 
     dt_s: float
@@ -98,6 +109,10 @@ class ControlSettings:
     plan_cap: float = 0.0
     plan_reversal_m: float = 0.005
     plan_guard_margin: float = 0.02
+    reversal_dwell_s: float = 0.0
+    direction_hysteresis: float = 0.0
+    relay_accel_m_s2: float = 0.0
+    relay_slope_full: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.q7_accel_m_s2 > 0:  # (the default: full speed in half a second)
@@ -199,6 +214,11 @@ def _load_control(top: Table) -> ControlSettings:
         plan_cap=c.number("plan_cap", 0.0),
         plan_reversal_m=c.number("plan_reversal_m", 0.005),
         plan_guard_margin=c.number("plan_guard_margin", 0.02),
+        # (-1: not given, the q7 drive's own: _relay_for_drive)
+        reversal_dwell_s=c.number("reversal_dwell_s", -1.0),
+        direction_hysteresis=c.number("direction_hysteresis", 0.0),
+        relay_accel_m_s2=c.number("relay_accel_m_s2", -1.0),
+        relay_slope_full=c.number("relay_slope_full", 0.0),
     )
     if control.q7_mode not in Q7_MODES:
         raise c.error("q7_mode", f"expected one of {', '.join(map(repr, Q7_MODES))}")
@@ -206,15 +226,60 @@ def _load_control(top: Table) -> ControlSettings:
         raise c.error("plan_nodes", "expected a whole number of nodes")
     if not 10 <= control.plan_nodes <= 100000:
         raise c.error("plan_nodes", "expected 10 to 100000 nodes")
-    for key in ("plan_cap", "plan_reversal_m", "plan_guard_margin"):
+    for key in (
+        "plan_cap",
+        "plan_reversal_m",
+        "plan_guard_margin",
+        "direction_hysteresis",
+        "relay_slope_full",
+    ):
         if getattr(control, key) < 0:
             raise c.error(key, "expected a number >= 0")
     if control.speed_ramp_s < 0:
         raise c.error("speed_ramp_s", "expected a non-negative time [s]")
     if control.deadband < 0:
         raise c.error("deadband", "expected a non-negative number")
+    for key in ("reversal_dwell_s", "relay_accel_m_s2"):
+        if c.has(key) and getattr(control, key) < 0:
+            raise c.error(key, "expected a number >= 0")
     c.done()
     return control
+
+
+def _relay_for_drive(top: Table, control: ControlSettings, twin) -> ControlSettings:
+    """The relay's dwell and acceleration the scene did not give: its q7 drive file's
+    (none without one); a scene that asks the drive for more than its file allows (a
+    shorter time between reversals, a faster change of speed) is refused, naming the
+    key and the file."""
+    drive = twin.q7_drive if twin is not None else None
+    dwell, accel = control.reversal_dwell_s, control.relay_accel_m_s2
+    if dwell < 0:
+        dwell = drive.reversal_min_s if drive is not None else 0.0
+    if accel < 0:
+        accel = drive.accel_max_m_s2 if drive is not None else 0.0
+    if drive is not None:
+        c = top.table("control")
+        name = drive.path.name
+        if dwell < drive.reversal_min_s:
+            raise c.error(
+                "reversal_dwell_s",
+                f"{dwell:g} s is shorter than the belt's motor allows between reversals "
+                f"(reversal_min_s = {drive.reversal_min_s:g} s in {name})",
+            )
+        relay_accel = accel if accel > 0 else control.v7_m_s / control.dt_s
+        if relay_accel > drive.accel_max_m_s2 * (1 + 1e-9):
+            raise c.error(
+                "relay_accel_m_s2",
+                f"the relay's {relay_accel:g} m/s^2 (0: a step to v7 in one period) is more "
+                f"than the belt's accel_max_m_s2 = {drive.accel_max_m_s2:g} m/s^2 in {name}",
+            )
+        if control.q7_accel_m_s2 > drive.accel_max_m_s2 * (1 + 1e-9):
+            raise c.error(
+                "q7_accel_m_s2",
+                f"{control.q7_accel_m_s2:g} m/s^2 is more than the belt's accel_max_m_s2 = "
+                f"{drive.accel_max_m_s2:g} m/s^2 in {name}",
+            )
+    return dataclasses.replace(control, reversal_dwell_s=dwell, relay_accel_m_s2=accel)
 
 
 def _load_axis(top: Table) -> tuple[AxisScheme, float, float, float]:
@@ -359,6 +424,7 @@ def load_scene(path: Path) -> Scene:
     events = _load_events(top)
     segments = _load_path(top)
     twin = load_twin(top, control.dt_s, path.parent)
+    control = _relay_for_drive(top, control, twin)
     parts = load_parts(top, path.parent, on_belt=axis.kind == "conveyor")
     camera = load_camera(top, path.parent)
     vision = load_vision(top, parts, camera)

@@ -48,6 +48,7 @@ __all__ = [
     "initial_config",
     "run_case",
     "scene_path",
+    "scene_relay",
 ]
 
 CASES = ("held", "system", "planned")
@@ -68,17 +69,31 @@ def initial_config(scene: Scene, stretch_m: float = 0.05) -> tuple[int, int, int
     return choose_config(scene.robot.geometry, scene.limits, r, a, b, scene.q7_start_m).config
 
 
+def scene_relay(scene: Scene) -> Relay:
+    """The scene's switch and relay (its deadband, dwell, hysteresis, acceleration and
+    slope: :class:`control.relay.Relay`)."""
+    c = scene.control
+    return Relay(
+        c.v7_m_s,
+        c.deadband,
+        dt_s=c.dt_s,
+        dwell_s=c.reversal_dwell_s,
+        hysteresis=c.direction_hysteresis,
+        accel_m_s2=c.relay_accel_m_s2,
+        slope_full=c.relay_slope_full,
+    )
+
+
 def build_cycle(scene: Scene, config: tuple[int, int, int], hold_q7: bool) -> ControlCycle:
     """The scene's control cycle for configuration K (``hold_q7``: the baseline)."""
     c = scene.control
-    relay = Relay(c.v7_m_s, c.deadband)
     return ControlCycle(
         scene.robot.geometry,
         scene.limits,
         c.thresholds,
         config,
         scene.axis,
-        relay,
+        scene_relay(scene),
         c.dq7_m,
         c.dt_s,
         hold_q7=hold_q7,
@@ -190,7 +205,13 @@ class _CaseLoop:
         # path's; the path takes them as they are while its end is theirs)
         total, self._sampled = _sampled_back_to_back(scene)
         self.result = CaseResult(case, path_length_m=total, dynamic=plant.dynamic)
-        self.result.q7 = Q7Figures(c.dt_s)
+        self.result.q7 = Q7Figures(c.dt_s, 0.1 * c.v7_m_s)
+        # the belt's acceleration that slides a part on it (None: no belt, or no drive file)
+        drive = scene.twin.q7_drive if scene.twin is not None else None
+        self._slide_m_s2 = (
+            drive.slide_accel_m_s2 if drive is not None and scene.axis.kind == "conveyor" else None
+        )
+        self._sliding = False
         self.t_max = self.pending[-1].arrive_s + 1.5 * total / c.tool_speed_m_s + 10.0
         self.folder = log.path.parent if log is not None else None
         self.parts = PartsInTheLoop(scene, plant, self.folder, case, camera, config, parts)
@@ -523,10 +544,25 @@ class _CaseLoop:
                 r.stopped_at_s = t
                 return plant.stop_reason
             q7_ref = cells[P_Q7_REF]
-            r.q7.add(q7_ref, cells[P_M], cells[P_J : P_J + 4])
+            r.q7.add(q7_ref, cells[P_M], cells[P_J : P_J + 4], cells[P_V7], q7_meas)
+            if self._slide_m_s2 is not None:
+                self._part_slides(t)
             if self.planner is not None:
                 self._plan(t, bits, cells, q7_ref)
             k += 1
+
+    def _part_slides(self, t_s: float) -> None:
+        """The event when the belt's acceleration passes what the part's friction on it
+        holds (once each time it does, while a part is on the belt)."""
+        a = self.result.q7.belt_accel_m_s2
+        over = abs(a) > self._slide_m_s2
+        if over and not self._sliding and self.parts.present is not None:
+            detail = (
+                f"the belt accelerates at {a:+.2f} m/s^2, more than the part's friction on it "
+                f"holds ({self._slide_m_s2:.2f} m/s^2): part {self.parts.present + 1} slides"
+            )
+            self.emit(Event("part_slides", t_s, None, detail))
+        self._sliding = over
 
     def _plan(self, t_s: float, bits: int, cells: list[float], q7_ref: float) -> None:
         """The planned case after its period: the guard's event when it took over, and a

@@ -14,30 +14,59 @@ __all__ = ["CaseResult", "Q7Figures"]
 @dataclass
 class Q7Figures:
     """How q7's reference moved over a case, a period at a time (:meth:`add`), and the
-    worst margin: the figures that compare the relay with the plan."""
+    worst margin: the figures that compare the relay with the plan.
+
+    A reversal is the velocity reference going from at least ``threshold_m_s`` one way
+    to at least that the other (10 % of v7: what a motor feels, not a dither about 0);
+    the belt's acceleration is the measured q7's second difference over
+    :data:`ACCEL_WINDOW` periods (an encoder's count is 52 um: over one period its
+    rounding alone reads as 1 m/s^2)."""
 
     dt_s: float
+    threshold_m_s: float = 0.0
     worst_margin: float = -math.inf  # the largest m = max_i (J_i - J_ith) of the run
     # the largest of each indicator J1..J4 (J3 near 1: q5 near 0, the wrist's singular pose)
     J_max: list[float] = field(default_factory=lambda: [-math.inf] * 4)
     travel_m: float = 0.0
     reversals: int = 0
+    reversal_gap_min_s: float = math.inf  # the shortest time between two reversals
     speed_peak_m_s: float = 0.0
-    accel_peak_m_s2: float = 0.0
+    accel_peak_m_s2: float = 0.0  # the reference's, period to period
+    belt_accel_m_s2: float = 0.0  # the measured q7's now (over ACCEL_WINDOW periods)
+    belt_accel_peak_m_s2: float = 0.0
+    periods: int = 0
     _last: float = math.nan
     _speed: float = 0.0
-    _sign: int = 0
+    _dir: int = 0
+    _reversal_at: int = -1
+    _measured: list[float] = field(default_factory=list)
 
-    def add(self, q7_ref_m: float, margin: float, J: list[float]) -> None:
+    def add(
+        self, q7_ref_m: float, margin: float, J: list[float], v_ref_m_s: float, q7_m: float
+    ) -> None:
+        """One period: q7's next reference [m], the margin, J1..J4, the velocity
+        reference [m/s] and the measured q7 [m]."""
         if margin > self.worst_margin and margin != math.inf:
             self.worst_margin = margin
         jm = self.J_max
         for i in range(4):
             if jm[i] < J[i] <= 1.0:  # (a pose not found: no indicator)
                 jm[i] = J[i]
-        if self._last != self._last:  # (the first)
-            self._last = q7_ref_m
-            return
+        k = self.periods
+        self.periods += 1
+        self._belt(q7_m)
+        if self.threshold_m_s > 0 and abs(v_ref_m_s) >= self.threshold_m_s:
+            d = 1 if v_ref_m_s > 0 else -1
+            if d != self._dir:
+                if self._dir:
+                    self.reversals += 1
+                    if self._reversal_at >= 0:
+                        gap = (k - self._reversal_at) * self.dt_s
+                        self.reversal_gap_min_s = min(self.reversal_gap_min_s, gap)
+                    self._reversal_at = k
+                self._dir = d
+        if self._last != self._last:  # (the first: from the reference it was given)
+            self._last = q7_ref_m - v_ref_m_s * self.dt_s
         step = q7_ref_m - self._last
         self._last = q7_ref_m
         speed = step / self.dt_s
@@ -46,20 +75,36 @@ class Q7Figures:
         self.travel_m += abs(step)
         self.speed_peak_m_s = max(self.speed_peak_m_s, abs(speed))
         self.accel_peak_m_s2 = max(self.accel_peak_m_s2, accel)
-        if abs(step) > 1e-12:
-            sign = 1 if step > 0 else -1
-            if self._sign and sign != self._sign:
-                self.reversals += 1
-            self._sign = sign
+
+    def _belt(self, q7_m: float) -> None:
+        x = self._measured
+        x.append(q7_m)
+        n = ACCEL_WINDOW
+        if len(x) > 2 * n:
+            del x[0]
+            h = n * self.dt_s
+            self.belt_accel_m_s2 = (x[-1] - 2.0 * x[-1 - n] + x[0]) / (h * h)
+            self.belt_accel_peak_m_s2 = max(self.belt_accel_peak_m_s2, abs(self.belt_accel_m_s2))
 
     def summary(self) -> dict[str, object]:
+        minutes = self.periods * self.dt_s / 60.0
         return {
             "worst_margin": None if self.worst_margin == -math.inf else round(self.worst_margin, 6),
             "travel_m": round(self.travel_m, 6),
             "reversals": self.reversals,
+            "reversals_per_min": round(self.reversals / minutes, 3) if minutes > 0 else None,
+            "reversal_gap_min_s": (
+                None if self.reversal_gap_min_s == math.inf else round(self.reversal_gap_min_s, 4)
+            ),
+            "reversal_threshold_m_s": self.threshold_m_s,
             "speed_peak_m_s": round(self.speed_peak_m_s, 6),
             "accel_peak_m_s2": round(self.accel_peak_m_s2, 6),
+            "belt_accel_peak_m_s2": round(self.belt_accel_peak_m_s2, 6),
         }
+
+
+ACCEL_WINDOW = 7
+"""Periods over which the belt's acceleration is taken (50 ms at 7.1 ms)."""
 
 
 @dataclass
