@@ -37,33 +37,33 @@ PAPER = "paper"
 CANDIDATES: dict[str, dict[str, float]] = {
     # name: the [control] keys it sets (the rest the default job's)
     PAPER: {"reversal_dwell_s": 0.0, "relay_accel_m_s2": 0.0},
-    "dwell 1 s": {"reversal_dwell_s": 1.0, "relay_accel_m_s2": 0.25},
-    "dwell 1.5 s": {"reversal_dwell_s": 1.5, "relay_accel_m_s2": 0.25},
+    "dwell 1 s": {"reversal_dwell_s": 1.0, "relay_accel_m_s2": 0.175},
+    "dwell 1.5 s": {"reversal_dwell_s": 1.5, "relay_accel_m_s2": 0.175},
     "dwell 1 s, hysteresis 0.0005": {
         "reversal_dwell_s": 1.0,
-        "relay_accel_m_s2": 0.25,
+        "relay_accel_m_s2": 0.175,
         "direction_hysteresis": 0.0005,
     },
     "dwell 1 s, slope 0.0005": {
         "reversal_dwell_s": 1.0,
-        "relay_accel_m_s2": 0.25,
+        "relay_accel_m_s2": 0.175,
         "relay_slope_full": 0.0005,
     },
-    "dwell 1.2 s": {"reversal_dwell_s": 1.2, "relay_accel_m_s2": 0.25},
+    "dwell 1.2 s": {"reversal_dwell_s": 1.2, "relay_accel_m_s2": 0.175},
     "dwell 1 s, slope 0.0002": {
         "reversal_dwell_s": 1.0,
-        "relay_accel_m_s2": 0.25,
+        "relay_accel_m_s2": 0.175,
         "relay_slope_full": 0.0002,
     },
     "dwell 1 s, slope 0.001": {
         "reversal_dwell_s": 1.0,
-        "relay_accel_m_s2": 0.25,
+        "relay_accel_m_s2": 0.175,
         "relay_slope_full": 0.001,
     },
     "dwell 1 s, accel 0.1": {"reversal_dwell_s": 1.0, "relay_accel_m_s2": 0.1},
     "dwell 1 s, slope 0.0003": {
         "reversal_dwell_s": 1.0,
-        "relay_accel_m_s2": 0.25,
+        "relay_accel_m_s2": 0.175,
         "relay_slope_full": 0.0003,
     },
     "dwell 1 s, slope 0.0005, accel 0.1": {
@@ -73,7 +73,7 @@ CANDIDATES: dict[str, dict[str, float]] = {
     },
     "dwell 1 s, slope 0.002": {
         "reversal_dwell_s": 1.0,
-        "relay_accel_m_s2": 0.25,
+        "relay_accel_m_s2": 0.175,
         "relay_slope_full": 0.002,
     },
 }

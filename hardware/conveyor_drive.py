@@ -20,6 +20,11 @@ DEFAULT_DRIVE_FILE = (
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
+REFERENCE_ACCEL_SHARE = 0.7
+"""The share of ``accel_max_m_s2`` the firmware's reference keeps to: the belt's position
+loop lags its reference and then catches up, which adds to the reference's acceleration
+(by 30 % seen on the emulated board, tests/test_conveyor_motor_rule.py)."""
+
 
 @dataclass(frozen=True)
 class ConveyorDrive:
@@ -68,6 +73,12 @@ class ConveyorDrive:
     accel_max_m_s2: float
     part_friction: float
     path: Path
+
+    @property
+    def reference_accel_m_s2(self) -> float:
+        """The acceleration the firmware's reference keeps to [m/s^2], so that the belt's
+        own stays within ``accel_max_m_s2``."""
+        return REFERENCE_ACCEL_SHARE * self.accel_max_m_s2
 
     @property
     def slide_accel_m_s2(self) -> float:
@@ -127,5 +138,5 @@ def firmware_header(drive: ConveyorDrive) -> str:
         f"#define REF_SPEED_UM_S {_c_float(drive.speed_max_m_s * 1e6)}\n"
         f"#define REVERSAL_MIN_MS {round(drive.reversal_min_s * 1000)}UL\n"
         f"#define REVERSAL_SPEED_UM_S {_c_float(drive.reversal_speed_m_s * 1e6)}\n"
-        f"#define ACCEL_MAX_UM_S2 {_c_float(drive.accel_max_m_s2 * 1e6)}\n"
+        f"#define ACCEL_MAX_UM_S2 {_c_float(drive.reference_accel_m_s2 * 1e6)}\n"
     )

@@ -16,6 +16,7 @@ REALTIME_MODULES = frozenset(
     {
         "test_camera_replay",
         "test_conveyor_board",
+        "test_conveyor_motor_rule",
         "test_conveyor_protocol",
         "test_conveyor_safety",
         "test_default_job_synchronized",

@@ -106,6 +106,12 @@ static float cmd_um = 0.0f;   // the loop's: the reference as the motor's rule l
 static float cmd_v = 0.0f;    // its speed [um/s]
 static int8_t run_dir = 0;    // the way it last moved at REVERSAL_SPEED_UM_S or more
 static unsigned long dir_since_ms = 0;  // when that way began
+// The host's reference as a line: from where the last had got to, to ref_um, over the
+// host's period (the mean interval of its R lines; follow_reference)
+static float seg_from_um = 0.0f;
+static unsigned long seg_start_us = 0;  // when the line began (its R line came)
+static bool seg_on = false;             // a line to follow (else: hold ref_um)
+static float host_period_s = 0.0071f;
 static uint16_t ref_seq = 0;
 static float integral_m_s = 0.0f;
 static int16_t pwm_permille = 0;
@@ -169,6 +175,8 @@ static void start_motor() {
   ref_um = pos_um;
   cmd_um = pos_um;
   cmd_v = 0.0f;
+  seg_from_um = pos_um;
+  seg_on = false;
   flags &= ~(FLAG_REVERSAL_WAIT | FLAG_ACCEL_LIMIT);
   integral_m_s = 0.0f;
   enabled = true;
@@ -229,18 +237,44 @@ static bool home_step() {
   return true;
 }
 
-// The motor's rule (the drive file's, drive.h): the loop's reference goes to the host's
-// at most REF_SPEED_UM_S, changes speed at most ACCEL_MAX_UM_S2 (braking so as to stop on
-// the host's reference, not past it), and never reverses within REVERSAL_MIN_MS of its
-// last reversal: asked sooner, it stops and waits at rest. Whatever the host sends (a
-// bug, noise on the line), the motor cannot buzz.
+// The motor's rule (the drive file's, drive.h). The host's reference comes a step each
+// of its periods; the loop runs from the last point it had to the new one over the
+// host's period (measured: the mean interval of its R lines) and on at that speed until
+// the next comes, and follows that line at its speed (closing what is left at most as fast as braking at
+// half the limit stops it), its speed at most REF_SPEED_UM_S, changing at most
+// ACCEL_MAX_UM_S2, and never reversing within REVERSAL_MIN_MS of the last reversal:
+// asked sooner, it stops and waits at rest. Whatever the host sends (a bug, noise on the
+// line), the motor cannot buzz. control/belt_rule.py is the twin's copy of these steps.
+
+// The line goes on past the host's reference at its speed until the next comes (a period
+// more at most): a reference a tick late finds the belt where a steady host has it.
+static const float LINE_ON = 2.0f;
+
+static float line_point(float f) { return seg_from_um + ((float)ref_um - seg_from_um) * f; }
+
+// A new reference from the host (R): the line from where the last one had got to.
+static void new_reference(int32_t r_um) {
+  unsigned long now_us = micros();
+  float age = (now_us - seg_start_us) * 1e-6f;
+  if (seg_on && age > 0.002f && age < 0.05f) host_period_s += (age - host_period_s) * 0.125f;
+  float f = seg_on ? age / host_period_s : 1.0f;
+  seg_from_um = line_point(f > LINE_ON ? LINE_ON : f);
+  seg_start_us = now_us;
+  seg_on = true;
+  ref_um = r_um;
+}
+
 static void follow_reference() {
   const float dt = CONTROL_PERIOD_US * 1e-6f;
-  float e = (float)ref_um - cmd_um;
-  float speed = sqrtf(2.0f * ACCEL_MAX_UM_S2 * fabsf(e));  // what still stops on it
-  if (speed > fabsf(e) / dt) speed = fabsf(e) / dt;
-  if (speed > REF_SPEED_UM_S) speed = REF_SPEED_UM_S;
-  float want = e >= 0.0f ? speed : -speed;
+  // (past 1: the line goes on, a period at most)
+  float f = seg_on ? (micros() - seg_start_us) * 1e-6f / host_period_s : LINE_ON;
+  float line_v = f < LINE_ON ? ((float)ref_um - seg_from_um) / host_period_s : 0.0f;
+  float e = line_point(f > LINE_ON ? LINE_ON : f) - cmd_um;
+  float close = sqrtf(ACCEL_MAX_UM_S2 * fabsf(e));  // braking at half the limit
+  if (close > fabsf(e) / dt) close = fabsf(e) / dt;
+  float want = e >= 0.0f ? line_v + close : line_v - close;
+  if (want > REF_SPEED_UM_S) want = REF_SPEED_UM_S;
+  if (want < -REF_SPEED_UM_S) want = -REF_SPEED_UM_S;
   unsigned long now = millis();
   if (run_dir != 0 && want * run_dir < 0.0f && now - dir_since_ms < REVERSAL_MIN_MS) {
     want = 0.0f;  // too soon to reverse: stop and wait
@@ -252,8 +286,8 @@ static void follow_reference() {
   float v = want;
   if (v > cmd_v + dv) v = cmd_v + dv;
   if (v < cmd_v - dv) v = cmd_v - dv;
-  // (a cut of more than a step's worth: the host asked for more than the belt may do)
-  if (fabsf(v - want) > 2.0f * dv) {
+  // (a cut of more than a host's period's worth: it asked for more than the belt may do)
+  if (fabsf(v - want) > ACCEL_MAX_UM_S2 * (host_period_s + 2.0f * dt)) {
     flags |= FLAG_ACCEL_LIMIT;
   } else {
     flags &= ~FLAG_ACCEL_LIMIT;
@@ -501,7 +535,7 @@ static void handle_line(char* line, size_t len) {
       return;
     }
     ref_seq = (uint16_t)a;
-    ref_um = b;
+    new_reference(b);
     last_valid_ms = millis();
     send_state();
   } else if (strcmp(f[0], "E1") == 0 && nf == 1) {

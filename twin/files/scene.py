@@ -256,7 +256,7 @@ def _relay_for_drive(top: Table, control: ControlSettings, twin) -> ControlSetti
     if dwell < 0:
         dwell = drive.reversal_min_s if drive is not None else 0.0
     if accel < 0:
-        accel = drive.accel_max_m_s2 if drive is not None else 0.0
+        accel = drive.reference_accel_m_s2 if drive is not None else 0.0
     if drive is not None:
         c = top.table("control")
         name = drive.path.name
@@ -266,18 +266,20 @@ def _relay_for_drive(top: Table, control: ControlSettings, twin) -> ControlSetti
                 f"{dwell:g} s is shorter than the belt's motor allows between reversals "
                 f"(reversal_min_s = {drive.reversal_min_s:g} s in {name})",
             )
+        most = drive.reference_accel_m_s2  # (the board's reference's: the belt's within)
         relay_accel = accel if accel > 0 else control.v7_m_s / control.dt_s
-        if relay_accel > drive.accel_max_m_s2 * (1 + 1e-9):
+        if relay_accel > most * (1 + 1e-9):
             raise c.error(
                 "relay_accel_m_s2",
                 f"the relay's {relay_accel:g} m/s^2 (0: a step to v7 in one period) is more "
-                f"than the belt's accel_max_m_s2 = {drive.accel_max_m_s2:g} m/s^2 in {name}",
+                f"than the belt's reference may take ({most:g} m/s^2, of accel_max_m_s2 in "
+                f"{name})",
             )
-        if control.q7_accel_m_s2 > drive.accel_max_m_s2 * (1 + 1e-9):
+        if control.q7_accel_m_s2 > most * (1 + 1e-9):
             raise c.error(
                 "q7_accel_m_s2",
-                f"{control.q7_accel_m_s2:g} m/s^2 is more than the belt's accel_max_m_s2 = "
-                f"{drive.accel_max_m_s2:g} m/s^2 in {name}",
+                f"{control.q7_accel_m_s2:g} m/s^2 is more than the belt's reference may take "
+                f"({most:g} m/s^2, of accel_max_m_s2 in {name})",
             )
     return dataclasses.replace(control, reversal_dwell_s=dwell, relay_accel_m_s2=accel)
 

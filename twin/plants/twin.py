@@ -77,7 +77,7 @@ class TwinPlant:
             if drive is None
             else BeltRule(
                 drive.speed_max_m_s,
-                drive.accel_max_m_s2,
+                drive.reference_accel_m_s2,
                 drive.reversal_min_s,
                 drive.reversal_speed_m_s,
             )
