@@ -66,7 +66,6 @@ def test_a_host_reversing_every_period_cannot_make_the_belt_buzz(board):
             clock.wait()
     assert len(truths) > 500
     t = [x.t_s for x in truths]
-    v = [x.v_m_s for x in truths]
     # the belt's travel reversed (it is driven), but never sooner than the motor allows:
     # its speed over 50 ms (the position loop, holding the belt at rest, turns the motor
     # a little either way for a few ms: +-4 mm/s seen, 0.01 mm; a servo's standstill,
@@ -105,7 +104,7 @@ def test_the_twin_s_copy_of_the_rule_keeps_it_as_the_firmware_does():
         v.append(speed)
     rev = _reversals(t, v, DRIVE.reversal_speed_m_s)
     gaps = [b - a for a, b in zip(rev, rev[1:], strict=False)]
-    assert 2 <= len(rev) and min(gaps) >= DRIVE.reversal_min_s
+    assert len(rev) >= 2 and min(gaps) >= DRIVE.reversal_min_s
     # (a host's period holds 7 or 8 of the rule's 1 ms ticks)
     dv = [abs(b - a) for a, b in zip(v, v[1:], strict=False)]
     assert max(dv) <= DRIVE.reference_accel_m_s2 * 8 * BELT_TICK_S * (1 + 1e-9)

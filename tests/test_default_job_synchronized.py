@@ -28,19 +28,15 @@ SCENE = SCENES_DIR / "rv2fb_cell.toml"
 ROOT = Path(__file__).resolve().parents[1]
 
 
-# Each part's D_part bound [mm]. The cover: the goal is 0.3, met by the twin alone
-# (measured 0.271); in lockstep 0.32-0.36, where the belt is the emulated board's: the layout
-# keeps the wrist near its singular pose (the paper's held sequence needs it there), so
-# J3 is over its threshold all along the contour and the relay reverses the belt 137
-# times on it, each reversal a one-period spike of D (p95 0.13 mm, the largest 0.30: the
-# old layout's, with the tool tilted across the path, measured 0.24-0.25 either way). The
-# L plate's long edges lie along the camera's pixel rows and columns, and
-# the twin's render has hard edges (no pixel partly covered): there the contour seen is
-# placed to a pixel (0.42 mm) and no better, so where the belt stands at the picture (to a
-# tenth of a millimetre, which the belt's own drive sets) moves it. Measured, twin alone,
-# the part put 0 to 1 mm further along the belt: D_part 0.25-0.38 mm (tracking 0.18-0.19
-# throughout); in lockstep 0.24-0.42 (0.20 with this layout).
-_D_PART_MAX_MM = {1: 0.45, 2: 0.45}
+# Each part's D_part bound [mm]: the goal, 0.3 (issue 37). The relay once reversed the
+# belt several times a second about the margin's minimum (453 times in lockstep), each
+# reversal a one-period spike of D (the cover 0.32-0.36 mm in lockstep); with the motor's
+# rule (a reversal at most each second, the relay's speed changing within 0.1 m/s^2 and
+# falling with the margin's slope) measured 0.224-0.261 and 0.202-0.206 mm in lockstep,
+# 0.242 and 0.204 alone. The L plate's long edges lie along the camera's pixel rows, and
+# the twin's render has hard edges, so where the belt stands at the picture moves the
+# contour seen by up to a pixel (0.42 mm).
+_D_PART_MAX_MM = {1: 0.3, 2: 0.3}
 _TRACKING_MAX_MM = 0.4  # measured 0.30 and 0.13 in lockstep, 0.26 and 0.18 alone
 
 
@@ -109,6 +105,11 @@ def test_the_synchronized_job_runs_to_its_end(runs):
     assert lockstep["max_joint_diff_rad"] < scene_warn_rad()
     assert lockstep["max_tcp_diff_mm"] < 1.0
     assert lockstep["conveyor"]["max_q7_diff_mm"] < 1.0
+    # a belt a gear motor can live with: at most 40 reversals of the relay's velocity
+    # reference (10 % of v7 each way), none within 1.0 s of the one before (measured 23,
+    # the shortest 1.015 s apart; 453 and 0.014 s before the motor's rule)
+    assert 0 < system["q7"]["reversals"] <= 40, system["q7"]
+    assert system["q7"]["reversal_gap_min_s"] >= 1.0, system["q7"]
     for c in system["contours"]:
         # the robot's own tool against the contour seen (what the real cell measures,
         # from its feedback: measured 0.23 and 0.21 mm), and the twin's tool against the
@@ -162,12 +163,11 @@ def test_the_twin_alone_predicts_the_synchronized_run(runs):
         ta, ts = ca["budget"]["tracking_max_mm"], cs["budget"]["tracking_max_mm"]
         assert abs(ta - ts) <= 0.1, (ca, cs)  # the tracking, predicted
         assert ca["D_part_max_mm"] <= _D_PART_MAX_MM[ca["part"]], ca
-        if ca["part"] == 1:
-            # its largest is one period's spike at a belt reversal (0.271 alone, 0.32-0.36
-            # in five lockstep runs); the p95 is the figure predicted closely (0.155
-            # alone, 0.140-0.144 in lockstep)
-            assert abs(ca["D_part_max_mm"] - cs["D_part_max_mm"]) <= 0.12, (ca, cs)
-            assert abs(ca["D_part_p95_mm"] - cs["D_part_p95_mm"]) <= 0.04, (ca, cs)
+        # each part's largest and p95 predicted by the twin alone within 0.05 mm (issue
+        # 37: the cover 0.242 alone against 0.224-0.261 in lockstep, p95 0.122 against
+        # 0.124; the L plate 0.204 against 0.202-0.206, p95 0.191 against 0.191)
+        assert abs(ca["D_part_max_mm"] - cs["D_part_max_mm"]) <= 0.05, (ca, cs)
+        assert abs(ca["D_part_p95_mm"] - cs["D_part_p95_mm"]) <= 0.05, (ca, cs)
     assert a["tool_speed_min_cause"] == s["tool_speed_min_cause"]
 
 
