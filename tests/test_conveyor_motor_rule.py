@@ -20,16 +20,16 @@ def _buzzing(t_s: float, k: int) -> float:
     return tri + (50e-6 if k % 2 == 0 else -50e-6)
 
 
-def _travel_speed(t: list[float], x: list[float], window_s: float):
-    """The belt's speed over ``window_s`` windows back from each sample [m/s]."""
-    out_t, out_v, j = [], [], 0
-    for i in range(len(t)):
-        while t[i] - t[j] > window_s:
-            j += 1
-        if j > 0 and t[i] - t[j - 1] >= window_s:
-            out_t.append(t[i])
-            out_v.append((x[i] - x[j - 1]) / (t[i] - t[j - 1]))
-    return out_t, out_v
+def _rule() -> BeltRule:
+    """The drive file's rule, at rest at 0."""
+    rule = BeltRule(
+        DRIVE.speed_max_m_s,
+        DRIVE.reference_accel_m_s2,
+        DRIVE.reversal_min_s,
+        DRIVE.reversal_speed_m_s,
+    )
+    rule.start(0.0)
+    return rule
 
 
 def _reversals(times: list[float], speeds: list[float], threshold: float) -> list[float]:
@@ -47,13 +47,7 @@ def _reversals(times: list[float], speeds: list[float], threshold: float) -> lis
 def test_the_twin_s_copy_of_the_rule_keeps_it_as_the_firmware_does():
     """The same host's references through control.belt_rule: the same reversals and no
     more acceleration (the steps of the firmware's follow_reference in Python's floats)."""
-    rule = BeltRule(
-        DRIVE.speed_max_m_s,
-        DRIVE.reference_accel_m_s2,
-        DRIVE.reversal_min_s,
-        DRIVE.reversal_speed_m_s,
-    )
-    rule.start(0.0)
+    rule = _rule()
     n = round(10.0 / DT)
     t, v = [], []
     for k in range(n):
@@ -74,13 +68,7 @@ def test_a_reference_that_keeps_the_rule_is_followed_as_it_is():
     runs at the host's speed to a micrometre a second and within a tick's travel of the
     host's reference (its ticks, 1 ms apart, fall anywhere in the host's 7.1 ms), and it
     never cuts or waits."""
-    rule = BeltRule(
-        DRIVE.speed_max_m_s,
-        DRIVE.reference_accel_m_s2,
-        DRIVE.reversal_min_s,
-        DRIVE.reversal_speed_m_s,
-    )
-    rule.start(0.0)
+    rule = _rule()
     v, ref, refs, got, speeds = 0.0, 0.0, [], [], []
     for _ in range(400):
         v = min(0.0125, v + 0.1 * DT)  # (the default job's relay: 0.1 m/s^2)
