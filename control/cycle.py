@@ -123,6 +123,10 @@ class ControlCycle:
         dq7_m: Block G's offset of the second solve [m], > 0.
         dt_s: Control period [s].
         hold_q7: The baseline: q7 is never moved (relay disconnected).
+        q7_lead_s: The arm's pose is solved at the q7 predicted this long after the
+            measurement (the measured q7 plus the relay's last velocity reference times
+            this: SPEC section 5's reference at the q7 of when the arm executes it);
+            0: at the measured q7.
     """
 
     def __init__(
@@ -136,11 +140,14 @@ class ControlCycle:
         dq7_m: float,
         dt_s: float,
         hold_q7: bool = False,
+        q7_lead_s: float = 0.0,
     ) -> None:
         if not dq7_m > 0:
             raise InputError("dq7_m", f"expected a positive offset, got {dq7_m}")
         if not dt_s > 0:
             raise InputError("dt_s", f"expected a positive period, got {dt_s}")
+        if not q7_lead_s >= 0:
+            raise InputError("q7_lead_s", f"expected a lead >= 0 s, got {q7_lead_s}")
         self.geom = geom
         self.limits = limits
         self.thresholds = thresholds.as_tuple()
@@ -150,6 +157,7 @@ class ControlCycle:
         self.dq7_m = dq7_m
         self.dt_s = dt_s
         self.hold_q7 = hold_q7
+        self.q7_lead_s = q7_lead_s
         # the compiled core's data (control.core.cycle_step), one array (cycle_views)
         self._W = np.zeros(core.N_CW)
         # (prev: the last q1..q6, and [6]: whether there is one)
@@ -175,10 +183,16 @@ class ControlCycle:
             ShoulderSingularityError, WristSingularityError: the first period's pose is
                 singular (no earlier solve to keep q1 or q4 from).
         """
-        core.cycle_step_at(
-            self._W, ref.r + ref.a + ref.b, self.relay.state, q7_measured_m, q7_ref_m
-        )
+        q7_arm = self.q7_for_arm(q7_measured_m)
+        core.cycle_step_at(self._W, ref.r + ref.a + ref.b, self.relay.state, q7_arm, q7_ref_m)
         return self.output(self._res.tolist(), q7_ref_m)
+
+    def q7_for_arm(self, q7_measured_m: float) -> float:
+        """The q7 the arm's pose is solved at: the measured one, ahead by the lead at the
+        relay's last velocity reference (the commanded one, in the planned case too)."""
+        if self.q7_lead_s == 0.0 or self.hold_q7:
+            return q7_measured_m
+        return q7_measured_m + self.q7_lead_s * float(self.relay.state[core.RS_V])
 
     def kernel_data(self) -> tuple[np.ndarray, np.ndarray]:
         """The arrays :func:`control.core.cycle_step` takes besides the reference and the

@@ -169,9 +169,10 @@ class ControlPeriod:
             samples, end_m, finished, env = self.pd.prepare(q7_measured_m)
             self._head = (*self._pd, samples, len(samples), end_m, finished, env, *self._cycle)
             self._revision = self.pd.path.revision
-        return control_period(
-            *self._head, self._plan, q7_measured_m, q7_ref_m, *self._tail, t_s, self.per
-        )
+        q7_arm = self.cycle.q7_for_arm(q7_measured_m)
+        bits = control_period(*self._head, self._plan, q7_arm, q7_ref_m, *self._tail, t_s, self.per)
+        self.per[P_Q7] = q7_measured_m  # (the row's q7 is the measured one)
+        return bits
 
     def stopped(self, q7_ref_m: float) -> CycleOutput:
         """After a :data:`STOP`: the cycle's output for no pose (or its error raised, for

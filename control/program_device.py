@@ -21,6 +21,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from control import stream_core as sc
 from control.errors import InputError
@@ -32,6 +33,11 @@ __all__ = ["ARM_Q7_M", "PDOutput", "ProgramDevice"]
 # 0.2 mm), again when the tool has gone a quarter of it on or q7 has moved 1 mm: far
 # more than the stopping distance (0.6 mm from 25 mm/s at 0.5 m/s^2)
 _ARM_WINDOW = 100
+BEND_WINDOW = 5
+"""A sample's bend is the tightest within this many samples either way (1 mm at the
+paths' 0.2 mm): the curvature of a spline through a camera's contour wavers from sample
+to sample, and a speed that followed it would waver too (the arm's elbow drive chased it,
+a 0.27 mm spike of the tool's error in lockstep)."""
 _ARM_STRIDE = 25
 ARM_Q7_M = 1e-3
 
@@ -113,6 +119,7 @@ class ProgramDevice:
         self._env = np.zeros(0)  # the highest speed at each sample [m/s]
         self._vlim2 = np.zeros(0)  # the bend's own limit there, squared
         self._bend2 = np.zeros(0)  # the bend's limit alone, squared (the arm's aside)
+        self._kappa = np.zeros(0)  # the path's curvature at its samples [1/m]
         self._s = np.zeros(0)  # the samples' arc lengths [m]
         self._acc = np.zeros(0)  # the acceleration along the path allowed at each [m/s^2]
         self._arm_q7, self._arm_from = math.inf, 0  # where and from which sample it was
@@ -263,11 +270,19 @@ class ProgramDevice:
         path, a = self.path, self.accel_m_s2
         n_old, n = len(self._vlim2), len(path.s_list)
         if n > n_old:
-            kappa = np.asarray(path.k_list[n_old:], dtype=float)
-            bend2 = a / np.maximum(kappa, 1e-12)
-            self._bend2 = np.concatenate([self._bend2, bend2])
+            self._kappa = np.concatenate([self._kappa, path.k_list[n_old:]])
+            # each sample's bend: the tightest within BEND_WINDOW samples either way (a
+            # contour's curvature wavers from sample to sample; the speed would too)
+            w = BEND_WINDOW
+            lo = max(0, n_old - w)
+            k = self._kappa[max(0, lo - w) :]
+            tight = maximum_filter1d(k, 2 * w + 1, mode="nearest")[lo - max(0, lo - w) :]
+            bend2 = a / np.maximum(tight, 1e-12)
+            self._bend2 = np.concatenate([self._bend2[:lo], bend2])
             self._acc = np.concatenate([self._acc, np.full(n - n_old, a)])
-            self._vlim2 = np.concatenate([self._vlim2, bend2])
+            self._vlim2 = np.concatenate([self._vlim2, bend2[n_old - lo :]])
+            # (the samples before the old end: their bends may be tighter now)
+            self._vlim2[lo:n_old] = np.minimum(self._vlim2[lo:n_old], bend2[: n_old - lo])
             self._s = np.concatenate([self._s, path.s_list[n_old:]])
             self._env = np.concatenate([self._env, np.zeros(n - n_old)])
             if n_old:  # the old end's own limit back (it stood for the end)

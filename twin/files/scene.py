@@ -92,6 +92,11 @@ class ControlSettings:
             to +-v7 in a period, the paper's).
         relay_slope_full: The relay's speed is v7 where |m+ - m| is at least this, and
             falls in proportion where the margin's slope is flatter (0: v7 always).
+        arm_q7_lead_s: The arm's reference is solved at the q7 the axis will have this
+            long after it is measured (the measured q7 plus the q7 velocity commanded
+            last, times this): the time from the axis's measurement to the arm being
+            where it was sent (the feedback's and the servo's latency). 0: at the
+            measured q7, the paper's.
     """
 
     dt_s: float
@@ -113,6 +118,7 @@ class ControlSettings:
     direction_hysteresis: float = 0.0
     relay_accel_m_s2: float = 0.0
     relay_slope_full: float = 0.0
+    arm_q7_lead_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.q7_accel_m_s2 > 0:  # (the default: full speed in half a second)
@@ -219,6 +225,7 @@ def _load_control(top: Table) -> ControlSettings:
         direction_hysteresis=c.number("direction_hysteresis", 0.0),
         relay_accel_m_s2=c.number("relay_accel_m_s2", -1.0),
         relay_slope_full=c.number("relay_slope_full", 0.0),
+        arm_q7_lead_s=c.number("arm_q7_lead_s", 0.0),
     )
     if control.q7_mode not in Q7_MODES:
         raise c.error("q7_mode", f"expected one of {', '.join(map(repr, Q7_MODES))}")
@@ -232,6 +239,7 @@ def _load_control(top: Table) -> ControlSettings:
         "plan_guard_margin",
         "direction_hysteresis",
         "relay_slope_full",
+        "arm_q7_lead_s",
     ):
         if getattr(control, key) < 0:
             raise c.error(key, "expected a number >= 0")

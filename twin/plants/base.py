@@ -65,6 +65,10 @@ class Plant(Protocol):
             machine).
         shaper: What the cycle's joint references are put through before they drive
             the joints (:func:`reference_shaper`; its counters are the case's figures).
+        feedback_age_periods: How many periods before this one's measurement the instant
+            is that :meth:`feedback_tcp_base` describes (the robot's reply to the last
+            period's command reports the arm at that command's tick: 1); 0 without a
+            robot.
     """
 
     dynamic: bool
@@ -72,6 +76,7 @@ class Plant(Protocol):
     ends_on: frozenset[str]
     wall_clock: bool
     shaper: JointShaper | None
+    feedback_age_periods: int
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         """Bring the arm to q1..q6 [rad] and the axis to q7 [m], at rest."""

@@ -27,6 +27,7 @@ class KinematicPlant:
         self.stop_reason: str | None = None
         self.ends_on: frozenset[str] = frozenset()
         self.wall_clock = False
+        self.feedback_age_periods = 0
         self._q: tuple[float, ...] = (0.0,) * 6
         self._q7 = scene.q7_start_m
         self._part: int | None = None

@@ -112,6 +112,9 @@ class LockstepPlant:
         self._want_realtime = (realtime, priority)
         self.ends_on = frozenset({"joint_limit"})
         self.wall_clock = True
+        # the reply read in a period's actuate reports the arm at that command's tick,
+        # the feedback's lag before the next period's measurement
+        self.feedback_age_periods = self.settings.feedback_lag_periods
         self._switch: float | None = None
         self._sigterm = None
         self._robot_q: list[float] | None = None

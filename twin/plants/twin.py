@@ -43,6 +43,7 @@ class TwinPlant:
         self.stop_reason: str | None = None
         self.ends_on: frozenset[str] = frozenset()
         self.wall_clock = False
+        self.feedback_age_periods = 0
         self.dt_s = scene.control.dt_s
         self.substeps = round(self.dt_s / scene.twin.physics_dt_s)
         self._q: list[float] = [0.0] * 7

@@ -59,6 +59,7 @@ SIGNALS = (
             "q7_m",
             "q7_vel_m_s",
             "q7_conveyor_m",
+            "q7_reversals",
         ),
         double=True,
     ),

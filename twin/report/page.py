@@ -237,8 +237,10 @@ def _verdict_table(summary: dict) -> tuple[str, str]:
 
 def _q7_table(summary: dict) -> str:
     """How each case moved q7 (the relay's system, the planned): the worst margin, its
-    reference's travel, reversals, peak speed and acceleration, the periods the relay
-    drove (the planned case's: its guard's), the plans and their making."""
+    reference's travel, reversals (how many, per minute, the shortest time between two),
+    peak speed and acceleration (the reference's, and the belt's as measured), the
+    periods the relay drove (the planned case's: its guard's), the plans and their
+    making."""
     cases = [
         (case, c["q7"])
         for case in CASES
@@ -248,7 +250,9 @@ def _q7_table(summary: dict) -> str:
         return ""
     head = (
         "<tr><th>case</th><th>worst margin m</th><th>q7 travel [m]</th><th>reversals</th>"
+        "<th>reversals per minute</th><th>shortest time between two [s]</th>"
         "<th>peak speed [m/s]</th><th>peak acceleration [m/s&sup2;]</th>"
+        "<th>the belt's peak acceleration, measured [m/s&sup2;]</th>"
         "<th>periods the relay drove</th><th>plans (making: median / max [ms])</th></tr>"
     )
 
@@ -267,8 +271,11 @@ def _q7_table(summary: dict) -> str:
             cell(q, "worst_margin", "+.4f"),
             cell(q, "travel_m", ".3f"),
             cell(q, "reversals", "d"),
+            cell(q, "reversals_per_min", ".1f"),
+            cell(q, "reversal_gap_min_s", ".3f"),
             cell(q, "speed_peak_m_s", ".4f"),
             cell(q, "accel_peak_m_s2", ".2f"),
+            cell(q, "belt_accel_peak_m_s2", ".3f"),
             cell(q, "relay_periods", "d"),
             plans,
         )
@@ -277,7 +284,9 @@ def _q7_table(summary: dict) -> str:
         "<h2>How q7 moved</h2><p>The worst margin is the largest m = max_i (J_i - J_ith) "
         "of the case (below 0: every indicator under its threshold throughout). The "
         "planned case plans q7 ahead over the path it knows; where a margin passes the "
-        "plan's own, its guard (the relay) drives until the next plan.</p>"
+        "plan's own, its guard (the relay) drives until the next plan. A reversal is q7's "
+        "velocity reference going from at least a tenth of v7 one way to a tenth the "
+        "other (what a gear motor feels; the drive file says how soon it may come).</p>"
         f'<table id="q7">{head}{"".join(body)}</table>'
     )
 

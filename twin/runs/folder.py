@@ -67,6 +67,7 @@ CSV_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("contour_part", ("contour_part",)),
     ("robot", ("D_robot_mm", "robot_ccount", "robot_tcount")),
     ("D_part_mm", ("D_part_mm",)),
+    ("q7_reversals", ("q7_reversals",)),
 )
 """The per-case CSV's columns in named groups, in order: a row is written by group name
 (:meth:`CaseLog.row`), never by position."""
@@ -86,10 +87,14 @@ actual equals the reference); ``*_robot`` the real robot's feedback in lockstep,
 feedback puts it, ``robot_ccount`` and ``robot_tcount`` the counters of its controller's
 reply (empty without a robot); ``D_part_mm`` the twin's tool against the part's true
 outline, less the tool's offset and height (:mod:`twin.runs.accuracy`; on a contour
-whose part's outline is known, else empty)."""
+whose part's outline is known, else empty); ``q7_reversals`` the reversals of q7's
+velocity reference so far (a tenth of v7 one way to a tenth the other:
+:class:`twin.runs.result.Q7Figures`)."""
 
 FLUSH_ROWS = 200
-_INTEGER_COLUMNS = frozenset({"switch", "dry", "contour_part", "robot_ccount", "robot_tcount"})
+_INTEGER_COLUMNS = frozenset(
+    {"switch", "dry", "contour_part", "robot_ccount", "robot_tcount", "q7_reversals"}
+)
 _WHOLE = np.array([c in _INTEGER_COLUMNS for c in CSV_COLUMNS])
 _GROUP_CELLS = [(name, cols, [EMPTY] * len(cols)) for name, cols in CSV_GROUPS]
 _NUMBERS = (float, int, np.floating, np.integer)

@@ -249,6 +249,15 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
         )
     if extra:
         print("          " + "; ".join(extra))
+    q = case_summary.get("q7") or {}
+    if q.get("travel_m"):  # (a case that moved q7: the relay's, the planned)
+        said = [f"travel {q['travel_m']:.3f} m", f"{q['reversals']} reversals"]
+        if q.get("reversals_per_min") is not None:
+            said.append(f"{q['reversals_per_min']:.1f} a minute")
+        if q.get("reversal_gap_min_s") is not None:
+            said.append(f"the shortest {q['reversal_gap_min_s']:.3f} s apart")
+        said.append(f"peak acceleration {q['belt_accel_peak_m_s2']:.3f} m/s^2 (measured)")
+        print("          q7: " + ", ".join(said))
     lockstep = case_summary.get("lockstep")
     if lockstep is not None:
         if not lockstep["realtime"]["sched_fifo"]:

@@ -5,6 +5,7 @@ result, and the period's row into the run log."""
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 
 from control.period import P_Q, P_Q7, P_R, P_S
@@ -34,6 +35,11 @@ class PeriodRecorder:
         self.recording = recording  # (twin.recording.CaseRecording, or None)
         self.part = part  # the scene's part in the cell: (index, q7 when it came), or None
         self.k = 0  # the period's number
+        # the reference and q7 of the last periods, the oldest first: the robot's feedback
+        # is judged against those of the instant it describes (the part moved since)
+        self._then: deque[tuple[Sequence[float], float]] = deque(
+            maxlen=plant.feedback_age_periods + 1
+        )
 
     def record(self, cells: list[float], q_act: list[float]) -> None:
         """The period's deviation and its row (``cells``: the period's first cells,
@@ -59,9 +65,12 @@ class PeriodRecorder:
         devices = plant.log_columns()
         fb = plant.feedback_tcp_base()
         D_robot = EMPTY
-        if fb is not None:  # the tool where the robot's own feedback puts it
-            fb_path = self.to_path(fb, q7_m)
-            D_robot = 1000.0 * math.dist(fb_path, r_ref)
+        then = self._then
+        then.append((r_ref, q7_m))
+        if fb is not None:  # the tool where the robot's own feedback puts it, then
+            r_then, q7_then = then[0]
+            fb_path = self.to_path(fb, q7_then)
+            D_robot = 1000.0 * math.dist(fb_path, r_then)
             self.result.add_robot_deviation(D_robot, on_contour)
             if accuracy is not None:
                 accuracy.add_robot(fb_path)
@@ -80,7 +89,7 @@ class PeriodRecorder:
             extra += [devices.get(c, EMPTY) for c in ("robot_ccount", "robot_tcount")]
         else:
             extra = [*_NO_DEVICES, part, D_robot, EMPTY, EMPTY]
-        row = [*cells, *actual, *extra, D_part]
+        row = [*cells, *actual, *extra, D_part, self.result.q7.reversals]
         if self.log is not None:
             self.log.cells(row)
         if rec is not None:
