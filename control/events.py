@@ -36,17 +36,22 @@ EVENT_KINDS = (
     "boundary",
     "safe_stop",
     "aborted",
+    "plan_predicts",
 )
 
 
 @dataclass(frozen=True)
 class Event:
-    """One event: its kind, time [s], joint (1..7) where it applies, and a detail line."""
+    """One event: its kind, time [s], joint (1..7) where it applies, a detail line, and
+    for a foreseen one (``plan_predicts``) the time it is expected at [s] and the kind it
+    will be."""
 
     kind: str
     time_s: float
     joint: int | None = None
     detail: str = ""
+    at_s: float | None = None
+    predicts: str | None = None
 
     def as_dict(self) -> dict[str, object]:
         out: dict[str, object] = {"kind": self.kind, "time_s": round(self.time_s, 6)}
@@ -54,6 +59,10 @@ class Event:
             out["joint"] = self.joint
         if self.detail:
             out["detail"] = self.detail
+        if self.at_s is not None:
+            out["at_s"] = round(self.at_s, 6)
+        if self.predicts is not None:
+            out["predicts"] = self.predicts
         return out
 
 

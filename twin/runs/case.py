@@ -97,6 +97,7 @@ def build_cycle(scene: Scene, config: tuple[int, int, int], hold_q7: bool) -> Co
         c.dq7_m,
         c.dt_s,
         hold_q7=hold_q7,
+        q7_lead_s=c.arm_q7_lead_s,
     )
 
 
@@ -500,6 +501,7 @@ class _CaseLoop:
         self.period = period = ControlPeriod(self.pd, self.start(q7_meas), self.detector)
         if self.planner is not None:
             self.planner.begin(period)
+            self._foreseen()
         record = self.recorder.record
         path_grew = self.recording.path_grew if self.recording is not None else None
         k = 0
@@ -583,6 +585,26 @@ class _CaseLoop:
         self.planner.after(
             self.period, t_s, cells[P_S], q7_ref, cells[P_V7], cells[P_SW] > 0.5, bool(bits & GUARD)
         )
+        self._foreseen()
+
+    def _foreseen(self) -> None:
+        """A ``plan_predicts`` event for each event a new plan still meets: its kind and
+        joint, where the plan expects it (``at_s``), and the q7 speed that would have
+        avoided it (:class:`twin.runs.q7_planning.Predicted`)."""
+        v7 = self.scene.control.v7_m_s
+        for t_s, at_s, p in self.planner.take_foreseen():
+            e = p.event
+            v = p.avoided_at_m_s
+            if v is not None:
+                speed = f"q7 at {v:.4g} m/s ({v / v7:.3g} x v7) avoids it"
+            else:
+                speed = f"no q7 speed up to {p.tried_m_s:.4g} m/s avoids it"
+            detail = (
+                f"the plan meets {e.kind}"
+                + (f" of q{e.joint}" if e.joint is not None else "")
+                + f" at s = {e.s_m:.4f} m, in {at_s - t_s:.2f} s ({e.what}); {speed}"
+            )
+            self.emit(Event("plan_predicts", t_s, e.joint, detail, at_s=at_s, predicts=e.kind))
 
 
 _EVENTFUL = ~(DRY | DONE)  # a period's bits when it has events (or stops)

@@ -27,6 +27,7 @@ and a plan that comes too late for its station is made again.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -38,10 +39,16 @@ import numpy as np
 
 from control.events import EventSettings
 from control.period import ControlPeriod
+from control.q7_foresight import Foreseen, foreseen_events
 from control.q7_plan import AxisLimits, PlanGrid, Q7Plan, plan_grid, plan_q7, stations
 from control.q7_programme import PlanWork
 
-__all__ = ["CasePlanner"]
+__all__ = ["CasePlanner", "Predicted"]
+
+FASTER = (2.0, 4.0, 8.0)
+"""Where a plan meets an event, the axis planned again this many times faster (up to the
+drive's own top speed) to tell whether a faster q7 would have avoided it."""
+_SAME_S = 1.0  # a faster plan's event of the same kind within this of the plan's time [s]
 
 _LEAD_S = 0.3  # on a wall clock: the least time ahead a plan starts (besides its making's)
 
@@ -80,16 +87,59 @@ class _Model:
     cap: float
     reversal_m: float
     events: EventSettings
+    nodes: int = 1000
+    speed_top_m_s: float = math.inf  # the q7 drive's own top speed
+
+
+@dataclass(frozen=True)
+class Predicted:
+    """An event a plan still meets (:class:`control.q7_foresight.Foreseen`) and the
+    least q7 speed of :data:`FASTER`'s that would have avoided it [m/s] (None: none up
+    to ``tried_m_s``)."""
+
+    event: Foreseen
+    avoided_at_m_s: float | None
+    tried_m_s: float
 
 
 _WORK = PlanWork()  # the programme's tables, kept (one plan at a time: the loop's, or
 # the planning process's one worker)
 
 
-def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
-    """The plan of ``ask`` and how long it took to make [s] (in the loop, or in the
-    planning process)."""
+def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float, list[Predicted]]:
+    """The plan of ``ask``, how long it took to make [s] (in the loop, or in the planning
+    process), and the events it still meets (each tried again faster)."""
     t0 = time.perf_counter()
+    new, met = _plan(model, ask)
+    took = time.perf_counter() - t0
+    return new, took, _faster(model, ask, met) if met else []
+
+
+def _faster(model: _Model, ask: _Ask, met: list[Foreseen]) -> list[Predicted]:
+    """Each event of ``met`` with the least of :data:`FASTER`'s speeds whose plan does
+    not meet it (the same kind and joint within :data:`_SAME_S` of its time)."""
+    v7 = model.axis.speed_m_s
+    speeds = sorted({min(f * v7, model.speed_top_m_s) for f in FASTER} - {v7})
+    avoided: dict[int, float] = {}
+    for v in speeds:
+        axis = dataclasses.replace(model.axis, speed_m_s=v)
+        quick = dataclasses.replace(model, axis=axis, grid=plan_grid(axis, nodes=model.nodes))
+        _, still = _plan(quick, ask)
+        for i, e in enumerate(met):
+            same = any(
+                x.kind == e.kind and x.joint == e.joint and abs(x.t_s - e.t_s) <= _SAME_S
+                for x in still
+            )
+            if not same and i not in avoided:
+                avoided[i] = v
+        if len(avoided) == len(met):
+            break
+    top = speeds[-1] if speeds else v7
+    return [Predicted(e, avoided.get(i), top) for i, e in enumerate(met)]
+
+
+def _plan(model: _Model, ask: _Ask) -> tuple[Q7Plan, list[Foreseen]]:
+    """The plan of ``ask`` on ``model``'s axis and grid, and the events it meets."""
     s, idx, t = stations(ask.rows[:, 0], ask.speed, model.grid.tau_s)
     s[0] = ask.s0
     rows = ask.rows[idx]
@@ -114,7 +164,18 @@ def _make(model: _Model, ask: _Ask) -> tuple[Q7Plan, float]:
         events=model.events,
         work=_WORK,
     )
-    return new, time.perf_counter() - t0
+    met = foreseen_events(
+        model.geom,
+        model.limits,
+        model.config,
+        model.scheme,
+        new,
+        rows[:, 1:4],
+        rows[:, 4:7],
+        rows[:, 7:10],
+        model.events,
+    )
+    return new, met
 
 
 def _process_start() -> None:
@@ -149,16 +210,23 @@ class CasePlanner:
             c.plan_cap,
             c.plan_reversal_m,
             scene.events,
+            nodes=c.plan_nodes,
+            speed_top_m_s=_top_speed(scene),
         )
         self.times_s: list[float] = []
         """The time each plan took to make [s] (wall clock)."""
+        self.foreseen: list[tuple[float, float, Predicted]] = []
+        """Each event a plan still meets, once: (the case's time it was foreseen [s], the
+        time the plan expects it [s], it); the case takes the new ones
+        (:meth:`take_foreseen`)."""
+        self._told = 0
         self._revision = -1
         self._planned_at_s = -math.inf
         self._guard_at_once = False
         self._guard_planned = False  # (the last plan was made for the guard)
         self._pool: ProcessPoolExecutor | None = None
         self._job: tuple[Future, _Ask, Q7Plan | None, bool] | None = None
-        self._first: tuple[_Ask, Q7Plan, float] | None = None
+        self._first: tuple[_Ask, Q7Plan, float, list[Predicted]] | None = None
         if background:
             self._pool = ProcessPoolExecutor(
                 max_workers=1,
@@ -190,11 +258,12 @@ class CasePlanner:
             if not fut.done():
                 return
             self._job = None
-            new, took = fut.result()  # (its error raised in the loop)
+            new, took, met = fut.result()  # (its error raised in the loop)
             if guarded != period.guarded or (ask.keep and s_m >= ask.s0):
                 self._revision = -1  # (too late for its station, or the guard took over)
             else:
                 self._install(period, old, ask, new, took, v_now_m_s)
+                self._foresee(new, met, t_s, s_m)
                 return
         if not self._due(period, switch_on):
             return
@@ -202,8 +271,9 @@ class CasePlanner:
         self._planned_at_s, self._guard_planned = t_s, period.guarded
         ask = self._ask(period.pd, period.planned, period.guarded, s_m, q7_ref_m, v_now_m_s)
         if self._pool is None:
-            new, took = _make(self.model, ask)
+            new, took, met = _make(self.model, ask)
             self._install(period, period.planned, ask, new, took, v_now_m_s)
+            self._foresee(new, met, t_s, s_m)
             return
         fut = self._pool.submit(_make, self.model, ask)
         self._job = (fut, ask, period.planned, period.guarded)
@@ -216,18 +286,19 @@ class CasePlanner:
         self._planned_at_s, self._guard_planned = 0.0, False
         ask = self._ask(pd, None, False, 0.0, q7_ref_m, 0.0)
         if self._pool is None:
-            new, took = _make(self.model, ask)
+            new, took, met = _make(self.model, ask)
         else:
-            new, took = self._pool.submit(_make, self.model, ask).result()
-        self._first = (ask, new, took)
+            new, took, met = self._pool.submit(_make, self.model, ask).result()
+        self._first = (ask, new, took, met)
 
     def begin(self, period: ControlPeriod) -> None:
         """The first plan (:meth:`first`) given to the first period's (and no relay before
         it)."""
         if self._first is not None:
-            ask, new, took = self._first
+            ask, new, took, met = self._first
             self._first = None
             self._install(period, None, ask, new, took, 0.0)
+            self._foresee(new, met, 0.0, 0.0)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -282,6 +353,35 @@ class CasePlanner:
         plan = old.then(ask.keep, new) if ask.keep and old is not None else new
         period.plan(plan, self.axis, self.scene.control.plan_guard_margin, v)
         self.times_s.append(took)
+
+    def _foresee(self, plan: Q7Plan, met: list[Predicted], t_s: float, s_m: float) -> None:
+        """The events ``plan`` (installed at the case's time ``t_s``, the tool at ``s_m``)
+        still meets, each at the time the plan expects it; one already foreseen (the same
+        kind and joint within a second of it) is not told again."""
+        if not met:
+            return
+        t_here = float(np.interp(s_m, plan.s_m, plan.t_s))
+        for p in met:
+            at_s = t_s + p.event.t_s - t_here
+            e = p.event
+            told = any(
+                x.event.kind == e.kind and x.event.joint == e.joint and abs(at - at_s) <= _SAME_S
+                for _, at, x in self.foreseen
+            )
+            if not told:
+                self.foreseen.append((t_s, at_s, p))
+
+    def take_foreseen(self) -> list[tuple[float, float, Predicted]]:
+        """The events foreseen since the last call (see :attr:`foreseen`)."""
+        new = self.foreseen[self._told :]
+        self._told = len(self.foreseen)
+        return new
+
+
+def _top_speed(scene) -> float:
+    """The q7 drive's own top speed [m/s] (its file's; none known: no cap)."""
+    drive = scene.twin.q7_drive if scene.twin is not None else None
+    return drive.speed_max_m_s if drive is not None else math.inf
 
 
 def _warm(model: _Model) -> None:

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from control.events import Event
+from control.q7_foresight import unannounced
 from twin.runs.accuracy import percentile
 
 __all__ = ["CaseResult", "Q7Figures"]
@@ -315,6 +316,9 @@ class CaseResult:
             "indicators_max": self.indicator_figures(),
             "events": [e.as_dict() for e in self.events],
             "events_by_kind": by_kind,
+            # the events no plan_predicts told at least 0.5 s before (a planned case's;
+            # the relay's foresees nothing: all of its events)
+            "events_unforeseen": [e.as_dict() for e in unannounced(self.events)],
             "dynamic": self.dynamic,
             "D_max_mm": round(self.D_max_mm, 6),
             "D_rms_mm": round(math.sqrt(self.D_sum_sq_mm2 / max(self.periods, 1)), 6),
