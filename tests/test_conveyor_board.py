@@ -13,11 +13,14 @@ from hardware.conveyor import (
     ConveyorLostError,
     ConveyorResetError,
 )
+from hardware.conveyor_drive import load_conveyor_drive
 from hardware.conveyor_protocol import FLAG_WATCHDOG, frame, parse_line, parse_state
 from hardware.realtime import realtime_section
 
 from .conveyorboard import DT, M_PER_COUNT, drive, started
 from .machine import real_time
+
+BELT = load_conveyor_drive()  # the drive the firmware was built for
 
 
 def test_boot_line_version_and_start(board):
@@ -29,16 +32,34 @@ def test_boot_line_version_and_start(board):
     assert link.offset_m == pytest.approx(0.1)
 
 
-def test_step_is_run_at_the_speed_limit_and_settles(board):
+def test_step_is_run_within_the_acceleration_limit_and_settles(board):
+    """A 10 mm step from the host: the firmware's motor rule runs it as a ramp within the
+    drive's acceleration (its reference at 70 % of accel_max_m_s2, 0.175 m/s^2: 10 mm in
+    2 sqrt(0.01 / 0.175) = 0.48 s, half way at 0.24 s), and the belt settles on it."""
     emu, link = board
     started(link)
-    rows = drive(link, emu, lambda t: 0.010 if t >= 0.1 else 0.0, 1.2)
-    # the board slews a step at 100 mm/s: 10 mm take 0.1 s, settled well within 0.5 s
-    late = [r for r in rows if r[0] >= 0.6]
+    t0 = emu.truth().t_s
+    rows = drive(link, emu, lambda t: 0.010 if t >= 0.1 else 0.0, 1.6)
+    late = [r for r in rows if r[0] >= 1.0]
     assert all(abs(meas - 0.010) <= 2 * M_PER_COUNT for _, _, meas, _ in late)
     assert all(abs(x - 0.010) <= 0.3e-3 for *_, x in late)
     peak = max(x for *_, x in rows)
     assert peak < 0.0115  # overshoot under 15 %
+    # a ramp, not the old slew at the speed limit (half way in 0.05 s): half way no
+    # sooner than 0.2 s after the step
+    t_step = next(r[0] for r in rows if r[1] > 0.0)
+    t_half = next(r[0] for r in rows if r[3] is not None and r[3] >= 0.005)
+    assert t_half - t_step >= 0.2, t_half - t_step
+    # the belt's own acceleration (the model's speed, over 50 ms) within the drive's limit
+    hist = [h for h in emu.history if h.t_s > t0]
+    accel, j = [], 0
+    for b in hist:
+        while b.t_s - hist[j + 1].t_s >= 0.05:
+            j += 1
+        if b.t_s - hist[j].t_s >= 0.05:
+            accel.append(abs(b.v_m_s - hist[j].v_m_s) / (b.t_s - hist[j].t_s))
+    print(f"step: half way {t_half - t_step:.3f} s, peak acceleration {max(accel):.3f} m/s^2")
+    assert max(accel) <= BELT.accel_max_m_s2
     # the position read through the protocol is the model's belt to within a count
     assert abs(late[-1][2] - late[-1][3]) <= 1.5 * M_PER_COUNT
 

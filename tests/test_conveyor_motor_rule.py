@@ -5,9 +5,12 @@ why in its state lines. The twin's copy of the rule (control.belt_rule) moves it
 the same way. The belt's truth is the emulator's model, on the emulated MCU's clock."""
 
 from control.belt_rule import BELT_TICK_S, BeltRule
+from hardware.clock import PeriodClock
 from hardware.conveyor_drive import load_conveyor_drive
+from hardware.conveyor_protocol import FLAG_ACCEL_LIMIT, FLAG_REVERSAL_WAIT
+from hardware.realtime import realtime_section
 
-from .conveyorboard import DT
+from .conveyorboard import DT, started
 
 DRIVE = load_conveyor_drive()
 
@@ -32,6 +35,18 @@ def _rule() -> BeltRule:
     return rule
 
 
+def _travel_speed(t: list[float], x: list[float], window_s: float):
+    """The belt's speed over ``window_s`` windows back from each sample [m/s]."""
+    out_t, out_v, j = [], [], 0
+    for i in range(len(t)):
+        while t[i] - t[j] > window_s:
+            j += 1
+        if j > 0 and t[i] - t[j - 1] >= window_s:
+            out_t.append(t[i])
+            out_v.append((x[i] - x[j - 1]) / (t[i] - t[j - 1]))
+    return out_t, out_v
+
+
 def _reversals(times: list[float], speeds: list[float], threshold: float) -> list[float]:
     """When a speed of at least ``threshold`` one way follows one so the other."""
     out, way = [], 0
@@ -42,6 +57,44 @@ def _reversals(times: list[float], speeds: list[float], threshold: float) -> lis
                 out.append(t)
             way = d
     return out
+
+
+def test_a_host_reversing_every_period_cannot_make_the_belt_buzz(board):
+    emu, link = board
+    started(link)
+    n = round(10.0 / DT)
+    refs = [_buzzing(k * DT, k) for k in range(n)]
+    truths, flags = [], 0
+    with realtime_section(lock_memory=False):
+        clock = PeriodClock(DT)
+        clock.start()
+        for ref in refs:
+            st = link.command(ref)
+            if st is not None:
+                flags |= st.flags
+            truth = emu.truth()
+            if truth is not None and (not truths or truth.t_s > truths[-1].t_s):
+                truths.append(truth)
+            clock.wait()
+    assert len(truths) > 500
+    t = [x.t_s for x in truths]
+    # the belt's travel reversed (it is driven), but never sooner than the motor allows:
+    # its speed over 50 ms (the position loop, holding the belt at rest, turns the motor
+    # a little either way for a few ms: +-4 mm/s seen, 0.01 mm; a servo's standstill,
+    # not a reversal of the belt's travel)
+    tw, vw = _travel_speed(t, [x.x_m for x in truths], 0.05)
+    rev = _reversals(tw, vw, DRIVE.reversal_speed_m_s)
+    gaps = [b - a for a, b in zip(rev, rev[1:], strict=False)]
+    print(f"belt: {len(rev)} reversals in 10 s, gaps {[round(g, 3) for g in gaps]}")
+    assert 2 <= len(rev) <= 10.0 / DRIVE.reversal_min_s + 1
+    assert min(gaps) >= DRIVE.reversal_min_s - 0.05  # (the belt lags its reference)
+    # its acceleration, the change of that speed over 50 ms, within the drive's limit
+    _, va = _travel_speed(tw, vw, 0.05)
+    accel = max(abs(a) for a in va)
+    print(f"belt: peak acceleration {accel:.3f} m/s^2 (limit {DRIVE.accel_max_m_s2})")
+    assert accel <= DRIVE.accel_max_m_s2
+    # and the board said why: a reversal held back, a speed change cut
+    assert flags & FLAG_REVERSAL_WAIT and flags & FLAG_ACCEL_LIMIT
 
 
 def test_the_twin_s_copy_of_the_rule_keeps_it_as_the_firmware_does():

@@ -36,6 +36,27 @@ def _motor_off_after(emu, t0_s: float) -> float | None:
     return last_on - t0_s
 
 
+def _saturated_span(emu, t0_s: float) -> float | None:
+    """How long the driver's output was at the supply's full voltage (either way) after
+    ``t0_s`` before it went to 0 V and stayed there [s], from the emulator's truth (a
+    sample every few ms): from the last sample before the saturation to the first after
+    it (so never shorter than it was); None when it never was, or never went off."""
+    supply = emu.belt.supply_V
+    after = [h for h in emu.history if h.t_s > t0_s]
+    before = None  # the last sample not saturated, before the run of saturated ones
+    for a, b in zip(after, after[1:], strict=False):
+        if abs(b.U_V) >= 0.999 * supply and abs(a.U_V) < 0.999 * supply:
+            before = a.t_s
+        elif (
+            b.U_V == 0.0
+            and abs(a.U_V) >= 0.999 * supply
+            and before is not None
+            and all(h.U_V == 0.0 for h in after if h.t_s >= b.t_s)
+        ):
+            return b.t_s - before
+    return None
+
+
 def _moving(link, emu, speed_m_s: float, duration_s: float) -> float:
     """Drives a ramp at ``speed_m_s`` for ``duration_s``; returns the emulated time of the
     last command."""
@@ -116,8 +137,8 @@ def test_a_cut_encoder_mid_move_is_a_following_error(board):
 
 def test_a_jammed_belt_is_a_stall(board):
     """The belt is blocked, then asked to move 4 mm (less than the following-error
-    limit): the output saturates, the belt does not move, and 200 ms later the board
-    stops the motor."""
+    limit): the output saturates (once the motor's rule has ramped the loop's reference
+    far enough), the belt does not move, and 200 ms later the board stops the motor."""
     emu, link = board
 
     def check():
@@ -128,8 +149,9 @@ def test_a_jammed_belt_is_a_stall(board):
         with pytest.raises(ConveyorFaultError, match="stall") as e:
             drive(link, emu, lambda t: 0.004, 1.0)
         assert e.value.flags & FLAG_STALL and not e.value.flags & FLAG_FOLLOWING
-        off = _motor_off_after(emu, jammed)
-        assert off is not None and 0.2 < off < 0.2 + 0.1, off
+        # the stall's 200 ms (and the samples' few ms either side)
+        span = _saturated_span(emu, jammed)
+        assert span is not None and 0.2 < span < 0.2 + 0.1, span
 
     real_time(check)
 

@@ -5,8 +5,10 @@
 // drives the Cytron MD30B with PWM (Timer1, 20 kHz) and direction, and talks to the PC
 // over the serial port in CRC-8 checked lines (protocol.md). The motor stops when the host
 // falls silent, when the belt leaves its limits, runs too fast, falls too far behind its
-// reference, stalls at full output, or the encoder makes errors; a step in the reference
-// is run as a ramp at the speed limit. H homes the axis on its switch.
+// reference, stalls at full output, or the encoder makes errors. The host's reference is
+// followed within the belt's acceleration and never reversed within the motor's least
+// time between reversals (both from the drive file): no host can make the motor buzz.
+// H homes the axis on its switch.
 //
 // Every pass of loop() takes a bounded number of received bytes and never waits to send
 // (a reply that does not fit the send buffer is dropped and counted), so the control step
@@ -90,6 +92,8 @@ enum {
   FLAG_HOMING = 256,
   FLAG_HOMED = 512,
   FLAG_HOME_FAULT = 1024,
+  FLAG_REVERSAL_WAIT = 2048,  // a reversal asked too soon after the last: held at rest
+  FLAG_ACCEL_LIMIT = 4096,    // the reference's speed change cut to the belt's limit
 };
 static const uint16_t STOP_FAULTS = FLAG_WATCHDOG | FLAG_POSITION | FLAG_SPEED | FLAG_ENCODER |
                                     FLAG_FOLLOWING | FLAG_STALL | FLAG_HOME_FAULT;
@@ -98,7 +102,16 @@ static uint16_t flags = 0;
 static bool enabled = false;
 static int32_t min_um = DEFAULT_MIN_UM, max_um = DEFAULT_MAX_UM;
 static int32_t ref_um = 0;    // the host's reference
-static float cmd_um = 0.0f;   // the loop's: the reference slewed at REF_SPEED_UM_S
+static float cmd_um = 0.0f;   // the loop's: the reference as the motor's rule lets it go
+static float cmd_v = 0.0f;    // its speed [um/s]
+static int8_t run_dir = 0;    // the way it last moved at REVERSAL_SPEED_UM_S or more
+static unsigned long dir_since_ms = 0;  // when that way began
+// The host's reference as a line: from where the last had got to, to ref_um, over the
+// host's period (the mean interval of its R lines; follow_reference)
+static float seg_from_um = 0.0f;
+static unsigned long seg_start_us = 0;  // when the line began (its R line came)
+static bool seg_on = false;             // a line to follow (else: hold ref_um)
+static float host_period_s = 0.0071f;
 static uint16_t ref_seq = 0;
 static float integral_m_s = 0.0f;
 static int16_t pwm_permille = 0;
@@ -161,6 +174,10 @@ static void stop_motor() {
 static void start_motor() {
   ref_um = pos_um;
   cmd_um = pos_um;
+  cmd_v = 0.0f;
+  seg_from_um = pos_um;
+  seg_on = false;
+  flags &= ~(FLAG_REVERSAL_WAIT | FLAG_ACCEL_LIMIT);
   integral_m_s = 0.0f;
   enabled = true;
   flags |= FLAG_ENABLED;
@@ -220,6 +237,72 @@ static bool home_step() {
   return true;
 }
 
+// The motor's rule (the drive file's, drive.h). The host's reference comes a step each
+// of its periods; the loop runs from the last point it had to the new one over the
+// host's period (measured: the mean interval of its R lines) and on at that speed until
+// the next comes, and follows that line at its speed (closing what is left at most as fast as braking at
+// half the limit stops it), its speed at most REF_SPEED_UM_S, changing at most
+// ACCEL_MAX_UM_S2, and never reversing within REVERSAL_MIN_MS of the last reversal:
+// asked sooner, it stops and waits at rest. Whatever the host sends (a bug, noise on the
+// line), the motor cannot buzz. control/belt_rule.py is the twin's copy of these steps.
+
+// The line goes on past the host's reference at its speed until the next comes (a period
+// more at most): a reference a tick late finds the belt where a steady host has it.
+static const float LINE_ON = 2.0f;
+
+static float line_point(float f) { return seg_from_um + ((float)ref_um - seg_from_um) * f; }
+
+// A new reference from the host (R): the line from where the last one had got to.
+static void new_reference(int32_t r_um) {
+  unsigned long now_us = micros();
+  float age = (now_us - seg_start_us) * 1e-6f;
+  if (seg_on && age > 0.002f && age < 0.05f) host_period_s += (age - host_period_s) * 0.125f;
+  float f = seg_on ? age / host_period_s : 1.0f;
+  seg_from_um = line_point(f > LINE_ON ? LINE_ON : f);
+  seg_start_us = now_us;
+  seg_on = true;
+  ref_um = r_um;
+}
+
+static void follow_reference() {
+  const float dt = CONTROL_PERIOD_US * 1e-6f;
+  // (past 1: the line goes on, a period at most)
+  float f = seg_on ? (micros() - seg_start_us) * 1e-6f / host_period_s : LINE_ON;
+  float line_v = f < LINE_ON ? ((float)ref_um - seg_from_um) / host_period_s : 0.0f;
+  float e = line_point(f > LINE_ON ? LINE_ON : f) - cmd_um;
+  float close = sqrtf(ACCEL_MAX_UM_S2 * fabsf(e));  // braking at half the limit
+  if (close > fabsf(e) / dt) close = fabsf(e) / dt;
+  float want = e >= 0.0f ? line_v + close : line_v - close;
+  if (want > REF_SPEED_UM_S) want = REF_SPEED_UM_S;
+  if (want < -REF_SPEED_UM_S) want = -REF_SPEED_UM_S;
+  unsigned long now = millis();
+  if (run_dir != 0 && want * run_dir < 0.0f && now - dir_since_ms < REVERSAL_MIN_MS) {
+    want = 0.0f;  // too soon to reverse: stop and wait
+    flags |= FLAG_REVERSAL_WAIT;
+  } else {
+    flags &= ~FLAG_REVERSAL_WAIT;
+  }
+  const float dv = ACCEL_MAX_UM_S2 * dt;
+  float v = want;
+  if (v > cmd_v + dv) v = cmd_v + dv;
+  if (v < cmd_v - dv) v = cmd_v - dv;
+  // (a cut of more than a host's period's worth: it asked for more than the belt may do)
+  if (fabsf(v - want) > ACCEL_MAX_UM_S2 * (host_period_s + 2.0f * dt)) {
+    flags |= FLAG_ACCEL_LIMIT;
+  } else {
+    flags &= ~FLAG_ACCEL_LIMIT;
+  }
+  cmd_v = v;
+  cmd_um += v * dt;
+  if (fabsf(v) >= REVERSAL_SPEED_UM_S) {
+    int8_t d = v > 0.0f ? 1 : -1;
+    if (d != run_dir) {
+      run_dir = d;
+      dir_since_ms = now;
+    }
+  }
+}
+
 static void control_step() {
   int32_t counts = read_counts();
   pos_um = (int32_t)(counts * UM_PER_COUNT);
@@ -249,12 +332,12 @@ static void control_step() {
     fault(FLAG_SPEED);
     return;
   }
-  // A step in the reference becomes a ramp at REF_SPEED_UM_S (the speed limit).
-  const float max_step = REF_SPEED_UM_S * (CONTROL_PERIOD_US * 1e-6f);
-  float d = ref_um - cmd_um;
-  if (d > max_step) d = max_step;
-  if (d < -max_step) d = -max_step;
-  cmd_um += d;
+  if (home_phase == HOME_IDLE) {
+    follow_reference();
+  } else {
+    cmd_um = ref_um;  // (homing moves its reference itself, at HOME_SPEED)
+    cmd_v = 0.0f;
+  }
   float e_um = cmd_um - pos_um;
   if (e_um > FOLLOW_LIMIT_UM || e_um < -FOLLOW_LIMIT_UM) {
     fault(FLAG_FOLLOWING);  // a dead encoder or a jam while the reference moves
@@ -452,7 +535,7 @@ static void handle_line(char* line, size_t len) {
       return;
     }
     ref_seq = (uint16_t)a;
-    ref_um = b;
+    new_reference(b);
     last_valid_ms = millis();
     send_state();
   } else if (strcmp(f[0], "E1") == 0 && nf == 1) {

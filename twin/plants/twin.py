@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from control.belt_rule import B_CMD, BeltRule
 from control.errors import TwincellError
 from control.kinematics import tool_point
 from twin.files.scene import Scene
@@ -69,6 +70,19 @@ class TwinPlant:
         # The joints stop at their limits, as the robot's own controller stops them
         # there: a reference past a limit (a wrap the IK makes at +-pi, say) is held at it.
         lo[:], hi[:] = scene.limits.lower, scene.limits.upper
+        # a conveyor's belt follows its reference through the motor's rule, as the board's
+        # firmware has it (the drive file's limits: control.belt_rule)
+        drive = scene.twin.q7_drive if scene.axis.kind == "conveyor" else None
+        self.belt_rule = (
+            None
+            if drive is None
+            else BeltRule(
+                drive.speed_max_m_s,
+                drive.reference_accel_m_s2,
+                drive.reversal_min_s,
+                drive.reversal_speed_m_s,
+            )
+        )
 
     def start(self, q: tuple[float, ...], q7_m: float) -> None:
         self.cell.reset(tuple(q), q7_m)
@@ -76,6 +90,8 @@ class TwinPlant:
             self.shaper.reset(q)
         self._ref[:] = 0.0
         self._ref[drive_core.REF_LAST] = [*q, q7_m]
+        if self.belt_rule is not None:
+            self.belt_rule.start(q7_m)
         self.measure()
 
     def measure(self) -> tuple[list[float], float]:
@@ -103,6 +119,10 @@ class TwinPlant:
         if q_ref is not None and self.shaper is not None:
             q_ref = self.shaper.step(q_ref)
         cmd[:6] = q_ref or _HELD
+        if self.belt_rule is not None:  # (the rule's way over the period, as a line)
+            start = self.belt_rule.state[B_CMD]
+            end, _ = self.belt_rule.follow(q7_ref_m, self.dt_s)
+            q7_ref_m, q7_vel_m_s = start, (end - start) / self.dt_s
         cmd[drive_core.CMD_Q7] = q7_ref_m
         cmd[drive_core.CMD_V7] = q7_vel_m_s
         cmd[drive_core.CMD_STOP] = 1.0 if q_ref is None else 0.0
