@@ -30,14 +30,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Each part's D_part bound [mm]: the goal, 0.3 (issue 37). The relay once reversed the
 # belt several times a second about the margin's minimum (453 times in lockstep), each
-# reversal a one-period spike of D (the cover 0.32-0.36 mm in lockstep); with the motor's
-# rule (a reversal at most each second, the relay's speed changing within 0.1 m/s^2 and
-# falling with the margin's slope) measured 0.224-0.261 and 0.202-0.206 mm in lockstep,
-# 0.242 and 0.204 alone. The L plate's long edges lie along the camera's pixel rows, and
-# the twin's render has hard edges, so where the belt stands at the picture moves the
-# contour seen by up to a pixel (0.42 mm).
+# reversal a one-period spike of D (the cover 0.32-0.36 mm in lockstep). With the motor's
+# rule (a reversal at most each second, in the relay, the board's firmware and the twin's
+# belt), the program device's bends taken over 1 mm (the tool's speed no longer wavering
+# with a camera contour's curvature) and the twin's camera gathering each pixel over its
+# area (3 x 3 samples: the contour seen no longer hangs on where the belt stands at the
+# picture against the pixel grid): measured 0.123 and 0.157 mm in lockstep, 0.117 and
+# 0.157 alone (p95 0.064 and 0.056, 0.064 and 0.064).
 _D_PART_MAX_MM = {1: 0.3, 2: 0.3}
-_TRACKING_MAX_MM = 0.4  # measured 0.30 and 0.13 in lockstep, 0.26 and 0.18 alone
+# measured 0.08 and 0.10 in lockstep (0.30 and 0.13 before the bends over 1 mm)
+_TRACKING_MAX_MM = 0.4
 
 
 def scene_warn_rad() -> float:
@@ -106,19 +108,21 @@ def test_the_synchronized_job_runs_to_its_end(runs):
     assert lockstep["max_tcp_diff_mm"] < 1.0
     assert lockstep["conveyor"]["max_q7_diff_mm"] < 1.0
     # a belt a gear motor can live with: at most 40 reversals of the relay's velocity
-    # reference (10 % of v7 each way), none within 1.0 s of the one before (measured 23,
+    # reference (10 % of v7 each way), none within 1.0 s of the one before (measured 24,
     # the shortest 1.015 s apart; 453 and 0.014 s before the motor's rule)
     assert 0 < system["q7"]["reversals"] <= 40, system["q7"]
     assert system["q7"]["reversal_gap_min_s"] >= 1.0, system["q7"]
     for c in system["contours"]:
         # the robot's own tool against the contour seen (what the real cell measures,
-        # from its feedback: measured 0.23 and 0.21 mm), and the twin's tool against the
-        # part's true edge, within the bounds above
+        # from its feedback, at the instant the feedback describes: measured 0.11 and
+        # 0.07 mm), and the twin's tool against the part's true edge, within the bounds
+        # above
         assert c["D_part_robot_max_mm"] <= 0.3, c
         assert c["budget"]["tracking_max_mm"] <= _TRACKING_MAX_MM, c
         assert c["D_part_max_mm"] <= _D_PART_MAX_MM[c["part"]], c
         # the robot's own tool against the part's drawing placed where the camera saw
-        # it: the figure a real cell has of its tool against the part
+        # it: the figure a real cell has of its tool against the part (measured 0.14 and
+        # 0.18 mm; 0.36 for the cover when the feedback was judged at the wrong instant)
         assert c["D_drawing_robot_max_mm"] <= _D_PART_MAX_MM[c["part"]] + 0.05, c
         # the twin's tool against the drawing where the camera saw the part, and against
         # the true edge: apart by no more than where the camera saw it is off (the
@@ -137,9 +141,8 @@ def test_the_synchronized_job_runs_to_its_end(runs):
 def test_the_twin_alone_predicts_the_synchronized_run(runs):
     """What the twin alone shows of the job is what the devices did: the same path in
     the same time, the conveyor moving in the same periods, each part's tracking within
-    a tenth of a millimetre, and the cover's D_part. (The L plate's D_part is the
-    vision's on its axis-aligned edges, which the picture's pixel phase moves: see
-    _D_PART_MAX_MM.)"""
+    a tenth of a millimetre, and both parts' D_part (the picture's pixel phase no longer
+    moves the contour seen by a pixel: see _D_PART_MAX_MM)."""
     (_, alone), (_, synced) = runs
     a, s = alone["cases"]["system"], synced["cases"]["system"]
     assert a["completed"] and s["completed"]
@@ -164,8 +167,8 @@ def test_the_twin_alone_predicts_the_synchronized_run(runs):
         assert abs(ta - ts) <= 0.1, (ca, cs)  # the tracking, predicted
         assert ca["D_part_max_mm"] <= _D_PART_MAX_MM[ca["part"]], ca
         # each part's largest and p95 predicted by the twin alone within 0.05 mm (issue
-        # 37: the cover 0.242 alone against 0.224-0.261 in lockstep, p95 0.122 against
-        # 0.124; the L plate 0.204 against 0.202-0.206, p95 0.191 against 0.191)
+        # 37: the cover 0.117 alone against 0.123 in lockstep, p95 0.064 against 0.064;
+        # the L plate 0.157 against 0.157, p95 0.064 against 0.056)
         assert abs(ca["D_part_max_mm"] - cs["D_part_max_mm"]) <= 0.05, (ca, cs)
         assert abs(ca["D_part_p95_mm"] - cs["D_part_p95_mm"]) <= 0.05, (ca, cs)
     assert a["tool_speed_min_cause"] == s["tool_speed_min_cause"]

@@ -6,11 +6,15 @@ expects it and the q7 speed that would have avoided it; and the judging of it.""
 
 from __future__ import annotations
 
+import html
+import json
+
 import pytest
 
 from control.events import Event
 from control.q7_foresight import FORESEEABLE, unannounced
 from scenes import movable_text
+from twin.cli import main
 from twin.files.scene import load_scene
 from twin.runs.case import initial_config, run_case
 
@@ -77,3 +81,19 @@ def test_the_relay_s_events_are_all_unforeseen_and_a_late_or_wrong_telling_does_
     assert unannounced([told(0.0, expected=12.4), limit]) == []
     # what no plan can foresee is not judged
     assert unannounced([Event("q7_guard", 5.0), Event("part_slides", 6.0)]) == []
+
+
+def test_the_terminal_and_the_report_say_what_was_foreseen(tmp_path, capsys):
+    scene = _slowed(tmp_path, "paper_sim.toml", 0.5, 0.25)
+    out = tmp_path / "run"
+    assert main(["run", str(scene.path), "--kinematic", "--q7", "planned", "-o", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    told = [e for e in summary["cases"]["planned"]["events"] if e["kind"] == "plan_predicts"]
+    assert told
+    printed = capsys.readouterr().out
+    page = (out / "report.html").read_text()
+    assert 'id="foreseen"' in page
+    for e in told:
+        assert f"foreseen at {e['time_s']:.2f} s: {e['detail']}" in printed
+        assert html.escape(e["detail"]) in page
+    assert "unforeseen" not in printed  # (every event was told)

@@ -108,3 +108,50 @@ def test_a_slot_the_camera_cannot_resolve_goes_into_the_record(tmp_path):
     shot = capture.take(blurred, 0.0, 0.0, None, "blurred_")
     assert shot.narrow and "gap or slot" in shot.narrow[0]
     assert shot.summary()["narrow_features"] == list(shot.narrow)
+
+
+def _centroid_x_px(loop: np.ndarray) -> float:
+    """The x of a closed polygon's centroid [px]."""
+    x, y = loop[:, 0], loop[:, 1]
+    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+    return float(((x + np.roll(x, -1)) * cross).sum() / (3.0 * cross.sum()))
+
+
+def test_each_pixel_gathers_its_area_so_the_part_is_seen_between_pixels(tmp_path):
+    """The L plate moved along the belt an eighth of a pixel at a time: the contour the
+    vision finds moves with it. Rendered a sample per pixel (a hard edge, stepping at the
+    pixels' centres) its centroid is off by up to a quarter of a pixel (measured 0.25);
+    each pixel the mean of 3 x 3 samples (as a sensor's pixel gathers the light over its
+    area), by no more than the sixth of a pixel its 8 bits and 3 x 3 samples resolve
+    (measured 0.17)."""
+    from vision.contours import find_part_contours
+
+    worst = {}
+    for n in (1, 3):
+        size = f"size_px = [{SIZE[0]}, {SIZE[1]}]"
+        text = part_scene_text(
+            "lplate", scheme="conveyor", camera_height_m=HEIGHT_M, fov_deg=FOV_DEG, size_px=SIZE
+        ).replace(size, f"{size}\nsamples_per_px = {n}")
+        scene = load_scene(write_scene(tmp_path, f"samples{n}", text))
+        top = HEIGHT_M - scene.part.part.thickness_m
+        px_per_m = (SIZE[1] / 2) / (top * math.tan(math.radians(FOV_DEG / 2)))
+        seen = []
+        with Cell(scene, scene.twin) as cell:
+            for k in range(9):
+                cell.reset((0.0,) * 6, k / 8 / px_per_m)
+                seen.append(_centroid_x_px(find_part_contours(cell.render())[0]))
+        moved = np.asarray(seen) - seen[0]
+        worst[n] = float(np.abs(moved - np.arange(9) / 8).max())
+    print(f"centroid off its shift: up to {worst[1]:.3f} px (1 sample), {worst[3]:.3f} (3 x 3)")
+    assert worst[3] <= 0.5 / 3 + 0.02
+    assert worst[3] < worst[1]
+
+
+def test_samples_per_px_is_checked(tmp_path):
+    size = f"size_px = [{SIZE[0]}, {SIZE[1]}]"
+    for bad in ("0", "2.5", "9"):
+        text = part_scene_text("bracket", size_px=SIZE).replace(
+            size, f"{size}\nsamples_per_px = {bad}"
+        )
+        with pytest.raises(DataFileError, match="samples_per_px"):
+            load_scene(write_scene(tmp_path, "bad", text))

@@ -64,9 +64,11 @@ class CameraModel:
         up: Sequence[float],
         fov_deg: float,
         size_px: tuple[int, int],
+        samples_per_px: int = 1,
     ) -> CameraModel:
         """An ideal pinhole (no distortion) looking from ``position_m`` at ``target_m``,
-        ``fov_deg`` the vertical field of view: the twin's camera."""
+        ``fov_deg`` the vertical field of view: the twin's camera, its pictures rendered
+        at ``samples_per_px`` times the size and each pixel the mean of its n x n."""
         p = np.asarray(position_m, dtype=float)
         forward = np.asarray(target_m, dtype=float) - p
         forward /= np.linalg.norm(forward)
@@ -83,8 +85,11 @@ class CameraModel:
         # rows counted from the bottom). Measured: an L plate's centroid seen 0.62 mm
         # off with (w/2 - 0.5, h/2 - 0.5), 0.01 mm with these; its contour's mean error
         # 0.46 -> 0.25 mm
-        # (tests/test_camera_sources.py).
-        K = np.array([[f, 0.0, w / 2.0], [0.0, f, h / 2.0 - 1.0], [0.0, 0.0, 1.0]])
+        # (tests/test_camera_sources.py). Rendered n times the size, that is (n w / 2,
+        # n h / 2 - 1) there, and a pixel's n x n samples centred on it: (x + 0.5) / n - 0.5
+        n = samples_per_px
+        cx, cy = w / 2.0 + 0.5 / n - 0.5, h / 2.0 - 0.5 / n - 0.5
+        K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
         R = np.column_stack([right, down, forward])
         return cls(K, np.zeros(5), (int(w), int(h)), R, p)
 

@@ -82,7 +82,10 @@ class VisionSettings:
 @dataclass(frozen=True)
 class CameraSettings:
     """The cell's camera (``[camera]``), a pinhole looking from ``position_m`` at
-    ``target_m`` (base frame at q7 = 0), with its vertical field of view and image size.
+    ``target_m`` (base frame at q7 = 0), with its vertical field of view and image size;
+    ``samples_per_px``: the twin's picture rendered at n times the size and each pixel
+    the mean of its n x n (a sensor's pixel gathers the light over its area: an edge
+    across it shows as a grey between the two sides, not as a step at its centre).
     """
 
     position_m: tuple[float, float, float]
@@ -97,12 +100,18 @@ class CameraSettings:
     exposure: float | None = None  # asked of a real camera, in its driver's units
     R_cell_cam: tuple[tuple[float, ...], ...] | None = None  # calibrated pose, if any
     p_cell_cam_m: tuple[float, float, float] | None = None
+    samples_per_px: int = 1  # the twin's: each pixel the mean of n x n rendered ones
 
     def nominal(self) -> CameraModel:
         """The scene's look-at: the ideal pinhole of the field of view (the twin's
         camera as the scene places it)."""
         return CameraModel.look_at(
-            self.position_m, self.target_m, self.up, self.fov_deg, (self.width_px, self.height_px)
+            self.position_m,
+            self.target_m,
+            self.up,
+            self.fov_deg,
+            (self.width_px, self.height_px),
+            self.samples_per_px,
         )
 
     def model(self) -> CameraModel:
@@ -155,7 +164,12 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         exposure=cam.number("exposure") if cam.has("exposure") else None,
         R_cell_cam=None if pose is None else pose[0],
         p_cell_cam_m=None if pose is None else pose[1],
+        samples_per_px=int(cam.number("samples_per_px", 1, positive=True)),
     )
+    if cam.has("samples_per_px") and not 1 <= cam.number("samples_per_px") <= 8:
+        raise cam.error("samples_per_px", "expected a whole number, 1 to 8")
+    if cam.has("samples_per_px") and cam.number("samples_per_px") != camera.samples_per_px:
+        raise cam.error("samples_per_px", "expected a whole number, 1 to 8")
     cam.done()
     return camera
 

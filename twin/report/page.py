@@ -291,6 +291,39 @@ def _q7_table(summary: dict) -> str:
     )
 
 
+def _foreseen_table(summary: dict) -> str:
+    """What each case's plans foresaw they could not avoid (``plan_predicts``: when, for
+    when, what, and the q7 speed that would have avoided it), and what came unforeseen
+    (nothing without a planned case)."""
+    rows = []
+    for case in CASES:
+        c = summary.get("cases", {}).get(case)
+        if not isinstance(c, dict) or case != "planned":
+            continue
+        for e in c.get("events", []):
+            if e.get("kind") == "plan_predicts":
+                rows.append(
+                    (case, f"{e['time_s']:.2f}", f"{e['at_s']:.2f}", e["predicts"], e["detail"])
+                )
+        for e in c.get("events_unforeseen", []):
+            rows.append((case, "-", f"{e['time_s']:.2f}", e["kind"], "came unforeseen"))
+    if not rows:
+        return ""
+    head = (
+        "<tr><th>case</th><th>told at [s]</th><th>expected at / came at [s]</th>"
+        "<th>event</th><th>what the plan said</th></tr>"
+    )
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in r) + "</tr>" for r in rows
+    )
+    return (
+        "<h2>What the plans foresaw</h2><p>Where the planned q7's best schedule still meets "
+        "an event, the run says so when it plans, before the arm gets there; an event no "
+        "plan told at least 0.5 s before is listed as unforeseen.</p>"
+        f'<table id="foreseen">{head}{body}</table>'
+    )
+
+
 def _recordings(summary: dict) -> str:
     """The cases' MCAP recordings, and what opens them (nothing without any)."""
     files = [
@@ -368,6 +401,7 @@ supply {twin.get("supply_V", "-")} V; real-time factor {summary.get("real_time_f
 <table id="cases"><tr>{header}</tr>
 {"".join(rows)}</table>
 {_q7_table(summary)}
+{_foreseen_table(summary)}
 {"<h2>The camera</h2><p>" + "".join(_thumbnail(p) for p in camera) + "</p>" if camera else ""}
 {_recordings(summary)}
 <h2>Figures</h2>

@@ -249,6 +249,12 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
         )
     if extra:
         print("          " + "; ".join(extra))
+    for e in case_summary.get("events", []):
+        if e["kind"] == "plan_predicts":  # (what the plan could not avoid, in its words)
+            print(f"          foreseen at {e['time_s']:.2f} s: {e['detail']}")
+    unforeseen = case_summary.get("events_unforeseen") or []
+    if case == "planned" and unforeseen:
+        print(f"          unforeseen: {', '.join(sorted({e['kind'] for e in unforeseen}))}")
     q = case_summary.get("q7") or {}
     if q.get("travel_m"):  # (a case that moved q7: the relay's, the planned)
         said = [f"travel {q['travel_m']:.3f} m", f"{q['reversals']} reversals"]

@@ -205,7 +205,7 @@ class Cell:
 
     def render(self) -> np.ndarray:
         """The scene's camera image now, (height, width, 3) uint8 RGB (PyBullet's
-        TinyRenderer, so it works headless)."""
+        TinyRenderer, so it works headless; ``samples_per_px`` squared samples a pixel)."""
         cam = self.scene.camera
         if cam is None:
             raise TwincellError(f"{self.scene.path}: the scene has no [camera]")
@@ -217,16 +217,18 @@ class Cell:
         proj = pb.computeProjectionMatrixFOV(
             cam.fov_deg, cam.width_px / cam.height_px, 0.01, 10.0, physicsClientId=cid
         )
+        n = cam.samples_per_px
+        w, h = cam.width_px * n, cam.height_px * n
         _, _, rgba, _, _ = pb.getCameraImage(
-            cam.width_px,
-            cam.height_px,
-            view,
-            proj,
-            renderer=pb.ER_TINY_RENDERER,
-            physicsClientId=cid,
+            w, h, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=cid
         )
-        img = np.asarray(rgba, dtype=np.uint8).reshape(cam.height_px, cam.width_px, 4)
-        return img[:, :, :3].copy()
+        img = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        if n == 1:
+            return img.copy()
+        # each pixel the mean of its n x n samples (the same field of view: the blocks'
+        # centres are the pixels' centres), rounded to the sensor's 8 bits
+        blocks = img.reshape(cam.height_px, n, cam.width_px, n, 3).astype(np.float32)
+        return np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
 
     # --- state -------------------------------------------------------------------------
 
