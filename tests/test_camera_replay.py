@@ -117,11 +117,12 @@ def _cover_scene(tmp_path):
 
 
 class _OnTheContour(_Until):
-    """Ends itself ``after_s`` after the tool first came down to the part's top face (its
-    contour's start); 1.4 s into the contour q4 reaches its limit on this shortened path
-    (the default job's goes round points 2 and 3 first)."""
+    """Ends itself ``after_s`` after the tool first came down to within a millimetre of
+    the part's top face (the contour starts a little later: the tool slows for the bend
+    onto it over its last millimetre, 0.13 s); 1.4 s into the contour q4 reaches its
+    limit on this shortened path (the default job's goes round points 2 and 3 first)."""
 
-    after_s = 0.8
+    after_s = 1.0
     z_face_m = 0.0
     on_at: int | None = None
 
@@ -161,7 +162,7 @@ def _lockstep_replay(tmp_path):
     assert len(twin_cell._parts) == len(scene.parts) + 1  # the copy, in the twin
     assert len(res.contours) == 1
     on = [r for r in rows if r["contour_part"] == "1"]
-    assert len(on) * scene.control.dt_s > 0.7, len(on)  # its first 0.8 s
+    assert len(on) * scene.control.dt_s > 0.7, len(on)  # its first 0.87 s (measured)
     assert max(float(r["D_robot_mm"]) for r in on) < 1.0  # the robot's tool on it
     assert max(float(r["D_mm"]) for r in on) < 1.0  # and the twin's
     # The end-to-end figure in a hardware run: the robot's own tool against the edge the

@@ -195,10 +195,16 @@ def test_each_part_against_its_drawing(run, tmp_path, capsys):
     assert main(["run", str(scene), "--kinematic", "-o", str(again), "--parts-db", str(db)]) == 0
     drawn = json.loads((again / "summary.json").read_text())["cases"]["system"]
     assert drawn["completed"] and drawn["events"] == []
-    seen = {c["part"]: c for c in system["captures"]}
+    seen = {c["part"]: c["spline_pieces"] for c in system["captures"]}
     for c in drawn["captures"]:
         assert c["path_from"] == "drawing" and c["inspection"]["verdict"] == "pass"
-        assert c["spline_pieces"] < seen[c["part"]]["spline_pieces"]
+    # from the drawing, no edge noise: the cover's arcs in a fraction of the pieces its
+    # seen contour needs within the same tolerance (measured 64 against 718); the L
+    # plate's straight edges in about as many (76 against 74: seen by a camera that
+    # gathers each pixel over its area, they are as straight)
+    drawn_pieces = {c["part"]: c["spline_pieces"] for c in drawn["captures"]}
+    assert 5 * drawn_pieces[1] < seen[1], (drawn_pieces, seen)
+    assert drawn_pieces[2] <= 1.1 * seen[2], (drawn_pieces, seen)
     capsys.readouterr()
     assert main(["parts", str(db)]) == 0
     said = capsys.readouterr().out

@@ -13,12 +13,13 @@ path grows when all of it is there (the tool waits at the path's end meanwhile).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import os
 import pickle
+import queue
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -40,6 +41,8 @@ _CHUNK_SAMPLES = 120  # path samples per message: under 16 KB, one write to the 
 _CHUNK_CONTOUR = 400  # contour points (x, y, z) per message: the same
 _READY_TIMEOUT_S = 120.0
 _ANSWER_TIMEOUT_S = 300.0  # a picture planned in simulated time: seconds, not minutes
+_DRAIN = 8  # the most messages one read without waiting takes in (tens of us each)
+_CLOSED = object()  # the requests' sender is told to end
 
 
 @dataclass(frozen=True)
@@ -195,6 +198,13 @@ class CameraWorker:
         os.close(from_worker_w)
         self._out = Connection(to_worker_w, readable=False)
         self._conn = Connection(from_worker_r, writable=False)
+        # The requests go out from a thread of their own: a write to a full pipe (the
+        # worker busy sending a path's many chunks, the loop reading a few a period)
+        # would block the control loop; both sides writing at once would never end.
+        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._send_failed: str | None = None
+        self._sender = threading.Thread(target=self._send_all, name="camera-requests", daemon=True)
+        self._sender.start()
         self._jobs = 0
         self._partial: dict[int, tuple] = {}
         self.events: list[tuple[str, float, str]] = []  # (kind, time [s], detail), unread
@@ -238,20 +248,31 @@ class CameraWorker:
         self._send(_Prepare(job, end))
 
     def _send(self, req: object) -> None:
-        try:
-            self._out.send(req)
-        except (BrokenPipeError, OSError) as e:
-            raise TwincellError(f"the camera worker is gone ({e})") from e
+        """``req`` to the worker, without waiting for the pipe (see :meth:`_send_all`)."""
+        if self._send_failed is not None:
+            raise TwincellError(f"the camera worker is gone ({self._send_failed})")
+        self._outbox.put(req)
+
+    def _send_all(self) -> None:
+        """The sender thread: the requests in order, until told to end or the pipe
+        breaks (said by the next :meth:`_send`)."""
+        while (req := self._outbox.get()) is not _CLOSED:
+            try:
+                self._out.send(req)
+            except (BrokenPipeError, OSError) as e:
+                self._send_failed = str(e) or type(e).__name__
+                return
 
     def read(self, wait: bool, look: int | None = None) -> ShotDone | None:
         """The next finished job: with ``wait``, read until one is complete (or, with
         ``look``, until that look is answered: None if no job completed first); without,
         at most one message (None unless it completed a job)."""
         deadline = time.monotonic() + _ANSWER_TIMEOUT_S
+        taken = 0
         while True:
             if look is not None and self.looked >= look:
                 return None
-            if not wait and not self._conn.poll(0):
+            if not wait and (taken >= _DRAIN or not self._conn.poll(0)):
                 return None
             if wait and not self._conn.poll(1.0):
                 if self._proc.poll() is not None:
@@ -268,7 +289,8 @@ class CameraWorker:
             except (EOFError, OSError, pickle.UnpicklingError) as e:
                 raise TwincellError(f"the camera worker is gone ({e})") from e
             done = self._take(msg)
-            if done is not None or not wait:
+            taken += 1
+            if done is not None:
                 return done
 
     def _take(self, msg: tuple) -> ShotDone | None:
@@ -309,12 +331,15 @@ class CameraWorker:
 
     def close(self) -> None:
         if self._proc.poll() is None:
-            with contextlib.suppress(OSError):
-                self._out.send(None)
+            self._outbox.put(None)  # (the worker's end, after what is queued)
+        self._outbox.put(_CLOSED)
+        self._sender.join(timeout=5.0)
+        if self._proc.poll() is None:
             try:
                 self._proc.wait(timeout=5.0)
             except subprocess.TimeoutExpired:
                 self._proc.kill()
                 self._proc.wait(timeout=5.0)
+        self._sender.join(timeout=5.0)  # (a write the killed worker left unread: broken now)
         self._out.close()
         self._conn.close()
