@@ -11,7 +11,9 @@ from hardware.conveyor_emulator import ConveyorEmulator
 # The modules whose tests hold a device's period in real time (lockstep with the emulated
 # robot or board): under pytest-xdist (`make test` runs `-n auto --dist loadgroup`) they
 # all go to one worker, one after another, while the others take the rest of the suite:
-# one real-time test at a time, beside a busy core, as they are written to pass.
+# one real-time test at a time, beside a busy core, as they are written to pass. Pure-CPU
+# modules stay out of it (the real-time worker is the suite's critical path); of a module
+# with both, the real-time tests alone (REALTIME_TESTS: module, test's name).
 REALTIME_MODULES = frozenset(
     {
         "test_camera_replay",
@@ -21,13 +23,16 @@ REALTIME_MODULES = frozenset(
         "test_conveyor_safety",
         "test_default_job_synchronized",
         "test_faults",
-        "test_joint_envelope",
         "test_lockstep",
         "test_lockstep_conveyor",
         "test_melfa",
-        "test_monitor",
-        "test_q7_plan",
-        "test_recording",
+    }
+)
+REALTIME_TESTS = frozenset(
+    {
+        ("test_q7_plan", "test_a_lockstep_run_s_planning_process_makes_the_twin_s_plan"),
+        ("test_recording", "test_on_a_wall_clock_the_loop_never_waits_for_the_recording"),
+        ("test_signals", "test_a_signal_to_a_lockstep_run_loses_nothing"),
     }
 )
 
@@ -35,8 +40,38 @@ REALTIME_MODULES = frozenset(
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         module = getattr(item, "module", None)
-        if module is not None and module.__name__.rsplit(".", 1)[-1] in REALTIME_MODULES:
+        if module is None:
+            continue
+        name = module.__name__.rsplit(".", 1)[-1]
+        test = getattr(item, "originalname", item.name)
+        if name in REALTIME_MODULES or (name, test) in REALTIME_TESTS:
             item.add_marker(pytest.mark.xdist_group("realtime"))
+
+
+@pytest.fixture(autouse=True)
+def _the_running_test(request: pytest.FixtureRequest, tmp_path_factory):
+    """tests/machine.py's retries: the test to report them on, where fresh folders go."""
+    from . import machine
+
+    machine.CURRENT.update(node=request.node, tmp_path_factory=tmp_path_factory)
+    yield
+    machine.CURRENT.clear()
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    """The real-time checks run once more (tests/machine.py), counted and each named:
+    0 on a quiet machine."""
+    retries = []
+    for reports in terminalreporter.stats.values():
+        for r in reports:
+            if getattr(r, "when", None) != "call":
+                continue
+            for key, value in getattr(r, "user_properties", ()):
+                if key == "real_time_retry":
+                    retries.append((r.nodeid, value))
+    terminalreporter.write_sep("=", f"real-time retries: {len(retries)}")
+    for nodeid, said in retries:
+        terminalreporter.write_line(f"{nodeid}: {said}")
 
 
 PAPER_SIM = ArmGeometry(L1=0.5, L2=0.5, L3=0.5, L4=0.15)

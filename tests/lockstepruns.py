@@ -53,6 +53,9 @@ def assert_nothing_of_ours(plant, joint_warnings_under_deg: float | None = None)
     joints = plant.monitor.warnings_by_kind.get("joints", 0)
     assert plant.warnings - joints == sum(causes.values()), rep
     assert "on_time" not in causes, rep
+    # a cycle missed because our loop's work overran it is ours (none); one whose command
+    # went out late (the thread not running: the machine's) is let through
+    assert "overrun" not in causes, rep
     period_ms = plant.clock.period_s * 1e3
     assert rep["work_cpu_ms"]["p99"] < 0.8 * period_ms, rep
     if plant.link is not None:

@@ -1,16 +1,31 @@
 """Real-time tests on a shared virtual machine. Its vCPUs are now and then descheduled
 for tens of milliseconds (the hypervisor's steal, /proc/stat): no scheduling inside the
 guest holds a 7.1 ms period through that, and SCHED_FIFO (which these tests' loops and
-emulators run under) does not change it. A real-time check that fails is therefore run
-once more, and that run must pass; a deterministic failure (the code's) fails both.
-A stall in the move to the path's start can also end the run before its assertions
-(the controller's missed communications stop it: :class:`StartError`); that too is
-run once more. What it asserts is not loosened."""
+emulators run under) does not change it.
+
+So a real-time check may be run once more, but only for what the machine caused, and
+never quietly:
+
+- a failure of the machine's timing (:class:`TimingError`, raised by :func:`timing`:
+  a period missed because the thread was not running, a reply late; or a start ended by
+  the controller's missed communications, :class:`StartError`) is run again; so is any
+  failure during whose try the hypervisor stole a meaningful share of the wall time
+  (:data:`STEAL_SHARE`);
+- any other failure (an assertion on figures with the machine quiet) fails at once;
+- the second try runs in a fresh folder (a check that takes one argument is given it), so
+  the first try's files cannot satisfy it;
+- each retry is a warning in the test's report (it survives a pass) and counted in the
+  suite's summary (conftest.py); a skip only where both tries failed on timing with the
+  steal a meaningful share of each try's own window.
+"""
 
 from __future__ import annotations
 
-import sys
+import inspect
+import time
+import warnings
 from collections.abc import Callable
+from pathlib import Path
 from typing import TypeVar
 
 import pytest
@@ -20,38 +35,77 @@ from twin.plants.start import StartError
 
 T = TypeVar("T")
 
+STEAL_SHARE = 0.02
+"""The share of a try's wall time the hypervisor must have stolen for its failure to be
+the machine's [1]: 2 % (a run's loop misses its period when one steal takes more than a
+period's spare; passing synchronized runs lose 0.1 %, failing ones on a loaded host 2-8 %)."""
 
-STOLEN_SKIP_S = 1.0
-"""Time the hypervisor stole during each of the two tries [s], past which a check that
-failed both is skipped, saying so: a machine whose vCPUs lose a second in minutes (seen:
-3-12 s over one synchronized run, where passing runs lose 0.1-0.2) cannot hold a 7.1 ms
-period, and its failure says nothing of the code. A failure with less stolen fails."""
+CURRENT: dict[str, object] = {}
+"""The running test's node and its tmp_path_factory (conftest.py sets them)."""
 
 
-def real_time(check: Callable[[], T]) -> T:
-    """Run ``check`` (a run and its assertions); if it fails, once more (which must
-    pass), saying on stderr whether the hypervisor stole time meanwhile; where both
-    failed while it stole more than :data:`STOLEN_SKIP_S` each time, the test is
-    skipped with the figures."""
-    before = stolen_s()
+class TimingError(AssertionError):
+    """A check of the machine's timing failed (a missed period, a late reply): the
+    machine's, if it stole time meanwhile; see the module."""
+
+
+class RealTimeRetry(UserWarning):
+    """A real-time check was run once more (see the module)."""
+
+
+def timing(ok: bool, what: object = "") -> None:
+    """Assert ``ok``, a check of the machine's timing (see :class:`TimingError`)."""
+    if not ok:
+        raise TimingError(str(what))
+
+
+def _machine_caused(e: BaseException, stolen: float, wall: float) -> bool:
+    share = stolen / wall if wall > 0 else 0.0
+    return isinstance(e, TimingError | StartError) or share >= STEAL_SHARE
+
+
+def _fresh(tag: str) -> Path | None:
+    factory = CURRENT.get("tmp_path_factory")
+    return factory.mktemp(tag) if factory is not None else None
+
+
+def _call(check: Callable, folder: Path | None):
+    takes_folder = len(inspect.signature(check).parameters) == 1
+    return check(folder) if takes_folder else check()
+
+
+def real_time(check: Callable[..., T]) -> T:
+    """Run ``check`` (a run and its assertions; given a fresh folder where it takes one
+    argument); once more where its failure is the machine's (see the module)."""
+    folder = _fresh("try1")
+    before, t0 = stolen_s(), time.monotonic()
     try:
-        return check()
+        return _call(check, folder)
     except (AssertionError, StartError) as e:
-        first = stolen_s() - before
-        print(
-            f"real-time check failed ({str(e).splitlines()[0][:200]}); {first * 1e3:.0f} "
-            "ms stolen by the hypervisor meanwhile; running it once more",
-            file=sys.stderr,
+        first, wall = stolen_s() - before, time.monotonic() - t0
+        said = str(e).splitlines()[0][:200] if str(e) else type(e).__name__
+        if not _machine_caused(e, first, wall):
+            raise
+        kind = "timing" if isinstance(e, TimingError | StartError) else "check"
+        msg = (
+            f"real-time {kind} failure ({said}); {first * 1e3:.0f} ms of {wall:.1f} s stolen "
+            "by the hypervisor meanwhile; run once more in a fresh folder"
         )
-    before = stolen_s()
+        warnings.warn(RealTimeRetry(msg), stacklevel=2)
+        node = CURRENT.get("node")
+        if node is not None:
+            node.user_properties.append(("real_time_retry", msg))
+    folder = _fresh("try2")
+    before, t0 = stolen_s(), time.monotonic()
     try:
-        return check()
+        return _call(check, folder)
     except (AssertionError, StartError) as e:
-        second = stolen_s() - before
-        if min(first, second) < STOLEN_SKIP_S:
+        second, wall2 = stolen_s() - before, time.monotonic() - t0
+        timing_failure = isinstance(e, TimingError | StartError)
+        if not (timing_failure and first / wall >= STEAL_SHARE and second / wall2 >= STEAL_SHARE):
             raise
         pytest.skip(
-            f"the hypervisor stole {first * 1e3:.0f} and {second * 1e3:.0f} ms during the "
-            f"two tries: this machine cannot hold a real-time period now (the second "
-            f"failed: {str(e).splitlines()[0][:200]})"
+            f"the hypervisor stole {first * 1e3:.0f} ms of {wall:.1f} s and {second * 1e3:.0f}"
+            f" ms of {wall2:.1f} s during the two tries: this machine cannot hold a real-time "
+            f"period now (the second failed on timing: {str(e).splitlines()[0][:200]})"
         )

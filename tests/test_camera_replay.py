@@ -176,4 +176,4 @@ def _lockstep_replay(tmp_path):
 
 
 def test_a_replayed_recording_drives_the_lockstep_run(tmp_path):
-    real_time(lambda: _lockstep_replay(tmp_path))
+    real_time(lambda folder: _lockstep_replay(folder))

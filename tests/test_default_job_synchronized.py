@@ -75,12 +75,13 @@ def runs(alone, tmp_path_factory):
 
 
 def _assert_nothing_of_ours(lockstep: dict) -> None:
-    """No divergence warning; every communication the controller missed was one whose
-    command went out late (none on its tick); every reply arrived; nothing foreign."""
+    """No divergence warning; no communication the controller missed because our loop's
+    work overran its cycle (ours), nor on its tick; one whose command went out late is
+    the machine's, let through; every reply arrived; nothing foreign."""
     kinds = set(lockstep["warnings_by_kind"])
     assert kinds <= {"controller"}, lockstep
     misses = lockstep["controller_miss_periods"]
-    assert "on_time" not in misses, lockstep
+    assert "on_time" not in misses and "overrun" not in misses, lockstep
     assert lockstep["warning_periods"] == sum(misses.values()), lockstep
     p = lockstep["packets"]
     assert p["foreign"] == 0 and p["garbage"] == 0, lockstep

@@ -9,12 +9,15 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 
 import pytest
 
 from hardware.realtime import stolen_s
 from scenes import SCENES_DIR
 from twin.cli import main
+
+from .machine import STEAL_SHARE
 
 ROOT = SCENES_DIR.parent
 
@@ -24,7 +27,7 @@ CAUGHT_BY = {
     "lost_burst_10": None,  # the controller may or may not miss cycles for it: its end varies
     "stuck_joint": "the robot's feedback of q",
     "board_unplugged": "the conveyor: the conveyor's port failed",
-    "sigterm": "TerminatedError: SIGTERM",
+    "sigterm": "SignalStopError: terminated (SIGTERM)",
 }
 
 
@@ -37,20 +40,27 @@ def _campaign(out, *more: str) -> tuple[int, dict, float]:
 
 def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_path, capsys):
     # two at once (a core each), where real time is permitted
+    t0 = time.monotonic()
     code, data, stolen = _campaign(tmp_path / "faults", "--workers", "2")
+    wall = time.monotonic() - t0
     text = capsys.readouterr().out
     runs = {r["fault"]: r for r in data["runs"]}
-    # a fault never injected because every attempt's run ended first (the controller's
-    # misses, the board's state late: two lockstep runs at once on a shared 2-core VM,
-    # seen on CI): the machine's timing, not what this test checks; a fault injected and
-    # not caught, or caught by the wrong cause, still fails
-    never = [r["fault"] for r in data["runs"] if not r["injected"]]
+    # a fault never injected because every attempt's run ended first: skipped only where
+    # the machine's timing is shown to be the cause (the controller's misses all of
+    # commands sent late, none of our loop overrunning, and the hypervisor's steal a
+    # meaningful share of the campaign's time: tests/machine.py); else it fails
+    never = [r for r in data["runs"] if not r["injected"]]
     if never:
-        pytest.skip(
-            f"runs ended before injecting {', '.join(never)} (the hypervisor stole "
-            f"{stolen * 1e3:.0f} ms over the campaign): "
-            + "; ".join(r["detail"][:120] for r in data["runs"] if not r["injected"])
+        causes = set().union(*(set(r["link"].get("controller_miss_periods") or {}) for r in never))
+        machine = causes == {"late"} and stolen >= STEAL_SHARE * wall
+        said = (
+            f"runs ended before injecting {', '.join(r['fault'] for r in never)} (misses by "
+            f"{sorted(causes)}; the hypervisor stole {stolen * 1e3:.0f} ms of {wall:.0f} s): "
+            + "; ".join(r["detail"][:120] for r in never)
         )
+        if not machine:
+            pytest.fail(said)
+        pytest.skip(said)
     assert data["finished"] and [r["fault"] for r in data["runs"]] == list(CAUGHT_BY)
     assert code == 0, text
     for r in data["runs"]:

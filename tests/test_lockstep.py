@@ -80,7 +80,7 @@ def _fault_free_run(scene, tmp_path):
 
 
 def test_fault_free_lockstep_completes_under_the_warning(scene, tmp_path):
-    real_time(lambda: _fault_free_run(scene, tmp_path))
+    real_time(lambda folder: _fault_free_run(scene, folder))
 
 
 def _fault_at(scene) -> int:
@@ -121,11 +121,11 @@ def test_a_burst_of_lost_replies_while_moving_fast_is_not_a_divergence(scene, tm
     mm of the tool's travel a period): those periods are not compared (the last feedback
     is five periods old, 12 mm behind, past the 10 mm stop); the run goes on."""
 
-    def check():
+    def check(folder):
         robot = open_scene_robot(scene, "emulator")
         robot.emulator.faults.after_packets = 148  # the move's fastest stretch (measured)
         robot.emulator.faults.drop_next = 5
-        res, plant, rows = _run(scene, tmp_path, robot)
+        res, plant, rows = _run(scene, folder, robot)
         assert res.completed and plant.stop_reason is None, plant.report()
         assert robot.emulator.dropped == 5
         _assert_lost_are_dropped(plant)
@@ -134,7 +134,7 @@ def test_a_burst_of_lost_replies_while_moving_fast_is_not_a_divergence(scene, tm
 
 
 def test_a_stuck_joint_stops_the_motion_safely(scene, tmp_path):
-    real_time(lambda: _stuck_joint_run(scene, tmp_path))
+    real_time(lambda folder: _stuck_joint_run(scene, folder))
 
 
 def _stuck_joint_run(scene, tmp_path):
@@ -174,8 +174,8 @@ def test_the_report_shows_the_divergence(scene, tmp_path):
 def test_a_feedback_offset_stops_the_motion_safely(scene, tmp_path):
     offset = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # a bad calibration of J4
 
-    def check():
-        res, plant, rows, stops, fault_at = _faulted_run(scene, tmp_path, offset_rad=offset)
+    def check(folder):
+        res, plant, rows, stops, fault_at = _faulted_run(scene, folder, offset_rad=offset)
         assert stops and "diverge" in stops[0].detail
         assert 0 < plant.stopped_at_packet - fault_at <= 3  # a step fault is seen at once
 
@@ -183,8 +183,8 @@ def test_a_feedback_offset_stops_the_motion_safely(scene, tmp_path):
 
 
 def test_a_lost_link_stops_the_motion_safely(scene, tmp_path):
-    def check():
-        res, plant, rows, stops, _ = _faulted_run(scene, tmp_path, drop_every=1)
+    def check(folder):
+        res, plant, rows, stops, _ = _faulted_run(scene, folder, drop_every=1)
         assert stops and "lost in a row" in stops[0].detail
         assert len(rows) == res.periods
         assert plant.link.ended and plant.stop is not None
@@ -196,10 +196,10 @@ def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_pat
     """One reply in a hundred lost (ten times a real network's rate): every loss is
     counted, none is ours, and the path is completed."""
 
-    def check():
+    def check(folder):
         robot = open_scene_robot(scene, "emulator")
         robot.emulator.faults.loss_rate = 0.01
-        res, plant, rows = _run(scene, tmp_path, robot)
+        res, plant, rows = _run(scene, folder, robot)
         assert res.completed and plant.stop_reason is None, plant.report()
         assert robot.emulator.dropped > 0
         _assert_lost_are_dropped(plant)
@@ -210,7 +210,7 @@ def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_pat
 def test_the_controllers_missed_communications_stop_the_motion(scene, tmp_path):
     """The controller reports (TCount) a communication it could not make every 20
     periods: each warns; the tenth stops the motion through the decelerating stop."""
-    real_time(lambda: _controller_misses_run(scene, tmp_path))
+    real_time(lambda folder: _controller_misses_run(scene, folder))
 
 
 def _controller_misses_run(scene, tmp_path):
@@ -273,14 +273,13 @@ class _SignalledPlant(LockstepPlant):
 
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
 def test_a_signal_ends_through_the_decelerating_stop(scene, tmp_path, signum):
-    """SIGTERM (a service manager stopping us) and SIGINT (Ctrl-C) mid-path: the run
-    ends through the decelerating stop and the end packet, then the signal's error
-    goes on up."""
+    """SIGTERM (a service manager stopping us) and SIGINT (Ctrl-C) mid-path: the
+    handler only sets the flag (twin.signals); the loop ends on it at the next period's
+    start, through the decelerating stop and the end packet, and says so with the
+    case's record (how: terminated, interrupted)."""
     import signal
 
-    from twin.plants.lockstep import TerminatedError
-
-    expected = TerminatedError if signum == "SIGTERM" else KeyboardInterrupt
+    from twin.signals import SignalStopError
 
     def check():
         # Ctrl-C as a terminal gives it (a background job, as CI may run us, ignores it)
@@ -292,9 +291,13 @@ def test_a_signal_ends_through_the_decelerating_stop(scene, tmp_path, signum):
         try:
             try:
                 run_case(scene, "system", initial_config(scene), plant=plant)
-            except expected as e:
+            except SignalStopError as e:
                 raised = e
             assert raised is not None, f"the run ended otherwise: {plant.stop}"
+            assert raised.how == ("terminated" if signum == "SIGTERM" else "interrupted")
+            assert raised.case_result.end_how == raised.how
+            # the stop began at the next period's start: the signal came in period 100
+            assert raised.case_result.periods == 100, raised.case_result.periods
             word = "SIGTERM" if signum == "SIGTERM" else "Ctrl-C"
             assert word in plant.stop["reason"]
             assert plant.link.ended and not robot.emulator.active
@@ -349,7 +352,7 @@ def test_a_joint_limit_ends_a_hardware_run_before_the_robot_is_sent_into_it(tmp_
     text = movable_text("rv2fb_demo.toml")
     path = tmp_path / "turn.toml"
     path.write_text(text[: text.index("[path]")] + TURNING_PATH)
-    real_time(lambda: _joint_limit_run(load_scene(path), tmp_path))
+    real_time(lambda folder: _joint_limit_run(load_scene(path), folder))
 
 
 def _joint_limit_run(scene, tmp_path):

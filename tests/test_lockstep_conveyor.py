@@ -55,7 +55,7 @@ def _robot_and_conveyor_run(tmp_path):
 
 
 def test_robot_and_conveyor_in_lockstep_with_the_twin(tmp_path):
-    real_time(lambda: _robot_and_conveyor_run(tmp_path))
+    real_time(lambda folder: _robot_and_conveyor_run(folder))
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def short_scene(tmp_path_factory):
 def test_a_board_lost_mid_run_stops_the_motion_safely(short_scene, tmp_path, fault):
     """The conveyor alone (no robot): the board disappears or resets 2 s in; the run
     ends in a safe stop that says why, and the log holds every period up to it."""
-    real_time(lambda: _board_lost_run(short_scene, tmp_path, fault))
+    real_time(lambda folder: _board_lost_run(short_scene, folder, fault))
 
 
 def _board_lost_run(scene, tmp_path, fault):
@@ -174,7 +174,7 @@ def _default_job_run(tmp_path):
 
 
 def test_the_default_job_in_lockstep_plans_its_picture_outside_the_loop(tmp_path):
-    real_time(lambda: _default_job_run(tmp_path))
+    real_time(lambda folder: _default_job_run(folder))
 
 
 class _ShortPlant(LockstepPlant):
@@ -197,10 +197,10 @@ class _ShortPlant(LockstepPlant):
 
 
 def test_the_belt_is_enabled_last_so_a_slow_start_does_not_trip_its_watchdog(short_scene, tmp_path):
-    def check():
+    def check(folder):
         plant = _ShortPlant(short_scene, None, open_scene_conveyor(short_scene, "emulator"))
         plant.slow = True
-        res, rows = run_system(short_scene, tmp_path, plant)
+        res, rows = run_system(short_scene, folder, plant)
         assert plant.stop_reason == "enough for this test", plant.stop_reason
         assert plant.periods == 150 and not plant.conveyor.state.faults
         assert plant.report()["conveyor"]["refused"] == 0
@@ -219,10 +219,10 @@ def test_a_scene_with_a_home_switch_homes_the_belt_before_the_run(tmp_path):
     scene = load_scene(path)
     assert scene.lockstep.belt_home_q7_m == -0.28
 
-    def check():
+    def check(folder):
         plant = _ShortPlant(scene, None, open_scene_conveyor(scene, "emulator"))
         emu = plant.conveyor_device.emulator
-        res, rows = run_system(scene, tmp_path, plant)
+        res, rows = run_system(scene, folder, plant)
         assert plant.stop_reason == "enough for this test", plant.stop_reason
         assert plant.conveyor.home_q7_m == -0.28 and plant.conveyor.state.homed
         # the belt went down to the switch, then up to the start: at q7 start it stands

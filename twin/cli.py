@@ -2,8 +2,18 @@
 
 from __future__ import annotations
 
-import argparse
-import sys
+import signal
+
+if __name__ == "__mp_main__":  # pragma: no cover (a spawned child of a run, importing it)
+    # A child started by spawn (the recording, the planner) imports the run's main module
+    # first, for seconds of numpy and numba: a terminal's Ctrl-C, which reaches the whole
+    # process group, would land in those imports as a traceback. The run's main process
+    # ends its children; they ignore the run's signals from here on.
+    for _sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(_sig, signal.SIG_IGN)
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -16,6 +26,7 @@ from twin.cli_campaigns import add_faults, add_mismatch
 from twin.cli_parts import add_part, add_parts
 from twin.cli_study import add_study
 from twin.recording import DEFAULT_HZ
+from twin.signals import FLAG, SignalStopError
 
 __all__ = ["main"]
 
@@ -304,6 +315,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args))
+    except SignalStopError as e:  # (the record is written: the run says how it ended)
+        print(f"twincell: the run ended early: {e}; its record is kept", file=sys.stderr)
+        return FLAG.exit_code() or 143
     except TwincellError as e:
         print(f"twincell: error: {e}", file=sys.stderr)
         return 1

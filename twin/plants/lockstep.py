@@ -27,9 +27,7 @@ from __future__ import annotations
 
 import gc
 import math
-import signal
 import sys
-import threading
 
 import numpy as np
 
@@ -53,17 +51,14 @@ from twin.plants.belt import BeltObserver
 from twin.plants.monitor import DivergenceMonitor
 from twin.plants.start import SETTLE_S, StartError, check_stance, joint_move
 from twin.plants.twin import TwinPlant
+from twin.signals import signals_as_flag
 
-__all__ = ["DivergenceSettings", "LockstepPlant", "StartError", "TerminatedError"]
+__all__ = ["DivergenceSettings", "LockstepPlant", "StartError"]
 
 _HOLD_PERIODS = 3  # at rest after the stop, before the end packet
 _REPLY_RESERVE_S = 0.0025  # kept of a period for the twin's step and the next computing
 _REPLY_MIN_WAIT_S = 0.001
 _STOP_MAX_S = 5.0  # a stop longer than this would be a bug: it ends anyway
-
-
-class TerminatedError(TwincellError):
-    """SIGTERM arrived during a lockstep run (it ends through the decelerating stop)."""
 
 
 class LockstepPlant:
@@ -116,7 +111,7 @@ class LockstepPlant:
         # the feedback's lag before the next period's measurement
         self.feedback_age_periods = self.settings.feedback_lag_periods
         self._switch: float | None = None
-        self._sigterm = None
+        self._signals = None  # (twin.signals' flag while the loop runs)
         self._robot_q: list[float] | None = None
         self._robot_fresh = False  # this period's reply came
         self._last_J: list[float] | None = None
@@ -177,8 +172,10 @@ class LockstepPlant:
         wanted, priority = self._want_realtime
         self.realtime = enter_realtime(priority, requested=wanted)
         self._stolen_at_start = stolen_s()
-        if threading.current_thread() is threading.main_thread():
-            self._sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
+        # the run's signals as a flag (twin.signals), which the case loop ends on at a
+        # period's start: never an exception raised wherever the loop happens to be
+        self._signals = signals_as_flag()
+        self._signals.__enter__()
         gc.collect()
         gc.disable()
         if any(d is not None and d.emulated for d in (self.robot, self.conveyor_device)):
@@ -446,9 +443,9 @@ class LockstepPlant:
     def close(self) -> None:
         gc.enable()
         leave_realtime(self.realtime)
-        if self._sigterm is not None:
-            signal.signal(signal.SIGTERM, self._sigterm)
-            self._sigterm = None
+        if self._signals is not None:
+            self._signals.__exit__(None, None, None)
+            self._signals = None
         if self._switch is not None:
             sys.setswitchinterval(self._switch)
         try:
@@ -459,7 +456,3 @@ class LockstepPlant:
                 if device is not None:
                     device.close()
             self.twin.close()
-
-
-def _raise_terminated(signum: int, frame: object) -> None:
-    raise TerminatedError("SIGTERM: the run ends through the decelerating stop")

@@ -28,6 +28,7 @@ from control.errors import TwincellError
 from twin.recording.model import cell_model
 from twin.recording.wire import item_frame, period_frame
 from twin.recording.writer import Setup, process_main
+from twin.signals import blocked
 
 __all__ = ["BACKLOG_BYTES", "DEFAULT_HZ", "CaseRecording", "every_periods"]
 
@@ -85,7 +86,8 @@ class CaseRecording:
         self._proc = ctx.Process(
             target=process_main, args=(setup, reader, ready), name=f"twincell-record-{case}"
         )
-        self._proc.start()
+        with blocked():  # (the child takes no Ctrl-C in its imports: it ignores them after)
+            self._proc.start()
         reader.close()
         ready.close()
         self._conn, self._fd = writer, writer.fileno()

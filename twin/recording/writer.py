@@ -11,11 +11,19 @@ process is killed too, a reader gets the chunks before).
 
 from __future__ import annotations
 
-import contextlib
+import multiprocessing
+import signal
+
+if multiprocessing.parent_process() is not None:  # pragma: no cover (the recording's child)
+    # ignored from before the imports below (seconds of them, where a terminal's Ctrl-C
+    # to the process group would land as a traceback): the case's process ends this one
+    for _sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(_sig, signal.SIG_IGN)
+
+import contextlib  # noqa: E402
 import math
 import os
 import select
-import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -33,6 +41,7 @@ from twin.recording.packing import (
 )
 from twin.recording.schemas import SIGNALS, file_descriptor_set
 from twin.recording.wire import FrameReader
+from twin.signals import SIGNALS as RUN_SIGNALS
 
 __all__ = ["CHUNK_BYTES", "LIVE_HZ", "Setup", "process_main", "serve"]
 
@@ -94,8 +103,9 @@ def serve(setup: Setup, inbox, ready) -> None:
     writing end of a second pipe) is told ``("ok", live port or None)`` once the file,
     the server and the cell's geometry are made, or ``("error", why)``; and later
     ``("error", why)`` if the recording breaks off."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for sig in RUN_SIGNALS:  # the run's main process ends the recording (held back so far)
+        signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, RUN_SIGNALS)
     # in lockstep, below everything else of the cell: the loop, the devices' drivers,
     # the emulators (a recording that falls behind drops periods and says so; a late
     # period is worse)

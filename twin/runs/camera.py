@@ -34,6 +34,7 @@ from twin.files.scene import Scene
 from twin.runs.against_drawing import samples_of
 from twin.runs.capture import Capture, CaptureResult
 from twin.runs.watch import Look, SeenParts, Watcher
+from twin.signals import FLAG
 
 __all__ = ["CameraWorker", "ShotDone"]
 
@@ -193,6 +194,7 @@ class CameraWorker:
             [sys.executable, "-m", "twin.runs.camera_worker", str(to_worker_r), str(from_worker_w)],
             pass_fds=(to_worker_r, from_worker_w),
             stdin=subprocess.DEVNULL,
+            start_new_session=True,  # (the terminal's Ctrl-C is the run's, not the worker's)
         )
         os.close(to_worker_r)
         os.close(from_worker_w)
@@ -274,7 +276,8 @@ class CameraWorker:
                 return None
             if not wait and (taken >= _DRAIN or not self._conn.poll(0)):
                 return None
-            if wait and not self._conn.poll(1.0):
+            if wait and not self._conn.poll(0.1):
+                FLAG.check()  # (a signal while waiting for the worker: the case ends now)
                 if self._proc.poll() is not None:
                     raise TwincellError(
                         f"the camera worker died (exit code {self._proc.returncode})"

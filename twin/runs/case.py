@@ -38,6 +38,7 @@ from twin.runs.q7_planning import CasePlanner
 from twin.runs.record import PeriodRecorder
 from twin.runs.result import CaseResult, Q7Figures
 from twin.runs.segments import SegmentError, SegmentPreparer
+from twin.signals import FLAG, SignalStopError
 
 __all__ = [
     "CASES",
@@ -505,7 +506,10 @@ class _CaseLoop:
         record = self.recorder.record
         path_grew = self.recording.path_grew if self.recording is not None else None
         k = 0
+        flag = FLAG
         while True:
+            if flag.signum is not None:  # (a signal: the case ends here, in plain Python)
+                flag.check()
             t = k * dt
             if self.pending:
                 self.admit(t)
@@ -611,12 +615,14 @@ _EVENTFUL = ~(DRY | DONE)  # a period's bits when it has events (or stops)
 
 
 def _ending(e: BaseException) -> tuple[str, str]:
-    """How a case that raised ``e`` ended (``interrupted``: Ctrl-C; ``terminated``:
-    SIGTERM; ``error``: anything else), and why, in words."""
-    if isinstance(e, KeyboardInterrupt):
+    """How a case that raised ``e`` ended (a signal's: ``interrupted``, Ctrl-C;
+    ``terminated``, SIGTERM; ``hung_up``, SIGHUP; ``error``: anything else), and why, in
+    words."""
+    if isinstance(e, SignalStopError):
+        return e.how, str(e)
+    if isinstance(e, KeyboardInterrupt):  # (a caller without twin.signals' handlers)
         return "interrupted", "interrupted (Ctrl-C)"
-    how = "terminated" if type(e).__name__ == "TerminatedError" else "error"
-    return how, f"{type(e).__name__}: {e}"
+    return "error", f"{type(e).__name__}: {e}"
 
 
 def case_result_of(e: BaseException) -> CaseResult | None:

@@ -19,6 +19,7 @@ from twin.partslog import open_parts_log, parts_db_path
 from twin.runs.case import case_result_of, initial_config, run_case
 from twin.runs.folder import CaseLog, new_run_folder, write_json
 from twin.runs.progress import progress_bar
+from twin.signals import FLAG, SIGNALS, SignalStopError, signals_as_flag
 
 __all__ = ["load_run_scene", "run_scene", "run_twin_case"]
 
@@ -42,32 +43,14 @@ def run_scene(args: argparse.Namespace) -> int:
     # the devices are opened before anything is written: an address that does not
     # parse, resolve or open leaves no run folder behind
     devices = _lockstep_plant(scene, args) if hardware else None
-    old = _terminate_as_error()
-    try:
-        return _run_scene(scene, config, dynamic, hardware, camera, devices, args)
-    finally:
+    # SIGTERM, SIGINT and SIGHUP from here on only set the flag (twin.signals): the case
+    # loop ends on it at a period's start, through the decelerating stop, its record kept
+    with signals_as_flag():
         try:
-            if devices is not None:
-                devices.close()  # (which puts back the handler the loop replaced: ours)
+            return _run_scene(scene, config, dynamic, hardware, camera, devices, args)
         finally:
-            if old is not None:
-                signal.signal(signal.SIGTERM, old)
-
-
-def _terminate_as_error():
-    """SIGTERM raised as :class:`TerminatedError` in the main thread, as Ctrl-C raises
-    KeyboardInterrupt, so a run a service manager stops still writes its record;
-    returns the handler it replaced (None off the main thread)."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    from twin.plants.lockstep import TerminatedError
-
-    def _raise(signum, frame):
-        raise TerminatedError("SIGTERM: the run ends through the decelerating stop")
-
-    return signal.signal(signal.SIGTERM, _raise)
+            if devices is not None:
+                devices.close()
 
 
 def _run_scene(scene, config, dynamic, hardware, camera, devices, args) -> int:
@@ -297,10 +280,10 @@ def _run_side_by_side(
     t0 = time.perf_counter()
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     manager = SyncManager(ctx=ctx)
-    manager.start(_ignore_sigint)  # Ctrl-C is the main process's to hand on
+    manager.start(_ignore_signals)  # (it must outlive the cases' records)
     try:
         with concurrent.futures.ProcessPoolExecutor(
-            len(cases), mp_context=ctx, initializer=_ignore_sigint
+            len(cases), mp_context=ctx, initializer=_signals_to_own_flag
         ) as pool:
             shares = manager.dict({case: 0.0 for case in cases})
             futures = {
@@ -336,16 +319,26 @@ def _run_side_by_side(
     if failed is not None:
         case, end = failed
         _finish(folder, summary, scene, ended=end["how"])
+        if FLAG.raised:  # (the cases ended on it: the run says so, not as an error)
+            raise SignalStopError(FLAG.why, FLAG.how)
         raise TwincellError(f"the {case} case ended by {end['reason']}")
     return simulated, wall
 
 
-def _ignore_sigint() -> None:
-    """A worker's or the manager's SIGINT ignored: Ctrl-C at a terminal reaches the
-    whole process group, and the main process asks the workers to stop in order."""
-    import signal
+def _ignore_signals() -> None:
+    """The manager's: the run's signals ignored (Ctrl-C at a terminal reaches the whole
+    process group; the shared dict must outlive the cases)."""
+    for sig in SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+def _signals_to_own_flag() -> None:
+    """A worker's: the run's signals recorded in its own flag (a fresh one: the fork's
+    copy may hold the parent's), which its case loop ends on, as the main process's
+    (``shares[STOP_KEY]``) does."""
+    FLAG.clear()
+    for sig in SIGNALS:
+        signal.signal(sig, FLAG.record)
 
 
 def _await_cases(futures: dict, shares, cases: tuple[str, ...]) -> None:
@@ -355,13 +348,13 @@ def _await_cases(futures: dict, shares, cases: tuple[str, ...]) -> None:
     import concurrent.futures
 
     tty = sys.stderr.isatty()
+    told = False
     while not all(f.done() for f in futures.values()):
-        try:
-            concurrent.futures.wait(list(futures.values()), timeout=0.5)
-        except (KeyboardInterrupt, TwincellError) as e:  # TerminatedError: SIGTERM
-            why = "interrupted (Ctrl-C)" if isinstance(e, KeyboardInterrupt) else str(e)
-            shares[STOP_KEY] = why
-            print(f"\n  stopping the cases: {why}", file=sys.stderr)
+        concurrent.futures.wait(list(futures.values()), timeout=0.2)
+        if FLAG.raised and not told:  # (a signal: the workers' cases end, with records)
+            shares[STOP_KEY] = (FLAG.why, FLAG.how)
+            print(f"\n  stopping the cases: {FLAG.why}", file=sys.stderr)
+            told = True
             continue
         if tty:  # one line for both: each case's share of its path done
             parts = "  ".join(f"{c} {100 * min(shares[c], 1.0):5.1f}%" for c in cases)
@@ -384,13 +377,14 @@ class _Progress:
 
     def __call__(self, fraction: float) -> None:
         self.shares[self.case] = fraction
-        why = self.shares.get(STOP_KEY)
-        if why is not None:
-            raise StopRequestedError(why)
+        stop = self.shares.get(STOP_KEY)
+        if stop is not None:
+            raise StopRequestedError(*stop)
 
 
-class StopRequestedError(TwincellError):
-    """The main process of a side-by-side run asked this case to stop (Ctrl-C, SIGTERM)."""
+class StopRequestedError(SignalStopError):
+    """The main process of a side-by-side run asked this case to stop (a signal it got:
+    its words and ``how``)."""
 
 
 def _run_one_by_one(

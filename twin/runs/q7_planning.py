@@ -42,6 +42,7 @@ from control.period import ControlPeriod
 from control.q7_foresight import Foreseen, foreseen_events
 from control.q7_plan import AxisLimits, PlanGrid, Q7Plan, plan_grid, plan_q7, stations
 from control.q7_programme import PlanWork
+from twin.signals import blocked
 
 __all__ = ["CasePlanner", "Predicted"]
 
@@ -233,8 +234,11 @@ class CasePlanner:
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_process_start,
             )
-            # started, its kernels loaded, before the loop starts
-            self._pool.submit(_warm, self.model).result()
+            # started, its kernels loaded, before the loop starts (the run's signals held
+            # back while it starts: it is the run's main process's to end)
+            with blocked():
+                warmed = self._pool.submit(_warm, self.model)
+            warmed.result()
 
     def after(
         self,
