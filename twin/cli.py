@@ -11,6 +11,10 @@ if __name__ == "__mp_main__":  # pragma: no cover (a spawned child of a run, imp
     # ends its children; they ignore the run's signals from here on.
     for _sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(_sig, signal.SIG_IGN)
+elif __name__ == "__main__":  # pragma: no cover (python -m twin.cli: as the twincell entry)
+    from twin.launch import quiet_start
+
+    quiet_start()
 
 import argparse  # noqa: E402
 import sys  # noqa: E402

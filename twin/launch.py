@@ -18,7 +18,26 @@ import time
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-__all__ = ["KERNEL_DIRS", "compile_stale", "main", "stale_kernels"]
+__all__ = ["KERNEL_DIRS", "compile_stale", "main", "quiet_start", "stale_kernels"]
+
+
+def quiet_start() -> None:
+    """SIGINT, SIGTERM and SIGHUP, until a run puts its own flag in place
+    (:mod:`twin.signals`), end the command at once with one line and 128 + the signal:
+    in the seconds of imports and compiling before there is anything to keep, a
+    traceback from wherever the interpreter was is all Python's own handler would give."""
+    import signal
+
+    names = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "terminated (SIGTERM)"}
+    names[signal.SIGHUP] = "hung up (SIGHUP)"
+
+    def _end(signum: int, frame: object) -> None:
+        os.write(2, f"twincell: {names.get(signum, signum)} before anything ran\n".encode())
+        os._exit(128 + signum)
+
+    for sig in names:
+        signal.signal(sig, _end)
+
 
 _ROOT = Path(__file__).resolve().parents[1]
 KERNEL_DIRS = ("control", "twin/sim", "twin/runs", "vision")
@@ -98,6 +117,7 @@ def compile_stale(stale: list[Path], root: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    quiet_start()
     _refresh_control_caches()
     stale = stale_kernels([_ROOT / d for d in KERNEL_DIRS])
     compile_stale(stale or [], _ROOT)
