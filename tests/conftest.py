@@ -69,9 +69,15 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
             for key, value in getattr(r, "user_properties", ()):
                 if key == "real_time_retry":
                     retries.append((r.nodeid, value))
+    own = [r for r in retries if r[0].startswith("tests/test_machine_retries.py")]
+    retries = [r for r in retries if r not in own]  # (the rule's own tests retry on purpose)
     terminalreporter.write_sep("=", f"real-time retries: {len(retries)}")
     for nodeid, said in retries:
         terminalreporter.write_line(f"{nodeid}: {said}")
+    if own:
+        terminalreporter.write_line(
+            f"(and {len(own)} by tests/test_machine_retries.py, on purpose)"
+        )
 
 
 PAPER_SIM = ArmGeometry(L1=0.5, L2=0.5, L3=0.5, L4=0.15)
