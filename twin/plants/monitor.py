@@ -225,15 +225,15 @@ class DivergenceMonitor:
                 f"conveyor and twin diverge: q7 {d7 * 1000:.2f} mm apart "
                 f"(stop at {s.stop_q7_m * 1000:.1f} mm)"
             )
-        # the board's count frozen while the twin's belt went the warning's distance (a
-        # jammed belt, a cut encoder: the board's own stall check takes half a second)
+        # the board's count frozen while the twin's belt went stop_frozen_q7_m (a jammed
+        # belt, a cut encoder: the board's own stall check takes half a second)
         if board_q7_m != self._board_last:
             self._board_last, self._twin7_at_count = board_q7_m, twin_q7_m
-        elif abs(twin_q7_m - self._twin7_at_count) > s.warn_q7_m:
+        elif abs(twin_q7_m - self._twin7_at_count) > s.stop_frozen_q7_m:
             return (
                 f"the conveyor's q7 has not changed while the twin's belt moved "
                 f"{abs(twin_q7_m - self._twin7_at_count) * 1000:.2f} mm (stop at "
-                f"{s.warn_q7_m * 1000:.1f} mm): a jammed belt or a lost encoder"
+                f"{s.stop_frozen_q7_m * 1000:.1f} mm): a jammed belt or a lost encoder"
             )
         if warn and d7 > s.warn_q7_m:
             self.warn("q7")

@@ -17,9 +17,11 @@ from control.path import Waypoints
 from twin.files.scene import Scene
 from twin.runs.against_drawing import check_seen_part, drawing_in_cell, write_profile
 from twin.runs.watch import SeenPart
-from vision.contours import NarrowFeatureWarning
+from vision.contours import ContourSettings, NarrowFeatureWarning, find_part_contours
 from vision.plan import seen_contour, write_overlay
 from vision.toolpath import tool_path
+
+_AREA_SAMPLED = ContourSettings(smooth_px=0.0)  # (see Capture.take)
 
 __all__ = ["Capture", "CaptureResult"]
 
@@ -141,6 +143,12 @@ class Capture:
         where the camera saw it."""
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", NarrowFeatureWarning)
+            if contour_px is None and self.scene.camera.samples_per_px > 1:
+                # the twin's picture gathers each pixel over its area: its edges have no
+                # render's staircase to smooth, whatever their phase against the pixels
+                # (where an edge lies on a sample boundary it shows no grey, and the
+                # vision would take it for a render's hard edge)
+                contour_px = find_part_contours(image, _AREA_SAMPLED)[0]
             contour_px, contour_m = seen_contour(
                 image, self.camera, self.z_top_m, contour_px, self.thickness_m
             )
