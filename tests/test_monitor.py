@@ -142,7 +142,7 @@ def test_a_frozen_belt_count_stops_once_the_twin_moved_the_warning(scene):
                 break
         if frozen:
             assert "has not changed" in why
-            assert i == 20 + math.floor(scene.lockstep.warn_q7_m / step) + 1
+            assert i == 20 + math.floor(scene.lockstep.stop_frozen_q7_m / step) + 1
         else:
             assert why is None
 
