@@ -37,6 +37,9 @@ def test_the_draws_on_two_workers_are_the_draws_on_one(tmp_path, capsys):
         assert c["worst"] == max(values) and c["draws"] == 2 and c["not_completed"] == []
         # a draw off the exact model tracks differently from it
         assert all(v != c["exact"] for v in values)
+        # and within the paper's D2 with the twin's drives and model error (0.65 mm:
+        # measured 0.607 worst for pid_dob, 0.436 for computed_torque)
+        assert c["worst"] <= 0.65 and c["exact"] <= 0.65, (name, c)
     assert "pid_dob" in text and "worst/exact" in text and "speed-up" in text
     assert (tmp_path / "one" / "mismatch.png").stat().st_size > 10_000
 
