@@ -33,6 +33,7 @@ REALTIME_TESTS = frozenset(
         ("test_q7_plan", "test_a_lockstep_run_s_planning_process_makes_the_twin_s_plan"),
         ("test_recording", "test_on_a_wall_clock_the_loop_never_waits_for_the_recording"),
         ("test_signals", "test_a_signal_to_a_lockstep_run_loses_nothing"),
+        ("test_signals", "test_sigterm_to_the_robot_alone_12_s_in_keeps_the_case"),
     }
 )
 

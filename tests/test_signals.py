@@ -123,3 +123,27 @@ def test_a_signal_to_a_lockstep_run_loses_nothing(tmp_path, name, at_s):
         stop = lockstep.get("lockstep", {}).get("stop") or {}
         # a stop through the decelerating stop, within the arm's acceleration limit
         assert stop.get("peak_accel_ratio", 0.0) <= 1.0 + 1e-9, stop
+
+
+def test_sigterm_to_the_robot_alone_12_s_in_keeps_the_case(tmp_path):
+    """rv2fb_demo with the emulated robot alone, SIGTERM 12 s after the start (about 8 s
+    into the system case): the case is in summary.json, ended ``terminated``, its
+    rows on disk, the end packet sent (the run's one line says how it ended)."""
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "twin.cli", "run", str(SCENES_DIR / "rv2fb_demo.toml")]
+    argv += ["--robot", "emulator", "-o", str(out)]
+    proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(12.0)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail("the run did not end within 60 s of SIGTERM")
+    err = err.decode(errors="replace")
+    cases = _check_ended("SIGTERM", 12.0, proc.returncode, err, out)
+    assert cases == ["system"], cases
+    system = json.loads((out / "summary.json").read_text())["cases"]["system"]
+    assert system["end"]["how"] == "terminated", system["end"]
+    assert system["lockstep"]["stop"]["peak_accel_ratio"] <= 1.0 + 1e-9
