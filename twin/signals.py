@@ -115,10 +115,11 @@ def signals_as_flag() -> Iterator[SignalFlag]:
 
 @contextlib.contextmanager
 def blocked() -> Iterator[None]:
-    """:data:`SIGNALS` held back in this thread while inside: a child process started
-    here inherits them blocked (a spawned worker would otherwise take a Ctrl-C meant for
-    the run in the middle of its imports and print a traceback); the run's main process
-    tells its children to stop. A signal that came meanwhile is delivered on leaving."""
+    """:data:`SIGNALS` held back in this thread while inside (a child process being
+    started here is not left half made by a handler); a signal that came meanwhile is
+    delivered on leaving. A spawned child does not inherit the mask (multiprocessing's
+    spawn starts it with none blocked): the children ignore the run's signals themselves,
+    from before their imports (twin/cli.py as ``__mp_main__``, twin/recording/writer.py)."""
     old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
     try:
         yield

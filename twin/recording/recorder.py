@@ -86,7 +86,7 @@ class CaseRecording:
         self._proc = ctx.Process(
             target=process_main, args=(setup, reader, ready), name=f"twincell-record-{case}"
         )
-        with blocked():  # (the child takes no Ctrl-C in its imports: it ignores them after)
+        with blocked():  # (the child ignores the run's signals itself: writer.py's top)
             self._proc.start()
         reader.close()
         ready.close()

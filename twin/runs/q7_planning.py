@@ -235,7 +235,7 @@ class CasePlanner:
                 initializer=_process_start,
             )
             # started, its kernels loaded, before the loop starts (the run's signals held
-            # back while it starts: it is the run's main process's to end)
+            # back here while it starts; the child ignores them itself: twin/cli.py)
             with blocked():
                 warmed = self._pool.submit(_warm, self.model)
             warmed.result()
