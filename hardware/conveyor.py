@@ -100,6 +100,10 @@ class ConveyorLink:
             a firmware built for others is refused (None: not checked).
         clear_faults: Clear a fault the board has latched (from an earlier run) at start,
             instead of refusing to start; for an operator who has looked at the belt.
+        reversal_min_s: The motor's least time between two reversals, as its firmware
+            enforces it (the drive file's) [s]: after the belt is moved to the start, the
+            run waits this long, so that its first move, either way, is not held by the
+            board (the twin's belt starts with no reversal behind it).
     """
 
     def __init__(
@@ -111,6 +115,7 @@ class ConveyorLink:
         lost_after_s: float = 0.15,
         drum: tuple[float, int] | None = None,
         clear_faults: bool = False,
+        reversal_min_s: float = 0.0,
     ) -> None:
         self.port = port
         self.baud = baud
@@ -119,6 +124,7 @@ class ConveyorLink:
         self.lost_after_s = lost_after_s
         self.drum = drum
         self.clear_faults = clear_faults
+        self.reversal_min_s = reversal_min_s
         self.stats = ConveyorStats()
         self.version: str | None = None
         self.boot: BootLine | None = None
@@ -255,6 +261,15 @@ class ConveyorLink:
                 raise ConveyorFaultError(why, st.flags)
         if self.home_q7_m is not None:
             st = self._move_to(q7_m)
+            # where the belt came to rest (within the move's tolerance, 0.2 mm) is q7_m:
+            # the run's first reference is then where the belt stands, and the board does
+            # not close that residual with a move of its own (which its motor's rule
+            # counts as a reversal, holding the run's first move for reversal_min_s
+            # while the twin's belt goes)
+            self.offset_m = q7_m - st.pos_m
+            lo = round((q7_min_m - self.offset_m) * 1e6)
+            hi = round((q7_max_m - self.offset_m) * 1e6)
+            self._expect_ok(f"L,{lo},{hi}")
         return st.pos_m + self.offset_m
 
     def _move_to(self, q7_m: float, speed_m_s: float = 0.02, timeout_s: float = 60.0):
@@ -280,6 +295,9 @@ class ConveyorLink:
                 time.sleep(self.period_s)
         finally:
             self._halt()
+        # the board's motor moved one way: a reversal sooner than reversal_min_s after it
+        # would be held at rest while the twin's belt (no reversal behind it) moves
+        time.sleep(self.reversal_min_s)
         return self._state_now()
 
     def enable(self) -> None:
@@ -484,6 +502,9 @@ class ConveyorLink:
         return None
 
     def _state_now(self) -> BoardState:
+        """The board's state as it is now: what it sent before (replies to earlier
+        references, queued) is read first, so the reply taken is this request's."""
+        self._read_available()
         fields = self._request("S", lambda f: f[0] == "S")
         if fields is None:
             raise ConveyorLostError(f"the conveyor board on {self.port} does not report its state")

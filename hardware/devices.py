@@ -158,6 +158,7 @@ def open_conveyor(
     drum: tuple[float, int] | None = None,
     clear_faults: bool = False,
     emulated_home_x_m: float | None = None,
+    reversal_min_s: float = 0.0,
 ) -> Device[ConveyorLink]:
     """The conveyor board named by ``uri``, its port not yet opened (see
     :meth:`ConveyorLink.start`).
@@ -166,11 +167,11 @@ def open_conveyor(
         uri: ``serial://DEVICE?baud=N``, a device path, or ``emulator``.
         period_s: The period at which the board will be commanded [s].
         belt: For ``emulator``: the drive it emulates (required there).
-        drum, clear_faults: See :class:`ConveyorLink`.
+        drum, clear_faults, reversal_min_s: See :class:`ConveyorLink`.
         emulated_home_x_m: For ``emulator``: its home switch (see
             :class:`ConveyorEmulator`); None: none wired.
     """
-    checks = {"drum": drum, "clear_faults": clear_faults}
+    checks = {"drum": drum, "clear_faults": clear_faults, "reversal_min_s": reversal_min_s}
     if uri == EMULATOR:
         if belt is None:
             raise DeviceURIError("--conveyor emulator: no belt drive to emulate")

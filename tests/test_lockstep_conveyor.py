@@ -134,7 +134,7 @@ class _Until(LockstepPlant):
     """A lockstep plant that ends the run itself ``until_s`` in (a test's end: through
     the decelerating stop, as any end)."""
 
-    until_s = 6.0
+    until_s = 14.0
     periods = 0
 
     def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
@@ -146,7 +146,8 @@ class _Until(LockstepPlant):
 
 def _default_job_run(tmp_path):
     """The default job's first part (scenes/rv2fb_cell.toml, the cover) in lockstep with
-    the emulated robot and board, its first 6 s (at the scene's 25 mm/s the contour
+    the emulated robot and board, its first 14 s (the camera's worker starts, renders at 3
+    x 3 samples a pixel, sees and plans: 8 s measured here) (at the scene's 25 mm/s the contour
     starts a minute in): the picture due 0.3 s in is rendered, seen and its path sampled
     in the camera worker while the loop holds its period; the path joins some periods
     later, and ahead of the scene's segment of 0.5 s (the order things arrived in: the

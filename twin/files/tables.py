@@ -88,8 +88,8 @@ class DivergenceSettings:
         warn_q7_m, stop_q7_m: Distance between the conveyor board's q7 and the twin's
             that warns, that stops [m].
         stop_frozen_q7_m: The board's count unchanged while the twin's belt moves this
-            far stops the motion (a jammed belt, a cut encoder) [m]; default the warning's
-            distance.
+            far stops the motion (a jammed belt, a cut encoder) [m]; default 0.3 mm, six of
+            the E38S6's counts on the belt's drum (52 um each).
         accel_time_s: The commands sent (to the robot and to the twin alike) reach a
             joint's full speed from rest in no less than this [s]: the acceleration limit
             of the reference shaping and of every stop.
@@ -125,11 +125,7 @@ class DivergenceSettings:
     stop_stuck_periods: int = 10
     stop_late_periods: int = 10
     belt_home_q7_m: float | None = None
-    stop_frozen_q7_m: float = 0.0  # (0: warn_q7_m's)
-
-    def __post_init__(self) -> None:
-        if not self.stop_frozen_q7_m > 0:
-            object.__setattr__(self, "stop_frozen_q7_m", self.warn_q7_m)
+    stop_frozen_q7_m: float = 0.0003
 
 
 def load_lockstep(top: Table) -> DivergenceSettings | None:
@@ -154,11 +150,8 @@ def load_lockstep(top: Table) -> DivergenceSettings | None:
         stop_stuck_periods=int(t.number("stop_stuck_periods", d.stop_stuck_periods, positive=True)),
         stop_late_periods=int(t.number("stop_late_periods", d.stop_late_periods, positive=True)),
         belt_home_q7_m=(t.number("belt_home_q7_mm") / 1000.0 if t.has("belt_home_q7_mm") else None),
-        stop_frozen_q7_m=(
-            t.number("stop_frozen_q7_mm", positive=True) / 1000.0
-            if t.has("stop_frozen_q7_mm")
-            else 0.0
-        ),
+        stop_frozen_q7_m=t.number("stop_frozen_q7_mm", d.stop_frozen_q7_m * 1000.0, positive=True)
+        / 1000.0,
     )
     if (
         out.stop_rad <= out.warn_rad
