@@ -230,6 +230,9 @@ class ConveyorEmulator:
             stderr=subprocess.PIPE,
             text=True,
             bufsize=1,
+            # (a device, not part of the run: the terminal's Ctrl-C, sent to the run's
+            # process group, is the run's to act on; the board is stopped by the run)
+            start_new_session=True,
         )
         if self.realtime:
             make_process_realtime(self._proc.pid, EMULATOR_PRIORITY)

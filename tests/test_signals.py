@@ -6,9 +6,9 @@ started is in summary.json with its ``end.how`` naming the signal, the exit code
 it, the CSV and the recording read back, and no traceback from any of the run's
 processes; the same over the first seconds of a run in lockstep with both emulators.
 
-``TWINCELL_SIGNAL_RUNS=20,6`` runs the issue's full count (20 twin-alone, 6 lockstep:
-about 4 minutes); the suite runs 6 and 2 (about a minute), their instants from the same
-seeded draw."""
+``TWINCELL_SIGNAL_RUNS=20,6`` runs the issue's full count (20 twin-alone, 6 lockstep;
+two at a time, ``-n 2``: 26 passed in 2 min 48 s here); the suite runs 6 and 2 (about a
+minute), their instants from the same seeded draw."""
 
 from __future__ import annotations
 
@@ -147,3 +147,35 @@ def test_sigterm_to_the_robot_alone_12_s_in_keeps_the_case(tmp_path):
     system = json.loads((out / "summary.json").read_text())["cases"]["system"]
     assert system["end"]["how"] == "terminated", system["end"]
     assert system["lockstep"]["stop"]["peak_accel_ratio"] <= 1.0 + 1e-9
+
+
+_SPAWN_MASK = """
+import multiprocessing, signal, sys
+sys.path.insert(0, sys.argv[1])
+def child(conn):
+    conn.send(sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])))
+if __name__ == "__main__":
+    from twin.signals import blocked
+    ctx = multiprocessing.get_context("spawn")
+    ours, theirs = ctx.Pipe()
+    proc = ctx.Process(target=child, args=(theirs,))
+    with blocked():
+        proc.start()
+    print(ours.recv())
+    proc.join()
+"""
+
+
+def test_the_first_child_spawned_starts_with_the_signals_blocked(tmp_path):
+    """A fresh process (no resource tracker yet) spawns its first child inside
+    ``blocked()``: the child's interpreter starts with SIGHUP, SIGINT and SIGTERM blocked
+    (starting the tracker inside unblocked SIGINT and SIGTERM: a Ctrl-C to the process
+    group during the child's site import left a "Fatal Python error" on the terminal)."""
+    script = tmp_path / "spawn_mask.py"
+    script.write_text(_SPAWN_MASK)
+    out = subprocess.run(
+        [sys.executable, str(script), str(ROOT)], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    mask = json.loads(out.stdout)
+    assert {int(signal.SIGHUP), int(signal.SIGINT), int(signal.SIGTERM)} <= set(mask), mask

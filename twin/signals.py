@@ -117,9 +117,17 @@ def signals_as_flag() -> Iterator[SignalFlag]:
 def blocked() -> Iterator[None]:
     """:data:`SIGNALS` held back in this thread while inside (a child process being
     started here is not left half made by a handler); a signal that came meanwhile is
-    delivered on leaving. A spawned child does not inherit the mask (multiprocessing's
-    spawn starts it with none blocked): the children ignore the run's signals themselves,
-    from before their imports (twin/cli.py as ``__mp_main__``, twin/recording/writer.py)."""
+    delivered on leaving. A child spawned inside starts with them blocked (the mask is
+    inherited through fork and exec), until it ignores them itself, before its imports
+    (twin/cli.py as ``__mp_main__``, twin/recording/writer.py): a Ctrl-C to the run's
+    process group during its interpreter's start cannot leave a traceback.
+
+    Multiprocessing's resource tracker is started first, outside: starting it unblocks
+    SIGINT and SIGTERM in the starting thread (Python 3.11's ``ensure_running``), which
+    inside would leave the first child spawned here open to them."""
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
     old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
     try:
         yield
