@@ -19,6 +19,7 @@ from twin.plants.twin import TwinPlant
 from twin.runs.case import run_case
 from twin.runs.folder import CaseLog
 
+from . import contents
 from .lockstepruns import assert_nothing_of_ours, run_system
 from .machine import real_time
 from .recordings import arriving, record_belt
@@ -71,8 +72,8 @@ def test_a_replayed_recording_drives_the_twin_run(lplate_recording, tmp_path):
     # the twin's copy: in the loop's cell, and its render over the frame
     assert copies == 1
     assert shot.seen.twin_vs_camera.is_file() and shot.seen.twin_vs_camera_px < 1.0
-    assert (tmp_path / "held_seen1.obj").is_file()
-    assert (tmp_path / "held_seen1_camera_overlay.png").is_file()
+    contents.mesh(tmp_path / "held_seen1.obj")
+    contents.picture(tmp_path / "held_seen1_camera_overlay.png")
     # its contour tracked: the twin's tool on the seen part's path
     (contour,) = res.contours
     assert contour[2] - contour[1] > 0.3  # the plate's contour, about 0.45 m

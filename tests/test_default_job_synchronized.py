@@ -131,7 +131,8 @@ def test_the_synchronized_job_runs_to_its_end(runs):
         # its vision budget 0.4: the pixel phase above moves the contour seen, and the
         # drawing registered on it, not the true edge)
         assert abs(c["D_drawing_max_mm"] - c["D_part_max_mm"]) <= c["budget"]["vision_max_mm"], c
-    assert (folder / "report.html").is_file()
+    page = (folder / "report.html").read_text()
+    assert 'id="verdict"' in page and page.count("data:image/png") >= 8, page[:300]
     # the parts log beside the run folder: its two parts, D_drawing from the robot's
     con = sqlite3.connect(folder.parent / "parts.sqlite")
     sql = "SELECT part, verdict, D_drawing_from FROM parts WHERE run = ? ORDER BY id"

@@ -21,6 +21,8 @@ from twin.cli import main
 from twin.files.part import load_part
 from twin.files.scene import load_scene
 
+from . import contents
+
 ROOT = Path(__file__).resolve().parents[1]
 BASE = SCENES_DIR / "rv2fb_cell.toml"
 COVER_DXF = SCENES_DIR / "parts" / "cover.dxf"
@@ -91,7 +93,9 @@ def test_wrong_parts_are_flagged_and_left(wrong_parts):
     assert ins[3]["profile_max_mm"] == pytest.approx(-1.0, abs=0.3)  # the notch
     assert ins[3]["at_xy_mm"][1] == pytest.approx(-57.51, abs=0.5)  # on the bottom edge
     for n in (1, 2, 3):
-        assert (out / f"system_part{n}_profile.csv").is_file()
+        columns = ("s_mm", "deviation_mm", "of")
+        profile = contents.table(out / f"system_part{n}_profile.csv", columns)
+        assert {r["of"] for r in profile} == {"drawing", "seen"}
 
 
 def test_the_parts_log_has_every_inspected_part_of_the_system_case(wrong_parts):

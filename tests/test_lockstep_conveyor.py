@@ -17,6 +17,7 @@ from twin.plants.lockstep import LockstepPlant
 from twin.runs.case import initial_config, run_case
 from twin.runs.folder import FLUSH_ROWS
 
+from . import contents
 from .lockstepruns import assert_nothing_of_ours, run_system
 from .machine import real_time
 
@@ -167,7 +168,7 @@ def _default_job_run(tmp_path):
     assert_nothing_of_ours(plant)
     (shot,) = res.captures
     assert shot.path_at_s > shot.time_s + scene.control.dt_s  # not in the period it was taken
-    assert (tmp_path / "lockstep" / "system_camera.png").is_file()
+    contents.picture(tmp_path / "lockstep" / "system_camera.png", _size(scene))
     waited = run_case(scene, "system", initial_config(scene), plant=KinematicPlant(scene))
     (_, s0, s1, *_), ((_, s0_waited, s1_waited, *_),) = res.contours[0], waited.contours
     # (the other order would put the contour 0.26 m further along: 3 -> 1 -> approach)
@@ -234,3 +235,7 @@ def test_a_scene_with_a_home_switch_homes_the_belt_before_the_run(tmp_path):
         assert any(abs(h.x_m - x_start) < 0.5e-3 for h in emu.history)
 
     real_time(check)
+
+
+def _size(scene) -> tuple[int, int]:
+    return scene.camera.width_px, scene.camera.height_px

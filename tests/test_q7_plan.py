@@ -24,6 +24,8 @@ from twin.cli import main
 from twin.files.scene import load_scene
 from twin.runs.case import initial_config, scene_path
 
+from . import contents
+
 PAPER = SCENES_DIR / "paper_sim.toml"
 
 
@@ -223,7 +225,8 @@ def test_the_planned_case_runs_beside_the_relay(tmp_path):
         if '"q7_guard"' in line
     ]
     assert len(guards) == len(cases["planned"]["events_by_kind"].get("q7_guard", []))
-    assert (tmp_path / "planned.csv").exists()
+    planned_rows = contents.table(tmp_path / "planned.csv", ("t_s", "q7_m", "q7_ref_m"))
+    assert len(planned_rows) == cases["planned"]["periods"], len(planned_rows)
 
 
 def test_a_lockstep_run_s_planning_process_makes_the_twin_s_plan():

@@ -15,6 +15,8 @@ import pytest
 from scenes import SCENES_DIR
 from twin.cli import main
 
+from . import contents
+
 SCENE = SCENES_DIR / "rv2fb_cell.toml"
 
 
@@ -122,11 +124,10 @@ def test_the_run_folder_holds_the_pictures_and_the_report(run):
         "held_part1_camera_overlay.png",
         "system_part1_camera.png",
         "system_part2_camera_overlay.png",
-        "report.html",
         "report_contour_part1.png",
         "report_contour_part2.png",
     ):
-        assert (folder / name).is_file(), name
+        contents.picture(folder / name)
     rows = np.genfromtxt(folder / "system.csv", delimiter=",", names=True)
     assert set(np.unique(rows["contour_part"])) == {0, 1, 2}
     # the held case never saw the second part: it stopped on the first
