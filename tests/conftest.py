@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import fcntl
+import json
+import os
+from pathlib import Path
+
 import pytest
 
 from control.kinematics import ArmGeometry
@@ -100,3 +105,32 @@ def board():
     yield emu, link
     link.close()
     emu.close()
+
+
+@pytest.fixture(scope="session")
+def default_job_alone(tmp_path_factory) -> tuple[Path, dict]:
+    """The default job (scenes/rv2fb_cell.toml) run on the twin alone, as `make run` does
+    it, into a folder with its own parts log: its folder and summary. Run once for the
+    whole suite: under pytest-xdist the worker that asks first runs it (33 s), the other
+    waits for it and reads the same folder (the synchronized test asks for it after its
+    lockstep run, so that the real-time worker, the suite's critical path, seldom runs
+    it). A failed run fails every test that asks for it."""
+    from scenes import SCENES_DIR
+    from twin.cli import main
+
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    folder, said = shared / "default_job_alone", shared / "default_job_alone.said"
+    with open(shared / "default_job_alone.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # (released when the file closes)
+        if not said.exists():
+            folder.mkdir()
+            argv = ["run", str(SCENES_DIR / "rv2fb_cell.toml"), "-o", str(folder)]
+            try:
+                code = main([*argv, "--parts-db", str(folder / "parts.sqlite")])
+            except BaseException as e:
+                said.write_text(f"raised {e!r}")
+                raise
+            said.write_text(f"exit {code}")
+    assert said.read_text() == "exit 0", f"the default job on the twin alone: {said.read_text()}"
+    return folder, json.loads((folder / "summary.json").read_text())

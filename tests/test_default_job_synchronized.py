@@ -51,17 +51,18 @@ def _summary(folder: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def alone(tmp_path_factory):
-    """The job on the twin alone: its folder and summary."""
-    twin = tmp_path_factory.mktemp("twin_alone")
-    assert main(["run", str(SCENE), "-o", str(twin)]) == 0
-    return twin, _summary(twin)
+def alone(default_job_alone):
+    """The job on the twin alone: its folder and summary (the suite's one run of it,
+    conftest.py)."""
+    return default_job_alone
 
 
 @pytest.fixture(scope="module")
-def runs(alone, tmp_path_factory):
+def runs(request, tmp_path_factory):
     """The job on the twin alone, and synchronized with both devices (once more where the
-    hypervisor stole the time a real-time run needs: see tests/machine.py)."""
+    hypervisor stole the time a real-time run needs: see tests/machine.py). The twin
+    alone asked for after the synchronized run: by then the other worker has mostly run
+    it (the real-time worker is the suite's critical path)."""
 
     def synchronized():
         folder = tmp_path_factory.mktemp("synchronized")
@@ -71,7 +72,8 @@ def runs(alone, tmp_path_factory):
         _assert_nothing_of_ours(summary["cases"]["system"]["lockstep"])
         return folder, summary
 
-    return alone, real_time(synchronized)
+    synced = real_time(synchronized)
+    return request.getfixturevalue("alone"), synced
 
 
 def _assert_nothing_of_ours(lockstep: dict) -> None:

@@ -31,12 +31,10 @@ def _q4_episodes(events: list[dict]) -> list[float]:
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    """The whole dynamic run, as `make run` does it."""
-    folder = tmp_path_factory.mktemp("rv2fb_cell")
-    db = folder / "parts.sqlite"
-    assert main(["run", str(SCENE), "-o", str(folder), "--parts-db", str(db)]) == 0
-    return folder, json.loads((folder / "summary.json").read_text())
+def run(default_job_alone):
+    """The whole dynamic run, as `make run` does it, its parts log in its folder (the
+    suite's one run of it: conftest.py)."""
+    return default_job_alone
 
 
 def test_held_meets_the_papers_sequence_and_stops_at_the_boundary(run):
