@@ -123,28 +123,60 @@ def test_each_pixel_gathers_its_area_so_the_part_is_seen_between_pixels(tmp_path
     pixels' centres) its centroid is off by up to a quarter of a pixel (measured 0.25);
     each pixel the mean of 3 x 3 samples (as a sensor's pixel gathers the light over its
     area), by no more than the sixth of a pixel its 8 bits and 3 x 3 samples resolve
-    (measured 0.17)."""
-    from vision.contours import find_part_contours
+    (measured 0.17); each edge pixel its exact share of the part (``area_edges``) through
+    a lens of 0.8 px, by no more than a twentieth of a pixel (measured 0.024; 0.049
+    without the lens: the vision's linear interpolation between pixels)."""
+    from vision.contours import ContourSettings, find_part_contours
 
     worst = {}
-    for n in (1, 3):
+    for name, keys in (
+        ("one", "samples_per_px = 1"),
+        ("3x3", "samples_per_px = 3"),
+        ("area", "area_edges = true\nblur_px = 0.8"),
+    ):
         size = f"size_px = [{SIZE[0]}, {SIZE[1]}]"
         text = part_scene_text(
             "lplate", scheme="conveyor", camera_height_m=HEIGHT_M, fov_deg=FOV_DEG, size_px=SIZE
-        ).replace(size, f"{size}\nsamples_per_px = {n}")
-        scene = load_scene(write_scene(tmp_path, f"samples{n}", text))
+        ).replace(size, f"{size}\n{keys}")
+        scene = load_scene(write_scene(tmp_path, name, text))
         top = HEIGHT_M - scene.part.part.thickness_m
         px_per_m = (SIZE[1] / 2) / (top * math.tan(math.radians(FOV_DEG / 2)))
+        # (as the runs take it: no smoothing of a render's staircase where a pixel
+        # gathers its area, twin.runs.capture)
+        settings = ContourSettings(smooth_px=0.0) if name != "one" else None
         seen = []
         with Cell(scene, scene.twin) as cell:
             for k in range(9):
                 cell.reset((0.0,) * 6, k / 8 / px_per_m)
-                seen.append(_centroid_x_px(find_part_contours(cell.render())[0]))
+                seen.append(_centroid_x_px(find_part_contours(cell.render(), settings)[0]))
         moved = np.asarray(seen) - seen[0]
-        worst[n] = float(np.abs(moved - np.arange(9) / 8).max())
-    print(f"centroid off its shift: up to {worst[1]:.3f} px (1 sample), {worst[3]:.3f} (3 x 3)")
-    assert worst[3] <= 0.5 / 3 + 0.02
-    assert worst[3] < worst[1]
+        worst[name] = float(np.abs(moved - np.arange(9) / 8).max())
+    print("centroid off its shift [px]:", {k: round(v, 3) for k, v in worst.items()})
+    assert worst["3x3"] <= 0.5 / 3 + 0.02
+    assert worst["3x3"] < worst["one"]
+    assert worst["area"] <= 0.05
+
+
+def test_an_edge_pixel_is_given_the_share_of_its_area_the_part_covers():
+    """twin.sim.imaging.coverage: a rectangle at quarter- and other pixel phases, and a
+    triangle: every pixel's share exact (against the square's own arithmetic), the
+    shares summing to the area, none outside 0 to 1."""
+    from shapely.geometry import Polygon, box
+
+    from twin.sim.imaging import coverage
+
+    square = box(5.25, 3.6, 15.55, 16.35)  # (x0, y0, x1, y1) [px]
+    cov, band = coverage(square, (24, 20))
+    xs = np.arange(24)
+    ys = np.arange(20)
+    over_x = np.clip(np.minimum(xs + 0.5, 15.55) - np.maximum(xs - 0.5, 5.25), 0, 1)
+    over_y = np.clip(np.minimum(ys + 0.5, 16.35) - np.maximum(ys - 0.5, 3.6), 0, 1)
+    np.testing.assert_allclose(cov, np.outer(over_y, over_x), atol=1e-6)
+    assert band[3, 10] and not band[10, 10]  # (the top edge's row; the middle)
+    tri = Polygon([(2.2, 3.1), (18.7, 4.4), (9.9, 16.8)])
+    cov, _ = coverage(tri, (24, 20))
+    assert cov.min() >= 0.0 and cov.max() <= 1.0
+    assert float(cov.sum()) == pytest.approx(tri.area, abs=1e-4)
 
 
 def test_samples_per_px_is_checked(tmp_path):
@@ -154,4 +186,12 @@ def test_samples_per_px_is_checked(tmp_path):
             size, f"{size}\nsamples_per_px = {bad}"
         )
         with pytest.raises(DataFileError, match="samples_per_px"):
+            load_scene(write_scene(tmp_path, "bad", text))
+
+
+def test_the_lens_and_area_keys_are_checked(tmp_path):
+    size = f"size_px = [{SIZE[0]}, {SIZE[1]}]"
+    for key, bad in (("blur_px", "-0.5"), ("blur_px", "6.0"), ("area_edges", '"yes"')):
+        text = part_scene_text("bracket", size_px=SIZE).replace(size, f"{size}\n{key} = {bad}")
+        with pytest.raises(DataFileError, match=key):
             load_scene(write_scene(tmp_path, "bad", text))

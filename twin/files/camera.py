@@ -85,7 +85,11 @@ class CameraSettings:
     ``target_m`` (base frame at q7 = 0), with its vertical field of view and image size;
     ``samples_per_px``: the twin's picture rendered at n times the size and each pixel
     the mean of its n x n (a sensor's pixel gathers the light over its area: an edge
-    across it shows as a grey between the two sides, not as a step at its centre).
+    across it shows as a grey between the two sides, not as a step at its centre);
+    ``area_edges``: each pixel a part's edge crosses given the exact share of its area
+    the part covers, from the part's geometry (:mod:`twin.sim.imaging`), whatever the
+    samples; ``blur_px``: the lens's point spread on the twin's picture (a Gaussian's
+    sigma [px], 0 for none).
     """
 
     position_m: tuple[float, float, float]
@@ -101,6 +105,8 @@ class CameraSettings:
     R_cell_cam: tuple[tuple[float, ...], ...] | None = None  # calibrated pose, if any
     p_cell_cam_m: tuple[float, float, float] | None = None
     samples_per_px: int = 1  # the twin's: each pixel the mean of n x n rendered ones
+    area_edges: bool = False  # the twin's: a part's edge pixels its exact area share
+    blur_px: float = 0.0  # the twin's: the lens's point spread, a Gaussian's sigma [px]
 
     def nominal(self) -> CameraModel:
         """The scene's look-at: the ideal pinhole of the field of view (the twin's
@@ -165,7 +171,11 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         R_cell_cam=None if pose is None else pose[0],
         p_cell_cam_m=None if pose is None else pose[1],
         samples_per_px=int(cam.number("samples_per_px", 1, positive=True)),
+        area_edges=cam.boolean("area_edges", False),
+        blur_px=cam.number("blur_px", 0.0),
     )
+    if not 0.0 <= camera.blur_px <= 5.0:
+        raise cam.error("blur_px", f"expected 0 to 5 px, got {camera.blur_px}")
     if cam.has("samples_per_px") and not 1 <= cam.number("samples_per_px") <= 8:
         raise cam.error("samples_per_px", "expected a whole number, 1 to 8")
     if cam.has("samples_per_px") and cam.number("samples_per_px") != camera.samples_per_px:

@@ -141,9 +141,10 @@ class Capture:
         None: at the picture). A part with a drawing is inspected against it first, and
         with ``[vision] path_from = "drawing"`` its path is the drawing's outline placed
         where the camera saw it."""
+        cam = self.scene.camera
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", NarrowFeatureWarning)
-            if contour_px is None and self.scene.camera.samples_per_px > 1:
+            if contour_px is None and (cam.samples_per_px > 1 or cam.area_edges):
                 # the twin's picture gathers each pixel over its area: its edges have no
                 # render's staircase to smooth, whatever their phase against the pixels
                 # (where an edge lies on a sample boundary it shows no grey, and the

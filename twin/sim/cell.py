@@ -31,8 +31,10 @@ from twin.sim import drive_core
 from twin.sim.bullet import pb
 from twin.sim.drives import Drives
 from twin.sim.dynamics import chain_array, readings_belt, readings_rail
+from twin.sim.imaging import area_edges, lens_blur, silhouette_px
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
 from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
+from vision.camera import CameraModel
 
 __all__ = ["HIDDEN_Z_M", "Cell", "wrap_pi"]
 
@@ -118,6 +120,11 @@ class Cell:
             )
             for i, placed in enumerate(scene.parts)
         ]
+        # each part's outline and thickness, for the camera's edge pixels (None: a part
+        # made while running, known by its mesh alone)
+        self._outlines: list[tuple[object, float] | None] = [
+            (placed.part.polygon, placed.part.thickness_m) for placed in scene.parts
+        ]
         self.present_part: int | None = 0 if scene.parts else None
         self._q7_arrive = scene.q7_start_m
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
@@ -169,6 +176,7 @@ class Cell:
             physicsClientId=cid,
         )
         self._parts.append((body, np.zeros(3), 0.0))
+        self._outlines.append(None)
         return len(self._parts) - 1
 
     def show_part(self, index: int | None, q7_m: float | None = None) -> None:
@@ -178,14 +186,17 @@ class Cell:
         self.present_part = index
         self._q7_arrive = self.scene.q7_start_m if q7_m is None else q7_m
 
+    def _part_at(self, i: int, q7: float) -> np.ndarray:
+        """Where part ``i`` is with the axis at q7 [m] (on the belt it rides along)."""
+        pos = self._parts[i][1]
+        return pos if self._rail else pos + (q7 - self._q7_arrive) * self._c
+
     def place_parts(self, q7: float) -> None:
         """The present part where it is with the axis at q7 (on the belt it rides along),
         the others out of sight."""
         cid = self.cid
-        for i, (body, position, yaw) in enumerate(self._parts):
-            pos = position
-            if not self._rail:
-                pos = pos + (q7 - self._q7_arrive) * self._c
+        for i, (body, _, yaw) in enumerate(self._parts):
+            pos = self._part_at(i, q7)
             if i != self.present_part:
                 pos = np.array([0.0, 0.0, HIDDEN_Z_M])
             quat = [0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]
@@ -205,13 +216,16 @@ class Cell:
 
     def render(self) -> np.ndarray:
         """The scene's camera image now, (height, width, 3) uint8 RGB (PyBullet's
-        TinyRenderer, so it works headless; ``samples_per_px`` squared samples a pixel)."""
+        TinyRenderer, so it works headless; ``samples_per_px`` squared samples a pixel;
+        with ``area_edges`` the present part's edge pixels their area's share, then
+        ``blur_px``'s lens: see the camera's settings)."""
         cam = self.scene.camera
         if cam is None:
             raise TwincellError(f"{self.scene.path}: the scene has no [camera]")
         cid = self.cid
         body, joint = (self.arm, 0) if self._rail else (self.conveyor, 0)
-        self.place_parts(pb.getJointState(body, joint, physicsClientId=cid)[0])
+        q7 = pb.getJointState(body, joint, physicsClientId=cid)[0]
+        self.place_parts(q7)
         eye, target, up = cam.view_m()
         view = pb.computeViewMatrix(eye, target, up, physicsClientId=cid)
         proj = pb.computeProjectionMatrixFOV(
@@ -219,16 +233,38 @@ class Cell:
         )
         n = cam.samples_per_px
         w, h = cam.width_px * n, cam.height_px * n
-        _, _, rgba, _, _ = pb.getCameraImage(
+        _, _, rgba, _, seg = pb.getCameraImage(
             w, h, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=cid
         )
         img = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
         if n == 1:
-            return img.copy()
-        # each pixel the mean of its n x n samples (the same field of view: the blocks'
-        # centres are the pixels' centres), rounded to the sensor's 8 bits
-        blocks = img.reshape(cam.height_px, n, cam.width_px, n, 3).astype(np.float32)
-        return np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
+            img = img.copy()
+        else:
+            # each pixel the mean of its n x n samples (the same field of view: the
+            # blocks' centres are the pixels' centres), rounded to the sensor's 8 bits
+            blocks = img.reshape(cam.height_px, n, cam.width_px, n, 3).astype(np.float32)
+            img = np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
+        i = self.present_part
+        if cam.area_edges and i is not None and self._outlines[i] is not None:
+            img = self._area_edges(img, seg, i, q7, (eye, target, up))
+        return lens_blur(img, cam.blur_px)
+
+    def _area_edges(self, img: np.ndarray, seg, i: int, q7: float, view) -> np.ndarray:
+        """The render ``img`` with part ``i``'s edge pixels their exact area share
+        (:mod:`twin.sim.imaging`); ``seg``: the renderer's object of each sample."""
+        cam = self.scene.camera
+        n = cam.samples_per_px
+        polygon, thickness = self._outlines[i]
+        size = (cam.width_px, cam.height_px)
+        camera = CameraModel.look_at(*view, cam.fov_deg, size, n)
+        body, _, yaw = self._parts[i]
+        shape = silhouette_px(polygon, thickness, self._part_at(i, q7), yaw, camera)
+        ids = np.asarray(seg).reshape(cam.height_px, n, cam.width_px, n)
+        part_px = (ids == body).all(axis=(1, 3))
+        # (anything but the part, the belt and the background: the arm)
+        ours = [-1, body] + ([] if self.conveyor is None else [self.conveyor])
+        other_px = (~np.isin(ids, ours)).any(axis=(1, 3))
+        return area_edges(img, part_px, other_px, shape)
 
     # --- state -------------------------------------------------------------------------
 
