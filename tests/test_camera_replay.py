@@ -108,10 +108,6 @@ def _cover_scene(tmp_path):
     text = movable_text("rv2fb_cell.toml")
     text = text[: text.index("[[part]]\n# The production")] + text[text.index("[camera]") :]
     text = text[: text.index("[[path.segment]]\narrive_s = 0.5")]
-    # its recording rendered once a pixel (the scene's 3 x 3 per pixel: 43 s of the
-    # real-time group's time for 17 frames, 2.5 s each; what is tested is the replay)
-    assert "samples_per_px = 3" in text
-    text = text.replace("samples_per_px = 3", "samples_per_px = 1")
     two_three = text[text.index('  { label = "2"') : text.index("]\n", text.index('label = "3"'))]
     # the arm waits by point 1, out of the view
     wait = '  { label = "1b", r_m = [0.1179, 0.2869, 0.2138], a = [0.0000, 0.0000, -1.0000], '

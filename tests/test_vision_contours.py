@@ -135,3 +135,29 @@ def test_a_thick_part_off_the_camera_s_axis_is_not_taken_for_its_sides(tmp_path)
     assert np.allclose(
         cam.silhouette_to_part(contour, thick, 0.0), cam.pixels_to_plane(contour, thick)
     )
+
+
+def test_a_darker_side_face_beside_a_blurred_edge_leaves_the_edge_where_it_is():
+    """A part's side face seen beside its left edge, darker than its top (a strip 5 px
+    wide at 110 between the belt's 40 and the top's 160), the whole through a lens's blur
+    of 1 px: the edge is taken where the grey crosses halfway between the belt and the
+    side face there, not the whole part's halfway (which the blurred step from the belt
+    to the side face reaches a pixel inside: measured 1.12 px without, 0.017 with)."""
+    from vision import find_part_contours
+
+    n = 8  # rendered 8 times the size, each pixel the mean of its 8 x 8
+    hi = np.full((200 * n, 200 * n), 40.0, np.float32)
+    x0, x1, y0, y1 = 60 * n + 3, 140 * n, 50 * n, 150 * n  # (the edges at 1/8 px)
+    hi[y0:y1, x0:x1] = 160.0
+    hi[y0:y1, x0 : x0 + 5 * n] = 110.0
+    img = cv2.resize(hi, (200, 200), interpolation=cv2.INTER_AREA)
+    img = np.clip(np.rint(cv2.GaussianBlur(img, (0, 0), 1.0)), 0, 255).astype(np.uint8)
+    loop = find_part_contours(img)[0]
+    # a pixel's centre at x covers x - 0.5 .. x + 0.5: the fine column c starts at
+    # c / 8 - 0.5
+    left, right = x0 / n - 0.5, x1 / n - 0.5
+    middle = (loop[:, 1] > 70) & (loop[:, 1] < 130)
+    seen_left = loop[middle & (loop[:, 0] < 100), 0]
+    seen_right = loop[middle & (loop[:, 0] > 100), 0]
+    assert abs(float(np.mean(seen_left)) - left) < 0.05, (np.mean(seen_left), left)
+    assert abs(float(np.mean(seen_right)) - right) < 0.05, (np.mean(seen_right), right)

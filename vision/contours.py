@@ -196,6 +196,9 @@ def _edge(
     between = np.count_nonzero((crop > belt_level + 0.2 * c) & (crop < part_level - 0.2 * c))
     length = float(np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1)))
     hard = between < 0.3 * length
+    if not hard:
+        for _ in range(_LOCAL_PASSES):  # (each from where the last put the edge)
+            loop = _at_local_level(crop, loop, belt_level, part_level)
     # dips inside the loop (more than 6 px in: a part's side face or bevel seen beside
     # its edge is no gap) and rises outside it (4 to 8 px out): valleys
     # (ridges) narrower than 8 px, a quarter of the contrast deep (a black, white
@@ -240,6 +243,58 @@ def _edge(
             if stats[k, cv2.CC_STAT_AREA] >= s.gap_min_px:
                 gaps.append((kind, float(cents[k, 0] + x0), float(cents[k, 1] + y0)))
     return loop + (x0, y0), gaps, hard
+
+
+_LOCAL_PX = 2.5  # where the two sides' own greys are taken, either side of the edge [px]
+_LOCAL_MOVE_PX = 1.0  # the most one pass moves an edge point [px]
+_LOCAL_PASSES = 3  # (the first pass samples about the whole level's edge: off by up to a pixel)
+
+
+def _at_local_level(
+    crop: np.ndarray, loop: np.ndarray, belt_level: float, part_level: float
+) -> np.ndarray:
+    """The edge ``loop`` (in ``crop``'s pixels, the part above the belt) moved along its
+    normal to where the grey crosses halfway between the two sides' own, each taken
+    ``_LOCAL_PX`` off the edge: under a blur, one level for the whole part puts an edge
+    off where the grey inside it is not the part's top (a side face seen beside it,
+    darker: the L plate's seen 0.2 mm inside with a 0.8 px blur). Only where the two
+    sides are the belt and a part (either side of the whole part's level) and their
+    halfway is off that level by a tenth of the contrast: elsewhere the loop stays
+    (a slot, a tab or a corner within reach)."""
+    n = len(loop)
+    if n < 8:
+        return loop
+    tangent = np.roll(loop, -1, axis=0) - np.roll(loop, 1, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    if signed_area(loop) < 0:  # (pointing into the part either way round)
+        normal = -normal
+    offs = np.arange(-_LOCAL_PX, _LOCAL_PX + 1e-9, 0.25, dtype=np.float32)
+    pts = loop[:, None, :] + offs[None, :, None] * normal[:, None, :]
+    prof = cv2.remap(
+        crop.astype(np.float32),
+        pts[..., 0].astype(np.float32),
+        pts[..., 1].astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+    level = 0.5 * (prof[:, :1] + prof[:, -1:])
+    above = prof >= level
+    # the first sample at or above the local level from the belt's side, where the
+    # profile rises across it once (elsewhere, a corner or a gap: the loop as it was)
+    first = np.argmax(above, axis=1)
+    once = (np.diff(above.astype(np.int8), axis=1) != 0).sum(axis=1) == 1
+    whole = 0.5 * (belt_level + part_level)
+    contrast = part_level - belt_level
+    ok = once & (first > 0) & (prof[:, 0] < whole) & (prof[:, -1] > whole)
+    ok &= np.abs(level[:, 0] - whole) > 0.1 * contrast
+    i = np.clip(first, 1, len(offs) - 1)
+    rows = np.arange(n)
+    v0, v1 = prof[rows, i - 1], prof[rows, i]
+    frac = (level[:, 0] - v0) / np.where(v1 > v0, v1 - v0, 1.0)
+    move = offs[i - 1] + 0.25 * np.clip(frac, 0.0, 1.0)
+    move = np.where(ok & (np.abs(move) <= _LOCAL_MOVE_PX), move, 0.0)
+    return loop + move[:, None] * normal
 
 
 def find_part_contours(
