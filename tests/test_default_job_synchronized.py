@@ -36,7 +36,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # with a camera contour's curvature) and the twin's camera gathering each pixel over its
 # area (3 x 3 samples: the contour seen no longer hangs on where the belt stands at the
 # picture against the pixel grid): measured 0.123 and 0.157 mm in lockstep, 0.117 and
-# 0.157 alone (p95 0.064 and 0.056, 0.064 and 0.064).
+# 0.157 alone (p95 0.064 and 0.056, 0.064 and 0.064). Each edge pixel its exact area
+# share (area_edges) and the vision's edge halfway between the greys beside it: 0.077
+# and 0.194 in lockstep, 0.076 and 0.175 alone (p95 0.049 and 0.042, 0.050 and 0.039).
 _D_PART_MAX_MM = {1: 0.3, 2: 0.3}
 # measured 0.08 and 0.10 in lockstep (0.30 and 0.13 before the bends over 1 mm)
 _TRACKING_MAX_MM = 0.4
