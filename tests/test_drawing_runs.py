@@ -165,3 +165,49 @@ def test_a_run_killed_after_its_first_part_leaves_that_row_and_a_readable_log(tm
     con = sqlite3.connect(db)
     assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     assert con.execute("SELECT part, verdict FROM parts").fetchall() == [("cover", "pass")]
+
+
+def test_plan_drawing_inspects_the_pictures_as_a_run_does(tmp_path, capsys):
+    """`twincell plan IMAGE --drawing`: the default job's cover seen by the twin's camera
+    passes its drawing; the same cover 2 % larger fails it (exit 4), its profile over a
+    millimetre out; the inspection in the path file, the profile beside it; a part with
+    no drawing is one clear error."""
+    import cv2
+
+    from twin.sim.cell import Cell
+
+    from .recordings import Q_AWAY
+
+    cover = load_part(SCENES_DIR / "parts" / "cover.toml").outline_m * 1000.0
+    big = _part_file(tmp_path, "cover_big", cover * 1.02, 0.006)
+    wrong = tmp_path / "big.toml"
+    wrong.write_text(f'base = "{BASE}"\n[[part]]\nfile = "{big}"\n{PLACE}\n')
+    pictures = {}
+    for name, path in (("good", BASE), ("big", wrong)):
+        scene = load_scene(path)
+        with Cell(scene, scene.twin) as cell:
+            cell.show_part(0, 0.0)
+            cell.reset(Q_AWAY, 0.0)
+            pictures[name] = tmp_path / f"{name}.png"
+            cv2.imwrite(str(pictures[name]), cell.render()[:, :, ::-1])
+    said = {}
+    for name, code in (("good", 0), ("big", 4)):
+        out = tmp_path / f"{name}.path.json"
+        argv = ["plan", str(pictures[name]), "--scene", str(BASE), "--drawing", "-o", str(out)]
+        assert main(argv) == code
+        said[name] = capsys.readouterr().out
+        ins = json.loads(out.read_text())["inspection"]
+        assert ins["drawing"]["file"] == "cover.dxf"
+        rows = contents.table(tmp_path / f"{name}.profile.csv", ("s_mm", "deviation_mm", "of"))
+        assert len(rows) > 100
+        if name == "good":
+            assert ins["verdict"] == "pass" and abs(ins["profile_max_mm"]) < 0.25, ins
+        else:
+            assert ins["verdict"] == "fail" and ins["profile_max_mm"] > 1.0, ins
+    assert "against cover.dxf: pass" in said["good"] and "against cover.dxf: fail" in said["big"]
+    bare = tmp_path / "bare.toml"
+    bracket = SCENES_DIR / "parts" / "bracket.toml"
+    bare.write_text(f'base = "{BASE}"\n[[part]]\nfile = "{bracket}"\n{PLACE}\n')
+    argv = ["plan", str(pictures["good"]), "--scene", str(bare), "--drawing", "-o", str(bare)]
+    assert main(argv) == 1
+    assert "part 1 has no drawing" in capsys.readouterr().err

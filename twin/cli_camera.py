@@ -45,12 +45,20 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     settings = _plan_settings(scene, placed, args)
     if bool(args.images) == bool(args.camera):
         raise TwincellError("plan: give camera images, or --camera SOURCE (one of the two)")
+    if args.drawing and (placed is None or placed.check is None):
+        which = "no [part]" if placed is None else f"its part {args.part or 1} has no drawing"
+        raise TwincellError(
+            f"plan --drawing: {scene.path} has {which} (a [[part]]'s drawing = FILE.dxf)"
+        )
+    if args.camera and args.drawing:
+        raise TwincellError("plan: --drawing inspects images; with --camera, run the scene")
     if args.camera:
         return _plan_camera(args, scene, camera, z_top, thickness, settings)
     out = Path(args.output)
     single = len(args.images) == 1 and out.suffix == ".json"
     if not single:
         out.mkdir(parents=True, exist_ok=True)
+    failed = 0
     for name in args.images:
         image = cv2.imread(name, cv2.IMREAD_COLOR)
         if image is None:
@@ -61,9 +69,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         target = out if single else out / f"{Path(name).stem}.path.json"
         source = {"image": str(name), "scene": str(scene.path)}
         write_path_file(target, segments, contour_m, settings, source)
-        overlay = target.with_name(
-            target.name.replace(".path.json", "").replace(".json", "") + ".overlay.png"
-        )
+        stem = target.name.replace(".path.json", "").replace(".json", "")
+        overlay = target.with_name(stem + ".overlay.png")
         write_overlay(overlay, image, camera, contour_px, segments)
         n = len(segments[1].r) - 1
         err = contour_path_error(contour_m, segments, settings) * 1000.0
@@ -71,7 +78,36 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             f"{name}: contour of {len(contour_px)} points, {n} spline pieces (within "
             f"{err:.3f} mm of it) -> {target}, {overlay}"
         )
-    return 0
+        if args.drawing:
+            failed += not _inspect_plan(placed, contour_m, target, target.with_name(stem))
+    return 4 if failed else 0
+
+
+def _inspect_plan(placed, contour_m, path_file: Path, stem: Path) -> bool:
+    """The contour seen against the scene part's drawing, as a run inspects it (the pose
+    preferred, or judged at, where the scene puts the part): the verdict printed, the
+    inspection added to the path file, the profile beside it (STEM.profile.csv). Whether
+    the part passed."""
+    import json
+
+    from twin.runs.against_drawing import check_seen_part, write_profile
+
+    located = (placed.position_m[0], placed.position_m[1], placed.yaw_rad)
+    result = check_seen_part(placed, contour_m, located)
+    summary = {**result.summary(), "drawing": placed.check.drawing.summary()}
+    data = json.loads(path_file.read_text(encoding="utf-8"))
+    data["inspection"] = summary
+    path_file.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    profile = stem.with_name(stem.name + ".profile.csv")
+    write_profile(profile, result)
+    pose = summary["pose"]
+    print(
+        f"  against {placed.check.drawing.summary()['file']}: {summary['verdict']}, profile "
+        f"{summary['profile_max_mm']:+.3f} mm at {summary['at_s_mm']:.1f} mm along it "
+        f"({summary['at_entity']}), tolerance {summary['tolerance_mm']:g} mm; pose "
+        f"({pose['x_mm']:.2f}, {pose['y_mm']:.2f}) mm {pose['yaw_deg']:.2f} deg -> {profile}"
+    )
+    return summary["verdict"] == "pass"
 
 
 def _placed_part(scene, number: int | None):
@@ -299,6 +335,13 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
         required=True,
         metavar="PATH",
         help="a .json file for one image, else a folder (IMAGE.path.json, IMAGE.overlay.png)",
+    )
+    p.add_argument(
+        "--drawing",
+        action="store_true",
+        help="inspect each contour seen against the scene part's drawing ([[part]] drawing, "
+        "its tolerance and mode), as a run does: the verdict printed, the inspection in the "
+        "path file, the profile beside it (NAME.profile.csv); exit 4 if a part fails",
     )
     p.add_argument(
         "--part",
