@@ -195,3 +195,32 @@ def test_the_lens_and_area_keys_are_checked(tmp_path):
         text = part_scene_text("bracket", size_px=SIZE).replace(size, f"{size}\n{key} = {bad}")
         with pytest.raises(DataFileError, match=key):
             load_scene(write_scene(tmp_path, "bad", text))
+
+
+def test_the_sensor_s_noise_is_seeded_and_as_large_as_asked(tmp_path):
+    """[camera] noise_grey: each picture its own draw from noise_seed and its number (a
+    run's pictures the same each time it runs), the belt's pixels spread by the sigma
+    asked; a bad value names its key."""
+    size = f"size_px = [{SIZE[0]}, {SIZE[1]}]"
+
+    def pictures(keys: str, n: int = 2) -> list[np.ndarray]:
+        text = part_scene_text("bracket", size_px=SIZE).replace(size, f"{size}\n{keys}")
+        scene = load_scene(write_scene(tmp_path, f"noise{abs(hash(keys))}", text))
+        with Cell(scene, scene.twin) as cell:
+            cell.reset((0.0,) * 6, 0.0)
+            return [cell.render().astype(float) for _ in range(n)]
+
+    clean = pictures("")
+    a1, a2 = pictures("noise_grey = 3.0\nnoise_seed = 7")
+    b1, _ = pictures("noise_grey = 3.0\nnoise_seed = 8")
+    again, _ = pictures("noise_grey = 3.0\nnoise_seed = 7")
+    assert np.array_equal(clean[0], clean[1])
+    assert np.array_equal(a1, again) and not np.array_equal(a1, a2)
+    assert not np.array_equal(a1, b1)
+    corner = (slice(0, 40), slice(0, 40))  # the belt's (the part is in the middle)
+    spread = float(np.std(a1[corner] - clean[0][corner]))
+    assert spread == pytest.approx(3.0, rel=0.1), spread
+    for key, bad in (("noise_grey", "-1"), ("noise_seed", "1.5")):
+        text = part_scene_text("bracket", size_px=SIZE).replace(size, f"{size}\n{key} = {bad}")
+        with pytest.raises(DataFileError, match=key):
+            load_scene(write_scene(tmp_path, "bad", text))

@@ -89,7 +89,9 @@ class CameraSettings:
     ``area_edges``: each pixel a part's edge crosses given the exact share of its area
     the part covers, from the part's geometry (:mod:`twin.sim.imaging`), whatever the
     samples; ``blur_px``: the lens's point spread on the twin's picture (a Gaussian's
-    sigma [px], 0 for none).
+    sigma [px], 0 for none); ``noise_grey``: the sensor's noise on it (a Gaussian's sigma
+    in grey levels, 0 for none), drawn from ``noise_seed`` and the picture's number, so a
+    run's pictures are the same each time it runs.
     """
 
     position_m: tuple[float, float, float]
@@ -107,6 +109,8 @@ class CameraSettings:
     samples_per_px: int = 1  # the twin's: each pixel the mean of n x n rendered ones
     area_edges: bool = False  # the twin's: a part's edge pixels its exact area share
     blur_px: float = 0.0  # the twin's: the lens's point spread, a Gaussian's sigma [px]
+    noise_grey: float = 0.0  # the twin's: the sensor's noise, a sigma [grey levels of 255]
+    noise_seed: int = 0  # the twin's: its generator's seed (each picture its own draw)
 
     def nominal(self) -> CameraModel:
         """The scene's look-at: the ideal pinhole of the field of view (the twin's
@@ -173,7 +177,15 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         samples_per_px=int(cam.number("samples_per_px", 1, positive=True)),
         area_edges=cam.boolean("area_edges", False),
         blur_px=cam.number("blur_px", 0.0),
+        noise_grey=cam.number("noise_grey", 0.0),
+        noise_seed=int(cam.number("noise_seed", 0)),
     )
+    if not 0.0 <= camera.noise_grey <= 50.0:
+        raise cam.error("noise_grey", f"expected 0 to 50 grey levels, got {camera.noise_grey}")
+    if cam.has("noise_seed") and (
+        cam.number("noise_seed") != camera.noise_seed or camera.noise_seed < 0
+    ):
+        raise cam.error("noise_seed", "expected a whole number, 0 or more")
     if not 0.0 <= camera.blur_px <= 5.0:
         raise cam.error("blur_px", f"expected 0 to 5 px, got {camera.blur_px}")
     if cam.has("samples_per_px") and not 1 <= cam.number("samples_per_px") <= 8:

@@ -31,7 +31,7 @@ from twin.sim import drive_core
 from twin.sim.bullet import pb
 from twin.sim.drives import Drives
 from twin.sim.dynamics import chain_array, readings_belt, readings_rail
-from twin.sim.imaging import area_edges, lens_blur, silhouette_px
+from twin.sim.imaging import area_edges, lens_blur, sensor_noise, silhouette_px
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
 from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
 from vision.camera import CameraModel
@@ -126,6 +126,7 @@ class Cell:
             (placed.part.polygon, placed.part.thickness_m) for placed in scene.parts
         ]
         self.present_part: int | None = 0 if scene.parts else None
+        self._pictures = 0  # the camera's pictures rendered (each its own noise)
         self._q7_arrive = scene.q7_start_m
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
         for body in bodies:
@@ -218,7 +219,7 @@ class Cell:
         """The scene's camera image now, (height, width, 3) uint8 RGB (PyBullet's
         TinyRenderer, so it works headless; ``samples_per_px`` squared samples a pixel;
         with ``area_edges`` the present part's edge pixels their area's share, then
-        ``blur_px``'s lens: see the camera's settings)."""
+        ``blur_px``'s lens and ``noise_grey``'s sensor: see the camera's settings)."""
         cam = self.scene.camera
         if cam is None:
             raise TwincellError(f"{self.scene.path}: the scene has no [camera]")
@@ -247,7 +248,9 @@ class Cell:
         i = self.present_part
         if cam.area_edges and i is not None and self._outlines[i] is not None:
             img = self._area_edges(img, seg, i, q7, (eye, target, up))
-        return lens_blur(img, cam.blur_px)
+        self._pictures += 1
+        img = lens_blur(img, cam.blur_px)
+        return sensor_noise(img, cam.noise_grey, cam.noise_seed, self._pictures)
 
     def _area_edges(self, img: np.ndarray, seg, i: int, q7: float, view) -> np.ndarray:
         """The render ``img`` with part ``i``'s edge pixels their exact area share

@@ -30,7 +30,7 @@ from shapely.ops import unary_union
 
 from vision.camera import CameraModel
 
-__all__ = ["area_edges", "coverage", "lens_blur", "silhouette_px"]
+__all__ = ["area_edges", "coverage", "lens_blur", "sensor_noise", "silhouette_px"]
 
 _NEAR = 5  # the neighbourhood the two colours at an edge pixel are taken from [px]
 
@@ -145,3 +145,14 @@ def lens_blur(image: np.ndarray, sigma_px: float) -> np.ndarray:
         return image
     blurred = cv2.GaussianBlur(image.astype(np.float32), (0, 0), sigma_px)
     return np.clip(np.rint(blurred), 0, 255).astype(np.uint8)
+
+
+def sensor_noise(image: np.ndarray, sigma_grey: float, seed: int, picture: int) -> np.ndarray:
+    """``image`` (uint8) with a sensor's noise: a Gaussian of ``sigma_grey`` grey levels
+    on each pixel and channel, rounded and clipped to 8 bits (0: as it is); drawn from
+    ``seed`` and the picture's number, so that the same run gives the same pictures."""
+    if sigma_grey <= 0.0:
+        return image
+    rng = np.random.default_rng((seed, picture))
+    noisy = image.astype(np.float32) + rng.normal(0.0, sigma_grey, image.shape).astype(np.float32)
+    return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
