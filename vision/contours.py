@@ -270,11 +270,14 @@ def _at_local_level(
     if signed_area(loop) < 0:  # (pointing into the part either way round)
         normal = -normal
     offs = np.arange(-_LOCAL_PX, _LOCAL_PX + 1e-9, 0.25, dtype=np.float32)
-    pts = loop[:, None, :] + offs[None, :, None] * normal[:, None, :]
+    # (the samples' coordinates in float32, each axis apart: a tenth of the time of
+    # broadcasting the (n, k, 2) points in float64)
+    lx, ly = loop[:, :1].astype(np.float32), loop[:, 1:].astype(np.float32)
+    nx, ny = normal[:, :1].astype(np.float32), normal[:, 1:].astype(np.float32)
     prof = cv2.remap(
-        crop.astype(np.float32),
-        pts[..., 0].astype(np.float32),
-        pts[..., 1].astype(np.float32),
+        np.asarray(crop, dtype=np.float32),
+        lx + offs * nx,
+        ly + offs * ny,
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
