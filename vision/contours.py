@@ -11,7 +11,10 @@ Where a part's edge is (morphology finds parts, it never places edges): the ligh
 estimated from the belt alone (a blur of the image where no part is, normalised by the
 belt's share), the image divided by it, lightly denoised where the belt shows noise, and
 the edge is the iso-line (:func:`vision.isoline.iso_loops`, marching squares) halfway
-between the belt's and the part's own grey levels, at sub-pixel precision. A gap or slot
+between the belt's and the part's own grey levels, at sub-pixel precision; where the
+greys either side of the edge are not those two (a darker side face seen beside it, off
+the camera's axis) and the image is not a render's hard edges, each point moves along
+the edge's normal to halfway between the greys beside it (:func:`_at_local_level`). A gap or slot
 narrower than the image resolves leaves a dip inside the part that never reaches the
 halfway level: it is reported (:class:`NarrowFeatureWarning`, naming where; a tab too
 thin, likewise), not hidden.
