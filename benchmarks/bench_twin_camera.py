@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from shapely.geometry import Polygon
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -49,12 +50,6 @@ def _scene(folder: Path, keys: str, name: str):
     return load_scene(path)
 
 
-def _centroid_x_px(loop: np.ndarray) -> float:
-    x, y = loop[:, 0], loop[:, 1]
-    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
-    return float(((x + np.roll(x, -1)) * cross).sum() / (3.0 * cross.sum()))
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="pictures timed per model (5)")
@@ -78,7 +73,7 @@ def main() -> int:
                     times.append(time.perf_counter() - t0)
                     if i < 9:
                         loop = find_part_contours(image[:, :, ::-1].copy(), settings)[0]
-                        seen.append(_centroid_x_px(loop))
+                        seen.append(Polygon(loop).centroid.x)
             moved = np.asarray(seen) - seen[0]
             worst = float(np.abs(moved - np.arange(9) / 8).max())
             rows.append((label, statistics.median(times) * 1e3, worst))

@@ -10,6 +10,11 @@ from pathlib import Path
 import numpy as np
 
 
+def camera_size(scene) -> tuple[int, int]:
+    """The scene's camera's picture size (width, height) [px], for :func:`picture`."""
+    return scene.camera.width_px, scene.camera.height_px
+
+
 def picture(path: Path, size_px: tuple[int, int] | None = None) -> np.ndarray:
     """The PNG at ``path`` decoded (``size_px``: its width and height, where known), not
     one flat colour (a picture of something: its pixels' spread over 5 of 255)."""

@@ -67,8 +67,8 @@ def test_path_arrives_with_the_picture_and_is_followed(tmp_path, q7_start_m):
         res = run_case(scene, "held", (0, -1, 1), log=log)
     shot = res.capture
     assert shot is not None and shot.time_s == pytest.approx(5.0)
-    contents.picture(tmp_path / "held_camera.png", _size(scene))
-    contents.picture(tmp_path / "held_camera_overlay.png", _size(scene))
+    contents.picture(tmp_path / "held_camera.png", contents.camera_size(scene))
+    contents.picture(tmp_path / "held_camera_overlay.png", contents.camera_size(scene))
     assert res.completed
     # b along the tangent turns the tool a full turn about a over a closed contour, so q6
     # passes its +-pi limit at one place of the contour (its limit, and the jump of its
@@ -142,8 +142,8 @@ def test_parts_one_after_another_each_get_their_own_path(tmp_path):
     assert [c.part_index for c in res.captures] == [0, 1]
     assert [c.time_s for c in res.captures] == pytest.approx([5.0, 45.0])
     for n in (1, 2):
-        contents.picture(tmp_path / f"held_part{n}_camera.png", _size(scene))
-        contents.picture(tmp_path / f"held_part{n}_camera_overlay.png", _size(scene))
+        contents.picture(tmp_path / f"held_part{n}_camera.png", contents.camera_size(scene))
+        contents.picture(tmp_path / f"held_part{n}_camera_overlay.png", contents.camera_size(scene))
     # b fixed: no wrist turn over the contours, so no event at all
     assert res.events == []
     figures = res.summary()
@@ -232,7 +232,3 @@ def test_the_workers_answer_goes_in_messages_a_pipe_takes_in_one_write():
     (whole,) = [d for d in done if d is not None]
     assert np.array_equal(whole.shot.contour_m, contour)
     assert len(whole.prepared) == 3 and len(whole.prepared[1].s) > 1000
-
-
-def _size(scene) -> tuple[int, int]:
-    return scene.camera.width_px, scene.camera.height_px

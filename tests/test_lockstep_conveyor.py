@@ -147,12 +147,13 @@ class _Until(LockstepPlant):
 
 def _default_job_run(tmp_path):
     """The default job's first part (scenes/rv2fb_cell.toml, the cover) in lockstep with
-    the emulated robot and board, its first 14 s (the camera's worker starts, renders at 3
-    x 3 samples a pixel, sees and plans: 8 s measured here) (at the scene's 25 mm/s the contour
-    starts a minute in): the picture due 0.3 s in is rendered, seen and its path sampled
-    in the camera worker while the loop holds its period; the path joins some periods
-    later, and ahead of the scene's segment of 0.5 s (the order things arrived in: the
-    contour where a run in simulated time, which waits for the worker, puts it)."""
+    the emulated robot and board, its first 14 s (the camera's worker starts, renders,
+    sees and plans: 8 s measured here with 3 x 3 samples a pixel) (at the scene's 25
+    mm/s the contour starts a minute in): the picture due 0.3 s in is rendered, seen and
+    its path sampled in the camera worker while the loop holds its period; the path joins
+    some periods later, and ahead of the scene's segment of 0.5 s (the order things
+    arrived in: the contour where a run in simulated time, which waits for the worker,
+    puts it)."""
     text = movable_text("rv2fb_cell.toml")
     text = text[: text.index("[[part]]\n# The production")] + text[text.index("[camera]") :]
     text = text[: text.index("[[path.segment]]\narrive_s = 100.5")]
@@ -168,7 +169,7 @@ def _default_job_run(tmp_path):
     assert_nothing_of_ours(plant)
     (shot,) = res.captures
     assert shot.path_at_s > shot.time_s + scene.control.dt_s  # not in the period it was taken
-    contents.picture(tmp_path / "lockstep" / "system_camera.png", _size(scene))
+    contents.picture(tmp_path / "lockstep" / "system_camera.png", contents.camera_size(scene))
     waited = run_case(scene, "system", initial_config(scene), plant=KinematicPlant(scene))
     (_, s0, s1, *_), ((_, s0_waited, s1_waited, *_),) = res.contours[0], waited.contours
     # (the other order would put the contour 0.26 m further along: 3 -> 1 -> approach)
@@ -235,7 +236,3 @@ def test_a_scene_with_a_home_switch_homes_the_belt_before_the_run(tmp_path):
         assert any(abs(h.x_m - x_start) < 0.5e-3 for h in emu.history)
 
     real_time(check)
-
-
-def _size(scene) -> tuple[int, int]:
-    return scene.camera.width_px, scene.camera.height_px

@@ -81,7 +81,6 @@ def open_scene_conveyor(scene: Scene, uri: str, clear_faults: bool = False) -> D
         clear_faults=clear_faults,
         # the emulated board's switch: 5 cm on the -q7 side of where its belt powers on
         emulated_home_x_m=-0.05 if homing else None,
-        reversal_min_s=(scene.twin.q7_drive or load_conveyor_drive()).reversal_min_s
-        if scene.twin is not None
-        else load_conveyor_drive().reversal_min_s,
+        # (belt_model has refused a scene without [drives])
+        reversal_min_s=(scene.twin.q7_drive or load_conveyor_drive()).reversal_min_s,
     )
