@@ -13,68 +13,18 @@ burr). Each value is placed along the drawing by its arc length there.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import shapely
-from shapely.geometry import Polygon
 
+from inspection.deviation import PROFILE_STEP_M, Deviation, profile_deviation
+from inspection.holes import HoleInspection, inspect_holes
 from inspection.register import DrawingSamples, Registration, register
 
 __all__ = ["MODES", "PROFILE_STEP_M", "Deviation", "Inspection", "inspect", "profile_deviation"]
 
-PROFILE_STEP_M = 0.25e-3
-"""The drawing's sampling for the profile [m]."""
-
 MODES = ("best_fit", "located")
-
-
-@dataclass(frozen=True)
-class Deviation:
-    """The profile deviation along the drawing.
-
-    Attributes:
-        s_m: Where each value is along the drawing's outline, from its first vertex [m],
-            ascending.
-        dev_m: The signed deviation there [m] (positive: the part outside its drawing).
-        length_m: The drawing's outline length [m].
-        of_drawing: Which values are the drawing's samples (the rest: the seen points).
-    """
-
-    s_m: np.ndarray
-    dev_m: np.ndarray
-    length_m: float
-    of_drawing: np.ndarray
-
-
-def profile_deviation(seen_in_drawing: np.ndarray, drawing: DrawingSamples) -> Deviation:
-    """The seen contour (N, 2) [m], already in the drawing's frame, against the drawing."""
-    seen = np.asarray(seen_in_drawing, dtype=float)
-    seen_poly = Polygon(seen)
-    seen_line = DrawingSamples(seen, grid=False)  # (for its nearest points only)
-    n = max(3, math.ceil(drawing.length / PROFILE_STEP_M))
-    s_d = np.linspace(0.0, drawing.length, n, endpoint=False)
-    seg = np.searchsorted(drawing.s0, s_d, side="right") - 1
-    seg_len = np.hypot(*drawing.d[seg].T)
-    pts = (
-        drawing.a[seg]
-        + ((s_d - drawing.s0[seg]) / np.maximum(seg_len, 1e-300))[:, None] * (drawing.d[seg])
-    )
-    # the drawing's points against the seen part: inside it, the part is over the profile
-    near, _, _ = seen_line.nearest(pts)
-    inside = shapely.contains_xy(seen_poly, pts[:, 0], pts[:, 1])
-    dev_d = np.where(inside, 1.0, -1.0) * np.hypot(*(pts - near).T)
-    # the seen points against the drawing: outside it, over the profile
-    foot, _, s_s = drawing.nearest(seen)
-    dist = np.hypot(*(seen - foot).T)
-    draw_poly = Polygon(drawing.a)
-    outside = ~shapely.contains_xy(draw_poly, seen[:, 0], seen[:, 1])
-    dev_s = np.where(outside, dist, -dist)
-    s = np.concatenate([s_d, s_s])
-    dev = np.concatenate([dev_d, dev_s])
-    mine = np.concatenate([np.ones(len(s_d), dtype=bool), np.zeros(len(s_s), dtype=bool)])
-    order = np.argsort(s, kind="stable")
-    return Deviation(s[order], dev[order], drawing.length, mine[order])
 
 
 @dataclass(frozen=True)
@@ -92,7 +42,11 @@ class Inspection:
             at_xy_m: there, in the drawing's frame; at_entity: the drawing's entity there.
         rms_m: The deviation's rms over the drawing's samples [m].
         tolerance_m: The profile tolerance (the zone's width) [m].
-        ok: Every deviation within +-tolerance/2.
+        ok: Every deviation within +-tolerance/2, every hole of the drawing found and
+            within it too, and no hole the drawing does not have.
+        holes: The drawing's holes on the seen part (:mod:`inspection.holes`).
+        extra_holes_m: The centres of seen holes the drawing does not have, drawing
+            frame [m].
     """
 
     mode: str
@@ -108,17 +62,46 @@ class Inspection:
     rms_m: float
     tolerance_m: float
     ok: bool
+    holes: tuple[HoleInspection, ...] = ()
+    extra_holes_m: tuple[tuple[float, float], ...] = ()
 
     @property
     def verdict(self) -> str:
         return "pass" if self.ok else "fail"
 
+    @property
+    def outline_ok(self) -> bool:
+        return abs(self.max_m) <= 0.5 * self.tolerance_m
+
     def where(self) -> str:
-        """The worst place in words."""
+        """The outline's worst place in words."""
         return (
             f"{self.max_m * 1e3:+.3f} mm at {self.at_s_m * 1e3:.1f} mm along the drawing "
             f"({self.at_xy_m[0] * 1e3:.2f}, {self.at_xy_m[1] * 1e3:.2f}) mm, {self.at_entity}"
         )
+
+    def holes_in_words(self) -> str:
+        """The holes in a few words: how many of the drawing's were found, the worst
+        profile among them, and the seen ones the drawing does not have."""
+        found = [h for h in self.holes if h.found]
+        words = f"holes {len(found)} of {len(self.holes)} found"
+        if found:
+            worst = max(found, key=lambda h: abs(h.max_m or 0.0))
+            words += f" (worst profile {(worst.max_m or 0.0) * 1e3:+.3f} mm, hole {worst.index})"
+        if self.extra_holes_m:
+            words += f", {len(self.extra_holes_m)} not in the drawing"
+        return words
+
+    def findings(self) -> list[str]:
+        """What is out of tolerance, each in words: the outline, each hole, each hole
+        the drawing does not have (empty for a part that passes)."""
+        out = [f"its profile {self.where()}"] if not self.outline_ok else []
+        out += [h.words() for h in self.holes if not h.ok]
+        out += [
+            f"a hole the drawing does not have at ({x * 1e3:.2f}, {y * 1e3:.2f}) mm"
+            for x, y in self.extra_holes_m
+        ]
+        return out
 
     def summary(self) -> dict[str, object]:
         return {
@@ -136,6 +119,10 @@ class Inspection:
             "at_entity": self.at_entity,
             "tolerance_mm": round(self.tolerance_m * 1e3, 4),
             "verdict": self.verdict,
+            "holes": [h.summary() for h in self.holes],
+            "extra_holes_mm": [[round(v * 1e3, 3) for v in c] for c in self.extra_holes_m],
+            "holes_in_words": self.holes_in_words(),
+            "findings": self.findings(),
         }
 
 
@@ -146,12 +133,17 @@ def inspect(
     mode: str = "best_fit",
     located: tuple[float, float, float] | None = None,
     entity_of_vertex: list[str] | None = None,
+    holes: Sequence[DrawingSamples] = (),
+    seen_holes: Sequence[np.ndarray] = (),
 ) -> Inspection:
     """A seen contour (N, 2) [m] against its drawing: registered (``best_fit``) or where
     ``located`` (x, y, yaw) says it was put (with ``best_fit``, if given, the yaw
     preferred among a symmetric part's equal fits), the profile deviation and the verdict
     (``entity_of_vertex``: the drawing's entity each outline vertex starts, for the
-    worst place's name)."""
+    worst place's name). ``holes``: the drawing's holes; ``seen_holes``: the part's seen
+    (each (M, 2) [m], the contour's frame), judged where the outline placed the drawing
+    (:func:`inspection.holes.inspect_holes`)."""
+
     if mode not in MODES:
         raise ValueError(f"mode {mode!r}: expected one of {MODES}")
     seen = np.asarray(seen_xy, dtype=float)[:, :2]
@@ -175,6 +167,8 @@ def inspect(
     at = drawing.a[seg] + frac * drawing.d[seg]
     rms = float(np.sqrt(np.mean(dev.dev_m[dev.of_drawing] ** 2)))
     worst = float(dev.dev_m[k])
+    seen_in = [reg.to_drawing(np.asarray(h, dtype=float)[:, :2]) for h in seen_holes]
+    hole_checks, extra = inspect_holes(seen_in, holes, tolerance_m)
     return Inspection(
         mode,
         reg.x_m,
@@ -188,5 +182,7 @@ def inspect(
         entity_of_vertex[seg] if entity_of_vertex is not None else f"segment {seg}",
         rms,
         tolerance_m,
-        abs(worst) <= 0.5 * tolerance_m,
+        abs(worst) <= 0.5 * tolerance_m and all(h.ok for h in hole_checks) and not extra,
+        hole_checks,
+        extra,
     )

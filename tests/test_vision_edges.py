@@ -11,8 +11,15 @@ import warnings
 import numpy as np
 import pytest
 
-from vision.contours import NarrowFeatureWarning, find_part_contours
-from vision.edge_images import edge_errors_px, hard_images, reported
+from vision.contours import NarrowFeatureWarning, find_part_contours, find_parts
+from vision.edge_images import (
+    CONDITIONS,
+    edge_errors_px,
+    hard_images,
+    holed_plate,
+    render_part,
+    reported,
+)
 from vision.isoline import iso_loops, signed_area
 
 # (mean, p99, max) [px] each part is held to, per condition. The issue's targets:
@@ -63,6 +70,42 @@ def test_edges_on_the_hard_set(cond, polarity, item):
         bound = _HELD.get((item.name, cond), _BLURRED if cond == "blurred and noisy" else _CLEAN)
     got = (float(err.mean()), float(np.percentile(err, 99)), float(err.max()))
     assert all(g <= b for g, b in zip(got, bound, strict=True)), (got, bound)
+
+
+# a hole's bounds: the issue's, but for the slot hole's square corners 16 px apart under
+# the blur (rounded by up to 1.5 px, as the slots' and tabs' are)
+_HOLE_BLURRED = (0.35, 1.4, 3.0)
+
+
+@pytest.mark.parametrize("cond", list(CONDITIONS))
+@pytest.mark.parametrize("belt, part", [(50.0, 170.0), (170.0, 50.0)], ids=["light", "dark"])
+def test_holes_are_found_and_placed_as_the_outline_is(cond, belt, part):
+    plate, holes, shape = holed_plate()
+    kw = CONDITIONS[cond]
+    img = render_part(plate, shape, belt=belt, part=part, seed=7, holes_px=holes, **kw)
+    (found,) = find_parts(img)
+    assert np.allclose(found.outer, find_part_contours(img)[0])
+    assert signed_area(found.outer) > 0
+    assert len(found.holes) == 2, [len(h) for h in found.holes]
+    assert all(signed_area(h) < 0 for h in found.holes)
+    bound = _HOLE_BLURRED if cond == "blurred and noisy" else _CLEAN
+    for true in holes:  # (matched by where they are: the largest first need not be)
+        centre = true.mean(axis=0)
+        seen = min(found.holes, key=lambda h: float(np.hypot(*(h.mean(axis=0) - centre))))
+        err = edge_errors_px(seen, true)
+        got = (float(err.mean()), float(np.percentile(err, 99)), float(err.max()))
+        assert all(g <= b for g, b in zip(got, bound, strict=True)), (got, bound)
+
+
+def test_specks_are_not_holes():
+    """A dark speck inside the part smaller than ``min_hole_px`` (dirt) and a light speck
+    on the belt are no holes."""
+    plate, _, shape = holed_plate()
+    speck = np.array([(250.0, 200.0), (253.0, 200.0), (253.0, 203.0), (250.0, 203.0)])
+    img = render_part(plate, shape, holes_px=(speck,))
+    img[40:44, 40:44] = 170
+    (found,) = find_parts(img)
+    assert found.holes == ()
 
 
 def test_a_slot_or_tab_too_narrow_for_the_blur_is_reported_not_hidden():

@@ -19,6 +19,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     import cv2
 
     from twin.files.scene import load_scene
+    from vision.contours import find_parts
     from vision.plan import plan_image, write_overlay, write_path_file
     from vision.toolpath import contour_path_error
 
@@ -63,37 +64,40 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         image = cv2.imread(name, cv2.IMREAD_COLOR)
         if image is None:
             raise TwincellError(f"{name}: not an image OpenCV can read")
+        found = find_parts(image)[0]
         contour_px, contour_m, segments = plan_image(
-            image, camera, z_top, settings, thickness_m=thickness
+            image, camera, z_top, settings, found.outer, thickness
         )
         target = out if single else out / f"{Path(name).stem}.path.json"
         source = {"image": str(name), "scene": str(scene.path)}
         write_path_file(target, segments, contour_m, settings, source)
         stem = target.name.replace(".path.json", "").replace(".json", "")
         overlay = target.with_name(stem + ".overlay.png")
-        write_overlay(overlay, image, camera, contour_px, segments)
+        write_overlay(overlay, image, camera, contour_px, segments, found.holes)
         n = len(segments[1].r) - 1
         err = contour_path_error(contour_m, segments, settings) * 1000.0
         print(
-            f"{name}: contour of {len(contour_px)} points, {n} spline pieces (within "
-            f"{err:.3f} mm of it) -> {target}, {overlay}"
+            f"{name}: contour of {len(contour_px)} points and {len(found.holes)} hole(s), "
+            f"{n} spline pieces (within {err:.3f} mm of it) -> {target}, {overlay}"
         )
         if args.drawing:
-            failed += not _inspect_plan(placed, contour_m, target, target.with_name(stem))
+            holes_m = tuple(camera.hole_to_part(h, z_top, thickness) for h in found.holes)
+            stem_path = target.with_name(stem)
+            failed += not _inspect_plan(placed, contour_m, holes_m, target, stem_path)
     return 4 if failed else 0
 
 
-def _inspect_plan(placed, contour_m, path_file: Path, stem: Path) -> bool:
-    """The contour seen against the scene part's drawing, as a run inspects it (the pose
-    preferred, or judged at, where the scene puts the part): the verdict printed, the
-    inspection added to the path file, the profile beside it (STEM.profile.csv). Whether
-    the part passed."""
+def _inspect_plan(placed, contour_m, holes_m, path_file: Path, stem: Path) -> bool:
+    """The contour and holes seen against the scene part's drawing, as a run inspects
+    them (the pose preferred, or judged at, where the scene puts the part): the verdict
+    printed (and each finding out of tolerance), the inspection added to the path file,
+    the profile beside it (STEM.profile.csv). Whether the part passed."""
     import json
 
     from twin.runs.against_drawing import check_seen_part, write_profile
 
     located = (placed.position_m[0], placed.position_m[1], placed.yaw_rad)
-    result = check_seen_part(placed, contour_m, located)
+    result = check_seen_part(placed, contour_m, located, holes_m)
     summary = {**result.summary(), "drawing": placed.check.drawing.summary()}
     data = json.loads(path_file.read_text(encoding="utf-8"))
     data["inspection"] = summary
@@ -105,8 +109,12 @@ def _inspect_plan(placed, contour_m, path_file: Path, stem: Path) -> bool:
         f"  against {placed.check.drawing.summary()['file']}: {summary['verdict']}, profile "
         f"{summary['profile_max_mm']:+.3f} mm at {summary['at_s_mm']:.1f} mm along it "
         f"({summary['at_entity']}), tolerance {summary['tolerance_mm']:g} mm; pose "
-        f"({pose['x_mm']:.2f}, {pose['y_mm']:.2f}) mm {pose['yaw_deg']:.2f} deg -> {profile}"
+        f"({pose['x_mm']:.2f}, {pose['y_mm']:.2f}) mm {pose['yaw_deg']:.2f} deg"
+        + (f"; {result.holes_in_words()}" if result.holes or result.extra_holes_m else "")
+        + f" -> {profile}"
     )
+    for finding in result.findings():
+        print(f"  out of tolerance: {finding}")
     return summary["verdict"] == "pass"
 
 

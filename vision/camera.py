@@ -140,19 +140,38 @@ class CameraModel:
         0.5 mm at the L plate's, 2.4 mm of side seen). 0 thick: the silhouette on the
         top's plane.
         """
+        return self._through(pts_px, z_top_m, thickness_m, "intersection")
+
+    def hole_to_part(self, pts_px: np.ndarray, z_top_m: float, thickness_m: float) -> np.ndarray:
+        """A hole's outline (N, 3) on the part's top face z = ``z_top_m`` from where the
+        belt shows through it, ``pts_px`` (a closed contour), for a part with vertical
+        walls ``thickness_m`` thick [m].
+
+        Off the camera's axis a ray passes through the hole only where it clears both
+        openings: the wall turned towards the camera hides part of the hole. The seen hole
+        on any plane between top and bottom lies inside the hole, so the hole is the union
+        of those planes' (at ``_SILHOUETTE_LEVELS`` heights), exactly for a convex hole
+        (the dual of :meth:`silhouette_to_part`). 0 thick: the contour on the top's plane.
+        """
+        return self._through(pts_px, z_top_m, thickness_m, "union")
+
+    def _through(self, pts_px: np.ndarray, z_top_m: float, thickness_m: float, how: str):
+        """The contour ``pts_px`` on the planes from the top ``z_top_m`` down through
+        ``thickness_m`` (at ``_SILHOUETTE_LEVELS`` heights), their ``intersection`` or
+        ``union`` (the largest piece), on the top's plane (N, 3) [m]."""
         rays = self._rays(pts_px)  # (undistorted once: only the plane changes)
         top = self._on_plane(rays, z_top_m)
         if not thickness_m > 0:
             return top
-        both = Polygon(top[:, :2]).buffer(0)
+        shape = Polygon(top[:, :2]).buffer(0)
         for k in range(1, _SILHOUETTE_LEVELS):
             z = z_top_m - thickness_m * k / (_SILHOUETTE_LEVELS - 1)
-            both = both.intersection(Polygon(self._on_plane(rays, z)[:, :2]).buffer(0))
-        if both.geom_type == "MultiPolygon":
-            both = max(both.geoms, key=lambda g: g.area)
-        if both.geom_type != "Polygon" or both.is_empty:
-            raise VisionError("the part's silhouette at its top and bottom do not overlap")
-        ring = np.asarray(both.exterior.coords)[:-1]
+            shape = getattr(shape, how)(Polygon(self._on_plane(rays, z)[:, :2]).buffer(0))
+        if shape.geom_type == "MultiPolygon":
+            shape = max(shape.geoms, key=lambda g: g.area)
+        if shape.geom_type != "Polygon" or shape.is_empty:
+            raise VisionError("the contour on the part's top and bottom planes has no overlap")
+        ring = np.asarray(shape.exterior.coords)[:-1]
         return np.column_stack([ring, np.full(len(ring), z_top_m)])
 
     def project(self, points_m: np.ndarray) -> np.ndarray:

@@ -5,7 +5,8 @@ resolution, and from there on only their neighbourhood in full (:mod:`vision.lig
 the light's unevenness divided out (see below); denoising where the belt shows noise;
 the polarity decided from the image (a light part on a dark belt or the reverse: the
 border of the neighbourhood is belt); Otsu's threshold; an opening and a closing; the
-outer contours; the parts chosen by area and solidity.
+outer contours; the parts chosen by area and solidity. A part's holes are the iso-lines
+inside its edge around belt (:func:`_holes`), placed as its edge is.
 
 Where a part's edge is (morphology finds parts, it never places edges): the light is
 estimated from the belt alone (a blur of the image where no part is, normalised by the
@@ -39,9 +40,11 @@ __all__ = [
     "ContourSettings",
     "NarrowFeatureWarning",
     "NoPartError",
+    "PartContour",
     "PartCutError",
     "VisionError",
     "find_part_contours",
+    "find_parts",
     "part_mask",
 ]
 
@@ -105,6 +108,9 @@ class ContourSettings:
         edge_margin_px: The margin around a part's box in which its edge is sought [px].
         gap_min_px: Smallest dip (rise) reported as a gap (tab) too narrow to see [px^2].
         smooth_px: The edge's smoothing along its length (a Gaussian's sigma) [px].
+        min_hole_px: Smallest hole area [px^2]; a smaller dark spot inside a part is
+            dirt or noise (a hole too narrow to reach the halfway level is reported as a
+            gap instead).
     """
 
     min_area_px: float = 400.0
@@ -116,6 +122,22 @@ class ContourSettings:
     edge_margin_px: int = 8
     smooth_px: float = 0.7
     gap_min_px: int = 3
+    min_hole_px: float = 20.0
+
+
+@dataclass(frozen=True)
+class PartContour:
+    """One part seen: its outer contour and its holes' contours.
+
+    Attributes:
+        outer: (N, 2) (x, y) [px], its shoelace area positive, starting at its topmost
+            point.
+        holes: Each (M, 2) (x, y) [px], its shoelace area negative (the other way round
+            from the outer contour), largest first.
+    """
+
+    outer: np.ndarray
+    holes: tuple[np.ndarray, ...] = ()
 
 
 def _grey(image: object) -> np.ndarray:
@@ -166,10 +188,11 @@ _NOISE_STEPS = 7.0  # a gap's dip (a tab's rise) is at least this many noise sig
 
 def _edge(
     flat: np.ndarray, bbox: tuple[int, int, int, int], noise: float, s: ContourSettings
-) -> tuple[np.ndarray | None, list[tuple[str, float, float]], bool]:
+) -> tuple[np.ndarray | None, list[np.ndarray], list[tuple[str, float, float]], bool]:
     """The part's outer edge in the box ``bbox`` of ``flat`` (the image over the belt's
     light: the belt near 1, the part above): the iso-line halfway between the belt's
-    level around the part and the part's own, in image pixels. Also the places where
+    level around the part and the part's own, in image pixels; and its holes' (the
+    iso-lines inside it around belt, :func:`_holes`). Also the places where
     the grey dips inside the part, or rises outside it, and never reaches halfway (a gap
     or a tab too narrow for the image): (kind, x, y [px]) of each; and whether the
     edges are hard (a render's: the iso-line is then a staircase). ``noise``: the belt's
@@ -190,8 +213,9 @@ def _edge(
     level = 0.5 * (part_level + belt_level)
     loops = iso_loops(crop, level)
     if not loops:
-        return None, [], False
+        return None, [], [], False
     loop = loops[0]
+    holes = _holes(crop, loop, loops[1:], level, s)
     # hard edges (a render's, no pixel partly covered): hardly a pixel between the two
     # levels along the edge, where a camera's (area-sampled, blurred) has one or more
     # for each pixel of its length
@@ -202,6 +226,7 @@ def _edge(
     if not hard:
         for _ in range(_LOCAL_PASSES):  # (each from where the last put the edge)
             loop = _at_local_level(crop, loop, belt_level, part_level)
+            holes = [(_at_local_level(crop, q, b, p, True), b, p) for q, b, p in holes]
     # dips inside the loop (more than 6 px in: a part's side face or bevel seen beside
     # its edge is no gap) and rises outside it (4 to 8 px out): valleys
     # (ridges) narrower than 8 px, a quarter of the contrast deep (a black, white
@@ -245,7 +270,56 @@ def _edge(
         for k in range(1, n):
             if stats[k, cv2.CC_STAT_AREA] >= s.gap_min_px:
                 gaps.append((kind, float(cents[k, 0] + x0), float(cents[k, 1] + y0)))
-    return loop + (x0, y0), gaps, hard
+    return loop + (x0, y0), [q + (x0, y0) for q, _, _ in holes], gaps, hard
+
+
+def _holes(
+    crop: np.ndarray, outer: np.ndarray, others: list[np.ndarray], level: float, s: ContourSettings
+) -> list[tuple[np.ndarray, float, float]]:
+    """The loops of ``others`` (iso-lines of ``crop`` at the whole part's ``level``) that
+    are the part's holes: inside ``outer``, round grey below the level (belt seen through
+    the part, not a light speck on it), of at least ``min_hole_px`` area; largest first.
+    Each is then taken again at its own halfway level, between the belt in it and the
+    part about it (a light estimated from the belt outside the part is off by a few
+    percent in its middle, and a level off by 8 % of the contrast moves a blurred edge by
+    a third of a pixel): (loop, its belt's level, the part's about it)."""
+    ring = outer.astype(np.float32).reshape(-1, 1, 2)
+    h, w = crop.shape
+    m = s.edge_margin_px
+    out = []
+    for loop in others:
+        if abs(signed_area(loop)) < s.min_hole_px:
+            break  # (largest first: the rest are smaller)
+        if cv2.pointPolygonTest(ring, (float(loop[0, 0]), float(loop[0, 1])), False) <= 0:
+            continue
+        x, y, bw, bh = cv2.boundingRect(loop.astype(np.float32))
+        inside = np.zeros((bh + 1, bw + 1), np.uint8)
+        pts = np.round((loop - (x, y)) * 16).astype(np.int32).reshape(-1, 1, 2)
+        cv2.fillPoly(inside, [pts], 1, shift=4)
+        under = crop[y : y + bh + 1, x : x + bw + 1]
+        inside = inside[: under.shape[0], : under.shape[1]] > 0
+        if not inside.any() or float(under[inside].mean()) >= level:
+            continue
+        x0, y0 = max(x - m, 0), max(y - m, 0)
+        box = crop[y0 : min(y + bh + 1 + m, h), x0 : min(x + bw + 1 + m, w)]
+        lo_q, hi_q = np.percentile(box, (10.0, 90.0))
+        split = 0.5 * (lo_q + hi_q)
+        belt_h = float(np.median(box[box < split]))
+        part_h = float(np.median(box[box >= split]))
+        own = iso_loops(box, 0.5 * (belt_h + part_h)) if part_h > belt_h else []
+        area = abs(signed_area(loop))
+        # (its own level's loop: the one of about its area nearest where it was)
+        near = [
+            q
+            for q in own
+            if 0.5 * area < abs(signed_area(q)) < 2.0 * area
+            and np.hypot(*(q.mean(axis=0) + (x0, y0) - loop.mean(axis=0))) < 2.0
+        ]
+        if near:
+            out.append((near[0] + (x0, y0), belt_h, part_h))
+        else:
+            out.append((loop, belt_h, part_h))
+    return out
 
 
 _LOCAL_PX = 2.5  # where the two sides' own greys are taken, either side of the edge [px]
@@ -254,7 +328,7 @@ _LOCAL_PASSES = 3  # (the first pass samples about the whole level's edge: off b
 
 
 def _at_local_level(
-    crop: np.ndarray, loop: np.ndarray, belt_level: float, part_level: float
+    crop: np.ndarray, loop: np.ndarray, belt_level: float, part_level: float, hole: bool = False
 ) -> np.ndarray:
     """The edge ``loop`` (in ``crop``'s pixels, the part above the belt) moved along its
     normal to where the grey crosses halfway between the two sides' own, each taken
@@ -263,14 +337,15 @@ def _at_local_level(
     darker: the L plate's seen 0.2 mm inside with a 0.8 px blur). Only where the two
     sides are the belt and a part (either side of the whole part's level) and their
     halfway is off that level by a tenth of the contrast: elsewhere the loop stays
-    (a slot, a tab or a corner within reach)."""
+    (a slot, a tab or a corner within reach). ``hole``: the loop is a hole's (the part
+    outside it)."""
     n = len(loop)
     if n < 8:
         return loop
     tangent = np.roll(loop, -1, axis=0) - np.roll(loop, 1, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
     normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
-    if signed_area(loop) < 0:  # (pointing into the part either way round)
+    if (signed_area(loop) < 0) != hole:  # (pointing into the part either way round)
         normal = -normal
     offs = np.arange(-_LOCAL_PX, _LOCAL_PX + 1e-9, 0.25, dtype=np.float32)
     # (the samples' coordinates in float32, each axis apart: a tenth of the time of
@@ -314,12 +389,20 @@ def find_part_contours(
 
     Returns:
         One (N, 2) float array of (x, y) pixel coordinates per part, ordered so that
-        its shoelace area in (x, y) is positive, refined to sub-pixel precision.
+        its shoelace area in (x, y) is positive, refined to sub-pixel precision
+        (:attr:`PartContour.outer` of :func:`find_parts`).
 
     Raises:
         VisionError: not an image. NoPartError: no part in view. PartCutError: a part
         touches the image border.
     """
+    return [p.outer for p in find_parts(image, settings)]
+
+
+def find_parts(image: np.ndarray, settings: ContourSettings | None = None) -> list[PartContour]:
+    """The parts in ``image``, largest first: each one's outer contour and its holes', to
+    sub-pixel precision (see :func:`find_part_contours` for the arguments and errors;
+    a hole is belt seen through the part, at least ``min_hole_px`` in area)."""
     s = settings or ContourSettings()
     grey = _grey(image)
     light = belt_light(grey, s)
@@ -351,23 +434,32 @@ def find_part_contours(
     parts.sort(key=lambda p: -p[0])
     out = []
     for _, bbox in parts:
-        edge, gaps, hard = _edge(flat, bbox, noise, s)
+        edge, holes, gaps, hard = _edge(flat, bbox, noise, s)
         if edge is None:
             continue
-        edge = edge + (ox, oy)
         for kind, gx, gy in gaps:
             warnings.warn(NarrowFeatureWarning(kind, gx + ox, gy + oy), stacklevel=2)
-        if hard:  # a staircase of half-pixel steps: smoothed along its length
-            edge = _smoothed(edge, s.smooth_px)
-        if signed_area(edge) < 0:  # one orientation for every contour
-            edge = edge[::-1]
-        # and one start: the topmost point (the leftmost of those), as OpenCV's
-        # contours begin
-        first = int(np.lexsort((edge[:, 0], np.round(edge[:, 1], 6)))[0])
-        out.append(np.roll(edge, -first, axis=0))
+        out.append(
+            PartContour(
+                _oriented(edge + (ox, oy), hard, s.smooth_px, 1.0),
+                tuple(_oriented(e + (ox, oy), hard, s.smooth_px, -1.0) for e in holes),
+            )
+        )
     if not out:
         raise NoPartError("no part in view: no edge found around the parts' places")
     return out
+
+
+def _oriented(edge: np.ndarray, hard: bool, smooth_px: float, sign: float) -> np.ndarray:
+    """An edge loop smoothed where the image's edges are hard (a staircase of half-pixel
+    steps), its shoelace area of ``sign``, starting at its topmost point (the leftmost of
+    those), as OpenCV's contours begin."""
+    if hard:
+        edge = _smoothed(edge, smooth_px)
+    if signed_area(edge) * sign < 0:
+        edge = edge[::-1]
+    first = int(np.lexsort((edge[:, 0], np.round(edge[:, 1], 6)))[0])
+    return np.roll(edge, -first, axis=0)
 
 
 def _smoothed(loop: np.ndarray, sigma_px: float) -> np.ndarray:

@@ -27,6 +27,7 @@ __all__ = [
     "closed_outline",
     "edge_errors_px",
     "hard_images",
+    "holed_plate",
     "reported",
     "hard_parts",
     "render_part",
@@ -152,21 +153,35 @@ def render_part(
     noise: float = 0.0,
     seed: int = 0,
     scale: int = 1,
+    holes_px: tuple[np.ndarray, ...] = (),
 ) -> np.ndarray:
     """The part's image (H, W) uint8, area-sampled; ``gradient`` (lo, hi): the light
     across the view (x), ``blur_px`` the Gaussian sigma, ``noise`` its sigma in grey
     levels (seeded); ``scale`` > 1: taken at 1/scale of the resolution and scaled up
-    (bilinear) before the light, blur and noise."""
+    (bilinear) before the light, blur and noise; ``holes_px``: polygons inside the
+    outline where the belt shows through."""
     h, w = shape
     if scale > 1:  # (a low pixel k's centre is at high (k + 0.5) scale - 0.5)
         low = (outline_px + 0.5) / scale - 0.5
-        small = render_part(low, (h // scale, w // scale), belt=belt, part=part)
+        small = render_part(
+            low,
+            (h // scale, w // scale),
+            belt=belt,
+            part=part,
+            holes_px=tuple((q + 0.5) / scale - 0.5 for q in holes_px),
+        )
         img = cv2.resize(small.astype(np.float64), (w, h), interpolation=cv2.INTER_LINEAR)
         return _degraded(img, gradient, blur_px, noise, seed)
     big = np.zeros((h * _SUPER, w * _SUPER), np.uint8)
-    # pixel (x, y)'s square is [x - 0.5, x + 0.5]: supersample s covers [s/S - 0.5, ...]
-    pts = np.round((outline_px + 0.5) * _SUPER * 16 - 0.5 * 16).astype(np.int32)
-    cv2.fillPoly(big, [pts.reshape(-1, 1, 2)], 255, lineType=cv2.LINE_8, shift=4)
+
+    def fixed(poly: np.ndarray) -> np.ndarray:
+        # pixel (x, y)'s square is [x - 0.5, x + 0.5]: supersample s covers [s/S - 0.5, ...]
+        pts = np.round((np.asarray(poly) + 0.5) * _SUPER * 16 - 0.5 * 16).astype(np.int32)
+        return pts.reshape(-1, 1, 2)
+
+    cv2.fillPoly(big, [fixed(outline_px)], 255, lineType=cv2.LINE_8, shift=4)
+    if holes_px:
+        cv2.fillPoly(big, [fixed(q) for q in holes_px], 0, lineType=cv2.LINE_8, shift=4)
     cover = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA).astype(np.float64) / 255.0
     return _degraded(belt + (part - belt) * cover, gradient, blur_px, noise, seed)
 
@@ -181,6 +196,19 @@ def _degraded(img, gradient, blur_px, noise, seed) -> np.ndarray:
     if noise > 0:
         img = img + np.random.default_rng(seed).normal(0.0, noise, img.shape)
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def holed_plate() -> tuple[np.ndarray, tuple[np.ndarray, ...], tuple[int, int]]:
+    """A rounded plate with two holes (a round one 36 px across, a slot 40 x 16 px with
+    square corners, turned 0.4 rad) in a view three times its size: its outline, holes
+    [px] and the image's shape."""
+    plate = _rounded_box(260.0, 200.0, 240.0, 150.0, 14.0)
+    t = np.linspace(0.0, 2.0 * math.pi, 720, endpoint=False)
+    round_hole = np.column_stack([205.3 + 18.0 * np.cos(t), 190.6 + 18.0 * np.sin(t)])
+    c, s = math.cos(0.4), math.sin(0.4)
+    slot = np.array([(-20.0, -8.0), (-20.0, 8.0), (20.0, 8.0), (20.0, -8.0)])
+    slot = slot @ np.array([[c, s], [-s, c]]) + (312.7, 211.2)
+    return plate, (round_hole, slot), (400, 520)
 
 
 def hard_parts() -> list[tuple[str, np.ndarray, tuple[int, int], list]]:

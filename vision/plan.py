@@ -133,12 +133,13 @@ def write_overlay(
     camera: CameraModel,
     contour_px: np.ndarray,
     segments: list[Waypoints],
+    holes_px: tuple[np.ndarray, ...] = (),
 ) -> None:
-    """The image with the detected contour (green) and the tool path (red, its knots
-    as dots, the start ringed) drawn on it."""
+    """The image with the detected contour and holes (green) and the tool path (red, its
+    knots as dots, the start ringed) drawn on it."""
     out = image.copy() if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-    c = np.round(contour_px).astype(np.int32).reshape(-1, 1, 2)
-    cv2.polylines(out, [c], True, (0, 220, 0), 1, cv2.LINE_AA)
+    rings = [np.round(q).astype(np.int32).reshape(-1, 1, 2) for q in (contour_px, *holes_px)]
+    cv2.polylines(out, rings, True, (0, 220, 0), 1, cv2.LINE_AA)
     knots = segments[1].r
     px = camera.project(knots)
     cv2.polylines(out, [np.round(px).astype(np.int32).reshape(-1, 1, 2)], True, (0, 0, 255), 1)

@@ -48,8 +48,15 @@ COLUMNS = (
     ("D_part_max_mm", "REAL"),
     ("D_part_rms_mm", "REAL"),
     ("path_from", "TEXT"),
+    ("holes", "INTEGER"),
+    ("holes_found", "INTEGER"),
+    ("holes_worst_mm", "REAL"),
+    ("findings", "TEXT"),
 )
-"""The table ``parts``'s columns (besides its ``id``), in order."""
+"""The table ``parts``'s columns (besides its ``id``), in order: ``holes`` the drawing's,
+``holes_found`` of them seen, ``holes_worst_mm`` the worst profile among those (signed),
+``findings`` what was out of tolerance in words ("; " between; empty for a pass). A log
+made before a column was added gets it on opening (empty in its old rows)."""
 
 _SCHEMA = (
     "CREATE TABLE IF NOT EXISTS parts (id INTEGER PRIMARY KEY AUTOINCREMENT, "
@@ -70,6 +77,10 @@ def open_db(path: Path) -> sqlite3.Connection:
     con.execute("PRAGMA journal_mode=WAL")
     con.execute("PRAGMA synchronous=NORMAL")
     con.execute(_SCHEMA)
+    have = {row[1] for row in con.execute("PRAGMA table_info(parts)")}
+    for name, kind in COLUMNS:
+        if name not in have:  # (a log from before the column)
+            con.execute(f"ALTER TABLE parts ADD COLUMN {name} {kind}")
     con.commit()
     return con
 
@@ -99,6 +110,7 @@ def _row(run: str, case: str, shot, accuracy, contour_done: bool) -> tuple:
     the twin's tool) and the part's true edge (twin runs)."""
     ins = shot.inspection
     pose = ins["pose"]
+    holes = ins.get("holes", [])
     figures = accuracy.drawing_figures() if accuracy is not None else {}
     if figures.get("D_drawing_robot_max_mm") is not None:
         d_max, d_rms, d_from = (
@@ -137,6 +149,12 @@ def _row(run: str, case: str, shot, accuracy, contour_done: bool) -> tuple:
         "D_part_max_mm": figures.get("D_part_max_mm"),
         "D_part_rms_mm": figures.get("D_part_rms_mm"),
         "path_from": shot.path_from,
+        "holes": len(holes),
+        "holes_found": sum(h["found"] for h in holes),
+        "holes_worst_mm": max(
+            (h["profile_max_mm"] for h in holes if h["found"]), key=abs, default=None
+        ),
+        "findings": "; ".join(ins.get("findings", [])),
     }
     return tuple(values[n] for n, _ in COLUMNS)
 

@@ -29,11 +29,24 @@ _TABLE = (
     ("profile_rms_mm", "rms [mm]"),
     ("tolerance_mm", "tolerance [mm]"),
     ("residual_mm", "fit residual [mm]"),
+    ("holes_seen", "holes found"),
+    ("holes_worst_mm", "holes worst [mm]"),
     ("D_drawing_max_mm", "D_drawing max [mm]"),
     ("D_drawing_from", "from"),
     ("D_part_max_mm", "D_part max [mm]"),
     ("path_from", "path from"),
+    ("findings", "out of tolerance"),
 )
+
+
+def _value(row: dict, key: str) -> object:
+    """A row's value for the table (``holes_seen``: found of the drawing's, "2/2")."""
+    if key == "holes_seen":
+        n = row.get("holes")
+        return None if n is None else f"{row.get('holes_found') or 0}/{n}"
+    if key == "findings":
+        return row.get("findings") or None
+    return row.get(key)
 
 
 def _cell(v: object) -> str:
@@ -47,7 +60,10 @@ def _cell(v: object) -> str:
 def parts_table(rows: list[dict]) -> str:
     """The rows as a plain text table (time shortened to the second)."""
     head = [label for _, label in _TABLE]
-    body = [[_cell(r[k])[:19] if k == "time_utc" else _cell(r[k]) for k, _ in _TABLE] for r in rows]
+    body = [
+        [_cell(_value(r, k))[:19] if k == "time_utc" else _cell(_value(r, k)) for k, _ in _TABLE]
+        for r in rows
+    ]
     widths = [
         max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(head)
     ]
@@ -147,7 +163,7 @@ def parts_page(rows: list[dict], out: Path, source: Path) -> Path:
         "<tr"
         + (' class="fail"' if r["verdict"] != "pass" else "")
         + ">"
-        + "".join(f"<td>{html.escape(_cell(r[k]))}</td>" for k, _ in _TABLE)
+        + "".join(f"<td>{html.escape(_cell(_value(r, k)))}</td>" for k, _ in _TABLE)
         + "</tr>"
         for r in rows
     )

@@ -26,6 +26,7 @@ _COLUMNS = (
     "fit residual [mm]",
     "profile worst / rms [mm]",
     "where (along the drawing)",
+    "holes",
     "tolerance [mm]",
     "path from",
     "D_part max [mm]",
@@ -50,6 +51,16 @@ def _rows(summary: dict) -> list[tuple[str, dict, dict]]:
     return out
 
 
+def _holes_cell(ins: dict) -> str:
+    """The holes' cell: in a few words, and each hole out of tolerance (or not in the
+    drawing) on a line of its own."""
+    if "holes_in_words" not in ins:  # (a run folder from before holes were inspected)
+        return "-"
+    lines = [ins["holes_in_words"]]
+    lines += [f for f in ins.get("findings", []) if "hole" in f]
+    return "<br>".join(html.escape(x) for x in lines)
+
+
 def drawings_section(summary: dict, figures: list[Path]) -> str:
     """The section's HTML ("" where no part had a drawing); ``figures``: the profile
     figures to embed (:func:`profile_figures`), with ``embed`` done by the caller."""
@@ -70,6 +81,7 @@ def drawings_section(summary: dict, figures: list[Path]) -> str:
             _mm(ins["residual_mm"]),
             f"{ins['profile_max_mm']:+.3f} / {ins['profile_rms_mm']:.3f}",
             html.escape(f"{ins['at_s_mm']:.1f} mm, {ins['at_entity']}"),
+            _holes_cell(ins),
             f"{ins['tolerance_mm']:g} ({ins['mode']})",
             cap.get("path_from", "image"),
             _mm(contour.get("D_part_max_mm")),
@@ -101,6 +113,8 @@ def _read_profile(path: Path) -> dict[str, np.ndarray]:
         "s_mm": np.array(cols["s_mm"], dtype=float),
         "deviation_mm": np.array(cols["deviation_mm"], dtype=float),
         "of": np.array(cols["of"]),
+        # (a file from before holes were inspected: the outline's alone)
+        "loop": np.array(cols.get("loop", ["outline"] * len(rows))),
     }
 
 
@@ -120,31 +134,64 @@ def profile_figures(folder: Path, summary: dict) -> list[Path]:
             continue
         data = _read_profile(csv)
         ins = cap["inspection"]
-        half = 0.5 * ins["tolerance_mm"]
-        fig, ax = plt.subplots(figsize=(10, 3.2), constrained_layout=True)
-        ax.axhspan(-half, half, color="#dff0d8", label=f"tolerance zone (+-{half:g} mm)")
-        for of, style, label in (
-            ("drawing", "-", "the drawing against the edge seen"),
-            ("seen", ".", "the edge seen against the drawing"),
-        ):
-            m = data["of"] == of
-            ax.plot(data["s_mm"][m], data["deviation_mm"][m], style, ms=2, lw=0.8, label=label)
-        ax.plot(
-            [ins["at_s_mm"]],
-            [ins["profile_max_mm"]],
-            "o",
-            mfc="none",
-            color="#d62728",
-            ms=9,
-            label=f"worst {ins['profile_max_mm']:+.3f} mm",
-        )
-        ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_xlabel(f"along {ins['drawing']['file']} [mm]")
-        ax.set_ylabel("deviation [mm]")
+        holes = [h for h in ins.get("holes", []) if h["found"]]
+        fig = _profile_figure(data, ins, holes)
+        ax = fig.axes[0]
         ax.set_title(f"part {n} ({cap.get('part_name', '')}) against its drawing, {case} case")
-        ax.legend(loc="upper right", fontsize=8, ncol=2)
         path = folder / f"report_profile_part{n}.png"
         fig.savefig(path, dpi=90)
         plt.close(fig)
         out.append(path)
     return out
+
+
+def _profile_figure(data: dict[str, np.ndarray], ins: dict, holes: list[dict]):
+    """The outline's profile along the drawing, the tolerance zone and the worst place;
+    below it, where the drawing has holes found, each hole's along its own length."""
+    half = 0.5 * ins["tolerance_mm"]
+    rows = 2 if holes else 1
+    fig, axes = plt.subplots(
+        rows, 1, figsize=(10, 3.2 * rows), constrained_layout=True, squeeze=False
+    )
+    ax = axes[0, 0]
+    outline = data["loop"] == "outline"
+    ax.axhspan(-half, half, color="#dff0d8", label=f"tolerance zone (+-{half:g} mm)")
+    for of, style, label in (
+        ("drawing", "-", "the drawing against the edge seen"),
+        ("seen", ".", "the edge seen against the drawing"),
+    ):
+        m = outline & (data["of"] == of)
+        ax.plot(data["s_mm"][m], data["deviation_mm"][m], style, ms=2, lw=0.8, label=label)
+    ax.plot(
+        [ins["at_s_mm"]],
+        [ins["profile_max_mm"]],
+        "o",
+        mfc="none",
+        color="#d62728",
+        ms=9,
+        label=f"worst {ins['profile_max_mm']:+.3f} mm",
+    )
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel(f"along {ins['drawing']['file']} [mm]")
+    ax.set_ylabel("deviation [mm]")
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    if holes:
+        bx = axes[1, 0]
+        bx.axhspan(-half, half, color="#dff0d8")
+        for h in holes:
+            m = (data["loop"] == f"hole{h['hole']}") & (data["of"] == "drawing")
+            off = np.hypot(*h["offset_mm"])
+            bx.plot(
+                data["s_mm"][m],
+                data["deviation_mm"][m],
+                "-",
+                lw=0.8,
+                label=f"hole {h['hole']} ({h['size_mm']:.1f} mm): worst "
+                f"{h['profile_max_mm']:+.3f} mm, centre {off:.3f} mm off",
+            )
+        bx.axhline(0.0, color="k", lw=0.5)
+        bx.set_xlabel("along each hole of the drawing, from its first vertex [mm]")
+        bx.set_ylabel("deviation [mm]")
+        bx.set_title("the holes (+: material over the profile, the hole too small there)")
+        bx.legend(loc="upper right", fontsize=8)
+    return fig

@@ -17,7 +17,7 @@ from control.path import Waypoints
 from twin.files.scene import Scene
 from twin.runs.against_drawing import check_seen_part, drawing_in_cell, write_profile
 from twin.runs.watch import SeenPart
-from vision.contours import ContourSettings, NarrowFeatureWarning, find_part_contours
+from vision.contours import ContourSettings, NarrowFeatureWarning, find_parts
 from vision.plan import seen_contour, write_overlay
 from vision.toolpath import tool_path
 
@@ -50,6 +50,8 @@ class CaptureResult:
         inspection: The part against its drawing (:meth:`inspection.Inspection.summary`,
             with the drawing's ``drawing`` summary), or None without a drawing.
         path_from: Where the path came from: ``image`` or ``drawing``.
+        holes_m: The part's holes seen, each (M, 3) [m] on the plane of its top, the
+            cell frame at the capture.
     """
 
     time_s: float
@@ -69,6 +71,7 @@ class CaptureResult:
     narrow: tuple[str, ...] = ()
     inspection: dict | None = None
     path_from: str = "image"
+    holes_m: tuple[np.ndarray, ...] = ()
 
     @property
     def mismatch(self) -> bool:
@@ -84,6 +87,7 @@ class CaptureResult:
             "path_at_s": None if self.path_at_s is None else round(self.path_at_s, 6),
             "q7_m": round(self.q7_m, 6),
             "contour_points": self.contour_points,
+            "holes_seen": len(self.holes_m),
             "spline_pieces": len(self.segments[1].r) - 1,
             "image": self.image.name if self.image else None,
         }
@@ -142,23 +146,32 @@ class Capture:
         with ``[vision] path_from = "drawing"`` its path is the drawing's outline placed
         where the camera saw it."""
         cam = self.scene.camera
+        placed = self.scene.parts[self.index]
+        # the twin's picture gathers each pixel over its area: its edges have no render's
+        # staircase to smooth, whatever their phase against the pixels (where an edge lies
+        # on a sample boundary it shows no grey, and the vision would take it for a
+        # render's hard edge)
+        area = cam.samples_per_px > 1 or cam.area_edges
+        holes_px: tuple[np.ndarray, ...] = ()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", NarrowFeatureWarning)
-            if contour_px is None and (cam.samples_per_px > 1 or cam.area_edges):
-                # the twin's picture gathers each pixel over its area: its edges have no
-                # render's staircase to smooth, whatever their phase against the pixels
-                # (where an edge lies on a sample boundary it shows no grey, and the
-                # vision would take it for a render's hard edge)
-                contour_px = find_part_contours(image, _AREA_SAMPLED)[0]
+            if contour_px is None or placed.check is not None:  # (the holes: checked)
+                found = find_parts(image, _AREA_SAMPLED if area else None)[0]
+                holes_px = found.holes
+                contour_px = found.outer if contour_px is None else contour_px
             contour_px, contour_m = seen_contour(
                 image, self.camera, self.z_top_m, contour_px, self.thickness_m
             )
-        narrow = tuple(str(w.message) for w in caught if w.category is NarrowFeatureWarning)
+        holes_m = tuple(
+            self.camera.hole_to_part(h, self.z_top_m, self.thickness_m) for h in holes_px
+        )
+        said = (str(w.message) for w in caught if w.category is NarrowFeatureWarning)
+        narrow = tuple(dict.fromkeys(said))
         part = self.tag if part_tag is None else part_tag
-        placed = self.scene.parts[self.index]
         inspection, ring = None, contour_m
         if placed.check is not None:
-            result = check_seen_part(placed, contour_m, self._located(q7_m, q7_arrive_m))
+            located = self._located(q7_m, q7_arrive_m)
+            result = check_seen_part(placed, contour_m, located, holes_m)
             inspection = {**result.summary(), "drawing": placed.check.drawing.summary()}
             if folder is not None:
                 write_profile(folder / f"{tag}{part}_profile.csv", result)
@@ -189,6 +202,7 @@ class Capture:
                 self.camera,
                 contour_px,
                 cell_segments,
+                holes_px,
             )
         name = self.scene.parts[self.index].part.name
         st = self.settings
@@ -207,6 +221,7 @@ class Capture:
             narrow=narrow,
             inspection=inspection,
             path_from=self.path_from,
+            holes_m=holes_m,
         )
 
     def _located(self, q7_m: float, q7_arrive_m: float | None) -> tuple[float, float, float]:

@@ -387,9 +387,8 @@ class _CaseLoop:
         tol = ins["tolerance_mm"]
         detail = (
             f"part {shot.part_index + 1} ({shot.part_name}) does not match its drawing "
-            f"{ins['drawing']['file']}: its profile {ins['profile_max_mm']:+.3f} mm at "
-            f"{ins['at_s_mm']:.1f} mm along it ({ins['at_entity']}), outside +-{tol / 2:g} mm "
-            f"({ins['mode']}); "
+            f"{ins['drawing']['file']}: " + "; ".join(ins["findings"]) + ", outside "
+            f"+-{tol / 2:g} mm ({ins['mode']}); "
             + ("its path is run all the same (on_mismatch = run)" if run else "left, not run")
         )
         self.emit(Event("part_mismatch", shot.time_s, None, detail))

@@ -213,6 +213,7 @@ def _report_case(folder: Path, summary: dict, case: str, case_summary: dict) -> 
             f"{ins['profile_max_mm']:+.3f} mm (tolerance {ins['tolerance_mm']:g}), pose "
             f"({ins['pose']['x_mm']:.2f}, {ins['pose']['y_mm']:.2f}) mm "
             f"{ins['pose']['yaw_deg']:.2f} deg"
+            + (f", {ins['holes_in_words']}" if ins.get("holes") else "")
             + ("" if d_drawing is None else f", D_drawing max {d_drawing:.3f} mm")
         )
     if case_summary.get("tool_speed_min_m_s") is not None:
