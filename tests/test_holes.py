@@ -143,3 +143,32 @@ def test_the_parts_log_shows_each_parts_holes(plates, capsys):
     assert " 1/2 " in wrong and " fail " in wrong and "missing" in wrong
     page = (folder / "parts.html").read_text()
     assert "holes found" in page and "hole 2 (at 30.00, -14.00 mm, 9.00 mm across): missing" in page
+
+
+def test_a_parts_log_from_before_the_holes_gains_their_columns(plates, tmp_path):
+    """A log made with the columns of before (no holes) opens, gets the new columns
+    (empty in its old rows) and takes a new part's row."""
+    import sqlite3
+
+    from twin.partslog.db import COLUMNS
+
+    db = tmp_path / "old.sqlite"
+    old = [c for c in COLUMNS if c[0] not in ("holes", "holes_found", "holes_worst_mm", "findings")]
+    con = sqlite3.connect(db)
+    con.execute(
+        "CREATE TABLE parts (id INTEGER PRIMARY KEY AUTOINCREMENT, "
+        + ", ".join(f"{n} {k}" for n, k in old)
+        + ")"
+    )
+    con.execute("INSERT INTO parts (run, part, verdict) VALUES ('before', 'cover', 'pass')")
+    con.commit()
+    con.close()
+    _, scene, pictures = plates
+    log = PartsLog(db, "after", "system")
+    try:
+        log.part(Capture(scene, 1).take(pictures[1], 1.0, 0.0, None, "system"), None, False)
+    finally:
+        log.close()
+    con = sqlite3.connect(db)
+    rows = con.execute("SELECT run, holes, holes_found FROM parts ORDER BY id").fetchall()
+    assert rows == [("before", None, None), ("after", 2, 1)]
