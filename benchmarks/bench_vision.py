@@ -56,14 +56,17 @@ size_px = [{SIZE[0]}, {SIZE[1]}]
     return np.clip(bgr, 0, 255).astype(np.uint8), scene
 
 
-def _median_ms(fn, frames, repeat: int) -> float:
-    times = []
+def _interleaved_ms(fns, frames, repeat: int) -> list[float]:
+    """Each function's median time per frame [ms], the functions taken in turn on each
+    frame (a machine whose speed drifts slows them alike)."""
+    times: list[list[float]] = [[] for _ in fns]
     for _ in range(repeat):
         for f in frames:
-            t0 = time.perf_counter()
-            fn(f)
-            times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1000.0
+            for k, fn in enumerate(fns):
+                t0 = time.perf_counter()
+                fn(f)
+                times[k].append(time.perf_counter() - t0)
+    return [statistics.median(ts) * 1000.0 for ts in times]
 
 
 def main() -> int:
@@ -87,8 +90,7 @@ def main() -> int:
         cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
 
     ours(frames[0])
-    t_ours = _median_ms(ours, frames, args.repeat)
-    t_bare = _median_ms(bare, frames, args.repeat)
+    t_ours, t_bare = _interleaved_ms((ours, bare), frames, args.repeat)
     print(f"{len(frames)} frames of {SIZE[0]} x {SIZE[1]} px, {args.repeat} passes")
     print(f"image to tool path (contour, metres, path): median {t_ours:6.2f} ms per frame")
     print(f"opencv bare otsu + findContours:           median {t_bare:6.2f} ms per frame")

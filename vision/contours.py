@@ -224,9 +224,8 @@ def _edge(
     length = float(np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1)))
     hard = between < 0.3 * length
     if not hard:
-        for _ in range(_LOCAL_PASSES):  # (each from where the last put the edge)
-            loop = _at_local_level(crop, loop, belt_level, part_level)
-            holes = [(_at_local_level(crop, q, b, p, True), b, p) for q, b, p in holes]
+        loop = _local_passes(crop, loop, belt_level, part_level, False)
+        holes = [(_local_passes(crop, q, b, p, True), b, p) for q, b, p in holes]
     # dips inside the loop (more than 6 px in: a part's side face or bevel seen beside
     # its edge is no gap) and rises outside it (4 to 8 px out): valleys
     # (ridges) narrower than 8 px, a quarter of the contrast deep (a black, white
@@ -327,9 +326,21 @@ _LOCAL_MOVE_PX = 1.0  # the most one pass moves an edge point [px]
 _LOCAL_PASSES = 3  # (the first pass samples about the whole level's edge: off by up to a pixel)
 
 
+def _local_passes(
+    crop: np.ndarray, loop: np.ndarray, belt_level: float, part_level: float, hole: bool
+) -> np.ndarray:
+    """:func:`_at_local_level` ``_LOCAL_PASSES`` times, each from where the last put the
+    edge, until a pass moves no point (the next would give the same)."""
+    for _ in range(_LOCAL_PASSES):
+        loop, moved = _at_local_level(crop, loop, belt_level, part_level, hole)
+        if not moved:
+            break
+    return loop
+
+
 def _at_local_level(
     crop: np.ndarray, loop: np.ndarray, belt_level: float, part_level: float, hole: bool = False
-) -> np.ndarray:
+) -> tuple[np.ndarray, bool]:
     """The edge ``loop`` (in ``crop``'s pixels, the part above the belt) moved along its
     normal to where the grey crosses halfway between the two sides' own, each taken
     ``_LOCAL_PX`` off the edge: under a blur, one level for the whole part puts an edge
@@ -338,10 +349,10 @@ def _at_local_level(
     sides are the belt and a part (either side of the whole part's level) and their
     halfway is off that level by a tenth of the contrast: elsewhere the loop stays
     (a slot, a tab or a corner within reach). ``hole``: the loop is a hole's (the part
-    outside it)."""
+    outside it). Also whether any point moved."""
     n = len(loop)
     if n < 8:
-        return loop
+        return loop, False
     tangent = np.roll(loop, -1, axis=0) - np.roll(loop, 1, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
     normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
@@ -375,7 +386,9 @@ def _at_local_level(
     frac = (level[:, 0] - v0) / np.where(v1 > v0, v1 - v0, 1.0)
     move = offs[i - 1] + 0.25 * np.clip(frac, 0.0, 1.0)
     move = np.where(ok & (np.abs(move) <= _LOCAL_MOVE_PX), move, 0.0)
-    return loop + move[:, None] * normal
+    if not move.any():
+        return loop, False
+    return loop + move[:, None] * normal, True
 
 
 def find_part_contours(

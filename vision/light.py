@@ -37,6 +37,26 @@ _S = 16  # the light's [px]
 _NOISE_SAMPLES = 8000  # differences the noise's sigma is taken from, at most (1.6 %)
 
 
+def _area_down(img: np.ndarray, size: tuple[int, int], mask: bool = False) -> np.ndarray:
+    """``cv2.resize(img, size, interpolation=cv2.INTER_AREA)`` (``size``: width, height),
+    by halvings where the image is a power of two of it: OpenCV's halving has a fast path
+    a 4x step lacks (1280 x 960 to a quarter: 0.38 ms, the same pixels, against 0.74 ms).
+    A uint8 image is halved in float32 and rounded once at the end (rounded at each
+    halving it would differ by a grey level here and there, enough to tip a slot at the
+    edge of what the image resolves); a ``mask`` (0 or 255, only whether a mean is 0
+    wanted, 16x at most) is halved as it is."""
+    w, h = size
+    k = img.shape[1] // w
+    if not (k > 1 and k & (k - 1) == 0 and img.shape[1] == k * w and img.shape[0] == k * h):
+        return cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+    rounded = img.dtype == np.uint8 and not mask
+    if rounded:
+        img = img.astype(np.float32)
+    while img.shape[1] > w:
+        img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    return cv2.convertScaleAbs(img) if rounded else img
+
+
 def otsu(img: np.ndarray) -> tuple[np.ndarray, bool]:
     """Otsu's split of a uint8 image: the mask (uint8 0/255) with the part white (the
     border of the view is belt), and whether the part is the light side."""
@@ -64,6 +84,18 @@ def _denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:
         return img
     k = 2 * int(math.ceil(2.0 * s.denoise_px)) + 1
     return cv2.GaussianBlur(img, (k, k), s.denoise_px)
+
+
+def _white_noise_left(s: ContourSettings) -> float:
+    """The share of white noise's sigma :func:`_denoised` leaves: the 2-D kernel's root
+    sum of squares, the 1-D kernel's sum of squares (0.29 for a sigma of 1 px). (The
+    noise measured again after the denoising gave the same within 6 % on the benchmark's
+    frames, at twice the cost.)"""
+    if s.denoise_px <= 0:
+        return 1.0
+    k = 2 * int(math.ceil(2.0 * s.denoise_px)) + 1
+    g = cv2.getGaussianKernel(k, s.denoise_px).ravel()
+    return float(np.sum(g * g))
 
 
 def _taps(at: np.ndarray, n_src: int, n_dst: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,7 +162,7 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     the parts roughly are (see the module)."""
     h, w = grey.shape
     hq, wq = h // _Q, w // _Q
-    quarter = cv2.resize(grey[: _Q * hq, : _Q * wq], (wq, hq), interpolation=cv2.INTER_AREA)
+    quarter = _area_down(grey[: _Q * hq, : _Q * wq], (wq, hq))
     rough, _ = otsu(_self_flattened(quarter, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
@@ -159,7 +191,7 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
         far = cv2.dilate(cv2.morphologyEx(far, cv2.MORPH_OPEN, k), grow)
         # a quarter pixel is off where any of its 16 is (an area mean above 0)
         size = ((x1 - x0) // _Q, (y1 - y0) // _Q)
-        blocks = cv2.resize(far, size, interpolation=cv2.INTER_AREA)
+        blocks = _area_down(far, size, mask=True)
         blocks = np.where(blocks > 0, 255, 0).astype(np.uint8)
         here = off[y0 // _Q : y1 // _Q, x0 // _Q : x1 // _Q]
         if np.array_equal(blocks, here):  # the light the same as the last pass's
@@ -178,7 +210,7 @@ def _self_flattened(quarter: np.ndarray, s: ContourSettings, shape: tuple[int, i
     h, w = shape
     hq, wq = quarter.shape
     f = _S // _Q
-    small = cv2.resize(quarter, (max(wq // f, 2), max(hq // f, 2)), interpolation=cv2.INTER_AREA)
+    small = _area_down(quarter, (max(wq // f, 2), max(hq // f, 2)))
     sigma = s.light_blur_frac * max(h, w) / 4.0 / _S
     small = cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
     light = cv2.resize(cv2.max(small, 1), (wq, hq), interpolation=cv2.INTER_LINEAR)
@@ -207,7 +239,7 @@ def flat_in(grey: np.ndarray, light: BeltLight, s: ContourSettings) -> tuple[np.
     noise = noise_of(flat)
     if noise > s.denoise_above:
         flat = _denoised(flat, s)
-        noise = noise_of(flat)
+        noise *= _white_noise_left(s)
     return flat, noise
 
 
@@ -225,8 +257,8 @@ def _sixteenth(grey: np.ndarray, quarter: np.ndarray) -> np.ndarray:
     h, w = grey.shape
     size = (max(w // _S, 2), max(h // _S, 2))
     if (size[1] * _S, size[0] * _S) == (h, w):
-        return cv2.resize(quarter.astype(np.float32), size, interpolation=cv2.INTER_AREA)
-    return cv2.resize(grey, size, interpolation=cv2.INTER_AREA).astype(np.float32)
+        return _area_down(quarter.astype(np.float32), size)
+    return _area_down(grey, size).astype(np.float32)
 
 
 def _light(
@@ -239,7 +271,7 @@ def _light(
     h, w = shape
     size = (small_grey.shape[1], small_grey.shape[0])
     # a 1/16 pixel is belt where none of the mask's under it is set (an area mean of 0)
-    pure = (cv2.resize(mask, size, interpolation=cv2.INTER_AREA) == 0).astype(np.float32)
+    pure = (_area_down(mask, size, mask=True) == 0).astype(np.float32)
     small = small_grey * pure
     sigma = max(s.light_blur_frac * max(h, w) / 4.0 / _S, 0.5)
     num = cv2.GaussianBlur(small, (0, 0), sigma)
