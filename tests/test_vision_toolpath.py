@@ -255,3 +255,19 @@ def test_the_tilt_turns_through_a_sharp_corner_over_its_turn_length():
     assert ToolPathSettings(pieces=39).turn_length_m == 0.0
     with pytest.raises(ValueError, match="turn_m"):
         ToolPathSettings(turn_m=-1.0)
+
+
+def test_the_periodic_slopes_are_scipys_periodic_splines():
+    """vision.toolpath.periodic_slopes against scipy's periodic CubicSpline, on uneven
+    knots from 4 to 200 of them."""
+    from scipy.interpolate import CubicSpline
+
+    from vision.toolpath import periodic_slopes
+
+    rng = np.random.default_rng(3)
+    for n in (4, 5, 39, 200):
+        x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 2.0, n))])
+        y = rng.normal(size=(n + 1, 2))
+        y[-1] = y[0]
+        ref = CubicSpline(x, y, bc_type="periodic")(x[:-1], 1)
+        assert np.abs(periodic_slopes(x, y) - ref).max() < 1e-10

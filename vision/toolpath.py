@@ -144,9 +144,28 @@ def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndar
     s = _arc(ring)
     knots = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
     knots[-1] = knots[0]
-    spline = CubicSpline(u, knots, bc_type="periodic")  # in the ring's arc length
-    d = spline(u[:-1], 1)
+    d = periodic_slopes(u, knots)  # (the spline in the ring's arc length)
     return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def periodic_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The first derivatives at ``x[:-1]`` of the periodic cubic spline (C2) through the
+    points ``y`` (N + 1, D) at the increasing ``x`` (N + 1,), ``y[-1]`` equal to ``y[0]``:
+    scipy's ``CubicSpline(x, y, bc_type="periodic")(x[:-1], 1)``, from the cyclic system
+    of the knots' second derivatives M, h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i]
+    M[i+1] = 6 (slope[i] - slope[i-1]), solved densely (a path's few dozen knots: a
+    tenth of scipy's time, its checks and its general solver)."""
+    h = np.diff(x)
+    slope = np.diff(y, axis=0) / h[:, None]
+    n = len(h)
+    prev = np.roll(h, 1)  # h[i-1]
+    a = np.zeros((n, n))
+    i = np.arange(n)
+    a[i, i] = 2.0 * (prev + h)
+    a[i, (i - 1) % n] += prev
+    a[i, (i + 1) % n] += h
+    m = np.linalg.solve(a, 6.0 * (slope - np.roll(slope, 1, axis=0)))
+    return slope - h[:, None] * (2.0 * m + np.roll(m, -1, axis=0)) / 6.0
 
 
 def _smoothed_headings(ring: np.ndarray, at: np.ndarray, turn_m: float) -> np.ndarray:
