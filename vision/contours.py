@@ -175,9 +175,8 @@ def _mask_of(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Otsu's split of the flattened image: the mask, the image with the part above the
     threshold, the threshold."""
     scaled = np.clip(flat * 128.0, 0, 255).astype(np.uint8)
-    level, _ = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    mask, light_part = otsu(scaled)
-    level = (float(level) + 0.5) / 128.0
+    mask, light_part, level = otsu(scaled)
+    level = (level + 0.5) / 128.0
     if not light_part:
         flat, level = 2.0 - flat, 2.0 - level
     return mask, flat, level

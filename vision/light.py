@@ -57,13 +57,14 @@ def _area_down(img: np.ndarray, size: tuple[int, int], mask: bool = False) -> np
     return cv2.convertScaleAbs(img) if rounded else img
 
 
-def otsu(img: np.ndarray) -> tuple[np.ndarray, bool]:
+def otsu(img: np.ndarray) -> tuple[np.ndarray, bool, float]:
     """Otsu's split of a uint8 image: the mask (uint8 0/255) with the part white (the
-    border of the view is belt), and whether the part is the light side."""
-    _, mask = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    border of the view is belt), whether the part is the light side, and the threshold
+    (a pixel above it is on the light side)."""
+    level, mask = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
     light_part = bool(np.mean(border > 0) <= 0.5)
-    return (mask if light_part else cv2.bitwise_not(mask)), light_part
+    return (mask if light_part else cv2.bitwise_not(mask)), light_part, float(level)
 
 
 def _filled(mask: np.ndarray, grow_px: int, min_area_px: float) -> np.ndarray:
@@ -163,7 +164,7 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     h, w = grey.shape
     hq, wq = h // _Q, w // _Q
     quarter = _area_down(grey[: _Q * hq, : _Q * wq], (wq, hq))
-    rough, _ = otsu(_self_flattened(quarter, s, (h, w)))
+    rough, _, _ = otsu(_self_flattened(quarter, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
     small_grey = _sixteenth(grey, quarter)
