@@ -91,7 +91,14 @@ class CameraSettings:
     samples; ``blur_px``: the lens's point spread on the twin's picture (a Gaussian's
     sigma [px], 0 for none); ``noise_grey``: the sensor's noise on it (a Gaussian's sigma
     in grey levels, 0 for none), drawn from ``noise_seed`` and the picture's number, so a
-    run's pictures are the same each time it runs.
+    run's pictures are the same each time it runs; ``light_gradient`` (gx, gy): the
+    light's change across the view, left to right and top to bottom, a share of it;
+    ``vignetting``: the share the lens dims the corners by; ``gain``: the sensor's (a
+    picture too bright saturates); ``belt_texture_grey``: the belt's texture (its sigma,
+    grey levels; fixed to the belt, riding with it) of grain ``belt_texture_mm``. A
+    calibrated camera's distortion is applied to the twin's picture (it images as the
+    real camera). ``ideal``: the picture as PyBullet draws it, none of these
+    (:mod:`twin.sim.optics`).
     """
 
     position_m: tuple[float, float, float]
@@ -111,6 +118,12 @@ class CameraSettings:
     blur_px: float = 0.0  # the twin's: the lens's point spread, a Gaussian's sigma [px]
     noise_grey: float = 0.0  # the twin's: the sensor's noise, a sigma [grey levels of 255]
     noise_seed: int = 0  # the twin's: its generator's seed (each picture its own draw)
+    light_gradient: tuple[float, float] = (0.0, 0.0)  # the twin's: across x, y [share]
+    vignetting: float = 0.0  # the twin's: the corners dimmed by this share
+    gain: float = 1.0  # the twin's: the sensor's gain
+    belt_texture_grey: float = 0.0  # the twin's: the belt's texture, a sigma [grey levels]
+    belt_texture_mm: float = 2.0  # the twin's: its grain [mm]
+    ideal: bool = False  # the twin's: PyBullet's picture as it is
 
     def nominal(self) -> CameraModel:
         """The scene's look-at: the ideal pinhole of the field of view (the twin's
@@ -179,7 +192,14 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         blur_px=cam.number("blur_px", 0.0),
         noise_grey=cam.number("noise_grey", 0.0),
         noise_seed=int(cam.number("noise_seed", 0)),
+        light_gradient=tuple(cam.numbers("light_gradient", 2, [0.0, 0.0])),
+        vignetting=cam.number("vignetting", 0.0),
+        gain=cam.number("gain", 1.0, positive=True),
+        belt_texture_grey=cam.number("belt_texture_grey", 0.0),
+        belt_texture_mm=cam.number("belt_texture_mm", 2.0, positive=True),
+        ideal=cam.boolean("ideal", False),
     )
+    _check_image_model(cam, camera)
     if not 0.0 <= camera.noise_grey <= 50.0:
         raise cam.error("noise_grey", f"expected 0 to 50 grey levels, got {camera.noise_grey}")
     if cam.has("noise_seed") and (
@@ -194,6 +214,49 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         raise cam.error("samples_per_px", "expected a whole number, 1 to 8")
     cam.done()
     return camera
+
+
+_IMAGE_KEYS = {  # (each one's value that does nothing)
+    "area_edges": False,
+    "blur_px": 0.0,
+    "noise_grey": 0.0,
+    "light_gradient": (0.0, 0.0),
+    "vignetting": 0.0,
+    "gain": 1.0,
+    "belt_texture_grey": 0.0,
+}
+
+
+def _toml_value(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _check_image_model(cam: Table, camera: CameraSettings) -> None:
+    """The twin camera's image settings each in its range; none beside ``ideal``."""
+    if camera.ideal:
+        given = [k for k, none in _IMAGE_KEYS.items() if getattr(camera, k) != none]
+        if given:
+            raise cam.error(
+                given[0],
+                "ideal = true is PyBullet's picture as it is: set this key to "
+                f"{_toml_value(_IMAGE_KEYS[given[0]])} or drop ideal",
+            )
+    if not all(-0.9 <= g <= 0.9 for g in camera.light_gradient):
+        raise cam.error("light_gradient", f"expected each -0.9 to 0.9, got {camera.light_gradient}")
+    if not 0.0 <= camera.vignetting <= 0.9:
+        raise cam.error("vignetting", f"expected 0 to 0.9, got {camera.vignetting}")
+    if not 0.1 <= camera.gain <= 10.0:
+        raise cam.error("gain", f"expected 0.1 to 10, got {camera.gain}")
+    if not 0.0 <= camera.belt_texture_grey <= 50.0:
+        raise cam.error(
+            "belt_texture_grey", f"expected 0 to 50 grey levels, got {camera.belt_texture_grey}"
+        )
+    if not 0.1 <= camera.belt_texture_mm <= 100.0:
+        raise cam.error("belt_texture_mm", f"expected 0.1 to 100 mm, got {camera.belt_texture_mm}")
 
 
 def load_vision(

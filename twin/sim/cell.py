@@ -31,8 +31,9 @@ from twin.sim import drive_core
 from twin.sim.bullet import pb
 from twin.sim.drives import Drives
 from twin.sim.dynamics import chain_array, readings_belt, readings_rail
-from twin.sim.imaging import area_edges, lens_blur, sensor_noise, silhouette_px
+from twin.sim.imaging import area_edges, silhouette_px
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
+from twin.sim.optics import CameraOptics
 from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
 from vision.camera import CameraModel
 
@@ -127,6 +128,7 @@ class Cell:
         ]
         self.present_part: int | None = 0 if scene.parts else None
         self._pictures = 0  # the camera's pictures rendered (each its own noise)
+        self._optics: tuple[tuple, CameraOptics] | None = None  # (its view, the optics)
         self._q7_arrive = scene.q7_start_m
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
         for body in bodies:
@@ -218,8 +220,10 @@ class Cell:
     def render(self) -> np.ndarray:
         """The scene's camera image now, (height, width, 3) uint8 RGB (PyBullet's
         TinyRenderer, so it works headless; ``samples_per_px`` squared samples a pixel;
-        with ``area_edges`` the present part's edge pixels their area's share, then
-        ``blur_px``'s lens and ``noise_grey``'s sensor: see the camera's settings)."""
+        unless the camera is ``ideal``: the belt's texture, with ``area_edges`` the
+        present part's edge pixels their area's share, then the calibrated lens's
+        distortion, the light, the lens's blur and the sensor's noise: see the camera's
+        settings and :mod:`twin.sim.optics`)."""
         cam = self.scene.camera
         if cam is None:
             raise TwincellError(f"{self.scene.path}: the scene has no [camera]")
@@ -245,24 +249,37 @@ class Cell:
             # blocks' centres are the pixels' centres), rounded to the sensor's 8 bits
             blocks = img.reshape(cam.height_px, n, cam.width_px, n, 3).astype(np.float32)
             img = np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
+        self._pictures += 1
+        if cam.ideal:
+            return img
+        ids = np.asarray(seg).reshape(cam.height_px, n, cam.width_px, n)
+        optics = self._optics_for((eye, target, up))
+        if self.conveyor is not None:
+            img = optics.textured(img, (ids == self.conveyor).all(axis=(1, 3)), q7)
         i = self.present_part
         if cam.area_edges and i is not None and self._outlines[i] is not None:
-            img = self._area_edges(img, seg, i, q7, (eye, target, up))
-        self._pictures += 1
-        img = lens_blur(img, cam.blur_px)
-        return sensor_noise(img, cam.noise_grey, cam.noise_seed, self._pictures)
+            img = self._area_edges(img, ids, i, q7, optics.ideal)
+        return optics.after_edges(img, self._pictures)
 
-    def _area_edges(self, img: np.ndarray, seg, i: int, q7: float, view) -> np.ndarray:
+    def _optics_for(self, view) -> CameraOptics:
+        """The camera's optics for the render's ``view`` (made once)."""
+        if self._optics is None or self._optics[0] != view:
+            cam = self.scene.camera
+            size = (cam.width_px, cam.height_px)
+            ideal = CameraModel.look_at(*view, cam.fov_deg, size, cam.samples_per_px)
+            z = self.scene.parts[0].position_m[2] if self.scene.parts else 0.0
+            self._optics = (view, CameraOptics(cam, ideal, z, self._c))
+        return self._optics[1]
+
+    def _area_edges(
+        self, img: np.ndarray, ids: np.ndarray, i: int, q7: float, camera: CameraModel
+    ) -> np.ndarray:
         """The render ``img`` with part ``i``'s edge pixels their exact area share
-        (:mod:`twin.sim.imaging`); ``seg``: the renderer's object of each sample."""
-        cam = self.scene.camera
-        n = cam.samples_per_px
+        (:mod:`twin.sim.imaging`); ``ids``: the renderer's object of each sample (H, n,
+        W, n); ``camera``: the render's pinhole."""
         polygon, thickness = self._outlines[i]
-        size = (cam.width_px, cam.height_px)
-        camera = CameraModel.look_at(*view, cam.fov_deg, size, n)
         body, _, yaw = self._parts[i]
         shape = silhouette_px(polygon, thickness, self._part_at(i, q7), yaw, camera)
-        ids = np.asarray(seg).reshape(cam.height_px, n, cam.width_px, n)
         part_px = (ids == body).all(axis=(1, 3))
         # (anything but the part, the belt and the background: the arm)
         ours = [-1, body] + ([] if self.conveyor is None else [self.conveyor])
