@@ -114,6 +114,38 @@ def test_the_belts_texture_rides_with_the_belt(tmp_path):
     assert abs(np.corrcoef(patch.ravel(), still.ravel())[0, 1]) < 0.3
 
 
+def test_a_ring_lights_highlight_on_the_part(tmp_path):
+    """part_highlight = 0.4: the cover brighter by that share where the camera looks
+    straight down on its top, by less further off; the vision still places it."""
+    plain = _picture(_scene(tmp_path, "")).astype(float)
+    lit_scene = _scene(tmp_path, "part_highlight = 0.4\npart_highlight_mm = 30\n")
+    lit = _picture(lit_scene)
+    cam = lit_scene.camera.model()
+    placed = lit_scene.parts[0]
+    top = placed.position_m[2] + placed.part.thickness_m
+    # the camera's foot on the cover's top, 17 mm from its middle (the scene says), and a
+    # point 40 mm further along the same line
+    foot = cam.project(np.array([[*cam.p_cell_cam_m[:2], top]]))[0]
+    mid = np.asarray(placed.position_m[:2])
+    far_xy = cam.p_cell_cam_m[:2] + 40e-3 * (mid - cam.p_cell_cam_m[:2]) / np.linalg.norm(
+        mid - cam.p_cell_cam_m[:2]
+    )
+    far = cam.project(np.array([[*far_xy, top]]))[0]
+
+    def gain(px):  # (the green channel: the part's orange does not saturate it)
+        x, y = (int(round(v)) for v in px)
+        return (
+            lit[y - 2 : y + 3, x - 2 : x + 3, 1].mean()
+            / plain[y - 2 : y + 3, x - 2 : x + 3, 1].mean()
+        )
+
+    assert gain(foot) == pytest.approx(1.4, abs=0.03)
+    d = np.linalg.norm(far_xy - cam.p_cell_cam_m[:2])
+    assert gain(far) == pytest.approx(1.0 + 0.4 * np.exp(-0.5 * (d / 0.03) ** 2), abs=0.03)
+    worst, mean = _seen_off_mm(lit_scene, lit)
+    assert worst < 0.15 and mean < 0.05, (worst, mean)
+
+
 @pytest.mark.parametrize(
     "keys, key",
     [
@@ -122,6 +154,7 @@ def test_the_belts_texture_rides_with_the_belt(tmp_path):
         ("vignetting = 0.95\n", "vignetting"),
         ("gain = 20.0\n", "gain"),
         ("belt_texture_grey = 80\n", "belt_texture_grey"),
+        ("part_highlight = 3\n", "part_highlight"),
     ],
 )
 def test_the_image_keys_are_checked(tmp_path, keys, key):

@@ -95,7 +95,9 @@ class CameraSettings:
     light's change across the view, left to right and top to bottom, a share of it;
     ``vignetting``: the share the lens dims the corners by; ``gain``: the sensor's (a
     picture too bright saturates); ``belt_texture_grey``: the belt's texture (its sigma,
-    grey levels; fixed to the belt, riding with it) of grain ``belt_texture_mm``. A
+    grey levels; fixed to the belt, riding with it) of grain ``belt_texture_mm``;
+    ``part_highlight``: a ring light's highlight on the part, the share it brightens it
+    by where it mirrors, over ``part_highlight_mm`` (a Gaussian's radius on its top). A
     calibrated camera's distortion is applied to the twin's picture (it images as the
     real camera). ``ideal``: the picture as PyBullet draws it, none of these
     (:mod:`twin.sim.optics`).
@@ -123,6 +125,8 @@ class CameraSettings:
     gain: float = 1.0  # the twin's: the sensor's gain
     belt_texture_grey: float = 0.0  # the twin's: the belt's texture, a sigma [grey levels]
     belt_texture_mm: float = 2.0  # the twin's: its grain [mm]
+    part_highlight: float = 0.0  # the twin's: a ring light's highlight on the part [share]
+    part_highlight_mm: float = 40.0  # the twin's: its radius on the part's top [mm]
     ideal: bool = False  # the twin's: PyBullet's picture as it is
 
     def nominal(self) -> CameraModel:
@@ -197,6 +201,8 @@ def load_camera(top: Table, folder: Path) -> CameraSettings | None:
         gain=cam.number("gain", 1.0, positive=True),
         belt_texture_grey=cam.number("belt_texture_grey", 0.0),
         belt_texture_mm=cam.number("belt_texture_mm", 2.0, positive=True),
+        part_highlight=cam.number("part_highlight", 0.0),
+        part_highlight_mm=cam.number("part_highlight_mm", 40.0, positive=True),
         ideal=cam.boolean("ideal", False),
     )
     _check_image_model(cam, camera)
@@ -224,6 +230,7 @@ _IMAGE_KEYS = {  # (each one's value that does nothing)
     "vignetting": 0.0,
     "gain": 1.0,
     "belt_texture_grey": 0.0,
+    "part_highlight": 0.0,
 }
 
 
@@ -255,6 +262,8 @@ def _check_image_model(cam: Table, camera: CameraSettings) -> None:
         raise cam.error(
             "belt_texture_grey", f"expected 0 to 50 grey levels, got {camera.belt_texture_grey}"
         )
+    if not 0.0 <= camera.part_highlight <= 2.0:
+        raise cam.error("part_highlight", f"expected 0 to 2, got {camera.part_highlight}")
     if not 0.1 <= camera.belt_texture_mm <= 100.0:
         raise cam.error("belt_texture_mm", f"expected 0.1 to 100 mm, got {camera.belt_texture_mm}")
 

@@ -257,6 +257,11 @@ class Cell:
         if self.conveyor is not None:
             img = optics.textured(img, (ids == self.conveyor).all(axis=(1, 3)), q7)
         i = self.present_part
+        if i is not None and cam.part_highlight > 0.0:
+            body, _, _ = self._parts[i]
+            outline = self._outlines[i]  # (a part made while running: its bottom's plane)
+            top = self._part_at(i, q7)[2] + (outline[1] if outline is not None else 0.0)
+            img = optics.highlighted(img, (ids == body).all(axis=(1, 3)), top)
         if cam.area_edges and i is not None and self._outlines[i] is not None:
             img = self._area_edges(img, ids, i, q7, optics.ideal)
         return optics.after_edges(img, self._pictures)

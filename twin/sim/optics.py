@@ -1,7 +1,8 @@
 """The twin camera's picture as a lens and a light make it, beyond the renderer's ideal
 pinhole: the lens's distortion (the calibration's, so that the twin images as the real
 camera does), the light's gradient across the view and the lens's fall-off to the
-corners, a gain, and the belt's own texture, fixed to the belt and riding with it.
+corners, a gain, the belt's own texture, fixed to the belt and riding with it, and the
+part's specular highlight under a ring light.
 
 PyBullet renders an ideal pinhole of the scene's field of view. A calibrated camera has
 its own intrinsics and distortion (k1, k2, p1, p2, k3): each of its pixels sees the ray
@@ -149,6 +150,26 @@ class CameraOptics:
         grain = belt_texture(here, s.belt_texture_mm / 1000.0, s.belt_texture_grey, s.noise_seed)
         out = image.astype(np.float32)
         out[belt_px] += grain[belt_px][:, None]
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+    def highlighted(self, image: np.ndarray, part_px: np.ndarray, top_z_m: float) -> np.ndarray:
+        """``image`` with the part's specular highlight on the pixels ``part_px`` (H, W
+        bool: the render drew the part over the whole pixel): a ring light about the lens
+        mirrors in a flat top where the camera looks straight down on it, its foot on the
+        top's plane; there each pixel is brighter by ``part_highlight``, less with the
+        distance d from it on the plane, exp(-d^2 / 2 r^2), r = ``part_highlight_mm``."""
+        s = self.settings
+        if s.part_highlight <= 0.0 or not part_px.any():
+            return image
+        cam = self.ideal
+        foot = cam.p_cell_cam_m[:2]  # (the camera's foot: straight below it)
+        ys, xs = np.nonzero(part_px)
+        on_top = cam.pixels_to_plane(np.column_stack([xs, ys]).astype(float), top_z_m)
+        d2 = np.sum((on_top[:, :2] - foot) ** 2, axis=1)
+        r = s.part_highlight_mm / 1000.0
+        boost = 1.0 + s.part_highlight * np.exp(-0.5 * d2 / (r * r))
+        out = image.astype(np.float32)
+        out[ys, xs] *= boost[:, None].astype(np.float32)
         return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
     def after_edges(self, image: np.ndarray, picture: int) -> np.ndarray:
