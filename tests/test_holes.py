@@ -117,6 +117,15 @@ def test_the_right_plate_passes_and_the_wrong_one_is_flagged_with_where(plates, 
     assert one["verdict"] == "fail" and not two["found"] and two["verdict"] == "fail"
     assert ins[2]["extra_holes_mm"] == []
     assert "hole 2 (at 30.00, -14.00 mm, 9.00 mm across): missing" in said[2]
+    # the profile file has each hole's rows, and the report's figure a panel of them
+    from twin.report.drawings import _profile_figure, _read_profile
+
+    data = _read_profile(folder / "part1.profile.csv")
+    assert {"outline", "hole1", "hole2"} == set(data["loop"])
+    fig = _profile_figure(data, ins[1], ins[1]["holes"])
+    lines = fig.axes[1].get_lines()
+    assert [len(ln.get_xdata()) > 50 for ln in lines[:2]] == [True, True], lines
+    assert "hole 2 (9.0 mm)" in fig.axes[1].get_legend().get_texts()[1].get_text()
     moved = re.search(
         r"hole 1 \(at -28.00, 12.00 mm, 12.00 mm across\): seen ([0-9.]+) mm off", said[2]
     )
