@@ -54,18 +54,6 @@ _SEGMENTS = np.array(
 )
 
 
-@njit([i8(_RM, f8, i8, i8), i8(_RM4, f8, i8, i8)], cache=True)
-def _case(F, level, i, j):
-    """The cell (i, j)'s case: bit 0 top-left, 1 top-right, 2 bottom-right, 3 bottom-left
-    at or above the level."""
-    return (
-        (1 if F[i, j] >= level else 0)
-        | (2 if F[i, j + 1] >= level else 0)
-        | (4 if F[i + 1, j + 1] >= level else 0)
-        | (8 if F[i + 1, j] >= level else 0)
-    )
-
-
 _TABLE = types.Array(i8, 2, "C", readonly=True)
 
 
@@ -82,12 +70,22 @@ def _loops(F, level, table):
     h, w = F.shape
     n_h = h * (w - 1)  # horizontal edges (i, j)-(i, j+1): id i * (w - 1) + j
     n_edges = n_h + (h - 1) * w  # vertical edges (i, j)-(i+1, j): n_h + i * w + j
-    # the cut cells first (few: a loop's length), so the cut edges get compact slots
+    # each pixel at or above the level once (a cell's four corners are its neighbours'),
+    # then the cut cells, in rows (few: a loop's length), so the cut edges get compact
+    # slots and the second pass visits only them
+    up = np.empty((h, w), dtype=np.uint8)
+    for i in range(h):
+        for j in range(w):
+            up[i, j] = 1 if F[i, j] >= level else 0
+    cells = np.empty((h - 1) * (w - 1), dtype=np.int64)
+    cases = np.empty((h - 1) * (w - 1), dtype=np.uint8)
     n_cut = 0
     for i in range(h - 1):
         for j in range(w - 1):
-            c = _case(F, level, i, j)
+            c = up[i, j] | (up[i, j + 1] << 1) | (up[i + 1, j + 1] << 2) | (up[i + 1, j] << 3)
             if c != 0 and c != 15:
+                cells[n_cut] = i * (w - 1) + j
+                cases[n_cut] = c
                 n_cut += 1
     cap = 4 * n_cut + 4  # a cell cuts at most 4 edges
     slot = np.full(n_edges, -1, dtype=np.int32)  # an edge's slot, once cut
@@ -100,55 +98,53 @@ def _loops(F, level, table):
     seg = np.empty(4, dtype=np.int64)
     ids = np.empty(4, dtype=np.int64)
     ks = np.empty(2, dtype=np.int64)
-    for i in range(h - 1):
-        for j in range(w - 1):
-            case = _case(F, level, i, j)
-            if case == 0 or case == 15:
-                continue
-            ids[0] = i * (w - 1) + j  # top
-            ids[1] = n_h + i * w + j + 1  # right
-            ids[2] = (i + 1) * (w - 1) + j  # bottom
-            ids[3] = n_h + i * w + j  # left
-            for q in range(4):
-                seg[q] = table[case, q]
-            if case == 5 or case == 10:
-                a, b = np.float64(F[i, j]), np.float64(F[i, j + 1])
-                c, d = np.float64(F[i + 1, j + 1]), np.float64(F[i + 1, j])
-                if (a + b + c + d) * 0.25 >= level:  # the above corners joined
-                    if case == 5:
-                        seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
+    for q in range(n_cut):
+        i, j = cells[q] // (w - 1), cells[q] % (w - 1)
+        case = np.int64(cases[q])
+        ids[0] = i * (w - 1) + j  # top
+        ids[1] = n_h + i * w + j + 1  # right
+        ids[2] = (i + 1) * (w - 1) + j  # bottom
+        ids[3] = n_h + i * w + j  # left
+        for r in range(4):
+            seg[r] = table[case, r]
+        if case == 5 or case == 10:
+            a, b = np.float64(F[i, j]), np.float64(F[i, j + 1])
+            c, d = np.float64(F[i + 1, j + 1]), np.float64(F[i + 1, j])
+            if (a + b + c + d) * 0.25 >= level:  # the above corners joined
+                if case == 5:
+                    seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
+                else:
+                    seg[0], seg[1], seg[2], seg[3] = 0, 3, 2, 1
+        for k in range(0, 4, 2):
+            if seg[k] < 0:
+                break
+            for m in range(2):
+                side = seg[k + m]
+                e = ids[side]
+                t = slot[e]
+                if t < 0:  # first cut of this edge: its point
+                    t = n_slots
+                    slot[e] = t
+                    n_slots += 1
+                    if side == 0 or side == 2:
+                        ii = i if side == 0 else i + 1
+                        v0, v1 = np.float64(F[ii, j]), np.float64(F[ii, j + 1])
+                        ex[t] = j + (level - v0) / (v1 - v0)
+                        ey[t] = ii
+                        border[t] = ii == 0 or ii == h - 1
                     else:
-                        seg[0], seg[1], seg[2], seg[3] = 0, 3, 2, 1
-            for k in range(0, 4, 2):
-                if seg[k] < 0:
-                    break
-                for m in range(2):
-                    side = seg[k + m]
-                    e = ids[side]
-                    t = slot[e]
-                    if t < 0:  # first cut of this edge: its point
-                        t = n_slots
-                        slot[e] = t
-                        n_slots += 1
-                        if side == 0 or side == 2:
-                            ii = i if side == 0 else i + 1
-                            v0, v1 = np.float64(F[ii, j]), np.float64(F[ii, j + 1])
-                            ex[t] = j + (level - v0) / (v1 - v0)
-                            ey[t] = ii
-                            border[t] = ii == 0 or ii == h - 1
-                        else:
-                            jj = j + 1 if side == 1 else j
-                            v0, v1 = np.float64(F[i, jj]), np.float64(F[i + 1, jj])
-                            ex[t] = jj
-                            ey[t] = i + (level - v0) / (v1 - v0)
-                            border[t] = jj == 0 or jj == w - 1
-                    ks[m] = t
-                for m in range(2):
-                    t, other = ks[m], ks[1 - m]
-                    if link[t, 0] < 0:
-                        link[t, 0] = other
-                    else:
-                        link[t, 1] = other
+                        jj = j + 1 if side == 1 else j
+                        v0, v1 = np.float64(F[i, jj]), np.float64(F[i + 1, jj])
+                        ex[t] = jj
+                        ey[t] = i + (level - v0) / (v1 - v0)
+                        border[t] = jj == 0 or jj == w - 1
+                ks[m] = t
+            for m in range(2):
+                t, other = ks[m], ks[1 - m]
+                if link[t, 0] < 0:
+                    link[t, 0] = other
+                else:
+                    link[t, 1] = other
     used = np.zeros(n_slots, dtype=np.bool_)
     pts = np.empty((n_slots, 2))
     starts = np.empty(n_slots + 1, dtype=np.int64)
