@@ -89,6 +89,23 @@ def _quarter_mean(img):  # pragma: no cover - compiled
     return out
 
 
+_F4 = types.Array(types.float32, 2, "A", readonly=True)
+
+
+@njit(types.Array(u8, 2, "C")(_F4, _F4, types.float32), cache=True)
+def _far_off(img, light, off):  # pragma: no cover - compiled
+    """255 where ``img`` is more than ``off`` (relative) off ``light``, else 0: numpy's
+    ``abs(img / light - 1) > off`` in float32, step for step, in one pass."""
+    h, w = img.shape
+    out = np.empty((h, w), np.uint8)
+    one = np.float32(1.0)
+    for i in range(h):
+        for j in range(w):
+            r = np.float32(img[i, j] / light[i, j]) - one
+            out[i, j] = 255 if abs(r) > off else 0
+    return out
+
+
 def otsu(img: np.ndarray) -> tuple[np.ndarray, bool, float]:
     """Otsu's split of a uint8 image: the mask (uint8 0/255) with the part white (the
     border of the view is belt), whether the part is the light side, and the threshold
@@ -217,10 +234,7 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     for _ in range(2):
         # judged pixel by pixel: a tooth and the belt between teeth both stand out from
         # a light the teeth pulled their way, where their mean would not
-        ratio = smooth / light.at(*near)
-        ratio -= 1.0
-        np.abs(ratio, out=ratio)  # (in place: a quarter less time)
-        far = (ratio > _OFF_LIGHT).view(np.uint8) * np.uint8(255)
+        far = _far_off(smooth, light.at(*near), np.float32(_OFF_LIGHT))
         far = cv2.dilate(cv2.morphologyEx(far, cv2.MORPH_OPEN, k), grow)
         # a quarter pixel is off where any of its 16 is (an area mean above 0)
         size = ((x1 - x0) // _Q, (y1 - y0) // _Q)
