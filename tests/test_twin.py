@@ -313,12 +313,12 @@ def test_every_compiled_kernel_has_its_one_signature():
     from control import core, ik_core, kinematics, period, stream_core
     from twin.runs import cells
     from twin.sim import dynamics
-    from vision import isoline
+    from vision import isoline, light
 
     kernels = [
         (mod.__name__, name, obj)
         for mod in (core, ik_core, drive_core, kinematics, isoline, cells, stream_core)
-        + (period, dynamics)
+        + (period, dynamics, light)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]

@@ -9,15 +9,13 @@ appears in exactly two cells, so inside the image every loop closes; loops that 
 border of the region given are left out (a part cut by the view is found elsewhere).
 
 Coordinates are pixels, x to the right and y down, (0, 0) the centre of the top-left
-pixel. The loops are compiled (numba) for float64 and float32 images (a float32 one read
-as it is, each value widened to float64 before any arithmetic: the loops of its float64
-copy, without the copy), cached beside this file.
+pixel. The loops are compiled (numba), one signature (float64: a compiled kernel of
+ours never compiles anew while running), cached beside this file.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import float32 as f4
 from numba import float64 as f8
 from numba import int64 as i8
 from numba import njit, types
@@ -25,8 +23,6 @@ from numba import njit, types
 __all__ = ["iso_loops", "signed_area"]
 
 _RM = types.Array(f8, 2, "A", readonly=True)
-_RM4 = types.Array(f4, 2, "A", readonly=True)  # (a float32 image as it is: its values
-# widen exactly to float64 in the arithmetic, so the loops are those of its float64 copy)
 
 # For each of the 16 cases (bit 0 top-left, 1 top-right, 2 bottom-right, 3 bottom-left
 # above the level), the cell edges its segments join: 0 top, 1 right, 2 bottom, 3 left;
@@ -57,13 +53,7 @@ _SEGMENTS = np.array(
 _TABLE = types.Array(i8, 2, "C", readonly=True)
 
 
-@njit(
-    [
-        types.Tuple((f8[:, :], i8[:]))(_RM, f8, _TABLE),
-        types.Tuple((f8[:, :], i8[:]))(_RM4, f8, _TABLE),
-    ],
-    cache=True,
-)
+@njit(types.Tuple((f8[:, :], i8[:]))(_RM, f8, _TABLE), cache=True)
 def _loops(F, level, table):
     """The closed iso-loops of ``F`` at ``level``: all their points (P, 2) in (x, y), and
     the index where each loop starts (with the total at the end)."""
@@ -108,8 +98,8 @@ def _loops(F, level, table):
         for r in range(4):
             seg[r] = table[case, r]
         if case == 5 or case == 10:
-            a, b = np.float64(F[i, j]), np.float64(F[i, j + 1])
-            c, d = np.float64(F[i + 1, j + 1]), np.float64(F[i + 1, j])
+            a, b = F[i, j], F[i, j + 1]
+            c, d = F[i + 1, j + 1], F[i + 1, j]
             if (a + b + c + d) * 0.25 >= level:  # the above corners joined
                 if case == 5:
                     seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
@@ -128,13 +118,13 @@ def _loops(F, level, table):
                     n_slots += 1
                     if side == 0 or side == 2:
                         ii = i if side == 0 else i + 1
-                        v0, v1 = np.float64(F[ii, j]), np.float64(F[ii, j + 1])
+                        v0, v1 = F[ii, j], F[ii, j + 1]
                         ex[t] = j + (level - v0) / (v1 - v0)
                         ey[t] = ii
                         border[t] = ii == 0 or ii == h - 1
                     else:
                         jj = j + 1 if side == 1 else j
-                        v0, v1 = np.float64(F[i, jj]), np.float64(F[i + 1, jj])
+                        v0, v1 = F[i, jj], F[i + 1, jj]
                         ex[t] = jj
                         ey[t] = i + (level - v0) / (v1 - v0)
                         border[t] = jj == 0 or jj == w - 1
@@ -185,9 +175,7 @@ def iso_loops(F: np.ndarray, level: float) -> list[np.ndarray]:
     """The closed iso-lines of the grey image ``F`` (2-D, any real type) at ``level``,
     each an (N, 2) array of (x, y) [px], largest enclosed area first; those touching the
     image's border are left out."""
-    F = np.asarray(F)
-    if F.dtype != np.float32:
-        F = F.astype(np.float64, copy=False)
+    F = np.asarray(F, dtype=np.float64)
     if F.ndim != 2 or min(F.shape) < 2:
         raise ValueError(f"expected a 2-D image of at least 2 x 2, got shape {F.shape}")
     pts, starts = _loops(F, float(level), _SEGMENTS)
