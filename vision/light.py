@@ -42,7 +42,8 @@ _NOISE_SAMPLES = 8000  # differences the noise's sigma is taken from, at most (1
 def _area_down(img: np.ndarray, size: tuple[int, int], mask: bool = False) -> np.ndarray:
     """``cv2.resize(img, size, interpolation=cv2.INTER_AREA)`` (``size``: width, height),
     by halvings where the image is a power of two of it: OpenCV's halving has a fast path
-    a 4x step lacks (1280 x 960 to a quarter: 0.38 ms, the same pixels, against 0.74 ms).
+    a 4x step lacks (1280 x 960 to a quarter: 0.38 ms, the same pixels, against 0.74 ms;
+    the image's own quarter is :func:`_quarter_mean`'s, faster still).
     A uint8 image is halved in float32 and rounded once at the end (rounded at each
     halving it would differ by a grey level here and there, enough to tip a slot at the
     edge of what the image resolves); a ``mask`` (0 or 255, only whether a mean is 0

@@ -106,9 +106,9 @@ def belt_texture(
 
 class CameraOptics:
     """What the twin's camera does to PyBullet's render, for one camera and view: the
-    belt's texture before the edge pixels are mixed (they take the belt's colour beside
-    them), and after them the lens's distortion, the light, the lens's blur and the
-    sensor's noise (:mod:`twin.sim.imaging`). Its maps are made on first use and kept
+    belt's texture and the part's highlight before the edge pixels are mixed (they take
+    the colours beside them), and after them the lens's distortion, the light, the lens's
+    blur and the sensor's noise (:mod:`twin.sim.imaging`). Its maps are made on first use and kept
     (the camera does not move).
 
     Args:
