@@ -182,6 +182,17 @@ def _mask_of(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return mask, flat, level
 
 
+def _two_levels(values: np.ndarray) -> tuple[float, float]:
+    """The belt's level and the part's in ``values`` (a box about an edge, the part
+    above): the medians either side of halfway between its 10th and 90th percentiles
+    (robust to the share of each); a side with no value, its percentile."""
+    lo_q, hi_q = np.percentile(values, (10.0, 90.0))
+    inside = values >= 0.5 * (lo_q + hi_q)
+    part = float(np.median(values[inside])) if inside.any() else float(hi_q)
+    belt = float(np.median(values[~inside])) if (~inside).any() else float(lo_q)
+    return belt, part
+
+
 _NOISE_STEPS = 7.0  # a gap's dip (a tab's rise) is at least this many noise sigmas
 
 
@@ -204,11 +215,7 @@ def _edge(
     # the two levels: the part's interior and the belt's ring, by the crossing of Otsu's
     # split within the box (robust to the share of each)
     sample = crop[::3, ::3]  # (the levels from every 9th pixel: as good, 9 times cheaper)
-    lo_q, hi_q = np.percentile(sample, (10.0, 90.0))
-    split = 0.5 * (lo_q + hi_q)
-    inside = sample >= split
-    part_level = float(np.median(sample[inside])) if inside.any() else hi_q
-    belt_level = float(np.median(sample[~inside])) if (~inside).any() else lo_q
+    belt_level, part_level = _two_levels(sample)
     level = 0.5 * (part_level + belt_level)
     loops = iso_loops(crop, level)
     if not loops:
@@ -300,10 +307,7 @@ def _holes(
             continue
         x0, y0 = max(x - m, 0), max(y - m, 0)
         box = crop[y0 : min(y + bh + 1 + m, h), x0 : min(x + bw + 1 + m, w)]
-        lo_q, hi_q = np.percentile(box, (10.0, 90.0))
-        split = 0.5 * (lo_q + hi_q)
-        belt_h = float(np.median(box[box < split]))
-        part_h = float(np.median(box[box >= split]))
+        belt_h, part_h = _two_levels(box)
         own = iso_loops(box, 0.5 * (belt_h + part_h)) if part_h > belt_h else []
         area = abs(signed_area(loop))
         # (its own level's loop: the one of about its area nearest where it was)

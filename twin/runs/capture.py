@@ -145,28 +145,8 @@ class Capture:
         None: at the picture). A part with a drawing is inspected against it first, and
         with ``[vision] path_from = "drawing"`` its path is the drawing's outline placed
         where the camera saw it."""
-        cam = self.scene.camera
         placed = self.scene.parts[self.index]
-        # the twin's picture gathers each pixel over its area: its edges have no render's
-        # staircase to smooth, whatever their phase against the pixels (where an edge lies
-        # on a sample boundary it shows no grey, and the vision would take it for a
-        # render's hard edge)
-        area = cam.samples_per_px > 1 or cam.area_edges
-        holes_px: tuple[np.ndarray, ...] = ()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", NarrowFeatureWarning)
-            if contour_px is None or placed.check is not None:  # (the holes: checked)
-                found = find_parts(image, _AREA_SAMPLED if area else None)[0]
-                holes_px = found.holes
-                contour_px = found.outer if contour_px is None else contour_px
-            contour_px, contour_m = seen_contour(
-                image, self.camera, self.z_top_m, contour_px, self.thickness_m
-            )
-        holes_m = tuple(
-            self.camera.hole_to_part(h, self.z_top_m, self.thickness_m) for h in holes_px
-        )
-        said = (str(w.message) for w in caught if w.category is NarrowFeatureWarning)
-        narrow = tuple(dict.fromkeys(said))
+        contour_px, contour_m, holes_px, holes_m, narrow = self._seen(image, contour_px)
         part = self.tag if part_tag is None else part_tag
         inspection, ring = None, contour_m
         if placed.check is not None:
@@ -223,6 +203,34 @@ class Capture:
             path_from=self.path_from,
             holes_m=holes_m,
         )
+
+    def _seen(self, image: np.ndarray, contour_px: np.ndarray | None) -> tuple:
+        """The part in ``image``: its contour in pixels (``contour_px`` when already
+        found) and on its top's plane, its holes in pixels and there (looked for where the
+        part has a drawing to check them against, or its contour is still to find), and
+        what the vision said of features too narrow for the image."""
+        cam = self.scene.camera
+        placed = self.scene.parts[self.index]
+        # the twin's picture gathers each pixel over its area: its edges have no render's
+        # staircase to smooth, whatever their phase against the pixels (where an edge lies
+        # on a sample boundary it shows no grey, and the vision would take it for a
+        # render's hard edge)
+        area = cam.samples_per_px > 1 or cam.area_edges
+        holes_px: tuple[np.ndarray, ...] = ()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", NarrowFeatureWarning)
+            if contour_px is None or placed.check is not None:  # (the holes: checked)
+                found = find_parts(image, _AREA_SAMPLED if area else None)[0]
+                holes_px = found.holes
+                contour_px = found.outer if contour_px is None else contour_px
+            contour_px, contour_m = seen_contour(
+                image, self.camera, self.z_top_m, contour_px, self.thickness_m
+            )
+        holes_m = tuple(
+            self.camera.hole_to_part(h, self.z_top_m, self.thickness_m) for h in holes_px
+        )
+        said = (str(w.message) for w in caught if w.category is NarrowFeatureWarning)
+        return contour_px, contour_m, holes_px, holes_m, tuple(dict.fromkeys(said))
 
     def _located(self, q7_m: float, q7_arrive_m: float | None) -> tuple[float, float, float]:
         """Where the scene put the part, at the picture (on a belt: carried on since it
