@@ -291,6 +291,10 @@ def test_homing_puts_q7_where_the_switch_is_and_moves_the_belt_to_the_start():
             assert emu.truth().x_m == pytest.approx(-0.03 + 0.05, abs=0.3e-3)
             link.enable()
             drive(link, emu, lambda t: -0.2 + 0.01 * t, 0.5)
+            # then held, so that the board's report and the model's truth, read at
+            # different instants, are of a belt standing still (moving at 10 mm/s, the
+            # two could be 0.2 mm apart from a 20 ms late report alone)
+            drive(link, emu, lambda t: -0.2 + 0.005, 0.4)
             x = emu.truth().x_m
             assert link.q7_m() == pytest.approx(-0.25 + (x + 0.03), abs=0.2e-3)
         finally:
