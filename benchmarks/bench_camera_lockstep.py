@@ -25,7 +25,7 @@ from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.devices import open_scene_conveyor, open_scene_robot  # noqa: E402
 from twin.plants.kinematic import KinematicPlant  # noqa: E402
 from twin.plants.lockstep import LockstepPlant  # noqa: E402
-from twin.runs.case import initial_config, run_case  # noqa: E402
+from twin.case.loop import initial_config, run_case  # noqa: E402
 
 
 def _cover_text() -> str:

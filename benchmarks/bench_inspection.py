@@ -1,5 +1,5 @@
 """A seen part against its drawing: registration and profile deviation
-(:func:`twin.runs.against_drawing.check_seen_part`) against the vision's own image to
+(:func:`twin.camera.against_drawing.check_seen_part`) against the vision's own image to
 contour on the same picture (:func:`vision.plan.seen_contour`: the part's contour found
 in the picture, sub-pixel, and mapped onto the plane of its top), in the same run. The
 pictures are the default job's, each part where the scene puts it, rendered by the twin.
@@ -20,9 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
-from twin.runs.against_drawing import check_seen_part  # noqa: E402
-from twin.runs.capture import Capture  # noqa: E402
-from twin.runs.case import build_cycle, initial_config, scene_path  # noqa: E402
+from twin.camera.against_drawing import check_seen_part  # noqa: E402
+from twin.camera.capture import Capture  # noqa: E402
+from twin.case.loop import build_cycle, initial_config, scene_path  # noqa: E402
 from twin.sim.cell import Cell  # noqa: E402
 from vision.plan import seen_contour  # noqa: E402
 

@@ -48,7 +48,7 @@ def _client(uri: str, counts: dict, stop: threading.Event) -> None:
 
 
 def _run(folder: Path, live: bool) -> tuple[dict, dict]:
-    cmd = [sys.executable, "-u", "-m", "twin.launch", "run", str(SCENE), "-o", str(folder)]
+    cmd = [sys.executable, "-u", "-m", "twin.cli.launch", "run", str(SCENE), "-o", str(folder)]
     cmd += ["--robot", "emulator", "--conveyor", "emulator"]
     if live:
         cmd += ["--live", "--live-port", "0"]

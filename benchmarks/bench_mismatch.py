@@ -1,5 +1,5 @@
 """Tracking on the twin when its bodies are not what its controllers are told, against
-the paper: ``twincell mismatch``'s campaign (twin/runs/mismatch.py) over N draws for each
+the paper: ``twincell mismatch``'s campaign (twin/campaigns/mismatch/campaign.py) over N draws for each
 controller, the exact model its yardstick in the same run, and the paper's figure
 (paper_sim: D2 <= 0.65 mm); and whether the held case still fails as in the paper (one
 draw).
@@ -18,9 +18,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
-from twin.executors import local_executor  # noqa: E402
-from twin.runs.case import initial_config, run_case  # noqa: E402
-from twin.runs.mismatch import run_mismatch, scene_with_draw  # noqa: E402
+from twin.campaigns.executors import local_executor  # noqa: E402
+from twin.case.loop import initial_config, run_case  # noqa: E402
+from twin.campaigns.mismatch.campaign import run_mismatch, scene_with_draw  # noqa: E402
 
 PAPER_D2_MM = 0.65
 

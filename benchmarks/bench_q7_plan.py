@@ -30,7 +30,7 @@ from control.ik_batch import ik_batch  # noqa: E402
 from control.q7_plan import AxisLimits, plan_grid, plan_q7, stations  # noqa: E402
 from control.q7_programme import PlanWork  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
-from twin.runs.case import initial_config  # noqa: E402
+from twin.case.loop import initial_config  # noqa: E402
 
 SCENE = ROOT / "scenes" / "rv2fb_cell.toml"
 
@@ -57,7 +57,7 @@ def main() -> None:
     config = initial_config(scene)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "run"
-        cmd = [sys.executable, "-m", "twin.launch", "run", str(SCENE), "--kinematic"]
+        cmd = [sys.executable, "-m", "twin.cli.launch", "run", str(SCENE), "--kinematic"]
         cmd += ["--no-mcap", "-o", str(folder)]
         subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
         rows = _contour(folder)
@@ -111,7 +111,7 @@ def _period_cost(scene, config, plan, repeat: int) -> None:
     from control.events import EventDetector
     from control.period import ControlPeriod
     from control.program_device import ProgramDevice
-    from twin.runs.case import build_cycle, scene_path
+    from twin.case.loop import build_cycle, scene_path
 
     c = scene.control
     costs = {True: [], False: []}

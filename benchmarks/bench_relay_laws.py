@@ -97,7 +97,7 @@ def _variant(tmp: Path, name: str, keys: dict[str, float]) -> Path:
 
 
 def _run(scene: Path, out: Path, lockstep: bool, planned: bool) -> tuple[dict, float]:
-    cmd = [sys.executable, "-m", "twin.launch", "run", str(scene), "-o", str(out)]
+    cmd = [sys.executable, "-m", "twin.cli.launch", "run", str(scene), "-o", str(out)]
     cmd += ["--q7", "both" if planned else "relay"]
     if lockstep:
         cmd += ["--robot", "emulator", "--conveyor", "emulator"]

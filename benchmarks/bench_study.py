@@ -19,8 +19,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
-from twin.executors import local_executor  # noqa: E402
-from twin.studies import load_study, run_study  # noqa: E402
+from twin.campaigns.executors import local_executor  # noqa: E402
+from twin.campaigns.studies import load_study, run_study  # noqa: E402
 
 
 def _rows(folder: Path) -> list[tuple]:

@@ -27,8 +27,8 @@ from control.path import SplinePath  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.twin import TwinPlant  # noqa: E402
-from twin.runs.case import CASES, _CaseLoop, build_cycle, initial_config, run_case  # noqa: E402
-from twin.runs.folder import CaseLog  # noqa: E402
+from twin.case.loop import CASES, _CaseLoop, build_cycle, initial_config, run_case  # noqa: E402
+from twin.runfolder.layout import CaseLog  # noqa: E402
 from twin.sim import drive_core  # noqa: E402
 
 _SETUP = [0.0]  # the cases' time before their first period [s] (the start's wrapper)
@@ -69,7 +69,7 @@ def _run_parallel(scene, config, folder: Path) -> tuple[float, float]:
     import concurrent.futures
     import multiprocessing
 
-    from twin.runs.orchestrate import run_twin_case
+    from twin.runs.scene_run import run_twin_case
 
     t0 = time.perf_counter()
     ctx = multiprocessing.get_context("fork")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import logging
 import os
 import sys
 from collections.abc import Iterator
@@ -139,10 +140,9 @@ def enter_realtime(
         else:
             state.memory_locked = state._locked = True
     if state.refused:
-        print(
+        logging.getLogger("twincell.realtime").warning(
             f"twincell: warning: real time refused ({'; '.join(state.refused)}); "
-            "the loop runs at normal priority",
-            file=sys.stderr,
+            "the loop runs at normal priority"
         )
     return state
 

@@ -7,8 +7,8 @@ import math
 import sys
 from pathlib import Path
 
-from twin.runs.case import initial_config, run_case
-from twin.runs.folder import CaseLog
+from twin.case.loop import initial_config, run_case
+from twin.runfolder.layout import CaseLog
 
 
 def run_system(scene, folder: Path, plant, camera: str | None = None):

@@ -1,4 +1,4 @@
-"""The end-to-end figure of a contour (twin.runs.accuracy): signed distances to an
+"""The end-to-end figure of a contour (twin.case.accuracy): signed distances to an
 outline, and a part's D_part and its budget on outlines whose answer is known."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from control.cycle import AxisScheme
-from twin.runs.accuracy import ContourAccuracy, OutlineDistance
+from twin.case.accuracy import ContourAccuracy, OutlineDistance
 
 SQUARE = np.array([[0.0, 0.0], [0.04, 0.0], [0.04, 0.04], [0.0, 0.04]])  # 40 mm, CCW
 AXIS = AxisScheme("conveyor", (1.0, 0.0, 0.0), ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0)), (0, 0, 0))

@@ -16,8 +16,8 @@ from scenes import movable_text
 from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.twin import TwinPlant
-from twin.runs.case import run_case
-from twin.runs.folder import CaseLog
+from twin.case.loop import run_case
+from twin.runfolder.layout import CaseLog
 
 from . import contents
 from .lockstepruns import assert_nothing_of_ours, run_system

@@ -203,7 +203,7 @@ def test_the_synchronized_run_is_recorded_for_the_viewers(runs):
 
 def test_a_bad_robot_address_is_one_line_and_no_run_folder(tmp_path):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "twin.launch", "run", str(SCENE)]
+    cmd = [sys.executable, "-m", "twin.cli.launch", "run", str(SCENE)]
     p = subprocess.run(
         [*cmd, "--robot", "melfa://999.1.1.1:10000", "-o", str(out)],
         capture_output=True,
@@ -242,7 +242,7 @@ def test_sigterm_mid_path_ends_in_the_decelerating_stop_and_keeps_the_record(tmp
         """The run, 10 s on its path (a run the controller's misses end before, on a
         machine that cannot hold the period, is tried once more: tests/machine.py)."""
         out = tmp_path / f"run{next(tries)}"
-        cmd = [sys.executable, "-m", "twin.launch", "run", str(SCENE), "--robot", "emulator"]
+        cmd = [sys.executable, "-m", "twin.cli.launch", "run", str(SCENE), "--robot", "emulator"]
         p = subprocess.Popen(
             [*cmd, "--conveyor", "emulator", "-o", str(out)],
             stdout=subprocess.PIPE,
@@ -293,7 +293,7 @@ points = [
     scene = tmp_path / "scene.toml"
     scene.write_text(text[:at] + extra.lstrip() + text[at:])
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "twin.launch", "run", str(scene), "--robot", "emulator"]
+    cmd = [sys.executable, "-m", "twin.cli.launch", "run", str(scene), "--robot", "emulator"]
     p = subprocess.run(
         [*cmd, "-o", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT
     )

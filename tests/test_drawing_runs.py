@@ -140,7 +140,7 @@ def test_a_run_killed_after_its_first_part_leaves_that_row_and_a_readable_log(tm
     """SIGKILL once the first part's row is in: the database opens, is whole, and holds
     that row (written in its own transaction, WAL)."""
     db = tmp_path / "parts.sqlite"
-    cmd = [sys.executable, "-m", "twin.launch", "run", str(BASE), "--kinematic"]
+    cmd = [sys.executable, "-m", "twin.cli.launch", "run", str(BASE), "--kinematic"]
     cmd += ["-o", str(tmp_path / "run"), "--parts-db", str(db)]
     err = tmp_path / "stderr.txt"
     with open(err, "wb") as err_file:

@@ -11,7 +11,7 @@ import pytest
 
 from scenes import SCENES_DIR, movable_text
 from twin.files.scene import load_scene
-from twin.runs.orchestrate import load_run_scene
+from twin.runs.scene_run import load_run_scene
 from twin.sim import drive_core as core
 from twin.sim.bullet import pb
 from twin.sim.cell import Cell

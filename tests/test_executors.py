@@ -1,4 +1,4 @@
-"""The campaigns' runner (twin.executors) on a real pool of spawned processes: a task
+"""The campaigns' runner (twin.campaigns.executors) on a real pool of spawned processes: a task
 whose worker is SIGKILLed is run again, at most RETRIES times; a task that raises is
 given up at once with what it raised; results come back by task, whichever ends first."""
 
@@ -8,7 +8,7 @@ import os
 import signal
 from pathlib import Path
 
-from twin.executors import RETRIES, TaskRunner, local_executor
+from twin.campaigns.executors import RETRIES, TaskRunner, local_executor
 
 
 def square_or_die(task: dict) -> dict:

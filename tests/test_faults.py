@@ -89,7 +89,7 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
 
 def test_runs_at_once_are_one_a_core_and_one_where_real_time_is_refused():
     from hardware.realtime import realtime_refused
-    from twin.runs.faults import realtime_workers
+    from twin.campaigns.faults.campaign import realtime_workers
 
     cores = len(os.sched_getaffinity(0))
     if realtime_refused() is None:
@@ -103,7 +103,7 @@ def test_runs_at_once_are_one_a_core_and_one_where_real_time_is_refused():
     # dropped from its bounding set before its exec)
     probe = (
         "from hardware.realtime import realtime_refused\n"
-        "from twin.runs.faults import realtime_workers as w\n"
+        "from twin.campaigns.faults.campaign import realtime_workers as w\n"
         "print(realtime_refused())\nprint(w(2)[0], w(None)[0])\nprint(w(2)[1])"
     )
     out = subprocess.run(

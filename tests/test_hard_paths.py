@@ -10,7 +10,7 @@ import pytest
 
 from scenes import SCENES_DIR
 from twin.files.scene import load_scene
-from twin.runs.case import initial_config, run_case
+from twin.case.loop import initial_config, run_case
 
 HARD = sorted((SCENES_DIR / "hard").glob("*.toml"))
 FAILURES = {"joint_limit", "jump", "shoulder_singularity", "wrist_singularity", "boundary"}
@@ -54,7 +54,7 @@ def test_the_guard_takes_over_where_the_plan_s_path_is_20_mm_off(monkeypatch):
 
     import numpy as np
 
-    import twin.runs.q7_planning as planning
+    import twin.case.q7_planning as planning
 
     scene = load_scene(SCENES_DIR / "hard" / "slow_reach.toml")
     config = initial_config(scene)

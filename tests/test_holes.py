@@ -19,7 +19,7 @@ from twin.cli import main
 from twin.files.part import load_part
 from twin.files.scene import load_scene
 from twin.partslog import PartsLog
-from twin.runs.capture import Capture
+from twin.camera.capture import Capture
 from twin.sim.cell import Cell
 
 from .recordings import Q_AWAY

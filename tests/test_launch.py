@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from twin import launch
+from twin.cli import launch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,7 +63,7 @@ def test_the_command_says_nothing_more_once_compiled():
     here), the command prints what it prints and no word of compiling."""
     launch.compile_stale(launch.stale_kernels([ROOT / d for d in launch.KERNEL_DIRS]) or [], ROOT)
     out = subprocess.run(
-        [sys.executable, "-m", "twin.launch", "--version"],
+        [sys.executable, "-m", "twin.cli.launch", "--version"],
         cwd=ROOT,
         capture_output=True,
         text=True,

@@ -14,8 +14,8 @@ from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.kinematic import KinematicPlant
 from twin.plants.lockstep import LockstepPlant
-from twin.runs.case import initial_config, run_case
-from twin.runs.folder import FLUSH_ROWS
+from twin.case.loop import initial_config, run_case
+from twin.runfolder.layout import FLUSH_ROWS
 
 from . import contents
 from .lockstepruns import assert_nothing_of_ours, run_system

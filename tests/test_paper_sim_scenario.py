@@ -12,7 +12,7 @@ from scenes import SCENES_DIR, movable_text
 from twin.cli import main
 from twin.files.scene import load_scene
 from twin.files.toml import DataFileError
-from twin.runs.case import initial_config, run_case
+from twin.case.loop import initial_config, run_case
 
 SCENE = SCENES_DIR / "paper_sim.toml"
 

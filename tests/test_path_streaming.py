@@ -131,11 +131,11 @@ def test_segments_prepared_elsewhere_attach_to_the_same_path():
 
 
 def test_a_segment_sampled_in_the_thread_joins_where_the_path_ends():
-    """The wall clock's segment sampler (twin.runs.segments): nothing until the thread
+    """The wall clock's segment sampler (twin.case.segments): nothing until the thread
     is done, then the very samples an append makes (kept while the end stays, as the
     loop asks ahead of a segment's arrival); asked again from the new end when the path
     grew meanwhile (another segment came first), never attached stale."""
-    from twin.runs.segments import SegmentPreparer
+    from twin.case.segments import SegmentPreparer
 
     first, second, third = _segments()
     whole = SplinePath()
@@ -294,7 +294,7 @@ def test_a_run_samples_each_of_the_scenes_segments_once(monkeypatch):
     import control.path
     from scenes import SCENES_DIR
     from twin.files.scene import load_scene
-    from twin.runs import case as case_module
+    from twin.case import loop as case_module
 
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
     config = case_module.initial_config(scene)
@@ -325,8 +325,8 @@ def test_a_late_segment_joins_in_the_first_period_it_has_arrived(tmp_path):
 
     from scenes import SCENES_DIR
     from twin.files.scene import load_scene
-    from twin.runs import case as case_module
-    from twin.runs.folder import CaseLog
+    from twin.case import loop as case_module
+    from twin.runfolder.layout import CaseLog
 
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
     first, second = scene.segments[0], scene.segments[1]
@@ -358,7 +358,7 @@ def test_the_compiled_period_follows_the_path_as_it_grows_and_ends():
     from control.stream_core import DONE, DRY, N_SAMPLE
     from scenes import SCENES_DIR
     from twin.files.scene import load_scene
-    from twin.runs.case import build_cycle, initial_config
+    from twin.case.loop import build_cycle, initial_config
 
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
     c, config = scene.control, initial_config(scene)

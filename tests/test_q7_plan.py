@@ -1,4 +1,4 @@
-"""The planned q7 (control/q7_plan.py, twin/runs/q7_planning.py): the programme against
+"""The planned q7 (control/q7_plan.py, twin/case/q7_planning.py): the programme against
 every way through a small grid, the plan's limits on a scene's path, and the planned
 case beside the relay's in a run."""
 
@@ -22,7 +22,7 @@ from control.q7_programme import programme
 from scenes import SCENES_DIR
 from twin.cli import main
 from twin.files.scene import load_scene
-from twin.runs.case import initial_config, scene_path
+from twin.case.loop import initial_config, scene_path
 
 from . import contents
 
@@ -232,7 +232,7 @@ def test_the_planned_case_runs_beside_the_relay(tmp_path):
 def test_a_lockstep_run_s_planning_process_makes_the_twin_s_plan():
     """The same path, the same start: the plan a wall-clock run makes in its planning
     process (a spawned, niced process) is the twin's, made in the loop, number for number."""
-    from twin.runs.q7_planning import CasePlanner
+    from twin.case.q7_planning import CasePlanner
 
     scene = load_scene(PAPER)
     config = initial_config(scene)

@@ -29,7 +29,7 @@ from twin.recording.frames import CellFrames, quat_from_matrix
 from twin.recording.model import cell_model
 from twin.recording.packing import SignalPacker, TransformsPacker, slot_values
 from twin.recording.schemas import SIGNALS, message_classes
-from twin.runs.folder import CSV_COLUMNS
+from twin.runfolder.layout import CSV_COLUMNS
 
 from .mcapcheck import check_case, compose, csv_rows, matrix_from_quat, read_mcap, read_truncated
 
@@ -238,7 +238,7 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_recording(tmp_path):
     """The whole process group killed halfway (the run and its recording's process): the
     file is read, record by record, up to where it breaks off, and what it holds is the
     run's, in order."""
-    cmd = [sys.executable, "-m", "twin.launch", "run", str(PAPER), "--kinematic", "-j", "1"]
+    cmd = [sys.executable, "-m", "twin.cli.launch", "run", str(PAPER), "--kinematic", "-j", "1"]
     cmd += ["--mcap-hz", "1000", "-o", str(tmp_path)]  # (every period: the file grows fast)
     p = subprocess.Popen(
         cmd,
@@ -279,7 +279,7 @@ def test_the_live_view_serves_the_channels_and_takes_nothing(tmp_path):
     offers no way in (no publishing, parameters or services), advertises the channels,
     and sends messages on those subscribed; what the client sends changes nothing."""
     websockets = pytest.importorskip("websockets.sync.client")
-    cmd = [sys.executable, "-u", "-m", "twin.launch", "run", str(CELL), "-j", "1"]
+    cmd = [sys.executable, "-u", "-m", "twin.cli.launch", "run", str(CELL), "-j", "1"]
     cmd += ["--live", "--live-port", "0", "-o", str(tmp_path)]
     p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:

@@ -49,7 +49,7 @@ def _run_and_signal(tmp_path: Path, name: str, at_s: float, extra: list[str]):
     ``at_s`` (SIGINT to the whole group, as a terminal's Ctrl-C); its exit code, stderr and
     folder."""
     out = tmp_path / "run"
-    argv = [sys.executable, "-m", "twin.cli", "run", str(SCENE), "-o", str(out), *extra]
+    argv = [sys.executable, "-m", "twin.cli.launch", "run", str(SCENE), "-o", str(out), *extra]
     proc = subprocess.Popen(
         argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
     )
@@ -130,7 +130,7 @@ def test_sigterm_to_the_robot_alone_12_s_in_keeps_the_case(tmp_path):
     into the system case): the case is in summary.json, ended ``terminated``, its
     rows on disk, the end packet sent (the run's one line says how it ended)."""
     out = tmp_path / "run"
-    argv = [sys.executable, "-m", "twin.cli", "run", str(SCENES_DIR / "rv2fb_demo.toml")]
+    argv = [sys.executable, "-m", "twin.cli.launch", "run", str(SCENES_DIR / "rv2fb_demo.toml")]
     argv += ["--robot", "emulator", "-o", str(out)]
     proc = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(12.0)

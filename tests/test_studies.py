@@ -18,7 +18,7 @@ import pytest
 
 from scenes import SCENES_DIR
 from twin.cli import main
-from twin.studies import StudyError, load_study
+from twin.campaigns.studies import StudyError, load_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -90,7 +90,7 @@ def test_trials_do_not_depend_on_the_workers_and_best_runs(reference, tmp_path):
 # the background inherits SIGINT ignored, and would pass it on)
 _AS_AT_A_TERMINAL = (
     "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-    "from twin.launch import main; sys.argv = ['twincell', *sys.argv[1:]]; sys.exit(main())"
+    "from twin.cli.launch import main; sys.argv = ['twincell', *sys.argv[1:]]; sys.exit(main())"
 )
 
 
@@ -140,7 +140,7 @@ def test_a_stopped_study_resumes_and_a_killed_worker_is_run_again(reference, tmp
     cmd = [
         sys.executable,
         "-m",
-        "twin.launch",
+        "twin.cli.launch",
         "study",
         str(study),
         "-o",
@@ -205,7 +205,7 @@ def test_a_study_on_a_dask_cluster_survives_a_killed_worker(reference, tmp_path)
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": ROOT}
-    # Dask's own re-run of a lost worker's task off: the driver's (twin.executors) runs it
+    # Dask's own re-run of a lost worker's task off: the driver's (twin.campaigns.executors) runs it
     # again, on KilledWorker
     env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
     env["DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES"] = "0"
@@ -269,8 +269,8 @@ def test_a_study_on_a_dask_cluster_survives_a_killed_worker(reference, tmp_path)
 
 def test_an_event_order_is_a_constraint(tmp_path):
     from control.errors import TwincellError
-    from twin.studies.keys import order_missing, summary_value
-    from twin.studies.spec import Constraint
+    from twin.campaigns.studies.keys import order_missing, summary_value
+    from twin.campaigns.studies.spec import Constraint
 
     events = [
         {"kind": "boundary", "time_s": 9.0},
@@ -314,7 +314,7 @@ def test_a_shift_moves_several_keys_together(tmp_path):
     """A param with ``shift``: one amount added to each of its keys (the parts and the
     camera moved together), checked like a key."""
     from control.errors import TwincellError
-    from twin.studies.spec import scene_values, scene_with
+    from twin.campaigns.studies.spec import scene_values, scene_with
 
     def study(param: str) -> Path:
         path = tmp_path / "shift.toml"
@@ -350,7 +350,7 @@ def test_a_same_writes_one_value_to_several_keys_whatever_the_base_has(tmp_path)
     """A param with ``same``: its value written to each of its keys (the camera right
     over the part), so the trial does not depend on the base scene's values of them."""
     from control.errors import TwincellError
-    from twin.studies.spec import scene_values, scene_with
+    from twin.campaigns.studies.spec import scene_values, scene_with
 
     def study(param: str):
         path = tmp_path / "same.toml"
@@ -407,7 +407,7 @@ def test_a_stop_while_a_batch_is_asked_waits_for_the_batch():
     between two of its asks."""
     import threading
 
-    from twin.studies.driver import _deferred_stop
+    from twin.campaigns.studies.driver import _deferred_stop
 
     class StoppedError(Exception):
         pass

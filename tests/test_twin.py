@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from scenes import SCENES_DIR
 from twin.files.scene import load_scene
 from twin.plants.twin import TwinPlant
-from twin.runs.case import initial_config, run_case
+from twin.case.loop import initial_config, run_case
 from twin.sim import drive_core
 from twin.sim.bullet import pb
 from twin.sim.cell import Cell
@@ -150,7 +150,7 @@ def test_the_conveyors_pi_controller_tracks_q7(tmp_path):
     the belt follows the relay's q7 reference within a couple of millimetres."""
     import csv
 
-    from twin.runs.folder import CaseLog
+    from twin.runfolder.layout import CaseLog
 
     scene = load_scene(SCENES_DIR / "rv2fb_demo.toml")
     assert scene.twin.drives.q7_pi == (10000.0, 300.0)
@@ -249,7 +249,7 @@ def test_the_run_log_keeps_every_cell_as_written(tmp_path):
     significant digits; read back by the csv module."""
     import csv
 
-    from twin.runs.folder import CaseLog
+    from twin.runfolder.layout import CaseLog
 
     with CaseLog(tmp_path / "x.csv") as log:
         log.row(t_s=1 / 3, r=[1.0, 2.0], switch=1, margin="inf", robot={"robot_ccount": 4294967295})
@@ -267,7 +267,7 @@ def test_the_compiled_cells_are_pythons_own_digits():
     every size, short decimals, exact ties (half-even in Python, the kernel hands them
     back), integers of ten digits, zeros of both signs, infinities, NaN, the empty cell;
     an integer column's whole values whole, its fractions as any other number."""
-    from twin.runs.cells import EMPTY, format_rows
+    from twin.runfolder.cells import EMPTY, format_rows
 
     rng = np.random.default_rng(7)
     n = 200_000
@@ -289,8 +289,8 @@ def test_the_compiled_cells_are_pythons_own_digits():
 
 
 def test_a_row_of_the_wrong_kind_leaves_the_log_as_it_was(tmp_path):
-    from twin.runs.cells import EMPTY
-    from twin.runs.folder import CSV_COLUMNS, CaseLog
+    from twin.runfolder.cells import EMPTY
+    from twin.runfolder.layout import CSV_COLUMNS, CaseLog
 
     with CaseLog(tmp_path / "x.csv") as log:
         log.cells([1.0] * len(CSV_COLUMNS))
@@ -311,7 +311,7 @@ def test_every_compiled_kernel_has_its_one_signature():
     from numba.core.registry import CPUDispatcher
 
     from control import core, ik_core, kinematics, period, stream_core
-    from twin.runs import cells
+    from twin.runfolder import cells
     from twin.sim import dynamics
     from vision import isoline, light
 

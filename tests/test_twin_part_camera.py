@@ -88,7 +88,7 @@ def test_a_slot_the_camera_cannot_resolve_goes_into_the_record(tmp_path):
     keeps it for events.jsonl and summary.json; the sharp picture reports nothing."""
     import cv2
 
-    from twin.runs.capture import Capture
+    from twin.camera.capture import Capture
 
     text = part_scene_text(
         "bracket", scheme="rail", camera_height_m=HEIGHT_M, fov_deg=FOV_DEG, size_px=SIZE
@@ -142,7 +142,7 @@ def test_each_pixel_gathers_its_area_so_the_part_is_seen_between_pixels(tmp_path
         top = HEIGHT_M - scene.part.part.thickness_m
         px_per_m = (SIZE[1] / 2) / (top * math.tan(math.radians(FOV_DEG / 2)))
         # (as the runs take it: no smoothing of a render's staircase where a pixel
-        # gathers its area, twin.runs.capture)
+        # gathers its area, twin.camera.capture)
         settings = ContourSettings(smooth_px=0.0) if name != "one" else None
         seen = []
         with Cell(scene, scene.twin) as cell:

@@ -7,7 +7,7 @@
 - :mod:`twin.runs`: the case loop, case results, the camera in the loop, the run folder,
   the orchestration of ``twincell run``;
 - :mod:`twin.report`: every figure, and the report page;
-- :mod:`twin.cli`: the command line.
+- :mod:`twin.cli.parser`: the command line.
 
 The names below load their module on first use, so ``import twin`` (and the command
 line) does not pay for PyBullet until a twin is built.
@@ -29,13 +29,15 @@ _WHERE = {
     "Part": "twin.files.part",
     "Plant": "twin.plants.base",
     "RobotDescription": "twin.files.robot",
+    "RunOptions": "twin.runs.options",
     "Scene": "twin.files.scene",
     "TwinPlant": "twin.plants.twin",
     "inspect_run": "twin.report.page",
     "load_part": "twin.files.part",
     "load_robot": "twin.files.robot",
     "load_scene": "twin.files.scene",
-    "run_case": "twin.runs.case",
+    "run_case": "twin.case.loop",
+    "run_scene": "twin.runs.scene_run",
 }
 
 __all__ = sorted(_WHERE)

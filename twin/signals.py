@@ -119,7 +119,7 @@ def blocked() -> Iterator[None]:
     started here is not left half made by a handler); a signal that came meanwhile is
     delivered on leaving. A child spawned inside starts with them blocked (the mask is
     inherited through fork and exec), until it ignores them itself, before its imports
-    (twin/cli.py as ``__mp_main__``, twin/recording/writer.py): a Ctrl-C to the run's
+    (twin/cli/launch.py as ``__mp_main__``, twin/recording/writer.py): a Ctrl-C to the run's
     process group during its interpreter's start cannot leave a traceback.
 
     Multiprocessing's resource tracker is started first, outside: starting it unblocks

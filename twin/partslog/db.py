@@ -178,7 +178,7 @@ class PartsLog:
 
     def part(self, shot, accuracy, contour_done: bool = True) -> None:
         """A part done: its capture (with its inspection) and its contour's figures
-        (:class:`twin.runs.accuracy.ContourAccuracy`; None: its path was not run)."""
+        (:class:`twin.case.accuracy.ContourAccuracy`; None: its path was not run)."""
         if shot.inspection is not None:
             self._q.put((shot, accuracy, contour_done))
 

@@ -1,4 +1,4 @@
-"""What a run's physical side offers the case loop (:func:`twin.runs.case.run_case`): the
+"""What a run's physical side offers the case loop (:func:`twin.case.loop.run_case`): the
 twin alone, the kinematic stand-in, or the real devices in lockstep with the twin all
 implement :class:`Plant`, so the loop never asks what it has."""
 
@@ -115,7 +115,7 @@ class Plant(Protocol):
 
     def log_columns(self) -> dict[str, float]:
         """This period's extra CSV columns by name (the devices' feedback in lockstep;
-        empty for the twin alone); names from :data:`twin.runs.folder.CSV_COLUMNS`."""
+        empty for the twin alone); names from :data:`twin.runfolder.layout.CSV_COLUMNS`."""
 
     def close(self) -> None:
         """Release the plant (PyBullet, sockets, ports, emulators)."""

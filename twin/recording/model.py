@@ -10,7 +10,7 @@ import array
 import numpy as np
 
 from twin.recording.frames import CellModel
-from twin.runs.folder import CSV_COLUMNS
+from twin.runfolder.layout import CSV_COLUMNS
 from twin.sim.cell import HIDDEN_Z_M
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh
 from twin.sim.urdf import ARM_LINKS, arm_joints

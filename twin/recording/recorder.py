@@ -1,7 +1,7 @@
 """A case's recording, from the case loop's side: what it sends to the recording process
 (:mod:`twin.recording.writer`) and how.
 
-Every ``every``-th period's row (the CSV's, :data:`twin.runs.folder.CSV_COLUMNS`), each
+Every ``every``-th period's row (the CSV's, :data:`twin.runfolder.layout.CSV_COLUMNS`), each
 event, each picture and each stretch of path that joins go down a pipe to the process
 (:mod:`twin.recording.wire`): a period's frame is a few hundred packed bytes and one
 system call. On a wall clock (lockstep) the loop never waits for the pipe: where it is
@@ -17,6 +17,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import fcntl
+import logging
 import multiprocessing
 import os
 import time
@@ -129,7 +130,7 @@ class CaseRecording:
         self._later(item_frame(b"e", self._stamp(t_s), event))
 
     def picture(self, shot) -> None:
-        """A picture taken (:class:`twin.runs.capture.CaptureResult`): its saved PNG and
+        """A picture taken (:class:`twin.camera.capture.CaptureResult`): its saved PNG and
         the contour it gave, in the belt's frame on a conveyor (where the part rode)."""
         if shot.image is None:
             return
@@ -251,7 +252,9 @@ class CaseRecording:
                 self._said += 1
                 if how == "error":
                     self.error = detail
-                    print(f"  the {self.case} case's recording broke off: {detail}")
+                    logging.getLogger("twincell.recording").warning(
+                        f"  the {self.case} case's recording broke off: {detail}"
+                    )
             if not self._said and self.error is None:
                 self.error = "the recording process ended without a word"
         out = {

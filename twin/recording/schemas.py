@@ -2,7 +2,7 @@
 decodes them from the schema embedded in the file, as it does Foxglove's own):
 ``twincell.Control``, ``twincell.Deviation``, ``twincell.Drives``, ``twincell.Joints``.
 
-Each field is a column of the run's CSV (:data:`twin.runs.folder.CSV_COLUMNS`, the same
+Each field is a column of the run's CSV (:data:`twin.runfolder.layout.CSV_COLUMNS`, the same
 name and unit); a field whose cell is empty in the CSV is left unset (protobuf's
 ``optional``: a reader tells "none" from zero). The joints are doubles (a reader's
 forward kinematics of them equals the twin's frames to 1e-9 m); the rest single floats.

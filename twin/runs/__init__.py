@@ -1,20 +1,10 @@
-"""Runs: the case loop on any plant (:func:`run_case`), what a case did
-(:class:`CaseResult`), the camera in the loop, the run folder (rows written by name),
-and the orchestration of ``twincell run`` (:func:`run_scene`)."""
+"""The run: a scene's cases into a run folder (:func:`~twin.runs.scene_run.run_scene`,
+public as :func:`twin.run_scene`), with typed options (:mod:`.options`), the cases one by
+one or side by side in two processes, the sinks a case writes to, and its lines and
+progress reported through a callback, never printed.
 
-from twin.runs.case import CASES, build_cycle, initial_config, run_case
-from twin.runs.folder import CSV_COLUMNS, CSV_GROUPS, CaseLog, new_run_folder, write_json
-from twin.runs.result import CaseResult
-
-__all__ = [
-    "CASES",
-    "CSV_COLUMNS",
-    "CSV_GROUPS",
-    "CaseLog",
-    "CaseResult",
-    "build_cycle",
-    "initial_config",
-    "new_run_folder",
-    "run_case",
-    "write_json",
-]
+May import: the case (:mod:`twin.case`), :mod:`twin.files`, :mod:`twin.plants`,
+:mod:`twin.runfolder`, the outputs (:mod:`twin.recording`, :mod:`twin.partslog`), the
+report (to draw the finished run's figures), :mod:`twin.signals`. Not the campaigns or the
+command line.
+"""

@@ -1,0 +1,2 @@
+"""The model-error campaign: the system case over N draws of ``[twin.mismatch]``
+(:mod:`.campaign`), and its histogram, ``mismatch.png`` (:mod:`.page`)."""
