@@ -21,11 +21,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import movable_text  # noqa: E402
+from twin.case.loop import initial_config, run_case  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.devices import open_scene_conveyor, open_scene_robot  # noqa: E402
 from twin.plants.kinematic import KinematicPlant  # noqa: E402
 from twin.plants.lockstep import LockstepPlant  # noqa: E402
-from twin.case.loop import initial_config, run_case  # noqa: E402
 
 
 def _cover_text() -> str:

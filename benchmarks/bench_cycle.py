@@ -26,8 +26,8 @@ from control.period import P_Q7_REF, STOP, ControlPeriod  # noqa: E402
 from control.program_device import ProgramDevice  # noqa: E402
 from control.stream_core import DONE  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
-from twin.files.scene import load_scene  # noqa: E402
 from twin.case.loop import build_cycle, initial_config  # noqa: E402
+from twin.files.scene import load_scene  # noqa: E402
 from twin.sim.urdf import arm_urdf  # noqa: E402
 
 

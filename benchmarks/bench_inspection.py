@@ -19,10 +19,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
-from twin.files.scene import load_scene  # noqa: E402
 from twin.camera.against_drawing import check_seen_part  # noqa: E402
 from twin.camera.capture import Capture  # noqa: E402
 from twin.case.loop import build_cycle, initial_config, scene_path  # noqa: E402
+from twin.files.scene import load_scene  # noqa: E402
 from twin.sim.cell import Cell  # noqa: E402
 from vision.plan import seen_contour  # noqa: E402
 

@@ -19,8 +19,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from scenes import SCENES_DIR  # noqa: E402
 from twin.campaigns.executors import local_executor  # noqa: E402
-from twin.case.loop import initial_config, run_case  # noqa: E402
 from twin.campaigns.mismatch.campaign import run_mismatch, scene_with_draw  # noqa: E402
+from twin.case.loop import initial_config, run_case  # noqa: E402
 
 PAPER_D2_MM = 0.65
 

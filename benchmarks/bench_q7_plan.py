@@ -29,8 +29,8 @@ sys.path.insert(0, str(ROOT))
 from control.ik_batch import ik_batch  # noqa: E402
 from control.q7_plan import AxisLimits, plan_grid, plan_q7, stations  # noqa: E402
 from control.q7_programme import PlanWork  # noqa: E402
-from twin.files.scene import load_scene  # noqa: E402
 from twin.case.loop import initial_config  # noqa: E402
+from twin.files.scene import load_scene  # noqa: E402
 
 SCENE = ROOT / "scenes" / "rv2fb_cell.toml"
 

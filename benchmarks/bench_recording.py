@@ -22,7 +22,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run(scene: str, folder: Path, record: bool, jobs: int) -> dict:
-    cmd = [sys.executable, "-m", "twin.cli.launch", "run", scene, "-o", str(folder), "-j", str(jobs)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "twin.cli.launch",
+        "run",
+        scene,
+        "-o",
+        str(folder),
+        "-j",
+        str(jobs),
+    ]
     if not record:
         cmd.append("--no-mcap")
     subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)

@@ -25,9 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from control.path import SplinePath  # noqa: E402
 from scenes import SCENES_DIR  # noqa: E402
+from twin.case.loop import CASES, _CaseLoop, build_cycle, initial_config, run_case  # noqa: E402
 from twin.files.scene import load_scene  # noqa: E402
 from twin.plants.twin import TwinPlant  # noqa: E402
-from twin.case.loop import CASES, _CaseLoop, build_cycle, initial_config, run_case  # noqa: E402
 from twin.runfolder.layout import CaseLog  # noqa: E402
 from twin.sim import drive_core  # noqa: E402
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from twin.files.scene import load_scene
 from twin.case.loop import run_case
+from twin.files.scene import load_scene
 from twin.runfolder.layout import CaseLog
 
 from . import contents
@@ -214,8 +214,8 @@ def test_the_workers_answer_goes_in_messages_a_pipe_takes_in_one_write():
     import types
 
     from control.path import SplinePath
-    from twin.camera.worker import CameraWorker, _prepared, _send_done
     from twin.camera.capture import CaptureResult
+    from twin.camera.worker import CameraWorker, _prepared, _send_done
     from vision.toolpath import ToolPathSettings, tool_path
 
     outline = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from scenes import movable_text
+from twin.case.loop import run_case
 from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.twin import TwinPlant
-from twin.case.loop import run_case
 from twin.runfolder.layout import CaseLog
 
 from . import contents

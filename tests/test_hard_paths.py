@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from scenes import SCENES_DIR
-from twin.files.scene import load_scene
 from twin.case.loop import initial_config, run_case
+from twin.files.scene import load_scene
 
 HARD = sorted((SCENES_DIR / "hard").glob("*.toml"))
 FAILURES = {"joint_limit", "jump", "shoulder_singularity", "wrist_singularity", "boundary"}

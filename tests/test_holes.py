@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from scenes import SCENES_DIR
+from twin.camera.capture import Capture
 from twin.cli import main
 from twin.files.part import load_part
 from twin.files.scene import load_scene
 from twin.partslog import PartsLog
-from twin.camera.capture import Capture
 from twin.sim.cell import Cell
 
 from .recordings import Q_AWAY

@@ -15,11 +15,11 @@ from hardware.devices import Device
 from hardware.melfa import MelfaLink
 from hardware.melfa_emulator import MelfaEmulator
 from scenes import movable_text
+from twin.case.loop import build_cycle, case_result_of, initial_config, run_case
 from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_robot, robot_emulation
 from twin.plants.lockstep import LockstepPlant, StartError
 from twin.plants.start import SETTLE_S, joint_move
-from twin.case.loop import build_cycle, case_result_of, initial_config, run_case
 
 from .lockstepruns import assert_nothing_of_ours, run_system
 from .machine import real_time

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from scenes import SCENES_DIR, movable_text
+from twin.case.loop import initial_config, run_case
 from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.kinematic import KinematicPlant
 from twin.plants.lockstep import LockstepPlant
-from twin.case.loop import initial_config, run_case
 from twin.runfolder.layout import FLUSH_ROWS
 
 from . import contents

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from scenes import SCENES_DIR, movable_text
+from twin.case.loop import initial_config, run_case
 from twin.cli import main
 from twin.files.scene import load_scene
 from twin.files.toml import DataFileError
-from twin.case.loop import initial_config, run_case
 
 SCENE = SCENES_DIR / "paper_sim.toml"
 

@@ -293,8 +293,8 @@ def test_a_run_samples_each_of_the_scenes_segments_once(monkeypatch):
     path sampled on its own does."""
     import control.path
     from scenes import SCENES_DIR
-    from twin.files.scene import load_scene
     from twin.case import loop as case_module
+    from twin.files.scene import load_scene
 
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
     config = case_module.initial_config(scene)
@@ -324,8 +324,8 @@ def test_a_late_segment_joins_in_the_first_period_it_has_arrived(tmp_path):
     import dataclasses
 
     from scenes import SCENES_DIR
-    from twin.files.scene import load_scene
     from twin.case import loop as case_module
+    from twin.files.scene import load_scene
     from twin.runfolder.layout import CaseLog
 
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
@@ -357,8 +357,8 @@ def test_the_compiled_period_follows_the_path_as_it_grows_and_ends():
     from control.period import P_S, ControlPeriod
     from control.stream_core import DONE, DRY, N_SAMPLE
     from scenes import SCENES_DIR
-    from twin.files.scene import load_scene
     from twin.case.loop import build_cycle, initial_config
+    from twin.files.scene import load_scene
 
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
     c, config = scene.control, initial_config(scene)

@@ -14,9 +14,9 @@ import pytest
 from control.events import Event
 from control.q7_foresight import FORESEEABLE, unannounced
 from scenes import movable_text
+from twin.case.loop import initial_config, run_case
 from twin.cli import main
 from twin.files.scene import load_scene
-from twin.case.loop import initial_config, run_case
 
 # (scene, its v7 [m/s], the share it is slowed to); measured: paper_sim at 25 % meets a
 # wrap of q4 at 0.87 s and of q1 at 6.64 s (told at 0 and 2.0 s), at 40 % the same

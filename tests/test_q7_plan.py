@@ -20,9 +20,9 @@ from control.q7_plan import (
 )
 from control.q7_programme import programme
 from scenes import SCENES_DIR
+from twin.case.loop import initial_config, scene_path
 from twin.cli import main
 from twin.files.scene import load_scene
-from twin.case.loop import initial_config, scene_path
 
 from . import contents
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 
 from scenes import SCENES_DIR
-from twin.cli import main
 from twin.campaigns.studies import StudyError, load_study
+from twin.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 

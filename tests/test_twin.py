@@ -10,9 +10,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from scenes import SCENES_DIR
+from twin.case.loop import initial_config, run_case
 from twin.files.scene import load_scene
 from twin.plants.twin import TwinPlant
-from twin.case.loop import initial_config, run_case
 from twin.sim import drive_core
 from twin.sim.bullet import pb
 from twin.sim.cell import Cell

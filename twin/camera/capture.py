@@ -14,9 +14,9 @@ import numpy as np
 
 from control.errors import TwincellError
 from control.path import Waypoints
-from twin.files.scene import Scene
 from twin.camera.against_drawing import check_seen_part, drawing_in_cell, write_profile
 from twin.camera.watch import SeenPart
+from twin.files.scene import Scene
 from vision.contours import ContourSettings, NarrowFeatureWarning, find_parts
 from vision.plan import seen_contour, write_overlay
 from vision.toolpath import tool_path

@@ -30,10 +30,10 @@ import numpy as np
 from control.errors import TwincellError
 from control.path import PathEnd, PreparedSegment, Waypoints, prepare_segment
 from control.stream_core import N_SAMPLE
-from twin.files.scene import Scene
 from twin.camera.against_drawing import samples_of
 from twin.camera.capture import Capture, CaptureResult
 from twin.camera.watch import Look, SeenParts, Watcher
+from twin.files.scene import Scene
 from twin.signals import FLAG
 
 __all__ = ["CameraWorker", "ShotDone"]

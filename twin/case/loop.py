@@ -27,17 +27,17 @@ from control.period import GUARD, P_J, P_M, P_Q, P_Q7_REF, P_S, P_SW, P_V7, STOP
 from control.program_device import ARM_Q7_M, ProgramDevice
 from control.relay import Relay
 from control.stream_core import DONE, DRY
-from twin.files.scene import Scene
-from twin.plants.base import Plant, reference_shaper
-from twin.plants.kinematic import KinematicPlant
-from twin.case.accuracy import ContourAccuracy
 from twin.camera.against_drawing import drawing_in_cell
-from twin.runfolder.layout import CaseLog
+from twin.case.accuracy import ContourAccuracy
 from twin.case.parts import PartsInTheLoop
 from twin.case.q7_planning import CasePlanner
 from twin.case.record import PeriodRecorder
 from twin.case.result import CaseResult, Q7Figures
 from twin.case.segments import SegmentError, SegmentPreparer
+from twin.files.scene import Scene
+from twin.plants.base import Plant, reference_shaper
+from twin.plants.kinematic import KinematicPlant
+from twin.runfolder.layout import CaseLog
 from twin.signals import FLAG, SignalStopError
 
 __all__ = [

@@ -12,10 +12,10 @@ from pathlib import Path
 
 from control.errors import TwincellError
 from control.path import PathEnd
+from twin.camera.capture import Capture
+from twin.camera.worker import CameraWorker, ShotDone
 from twin.files.scene import Scene
 from twin.plants.base import Plant
-from twin.camera.worker import CameraWorker, ShotDone
-from twin.camera.capture import Capture
 
 __all__ = ["PartsInTheLoop"]
 

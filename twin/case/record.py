@@ -9,10 +9,10 @@ from collections import deque
 from collections.abc import Callable, Sequence
 
 from control.period import P_Q, P_Q7, P_R, P_S
+from twin.case.result import CaseResult
 from twin.plants.base import Plant
 from twin.runfolder.cells import EMPTY
 from twin.runfolder.layout import CSV_GROUPS, CaseLog
-from twin.case.result import CaseResult
 
 __all__ = ["PeriodRecorder"]
 

@@ -35,10 +35,10 @@ import numpy as np
 from control.errors import TwincellError
 from control.kinematics import fk
 from hardware.mxt import MxtPacket, joints_to_dat
+from twin.case.loop import initial_config, run_case
 from twin.files.scene import Scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.lockstep import LockstepPlant
-from twin.case.loop import initial_config, run_case
 from twin.runfolder.layout import CaseLog, write_json
 
 __all__ = [

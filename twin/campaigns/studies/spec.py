@@ -40,10 +40,10 @@ from pathlib import Path
 
 import tomli_w
 
+from twin.campaigns.studies.keys import StudyError, get_key, order_missing, with_values
+from twin.case.result import CaseResult
 from twin.files.scene import load_scene, movable_scene_data
 from twin.files.toml import DataFileError, Table, read_toml
-from twin.case.result import CaseResult
-from twin.campaigns.studies.keys import StudyError, get_key, order_missing, with_values
 
 __all__ = ["Constraint", "Objective", "Param", "Study", "load_study", "scene_values", "scene_with"]
 
