@@ -1,6 +1,6 @@
 """Tracking on the twin when its bodies are not what its controllers are told, against
-the paper: ``twincell mismatch``'s campaign (twin/campaigns/mismatch/campaign.py) over N draws for each
-controller, the exact model its yardstick in the same run, and the paper's figure
+the paper: ``twincell mismatch``'s campaign (twin/campaigns/mismatch/campaign.py) over N
+draws for each controller, the exact model its yardstick in the same run, and the paper's figure
 (paper_sim: D2 <= 0.65 mm); and whether the held case still fails as in the paper (one
 draw).
 

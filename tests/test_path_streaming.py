@@ -294,6 +294,7 @@ def test_a_run_samples_each_of_the_scenes_segments_once(monkeypatch):
     import control.path
     from scenes import SCENES_DIR
     from twin.case import loop as case_module
+    from twin.case import setup
     from twin.files.scene import load_scene
 
     scene = load_scene(SCENES_DIR / "paper_sim.toml")
@@ -306,7 +307,7 @@ def test_a_run_samples_each_of_the_scenes_segments_once(monkeypatch):
         return real(end, w)
 
     monkeypatch.setattr(control.path, "prepare_segment", counted)
-    monkeypatch.setattr(case_module, "prepare_segment", counted)
+    monkeypatch.setattr(setup, "prepare_segment", counted)
     res = case_module.run_case(scene, "system", config)
     assert res.completed and sorted(calls) == [0, 1]
     whole = SplinePath()
