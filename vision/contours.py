@@ -27,14 +27,25 @@ pixel (OpenCV's convention).
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from control.errors import TwincellError
+from vision.contour_types import (
+    ContourSettings,
+    NarrowFeatureWarning,
+    NoPartError,
+    PartContour,
+    PartCutError,
+    VisionError,
+)
 from vision.isoline import iso_loops, signed_area
+from vision.levels import _two_levels
 from vision.light import belt_light, flat_in, flattened, otsu
+from vision.refine import (
+    _holes,
+    _local_passes,
+)
 
 __all__ = [
     "ContourSettings",
@@ -47,97 +58,6 @@ __all__ = [
     "find_parts",
     "part_mask",
 ]
-
-
-class VisionError(TwincellError):
-    """An image cannot be turned into part contours."""
-
-
-class NoPartError(VisionError):
-    """No part is in view (nothing passes the area and shape tests)."""
-
-
-class NarrowFeatureWarning(UserWarning):
-    """A gap, slot, tab or tooth of a part narrower than the image resolves: the contour
-    closes the gap (or leaves out the tab) there.
-
-    Attributes:
-        kind: ``gap`` (a dip inside the part) or ``tab`` (a rise outside it).
-        x_px, y_px: Where (the middle of the dip or rise) [px].
-    """
-
-    def __init__(self, kind: str, x_px: float, y_px: float) -> None:
-        what = "a gap or slot" if kind == "gap" else "a tab or tooth"
-        done = "closes it" if kind == "gap" else "leaves it out"
-        super().__init__(
-            f"{what} near ({x_px:.0f}, {y_px:.0f}) px is narrower than the image resolves: "
-            f"the contour {done} there (a sharper or closer camera sees it)"
-        )
-        self.kind, self.x_px, self.y_px = kind, x_px, y_px
-
-
-class PartCutError(VisionError):
-    """A part touches the border of the image: its contour would be cut there.
-
-    Attributes:
-        bbox: The part's bounding box (x, y, width, height) [px].
-    """
-
-    def __init__(self, bbox: tuple[int, int, int, int]) -> None:
-        super().__init__(
-            f"a part touches the image border (box x={bbox[0]} y={bbox[1]} w={bbox[2]} "
-            f"h={bbox[3]} px); move it fully into view"
-        )
-        self.bbox = bbox
-
-
-@dataclass(frozen=True)
-class ContourSettings:
-    """Tuning of :func:`find_part_contours`.
-
-    Attributes:
-        min_area_px: Smallest part area [px^2]; smaller blobs are noise.
-        min_solidity: Smallest area over convex-hull area; lower is clutter, not a part.
-        light_blur_frac: Size of the blur that estimates the light, as a fraction of the
-            image's larger side.
-        denoise_px: Gaussian sigma of the denoising [px].
-        morph_px: Size of the opening and closing of each part's mask [px] (specks,
-            pinholes and ragged edges), 0 for none: for finding the part only.
-        denoise_above: The belt's noise (relative to its light) above which the image
-            is denoised before the edge is taken (a sharp clean image is not).
-        edge_margin_px: The margin around a part's box in which its edge is sought [px].
-        gap_min_px: Smallest dip (rise) reported as a gap (tab) too narrow to see [px^2].
-        smooth_px: The edge's smoothing along its length (a Gaussian's sigma) [px].
-        min_hole_px: Smallest hole area [px^2]; a smaller dark spot inside a part is
-            dirt or noise (a hole too narrow to reach the halfway level is reported as a
-            gap instead).
-    """
-
-    min_area_px: float = 400.0
-    min_solidity: float = 0.5
-    light_blur_frac: float = 0.25
-    denoise_px: float = 1.0
-    morph_px: int = 3
-    denoise_above: float = 0.02
-    edge_margin_px: int = 8
-    smooth_px: float = 0.7
-    gap_min_px: int = 3
-    min_hole_px: float = 20.0
-
-
-@dataclass(frozen=True)
-class PartContour:
-    """One part seen: its outer contour and its holes' contours.
-
-    Attributes:
-        outer: (N, 2) (x, y) [px], its shoelace area positive, starting at its topmost
-            point.
-        holes: Each (M, 2) (x, y) [px], its shoelace area negative (the other way round
-            from the outer contour), largest first.
-    """
-
-    outer: np.ndarray
-    holes: tuple[np.ndarray, ...] = ()
 
 
 def _grey(image: object) -> np.ndarray:
@@ -180,17 +100,6 @@ def _mask_of(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     if not light_part:
         flat, level = 2.0 - flat, 2.0 - level
     return mask, flat, level
-
-
-def _two_levels(values: np.ndarray) -> tuple[float, float]:
-    """The belt's level and the part's in ``values`` (a box about an edge, the part
-    above): the medians either side of halfway between its 10th and 90th percentiles
-    (robust to the share of each); a side with no value, its percentile."""
-    lo_q, hi_q = np.percentile(values, (10.0, 90.0))
-    inside = values >= 0.5 * (lo_q + hi_q)
-    part = float(np.median(values[inside])) if inside.any() else float(hi_q)
-    belt = float(np.median(values[~inside])) if (~inside).any() else float(lo_q)
-    return belt, part
 
 
 _NOISE_STEPS = 7.0  # a gap's dip (a tab's rise) is at least this many noise sigmas
@@ -276,122 +185,6 @@ def _edge(
             if stats[k, cv2.CC_STAT_AREA] >= s.gap_min_px:
                 gaps.append((kind, float(cents[k, 0] + x0), float(cents[k, 1] + y0)))
     return loop + (x0, y0), [q + (x0, y0) for q, _, _ in holes], gaps, hard
-
-
-def _holes(
-    crop: np.ndarray, outer: np.ndarray, others: list[np.ndarray], level: float, s: ContourSettings
-) -> list[tuple[np.ndarray, float, float]]:
-    """The loops of ``others`` (iso-lines of ``crop`` at the whole part's ``level``) that
-    are the part's holes: inside ``outer``, round grey below the level (belt seen through
-    the part, not a light speck on it), of at least ``min_hole_px`` area; largest first.
-    Each is then taken again at its own halfway level, between the belt in it and the
-    part about it (a light estimated from the belt outside the part is off by a few
-    percent in its middle, and a level off by 8 % of the contrast moves a blurred edge by
-    a third of a pixel): (loop, its belt's level, the part's about it)."""
-    ring = outer.astype(np.float32).reshape(-1, 1, 2)
-    h, w = crop.shape
-    m = s.edge_margin_px
-    out = []
-    for loop in others:
-        if abs(signed_area(loop)) < s.min_hole_px:
-            break  # (largest first: the rest are smaller)
-        if cv2.pointPolygonTest(ring, (float(loop[0, 0]), float(loop[0, 1])), False) <= 0:
-            continue
-        x, y, bw, bh = cv2.boundingRect(loop.astype(np.float32))
-        inside = np.zeros((bh + 1, bw + 1), np.uint8)
-        pts = np.round((loop - (x, y)) * 16).astype(np.int32).reshape(-1, 1, 2)
-        cv2.fillPoly(inside, [pts], 1, shift=4)
-        under = crop[y : y + bh + 1, x : x + bw + 1]
-        inside = inside[: under.shape[0], : under.shape[1]] > 0
-        if not inside.any() or float(under[inside].mean()) >= level:
-            continue
-        x0, y0 = max(x - m, 0), max(y - m, 0)
-        box = crop[y0 : min(y + bh + 1 + m, h), x0 : min(x + bw + 1 + m, w)]
-        belt_h, part_h = _two_levels(box)
-        own = iso_loops(box, 0.5 * (belt_h + part_h)) if part_h > belt_h else []
-        area = abs(signed_area(loop))
-        # (its own level's loop: the one of about its area nearest where it was)
-        near = [
-            q
-            for q in own
-            if 0.5 * area < abs(signed_area(q)) < 2.0 * area
-            and np.hypot(*(q.mean(axis=0) + (x0, y0) - loop.mean(axis=0))) < 2.0
-        ]
-        if near:
-            out.append((near[0] + (x0, y0), belt_h, part_h))
-        else:
-            out.append((loop, belt_h, part_h))
-    return out
-
-
-_LOCAL_PX = 2.5  # where the two sides' own greys are taken, either side of the edge [px]
-_LOCAL_MOVE_PX = 1.0  # the most one pass moves an edge point [px]
-_LOCAL_PASSES = 3  # (the first pass samples about the whole level's edge: off by up to a pixel)
-
-
-def _local_passes(
-    crop: np.ndarray, loop: np.ndarray, belt_level: float, part_level: float, hole: bool
-) -> np.ndarray:
-    """:func:`_at_local_level` ``_LOCAL_PASSES`` times, each from where the last put the
-    edge, until a pass moves no point (the next would give the same)."""
-    for _ in range(_LOCAL_PASSES):
-        loop, moved = _at_local_level(crop, loop, belt_level, part_level, hole)
-        if not moved:
-            break
-    return loop
-
-
-def _at_local_level(
-    crop: np.ndarray, loop: np.ndarray, belt_level: float, part_level: float, hole: bool = False
-) -> tuple[np.ndarray, bool]:
-    """The edge ``loop`` (in ``crop``'s pixels, the part above the belt) moved along its
-    normal to where the grey crosses halfway between the two sides' own, each taken
-    ``_LOCAL_PX`` off the edge: under a blur, one level for the whole part puts an edge
-    off where the grey inside it is not the part's top (a side face seen beside it,
-    darker: the L plate's seen 0.2 mm inside with a 0.8 px blur). Only where the two
-    sides are the belt and a part (either side of the whole part's level) and their
-    halfway is off that level by a tenth of the contrast: elsewhere the loop stays
-    (a slot, a tab or a corner within reach). ``hole``: the loop is a hole's (the part
-    outside it). Also whether any point moved."""
-    n = len(loop)
-    if n < 8:
-        return loop, False
-    tangent = np.roll(loop, -1, axis=0) - np.roll(loop, 1, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
-    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
-    if (signed_area(loop) < 0) != hole:  # (pointing into the part either way round)
-        normal = -normal
-    offs = np.arange(-_LOCAL_PX, _LOCAL_PX + 1e-9, 0.25, dtype=np.float32)
-    # (the samples' coordinates in float32, each axis apart: a tenth of the time of
-    # broadcasting the (n, k, 2) points in float64)
-    lx, ly = loop[:, :1].astype(np.float32), loop[:, 1:].astype(np.float32)
-    nx, ny = normal[:, :1].astype(np.float32), normal[:, 1:].astype(np.float32)
-    prof = cv2.remap(
-        np.asarray(crop, dtype=np.float32),
-        lx + offs * nx,
-        ly + offs * ny,
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
-    level = 0.5 * (prof[:, :1] + prof[:, -1:])
-    above = prof >= level
-    # the first sample at or above the local level from the belt's side, where the
-    # profile rises across it once (elsewhere, a corner or a gap: the loop as it was)
-    first = np.argmax(above, axis=1)
-    once = (np.diff(above.astype(np.int8), axis=1) != 0).sum(axis=1) == 1
-    whole = 0.5 * (belt_level + part_level)
-    contrast = part_level - belt_level
-    ok = once & (first > 0) & (prof[:, 0] < whole) & (prof[:, -1] > whole)
-    ok &= np.abs(level[:, 0] - whole) > 0.1 * contrast
-    i = np.clip(first, 1, len(offs) - 1)
-    rows = np.arange(n)
-    v0, v1 = prof[rows, i - 1], prof[rows, i]
-    frac = (level[:, 0] - v0) / np.where(v1 > v0, v1 - v0, 1.0)
-    move = offs[i - 1] + 0.25 * np.clip(frac, 0.0, 1.0)
-    move = np.where(ok & (np.abs(move) <= _LOCAL_MOVE_PX), move, 0.0)
-    if not move.any():
-        return loop, False
-    return loop + move[:, None] * normal, True
 
 
 def find_part_contours(

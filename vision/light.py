@@ -28,7 +28,7 @@ from numba import njit, types
 from numba import uint8 as u8
 
 if TYPE_CHECKING:
-    from vision.contours import ContourSettings
+    from vision.contour_types import ContourSettings
 
 __all__ = ["BeltLight", "belt_light", "flattened", "otsu"]
 

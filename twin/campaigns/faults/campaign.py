@@ -22,7 +22,6 @@ import dataclasses
 import math
 import os
 import signal
-import socket
 import tempfile
 import threading
 import time
@@ -34,7 +33,7 @@ import numpy as np
 
 from control.errors import TwincellError
 from control.kinematics import fk
-from hardware.mxt import MxtPacket, joints_to_dat
+from twin.campaigns.faults.catalogue import SHORT, Fault, _Injection, _set, _stranger_datagrams
 from twin.case.loop import initial_config, run_case
 from twin.files.scene import Scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
@@ -58,66 +57,6 @@ ATTEMPTS = 3
 """Runs of one fault at one point at most, while something else ends them first (on a
 shared virtual machine, a stall of the hypervisor's can make the controller miss ten
 communications, which stops the run)."""
-
-
-@dataclass
-class _Injection:
-    """What an injection acts on."""
-
-    plant: LockstepPlant
-
-    @property
-    def emulator(self):
-        return self.plant.robot.emulator
-
-    @property
-    def board(self):
-        return self.plant.conveyor_device.emulator
-
-
-def _stranger_datagrams(inj: _Injection) -> None:
-    """Ten datagrams to the link from another address: five well-formed packets with
-    joints far off, five of garbage."""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        s.bind(("127.0.0.1", 0))
-        fake = MxtPacket(command=1, recv_type=8, dat=joints_to_dat([3.0] * 6)).encode()
-        for _ in range(5):
-            s.sendto(fake, inj.plant.link.local)
-            s.sendto(b"\x5a" * 37, inj.plant.link.local)
-    finally:
-        s.close()
-
-
-@dataclass(frozen=True)
-class Fault:
-    """A fault class.
-
-    Attributes:
-        name: Its key in faults.json.
-        description: What it is, in words.
-        device: "robot" or "conveyor": what the scene needs for it.
-        inject: Done at the injection period.
-        expect: "stop" (caught: the motion ends in a safe stop or the decelerating stop
-            of a termination), "ignored" (caught: the run goes on to the path's end, the
-            fault counted and without effect), or "tolerated" (either is right: a burst
-            of losses the controller may or may not miss cycles for).
-    """
-
-    name: str
-    description: str
-    device: str
-    inject: Callable[[_Injection], None]
-    expect: str = "stop"
-
-
-def _set(**faults: object) -> Callable[[_Injection], None]:
-    def inject(inj: _Injection) -> None:
-        for k, v in faults.items():
-            setattr(inj.emulator.faults, k, v)
-        inj.emulator.faults.after_packets = 0
-
-    return inject
 
 
 FAULTS: tuple[Fault, ...] = (
@@ -175,9 +114,6 @@ FAULTS: tuple[Fault, ...] = (
         lambda i: os.kill(os.getpid(), signal.SIGTERM),
     ),
 )
-
-SHORT = ("lost_burst_10", "stuck_joint", "board_unplugged", "sigterm")
-"""The short campaign ``make test`` runs (one point each)."""
 
 
 def injection_points(scene: Scene) -> dict[str, int]:
