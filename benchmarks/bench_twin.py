@@ -69,7 +69,7 @@ def _run_parallel(scene, config, folder: Path) -> tuple[float, float]:
     import concurrent.futures
     import multiprocessing
 
-    from twin.runs.scene_run import run_twin_case
+    from twin.runs.side_by_side import run_twin_case
 
     t0 = time.perf_counter()
     ctx = multiprocessing.get_context("fork")

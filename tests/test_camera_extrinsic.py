@@ -16,12 +16,8 @@ from twin.cli import main
 from twin.files.scene import load_scene
 from twin.sim.bullet import pb
 from twin.sim.cell import Cell
-from vision.camera import (
-    CalibrationError,
-    board_pose_flat,
-    board_pose_from_points,
-    calibrate_extrinsic,
-)
+from vision.calibration import board_pose_flat, board_pose_from_points, calibrate_extrinsic
+from vision.camera import CalibrationError
 
 from .cellscenes import part_scene_text, write_scene
 

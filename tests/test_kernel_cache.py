@@ -80,7 +80,7 @@ def test_a_changed_callee_drops_the_packages_cached_kernels(tmp_path):
 def test_controls_caches_are_stamped_with_its_kernel_files():
     files = kernel_cache.kernel_files(ROOT / "control")
     names = {f.stem for f in files}
-    assert {"ik_core", "core", "kinematics", "period", "stream_core"} <= names
+    assert {"ik_core", "core", "fk_core", "period", "stream_core"} <= names
     assert "errors" not in names  # a file without kernels does not drop them
     stamp = ROOT / "control" / "__pycache__" / kernel_cache.STAMP
     assert stamp.read_text().strip() == kernel_cache._digest(files)

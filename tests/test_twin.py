@@ -310,14 +310,14 @@ def test_every_compiled_kernel_has_its_one_signature():
     is declared is converted, not compiled for."""
     from numba.core.registry import CPUDispatcher
 
-    from control import core, ik_core, kinematics, period, stream_core
+    from control import core, fk_core, ik_core, kinematics, period, stream_core
     from twin.runfolder import cells
     from twin.sim import dynamics
     from vision import isoline, light
 
     kernels = [
         (mod.__name__, name, obj)
-        for mod in (core, ik_core, drive_core, kinematics, isoline, cells, stream_core)
+        for mod in (core, ik_core, drive_core, kinematics, fk_core, isoline, cells, stream_core)
         + (period, dynamics, light)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)

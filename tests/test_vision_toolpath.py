@@ -262,7 +262,7 @@ def test_the_periodic_slopes_are_scipys_periodic_splines():
     knots from 4 to 200 of them."""
     from scipy.interpolate import CubicSpline
 
-    from vision.toolpath import periodic_slopes
+    from vision.splines import periodic_slopes
 
     rng = np.random.default_rng(3)
     for n in (4, 5, 39, 200):

@@ -2,7 +2,8 @@
 its calibration, and the tool path along a contour. Imports control (its errors and
 path types), never twin."""
 
-from vision.camera import CalibrationError, CameraModel, calibrate_chessboard
+from vision.calibration import calibrate_chessboard
+from vision.camera import CalibrationError, CameraModel
 from vision.contours import (
     ContourSettings,
     NarrowFeatureWarning,

@@ -13,11 +13,11 @@ from control.program_device import ARM_Q7_M
 from control.relay import Relay
 from twin.files.scene import Scene
 from twin.plants.base import reference_shaper
+from twin.runfolder.layout import CASES
 
 __all__ = ["CASES", "build_cycle", "initial_config", "scene_path", "scene_relay"]
 
 
-CASES = ("held", "system", "planned")
 """The cases a run may hold: q7 held (the paper's baseline), moved by the relay (the
 paper's system) and planned ahead with the relay its guard (:mod:`control.q7_plan`)."""
 

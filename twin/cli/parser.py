@@ -7,7 +7,8 @@ import sys
 from importlib.metadata import PackageNotFoundError, version
 
 from control.errors import TwincellError
-from twin.cli.camera import add_calibrate, add_plan
+from twin.cli.calibrate import add_calibrate
+from twin.cli.camera import add_plan
 from twin.cli.campaigns import add_faults, add_mismatch
 from twin.cli.parts import add_part, add_parts
 from twin.cli.robot import add_robot

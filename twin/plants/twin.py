@@ -9,7 +9,7 @@ import numpy as np
 
 from control.belt_rule import B_CMD, BeltRule
 from control.errors import TwincellError
-from control.kinematics import tool_point
+from control.fk_core import tool_point
 from twin.files.scene import Scene
 from twin.plants.base import reference_shaper
 from twin.sim import drive_core

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import matplotlib
 
+from twin.runfolder.layout import CASES
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -23,11 +25,10 @@ __all__ = [
     "read_case_csvs",
     "read_csv",
     "read_events",
-    "run_scene",
+    "scene_of_run",
     "save_figure",
 ]
 
-CASES = ("held", "system", "planned")
 
 _EVENT_COLOURS = {
     "joint_limit": "tab:red",
@@ -101,7 +102,7 @@ def read_case_csvs(folder: Path) -> dict[str, dict[str, np.ndarray]]:
     }
 
 
-def run_scene(summary: dict):
+def scene_of_run(summary: dict):
     """The run's scene, when its file is still there (else None)."""
     from twin.files.scene import load_scene
 

@@ -161,8 +161,6 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
             if on.any():
                 D_all.append(np.nan_to_num(cols["D_mm"][on]))
         top = max([float(np.max(d)) for d in D_all if len(d)] + [0.05])
-        # each case's deviation magnified so that its 99th percentile shows as 4 % of
-        # the part's size (the colour gives its value)
         drawn = False
         for case, marker in (("system", "o"), ("held", "x")):
             cols = data[case]
@@ -171,39 +169,8 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
             on = cols["contour_part"] == n
             if not on.any():
                 continue
-            rx, ry = cols["x_m"][on] * 1000, cols["y_m"][on] * 1000
-            ax_, ay_ = cols["x_act_m"][on] * 1000, cols["y_act_m"][on] * 1000
-            D = np.nan_to_num(cols["D_mm"][on])
-            size = max(np.ptp(rx), np.ptp(ry), 1.0)
-            gain = 0.04 * size / max(float(np.percentile(D, 99)), 0.01)
-            if not drawn:
-                drawn = True
-                axp.plot(rx, ry, color="k", lw=0.8, label="reference contour")
-            sc = axp.scatter(
-                rx + gain * (ax_ - rx),
-                ry + gain * (ay_ - ry),
-                c=D,
-                s=3 if case == "system" else 6,
-                marker=marker,
-                cmap="viridis",
-                vmin=0.0,
-                vmax=top,
-                label=f"{case}: actual tool, deviation magnified x{gain:.0f}",
-            )
-            s = cols["s_m"][on]
-            axd.plot((s - s[0]) * 1000, D, lw=1.0, label=f"{case}: D (the tool against its path)")
-            if (
-                case == "system"
-                and "D_part_mm" in cols
-                and np.isfinite(cols["D_part_mm"][on]).any()
-            ):
-                axd.plot(
-                    (s - s[0]) * 1000,
-                    cols["D_part_mm"][on],
-                    lw=1.0,
-                    color="tab:red",
-                    label="system: D_part (the tool against the part's true edge)",
-                )
+            sc = _case_on_contour(axp, axd, cols, on, case, marker, top, first=not drawn)
+            drawn = True
         if not drawn:
             plt.close(fig)
             continue
@@ -222,6 +189,42 @@ def _contour_figures(folder: Path, data: dict, scene, summary: dict) -> list[Pat
         axd.grid(alpha=0.3, which="both")
         out.append(save_figure(fig, folder / f"report_contour_part{n}.png"))
     return out
+
+
+def _case_on_contour(axp, axd, cols: dict, on, case: str, marker: str, top: float, first: bool):
+    """One case on a part's contour: its actual tool with the deviation magnified so that
+    its 99th percentile shows as 4 % of the part's size, coloured by D up to ``top`` [mm]
+    (``axp``; the reference contour too where ``first``), and D along the arc length,
+    with the system's D_part (``axd``). The scatter, for the colour bar."""
+    rx, ry = cols["x_m"][on] * 1000, cols["y_m"][on] * 1000
+    ax_, ay_ = cols["x_act_m"][on] * 1000, cols["y_act_m"][on] * 1000
+    D = np.nan_to_num(cols["D_mm"][on])
+    size = max(np.ptp(rx), np.ptp(ry), 1.0)
+    gain = 0.04 * size / max(float(np.percentile(D, 99)), 0.01)
+    if first:
+        axp.plot(rx, ry, color="k", lw=0.8, label="reference contour")
+    sc = axp.scatter(
+        rx + gain * (ax_ - rx),
+        ry + gain * (ay_ - ry),
+        c=D,
+        s=3 if case == "system" else 6,
+        marker=marker,
+        cmap="viridis",
+        vmin=0.0,
+        vmax=top,
+        label=f"{case}: actual tool, deviation magnified x{gain:.0f}",
+    )
+    s = cols["s_m"][on]
+    axd.plot((s - s[0]) * 1000, D, lw=1.0, label=f"{case}: D (the tool against its path)")
+    if case == "system" and "D_part_mm" in cols and np.isfinite(cols["D_part_mm"][on]).any():
+        axd.plot(
+            (s - s[0]) * 1000,
+            cols["D_part_mm"][on],
+            lw=1.0,
+            color="tab:red",
+            label="system: D_part (the tool against the part's true edge)",
+        )
+    return sc
 
 
 def _path_figure(folder: Path, data: dict) -> Path | None:

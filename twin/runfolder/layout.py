@@ -29,7 +29,10 @@ import numpy as np
 
 from twin.runfolder.cells import EMPTY, format_rows
 
-__all__ = ["CSV_COLUMNS", "CSV_GROUPS", "CaseLog", "new_run_folder", "write_json"]
+__all__ = ["CASES", "CSV_COLUMNS", "CSV_GROUPS", "CaseLog", "new_run_folder", "write_json"]
+
+CASES = ("held", "system", "planned")
+"""A run's cases, each a CSV of its own: q7 held, moved by the relay, planned ahead."""
 
 _XYZ = ("x", "y", "z")
 

@@ -29,13 +29,12 @@ from twin.files.scene import Scene
 from twin.files.tables import CellSettings, PlacedPart
 from twin.sim import drive_core
 from twin.sim.bullet import pb
+from twin.sim.cell_camera import _CellCamera
 from twin.sim.drives import Drives
 from twin.sim.dynamics import chain_array, readings_belt, readings_rail
-from twin.sim.imaging import area_edges, silhouette_px
 from twin.sim.meshes import belt_mesh, link_meshes, part_mesh, write_meshes
 from twin.sim.optics import CameraOptics
 from twin.sim.urdf import LinkInertia, arm_urdf, conveyor_urdf, link_inertias
-from vision.camera import CameraModel
 
 __all__ = ["HIDDEN_Z_M", "Cell", "wrap_pi"]
 
@@ -48,7 +47,7 @@ HIDDEN_Z_M = -20.0
 _TWO_PI = 2.0 * math.pi
 
 
-class Cell:
+class Cell(_CellCamera):
     """One PyBullet world with the arm, its axis and drives.
 
     Args:
@@ -109,11 +108,21 @@ class Cell:
         self.conveyor = None
         if not self._rail:
             self.conveyor = self._make_conveyor(folder, axis_mass)
-        # The parts: bodies without mass or collision (the belt's mass includes them),
-        # put where they are each time the camera looks; one in the cell at a time.
-        # (body, position [m], yaw [rad]) of each part: the scene's, then those added
-        # while running (a real camera's parts, made from what it saw)
-        self._parts = [
+        self._parts, self._outlines = self._make_parts(folder, scene)
+        self.present_part: int | None = 0 if scene.parts else None
+        self._pictures = 0  # the camera's pictures rendered (each its own noise)
+        self._optics: tuple[tuple, CameraOptics] | None = None  # (its view, the optics)
+        self._q7_arrive = scene.q7_start_m
+        self._set_physics(settings.physics_dt_s)
+
+    def _make_parts(self, folder: Path, scene: Scene) -> tuple[list, list]:
+        """The scene's parts: bodies without mass or collision (the belt's mass includes
+        them), put where they are each time the camera looks; one in the cell at a time.
+        (body, position [m], yaw [rad]) of each part: the scene's, then those added while
+        running (a real camera's parts, made from what it saw); and each part's outline
+        and thickness, for the camera's edge pixels (None: a part made while running,
+        known by its mesh alone)."""
+        bodies = [
             (
                 self._make_part_body(folder / f"part{i}.obj", placed),
                 np.asarray(placed.position_m, dtype=float),
@@ -121,15 +130,15 @@ class Cell:
             )
             for i, placed in enumerate(scene.parts)
         ]
-        # each part's outline and thickness, for the camera's edge pixels (None: a part
-        # made while running, known by its mesh alone)
-        self._outlines: list[tuple[object, float] | None] = [
+        outlines: list[tuple[object, float] | None] = [
             (placed.part.polygon, placed.part.thickness_m) for placed in scene.parts
         ]
-        self.present_part: int | None = 0 if scene.parts else None
-        self._pictures = 0  # the camera's pictures rendered (each its own noise)
-        self._optics: tuple[tuple, CameraOptics] | None = None  # (its view, the optics)
-        self._q7_arrive = scene.q7_start_m
+        return bodies, outlines
+
+    def _set_physics(self, physics_dt_s: float) -> None:
+        """The bodies undamped and their joints' motors off (the drives' torques move
+        them), gravity and the physics period set; the belt's own mass and bias kept."""
+        cid = self.cid
         bodies = [self.arm] + ([self.conveyor] if self.conveyor is not None else [])
         for body in bodies:
             for link in range(-1, pb.getNumJoints(body, physicsClientId=cid)):
@@ -141,7 +150,7 @@ class Cell:
                 body, joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(joints), physicsClientId=cid
             )
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
-        pb.setTimeStep(settings.physics_dt_s, physicsClientId=cid)
+        pb.setTimeStep(physics_dt_s, physicsClientId=cid)
         if self.conveyor is not None:
             c = self.conveyor
             self._belt_model = (
@@ -216,80 +225,6 @@ class Cell:
         return pb.loadURDF(
             str(path), basePosition=pos, useFixedBase=True, flags=flags, physicsClientId=self.cid
         )
-
-    def render(self) -> np.ndarray:
-        """The scene's camera image now, (height, width, 3) uint8 RGB (PyBullet's
-        TinyRenderer, so it works headless; ``samples_per_px`` squared samples a pixel;
-        unless the camera is ``ideal``: the belt's texture, with ``area_edges`` the
-        present part's edge pixels their area's share, then the calibrated lens's
-        distortion, the light, the lens's blur and the sensor's noise: see the camera's
-        settings and :mod:`twin.sim.optics`)."""
-        cam = self.scene.camera
-        if cam is None:
-            raise TwincellError(f"{self.scene.path}: the scene has no [camera]")
-        cid = self.cid
-        body, joint = (self.arm, 0) if self._rail else (self.conveyor, 0)
-        q7 = pb.getJointState(body, joint, physicsClientId=cid)[0]
-        self.place_parts(q7)
-        eye, target, up = cam.view_m()
-        view = pb.computeViewMatrix(eye, target, up, physicsClientId=cid)
-        proj = pb.computeProjectionMatrixFOV(
-            cam.fov_deg, cam.width_px / cam.height_px, 0.01, 10.0, physicsClientId=cid
-        )
-        n = cam.samples_per_px
-        w, h = cam.width_px * n, cam.height_px * n
-        _, _, rgba, _, seg = pb.getCameraImage(
-            w, h, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=cid
-        )
-        img = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
-        if n == 1:
-            img = img.copy()
-        else:
-            # each pixel the mean of its n x n samples (the same field of view: the
-            # blocks' centres are the pixels' centres), rounded to the sensor's 8 bits
-            blocks = img.reshape(cam.height_px, n, cam.width_px, n, 3).astype(np.float32)
-            img = np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
-        self._pictures += 1
-        if cam.ideal:
-            return img
-        ids = np.asarray(seg).reshape(cam.height_px, n, cam.width_px, n)
-        optics = self._optics_for((eye, target, up))
-        if self.conveyor is not None:
-            img = optics.textured(img, (ids == self.conveyor).all(axis=(1, 3)), q7)
-        i = self.present_part
-        if i is not None and cam.part_highlight > 0.0:
-            body, _, _ = self._parts[i]
-            outline = self._outlines[i]  # (a part made while running: its bottom's plane)
-            top = self._part_at(i, q7)[2] + (outline[1] if outline is not None else 0.0)
-            img = optics.highlighted(img, (ids == body).all(axis=(1, 3)), top)
-        if cam.area_edges and i is not None and self._outlines[i] is not None:
-            img = self._area_edges(img, ids, i, q7, optics.ideal)
-        return optics.after_edges(img, self._pictures)
-
-    def _optics_for(self, view) -> CameraOptics:
-        """The camera's optics for the render's ``view`` (made once)."""
-        if self._optics is None or self._optics[0] != view:
-            cam = self.scene.camera
-            size = (cam.width_px, cam.height_px)
-            ideal = CameraModel.look_at(*view, cam.fov_deg, size, cam.samples_per_px)
-            z = self.scene.parts[0].position_m[2] if self.scene.parts else 0.0
-            self._optics = (view, CameraOptics(cam, ideal, z, self._c))
-        return self._optics[1]
-
-    def _area_edges(
-        self, img: np.ndarray, ids: np.ndarray, i: int, q7: float, camera: CameraModel
-    ) -> np.ndarray:
-        """The render ``img`` with part ``i``'s edge pixels their exact area share
-        (:mod:`twin.sim.imaging`); ``ids``: the renderer's object of each sample (H, n,
-        W, n); ``camera``: the render's pinhole."""
-        polygon, thickness = self._outlines[i]
-        body, _, yaw = self._parts[i]
-        shape = silhouette_px(polygon, thickness, self._part_at(i, q7), yaw, camera)
-        part_px = (ids == body).all(axis=(1, 3))
-        # (anything but the part, the belt and the background: the arm)
-        ours = [-1, body] + ([] if self.conveyor is None else [self.conveyor])
-        other_px = (~np.isin(ids, ours)).any(axis=(1, 3))
-        return area_edges(img, part_px, other_px, shape)
 
     # --- state -------------------------------------------------------------------------
 

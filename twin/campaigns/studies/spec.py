@@ -198,26 +198,7 @@ def load_study(path: Path) -> Study:
     trials, batch = int(top.number("trials", 20)), int(top.number("batch", 4))
     if trials < 1 or batch < 1:
         raise top.error("trials", "trials and batch must be 1 or more")
-    params = []
-    for i, raw in enumerate(top.raw("param", [])):
-        t = Table(path, raw, f"param[{i}]")
-        shift = tuple(str(k) for k in t.raw("shift")) if t.has("shift") else None
-        same = tuple(str(k) for k in t.raw("same")) if t.has("same") else None
-        key = t.string("name") if shift is not None or same is not None else t.string("key")
-        if shift is not None and (t.has("key") or t.has("choices") or same or not shift):
-            raise t.error("shift", "a shift has a name, its keys and a range (no key, no choices)")
-        if same is not None and (t.has("key") or not same):
-            raise t.error("same", "a same has a name and its keys (no key)")
-        if t.has("choices"):
-            p = Param(key, choices=tuple(t.raw("choices")), same=same)
-        else:
-            lo, hi = t.numbers("range", 2)
-            if not lo < hi:
-                raise t.error("range", f"expected [low, high] with low < high, got {[lo, hi]}")
-            step = t.number("step", positive=True) if t.has("step") else None
-            p = Param(key, lo, hi, step, shift=shift, same=same)
-        t.done()
-        params.append(p)
+    params = [_param(path, i, raw) for i, raw in enumerate(top.raw("param", []))]
     if not params:
         raise top.error("param", "a study varies at least one scene key: add [[param]]")
     objectives = []
@@ -235,23 +216,7 @@ def load_study(path: Path) -> Study:
         raise top.error("sampler", "nsga2 is for two objectives")
     if sampler == "grid" and any(p.choices is None and p.step is None for p in params):
         raise top.error("sampler", "a grid needs every range's step (or choices)")
-    constraints = []
-    for i, raw in enumerate(top.raw("constraint", [])):
-        t = Table(path, raw, f"constraint[{i}]")
-        c = Constraint(
-            t.string("key"),
-            t.number("min") if t.has("min") else None,
-            t.number("max") if t.has("max") else None,
-            t.raw("equals") if t.has("equals") else None,
-            tuple(_order(t)) if t.has("order") else None,
-        )
-        t.done()
-        if (c.order is not None) != c.key.endswith(".sequence"):
-            raise t.error(
-                "order", "an order is for a CASE.sequence key, and a sequence needs an order"
-            )
-        _check_summary_key(path, "constraint", c.key)
-        constraints.append(c)
+    constraints = [_constraint(path, i, raw) for i, raw in enumerate(top.raw("constraint", []))]
     study = Study(
         path,
         top.string("name", path.stem),
@@ -270,6 +235,47 @@ def load_study(path: Path) -> Study:
     top.done()
     _check_params(study)
     return study
+
+
+def _param(path: Path, i: int, raw) -> Param:
+    """The study's ``[[param]]`` number ``i``: a key and its range or choices, or a
+    shift or a same over several keys."""
+    t = Table(path, raw, f"param[{i}]")
+    shift = tuple(str(k) for k in t.raw("shift")) if t.has("shift") else None
+    same = tuple(str(k) for k in t.raw("same")) if t.has("same") else None
+    key = t.string("name") if shift is not None or same is not None else t.string("key")
+    if shift is not None and (t.has("key") or t.has("choices") or same or not shift):
+        raise t.error("shift", "a shift has a name, its keys and a range (no key, no choices)")
+    if same is not None and (t.has("key") or not same):
+        raise t.error("same", "a same has a name and its keys (no key)")
+    if t.has("choices"):
+        p = Param(key, choices=tuple(t.raw("choices")), same=same)
+    else:
+        lo, hi = t.numbers("range", 2)
+        if not lo < hi:
+            raise t.error("range", f"expected [low, high] with low < high, got {[lo, hi]}")
+        step = t.number("step", positive=True) if t.has("step") else None
+        p = Param(key, lo, hi, step, shift=shift, same=same)
+    t.done()
+    return p
+
+
+def _constraint(path: Path, i: int, raw) -> Constraint:
+    """The study's ``[[constraint]]`` number ``i``: a summary key and its bounds, value
+    or order."""
+    t = Table(path, raw, f"constraint[{i}]")
+    c = Constraint(
+        t.string("key"),
+        t.number("min") if t.has("min") else None,
+        t.number("max") if t.has("max") else None,
+        t.raw("equals") if t.has("equals") else None,
+        tuple(_order(t)) if t.has("order") else None,
+    )
+    t.done()
+    if (c.order is not None) != c.key.endswith(".sequence"):
+        raise t.error("order", "an order is for a CASE.sequence key, and a sequence needs an order")
+    _check_summary_key(path, "constraint", c.key)
+    return c
 
 
 def _order(t: Table) -> list[str]:

@@ -1,0 +1,88 @@
+"""What a lockstep run says of itself in summary.json: the periods missed and why, the
+divergence's warnings and stop, the stop's deceleration, the real-time rights in force,
+as :class:`twin.plants.lockstep.LockstepPlant`'s part."""
+
+from __future__ import annotations
+
+import math
+
+from hardware.realtime import (
+    stolen_s,
+)
+
+
+class _LockstepReport:
+    """LockstepPlant's part: see its module."""
+
+    def _miss_cause(self) -> str:
+        """Why the controller went a cycle without this period's command: ``overrun``,
+        the loop's work took more CPU time than the period; ``late``, the work fit and
+        the command still went out more than half a period after its tick (the thread
+        was not running: its virtual CPU taken by the hypervisor, or it was preempted or
+        blocked); ``on_time``, it went out on its tick (the controller's clock drifting
+        against the PC's, or the network)."""
+        if self.clock.overran(self.clock.cycle):
+            return "overrun"
+        sent, tick = self.link.last_sent_s, self.clock.tick
+        late = sent - tick if sent is not None and tick is not None else 0.0
+        return "late" if late > 0.5 * self.clock.period_s else "on_time"
+
+    def report(self) -> dict[str, object]:
+        """The lockstep's figures for summary.json."""
+        m = self.monitor
+        out: dict[str, object] = {
+            "stop_reason": self.stop_reason,
+            "warning_periods": m.warnings,
+            "warnings_by_kind": dict(m.warnings_by_kind),
+            "late_cycles": len(self.clock.late),
+            "latest_cycle_ms": round(
+                max((late for _, late in self.clock.late), default=0.0) * 1e3, 3
+            ),
+            "missed_periods": self.clock.missed,
+            "overrun_cycles": len(self.clock.overruns),
+            "work_cpu_ms": self.clock.work_figures_ms(),
+            "controller_miss_periods": dict(self.miss_periods),
+            "stolen_ms": None
+            if self._stolen_at_start is None
+            else round((stolen_s() - self._stolen_at_start) * 1e3),
+            "realtime": self.realtime.summary(),
+            "shaping": {
+                "accel_time_s": self.settings.accel_time_s,
+                "peak_accel_ratio": round(self.shaper.peak_accel_ratio, 6),
+                "peak_speed_ratio": round(self.shaper.peak_speed_ratio, 6),
+                "limited_periods": self.shaper.limited,
+            },
+            "stop": self.stop,
+        }
+        if self.link is not None:
+            st = self.link.stats
+            out["max_joint_diff_rad"] = round(m.max_joint_diff_rad, 6)
+            out["max_tcp_diff_mm"] = round(m.max_tcp_diff_m * 1000.0, 4)
+            out["max_rot_diff_deg"] = round(math.degrees(m.max_rot_diff_rad), 4)
+            # the oldest the feedback was found (nominal: the scene's feedback_lag_periods)
+            out["max_feedback_lag_periods"] = m.max_lag_periods
+            out["packets"] = {
+                "sent": st.sent,
+                "received": st.received,
+                "lost": st.lost,
+                "late": st.late,
+                "foreign": st.foreign,
+                "garbage": st.garbage,
+                "controller_misses": st.controller_misses,
+                "last_ccount": self.link.last_reply.ccount if self.link.last_reply else None,
+                "last_tcount": self.link.last_reply.tcount if self.link.last_reply else None,
+            }
+        if self.conveyor is not None:
+            cs = self.conveyor.stats
+            out["conveyor"] = {
+                "board": self.conveyor.version,
+                "max_q7_diff_mm": round(m.max_q7_diff_m * 1000.0, 4),
+                "lines_sent": cs.sent,
+                "states": cs.states,
+                "refused": cs.refused,
+                "garbage": cs.garbage,
+                "longest_line": cs.longest,
+                "board_counters": None if (d := self._board_counters) is None else d._asdict(),
+                "log": self.conveyor.log[-20:],
+            }
+        return out

@@ -1,0 +1,189 @@
+"""A contour's splines for the tool path: its closed cubic spline (the knots' tangents
+periodic), the headings smoothed along it, the polyline's distances, and the arcs fitted
+to it within a tolerance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial import cKDTree
+
+from vision.contours import VisionError
+
+__all__ = ["contour_spline", "periodic_slopes", "polyline_distances"]
+
+
+def _start_at(ring: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """The closed ring (last point = first) begun at its point nearest ``point``."""
+    a, b = ring[:-1], ring[1:]
+    d = b - a
+    u = np.clip(
+        np.einsum("ij,ij->i", point - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-30), 0, 1
+    )
+    foot = a + u[:, None] * d
+    k = int(np.argmin(np.linalg.norm(foot - point, axis=1)))
+    start = foot[k]
+    body = np.vstack([[start], ring[k + 1 : -1], ring[: k + 1]])
+    if np.linalg.norm(body[1] - start) < 1e-12:  # it fell on a vertex
+        body = body[1:]
+    return np.vstack([body, body[:1]])
+
+
+def _arc(ring: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
+
+
+def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Knots at the ring's arc lengths ``u`` (from 0 to its length: the last closes it),
+    and the unit tangents there of the periodic cubic spline through them."""
+    s = _arc(ring)
+    knots = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
+    knots[-1] = knots[0]
+    d = periodic_slopes(u, knots)  # (the spline in the ring's arc length)
+    return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def periodic_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The first derivatives at ``x[:-1]`` of the periodic cubic spline (C2) through the
+    points ``y`` (N + 1, D) at the increasing ``x`` (N + 1,), ``y[-1]`` equal to ``y[0]``:
+    scipy's ``CubicSpline(x, y, bc_type="periodic")(x[:-1], 1)``, from the cyclic system
+    of the knots' second derivatives M, h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i]
+    M[i+1] = 6 (slope[i] - slope[i-1]), solved densely (a path's few dozen knots: a
+    tenth of scipy's time, its checks and its general solver)."""
+    h = np.diff(x)
+    slope = np.diff(y, axis=0) / h[:, None]
+    n = len(h)
+    prev = np.roll(h, 1)  # h[i-1]
+    a = np.zeros((n, n))
+    i = np.arange(n)
+    a[i, i] = 2.0 * (prev + h)
+    a[i, (i - 1) % n] += prev
+    a[i, (i + 1) % n] += h
+    m = np.linalg.solve(a, 6.0 * (slope - np.roll(slope, 1, axis=0)))
+    return slope - h[:, None] * (2.0 * m + np.roll(m, -1, axis=0)) / 6.0
+
+
+def _smoothed_headings(ring: np.ndarray, at: np.ndarray, turn_m: float) -> np.ndarray:
+    """Unit headings (len(at), 2) of the closed counter-clockwise ``ring`` at arc lengths
+    ``at``, the heading angle smoothed by a Gaussian of sigma ``turn_m / 4`` of arc
+    length (round the ring: the angle less its steady 2 pi a lap is periodic)."""
+    s = _arc(ring)
+    total = s[-1]
+    step = min(2e-4, turn_m / 40.0)
+    n = max(16, math.ceil(total / step))
+    fine_s = np.linspace(0.0, total, n + 1)
+    fine = np.column_stack([np.interp(fine_s, s, ring[:, k]) for k in range(2)])
+    d = np.diff(fine, axis=0)
+    theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    mid = 0.5 * (fine_s[:-1] + fine_s[1:])
+    lap = (theta[-1] - theta[0]) + np.angle(np.exp(1j * (theta[0] - theta[-1])))  # 2 pi
+    wobble = theta - lap * mid / total
+    smooth = gaussian_filter1d(wobble, sigma=turn_m / 4.0 / (total / n), mode="wrap")
+    th = np.interp(at, mid, smooth, period=total) + lap * at / total
+    return np.column_stack([np.cos(th), np.sin(th)])
+
+
+def polyline_distances(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Each point's (M, 2) distance to the polyline ``line`` (N, 2): to its nearest
+    segment."""
+    a, d = line[:-1], np.diff(line, axis=0)
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-30)
+    rel = points[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("mnk,nk->mn", rel, d) / dd, 0.0, 1.0)
+    near = rel - t[..., None] * d[None, :, :]
+    return np.sqrt(np.einsum("mnk,mnk->mn", near, near).min(axis=1))
+
+
+def contour_spline(knots: np.ndarray, start_tangent: np.ndarray, step_m: float = 2e-4):
+    """The closed contour in the plane as the program device makes it (control.path): a
+    cubic spline in chord length through the knots and back to the first, leaving along
+    ``start_tangent`` (zero: from straight above, the approach's), its far end natural;
+    sampled every ``step_m`` or closer. Returns the samples (M, 2) and the knot interval
+    of each."""
+    closed = np.vstack([knots, knots[:1]])
+    u = _arc(closed)
+    t0 = np.asarray(start_tangent, dtype=float)[:2]
+    n0 = np.linalg.norm(t0)
+    t0 = t0 / n0 if n0 > 1e-12 else np.zeros(2)  # zero: the start comes from straight above
+    spline = CubicSpline(u, closed, bc_type=((1, t0), (2, np.zeros(2))))
+    per = np.maximum(2, np.ceil(np.diff(u) / step_m).astype(int))
+    which = np.repeat(np.arange(len(per)), per)
+    first = np.concatenate([[0], np.cumsum(per)[:-1]])
+    frac = (np.arange(len(which)) - first[which]) / per[which]
+    ui = u[which] + frac * np.diff(u)[which]
+    return spline(np.append(ui, u[-1])), np.append(which, len(per) - 1)
+
+
+def _distinct(u: np.ndarray, total: float, gap: float = 1e-6) -> np.ndarray:
+    """Arc lengths in [0, total) sorted, none within ``gap`` of the one before or of the
+    closing ``total`` (appended): no two knots on one point."""
+    u = np.sort(u[(u >= 0.0) & (u < total - gap)])
+    keep = np.concatenate([[True], np.diff(u) > gap])
+    return np.append(u[keep], total)
+
+
+def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndarray:
+    """Arc lengths of knots on the closed ring such that the program device's spline
+    through them stays within ``tol`` of it: from a coarse even set and the ring's
+    corners, a knot is added in each piece where the spline strays most, until none
+    does (greedy: few, not provably the fewest)."""
+    s = _arc(ring)
+    total = s[-1]
+    d = np.diff(ring, axis=0)
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs(np.angle(np.exp(1j * (heading - np.roll(heading, 1)))))
+    corners = s[:-1][turn > math.radians(30.0)]
+    # a corner wants knots close about it: the first guess has them (the loop adds more)
+    near = np.concatenate([corners + h for h in (-2e-3, -0.5e-3, 0.0, 0.5e-3, 2e-3)])
+    u = _distinct(np.concatenate([np.linspace(0.0, total, 9), near % total]), total)
+    # The distances by nearest neighbours: the spline's samples to the ring resampled
+    # every 20 um (at most 10 um more than to the ring itself: the fit errs on the safe
+    # side), and the ring's vertices to the spline's two segments about their nearest
+    # sample.
+    step = 2e-5
+    fine_s = np.linspace(0.0, total, max(2, math.ceil(total / step)) + 1)
+    fine = np.column_stack([np.interp(fine_s, s, ring[:, k]) for k in range(2)])
+    tree = cKDTree(fine)
+    vertices = ring[:-1]
+    for _ in range(60):
+        knots, tangents = _closed_spline(ring, u)
+        samples, which = contour_spline(knots, np.append(tangents[0], 0.0))
+        there, nearest = tree.query(samples)
+        _, ks = cKDTree(samples).query(vertices)
+        lo = np.clip(ks - 1, 0, len(samples) - 3)
+        back = np.full(len(vertices), np.inf)
+        for off in range(2):  # the two segments about the nearest sample
+            seg_a, seg_b = samples[lo + off], samples[lo + off + 1]
+            dseg = seg_b - seg_a
+            t = np.clip(
+                np.einsum("ij,ij->i", vertices - seg_a, dseg)
+                / np.maximum(np.einsum("ij,ij->i", dseg, dseg), 1e-30),
+                0.0,
+                1.0,
+            )
+            back = np.minimum(back, np.linalg.norm(vertices - seg_a - t[:, None] * dseg, axis=1))
+        # per piece of the spline: its largest error either way, and where on the ring
+        err = np.concatenate([there, back])
+        piece = np.concatenate([which, which[ks]])
+        where = np.concatenate([fine_s[nearest], s[:-1]])
+        stray = err > tol
+        if not stray.any():
+            break
+        order = np.lexsort((-err[stray], piece[stray]))  # by piece, the worst first
+        p_sorted = piece[stray][order]
+        first = np.concatenate([[True], p_sorted[1:] != p_sorted[:-1]])
+        new = []
+        for pc, at in zip(p_sorted[first], where[stray][order][first], strict=True):
+            lo, hi = u[pc], u[pc + 1]
+            if not lo + 1e-6 < at < hi - 1e-6:  # the worst at a knot: halve the piece
+                at = 0.5 * (lo + hi)
+            new.append(at)
+        u = _distinct(np.concatenate([u, new]), total)
+        if len(u) > max_knots:
+            raise VisionError(
+                f"no path within {tol * 1000:.3f} mm of the contour with {max_knots} knots"
+            )
+    return u
