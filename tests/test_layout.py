@@ -101,12 +101,13 @@ def test_nothing_imports_the_command_line(graph):
 
 
 def test_the_report_and_the_campaigns_reach_the_run_through_twin_alone(graph):
+    """(the run, its case and its camera: :func:`twin.run_scene`, :func:`twin.run_case`)"""
     wrong = sorted(
         (m, t)
         for m, ts in graph.items()
         if m.startswith(("twin.report", "twin.campaigns"))
         for t in ts
-        if t.startswith("twin.runs")
+        if t.startswith(("twin.runs", "twin.case", "twin.camera"))
     )
     assert not wrong
 

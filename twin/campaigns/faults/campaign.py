@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from control.errors import TwincellError
+from twin import initial_config, run_case
 from twin.campaigns.faults.catalogue import SHORT, Fault, _set, _stranger_datagrams
 from twin.campaigns.faults.one_run import ATTEMPTS, FaultRun, _attempts
-from twin.case.loop import initial_config, run_case
 from twin.files.scene import Scene
 from twin.runfolder.layout import CaseLog, write_json
 

@@ -12,8 +12,8 @@ import numpy as np
 
 from control.errors import TwincellError
 from control.kinematics import fk
+from twin import initial_config, run_case
 from twin.campaigns.faults.catalogue import Fault, _Injection
-from twin.case.loop import initial_config, run_case
 from twin.files.scene import Scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.lockstep import LockstepPlant

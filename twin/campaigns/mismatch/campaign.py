@@ -48,8 +48,8 @@ def scene_with_draw(path: str, controller: str, seed: int | None):
 def mismatch_task(task: dict) -> dict:
     """One run of the system case: ``scene`` (its file), ``controller``, ``seed`` (None:
     the exact model). Returns its figures, how it ended, ``seconds`` and ``worker``."""
+    from twin import initial_config, run_case
     from twin.campaigns.executors import worker_id
-    from twin.case.loop import initial_config, run_case
     from twin.plants.twin import TwinPlant
 
     t0 = time.perf_counter()

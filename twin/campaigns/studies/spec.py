@@ -40,8 +40,8 @@ from pathlib import Path
 
 import tomli_w
 
+from twin import CaseResult
 from twin.campaigns.studies.keys import StudyError, get_key, order_missing, with_values
-from twin.case.result import CaseResult
 from twin.files.scene import load_scene, movable_scene_data
 from twin.files.toml import DataFileError, Table, read_toml
 
