@@ -331,6 +331,12 @@ class ConveyorLink(_BoardReplies):
         """Disables the motor (best effort: the board stops by itself when silent)."""
         self._halt()
 
+    def read_state(self) -> BoardState:
+        """The board's state now, asked (``S``; it moves nothing)."""
+        if self._serial is None:
+            raise ConveyorLostError("the conveyor's port is not open")
+        return self._state_now()
+
     def diagnostics(self) -> Diagnostics | None:
         """The board's counters (encoder errors, replies it dropped, lines it refused);
         None when it does not answer."""

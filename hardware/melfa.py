@@ -111,6 +111,7 @@ class MelfaLink:
         self._sock.bind(("0.0.0.0" if self.peer[0] != "127.0.0.1" else "127.0.0.1", 0))
         self.local = self._sock.getsockname()
         self.last_feedback: tuple[float, ...] | None = None
+        self.last_foreign: tuple[str, int] | None = None  # the last other sender's address
         self.last_sent_s: float | None = None  # when the last request went out [monotonic]
         self.ended = False
         self._waiting_late = False  # the last period's wait ended without its reply
@@ -140,6 +141,7 @@ class MelfaLink:
                 return None
             if (addr[0], addr[1]) != self.peer:
                 self.stats.foreign += 1
+                self.last_foreign = (addr[0], addr[1])
                 continue
             try:
                 reply = MxtPacket.decode(data)
@@ -204,6 +206,20 @@ class MelfaLink:
                 self.last_feedback = reply.joints()[:6]
                 return self.last_feedback
         raise LinkLostError(f"no answer from the controller at {self.peer[0]}:{self.peer[1]}")
+
+    def poll(self) -> tuple[float, ...] | None:
+        """One command 0 (none: it asks for the feedback joints and commands nothing):
+        the controller's joints J1..J6 [rad], or None when the reply was lost. However
+        many are lost, it never ends the link (no end packet goes out)."""
+        lost_max, self.max_lost = self.max_lost, 1 << 30
+        try:
+            reply = self._exchange(MxtPacket(command=CMD_NONE, recv_type=TYPE_FB_JOINT))
+        finally:
+            self.max_lost = lost_max
+        if reply is None:
+            return None
+        self.last_feedback = reply.joints()[:6]
+        return self.last_feedback
 
     def move(
         self, J_rad: tuple[float, ...] | list[float], timeout_s: float | None = None

@@ -21,6 +21,7 @@ offset on a joint's feedback (a bad calibration).
 
 from __future__ import annotations
 
+import collections
 import math
 import random
 import socket
@@ -138,6 +139,7 @@ class MelfaEmulator:
         self.alarm: str | None = None
         self.active = False
         self.received = self.replied = self.dropped = self.garbage = 0
+        self.commands: collections.Counter[int] = collections.Counter()  # packets by Command
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(("127.0.0.1", port))
         self._sock.settimeout(0.05)
@@ -216,6 +218,7 @@ class MelfaEmulator:
         return time.monotonic()
 
     def _handle(self, p: MxtPacket, arrived: float) -> MxtPacket | None:
+        self.commands[p.command] += 1
         if self.alarm is not None:
             return None  # an alarm ends real-time control: nothing answers any more
         self._count_misses(p, arrived)

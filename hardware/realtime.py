@@ -100,7 +100,10 @@ def _libc() -> ctypes.CDLL | None:
 
 
 def enter_realtime(
-    priority: int = DEFAULT_PRIORITY, lock_memory: bool = True, requested: bool = True
+    priority: int = DEFAULT_PRIORITY,
+    lock_memory: bool = True,
+    requested: bool = True,
+    quiet: bool = False,
 ) -> RealtimeState:
     """Put the calling thread under SCHED_FIFO at ``priority`` and lock the process's
     memory, where permitted; prints one warning line for what was refused.
@@ -109,6 +112,7 @@ def enter_realtime(
         priority: SCHED_FIFO priority, 1..99.
         lock_memory: Also lock all current and future memory (mlockall).
         requested: False: do nothing, and say so (``--no-realtime``).
+        quiet: No warning for what was refused (the caller says it).
     """
     state = RealtimeState(requested=requested)
     if not requested:
@@ -139,7 +143,7 @@ def enter_realtime(
             state.refused.append(f"mlockall: {os.strerror(err)} (needs CAP_IPC_LOCK)")
         else:
             state.memory_locked = state._locked = True
-    if state.refused:
+    if state.refused and not quiet:
         logging.getLogger("twincell.realtime").warning(
             f"twincell: warning: real time refused ({'; '.join(state.refused)}); "
             "the loop runs at normal priority"

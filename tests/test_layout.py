@@ -166,3 +166,19 @@ def test_run_scene_gives_what_twincell_run_writes(tmp_path):
     assert same(called) == same(written)
     assert called["finished"] and set(called["cases"]) == {"held", "system"}
     assert (tmp_path / "called" / "report.html").is_file()
+
+
+def test_argparse_lives_in_the_command_line_alone():
+    wrong = []
+    for name, path in _modules().items():
+        if name.startswith("twin.cli"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, ast.Import)
+                and any(a.name == "argparse" for a in node.names)
+                or isinstance(node, ast.ImportFrom)
+                and node.module == "argparse"
+            ):
+                wrong.append(name)
+    assert not wrong

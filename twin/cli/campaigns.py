@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from control.errors import TwincellError
-from twin.campaigns.executors import add_executor_arguments
+from twin.cli.executors import add_executor_arguments
 
 __all__ = ["add_faults", "add_mismatch"]
 
@@ -103,9 +103,9 @@ def _cmd_mismatch(args: argparse.Namespace) -> int:
     """The model-error draws: mismatch.csv, mismatch.json, mismatch.png."""
     import os
 
-    from twin.campaigns.executors import executor_from_args
     from twin.campaigns.mismatch.campaign import run_mismatch
     from twin.campaigns.mismatch.page import mismatch_histogram
+    from twin.cli.executors import executor_from_args
     from twin.files.drives import CONTROLLERS
     from twin.files.scene import load_scene
 

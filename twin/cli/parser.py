@@ -10,6 +10,7 @@ from control.errors import TwincellError
 from twin.cli.calibrate import add_calibrate
 from twin.cli.camera import add_plan
 from twin.cli.campaigns import add_faults, add_mismatch
+from twin.cli.check import add_check
 from twin.cli.parts import add_part, add_parts
 from twin.cli.robot import add_robot
 from twin.cli.run import add_inspect, add_run
@@ -47,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_part,
         add_parts,
         add_study,
+        add_check,
     ):
         add(sub)
     return parser

@@ -21,9 +21,9 @@ def _on_sigterm(signum: int, frame: object) -> None:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from twin.campaigns.executors import executor_from_args
     from twin.campaigns.studies import load_study, run_study
     from twin.campaigns.studies.outputs import best_trial
+    from twin.cli.executors import executor_from_args
 
     study = load_study(Path(args.study))  # (every key checked before a trial runs)
     folder = Path(args.output)
@@ -66,7 +66,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def add_study(sub: argparse._SubParsersAction) -> None:
-    from twin.campaigns.executors import add_executor_arguments
+    from twin.cli.executors import add_executor_arguments
 
     p = sub.add_parser(
         "study",

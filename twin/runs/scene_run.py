@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from control.errors import TwincellError
 from twin.case.loop import initial_config
 from twin.files.scene import Scene
 from twin.partslog import parts_db_path
+from twin.recording.recorder import every_periods
 from twin.runfolder.layout import new_run_folder, write_json
 from twin.runs.lines import case_lines
 from twin.runs.one_by_one import open_devices, run_one_by_one
@@ -67,6 +69,8 @@ class _Run:
         self.config = initial_config(scene)
         self.summary = _summary_head(scene, self.config, options.dynamic)
         self.parts_db = parts_db_path(self.folder, options.parts_db)
+        self.movers = options.moving_cases(scene.control.q7_mode)
+        self.every = every_periods(scene.control.dt_s, options.mcap_hz) if options.mcap else None
 
     def run(self, devices) -> dict:
         """The cases, then the figures; the summary."""
@@ -99,8 +103,7 @@ class _Run:
         first (the devices are open from the start; the held case drives the arm into its
         limits by design), the other mover and, with ``held``, the held case after it in
         the twin alone. A live camera is watched by one case only: the lead's."""
-        o = self.options
-        movers = o.moving_cases(self.scene.control.q7_mode)
+        o, movers = self.options, self.movers
         cases = ("held", *movers) if not o.hardware else (*movers, *(("held",) if o.held else ()))
         source = o.camera_source
         if source is not None and source.startswith("device:"):
@@ -116,23 +119,15 @@ class _Run:
     def _sinks(self, case: str, wall_clock: bool) -> CaseSinks:
         """Where ``case`` writes (its recording as the options say)."""
         o, recording = self.options, None
-        if o.mcap:
-            from twin.recording import every_periods
-
-            lead = case == o.moving_cases(self.scene.control.q7_mode)[0]
-            recording = Recording(
-                case,
-                every_periods(self.scene.control.dt_s, o.mcap_hz),
-                (o.live_host, o.live_port) if o.live and lead else None,
-                wall_clock,
-            )
+        if self.every is not None:
+            lead = case == self.movers[0]
+            live = (o.live_host, o.live_port) if o.live and lead else None
+            recording = Recording(case, self.every, live, wall_clock)
         return CaseSinks(self.folder, recording, self.parts_db)
 
     def _side_by_side(self, cases: tuple[str, ...]) -> None:
         """The twin's cases each in its own process; a case that failed fails the run,
         after every case's record is written."""
-        import time
-
         t0 = time.perf_counter()
         done = run_side_by_side(
             self.scene.path,

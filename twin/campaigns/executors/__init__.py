@@ -6,9 +6,8 @@ use it; a task is a module-level function of plain data in, plain data out."""
 from twin.campaigns.executors.pool import (
     RETRIES,
     TaskRunner,
-    add_executor_arguments,
     cluster_executor,
-    executor_from_args,
+    executor_for,
     local_executor,
     worker_id,
 )
@@ -16,9 +15,8 @@ from twin.campaigns.executors.pool import (
 __all__ = [
     "RETRIES",
     "TaskRunner",
-    "add_executor_arguments",
     "cluster_executor",
-    "executor_from_args",
+    "executor_for",
     "local_executor",
     "worker_id",
 ]

@@ -18,7 +18,6 @@ them as data: this is for the rest).
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures
 import os
 import socket
@@ -29,9 +28,8 @@ from control.errors import TwincellError
 __all__ = [
     "RETRIES",
     "TaskRunner",
-    "add_executor_arguments",
     "cluster_executor",
-    "executor_from_args",
+    "executor_for",
     "local_executor",
     "worker_id",
 ]
@@ -217,22 +215,14 @@ def _shutdown(executor: concurrent.futures.Executor, wait: bool) -> None:
         executor.shutdown(wait=wait)
 
 
-def add_executor_arguments(p: argparse.ArgumentParser, workers_help: str) -> None:
-    """``--workers N`` and ``--cluster ADDRESS``, one or the other."""
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, metavar="N", help=workers_help)
-    g.add_argument(
-        "--cluster",
-        metavar="tcp://HOST:8786",
-        help="a Dask scheduler's address (pip install 'twincell[cluster]'; README: Studies)",
-    )
-
-
-def executor_from_args(args: argparse.Namespace, default_workers: int) -> tuple[MakeExecutor, str]:
-    """The executor maker ``--workers``/``--cluster`` ask for, and where it runs in words."""
-    if args.cluster:
-        return cluster_executor(args.cluster), f"the Dask cluster at {args.cluster}"
-    if args.workers is not None and args.workers < 1:
-        raise TwincellError(f"--workers: expected 1 or more, got {args.workers}")
-    workers = args.workers or default_workers
+def executor_for(
+    workers: int | None, cluster: str | None, default_workers: int
+) -> tuple[MakeExecutor, str]:
+    """The executor maker for a Dask ``cluster``'s address, else ``workers`` local
+    processes (None: ``default_workers``), and where it runs in words."""
+    if cluster:
+        return cluster_executor(cluster), f"the Dask cluster at {cluster}"
+    if workers is not None and workers < 1:
+        raise TwincellError(f"--workers: expected 1 or more, got {workers}")
+    workers = workers or default_workers
     return local_executor(workers), f"{workers} local worker{'s' if workers > 1 else ''}"
