@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint format clean firmware conveyor-sim system-packages
+.PHONY: run test docs lint format clean firmware conveyor-sim system-packages
 
 $(STAMP): pyproject.toml
 	@echo "twincell: installing into $(VENV) (first run, or pyproject.toml changed)"
@@ -35,6 +35,11 @@ test: $(STAMP) firmware conveyor-sim
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest -q -n auto --dist loadgroup
+
+# The default job run, alone and synchronized with the emulators, and every figure of it
+# in README.md and docs/ written from those runs (tools/default_job_docs.py): 4 minutes.
+docs: $(STAMP) firmware conveyor-sim
+	$(BIN)/python tools/default_job_docs.py
 
 format: $(STAMP)
 	$(BIN)/ruff format .

@@ -130,11 +130,19 @@ def test_no_long_module_or_function():
     assert not long_files and not long_functions, (long_files, long_functions)
 
 
-def test_run_scene_gives_what_twincell_run_writes(tmp_path):
+def test_run_scene_gives_what_twincell_run_writes(tmp_path, monkeypatch):
     """paper_sim, kinematic, through ``twin.run_scene`` and through ``twincell run``: the
-    same summary (but the folder's own names), and nothing printed by the library."""
+    same summary (but the folder's own names), and nothing printed by the library (the
+    ``twincell`` logger as a process has it before any command line put its handler on:
+    an earlier test of this worker may have)."""
     import contextlib
     import io
+    import logging
+
+    logger = logging.getLogger("twincell")
+    monkeypatch.setattr(logger, "handlers", [])
+    monkeypatch.setattr(logger, "propagate", True)
+    monkeypatch.setattr(logger, "level", logging.NOTSET)
 
     import twin
     from scenes import SCENES_DIR

@@ -15,7 +15,7 @@ def add_executor_arguments(p: argparse.ArgumentParser, workers_help: str) -> Non
     g.add_argument(
         "--cluster",
         metavar="tcp://HOST:8786",
-        help="a Dask scheduler's address (pip install 'twincell[cluster]'; README: Studies)",
+        help="a Dask scheduler's address (pip install 'twincell[cluster]'; docs/studies.md)",
     )
 
 

@@ -91,7 +91,7 @@ def _add_run_devices(p: argparse.ArgumentParser) -> None:
         metavar="URI",
         help=(
             "drive a real robot in lockstep with the twin: melfa://HOST:PORT (a CR750-D in "
-            "real-time mode, see README), or 'emulator' (one started here); the system "
+            "real-time mode, see docs/hardware.md), or 'emulator' (one started here); the system "
             "case only"
         ),
     )

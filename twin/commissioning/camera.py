@@ -31,7 +31,7 @@ def check_camera(scene: Scene, source: str, folder: Path) -> list[Verdict]:
             failed(
                 "camera: scene",
                 f"{scene.path.name} has no [camera] and [vision]",
-                "a scene with a real camera needs both (README: Vision)",
+                "a scene with a real camera needs both (docs/vision.md)",
             )
         ]
     size = (cam.width_px, cam.height_px)
@@ -42,7 +42,7 @@ def check_camera(scene: Scene, source: str, folder: Path) -> list[Verdict]:
             "camera: calibration",
             "warn",
             f"{size[0]} x {size[1]} px, no calibration: the view's nominal pinhole",
-            "calibrate it: twincell calibrate (README: Vision)",
+            "calibrate it: twincell calibrate (docs/vision.md)",
         )
     ]
     try:

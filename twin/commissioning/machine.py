@@ -1,6 +1,6 @@
 """This machine checked for the lockstep loop: SCHED_FIFO and memory locking granted or
 refused (and how to grant them), the monotonic clock's resolution, and how late a
-period's tick comes at the controller's period, measured here."""
+thread under them wakes at the controller's period, measured here."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import time
 
 import numpy as np
 
-from hardware.clock import PeriodClock
 from hardware.realtime import DEFAULT_PRIORITY, enter_realtime, leave_realtime
 from twin.commissioning.verdicts import Verdict, passed
 
@@ -49,7 +48,7 @@ def check_machine(period_s: float, priority: int = DEFAULT_PRIORITY) -> list[Ver
     res = time.clock_getres(time.CLOCK_MONOTONIC)
     p99 = float(np.percentile(late, 99))
     found = (
-        f"resolution {1e9 * res:.0f} ns; a {1000 * period_s:.1f} ms tick late by "
+        f"resolution {1e9 * res:.0f} ns; woken at a {1000 * period_s:.1f} ms tick late by "
         f"{1e6 * float(np.median(late)):.0f} us median, {1e6 * p99:.0f} us p99, "
         f"{1e6 * float(np.max(late)):.0f} us worst of {TICKS}"
     )
@@ -68,7 +67,13 @@ def check_machine(period_s: float, priority: int = DEFAULT_PRIORITY) -> list[Ver
 
 
 def _ticks(period_s: float) -> np.ndarray:
-    """How late each of :data:`TICKS` ticks of a period clock came [s]."""
-    clock = PeriodClock(period_s)
-    clock.start()
-    return np.array([clock.wait() for _ in range(TICKS)])
+    """How late this thread woke at each of :data:`TICKS` deadlines a period apart [s]:
+    asleep to each (the lockstep's clock spins its last 0.8 ms, which this does not, so
+    that a check beside a running cell takes no core from it)."""
+    t0 = time.monotonic()
+    late = np.empty(TICKS)
+    for k in range(TICKS):
+        deadline = t0 + (k + 1) * period_s
+        time.sleep(max(0.0, deadline - time.monotonic()))
+        late[k] = max(0.0, time.monotonic() - deadline)
+    return late

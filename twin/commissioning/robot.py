@@ -68,7 +68,7 @@ def _first_answer(link: MelfaLink, out: list[Verdict]):
                     f"no reply from {where}; datagrams came from {host}:{port} instead",
                     f"the controller answers from port {port}: give "
                     f"melfa://{link.peer[0]}:{port}, or set the program's port (ENET:1, "
-                    "README: the controller program) to the one asked for",
+                    "docs/hardware.md) to the one asked for",
                 )
             )
         elif link.stats.garbage:

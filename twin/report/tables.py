@@ -282,6 +282,6 @@ def _recordings(summary: dict) -> str:
     return (
         "<h2>Recordings</h2><p>The cell in 3D, the camera, the path, the signals and the "
         "events, beside this page: open them in Foxglove or Lichtblick (Open local file), "
-        "or <code>rerun FILE.mcap</code> (the README's Recordings says which topics).</p>"
+        "or <code>rerun FILE.mcap</code> (docs/run-folder.md says which topics).</p>"
         f"<ul>{items}</ul>"
     )

@@ -75,7 +75,7 @@ and conveyor; injection points: {html.escape(points)}.
 {"".join(_row(r) for r in runs)}</table>
 <p>What this campaign cannot show, for the real cell to test by hand: the emergency stop
 chain (the robot controller's and the motor's power), the brakes, the drives' own
-limits, and the wiring (see the README).</p>
+limits, and the wiring (docs/hardware.md).</p>
 </body></html>
 """
     out = folder / "faults.html"
