@@ -54,31 +54,30 @@ def test_no_path_leads_outside_the_repository_and_every_page_named_is_there():
             assert (ROOT / named).is_file(), (page.name, named)
 
 
-def _run(argv: list[str], timeout: float = 300) -> subprocess.CompletedProcess:
+def _run(argv: list[str], cwd: Path = ROOT, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "twin.cli.launch", *argv],
-        cwd=ROOT,
+        cwd=cwd,
         capture_output=True,
         text=True,
         timeout=timeout,
     )
 
 
-def test_the_uses_run_as_pasted(default_job_alone):
-    """1 (plan from the picture in docs/images) and 3's check run here as written; 2's
-    and 3's runs are the suite's own (conftest's default job, the synchronized test's
-    argv); 4's on the suite's run folder."""
+def test_the_uses_run_as_pasted(default_job_alone, tmp_path):
+    """1 (plan from the picture in docs/images) and 3's check run as written, from a
+    folder laid out as the project's (its docs/ and scenes/; what they write goes there,
+    as on a fresh clone with no runs/ yet); 2's and 3's runs are the suite's own
+    (conftest's default job, the synchronized test's argv); 4's on the suite's run
+    folder."""
     plan, alone, synced, check, inspect, parts = (shlex.split(u) for u in _uses())
     assert all(u[0] == ".venv/bin/twincell" for u in (plan, alone, synced, check, inspect))
-    out = ROOT / plan[plan.index("-o") + 1]
-    try:
-        p = _run(plan[1:])
-        assert p.returncode == 0, p.stdout + p.stderr
-        assert "against cover.dxf: pass" in p.stdout
-        assert out.is_file()
-    finally:
-        for f in out.parent.glob(out.name.split(".")[0] + ".*"):
-            f.unlink()
+    for name in ("docs", "scenes"):
+        (tmp_path / name).symlink_to(ROOT / name)
+    p = _run(plan[1:], cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "against cover.dxf: pass" in p.stdout
+    assert (tmp_path / plan[plan.index("-o") + 1]).is_file()
     assert alone[1:] == ["run", "scenes/rv2fb_cell.toml", "-o", "runs/default"]
     assert synced[1:] == [
         "run",
@@ -88,7 +87,7 @@ def test_the_uses_run_as_pasted(default_job_alone):
         "--conveyor",
         "emulator",
     ]
-    p = _run(check[1:])
+    p = _run(check[1:], cwd=tmp_path)
     assert p.returncode == 0 and "all pass" in p.stdout, p.stdout + p.stderr
     folder, _ = default_job_alone
     assert inspect[1:] == ["inspect", "runs/default"]

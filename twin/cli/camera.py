@@ -55,8 +55,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         return _plan_camera(args, scene, camera, z_top, thickness, settings)
     out = Path(args.output)
     single = len(args.images) == 1 and out.suffix == ".json"
-    if not single:
-        out.mkdir(parents=True, exist_ok=True)
+    # the folder of the path files made (a path file's own folder too: -o runs/p.json on
+    # a fresh clone, with no runs/ yet)
+    (out.parent if single else out).mkdir(parents=True, exist_ok=True)
     failed = 0
     for name in args.images:
         image = cv2.imread(name, cv2.IMREAD_COLOR)

@@ -90,10 +90,9 @@ class _Run:
             self._side_by_side(cases)
         else:
             self._one_by_one(cases, devices)
-        if o.dynamic:
-            log.info(
-                f"  real-time factor {summary['real_time_factor']:.2f} (simulated s per wall s)"
-            )
+        rtf = summary.get("real_time_factor")
+        if o.dynamic and rtf is not None:
+            log.info(f"  real-time factor {rtf:.2f} (simulated s per wall s)")
         self._finish()
         return summary
 
@@ -130,7 +129,7 @@ class _Run:
         after every case's record is written."""
         t0 = time.perf_counter()
         done = run_side_by_side(
-            self.scene.path,
+            self.scene,
             cases,
             self.config,
             {case: self._sinks(case, wall_clock=False) for case in cases},

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from multiprocessing.managers import SyncManager
 from pathlib import Path
 
+from twin.files.scene import Scene
 from twin.runs.options import load_run_scene
 from twin.runs.sinks import CaseSinks, case_summary, run_case_into
 from twin.signals import FLAG, SIGNALS, SignalStopError
@@ -25,7 +26,7 @@ STOP_KEY = "__stop__"  # in the shared dict: why the cases must stop
 
 
 def run_side_by_side(
-    scene_path: Path,
+    scene: Scene,
     cases: tuple[str, ...],
     config: tuple[int, int, int],
     sinks: dict[str, CaseSinks],
@@ -35,7 +36,8 @@ def run_side_by_side(
     on_progress: Callable[[str, float], None] | None = None,
 ) -> dict[str, dict]:
     """Each of ``cases`` on its own twin in its own process, into ``sinks[case]``: their
-    summaries, however each ended (a signal here is handed to the workers first)."""
+    summaries, however each ended (a signal here is handed to the workers first). The
+    workers take ``scene`` as it is (pickled), not its file again."""
     log.info(f"  running {', '.join(cases)} side by side ({len(cases)} processes)")
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     manager = SyncManager(ctx=ctx)
@@ -48,7 +50,7 @@ def run_side_by_side(
             futures = {
                 case: pool.submit(
                     run_twin_case,
-                    str(scene_path),
+                    scene,
                     case,
                     config,
                     sinks[case],
@@ -119,7 +121,7 @@ class StopRequestedError(SignalStopError):
 
 
 def run_twin_case(
-    scene_path: str,
+    scene: Scene | str,
     case: str,
     config: tuple[int, int, int],
     sinks: CaseSinks | str,
@@ -128,14 +130,16 @@ def run_twin_case(
     parts: int | None = None,
     exact_model: bool = False,
 ) -> dict:
-    """One case on its own twin, in a worker process: its CSV and events go into the run
-    folder (``sinks``, or a folder's path) as in a sequential run; its progress into
-    ``shares[case]`` (a shared dict); its summary comes back, however it ended."""
+    """One case on its own twin, in a worker process: ``scene`` (or its file's path, then
+    loaded with ``exact_model``); its CSV and events go into the run folder (``sinks``,
+    or a folder's path) as in a sequential run; its progress into ``shares[case]`` (a
+    shared dict); its summary comes back, however it ended."""
     from twin.plants.twin import TwinPlant
 
     if not isinstance(sinks, CaseSinks):
         sinks = CaseSinks(Path(sinks))
-    scene = load_run_scene(scene_path, exact_model)
+    if not isinstance(scene, Scene):
+        scene = load_run_scene(scene, exact_model)
     plant = TwinPlant(scene)
     try:
         progress = None if shares is None else _Progress(shares, case)

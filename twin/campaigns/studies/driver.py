@@ -142,6 +142,7 @@ def _task(study: Study, folder: Path, number: int, values: dict) -> dict:
         "folder": str(folder / "trials" / f"{number:05d}"),
         "keys": keys,
         "keep": study.keep != "none",
+        "report": study.reports,
     }
 
 

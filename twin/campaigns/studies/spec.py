@@ -10,6 +10,7 @@
     batch = 4                        # trials asked at once (the results do not depend
     seed = 1                         #   on how many workers ran them)
     keep = "best"                    # run folders kept: best, all, none
+    reports = false                  # each trial's report drawn (the best's is, anyway)
 
     [[param]]
     key = "part[0].yaw_deg"
@@ -132,6 +133,7 @@ class Study:
     objectives: tuple[Objective, ...]
     constraints: tuple[Constraint, ...]
     base: dict = dataclasses.field(repr=False, default_factory=dict)
+    reports: bool = False  # each trial's figures and report.html drawn
 
 
 def scene_values(study: Study, values: dict[str, object]) -> dict[str, object]:
@@ -231,6 +233,7 @@ def load_study(path: Path) -> Study:
         tuple(objectives),
         tuple(constraints),
         movable_scene_data(scene),
+        top.boolean("reports", False),
     )
     top.done()
     _check_params(study)
