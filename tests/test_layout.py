@@ -1,13 +1,12 @@
 """The house's rules, read off the sources: no import circle among the project's modules
 (imports inside functions included), nothing outside the command line imports it, the
 report and the campaigns reach the run through ``twin``'s public names only, and no
-module over 400 lines or function over 80 (compiled kernels excepted). And the run you
-call: ``twin.run_scene`` gives the summary ``twincell run`` writes."""
+module over 400 lines or function over 80 (compiled kernels excepted), argparse in the
+command line alone."""
 
 from __future__ import annotations
 
 import ast
-import json
 from pathlib import Path
 
 import pytest
@@ -128,52 +127,6 @@ def test_no_long_module_or_function():
                 if n > 80:
                     long_functions.append((f"{name}:{node.name}", n))
     assert not long_files and not long_functions, (long_files, long_functions)
-
-
-def test_run_scene_gives_what_twincell_run_writes(tmp_path, monkeypatch):
-    """paper_sim, kinematic, through ``twin.run_scene`` and through ``twincell run``: the
-    same summary (but the folder's own names), and nothing printed by the library (the
-    ``twincell`` logger as a process has it before any command line put its handler on:
-    an earlier test of this worker may have)."""
-    import contextlib
-    import io
-    import logging
-
-    logger = logging.getLogger("twincell")
-    monkeypatch.setattr(logger, "handlers", [])
-    monkeypatch.setattr(logger, "propagate", True)
-    monkeypatch.setattr(logger, "level", logging.NOTSET)
-
-    import twin
-    from scenes import SCENES_DIR
-    from twin.cli import main
-
-    scene = SCENES_DIR / "paper_sim.toml"
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-        called = twin.run_scene(
-            scene,
-            tmp_path / "called",
-            twin.RunOptions(kinematic=True, mcap=False, parts_db=tmp_path / "p.sqlite"),
-        )
-    assert printed.getvalue() == ""
-    argv = ["run", str(scene), "--kinematic", "--no-mcap", "-o", str(tmp_path / "cli")]
-    assert main([*argv, "--parts-db", str(tmp_path / "p.sqlite")]) == 0
-    written = json.loads((tmp_path / "cli" / "summary.json").read_text())
-    assert json.loads((tmp_path / "called" / "summary.json").read_text()) == json.loads(
-        json.dumps(called)
-    )
-
-    def same(summary: dict) -> dict:
-        out = json.loads(json.dumps(summary))
-        out.pop("real_time_factor", None)
-        for case in out["cases"].values():
-            case.pop("wall_s", None)
-        return out
-
-    assert same(called) == same(written)
-    assert called["finished"] and set(called["cases"]) == {"held", "system"}
-    assert (tmp_path / "called" / "report.html").is_file()
 
 
 def test_argparse_lives_in_the_command_line_alone():

@@ -41,6 +41,7 @@ def run_scene(
     summary, as summary.json has it. ``on_progress(case, fraction)``: each case's share of
     its path as it runs. A run that ends early (a signal: :class:`SignalStopError`; a case
     that failed: :class:`TwincellError`) raises after its record is written."""
+    _not_in_a_child_s_start()
     options = options or RunOptions()
     if not isinstance(scene, Scene):
         scene = load_run_scene(scene, options.exact_model)
@@ -58,6 +59,19 @@ def run_scene(
         finally:
             if devices is not None:
                 devices.close()
+
+
+def _not_in_a_child_s_start() -> None:
+    """Refuses a run asked for while a child process of a run starts: a process the run
+    spawns (its recording, the planner) imports the main script again, and a script
+    that calls :func:`run_scene` unguarded would start the whole run once more in it."""
+    import multiprocessing.process
+
+    if getattr(multiprocessing.process.current_process(), "_inheriting", False):
+        raise TwincellError(
+            "twin.run_scene was called while a process the run started was importing "
+            "the main script: put the script's call under if __name__ == \"__main__\":"
+        )
 
 
 class _Run:
