@@ -70,7 +70,7 @@ def _not_in_a_child_s_start() -> None:
     if getattr(multiprocessing.process.current_process(), "_inheriting", False):
         raise TwincellError(
             "twin.run_scene was called while a process the run started was importing "
-            "the main script: put the script's call under if __name__ == \"__main__\":"
+            'the main script: put the script\'s call under if __name__ == "__main__":'
         )
 
 
