@@ -36,9 +36,11 @@ test: $(STAMP) firmware conveyor-sim
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest -q -n auto --dist loadgroup
 
-# The default job run, alone and synchronized with the emulators, and every figure of it
-# in README.md and docs/ written from those runs (tools/default_job_docs.py): 4 minutes.
+# docs/scene-keys.md from the file readers (tools/scene_keys.py); the default job run,
+# alone and synchronized with the emulators, and every figure of it in README.md and docs/
+# written from those runs (tools/default_job_docs.py): 4 minutes.
 docs: $(STAMP) firmware conveyor-sim
+	$(BIN)/python tools/scene_keys.py
 	$(BIN)/python tools/default_job_docs.py
 
 format: $(STAMP)

@@ -49,7 +49,8 @@ def test_the_readme_is_short_and_has_the_two_commands():
 def test_no_path_leads_outside_the_repository_and_every_page_named_is_there():
     for page in PAGES:
         text = page.read_text()
-        assert "../" not in text, page.name
+        if page.name != "scene-keys.md":  # (its values are files' own relative paths)
+            assert "../" not in text, page.name
         for named in re.findall(r"\b(docs/[\w./-]+\.(?:md|png))", text):
             assert (ROOT / named).is_file(), (page.name, named)
 
@@ -118,3 +119,16 @@ def test_the_readme_s_default_job_is_the_suite_s_run_of_it(default_job_alone):
     rows = [r for r in tool.figures(summary, None) if r.startswith("| twin alone")]
     table = [r for r in _block(text, "default-job-figures") if r.startswith("| twin alone")]
     assert table == rows
+
+
+def test_the_keys_page_is_the_readers_own():
+    """docs/scene-keys.md is what tools/scene_keys.py writes from the readers today (a key
+    added to a reader and a file shows, or this fails)."""
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "scene_keys.py"), "--check"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stdout + p.stderr
