@@ -150,3 +150,22 @@ def test_a_board_with_a_latched_fault_fails_saying_what_to_do(capsys):
     failed = [line for line in out.splitlines() if line.startswith("FAIL")]
     assert len(failed) == 1 and "latched from before: watchdog" in failed[0], out
     assert "--clear-faults" in out
+
+
+def test_the_camera_s_frames_are_read_against_its_calibration(capsys, tmp_path):
+    """A picture of the calibration's size passes and is saved; one of another size fails
+    naming both sizes."""
+    import cv2
+    import numpy as np
+
+    picture = SCENES_DIR.parent / "docs" / "images" / "default_job_part1_camera.png"
+    code, out, _ = _check(capsys, "--camera", f"file:{picture}", "-o", str(tmp_path))
+    assert code == 0, out
+    assert any(r.startswith("PASS") and "camera: frames" in r for r in out.splitlines())
+    assert cv2.imread(str(tmp_path / "check_frame.png")).shape == cv2.imread(str(picture)).shape
+    small = tmp_path / "small.png"
+    cv2.imwrite(str(small), np.zeros((480, 640, 3), np.uint8))
+    code, out, err = _check(capsys, "--camera", f"file:{small}", "-o", str(tmp_path))
+    assert code == 1 and "Traceback" not in err
+    failed = [line for line in out.splitlines() if line.startswith("FAIL")]
+    assert len(failed) == 1 and "640 x 480" in failed[0] and "1280 x 960" in failed[0], out

@@ -75,7 +75,12 @@ def check_camera(scene: Scene, source: str, folder: Path) -> list[Verdict]:
     saved = folder / "check_frame.png"
     cv2.imwrite(str(saved), first.image)
     h, w = first.image.shape[:2]
-    out.append(passed("camera: frames", f"{n} frames of {w} x {h} px; the first in {saved}"))
+    out.append(
+        passed(
+            "camera: frames",
+            f"{n} frame{'s' if n > 1 else ''} of {w} x {h} px; the first in {saved}",
+        )
+    )
     if src.live and n > 1:
         rate = (n - 1) / max(seconds, 1e-6)
         asked = cam.fps
