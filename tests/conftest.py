@@ -22,6 +22,7 @@ from hardware.conveyor_emulator import ConveyorEmulator
 REALTIME_MODULES = frozenset(
     {
         "test_camera_replay",
+        "test_check",
         "test_conveyor_board",
         "test_conveyor_motor_rule",
         "test_conveyor_protocol",
@@ -35,7 +36,7 @@ REALTIME_MODULES = frozenset(
 )
 REALTIME_TESTS = frozenset(
     {
-        ("test_check", "test_a_board_with_a_latched_fault_fails_saying_what_to_do"),
+        ("test_docs", "test_the_check_of_use_3_runs_as_pasted"),
         ("test_q7_plan", "test_a_lockstep_run_s_planning_process_makes_the_twin_s_plan"),
         ("test_recording", "test_on_a_wall_clock_the_loop_never_waits_for_the_recording"),
         ("test_signals", "test_a_signal_to_a_lockstep_run_loses_nothing"),

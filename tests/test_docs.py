@@ -66,10 +66,10 @@ def _run(argv: list[str], cwd: Path = ROOT, timeout: float = 300) -> subprocess.
 
 
 def test_the_uses_run_as_pasted(default_job_alone, tmp_path):
-    """1 (plan from the picture in docs/images) and 3's check run as written, from a
-    folder laid out as the project's (its docs/ and scenes/; what they write goes there,
-    as on a fresh clone with no runs/ yet); 2's and 3's runs are the suite's own
-    (conftest's default job, the synchronized test's argv); 4's on the suite's run
+    """1 (plan from the picture in docs/images) runs as written (3's check: the next
+    test), from a folder laid out as the project's (its docs/ and scenes/; what it writes
+    goes there, as on a fresh clone with no runs/ yet); 2's and 3's runs are the suite's
+    own (conftest's default job, the synchronized test's argv); 4's on the suite's run
     folder."""
     plan, alone, synced, check, inspect, parts = (shlex.split(u) for u in _uses())
     assert all(u[0] == ".venv/bin/twincell" for u in (plan, alone, synced, check, inspect))
@@ -88,8 +88,6 @@ def test_the_uses_run_as_pasted(default_job_alone, tmp_path):
         "--conveyor",
         "emulator",
     ]
-    p = _run(check[1:], cwd=tmp_path)
-    assert p.returncode == 0 and "all pass" in p.stdout, p.stdout + p.stderr
     folder, _ = default_job_alone
     assert inspect[1:] == ["inspect", "runs/default"]
     p = _run(["inspect", str(folder)])
@@ -132,3 +130,13 @@ def test_the_keys_page_is_the_readers_own():
         timeout=300,
     )
     assert p.returncode == 0, p.stdout + p.stderr
+
+
+def test_the_check_of_use_3_runs_as_pasted(tmp_path):
+    """(with the real-time tests: its emulators run under SCHED_FIFO)"""
+    check = shlex.split(_uses()[3])
+    assert check[1] == "check"
+    for name in ("docs", "scenes"):
+        (tmp_path / name).symlink_to(ROOT / name)
+    p = _run(check[1:], cwd=tmp_path)
+    assert p.returncode == 0 and "all pass" in p.stdout, p.stdout + p.stderr
