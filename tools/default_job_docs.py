@@ -92,7 +92,11 @@ def replace_block(text: str, name: str, body: list[str], fence: bool) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--no-synchronized", action="store_true", help="the twin alone only")
+    ap.add_argument(
+        "--no-synchronized",
+        action="store_true",
+        help="run the twin alone only (the table keeps the last synchronized run's rows)",
+    )
     ap.add_argument("--reuse", action="store_true", help="read the run folders already there")
     args = ap.parse_args()
     alone_lines = printed(ALONE) if args.reuse else run(ALONE, [])
@@ -101,9 +105,9 @@ def main() -> None:
         extra = ["--robot", "emulator", "--conveyor", "emulator"]
         synced_lines = printed(SYNCED) if args.reuse else run(SYNCED, extra)
     alone = json.loads((ROOT / ALONE / "summary.json").read_text())
-    synced = (
-        None if synced_lines is None else json.loads((ROOT / SYNCED / "summary.json").read_text())
-    )
+    # (without a synchronized run this time, the table keeps the last one's, if any)
+    synced_file = ROOT / SYNCED / "summary.json"
+    synced = json.loads(synced_file.read_text()) if synced_file.is_file() else None
     blocks = {
         "default-job-output": (alone_lines, True),
         "default-job-figures": (figures(alone, synced), False),
