@@ -158,14 +158,8 @@ def _edge(
     # than on floats; the step is 16 of them)
     unit = (part_level - belt_level) / 64.0
     grey8 = np.clip((crop - belt_level) / unit + 64.0, 0, 255).astype(np.uint8)
-    ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-    dip = cv2.morphologyEx(grey8, cv2.MORPH_BLACKHAT, ball)
-    rise = cv2.morphologyEx(grey8, cv2.MORPH_TOPHAT, ball)
     region = None
-    for kind, where in (
-        ("gap", ~below & (dip > step / unit)),
-        ("tab", ~above & (rise > step / unit)),
-    ):
+    for kind, where in _dips_and_rises(grey8, below, above, step / unit):
         if not where.any():  # (most images: no band needed)
             continue
         # the bands, by the distance from the loop's inside (outside): 6 px in, 4 to 8 out
@@ -185,6 +179,26 @@ def _edge(
             if stats[k, cv2.CC_STAT_AREA] >= s.gap_min_px:
                 gaps.append((kind, float(cents[k, 0] + x0), float(cents[k, 1] + y0)))
     return loop + (x0, y0), [q + (x0, y0) for q, _, _ in holes], gaps, hard
+
+
+def _dips_and_rises(grey8: np.ndarray, below: np.ndarray, above: np.ndarray, over: float):
+    """("gap", the pixels away from the belt whose black top-hat is ``over`` or more) and
+    ("tab", the pixels away from the part whose white top-hat is): each top-hat over the
+    9 px ball, worked out only where it can be so high. A closing is at most the 9 x 9
+    square's maximum, an opening at least its minimum (the ball lies inside the square):
+    where no pixel's square stands ``over`` above (below) it, the top-hat cannot, and the
+    answer, no pixel, is known without it (most boxes: a part's face has no dip)."""
+    square = np.ones((9, 9), np.uint8)
+    ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
+    g = grey8.astype(np.int16)
+    for kind, away, bound, op in (
+        ("gap", ~below, cv2.dilate(grey8, square).astype(np.int16) - g, cv2.MORPH_BLACKHAT),
+        ("tab", ~above, g - cv2.erode(grey8, square).astype(np.int16), cv2.MORPH_TOPHAT),
+    ):
+        if not (away & (bound > over)).any():
+            yield kind, np.zeros(grey8.shape, bool)
+            continue
+        yield kind, away & (cv2.morphologyEx(grey8, op, ball) > over)
 
 
 def find_part_contours(
