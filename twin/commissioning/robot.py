@@ -46,8 +46,7 @@ def check_robot(scene: Scene, uri: str) -> list[Verdict]:
         out.append(_to_the_start(scene, q))
         return out
     finally:
-        link.ended = True  # (so that nothing sends the end packet on closing)
-        device.close()
+        device.close()  # (the socket closed: no end packet, which would end the Mxt)
 
 
 def _first_answer(link: MelfaLink, out: list[Verdict]):

@@ -14,7 +14,7 @@ from hardware.realtime import DEFAULT_PRIORITY
 from twin.files.scene import Scene, load_scene
 from twin.recording.recorder import DEFAULT_HZ, every_periods
 
-__all__ = ["Q7_CASES", "RunOptions", "load_run_scene"]
+__all__ = ["Q7_CASES", "RunOptions", "load_run_scene", "without_mismatch"]
 
 Q7_CASES = {"relay": ("system",), "planned": ("planned",), "both": ("system", "planned")}
 """The cases that move q7, by ``q7`` (``--q7``; the scene's ``q7_mode`` where None)."""
@@ -126,15 +126,16 @@ class RunOptions:
         if self.mcap:
             every_periods(scene.control.dt_s, self.mcap_hz)
 
-    def replace(self, **changes) -> RunOptions:
-        """A copy with ``changes``, checked again."""
-        return dataclasses.replace(self, **changes)
+
+def without_mismatch(scene: Scene) -> Scene:
+    """``scene`` with its twin without ``[twin.mismatch]`` (the bodies exactly what the
+    controllers are told)."""
+    if scene.twin is None or scene.twin.mismatch is None:
+        return scene
+    return dataclasses.replace(scene, twin=dataclasses.replace(scene.twin, mismatch=None))
 
 
 def load_run_scene(path: str | Path, exact_model: bool = False) -> Scene:
-    """The scene of a run; ``exact_model``: its twin without ``[twin.mismatch]`` (the
-    bodies exactly what the controllers are told)."""
+    """The scene of a run; ``exact_model``: :func:`without_mismatch`."""
     scene = load_scene(Path(path))
-    if exact_model and scene.twin is not None and scene.twin.mismatch is not None:
-        scene = dataclasses.replace(scene, twin=dataclasses.replace(scene.twin, mismatch=None))
-    return scene
+    return without_mismatch(scene) if exact_model else scene

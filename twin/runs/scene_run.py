@@ -20,7 +20,7 @@ from twin.recording.recorder import every_periods
 from twin.runfolder.layout import new_run_folder, write_json
 from twin.runs.lines import case_lines
 from twin.runs.one_by_one import open_devices, run_one_by_one
-from twin.runs.options import RunOptions, load_run_scene
+from twin.runs.options import RunOptions, load_run_scene, without_mismatch
 from twin.runs.side_by_side import run_side_by_side
 from twin.runs.sinks import CaseSinks, Recording, case_summary
 from twin.signals import FLAG, SignalStopError, signals_as_flag
@@ -44,9 +44,9 @@ def run_scene(
     _not_in_a_child_s_start()
     options = options or RunOptions()
     if not isinstance(scene, Scene):
-        scene = load_run_scene(scene, options.exact_model)
-    elif options.exact_model:
-        scene = load_run_scene(scene.path, True)
+        scene = load_run_scene(scene)
+    if options.exact_model:  # (of the scene as given, not its file read again)
+        scene = without_mismatch(scene)
     options.check(scene)
     # the devices are opened before anything is written: an address that does not
     # parse, resolve or open leaves no run folder behind
@@ -149,7 +149,6 @@ class _Run:
             {case: self._sinks(case, wall_clock=False) for case in cases},
             self.options.camera_source,
             self.options.parts,
-            self.options.exact_model,
             self.on_progress,
         )
         wall = time.perf_counter() - t0

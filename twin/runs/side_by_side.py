@@ -32,7 +32,6 @@ def run_side_by_side(
     sinks: dict[str, CaseSinks],
     camera: str | None = None,
     parts: int | None = None,
-    exact_model: bool = False,
     on_progress: Callable[[str, float], None] | None = None,
 ) -> dict[str, dict]:
     """Each of ``cases`` on its own twin in its own process, into ``sinks[case]``: their
@@ -57,7 +56,6 @@ def run_side_by_side(
                     shares,
                     camera,
                     parts,
-                    exact_model,
                 )
                 for case in cases
             }
