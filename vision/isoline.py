@@ -9,8 +9,10 @@ appears in exactly two cells, so inside the image every loop closes; loops that 
 border of the region given are left out (a part cut by the view is found elsewhere).
 
 Coordinates are pixels, x to the right and y down, (0, 0) the centre of the top-left
-pixel. The loops are compiled (numba), one signature (float64: a compiled kernel of
-ours never compiles anew while running), cached beside this file.
+pixel. The loops are compiled (numba), two signatures (float32 and float64 images: a
+compiled kernel of ours never compiles anew while running), cached beside this file.
+The kernel walks the cells in rows and keeps only the loops' points: nothing of the
+image's size is made (a fresh image-sized work array costs its page faults, each call).
 """
 
 from __future__ import annotations
@@ -51,93 +53,124 @@ _SEGMENTS = np.array(
 
 
 _TABLE = types.Array(i8, 2, "C", readonly=True)
+_RM4 = types.Array(types.float32, 2, "A", readonly=True)
+_OUT = types.Tuple((f8[:, :], i8[:], f8[:]))
 
 
-@njit(types.Tuple((f8[:, :], i8[:]))(_RM, f8, _TABLE), cache=True)
-def _loops(F, level, table):
-    """The closed iso-loops of ``F`` at ``level``: all their points (P, 2) in (x, y), and
-    the index where each loop starts (with the total at the end)."""
+@njit(
+    [
+        types.void(_RM4, i8, f8, types.Array(types.uint8, 1, "C")),
+        types.void(_RM, i8, f8, types.Array(types.uint8, 1, "C")),
+    ],
+    cache=True,
+)
+def _row_up(F, i, level, out):  # pragma: no cover - compiled
+    """1 where row ``i`` of ``F`` is at or above ``level``, else 0, into ``out``."""
+    for j in range(F.shape[1]):
+        out[j] = 1 if F[i, j] >= level else 0
+
+
+@njit([_OUT(_RM4, f8, _TABLE), _OUT(_RM, f8, _TABLE)], cache=True)
+def _loops(F, level, table):  # pragma: no cover - compiled
+    """The closed iso-loops of ``F`` at ``level``: all their points (P, 2) in (x, y), the
+    index where each loop starts (with the total at the end), and each loop's shoelace
+    area. The cells are visited in rows; an edge's point is shared through the row
+    buffers of the cells above and to the left (a cut edge's two cells are both cut, the
+    one above or to the left visited first), so nothing of the image's size is made."""
     h, w = F.shape
-    n_h = h * (w - 1)  # horizontal edges (i, j)-(i, j+1): id i * (w - 1) + j
-    n_edges = n_h + (h - 1) * w  # vertical edges (i, j)-(i+1, j): n_h + i * w + j
-    # each pixel at or above the level once (a cell's four corners are its neighbours'),
-    # then the cut cells, in rows (few: a loop's length), so the cut edges get compact
-    # slots and the second pass visits only them
-    up = np.empty((h, w), dtype=np.uint8)
-    for i in range(h):
-        for j in range(w):
-            up[i, j] = 1 if F[i, j] >= level else 0
-    cells = np.empty((h - 1) * (w - 1), dtype=np.int64)
-    cases = np.empty((h - 1) * (w - 1), dtype=np.uint8)
-    n_cut = 0
+    # (each row's pixels at or above the level once: a cell's four corners are its
+    # neighbours'; bit 0 top-left, 1 top-right, 2 bottom-right, 3 bottom-left)
+    top = np.empty(w, dtype=np.uint8)
+    bot = np.empty(w, dtype=np.uint8)
+    n_cut = 0  # the cut cells, counted first: the work arrays are the loops' size
+    _row_up(F, 0, level, bot)
     for i in range(h - 1):
+        top, bot = bot, top
+        _row_up(F, i + 1, level, bot)
         for j in range(w - 1):
-            c = up[i, j] | (up[i, j + 1] << 1) | (up[i + 1, j + 1] << 2) | (up[i + 1, j] << 3)
+            c = top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3)
             if c != 0 and c != 15:
-                cells[n_cut] = i * (w - 1) + j
-                cases[n_cut] = c
                 n_cut += 1
     cap = 4 * n_cut + 4  # a cell cuts at most 4 edges
-    slot = np.full(n_edges, -1, dtype=np.int32)  # an edge's slot, once cut
     ex = np.empty(cap)
     ey = np.empty(cap)
     # each cut edge joins at most two segments: their other ends' slots
     link = np.full((cap, 2), -1, dtype=np.int64)
     border = np.zeros(cap, dtype=np.bool_)
     n_slots = 0
+    below = np.full(w, -1, dtype=np.int64)  # the bottom edge's slot of each cell ...
+    below_row = np.full(w, -1, dtype=np.int64)  # ... of this row of cells
     seg = np.empty(4, dtype=np.int64)
-    ids = np.empty(4, dtype=np.int64)
     ks = np.empty(2, dtype=np.int64)
-    for q in range(n_cut):
-        i, j = cells[q] // (w - 1), cells[q] % (w - 1)
-        case = np.int64(cases[q])
-        ids[0] = i * (w - 1) + j  # top
-        ids[1] = n_h + i * w + j + 1  # right
-        ids[2] = (i + 1) * (w - 1) + j  # bottom
-        ids[3] = n_h + i * w + j  # left
-        for r in range(4):
-            seg[r] = table[case, r]
-        if case == 5 or case == 10:
-            a, b = F[i, j], F[i, j + 1]
-            c, d = F[i + 1, j + 1], F[i + 1, j]
-            if (a + b + c + d) * 0.25 >= level:  # the above corners joined
-                if case == 5:
-                    seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
-                else:
-                    seg[0], seg[1], seg[2], seg[3] = 0, 3, 2, 1
-        for k in range(0, 4, 2):
-            if seg[k] < 0:
-                break
-            for m in range(2):
-                side = seg[k + m]
-                e = ids[side]
-                t = slot[e]
-                if t < 0:  # first cut of this edge: its point
-                    t = n_slots
-                    slot[e] = t
-                    n_slots += 1
-                    if side == 0 or side == 2:
-                        ii = i if side == 0 else i + 1
-                        v0, v1 = F[ii, j], F[ii, j + 1]
-                        ex[t] = j + (level - v0) / (v1 - v0)
-                        ey[t] = ii
-                        border[t] = ii == 0 or ii == h - 1
+    _row_up(F, 0, level, bot)
+    for i in range(h - 1):
+        top, bot = bot, top
+        _row_up(F, i + 1, level, bot)
+        right = -1  # the right edge's slot of the cell just visited (-1: none)
+        right_j = -2
+        for j in range(w - 1):
+            case = np.int64(top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3))
+            if case == 0 or case == 15:
+                continue
+            for r in range(4):
+                seg[r] = table[case, r]
+            if case == 5 or case == 10:
+                a, b = np.float64(F[i, j]), np.float64(F[i, j + 1])
+                c, d = np.float64(F[i + 1, j + 1]), np.float64(F[i + 1, j])
+                if (a + b + c + d) * 0.25 >= level:  # the above corners joined
+                    if case == 5:
+                        seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
                     else:
-                        jj = j + 1 if side == 1 else j
-                        v0, v1 = F[i, jj], F[i + 1, jj]
-                        ex[t] = jj
-                        ey[t] = i + (level - v0) / (v1 - v0)
-                        border[t] = jj == 0 or jj == w - 1
-                ks[m] = t
-            for m in range(2):
-                t, other = ks[m], ks[1 - m]
-                if link[t, 0] < 0:
-                    link[t, 0] = other
-                else:
-                    link[t, 1] = other
+                        seg[0], seg[1], seg[2], seg[3] = 0, 3, 2, 1
+            new_right = -1
+            new_below = -1
+            for k in range(0, 4, 2):
+                if seg[k] < 0:
+                    break
+                for m in range(2):
+                    side = seg[k + m]
+                    t = -1
+                    if side == 0 and below_row[j] == i - 1:
+                        t = below[j]
+                    elif side == 3 and right_j == j - 1:
+                        t = right
+                    elif side == 1:
+                        t = new_right
+                    elif side == 2:
+                        t = new_below
+                    if t < 0:  # first cut of this edge: its point
+                        t = n_slots
+                        n_slots += 1
+                        if side == 0 or side == 2:
+                            ii = i if side == 0 else i + 1
+                            v0, v1 = np.float64(F[ii, j]), np.float64(F[ii, j + 1])
+                            ex[t] = j + (level - v0) / (v1 - v0)
+                            ey[t] = ii
+                            border[t] = ii == 0 or ii == h - 1
+                        else:
+                            jj = j + 1 if side == 1 else j
+                            v0, v1 = np.float64(F[i, jj]), np.float64(F[i + 1, jj])
+                            ex[t] = jj
+                            ey[t] = i + (level - v0) / (v1 - v0)
+                            border[t] = jj == 0 or jj == w - 1
+                        if side == 1:
+                            new_right = t
+                        elif side == 2:
+                            new_below = t
+                    ks[m] = t
+                for m in range(2):
+                    t, other = ks[m], ks[1 - m]
+                    if link[t, 0] < 0:
+                        link[t, 0] = other
+                    else:
+                        link[t, 1] = other
+            right, right_j = new_right, j
+            if new_below >= 0:
+                below[j], below_row[j] = new_below, i
     used = np.zeros(n_slots, dtype=np.bool_)
     pts = np.empty((n_slots, 2))
     starts = np.empty(n_slots + 1, dtype=np.int64)
+    areas = np.empty(n_slots)
     n_pts = 0
     n_loops = 0
     for e0 in range(n_slots):
@@ -163,24 +196,31 @@ def _loops(F, level, table):
             if e < 0 or used[e]:
                 break
         if closed and not on_border and n_pts - start >= 3:
+            acc = 0.0
+            for q in range(start, n_pts):
+                r = q + 1 if q + 1 < n_pts else start
+                acc += pts[q, 0] * pts[r, 1] - pts[r, 0] * pts[q, 1]
+            areas[n_loops] = 0.5 * acc
             starts[n_loops] = start
             n_loops += 1
         else:
             n_pts = start
     starts[n_loops] = n_pts
-    return pts[:n_pts].copy(), starts[: n_loops + 1].copy()
+    return pts[:n_pts].copy(), starts[: n_loops + 1].copy(), areas[:n_loops].copy()
 
 
 def iso_loops(F: np.ndarray, level: float) -> list[np.ndarray]:
     """The closed iso-lines of the grey image ``F`` (2-D, any real type) at ``level``,
     each an (N, 2) array of (x, y) [px], largest enclosed area first; those touching the
     image's border are left out."""
-    F = np.asarray(F, dtype=np.float64)
+    F = np.asarray(F)
+    if F.dtype != np.float32:
+        F = np.asarray(F, dtype=np.float64)
     if F.ndim != 2 or min(F.shape) < 2:
         raise ValueError(f"expected a 2-D image of at least 2 x 2, got shape {F.shape}")
-    pts, starts = _loops(F, float(level), _SEGMENTS)
-    loops = [pts[starts[k] : starts[k + 1]] for k in range(len(starts) - 1)]
-    return sorted(loops, key=lambda p: -abs(signed_area(p)))
+    pts, starts, areas = _loops(F, float(level), _SEGMENTS)
+    order = np.argsort(-np.abs(areas), kind="stable")
+    return [pts[starts[k] : starts[k + 1]] for k in order]
 
 
 def signed_area(p: np.ndarray) -> float:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from numba import njit, types
 
 from vision.contour_types import ContourSettings
 from vision.isoline import iso_loops, signed_area
@@ -93,42 +94,96 @@ def _at_local_level(
     halfway is off that level by a tenth of the contrast: elsewhere the loop stays
     (a slot, a tab or a corner within reach). ``hole``: the loop is a hole's (the part
     outside it). Also whether any point moved."""
-    n = len(loop)
-    if n < 8:
+    if len(loop) < 8:
         return loop, False
-    tangent = np.roll(loop, -1, axis=0) - np.roll(loop, 1, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
-    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
-    if (signed_area(loop) < 0) != hole:  # (pointing into the part either way round)
-        normal = -normal
-    offs = np.arange(-_LOCAL_PX, _LOCAL_PX + 1e-9, 0.25, dtype=np.float32)
-    # (the samples' coordinates in float32, each axis apart: a tenth of the time of
-    # broadcasting the (n, k, 2) points in float64)
-    lx, ly = loop[:, :1].astype(np.float32), loop[:, 1:].astype(np.float32)
-    nx, ny = normal[:, :1].astype(np.float32), normal[:, 1:].astype(np.float32)
-    prof = cv2.remap(
-        np.asarray(crop, dtype=np.float32),
-        lx + offs * nx,
-        ly + offs * ny,
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
-    level = 0.5 * (prof[:, :1] + prof[:, -1:])
-    above = prof >= level
-    # the first sample at or above the local level from the belt's side, where the
-    # profile rises across it once (elsewhere, a corner or a gap: the loop as it was)
-    first = np.argmax(above, axis=1)
-    once = (np.diff(above.astype(np.int8), axis=1) != 0).sum(axis=1) == 1
+    flip = (signed_area(loop) < 0) != hole  # (the normal turned to point into the part)
     whole = 0.5 * (belt_level + part_level)
-    contrast = part_level - belt_level
-    ok = once & (first > 0) & (prof[:, 0] < whole) & (prof[:, -1] > whole)
-    ok &= np.abs(level[:, 0] - whole) > 0.1 * contrast
-    i = np.clip(first, 1, len(offs) - 1)
-    rows = np.arange(n)
-    v0, v1 = prof[rows, i - 1], prof[rows, i]
-    frac = (level[:, 0] - v0) / np.where(v1 > v0, v1 - v0, 1.0)
-    move = offs[i - 1] + 0.25 * np.clip(frac, 0.0, 1.0)
-    move = np.where(ok & (np.abs(move) <= _LOCAL_MOVE_PX), move, 0.0)
-    if not move.any():
-        return loop, False
-    return loop + move[:, None] * normal, True
+    # (the levels in float32, as the samples are compared with them)
+    out, moved = _local_kernel(
+        np.asarray(crop, dtype=np.float32),
+        np.ascontiguousarray(loop, dtype=np.float64),
+        np.float32(whole),
+        np.float32(0.1 * (part_level - belt_level)),
+        flip,
+    )
+    return (out, True) if moved else (loop, False)
+
+
+_OFFS = np.arange(-_LOCAL_PX, _LOCAL_PX + 1e-9, 0.25, dtype=np.float32)  # along the normal [px]
+
+
+@njit(cache=True)
+def _fma32(a, b, c):  # pragma: no cover - compiled
+    """a * b + c rounded once to float32 (the product of two float32 is exact in float64):
+    the fused multiply-add OpenCV's bilinear sampling makes."""
+    return np.float32(np.float64(a) * np.float64(b) + np.float64(c))
+
+
+@njit(cache=True)
+def _bilinear(img, x, y):  # pragma: no cover - compiled
+    """``cv2.remap``'s INTER_LINEAR sample of the float32 ``img`` at (x, y), the border
+    replicated: its arithmetic, to the bit."""
+    h, w = img.shape
+    fx0, fy0 = np.floor(x), np.floor(y)
+    ix, iy = int(fx0), int(fy0)
+    fx, fy = x - np.float32(fx0), y - np.float32(fy0)
+    x0, x1 = min(max(ix, 0), w - 1), min(max(ix + 1, 0), w - 1)
+    y0, y1 = min(max(iy, 0), h - 1), min(max(iy + 1, 0), h - 1)
+    a0 = _fma32(img[y0, x1] - img[y0, x0], fx, img[y0, x0])
+    a1 = _fma32(img[y1, x1] - img[y1, x0], fx, img[y1, x0])
+    return _fma32(a1 - a0, fy, a0)
+
+
+_F4A = types.Array(types.float32, 2, "A", readonly=True)
+_F8C = types.Array(types.float64, 2, "C", readonly=True)
+
+
+@njit(
+    types.Tuple((types.float64[:, :], types.boolean))(
+        _F4A, _F8C, types.float32, types.float32, types.boolean
+    ),
+    cache=True,
+)
+def _local_kernel(crop, loop, whole, tenth, flip):  # pragma: no cover - compiled
+    """One pass of :func:`_at_local_level`: for each point, the profile along its normal
+    (``_OFFS``), sampled as ``cv2.remap`` samples, and where it crosses its own two ends'
+    halfway; the arithmetic numpy's would make (float32 for the samples, float64 for the
+    normals), so the loop comes out as it did from those array operations."""
+    n = loop.shape[0]
+    k = _OFFS.size
+    offs = _OFFS
+    out = loop.copy()
+    prof = np.empty(k, np.float32)
+    moved = False
+    half, quarter, one = np.float32(0.5), np.float32(0.25), np.float32(1.0)
+    for p in range(n):
+        a, b = loop[(p + 1) % n], loop[(p - 1) % n]
+        tx, ty = a[0] - b[0], a[1] - b[1]
+        norm = max(np.sqrt(tx * tx + ty * ty), 1e-9)
+        tx, ty = tx / norm, ty / norm
+        nx, ny = (ty, -tx) if flip else (-ty, tx)
+        lx, ly = np.float32(loop[p, 0]), np.float32(loop[p, 1])
+        nx4, ny4 = np.float32(nx), np.float32(ny)
+        for q in range(k):
+            prof[q] = _bilinear(crop, lx + offs[q] * nx4, ly + offs[q] * ny4)
+        level = half * (prof[0] + prof[k - 1])
+        first, changes = -1, 0
+        for q in range(k):
+            if prof[q] >= level and first < 0:
+                first = q
+            if q and (prof[q] >= level) != (prof[q - 1] >= level):
+                changes += 1
+        if first < 0:
+            first = 0
+        if not (changes == 1 and first > 0 and prof[0] < whole and prof[k - 1] > whole):
+            continue
+        if not abs(level - whole) > tenth:
+            continue
+        v0, v1 = prof[first - 1], prof[first]
+        frac = (level - v0) / (v1 - v0 if v1 > v0 else one)
+        move = offs[first - 1] + quarter * min(max(frac, np.float32(0.0)), one)
+        if abs(move) <= one and move != 0:
+            out[p, 0] = loop[p, 0] + np.float64(move) * nx
+            out[p, 1] = loop[p, 1] + np.float64(move) * ny
+            moved = True
+    return out, moved
