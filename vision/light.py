@@ -228,25 +228,36 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     y1 = min(_Q * (by + bh) + _NEAR_PX, _Q * hq)
     x1 = min(_Q * (bx + bw) + _NEAR_PX, _Q * wq)
     near = (slice(y0, y1), slice(x0, x1))
-    smooth = _denoised(grey[near], s).astype(np.float32)  # (in grey levels: for 20 %)
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
-    grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
+    # judged on the quarter image (each pixel a 4 x 4 block's mean: a denoising as good
+    # as the full image's, at a sixteenth of the pixels), block by block: a tooth and the
+    # belt between teeth both stand out from a light the teeth pulled their way, where
+    # their mean would not
+    qy, qx = slice(y0 // _Q, y1 // _Q), slice(x0 // _Q, x1 // _Q)
+    seen = quarter[qy, qx].astype(np.float32)
+    grow = np.ones((3, 3), np.uint8)  # (a block each way: the edges' blur)
     off = np.zeros_like(rough)
     for _ in range(2):
-        # judged pixel by pixel: a tooth and the belt between teeth both stand out from
-        # a light the teeth pulled their way, where their mean would not
-        far = _far_off(smooth, light.at(*near), np.float32(_OFF_LIGHT))
-        far = cv2.dilate(cv2.morphologyEx(far, cv2.MORPH_OPEN, k), grow)
-        # a quarter pixel is off where any of its 16 is (an area mean above 0)
-        size = ((x1 - x0) // _Q, (y1 - y0) // _Q)
-        blocks = _area_down(far, size, mask=True)
-        blocks = np.where(blocks > 0, 255, 0).astype(np.uint8)
-        here = off[y0 // _Q : y1 // _Q, x0 // _Q : x1 // _Q]
+        far = _far_off(seen, _quarter_light(light, qy, qx), np.float32(_OFF_LIGHT))
+        blocks = cv2.dilate(far, grow)
+        here = off[qy, qx]
         if np.array_equal(blocks, here):  # the light the same as the last pass's
             break
         here[...] = blocks
         light = dataclasses.replace(light, small=_light(small_grey, rough | off, s, (h, w)))
     return dataclasses.replace(light, near=near)
+
+
+def _quarter_light(light: BeltLight, rows: slice, cols: slice) -> np.ndarray:
+    """The light (float32) at the quarter image's ``rows`` and ``cols``: the 1/16 light
+    enlarged 4 times, as ``cv2.resize`` would enlarge it to the whole quarter image."""
+    hs, ws = light.small.shape
+    f = _S // _Q
+    iy0, iy1, wy = _taps(np.arange(rows.start, rows.stop), hs, hs * f)
+    ix0, ix1, wx = _taps(np.arange(cols.start, cols.stop), ws, ws * f)
+    s = light.small
+    across0 = s[iy0][:, ix0] * (1.0 - wx) + s[iy0][:, ix1] * wx
+    across1 = s[iy1][:, ix0] * (1.0 - wx) + s[iy1][:, ix1] * wx
+    return (across0 * (1.0 - wy)[:, None] + across1 * wy[:, None]).astype(np.float32)
 
 
 def _self_flattened(quarter: np.ndarray, s: ContourSettings, shape: tuple[int, int]) -> np.ndarray:
