@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = []
+__all__ = ["sorted_median"]
 
 
 def _two_levels(values: np.ndarray) -> tuple[float, float]:
@@ -22,8 +22,8 @@ def _two_levels(values: np.ndarray) -> tuple[float, float]:
     lo_q, hi_q = _at(v, 0.1), _at(v, 0.9)
     # (the split compared in float64, as numpy compares a float32 array to a float64)
     k = int(np.count_nonzero(v < 0.5 * (lo_q + hi_q)))
-    part = _middle(v[k:]) if k < n else float(hi_q)
-    belt = _middle(v[:k]) if k > 0 else float(lo_q)
+    part = float(sorted_median(v[k:])) if k < n else float(hi_q)
+    belt = float(sorted_median(v[:k])) if k > 0 else float(lo_q)
     return belt, part
 
 
@@ -43,9 +43,10 @@ def _at(v: np.ndarray, quantile: float) -> np.float64:
     return np.float64(a + diff * t)
 
 
-def _middle(v: np.ndarray) -> float:
-    """``np.median`` of the sorted ``v``."""
+def sorted_median(v: np.ndarray) -> np.floating:
+    """``np.median`` of the sorted, non-empty ``v`` (a numpy scalar of its type, as
+    ``np.median`` gives it): its middle, or the mean of its two middles."""
     m = v.size
     if m % 2:
-        return float(v[m // 2])
-    return float(np.mean(v[m // 2 - 1 : m // 2 + 1]))
+        return v[m // 2]
+    return np.mean(v[m // 2 - 1 : m // 2 + 1])

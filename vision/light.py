@@ -27,6 +27,8 @@ import numpy as np
 from numba import njit, types
 from numba import uint8 as u8
 
+from vision.levels import sorted_median
+
 if TYPE_CHECKING:
     from vision.contour_types import ContourSettings
 
@@ -179,27 +181,101 @@ class BeltLight:
     rough: np.ndarray
     near: tuple[slice, slice]
 
-    def at(self, rows: slice, cols: slice, step: int = 1) -> np.ndarray:
-        """The light (float32) at the image's ``rows`` and ``cols`` (every ``step``th),
-        as ``cv2.resize`` enlarges :attr:`small` to the whole image."""
-        h, w = self.shape
-        hs, ws = self.small.shape
+    def over(self, grey: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
+        """The uint8 image ``grey`` at ``rows`` and ``cols`` over the light there
+        (float32): the light as ``cv2.resize`` enlarges :attr:`small` to the whole image
+        where the image is 16 times it (its taps and its fused multiply-adds), else
+        bilinear taps of the same places in float32."""
         y0, y1, x0, x1 = _bounds(rows, cols, self.shape)
-        if step == 1 and (hs * _S, ws * _S) == (h, w):
-            # the blocks of the 1/16 light about the place, enlarged alone: the same
-            # taps as the whole's enlargement (one block more each side where there is)
-            b0, b1 = max(y0 // _S - 1, 0), min(-(-y1 // _S) + 1, hs)
-            c0, c1 = max(x0 // _S - 1, 0), min(-(-x1 // _S) + 1, ws)
-            part = self.small[b0:b1, c0:c1]
-            big = cv2.resize(part, ((c1 - c0) * _S, (b1 - b0) * _S), interpolation=cv2.INTER_LINEAR)
-            return big[y0 - b0 * _S : y1 - b0 * _S, x0 - c0 * _S : x1 - c0 * _S]
-        iy0, iy1, wy = _taps(np.arange(y0, y1, step), hs, h)
-        ix0, ix1, wx = _taps(np.arange(x0, x1, step), ws, w)
-        lines = np.unique(np.concatenate([iy0, iy1]))
-        band = self.small[lines]
-        across = band[:, ix0] * (1.0 - wx) + band[:, ix1] * wx
-        r0, r1 = np.searchsorted(lines, iy0), np.searchsorted(lines, iy1)
-        return across[r0] * (1.0 - wy)[:, None] + across[r1] * wy[:, None]
+        whole = (self.small.shape[0] * _S, self.small.shape[1] * _S) == self.shape
+        h, w = self.shape
+        out = np.empty((y1 - y0, x1 - x0), np.float32)
+        grey = np.ascontiguousarray(grey)
+        _over_light(grey, self.small, y0, x0, out, whole)
+        return out
+
+
+_F4A = types.Array(types.float32, 2, "A", readonly=True)
+
+
+@njit(cache=True)
+def _fma32(a, b, c):  # pragma: no cover - compiled
+    """a * b + c rounded once to float32 (the product of two float32 is exact in float64):
+    the fused multiply-add of OpenCV's bilinear interpolation."""
+    return np.float32(np.float64(a) * np.float64(b) + np.float64(c))
+
+
+@njit(cache=True)
+def _lerp(a, b, t, fused):  # pragma: no cover - compiled
+    """From ``a`` to ``b`` by ``t`` in float32: as cv2.resize does it (``fused``), or as
+    numpy's a * (1 - t) + b * t."""
+    if fused:
+        return _fma32(b - a, t, a)
+    return a * (np.float32(1.0) - t) + b * t
+
+
+@njit(cache=True)
+def _tap(at, n_src, n_dst):  # pragma: no cover - compiled
+    """The bilinear taps at destination sample ``at`` of an enlargement from ``n_src`` to
+    ``n_dst`` samples (centres aligned, edges held): the first source sample, the second,
+    the weight of the second (float32)."""
+    f = (at + 0.5) * (n_src / n_dst) - 0.5
+    i = int(np.floor(f))
+    t = np.float32(f - i)
+    if i < 0:
+        i, t = 0, np.float32(0.0)
+    if i >= n_src - 1:
+        i, t = n_src - 1, np.float32(0.0)
+    return i, min(i + 1, n_src - 1), t
+
+
+@njit(
+    types.void(
+        types.Array(u8, 2, "C", readonly=True),
+        _F4A,
+        types.int64,
+        types.int64,
+        types.Array(types.float32, 2, "C"),
+        types.boolean,
+    ),
+    cache=True,
+    error_model="numpy",  # (a division by zero is inf, as numpy's: no check to stall the loop)
+)
+def _over_light(grey, small, y0, x0, out, fused):  # pragma: no cover - compiled
+    """``out``: the image ``grey``'s pixels from row ``y0``, column ``x0`` over ``small``
+    enlarged to the image bilinearly, a row's two taps then the column's
+    (:func:`_lerp`), in one pass and without the enlarged light."""
+    h_img, w_img = grey.shape
+    h, w = out.shape
+    hs, ws = small.shape
+    ix0 = np.empty(w, np.int64)
+    ix1 = np.empty(w, np.int64)
+    tx = np.empty(w, np.float32)
+    for j in range(w):
+        ix0[j], ix1[j], tx[j] = _tap(x0 + j, ws, w_img)
+    # the source rows the place needs, each interpolated along the row once
+    first, _, _ = _tap(y0, hs, h_img)
+    _, last, _ = _tap(y0 + h - 1, hs, h_img)
+    across = np.empty((last - first + 1, w), np.float32)
+    for i in range(first, last + 1):
+        src = small[i]
+        row = across[i - first]
+        for j in range(w):
+            row[j] = _lerp(src[ix0[j]], src[ix1[j]], tx[j], fused)
+    light = np.empty(w, np.float32)
+    for r in range(h):
+        i0, i1, ty = _tap(y0 + r, hs, h_img)
+        a, b = across[i0 - first], across[i1 - first]
+        if fused:
+            for j in range(w):
+                light[j] = _fma32(b[j] - a[j], ty, a[j])
+        else:
+            for j in range(w):
+                light[j] = a[j] * (np.float32(1.0) - ty) + b[j] * ty
+        g = grey[y0 + r, x0 : x0 + w]
+        o = out[r]
+        for j in range(w):
+            o[j] = np.float32(g[j]) / light[j]
 
 
 def _bounds(rows: slice, cols: slice, shape: tuple[int, int]) -> tuple[int, int, int, int]:
@@ -284,7 +360,7 @@ def flat_in(grey: np.ndarray, light: BeltLight, s: ContourSettings) -> tuple[np.
     denoised where the belt shows noise; and the noise left there (sigma, relative to
     the belt's light)."""
     near = light.near
-    flat = grey[near].astype(np.float32) / light.at(*near)
+    flat = light.over(grey, *near)
     # the noise on the belt about the parts (near starts on multiples of 4: its every
     # 4th pixel is one of the rough mask's blocks)
     y0, y1, x0, x1 = _bounds(*near, light.shape)
@@ -359,4 +435,6 @@ def _noise(sub: np.ndarray, belt: np.ndarray) -> float:
         return 0.0
     if d.size > _NOISE_SAMPLES:  # (as good a sigma, and the medians 4 times cheaper)
         d = d[:: d.size // _NOISE_SAMPLES]
-    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+    # (np.median's figures, from one sort each: a fifth of its time on float32)
+    spread = sorted_median(np.sort(np.abs(d - sorted_median(np.sort(d)))))
+    return float(1.4826 * spread / math.sqrt(2.0))
