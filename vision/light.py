@@ -24,10 +24,9 @@ from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-from numba import njit, types
-from numba import uint8 as u8
 
 from vision.levels import sorted_median
+from vision.resample import _far_off, _over_light, _quarter_mean
 
 if TYPE_CHECKING:
     from vision.contour_types import ContourSettings
@@ -60,53 +59,6 @@ def _area_down(img: np.ndarray, size: tuple[int, int], mask: bool = False) -> np
     while img.shape[1] > w:
         img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
     return cv2.convertScaleAbs(img) if rounded else img
-
-
-@njit(types.Array(u8, 2, "C")(types.Array(u8, 2, "A", readonly=True)), cache=True)
-def _quarter_mean(img):  # pragma: no cover - compiled
-    """Each 4 x 4 block's mean of the uint8 ``img`` (its sides multiples of 4), rounded
-    half to even: ``cv2.resize``'s INTER_AREA to a quarter, pixel for pixel, a sixth of
-    its time (0.065 ms against 0.37 ms for 1280 x 960)."""
-    h, w = img.shape[0] // 4, img.shape[1] // 4
-    out = np.empty((h, w), np.uint8)
-    acc = np.zeros(w, np.uint16)
-    for i in range(h):
-        acc[:] = 0
-        for r in range(4):
-            row = img[4 * i + r]
-            for j in range(w):
-                k = 4 * j
-                acc[j] += (
-                    np.uint16(row[k])
-                    + np.uint16(row[k + 1])
-                    + np.uint16(row[k + 2])
-                    + np.uint16(row[k + 3])
-                )
-        for j in range(w):
-            s = acc[j]
-            q = s >> 4
-            rest = s & 15
-            if rest > 8 or (rest == 8 and (q & 1)):
-                q += 1
-            out[i, j] = q
-    return out
-
-
-_F4 = types.Array(types.float32, 2, "A", readonly=True)
-
-
-@njit(types.Array(u8, 2, "C")(_F4, _F4, types.float32), cache=True)
-def _far_off(img, light, off):  # pragma: no cover - compiled
-    """255 where ``img`` is more than ``off`` (relative) off ``light``, else 0: numpy's
-    ``abs(img / light - 1) > off`` in float32, step for step, in one pass."""
-    h, w = img.shape
-    out = np.empty((h, w), np.uint8)
-    one = np.float32(1.0)
-    for i in range(h):
-        for j in range(w):
-            r = np.float32(img[i, j] / light[i, j]) - one
-            out[i, j] = 255 if abs(r) > off else 0
-    return out
 
 
 def otsu(img: np.ndarray) -> tuple[np.ndarray, bool, float]:
@@ -195,89 +147,6 @@ class BeltLight:
         return out
 
 
-_F4A = types.Array(types.float32, 2, "A", readonly=True)
-
-
-@njit(cache=True)
-def _fma32(a, b, c):  # pragma: no cover - compiled
-    """a * b + c rounded once to float32 (the product of two float32 is exact in float64):
-    the fused multiply-add of OpenCV's bilinear interpolation."""
-    return np.float32(np.float64(a) * np.float64(b) + np.float64(c))
-
-
-@njit(cache=True)
-def _lerp(a, b, t, fused):  # pragma: no cover - compiled
-    """From ``a`` to ``b`` by ``t`` in float32: as cv2.resize does it (``fused``), or as
-    numpy's a * (1 - t) + b * t."""
-    if fused:
-        return _fma32(b - a, t, a)
-    return a * (np.float32(1.0) - t) + b * t
-
-
-@njit(cache=True)
-def _tap(at, n_src, n_dst):  # pragma: no cover - compiled
-    """The bilinear taps at destination sample ``at`` of an enlargement from ``n_src`` to
-    ``n_dst`` samples (centres aligned, edges held): the first source sample, the second,
-    the weight of the second (float32)."""
-    f = (at + 0.5) * (n_src / n_dst) - 0.5
-    i = int(np.floor(f))
-    t = np.float32(f - i)
-    if i < 0:
-        i, t = 0, np.float32(0.0)
-    if i >= n_src - 1:
-        i, t = n_src - 1, np.float32(0.0)
-    return i, min(i + 1, n_src - 1), t
-
-
-@njit(
-    types.void(
-        types.Array(u8, 2, "C", readonly=True),
-        _F4A,
-        types.int64,
-        types.int64,
-        types.Array(types.float32, 2, "C"),
-        types.boolean,
-    ),
-    cache=True,
-    error_model="numpy",  # (a division by zero is inf, as numpy's: no check to stall the loop)
-)
-def _over_light(grey, small, y0, x0, out, fused):  # pragma: no cover - compiled
-    """``out``: the image ``grey``'s pixels from row ``y0``, column ``x0`` over ``small``
-    enlarged to the image bilinearly, a row's two taps then the column's
-    (:func:`_lerp`), in one pass and without the enlarged light."""
-    h_img, w_img = grey.shape
-    h, w = out.shape
-    hs, ws = small.shape
-    ix0 = np.empty(w, np.int64)
-    ix1 = np.empty(w, np.int64)
-    tx = np.empty(w, np.float32)
-    for j in range(w):
-        ix0[j], ix1[j], tx[j] = _tap(x0 + j, ws, w_img)
-    # the source rows the place needs, each interpolated along the row once
-    first, _, _ = _tap(y0, hs, h_img)
-    _, last, _ = _tap(y0 + h - 1, hs, h_img)
-    across = np.empty((last - first + 1, w), np.float32)
-    for i in range(first, last + 1):
-        src = small[i]
-        row = across[i - first]
-        for j in range(w):
-            row[j] = _lerp(src[ix0[j]], src[ix1[j]], tx[j], fused)
-    light = np.empty(w, np.float32)
-    for r in range(h):
-        i0, i1, ty = _tap(y0 + r, hs, h_img)
-        a, b = across[i0 - first], across[i1 - first]
-        if fused:
-            for j in range(w):
-                light[j] = _fma32(b[j] - a[j], ty, a[j])
-        else:
-            for j in range(w):
-                light[j] = a[j] * (np.float32(1.0) - ty) + b[j] * ty
-        g = grey[y0 + r, x0 : x0 + w]
-        o = out[r]
-        for j in range(w):
-            o[j] = np.float32(g[j]) / light[j]
-
-
 def _bounds(rows: slice, cols: slice, shape: tuple[int, int]) -> tuple[int, int, int, int]:
     y0, y1, _ = rows.indices(shape[0])
     x0, x1, _ = cols.indices(shape[1])
@@ -289,7 +158,7 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     the parts roughly are (see the module)."""
     h, w = grey.shape
     hq, wq = h // _Q, w // _Q
-    quarter = _quarter_mean(grey[: _Q * hq, : _Q * wq])
+    quarter = _quarter_mean(np.ascontiguousarray(grey[: _Q * hq, : _Q * wq]))
     rough, _, _ = otsu(_self_flattened(quarter, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))

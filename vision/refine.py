@@ -11,6 +11,7 @@ from numba import njit, types
 from vision.contour_types import ContourSettings
 from vision.isoline import iso_loops, signed_area
 from vision.levels import _two_levels
+from vision.resample import _bilinear
 
 __all__ = []
 
@@ -110,28 +111,6 @@ def _at_local_level(
 
 
 _OFFS = np.arange(-_LOCAL_PX, _LOCAL_PX + 1e-9, 0.25, dtype=np.float32)  # along the normal [px]
-
-
-@njit(cache=True)
-def _fma32(a, b, c):  # pragma: no cover - compiled
-    """a * b + c rounded once to float32 (the product of two float32 is exact in float64):
-    the fused multiply-add OpenCV's bilinear sampling makes."""
-    return np.float32(np.float64(a) * np.float64(b) + np.float64(c))
-
-
-@njit(cache=True)
-def _bilinear(img, x, y):  # pragma: no cover - compiled
-    """``cv2.remap``'s INTER_LINEAR sample of the float32 ``img`` at (x, y), the border
-    replicated: its arithmetic, to the bit."""
-    h, w = img.shape
-    fx0, fy0 = np.floor(x), np.floor(y)
-    ix, iy = int(fx0), int(fy0)
-    fx, fy = x - np.float32(fx0), y - np.float32(fy0)
-    x0, x1 = min(max(ix, 0), w - 1), min(max(ix + 1, 0), w - 1)
-    y0, y1 = min(max(iy, 0), h - 1), min(max(iy + 1, 0), h - 1)
-    a0 = _fma32(img[y0, x1] - img[y0, x0], fx, img[y0, x0])
-    a1 = _fma32(img[y1, x1] - img[y1, x0], fx, img[y1, x0])
-    return _fma32(a1 - a0, fy, a0)
 
 
 _F4A = types.Array(types.float32, 2, "A", readonly=True)

@@ -1,0 +1,149 @@
+"""OpenCV's sampling, compiled, to the bit: the arithmetic of its bilinear interpolation
+(``cv2.resize``'s and ``cv2.remap``'s INTER_LINEAR in OpenCV 5: a fused multiply-add per
+tap, emulated in float64, where the product of two float32 is exact), its 4 x 4 area
+mean, and the passes of the light correction built on them. Each is checked against
+OpenCV itself (tests/test_vision_resample.py), so a kernel here can replace the library
+call without moving an edge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+from numba import uint8 as u8
+
+__all__ = []
+
+
+@njit(types.Array(u8, 2, "C")(types.Array(u8, 2, "C", readonly=True)), cache=True)
+def _quarter_mean(img):  # pragma: no cover - compiled
+    """Each 4 x 4 block's mean of the uint8 ``img`` (C-ordered, its sides multiples of 4), rounded
+    half to even: ``cv2.resize``'s INTER_AREA to a quarter, pixel for pixel. The four
+    rows are summed first, whole (a loop the compiler vectorises), then each four
+    columns: 0.03 ms against cv2's 0.37 ms for 1280 x 960."""
+    h, w = img.shape[0] // 4, img.shape[1] // 4
+    out = np.empty((h, w), np.uint8)
+    rows = np.empty(4 * w, np.uint16)
+    for i in range(h):
+        r0, r1, r2, r3 = img[4 * i], img[4 * i + 1], img[4 * i + 2], img[4 * i + 3]
+        for k in range(4 * w):
+            rows[k] = np.uint16(r0[k]) + np.uint16(r1[k]) + np.uint16(r2[k]) + np.uint16(r3[k])
+        o = out[i]
+        for j in range(w):
+            s = rows[4 * j] + rows[4 * j + 1] + rows[4 * j + 2] + rows[4 * j + 3]
+            q = s >> 4
+            rest = s & 15
+            o[j] = q + ((rest > 8) | ((rest == 8) & (q & 1)))
+    return out
+
+
+_F4 = types.Array(types.float32, 2, "A", readonly=True)
+
+
+@njit(types.Array(u8, 2, "C")(_F4, _F4, types.float32), cache=True, error_model="numpy")
+def _far_off(img, light, off):  # pragma: no cover - compiled
+    """255 where ``img`` is more than ``off`` (relative) off ``light``, else 0: numpy's
+    ``abs(img / light - 1) > off`` in float32, step for step, in one pass."""
+    h, w = img.shape
+    out = np.empty((h, w), np.uint8)
+    one = np.float32(1.0)
+    for i in range(h):
+        for j in range(w):
+            r = np.float32(img[i, j] / light[i, j]) - one
+            out[i, j] = 255 if abs(r) > off else 0
+    return out
+
+
+@njit(cache=True)
+def _fma32(a, b, c):  # pragma: no cover - compiled
+    """a * b + c rounded once to float32 (the product of two float32 is exact in float64):
+    the fused multiply-add of OpenCV's bilinear interpolation."""
+    return np.float32(np.float64(a) * np.float64(b) + np.float64(c))
+
+
+@njit(cache=True)
+def _lerp(a, b, t, fused):  # pragma: no cover - compiled
+    """From ``a`` to ``b`` by ``t`` in float32: as cv2.resize does it (``fused``), or as
+    numpy's a * (1 - t) + b * t."""
+    if fused:
+        return _fma32(b - a, t, a)
+    return a * (np.float32(1.0) - t) + b * t
+
+
+@njit(cache=True)
+def _tap(at, n_src, n_dst):  # pragma: no cover - compiled
+    """The bilinear taps at destination sample ``at`` of an enlargement from ``n_src`` to
+    ``n_dst`` samples (centres aligned, edges held): the first source sample, the second,
+    the weight of the second (float32)."""
+    f = (at + 0.5) * (n_src / n_dst) - 0.5
+    i = int(np.floor(f))
+    t = np.float32(f - i)
+    if i < 0:
+        i, t = 0, np.float32(0.0)
+    if i >= n_src - 1:
+        i, t = n_src - 1, np.float32(0.0)
+    return i, min(i + 1, n_src - 1), t
+
+
+@njit(
+    types.void(
+        types.Array(u8, 2, "C", readonly=True),
+        _F4,
+        types.int64,
+        types.int64,
+        types.Array(types.float32, 2, "C"),
+        types.boolean,
+    ),
+    cache=True,
+    error_model="numpy",  # (a division by zero is inf, as numpy's: no check to stall the loop)
+)
+def _over_light(grey, small, y0, x0, out, fused):  # pragma: no cover - compiled
+    """``out``: the image ``grey``'s pixels from row ``y0``, column ``x0`` over ``small``
+    enlarged to the image bilinearly, a row's two taps then the column's
+    (:func:`_lerp`), in one pass and without the enlarged light."""
+    h_img, w_img = grey.shape
+    h, w = out.shape
+    hs, ws = small.shape
+    ix0 = np.empty(w, np.int64)
+    ix1 = np.empty(w, np.int64)
+    tx = np.empty(w, np.float32)
+    for j in range(w):
+        ix0[j], ix1[j], tx[j] = _tap(x0 + j, ws, w_img)
+    # the source rows the place needs, each interpolated along the row once
+    first, _, _ = _tap(y0, hs, h_img)
+    _, last, _ = _tap(y0 + h - 1, hs, h_img)
+    across = np.empty((last - first + 1, w), np.float32)
+    for i in range(first, last + 1):
+        src = small[i]
+        row = across[i - first]
+        for j in range(w):
+            row[j] = _lerp(src[ix0[j]], src[ix1[j]], tx[j], fused)
+    light = np.empty(w, np.float32)
+    for r in range(h):
+        i0, i1, ty = _tap(y0 + r, hs, h_img)
+        a, b = across[i0 - first], across[i1 - first]
+        if fused:
+            for j in range(w):
+                light[j] = _fma32(b[j] - a[j], ty, a[j])
+        else:
+            for j in range(w):
+                light[j] = a[j] * (np.float32(1.0) - ty) + b[j] * ty
+        g = grey[y0 + r, x0 : x0 + w]
+        o = out[r]
+        for j in range(w):
+            o[j] = np.float32(g[j]) / light[j]
+
+
+@njit(cache=True)
+def _bilinear(img, x, y):  # pragma: no cover - compiled
+    """``cv2.remap``'s INTER_LINEAR sample of the float32 ``img`` at (x, y), the border
+    replicated: its arithmetic, to the bit."""
+    h, w = img.shape
+    fx0, fy0 = np.floor(x), np.floor(y)
+    ix, iy = int(fx0), int(fy0)
+    fx, fy = x - np.float32(fx0), y - np.float32(fy0)
+    x0, x1 = min(max(ix, 0), w - 1), min(max(ix + 1, 0), w - 1)
+    y0, y1 = min(max(iy, 0), h - 1), min(max(iy + 1, 0), h - 1)
+    a0 = _fma32(img[y0, x1] - img[y0, x0], fx, img[y0, x0])
+    a1 = _fma32(img[y1, x1] - img[y1, x0], fx, img[y1, x0])
+    return _fma32(a1 - a0, fy, a0)
