@@ -42,6 +42,7 @@ from vision.contour_types import (
 from vision.isoline import iso_loops, signed_area
 from vision.levels import _two_levels
 from vision.light import belt_light, flat_in, flattened, otsu
+from vision.pixelwise import _any_above, _edge_pixels, _scaled8
 from vision.refine import (
     _holes,
     _local_passes,
@@ -94,7 +95,7 @@ def part_mask(
 def _mask_of(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Otsu's split of the flattened image: the mask, the image with the part above the
     threshold, the threshold."""
-    scaled = np.clip(flat * 128.0, 0, 255).astype(np.uint8)
+    scaled = _scaled8(flat)
     mask, light_part, level = otsu(scaled)
     level = (level + 0.5) / 128.0
     if not light_part:
@@ -135,7 +136,12 @@ def _edge(
     # levels along the edge, where a camera's (area-sampled, blurred) has one or more
     # for each pixel of its length
     c = part_level - belt_level
-    between = np.count_nonzero((crop > belt_level + 0.2 * c) & (crop < part_level - 0.2 * c))
+    # (the grey in 1/64 steps of the contrast for the top-hats: uint8, four times faster
+    # than on floats, the step 16 of them; and the pixels below the level, in one pass)
+    unit = c / 64.0
+    below, grey8, between = _edge_pixels(
+        crop, *np.float32([level, belt_level + 0.2 * c, part_level - 0.2 * c, belt_level, unit])
+    )
     length = float(np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1)))
     hard = between < 0.3 * length
     if not hard:
@@ -147,24 +153,30 @@ def _edge(
     # top-hat: a step, a part's side face or bevel seen at its edge, or a slowly wrong
     # light makes neither)
     # (and well above the noise: the closing's value is itself a few sigma up)
-    step = max(0.25 * (part_level - belt_level), _NOISE_STEPS * noise)
-    gaps = []
+    step = max(0.25 * c, _NOISE_STEPS * noise)
+    gaps = [(k, gx + x0, gy + y0) for k, gx, gy in _narrow(loop, below, grey8, step / unit, s)]
+    return loop + (x0, y0), [q + (x0, y0) for q, _, _ in holes], gaps, hard
+
+
+def _narrow(
+    loop: np.ndarray, below: np.ndarray, grey8: np.ndarray, over: float, s: ContourSettings
+) -> list[tuple[str, float, float]]:
+    """The gaps and tabs too narrow to reach halfway about the ``loop`` (in the box's
+    pixels; ``below``: 1 where the box is below the level; ``grey8``: its grey in steps
+    of ``over``'s unit): (kind, x, y) of each place of at least ``gap_min_px``."""
     # (a dip that reaches halfway is a hole the image shows, and its rim is no gap; a
     # rise that does is another part)
     near = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
-    below = cv2.dilate((crop < level).astype(np.uint8), near) > 0
-    above = cv2.dilate((crop >= level).astype(np.uint8), near) > 0
-    # the top-hats on the grey in 1/64 steps of the contrast (uint8: four times faster
-    # than on floats; the step is 16 of them)
-    unit = (part_level - belt_level) / 64.0
-    grey8 = np.clip((crop - belt_level) / unit + 64.0, 0, 255).astype(np.uint8)
+    below_near = cv2.dilate(below, near)
+    above_near = cv2.dilate(1 - below, near)
+    gaps = []
     region = None
-    for kind, where in _dips_and_rises(grey8, below, above, step / unit):
+    for kind, where in _dips_and_rises(grey8, below_near, above_near, over):
         if not where.any():  # (most images: no band needed)
             continue
         # the bands, by the distance from the loop's inside (outside): 6 px in, 4 to 8 out
         if region is None:
-            region = np.zeros(crop.shape, np.uint8)
+            region = np.zeros(grey8.shape, np.uint8)
             loop16 = np.round(loop * 16).astype(np.int32).reshape(-1, 1, 2)
             cv2.fillPoly(region, [loop16], 1, shift=4)
         if kind == "gap":
@@ -177,28 +189,28 @@ def _edge(
         n, _, stats, cents = cv2.connectedComponentsWithStats(where.astype(np.uint8), 8)
         for k in range(1, n):
             if stats[k, cv2.CC_STAT_AREA] >= s.gap_min_px:
-                gaps.append((kind, float(cents[k, 0] + x0), float(cents[k, 1] + y0)))
-    return loop + (x0, y0), [q + (x0, y0) for q, _, _ in holes], gaps, hard
+                gaps.append((kind, float(cents[k, 0]), float(cents[k, 1])))
+    return gaps
 
 
 def _dips_and_rises(grey8: np.ndarray, below: np.ndarray, above: np.ndarray, over: float):
     """("gap", the pixels away from the belt whose black top-hat is ``over`` or more) and
     ("tab", the pixels away from the part whose white top-hat is): each top-hat over the
-    9 px ball, worked out only where it can be so high. A closing is at most the 9 x 9
-    square's maximum, an opening at least its minimum (the ball lies inside the square):
-    where no pixel's square stands ``over`` above (below) it, the top-hat cannot, and the
-    answer, no pixel, is known without it (most boxes: a part's face has no dip)."""
+    9 px ball, worked out only where it can be so high (``below``, ``above``: uint8, not
+    0 near the belt, the part). A closing is at most the 9 x 9 square's maximum, an
+    opening at least its minimum (the ball lies inside the square): where no pixel's
+    square stands ``over`` above (below) it, the top-hat cannot, and the answer, no
+    pixel, is known without it (most boxes: a part's face has no dip)."""
     square = np.ones((9, 9), np.uint8)
     ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-    g = grey8.astype(np.int16)
-    for kind, away, bound, op in (
-        ("gap", ~below, cv2.dilate(grey8, square).astype(np.int16) - g, cv2.MORPH_BLACKHAT),
-        ("tab", ~above, g - cv2.erode(grey8, square).astype(np.int16), cv2.MORPH_TOPHAT),
+    for kind, away, high, low, op in (
+        ("gap", below, cv2.dilate(grey8, square), grey8, cv2.MORPH_BLACKHAT),
+        ("tab", above, grey8, cv2.erode(grey8, square), cv2.MORPH_TOPHAT),
     ):
-        if not (away & (bound > over)).any():
+        if not _any_above(high, low, away, over):
             yield kind, np.zeros(grey8.shape, bool)
             continue
-        yield kind, away & (cv2.morphologyEx(grey8, op, ball) > over)
+        yield kind, (away == 0) & (cv2.morphologyEx(grey8, op, ball) > over)
 
 
 def find_part_contours(

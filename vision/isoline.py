@@ -70,28 +70,19 @@ def _row_up(F, i, level, out):  # pragma: no cover - compiled
         out[j] = 1 if F[i, j] >= level else 0
 
 
-@njit([_OUT(_RM4, f8, _TABLE), _OUT(_RM, f8, _TABLE)], cache=True)
-def _loops(F, level, table):  # pragma: no cover - compiled
+@njit([_OUT(_RM4, f8, _TABLE, i8), _OUT(_RM, f8, _TABLE, i8)], cache=True)
+def _loops(F, level, table, cap):  # pragma: no cover - compiled
     """The closed iso-loops of ``F`` at ``level``: all their points (P, 2) in (x, y), the
     index where each loop starts (with the total at the end), and each loop's shoelace
     area. The cells are visited in rows; an edge's point is shared through the row
     buffers of the cells above and to the left (a cut edge's two cells are both cut, the
-    one above or to the left visited first), so nothing of the image's size is made."""
+    one above or to the left visited first), in one pass, and nothing of the image's size
+    is made: room for ``cap`` cut edges (more: the starts are [-1], nothing else)."""
     h, w = F.shape
     # (each row's pixels at or above the level once: a cell's four corners are its
     # neighbours'; bit 0 top-left, 1 top-right, 2 bottom-right, 3 bottom-left)
     top = np.empty(w, dtype=np.uint8)
     bot = np.empty(w, dtype=np.uint8)
-    n_cut = 0  # the cut cells, counted first: the work arrays are the loops' size
-    _row_up(F, 0, level, bot)
-    for i in range(h - 1):
-        top, bot = bot, top
-        _row_up(F, i + 1, level, bot)
-        for j in range(w - 1):
-            c = top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3)
-            if c != 0 and c != 15:
-                n_cut += 1
-    cap = 4 * n_cut + 4  # a cell cuts at most 4 edges
     ex = np.empty(cap)
     ey = np.empty(cap)
     # each cut edge joins at most two segments: their other ends' slots
@@ -112,6 +103,8 @@ def _loops(F, level, table):  # pragma: no cover - compiled
             case = np.int64(top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3))
             if case == 0 or case == 15:
                 continue
+            if n_slots + 4 > cap:  # (more cut edges than room: the caller asks again)
+                return np.empty((0, 2)), np.full(1, -1, dtype=np.int64), np.empty(0)
             for r in range(4):
                 seg[r] = table[case, r]
             if case == 5 or case == 10:
@@ -218,7 +211,10 @@ def iso_loops(F: np.ndarray, level: float) -> list[np.ndarray]:
         F = np.asarray(F, dtype=np.float64)
     if F.ndim != 2 or min(F.shape) < 2:
         raise ValueError(f"expected a 2-D image of at least 2 x 2, got shape {F.shape}")
-    pts, starts, areas = _loops(F, float(level), _SEGMENTS)
+    # (room for a loop round the view twice over; else for every cell cutting 4 edges)
+    pts, starts, areas = _loops(F, float(level), _SEGMENTS, 8 * sum(F.shape))
+    if len(starts) and starts[0] < 0:
+        pts, starts, areas = _loops(F, float(level), _SEGMENTS, 4 * F.size + 4)
     order = np.argsort(-np.abs(areas), kind="stable")
     return [pts[starts[k] : starts[k + 1]] for k in order]
 

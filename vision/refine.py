@@ -143,20 +143,22 @@ def _local_kernel(crop, loop, whole, tenth, flip):  # pragma: no cover - compile
         nx, ny = (ty, -tx) if flip else (-ty, tx)
         lx, ly = np.float32(loop[p, 0]), np.float32(loop[p, 1])
         nx4, ny4 = np.float32(nx), np.float32(ny)
+        # the two ends first: where they are not either side of the whole part's level
+        # with their halfway off it, the point stays whatever lies between
+        end0 = _bilinear(crop, lx + offs[0] * nx4, ly + offs[0] * ny4)
+        end1 = _bilinear(crop, lx + offs[k - 1] * nx4, ly + offs[k - 1] * ny4)
+        level = half * (end0 + end1)
+        if not (end0 < whole and end1 > whole and abs(level - whole) > tenth):
+            continue
         for q in range(k):
             prof[q] = _bilinear(crop, lx + offs[q] * nx4, ly + offs[q] * ny4)
-        level = half * (prof[0] + prof[k - 1])
         first, changes = -1, 0
         for q in range(k):
             if prof[q] >= level and first < 0:
                 first = q
             if q and (prof[q] >= level) != (prof[q - 1] >= level):
                 changes += 1
-        if first < 0:
-            first = 0
-        if not (changes == 1 and first > 0 and prof[0] < whole and prof[k - 1] > whole):
-            continue
-        if not abs(level - whole) > tenth:
+        if not (changes == 1 and first > 0):
             continue
         v0, v1 = prof[first - 1], prof[first]
         frac = (level - v0) / (v1 - v0 if v1 > v0 else one)

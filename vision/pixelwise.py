@@ -1,0 +1,66 @@
+"""Pixel-by-pixel passes of the contour search, compiled: each is a few numpy array
+operations in one loop, in the same float32 (or exact integer) arithmetic, so it gives
+their pixels to the bit without their temporary arrays (each a fresh block of memory
+and its page faults on every frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+from numba import uint8 as u8
+
+__all__ = []
+
+_F4 = types.Array(types.float32, 2, "A", readonly=True)
+_U1 = types.Array(u8, 2, "A", readonly=True)
+
+
+@njit(types.Array(u8, 2, "C")(_F4), cache=True)
+def _scaled8(flat):  # pragma: no cover - compiled
+    """``np.clip(flat * 128.0, 0, 255).astype(np.uint8)`` of the float32 ``flat``."""
+    h, w = flat.shape
+    out = np.empty((h, w), np.uint8)
+    k, top, zero = np.float32(128.0), np.float32(255.0), np.float32(0.0)
+    for i in range(h):
+        for j in range(w):
+            out[i, j] = np.uint8(min(max(flat[i, j] * k, zero), top))
+    return out
+
+
+@njit(
+    types.Tuple((types.Array(u8, 2, "C"), types.Array(u8, 2, "C"), types.int64))(
+        _F4, types.float32, types.float32, types.float32, types.float32, types.float32
+    ),
+    cache=True,
+)
+def _edge_pixels(crop, level, low, high, belt, unit):  # pragma: no cover - compiled
+    """For the box ``crop`` about a part's edge, in one pass: ``crop < level`` (uint8
+    0/1); the grey in steps of ``unit`` from ``belt`` (64 at the belt: numpy's
+    ``np.clip((crop - belt) / unit + 64.0, 0, 255).astype(np.uint8)``); and how many
+    pixels lie strictly between ``low`` and ``high``."""
+    h, w = crop.shape
+    below = np.empty((h, w), np.uint8)
+    grey8 = np.empty((h, w), np.uint8)
+    between = 0
+    k64, top, zero = np.float32(64.0), np.float32(255.0), np.float32(0.0)
+    for i in range(h):
+        for j in range(w):
+            v = crop[i, j]
+            below[i, j] = 1 if v < level else 0
+            grey8[i, j] = np.uint8(min(max((v - belt) / unit + k64, zero), top))
+            if v > low and v < high:
+                between += 1
+    return below, grey8, between
+
+
+@njit(types.boolean(_U1, _U1, _U1, types.float64), cache=True)
+def _any_above(high, low, away, over):  # pragma: no cover - compiled
+    """Whether any pixel where ``away`` is 0 has ``high - low`` above ``over`` (the uint8
+    images' difference, exact)."""
+    h, w = high.shape
+    for i in range(h):
+        for j in range(w):
+            if away[i, j] == 0 and np.int64(high[i, j]) - np.int64(low[i, j]) > over:
+                return True
+    return False
