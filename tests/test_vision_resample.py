@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vision.resample import _bilinear, _over_light, _quarter_mean
+from vision.resample import _bilinear, _clear_blocks, _far_from_light, _over_light, _quarter_mean
 
 
 def _remap_points(src: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
@@ -57,3 +57,41 @@ def test_the_quarter_mean_is_cv2_resizes_area_mean():
     grey[40:44, 40:44] = [[0, 1, 0, 1]] * 4
     want = cv2.resize(grey, (32, 24), interpolation=cv2.INTER_AREA)
     assert np.array_equal(_quarter_mean(grey), want)
+
+
+def _numpy_taps(at: np.ndarray, n_src: int, n_dst: int):
+    f = (at + 0.5) * (n_src / n_dst) - 0.5
+    i0 = np.floor(f).astype(np.intp)
+    t = (f - i0).astype(np.float32)
+    low, high = i0 < 0, i0 >= n_src - 1
+    i0[low], t[low] = 0, 0.0
+    i0[high], t[high] = n_src - 1, 0.0
+    return i0, np.minimum(i0 + 1, n_src - 1), t
+
+
+def test_the_far_off_test_is_numpys_against_the_light_enlarged_by_its_taps():
+    rng = np.random.default_rng(6)
+    small = (rng.random((6, 8)) * 100.0 + 50.0).astype(np.float32)
+    quarter = rng.integers(0, 256, (24, 32), dtype=np.uint8)
+    y0, x0, h, w = 3, 5, 17, 22
+    out = np.empty((h, w), np.uint8)
+    _far_from_light(quarter, small, y0, x0, 24, 32, out, np.float32(0.2))
+    iy0, iy1, ty = _numpy_taps(np.arange(y0, y0 + h), 6, 24)
+    ix0, ix1, tx = _numpy_taps(np.arange(x0, x0 + w), 8, 32)
+    top = small[iy0][:, ix0] * (1.0 - tx) + small[iy0][:, ix1] * tx
+    bottom = small[iy1][:, ix0] * (1.0 - tx) + small[iy1][:, ix1] * tx
+    light = top * (1.0 - ty)[:, None] + bottom * ty[:, None]
+    seen = quarter[y0 : y0 + h, x0 : x0 + w].astype(np.float32)
+    want = np.where(np.abs(seen / light - 1) > np.float32(0.2), 255, 0)
+    assert np.array_equal(out, want)
+    assert 0 < np.count_nonzero(want) < want.size  # (both answers occur)
+
+
+def test_a_clear_block_is_one_whose_area_mean_is_zero():
+    rng = np.random.default_rng(7)
+    mask = np.where(rng.random((48, 64)) < 0.01, 255, 0).astype(np.uint8)
+    half = cv2.resize(mask, (32, 24), interpolation=cv2.INTER_AREA)  # (the light's halvings)
+    want = (cv2.resize(half, (16, 12), interpolation=cv2.INTER_AREA) == 0).astype(np.float32)
+    got = _clear_blocks(mask, 4)
+    assert np.array_equal(got, want)
+    assert 0 < np.count_nonzero(got) < got.size

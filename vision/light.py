@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from vision.levels import sorted_median
-from vision.resample import _far_off, _over_light, _quarter_mean
+from vision.resample import _clear_blocks, _far_from_light, _over_light, _quarter_mean
 
 if TYPE_CHECKING:
     from vision.contour_types import ContourSettings
@@ -103,18 +103,6 @@ def _white_noise_left(s: ContourSettings) -> float:
     return float(np.sum(g * g))
 
 
-def _taps(at: np.ndarray, n_src: int, n_dst: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bilinear taps of an enlargement from ``n_src`` to ``n_dst`` samples at the
-    destination's ``at`` (cv2.resize's INTER_LINEAR: centres aligned, edges held)."""
-    f = (at + 0.5) * (n_src / n_dst) - 0.5
-    i0 = np.floor(f).astype(np.intp)
-    w = (f - i0).astype(np.float32)
-    low, high = i0 < 0, i0 >= n_src - 1
-    i0[low], w[low] = 0, 0.0
-    i0[high], w[high] = n_src - 1, 0.0
-    return i0, np.minimum(i0 + 1, n_src - 1), w
-
-
 @dataclass(frozen=True)
 class BeltLight:
     """The belt's light and where the parts are.
@@ -178,11 +166,15 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     # belt between teeth both stand out from a light the teeth pulled their way, where
     # their mean would not
     qy, qx = slice(y0 // _Q, y1 // _Q), slice(x0 // _Q, x1 // _Q)
-    seen = quarter[qy, qx].astype(np.float32)
     grow = np.ones((3, 3), np.uint8)  # (a block each way: the edges' blur)
     off = np.zeros_like(rough)
+    far = np.empty((qy.stop - qy.start, qx.stop - qx.start), np.uint8)
     for _ in range(2):
-        far = _far_off(seen, _quarter_light(light, qy, qx), np.float32(_OFF_LIGHT))
+        # (the light at the quarter image's pixels: the 1/16 light enlarged 4 times)
+        hs, ws = light.small.shape
+        _far_from_light(
+            quarter, light.small, qy.start, qx.start, hs * 4, ws * 4, far, np.float32(_OFF_LIGHT)
+        )
         blocks = cv2.dilate(far, grow)
         here = off[qy, qx]
         if np.array_equal(blocks, here):  # the light the same as the last pass's
@@ -190,19 +182,6 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
         here[...] = blocks
         light = dataclasses.replace(light, small=_light(small_grey, rough | off, s, (h, w)))
     return dataclasses.replace(light, near=near)
-
-
-def _quarter_light(light: BeltLight, rows: slice, cols: slice) -> np.ndarray:
-    """The light (float32) at the quarter image's ``rows`` and ``cols``: the 1/16 light
-    enlarged 4 times, as ``cv2.resize`` would enlarge it to the whole quarter image."""
-    hs, ws = light.small.shape
-    f = _S // _Q
-    iy0, iy1, wy = _taps(np.arange(rows.start, rows.stop), hs, hs * f)
-    ix0, ix1, wx = _taps(np.arange(cols.start, cols.stop), ws, ws * f)
-    s = light.small
-    across0 = s[iy0][:, ix0] * (1.0 - wx) + s[iy0][:, ix1] * wx
-    across1 = s[iy1][:, ix0] * (1.0 - wx) + s[iy1][:, ix1] * wx
-    return (across0 * (1.0 - wy)[:, None] + across1 * wy[:, None]).astype(np.float32)
 
 
 def _self_flattened(quarter: np.ndarray, s: ContourSettings, shape: tuple[int, int]) -> np.ndarray:
@@ -275,7 +254,11 @@ def _light(
     h, w = shape
     size = (small_grey.shape[1], small_grey.shape[0])
     # a 1/16 pixel is belt where none of the mask's under it is set (an area mean of 0)
-    pure = (_area_down(mask, size, mask=True) == 0).astype(np.float32)
+    k = mask.shape[1] // size[0]
+    if mask.shape == (k * size[1], k * size[0]) and k & (k - 1) == 0:
+        pure = _clear_blocks(mask, k)
+    else:
+        pure = (_area_down(mask, size, mask=True) == 0).astype(np.float32)
     small = small_grey * pure
     sigma = max(s.light_blur_frac * max(h, w) / 4.0 / _S, 0.5)
     num = cv2.GaussianBlur(small, (0, 0), sigma)

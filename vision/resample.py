@@ -40,20 +40,6 @@ def _quarter_mean(img):  # pragma: no cover - compiled
 _F4 = types.Array(types.float32, 2, "A", readonly=True)
 
 
-@njit(types.Array(u8, 2, "C")(_F4, _F4, types.float32), cache=True, error_model="numpy")
-def _far_off(img, light, off):  # pragma: no cover - compiled
-    """255 where ``img`` is more than ``off`` (relative) off ``light``, else 0: numpy's
-    ``abs(img / light - 1) > off`` in float32, step for step, in one pass."""
-    h, w = img.shape
-    out = np.empty((h, w), np.uint8)
-    one = np.float32(1.0)
-    for i in range(h):
-        for j in range(w):
-            r = np.float32(img[i, j] / light[i, j]) - one
-            out[i, j] = 255 if abs(r) > off else 0
-    return out
-
-
 @njit(cache=True)
 def _fma32(a, b, c):  # pragma: no cover - compiled
     """a * b + c rounded once to float32 (the product of two float32 is exact in float64):
@@ -147,3 +133,59 @@ def _bilinear(img, x, y):  # pragma: no cover - compiled
     a0 = _fma32(img[y0, x1] - img[y0, x0], fx, img[y0, x0])
     a1 = _fma32(img[y1, x1] - img[y1, x0], fx, img[y1, x0])
     return _fma32(a1 - a0, fy, a0)
+
+
+@njit(
+    types.void(
+        types.Array(u8, 2, "C", readonly=True),
+        _F4,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.Array(u8, 2, "C"),
+        types.float32,
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no cover - compiled
+    """``out``: 255 where the uint8 ``img`` (from row ``y0``, column ``x0``) is more than
+    ``off`` (relative) off ``small`` enlarged bilinearly to ``h_dst`` by ``w_dst`` (the
+    numpy taps' arithmetic, :func:`_lerp` unfused), else 0: numpy's
+    ``abs(img / light - 1) > off`` in float32, step for step, the light enlarged on the
+    way."""
+    h, w = out.shape
+    hs, ws = small.shape
+    ix0 = np.empty(w, np.int64)
+    ix1 = np.empty(w, np.int64)
+    tx = np.empty(w, np.float32)
+    for j in range(w):
+        ix0[j], ix1[j], tx[j] = _tap(x0 + j, ws, w_dst)
+    one = np.float32(1.0)
+    for r in range(h):
+        i0, i1, ty = _tap(y0 + r, hs, h_dst)
+        a, b = small[i0], small[i1]
+        for j in range(w):
+            top = _lerp(a[ix0[j]], a[ix1[j]], tx[j], False)
+            bottom = _lerp(b[ix0[j]], b[ix1[j]], tx[j], False)
+            light = _lerp(top, bottom, ty, False)
+            ratio = np.float32(np.float32(img[y0 + r, x0 + j]) / light) - one
+            out[r, j] = 255 if abs(ratio) > off else 0
+
+
+@njit(
+    types.Array(types.float32, 2, "C")(types.Array(u8, 2, "A", readonly=True), types.int64),
+    cache=True,
+)
+def _clear_blocks(mask, k):  # pragma: no cover - compiled
+    """1.0 for each ``k`` x ``k`` block of ``mask`` with no pixel set, else 0.0 (float32):
+    where ``cv2.resize``'s area mean of the block is 0."""
+    h, w = mask.shape[0] // k, mask.shape[1] // k
+    out = np.ones((h, w), np.float32)
+    for i in range(h * k):
+        row = mask[i]
+        for j in range(w * k):
+            if row[j] != 0:
+                out[i // k, j // k] = 0.0
+    return out
