@@ -147,10 +147,10 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     h, w = grey.shape
     hq, wq = h // _Q, w // _Q
     quarter = _quarter_mean(np.ascontiguousarray(grey[: _Q * hq, : _Q * wq]))
-    rough, _, _ = otsu(_self_flattened(quarter, s, (h, w)))
+    small_grey = _sixteenth(grey, quarter)
+    rough, _, _ = otsu(_self_flattened(quarter, small_grey, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
-    small_grey = _sixteenth(grey, quarter)
     light = BeltLight(_light(small_grey, rough, s, (h, w)), (h, w), rough, (slice(0, 0),) * 2)
     bx, by, bw, bh = cv2.boundingRect(rough)  # (of its set pixels: np.nonzero's 12 times)
     if bw == 0 or bh == 0:
@@ -184,20 +184,21 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     return dataclasses.replace(light, near=near)
 
 
-def _self_flattened(quarter: np.ndarray, s: ContourSettings, shape: tuple[int, int]) -> np.ndarray:
+def _self_flattened(
+    quarter: np.ndarray, small_grey: np.ndarray, s: ContourSettings, shape: tuple[int, int]
+) -> np.ndarray:
     """The quarter-size image over its own heavy blur (uint8, 128 where it equals the
     local light), denoised: a gradient divided out well enough to find where the parts
     roughly are (a large part dims its own middle: the holes that leaves are filled).
-    The blur runs at 1/16 of the image: as good for light varying over a quarter of the
-    view."""
+    The blur runs at 1/16 of the image (``small_grey``, :func:`_sixteenth`): as good for
+    light varying over a quarter of the view; in float32 (OpenCV's exact uint8 blur of
+    that width takes seven times as long)."""
     h, w = shape
     hq, wq = quarter.shape
-    f = _S // _Q
-    small = _area_down(quarter, (max(wq // f, 2), max(hq // f, 2)))
     sigma = s.light_blur_frac * max(h, w) / 4.0 / _S
-    small = cv2.GaussianBlur(small, (0, 0), max(sigma, 0.5))
-    light = cv2.resize(cv2.max(small, 1), (wq, hq), interpolation=cv2.INTER_LINEAR)
-    out = cv2.divide(quarter, light, scale=128.0)
+    small = cv2.GaussianBlur(small_grey, (0, 0), max(sigma, 0.5))
+    light = cv2.resize(np.maximum(small, 1.0), (wq, hq), interpolation=cv2.INTER_LINEAR)
+    out = cv2.convertScaleAbs(cv2.divide(quarter.astype(np.float32), light, scale=128.0))
     if s.denoise_px > 0:  # (a quarter pixel's mean is already a denoising of 4 px)
         out = cv2.GaussianBlur(out, (3, 3), 0.5)
     return out
