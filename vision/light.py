@@ -10,9 +10,10 @@ split missed). The image over that light has the belt near 1 everywhere and the 
 its own constant ratio, so one level halfway between them places the edge under any
 smooth light.
 
-Only the parts' neighbourhood (``BeltLight.near``: where the rough split saw parts, and
-64 px round them) is looked at in full resolution; the light there is the 1/16 estimate
-bilinearly enlarged, as ``cv2.resize`` would make it for the whole image.
+Only the parts' neighbourhood (``BeltLight.near``: where the rough split saw parts or a
+pixel stood off the light, and 16 px round them) is looked at in full resolution; the
+light there is the 1/16 estimate bilinearly enlarged, as ``cv2.resize`` would make it
+for the whole image.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ __all__ = ["BeltLight", "belt_light", "flattened", "otsu"]
 
 _OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
 _NEAR_PX = 64  # how far from the parts a pixel off the light is sought [px]
+_LOOK_PX = 16  # how far round them the image is looked at in full [px] (a multiple of 4)
 _Q = 4  # the rough look's and the noise sample's step [px]
 _S = 16  # the light's [px]
 _NOISE_SAMPLES = 8000  # differences the noise's sigma is taken from, at most (1.6 %)
@@ -112,7 +114,8 @@ class BeltLight:
         shape: The image's (height, width) [px].
         rough: Where the parts roughly are, at a quarter of the size (uint8 0/255: block
             (i, j) holds image pixels 4i..4i+3, 4j..4j+3).
-        near: The image's rows and columns (slices, on multiples of 4) round the parts:
+        near: The image's rows and columns (slices, on multiples of 4) round the parts
+            and what stood off the light, ``_LOOK_PX`` wider:
             the only place it is looked at in full.
     """
 
@@ -160,7 +163,6 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     x0 = max(_Q * bx - _NEAR_PX, 0)
     y1 = min(_Q * (by + bh) + _NEAR_PX, _Q * hq)
     x1 = min(_Q * (bx + bw) + _NEAR_PX, _Q * wq)
-    near = (slice(y0, y1), slice(x0, x1))
     # judged on the quarter image (each pixel a 4 x 4 block's mean: a denoising as good
     # as the full image's, at a sixteenth of the pixels), block by block: a tooth and the
     # belt between teeth both stand out from a light the teeth pulled their way, where
@@ -181,7 +183,13 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
             break
         here[...] = blocks
         light = dataclasses.replace(light, small=_light(small_grey, rough | off, s, (h, w)))
-    return dataclasses.replace(light, near=near)
+    # looked at in full: the parts and what stood off the light, and _LOOK_PX round them
+    bx, by, bw, bh = cv2.boundingRect(rough | off)
+    look = (
+        slice(max(_Q * by - _LOOK_PX, 0), min(_Q * (by + bh) + _LOOK_PX, _Q * hq)),
+        slice(max(_Q * bx - _LOOK_PX, 0), min(_Q * (bx + bw) + _LOOK_PX, _Q * wq)),
+    )
+    return dataclasses.replace(light, near=look)
 
 
 def _self_flattened(

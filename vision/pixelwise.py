@@ -57,10 +57,15 @@ def _edge_pixels(crop, level, low, high, belt, unit):  # pragma: no cover - comp
 @njit(types.boolean(_U1, _U1, _U1, types.float64), cache=True)
 def _any_above(high, low, away, over):  # pragma: no cover - compiled
     """Whether any pixel where ``away`` is 0 has ``high - low`` above ``over`` (the uint8
-    images' difference, exact)."""
+    images' difference, exact: an integer above ``over`` is one at least its floor + 1;
+    each row's test without a branch, so the compiler vectorises it)."""
     h, w = high.shape
+    at_least = np.int16(np.floor(over) + 1.0) if over < 255.0 else np.int16(256)
     for i in range(h):
+        hit = False
         for j in range(w):
-            if away[i, j] == 0 and np.int64(high[i, j]) - np.int64(low[i, j]) > over:
-                return True
+            d = np.int16(high[i, j]) - np.int16(low[i, j])
+            hit |= (away[i, j] == 0) & (d >= at_least)
+        if hit:
+            return True
     return False

@@ -185,7 +185,10 @@ def _clear_blocks(mask, k):  # pragma: no cover - compiled
     out = np.ones((h, w), np.float32)
     for i in range(h * k):
         row = mask[i]
-        for j in range(w * k):
-            if row[j] != 0:
-                out[i // k, j // k] = 0.0
+        for j in range(w):
+            set_ = np.uint8(0)
+            for t in range(k):
+                set_ |= row[j * k + t]
+            if set_:
+                out[i // k, j] = 0.0
     return out
