@@ -222,5 +222,15 @@ def iso_loops(F: np.ndarray, level: float) -> list[np.ndarray]:
 def signed_area(p: np.ndarray) -> float:
     """The shoelace area of the closed polygon ``p`` (N, 2): positive counter-clockwise
     in (x, y)."""
-    x, y = p[:, 0], p[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    return float(_shoelace(np.asarray(p, dtype=np.float64)))
+
+
+@njit(f8(_RM), cache=True)
+def _shoelace(p):  # pragma: no cover - compiled
+    """Half the sum of x[i] y[i+1] - x[i+1] y[i] round the closed polygon ``p``."""
+    n = p.shape[0]
+    acc = 0.0
+    for i in range(n):
+        k = i + 1 if i + 1 < n else 0
+        acc += p[i, 0] * p[k, 1] - p[k, 0] * p[i, 1]
+    return 0.5 * acc

@@ -31,6 +31,7 @@ period). ``turn_m`` 0: the heading of the spline through the knots, at each knot
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -121,6 +122,12 @@ B_MODES = ("tangent", "fixed")
 TILT_MODES = ("across", "fixed")
 TURN_M = 0.02  # the tilt turns through a corner over 20 mm of contour, within a tolerance
 LANDING_M = 1e-3  # within a tolerance, the approach turns level over its last mm [m]
+
+
+@functools.lru_cache(maxsize=16)
+def _labels(n: int) -> tuple[str, ...]:
+    """The knots' labels, c0 to c(n-1)."""
+    return tuple(f"c{i}" for i in range(n))
 
 
 def _simplify_m(st: ToolPathSettings) -> float:
@@ -222,7 +229,7 @@ def tool_path(
         raise VisionError("a fixed b along the tool axis: choose another b_azimuth_deg")
     b /= norm[:, None]
     r = np.column_stack([knots, np.full(len(knots), z)])
-    labels = tuple(f"c{i}" for i in range(len(knots)))
+    labels = _labels(len(knots))
     above = r[0] + [0.0, 0.0, st.approach_m]
     if st.pieces is not None:
         # The paper's: straight down onto the start; the contour's spline, continuing that
