@@ -166,13 +166,15 @@ def _narrow(
     of ``over``'s unit): (kind, x, y) of each place of at least ``gap_min_px``."""
     # (a dip that reaches halfway is a hole the image shows, and its rim is no gap; a
     # rise that does is another part)
+    # (each dilated in place: no fresh block of memory to fault in; ``below`` is spent)
     near = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
-    below_near = cv2.dilate(below, near)
-    above_near = cv2.dilate(1 - below, near)
+    above_near = 1 - below
+    cv2.dilate(above_near, near, dst=above_near)
+    below_near = cv2.dilate(below, near, dst=below)
     gaps = []
     region = None
     for kind, where in _dips_and_rises(grey8, below_near, above_near, over):
-        if not where.any():  # (most images: no band needed)
+        if where is None or not where.any():  # (most images: no band needed)
             continue
         # the bands, by the distance from the loop's inside (outside): 6 px in, 4 to 8 out
         if region is None:
@@ -195,12 +197,12 @@ def _narrow(
 
 def _dips_and_rises(grey8: np.ndarray, below: np.ndarray, above: np.ndarray, over: float):
     """("gap", the pixels away from the belt whose black top-hat is ``over`` or more) and
-    ("tab", the pixels away from the part whose white top-hat is): each top-hat over the
-    9 px ball, worked out only where it can be so high (``below``, ``above``: uint8, not
-    0 near the belt, the part). A closing is at most the 9 x 9 square's maximum, an
-    opening at least its minimum (the ball lies inside the square): where no pixel's
-    square stands ``over`` above (below) it, the top-hat cannot, and the answer, no
-    pixel, is known without it (most boxes: a part's face has no dip)."""
+    ("tab", the pixels away from the part whose white top-hat is), None for no pixel:
+    each top-hat over the 9 px ball, worked out only where it can be so high (``below``,
+    ``above``: uint8, not 0 near the belt, the part). A closing is at most the 9 x 9
+    square's maximum, an opening at least its minimum (the ball lies inside the square):
+    where no pixel's square stands ``over`` above (below) it, the top-hat cannot, and
+    the answer, no pixel, is known without it (most boxes: a part's face has no dip)."""
     square = np.ones((9, 9), np.uint8)
     ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
     for kind, away, high, low, op in (
@@ -208,7 +210,7 @@ def _dips_and_rises(grey8: np.ndarray, below: np.ndarray, above: np.ndarray, ove
         ("tab", above, grey8, cv2.erode(grey8, square), cv2.MORPH_TOPHAT),
     ):
         if not _any_above(high, low, away, over):
-            yield kind, np.zeros(grey8.shape, bool)
+            yield kind, None  # (no pixel)
             continue
         yield kind, (away == 0) & (cv2.morphologyEx(grey8, op, ball) > over)
 

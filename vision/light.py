@@ -87,10 +87,12 @@ def _filled(mask: np.ndarray, grow_px: int, min_area_px: float) -> np.ndarray:
 
 
 def _denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:
+    """``img`` blurred by the denoising Gaussian, in place (the same pixels as into a new
+    array, without a fresh block of memory to fault in)."""
     if s.denoise_px <= 0:
         return img
     k = 2 * int(math.ceil(2.0 * s.denoise_px)) + 1
-    return cv2.GaussianBlur(img, (k, k), s.denoise_px)
+    return cv2.GaussianBlur(img, (k, k), s.denoise_px, dst=img)
 
 
 def _white_noise_left(s: ContourSettings) -> float:
@@ -150,8 +152,9 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     h, w = grey.shape
     hq, wq = h // _Q, w // _Q
     quarter = _quarter_mean(np.ascontiguousarray(grey[: _Q * hq, : _Q * wq]))
-    small_grey = _sixteenth(grey, quarter)
-    rough, _, _ = otsu(_self_flattened(quarter, small_grey, s, (h, w)))
+    quarter_f = quarter.astype(np.float32)  # (for both: each a fresh 300 kB to fault in)
+    small_grey = _sixteenth(grey, quarter_f)
+    rough, _, _ = otsu(_self_flattened(quarter_f, small_grey, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
     light = BeltLight(_light(small_grey, rough, s, (h, w)), (h, w), rough, (slice(0, 0),) * 2)
@@ -195,7 +198,8 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
 def _self_flattened(
     quarter: np.ndarray, small_grey: np.ndarray, s: ContourSettings, shape: tuple[int, int]
 ) -> np.ndarray:
-    """The quarter-size image over its own heavy blur (uint8, 128 where it equals the
+    """The quarter-size image (float32, overwritten) over its own heavy blur (uint8, 128
+    where it equals the
     local light), denoised: a gradient divided out well enough to find where the parts
     roughly are (a large part dims its own middle: the holes that leaves are filled).
     The blur runs at 1/16 of the image (``small_grey``, :func:`_sixteenth`): as good for
@@ -206,7 +210,7 @@ def _self_flattened(
     sigma = s.light_blur_frac * max(h, w) / 4.0 / _S
     small = cv2.GaussianBlur(small_grey, (0, 0), max(sigma, 0.5))
     light = cv2.resize(np.maximum(small, 1.0), (wq, hq), interpolation=cv2.INTER_LINEAR)
-    out = cv2.convertScaleAbs(cv2.divide(quarter.astype(np.float32), light, scale=128.0))
+    out = cv2.convertScaleAbs(cv2.divide(quarter, light, dst=quarter, scale=128.0))
     if s.denoise_px > 0:  # (a quarter pixel's mean is already a denoising of 4 px)
         out = cv2.GaussianBlur(out, (3, 3), 0.5)
     return out
@@ -245,11 +249,11 @@ def flattened(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, float]:
 
 def _sixteenth(grey: np.ndarray, quarter: np.ndarray) -> np.ndarray:
     """The image at 1/16 of its size (float32, area means): where the light is judged;
-    from its ``quarter`` where that holds whole blocks of it."""
+    from its ``quarter`` (float32) where that holds whole blocks of it."""
     h, w = grey.shape
     size = (max(w // _S, 2), max(h // _S, 2))
     if (size[1] * _S, size[0] * _S) == (h, w):
-        return _area_down(quarter.astype(np.float32), size)
+        return _area_down(quarter, size)
     return _area_down(grey, size).astype(np.float32)
 
 
