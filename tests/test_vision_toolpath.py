@@ -259,13 +259,13 @@ def test_the_tilt_turns_through_a_sharp_corner_over_its_turn_length():
 
 def test_the_periodic_slopes_are_scipys_periodic_splines():
     """vision.toolpath.periodic_slopes against scipy's periodic CubicSpline, on uneven
-    knots from 4 to 200 of them."""
+    knots from 1 to 200 pieces (the compiled solve from 3, dense below)."""
     from scipy.interpolate import CubicSpline
 
     from vision.splines import periodic_slopes
 
     rng = np.random.default_rng(3)
-    for n in (4, 5, 39, 200):
+    for n in (1, 2, 3, 4, 5, 39, 200):
         x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 2.0, n))])
         y = rng.normal(size=(n + 1, 2))
         y[-1] = y[0]

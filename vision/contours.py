@@ -39,7 +39,7 @@ from vision.contour_types import (
     PartCutError,
     VisionError,
 )
-from vision.isoline import iso_loops, signed_area
+from vision.isoline import iso_loops, path_length, signed_area
 from vision.levels import _two_levels
 from vision.light import belt_light, flat_in, flattened, otsu
 from vision.pixelwise import _any_above, _edge_pixels, _scaled8
@@ -142,7 +142,7 @@ def _edge(
     below, grey8, between = _edge_pixels(
         crop, *np.float32([level, belt_level + 0.2 * c, part_level - 0.2 * c, belt_level, unit])
     )
-    length = float(np.sum(np.linalg.norm(np.diff(loop, axis=0), axis=1)))
+    length = path_length(loop)
     hard = between < 0.3 * length
     if not hard:
         loop = _local_passes(crop, loop, belt_level, part_level, False)
@@ -295,8 +295,11 @@ def _oriented(edge: np.ndarray, hard: bool, smooth_px: float, sign: float) -> np
         edge = _smoothed(edge, smooth_px)
     if signed_area(edge) * sign < 0:
         edge = edge[::-1]
-    first = int(np.lexsort((edge[:, 0], np.round(edge[:, 1], 6)))[0])
-    return np.roll(edge, -first, axis=0)
+    # (lexsort's first: the lowest rounded y, of those the lowest x, of those the first)
+    ry = np.round(edge[:, 1], 6)
+    top = np.flatnonzero(ry == ry.min())
+    first = int(top[np.argmin(edge[top, 0])])
+    return np.concatenate([edge[first:], edge[:first]])
 
 
 def _smoothed(loop: np.ndarray, sigma_px: float) -> np.ndarray:

@@ -22,7 +22,7 @@ from numba import float64 as f8
 from numba import int64 as i8
 from numba import njit, types
 
-__all__ = ["iso_loops", "signed_area"]
+__all__ = ["iso_loops", "path_length", "signed_area"]
 
 _RM = types.Array(f8, 2, "A", readonly=True)
 
@@ -234,3 +234,16 @@ def _shoelace(p):  # pragma: no cover - compiled
         k = i + 1 if i + 1 < n else 0
         acc += p[i, 0] * p[k, 1] - p[k, 0] * p[i, 1]
     return 0.5 * acc
+
+
+def path_length(p: np.ndarray) -> float:
+    """The length of the open polyline ``p`` (N, 2), first point to last."""
+    return float(_length(np.asarray(p, dtype=np.float64)))
+
+
+@njit(f8(_RM), cache=True)
+def _length(p):  # pragma: no cover - compiled
+    acc = 0.0
+    for i in range(p.shape[0] - 1):
+        acc += np.hypot(p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1])
+    return acc

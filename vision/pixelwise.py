@@ -45,12 +45,13 @@ def _edge_pixels(crop, level, low, high, belt, unit):  # pragma: no cover - comp
     between = 0
     k64, top, zero = np.float32(64.0), np.float32(255.0), np.float32(0.0)
     for i in range(h):
-        for j in range(w):
+        n = 0
+        for j in range(w):  # (without a branch: the compiler vectorises it)
             v = crop[i, j]
-            below[i, j] = 1 if v < level else 0
+            below[i, j] = v < level
             grey8[i, j] = np.uint8(min(max((v - belt) / unit + k64, zero), top))
-            if v > low and v < high:
-                between += 1
+            n += (v > low) & (v < high)
+        between += n
     return below, grey8, between
 
 

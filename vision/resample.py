@@ -180,15 +180,20 @@ def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no c
 )
 def _clear_blocks(mask, k):  # pragma: no cover - compiled
     """1.0 for each ``k`` x ``k`` block of ``mask`` with no pixel set, else 0.0 (float32):
-    where ``cv2.resize``'s area mean of the block is 0."""
+    where ``cv2.resize``'s area mean of the block is 0. Each block row's ``k`` rows are
+    OR-ed whole first (vectorised), then each ``k`` columns."""
     h, w = mask.shape[0] // k, mask.shape[1] // k
-    out = np.ones((h, w), np.float32)
-    for i in range(h * k):
-        row = mask[i]
+    out = np.empty((h, w), np.float32)
+    rows = np.empty(w * k, np.uint8)
+    for i in range(h):
+        rows[:] = 0
+        for r in range(k):
+            src = mask[i * k + r]
+            for x in range(w * k):
+                rows[x] |= src[x]
         for j in range(w):
             set_ = np.uint8(0)
             for t in range(k):
-                set_ |= row[j * k + t]
-            if set_:
-                out[i // k, j] = 0.0
+                set_ |= rows[j * k + t]
+            out[i, j] = 0.0 if set_ else 1.0
     return out

@@ -7,11 +7,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit, types
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
 from vision.contours import VisionError
+
+_F8C = types.Array(types.float64, 2, "C", readonly=True)
 
 __all__ = ["contour_spline", "periodic_slopes", "polyline_distances"]
 
@@ -51,8 +54,17 @@ def periodic_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     points ``y`` (N + 1, D) at the increasing ``x`` (N + 1,), ``y[-1]`` equal to ``y[0]``:
     scipy's ``CubicSpline(x, y, bc_type="periodic")(x[:-1], 1)``, from the cyclic system
     of the knots' second derivatives M, h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i]
-    M[i+1] = 6 (slope[i] - slope[i-1]), solved densely (a path's few dozen knots: a
-    tenth of scipy's time, its checks and its general solver)."""
+    M[i+1] = 6 (slope[i] - slope[i-1]), solved as a tridiagonal system with one
+    correction for its two corners (Sherman-Morrison; diagonally dominant, so no
+    pivoting), compiled: a path's few dozen knots in microseconds."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    if len(x) < 4:  # (two pieces or fewer: the corners fall on the band; solved densely)
+        return _periodic_slopes_dense(x, y)
+    return _periodic_slopes(x, y)
+
+
+def _periodic_slopes_dense(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     h = np.diff(x)
     slope = np.diff(y, axis=0) / h[:, None]
     n = len(h)
@@ -64,6 +76,70 @@ def periodic_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     a[i, (i + 1) % n] += h
     m = np.linalg.solve(a, 6.0 * (slope - np.roll(slope, 1, axis=0)))
     return slope - h[:, None] * (2.0 * m + np.roll(m, -1, axis=0)) / 6.0
+
+
+@njit(cache=True)
+def _tridiagonal(sub, diag, sup, rhs):  # pragma: no cover - compiled
+    """The solution of the tridiagonal system (``sub``[i] x[i-1] + ``diag``[i] x[i] +
+    ``sup``[i] x[i+1] = ``rhs``[i], columns of ``rhs`` apart), by elimination."""
+    n, d = rhs.shape
+    c = np.empty(n)
+    out = np.empty((n, d))
+    beta = diag[0]
+    c[0] = 0.0
+    for k in range(d):
+        out[0, k] = rhs[0, k] / beta
+    for i in range(1, n):
+        c[i] = sup[i - 1] / beta
+        beta = diag[i] - sub[i] * c[i]
+        for k in range(d):
+            out[i, k] = (rhs[i, k] - sub[i] * out[i - 1, k]) / beta
+    for i in range(n - 2, -1, -1):
+        for k in range(d):
+            out[i, k] -= c[i + 1] * out[i + 1, k]
+    return out
+
+
+@njit(types.float64[:, :](types.Array(types.float64, 1, "C", readonly=True), _F8C), cache=True)
+def _periodic_slopes(x, y):  # pragma: no cover - compiled
+    """:func:`periodic_slopes` for three pieces or more."""
+    n = x.size - 1
+    d = y.shape[1]
+    h = np.empty(n)
+    slope = np.empty((n, d))
+    for i in range(n):
+        h[i] = x[i + 1] - x[i]
+        for k in range(d):
+            slope[i, k] = (y[i + 1, k] - y[i, k]) / h[i]
+    sub = np.empty(n)
+    diag = np.empty(n)
+    sup = np.empty(n)
+    rhs = np.empty((n, d))
+    for i in range(n):
+        prev = h[i - 1]  # (h[-1]: the last piece's, round the loop)
+        sub[i], diag[i], sup[i] = prev, 2.0 * (prev + h[i]), h[i]
+        for k in range(d):
+            rhs[i, k] = 6.0 * (slope[i, k] - slope[i - 1, k])
+    # the corners: row 0's sub (to column n-1) and row n-1's sup (to column 0)
+    beta, alpha = sub[0], sup[n - 1]
+    gamma = -diag[0]
+    diag[0] -= gamma
+    diag[n - 1] -= alpha * beta / gamma
+    m = _tridiagonal(sub, diag, sup, rhs)
+    u = np.zeros((n, 1))
+    u[0, 0], u[n - 1, 0] = gamma, alpha
+    z = _tridiagonal(sub, diag, sup, u)
+    share = 1.0 + z[0, 0] + beta * z[n - 1, 0] / gamma
+    for k in range(d):
+        fact = (m[0, k] + beta * m[n - 1, k] / gamma) / share
+        for i in range(n):
+            m[i, k] -= fact * z[i, 0]
+    out = np.empty((n, d))
+    for i in range(n):
+        nxt = i + 1 if i + 1 < n else 0
+        for k in range(d):
+            out[i, k] = slope[i, k] - h[i] * (2.0 * m[i, k] + m[nxt, k]) / 6.0
+    return out
 
 
 def _smoothed_headings(ring: np.ndarray, at: np.ndarray, turn_m: float) -> np.ndarray:
