@@ -184,7 +184,10 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
         here = off[qy, qx]
         if np.array_equal(blocks, here):  # the light the same as the last pass's
             break
+        left_out = rough | off
         here[...] = blocks
+        if np.array_equal(rough | off, left_out):  # (all left out already: the light stays)
+            break
         light = dataclasses.replace(light, small=_light(small_grey, rough | off, s, (h, w)))
     # looked at in full: the parts and what stood off the light, and _LOOK_PX round them
     bx, by, bw, bh = cv2.boundingRect(rough | off)
