@@ -135,3 +135,21 @@ def test_iso_lines_of_a_known_surface():
     assert steps.max() < 1.5  # neighbours along the loop, not a jumble
     assert abs(abs(signed_area(loop)) - math.pi * 400.0) < 2.0
     assert iso_loops(F, 1000.0 - 35.0**2) == []  # a circle larger than the view
+
+
+def test_iso_lines_of_noise_that_cuts_more_edges_than_the_first_room():
+    """Noise cut at its median: more cut edges than the kernel's first room (a loop round
+    the view twice), so it counts them and walks again; the loops are those of a walk
+    with room for every cell, and each closes on its neighbours."""
+    from vision.isoline import _SEGMENTS, _loops
+
+    F = np.random.default_rng(9).random((40, 50)).astype(np.float32)
+    first = _loops(F, 0.5, _SEGMENTS, 8 * sum(F.shape))
+    assert list(first[1]) == [-1]  # (the first room was too small)
+    loops = iso_loops(F, 0.5)
+    pts, starts, _ = _loops(F, 0.5, _SEGMENTS, 4 * F.size + 4)
+    assert len(loops) == len(starts) - 1 > 50
+    assert sorted(map(len, loops)) == sorted(np.diff(starts))
+    for loop in loops:
+        steps = np.linalg.norm(np.diff(np.vstack([loop, loop[:1]]), axis=0), axis=1)
+        assert steps.max() <= math.sqrt(2.0) + 1e-9  # (two edges of one cell apart)

@@ -2,6 +2,8 @@
 its calibration, and the tool path along a contour. Imports control (its errors and
 path types), never twin."""
 
+# first: drops the compiled kernels cached of older sources (vision.kernels)
+from vision import kernels  # noqa: F401
 from vision.calibration import calibrate_chessboard
 from vision.camera import CalibrationError, CameraModel
 from vision.contours import (

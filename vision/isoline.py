@@ -9,8 +9,9 @@ appears in exactly two cells, so inside the image every loop closes; loops that 
 border of the region given are left out (a part cut by the view is found elsewhere).
 
 Coordinates are pixels, x to the right and y down, (0, 0) the centre of the top-left
-pixel. The loops are compiled (numba), two signatures (float32 and float64 images: a
-compiled kernel of ours never compiles anew while running), cached beside this file.
+pixel. The loops are compiled (numba), one signature (a float32 image, its values taken
+in float64: a compiled kernel of ours never compiles anew while running; another type is
+rounded to float32 first), cached beside this file.
 The kernel walks the cells in rows and keeps only the loops' points: nothing of the
 image's size is made (a fresh image-sized work array costs its page faults, each call).
 """
@@ -57,20 +58,31 @@ _RM4 = types.Array(types.float32, 2, "A", readonly=True)
 _OUT = types.Tuple((f8[:, :], i8[:], f8[:]))
 
 
-@njit(
-    [
-        types.void(_RM4, i8, f8, types.Array(types.uint8, 1, "C")),
-        types.void(_RM, i8, f8, types.Array(types.uint8, 1, "C")),
-    ],
-    cache=True,
-)
+@njit(types.void(_RM4, i8, f8, types.Array(types.uint8, 1, "C")), cache=True)
 def _row_up(F, i, level, out):  # pragma: no cover - compiled
     """1 where row ``i`` of ``F`` is at or above ``level``, else 0, into ``out``."""
     for j in range(F.shape[1]):
         out[j] = 1 if F[i, j] >= level else 0
 
 
-@njit([_OUT(_RM4, f8, _TABLE, i8), _OUT(_RM, f8, _TABLE, i8)], cache=True)
+@njit(i8(_RM4, f8), cache=True)
+def _cut_cells(F, level):  # pragma: no cover - compiled
+    """How many cells of ``F`` the level cuts (corners on both sides of it)."""
+    h, w = F.shape
+    top = np.empty(w, dtype=np.uint8)
+    bot = np.empty(w, dtype=np.uint8)
+    n = 0
+    _row_up(F, 0, level, bot)
+    for i in range(h - 1):
+        top, bot = bot, top
+        _row_up(F, i + 1, level, bot)
+        for j in range(w - 1):
+            c = top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3)
+            n += (c != 0) & (c != 15)
+    return n
+
+
+@njit(_OUT(_RM4, f8, _TABLE, i8), cache=True)
 def _loops(F, level, table, cap):  # pragma: no cover - compiled
     """The closed iso-loops of ``F`` at ``level``: all their points (P, 2) in (x, y), the
     index where each loop starts (with the total at the end), and each loop's shoelace
@@ -203,18 +215,18 @@ def _loops(F, level, table, cap):  # pragma: no cover - compiled
 
 
 def iso_loops(F: np.ndarray, level: float) -> list[np.ndarray]:
-    """The closed iso-lines of the grey image ``F`` (2-D, any real type) at ``level``,
-    each an (N, 2) array of (x, y) [px], largest enclosed area first; those touching the
-    image's border are left out."""
-    F = np.asarray(F)
-    if F.dtype != np.float32:
-        F = np.asarray(F, dtype=np.float64)
+    """The closed iso-lines of the grey image ``F`` (2-D, any real type, taken as float32)
+    at ``level``, each an (N, 2) array of (x, y) [px], largest enclosed area first; those
+    touching the image's border are left out."""
+    F = np.asarray(F, dtype=np.float32)
     if F.ndim != 2 or min(F.shape) < 2:
         raise ValueError(f"expected a 2-D image of at least 2 x 2, got shape {F.shape}")
-    # (room for a loop round the view twice over; else for every cell cutting 4 edges)
+    # (room for a loop round the view twice over; a view cut more, counted first: a cut
+    # cell cuts 4 edges at most)
     pts, starts, areas = _loops(F, float(level), _SEGMENTS, 8 * sum(F.shape))
     if len(starts) and starts[0] < 0:
-        pts, starts, areas = _loops(F, float(level), _SEGMENTS, 4 * F.size + 4)
+        cap = 4 * _cut_cells(F, float(level)) + 4
+        pts, starts, areas = _loops(F, float(level), _SEGMENTS, cap)
     order = np.argsort(-np.abs(areas), kind="stable")
     return [pts[starts[k] : starts[k + 1]] for k in order]
 

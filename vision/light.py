@@ -133,7 +133,6 @@ class BeltLight:
         bilinear taps of the same places in float32."""
         y0, y1, x0, x1 = _bounds(rows, cols, self.shape)
         whole = (self.small.shape[0] * _S, self.small.shape[1] * _S) == self.shape
-        h, w = self.shape
         out = np.empty((y1 - y0, x1 - x0), np.float32)
         grey = np.ascontiguousarray(grey)
         _over_light(grey, self.small, y0, x0, out, whole)
@@ -152,8 +151,8 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     h, w = grey.shape
     hq, wq = h // _Q, w // _Q
     quarter = _quarter_mean(np.ascontiguousarray(grey[: _Q * hq, : _Q * wq]))
-    quarter_f = quarter.astype(np.float32)  # (for both: each a fresh 300 kB to fault in)
-    small_grey = _sixteenth(grey, quarter_f)
+    quarter_f = quarter.astype(np.float32)  # (made once for both its uses, in this order:
+    small_grey = _sixteenth(grey, quarter_f)  # the self-flattening overwrites it)
     rough, _, _ = otsu(_self_flattened(quarter_f, small_grey, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
@@ -202,9 +201,9 @@ def _self_flattened(
     quarter: np.ndarray, small_grey: np.ndarray, s: ContourSettings, shape: tuple[int, int]
 ) -> np.ndarray:
     """The quarter-size image (float32, overwritten) over its own heavy blur (uint8, 128
-    where it equals the
-    local light), denoised: a gradient divided out well enough to find where the parts
-    roughly are (a large part dims its own middle: the holes that leaves are filled).
+    where it equals the local light), denoised: a gradient divided out well enough to
+    find where the parts roughly are (a large part dims its own middle: the holes that
+    leaves are filled).
     The blur runs at 1/16 of the image (``small_grey``, :func:`_sixteenth`): as good for
     light varying over a quarter of the view; in float32 (OpenCV's exact uint8 blur of
     that width takes seven times as long)."""

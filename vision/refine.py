@@ -135,6 +135,7 @@ def _local_kernel(crop, loop, whole, tenth, flip):  # pragma: no cover - compile
     prof = np.empty(k, np.float32)
     moved = False
     half, quarter, one = np.float32(0.5), np.float32(0.25), np.float32(1.0)
+    most = np.float32(_LOCAL_MOVE_PX)
     for p in range(n):
         a, b = loop[(p + 1) % n], loop[(p - 1) % n]
         tx, ty = a[0] - b[0], a[1] - b[1]
@@ -152,6 +153,8 @@ def _local_kernel(crop, loop, whole, tenth, flip):  # pragma: no cover - compile
             continue
         for q in range(k):
             prof[q] = _bilinear(crop, lx + offs[q] * nx4, ly + offs[q] * ny4)
+        # the first sample at or above the local level from the belt's side, where the
+        # profile rises across it once (elsewhere, a corner or a gap: the point stays)
         first, changes = -1, 0
         for q in range(k):
             if prof[q] >= level and first < 0:
@@ -163,7 +166,7 @@ def _local_kernel(crop, loop, whole, tenth, flip):  # pragma: no cover - compile
         v0, v1 = prof[first - 1], prof[first]
         frac = (level - v0) / (v1 - v0 if v1 > v0 else one)
         move = offs[first - 1] + quarter * min(max(frac, np.float32(0.0)), one)
-        if abs(move) <= one and move != 0:
+        if abs(move) <= most and move != 0:
             out[p, 0] = loop[p, 0] + np.float64(move) * nx
             out[p, 1] = loop[p, 1] + np.float64(move) * ny
             moved = True

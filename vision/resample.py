@@ -40,14 +40,17 @@ def _quarter_mean(img):  # pragma: no cover - compiled
 _F4 = types.Array(types.float32, 2, "A", readonly=True)
 
 
-@njit(cache=True)
+_F32 = types.float32
+
+
+@njit(_F32(_F32, _F32, _F32), cache=True)
 def _fma32(a, b, c):  # pragma: no cover - compiled
     """a * b + c rounded once to float32 (the product of two float32 is exact in float64):
     the fused multiply-add of OpenCV's bilinear interpolation."""
     return np.float32(np.float64(a) * np.float64(b) + np.float64(c))
 
 
-@njit(cache=True)
+@njit(_F32(_F32, _F32, _F32, types.boolean), cache=True)
 def _lerp(a, b, t, fused):  # pragma: no cover - compiled
     """From ``a`` to ``b`` by ``t`` in float32: as cv2.resize does it (``fused``), or as
     numpy's a * (1 - t) + b * t."""
@@ -56,7 +59,9 @@ def _lerp(a, b, t, fused):  # pragma: no cover - compiled
     return a * (np.float32(1.0) - t) + b * t
 
 
-@njit(cache=True)
+@njit(
+    types.Tuple((types.int64, types.int64, _F32))(types.int64, types.int64, types.int64), cache=True
+)
 def _tap(at, n_src, n_dst):  # pragma: no cover - compiled
     """The bilinear taps at destination sample ``at`` of an enlargement from ``n_src`` to
     ``n_dst`` samples (centres aligned, edges held): the first source sample, the second,
@@ -120,7 +125,7 @@ def _over_light(grey, small, y0, x0, out, fused):  # pragma: no cover - compiled
             o[j] = np.float32(g[j]) / light[j]
 
 
-@njit(cache=True)
+@njit(_F32(types.Array(_F32, 2, "A", readonly=True), _F32, _F32), cache=True)
 def _bilinear(img, x, y):  # pragma: no cover - compiled
     """``cv2.remap``'s INTER_LINEAR sample of the float32 ``img`` at (x, y), the border
     replicated: its arithmetic, to the bit."""

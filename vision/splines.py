@@ -78,7 +78,10 @@ def _periodic_slopes_dense(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return slope - h[:, None] * (2.0 * m + np.roll(m, -1, axis=0)) / 6.0
 
 
-@njit(cache=True)
+_F8V = types.Array(types.float64, 1, "C", readonly=True)
+
+
+@njit(types.float64[:, :](_F8V, _F8V, _F8V, _F8C), cache=True)
 def _tridiagonal(sub, diag, sup, rhs):  # pragma: no cover - compiled
     """The solution of the tridiagonal system (``sub``[i] x[i-1] + ``diag``[i] x[i] +
     ``sup``[i] x[i+1] = ``rhs``[i], columns of ``rhs`` apart), by elimination."""
@@ -100,7 +103,7 @@ def _tridiagonal(sub, diag, sup, rhs):  # pragma: no cover - compiled
     return out
 
 
-@njit(types.float64[:, :](types.Array(types.float64, 1, "C", readonly=True), _F8C), cache=True)
+@njit(types.float64[:, :](_F8V, _F8C), cache=True)
 def _periodic_slopes(x, y):  # pragma: no cover - compiled
     """:func:`periodic_slopes` for three pieces or more."""
     n = x.size - 1
