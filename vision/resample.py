@@ -76,6 +76,26 @@ def _tap(at, n_src, n_dst):  # pragma: no cover - compiled
     return i, min(i + 1, n_src - 1), t
 
 
+_I8V = types.Array(types.int64, 1, "C")
+
+
+@njit(
+    types.Tuple((_I8V, _I8V, types.Array(_F32, 1, "C")))(
+        types.int64, types.int64, types.int64, types.int64
+    ),
+    cache=True,
+)
+def _taps(first, n, n_src, n_dst):  # pragma: no cover - compiled
+    """:func:`_tap` of the ``n`` destination samples from ``first`` on: their first and
+    second source samples and the second's weights, as arrays."""
+    i0 = np.empty(n, np.int64)
+    i1 = np.empty(n, np.int64)
+    t = np.empty(n, np.float32)
+    for j in range(n):
+        i0[j], i1[j], t[j] = _tap(first + j, n_src, n_dst)
+    return i0, i1, t
+
+
 @njit(
     types.void(
         types.Array(u8, 2, "C", readonly=True),
@@ -95,11 +115,7 @@ def _over_light(grey, small, y0, x0, out, fused):  # pragma: no cover - compiled
     h_img, w_img = grey.shape
     h, w = out.shape
     hs, ws = small.shape
-    ix0 = np.empty(w, np.int64)
-    ix1 = np.empty(w, np.int64)
-    tx = np.empty(w, np.float32)
-    for j in range(w):
-        ix0[j], ix1[j], tx[j] = _tap(x0 + j, ws, w_img)
+    ix0, ix1, tx = _taps(x0, w, ws, w_img)
     # the source rows the place needs, each interpolated along the row once
     first, _, _ = _tap(y0, hs, h_img)
     _, last, _ = _tap(y0 + h - 1, hs, h_img)
@@ -162,11 +178,7 @@ def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no c
     way."""
     h, w = out.shape
     hs, ws = small.shape
-    ix0 = np.empty(w, np.int64)
-    ix1 = np.empty(w, np.int64)
-    tx = np.empty(w, np.float32)
-    for j in range(w):
-        ix0[j], ix1[j], tx[j] = _tap(x0 + j, ws, w_dst)
+    ix0, ix1, tx = _taps(x0, w, ws, w_dst)
     one = np.float32(1.0)
     for r in range(h):
         i0, i1, ty = _tap(y0 + r, hs, h_dst)
