@@ -251,7 +251,10 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_recording(tmp_path):
     deadline = time.monotonic() + 300.0
     try:
         while time.monotonic() < deadline and p.poll() is None:
-            if held.exists() and held.stat().st_size > 400_000:
+            # a recorded period is some 400 B of the file (zstd): killed at 400 kB, the
+            # run had written ~1000 periods, the count asserted below, and a clean CI run
+            # read 997; at 800 kB it is ~2000, more than a whole chunk's margin
+            if held.exists() and held.stat().st_size > 800_000:
                 break
             time.sleep(0.02)
         assert p.poll() is None, "the run ended before it could be killed"
