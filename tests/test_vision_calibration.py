@@ -89,3 +89,18 @@ def test_calibration_needs_the_board_in_three_views(tmp_path, capsys):
     argv = ["calibrate", str(blank)] * 1 + ["--pattern", "9x6", "--square-mm", "25"]
     assert main([*argv, "-o", str(tmp_path / "c.toml")]) == 1
     assert "at least 3" in capsys.readouterr().err
+
+
+def test_the_rays_of_a_pinhole_are_undistort_points_own_to_the_bit():
+    """A camera without distortion takes its rays without cv2.undistortPoints (a tenth of
+    its time), and they are its figures to the last bit; with distortion, its own."""
+    from vision.camera import CameraModel
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-50.0, 1400.0, (5000, 2))
+    pinhole = CameraModel.look_at((0.1, 0.2, 0.6), (0.12, 0.18, 0.0), (0, 1, 0), 38.0, SIZE)
+    lens = CameraModel(K_TRUE, DIST_TRUE, SIZE, pinhole.R_cell_cam, pinhole.p_cell_cam_m)
+    for cam in (pinhole, lens):
+        norm = cv2.undistortPoints(pts.reshape(-1, 1, 2), cam.K, cam.dist).reshape(-1, 2)
+        want = np.column_stack([norm, np.ones(len(pts))]) @ cam.R_cell_cam.T
+        assert np.array_equal(cam._rays(pts), want)

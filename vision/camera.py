@@ -100,8 +100,13 @@ class CameraModel:
 
     def _rays(self, pts_px: np.ndarray) -> np.ndarray:
         """The cell-frame directions (N, 3) of the rays through image points (N, 2)."""
-        pts = np.asarray(pts_px, dtype=np.float64).reshape(-1, 1, 2)
-        norm = cv2.undistortPoints(pts, self.K, self.dist).reshape(-1, 2)
+        pts = np.asarray(pts_px, dtype=np.float64).reshape(-1, 2)
+        if np.any(self.dist) or self.K[0, 1] != 0.0:
+            norm = cv2.undistortPoints(pts.reshape(-1, 1, 2), self.K, self.dist).reshape(-1, 2)
+        else:  # (no distortion: cv2.undistortPoints's own arithmetic, to the bit, at a
+            # tenth of its time: (u - cx) times 1 / fx, its iterations adding 0)
+            fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
+            norm = np.column_stack([(pts[:, 0] - cx) * (1.0 / fx), (pts[:, 1] - cy) * (1.0 / fy)])
         return np.column_stack([norm, np.ones(len(norm))]) @ self.R_cell_cam.T
 
     def _on_plane(self, rays: np.ndarray, z_m: float) -> np.ndarray:
