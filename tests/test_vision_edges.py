@@ -144,12 +144,31 @@ def test_iso_lines_of_noise_that_cuts_more_edges_than_the_first_room():
     from vision.isoline import _SEGMENTS, _loops
 
     F = np.random.default_rng(9).random((40, 50)).astype(np.float32)
-    first = _loops(F, 0.5, _SEGMENTS, 8 * sum(F.shape))
+    first = _loops(F, 0, F.shape[1], 0.5, _SEGMENTS, 8 * sum(F.shape))
     assert list(first[1]) == [-1]  # (the first room was too small)
     loops = iso_loops(F, 0.5)
-    pts, starts, _ = _loops(F, 0.5, _SEGMENTS, 4 * F.size + 4)
+    pts, starts, _ = _loops(F, 0, F.shape[1], 0.5, _SEGMENTS, 4 * F.size + 4)
     assert len(loops) == len(starts) - 1 > 50
     assert sorted(map(len, loops)) == sorted(np.diff(starts))
     for loop in loops:
         steps = np.linalg.norm(np.diff(np.vstack([loop, loop[:1]]), axis=0), axis=1)
         assert steps.max() <= math.sqrt(2.0) + 1e-9  # (two edges of one cell apart)
+
+
+def test_iso_lines_of_a_window_are_those_of_its_copy():
+    """A window of an image (its rows and columns, not a strided view) has the iso-lines
+    of a copy of that window, to the bit, in the window's pixels; and a loop cut by the
+    window's border is left out as by the copy's."""
+    import cv2
+
+    F = np.random.default_rng(4).random((60, 70)).astype(np.float32)
+    F = cv2.GaussianBlur(F, (0, 0), 2.0)
+    level = float(np.percentile(F, 10))  # (light blobs: loops inside every window)
+    for box in ((0, 60, 0, 70), (5, 41, 9, 52), (17, 60, 0, 33)):
+        y0, y1, x0, x1 = box
+        want = iso_loops(F[y0:y1, x0:x1].copy(), level)
+        got = iso_loops(F, level, box)
+        assert len(got) == len(want) > 0
+        assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+    with pytest.raises(ValueError):
+        iso_loops(F, 0.5, (3, 4, 0, 70))  # (one row: no cell)

@@ -127,11 +127,11 @@ def _edge(
     sample = crop[::3, ::3]  # (the levels from every 9th pixel: as good, 9 times cheaper)
     belt_level, part_level = _two_levels(sample)
     level = 0.5 * (part_level + belt_level)
-    loops = iso_loops(crop, level)
+    loops = iso_loops(flat, level, (y0, y1, x0, x1))
     if not loops:
         return None, [], [], False
     loop = loops[0]
-    holes = _holes(crop, loop, loops[1:], level, s)
+    holes = _holes(flat, (y0, y1, x0, x1), loop, loops[1:], level, s)
     # hard edges (a render's, no pixel partly covered): hardly a pixel between the two
     # levels along the edge, where a camera's (area-sampled, blurred) has one or more
     # for each pixel of its length
@@ -140,7 +140,10 @@ def _edge(
     # than on floats, the step 16 of them; and the pixels below the level, in one pass)
     unit = c / 64.0
     below, grey8, between = _edge_pixels(
-        crop, *np.float32([level, belt_level + 0.2 * c, part_level - 0.2 * c, belt_level, unit])
+        flat[y0:y1],
+        x0,
+        x1,
+        *np.float32([level, belt_level + 0.2 * c, part_level - 0.2 * c, belt_level, unit]),
     )
     length = path_length(loop)
     hard = between < 0.3 * length

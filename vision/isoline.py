@@ -54,43 +54,48 @@ _SEGMENTS = np.array(
 
 
 _TABLE = types.Array(i8, 2, "C", readonly=True)
-_RM4 = types.Array(types.float32, 2, "A", readonly=True)
+_RM4 = types.Array(types.float32, 2, "C", readonly=True)
 _OUT = types.Tuple((f8[:, :], i8[:], f8[:]))
 
 
-@njit(types.void(_RM4, i8, f8, types.Array(types.uint8, 1, "C")), cache=True)
-def _row_up(F, i, level, out):  # pragma: no cover - compiled
-    """1 where row ``i`` of ``F`` is at or above ``level``, else 0, into ``out``."""
-    for j in range(F.shape[1]):
-        out[j] = 1 if F[i, j] >= level else 0
+@njit(types.void(_RM4, i8, i8, f8, types.Array(types.uint8, 1, "C")), cache=True)
+def _row_up(F, i, x0, level, out):  # pragma: no cover - compiled
+    """1 where row ``i`` of ``F`` from column ``x0`` on is at or above ``level``, else 0,
+    into ``out`` (its size)."""
+    row = F[i]
+    for j in range(out.size):
+        out[j] = 1 if row[x0 + j] >= level else 0
 
 
-@njit(i8(_RM4, f8), cache=True)
-def _cut_cells(F, level):  # pragma: no cover - compiled
-    """How many cells of ``F`` the level cuts (corners on both sides of it)."""
-    h, w = F.shape
+@njit(i8(_RM4, i8, i8, f8), cache=True)
+def _cut_cells(F, x0, w, level):  # pragma: no cover - compiled
+    """How many cells of ``F``'s columns ``x0`` to ``x0 + w`` the level cuts (corners on
+    both sides of it)."""
+    h = F.shape[0]
     top = np.empty(w, dtype=np.uint8)
     bot = np.empty(w, dtype=np.uint8)
     n = 0
-    _row_up(F, 0, level, bot)
+    _row_up(F, 0, x0, level, bot)
     for i in range(h - 1):
         top, bot = bot, top
-        _row_up(F, i + 1, level, bot)
+        _row_up(F, i + 1, x0, level, bot)
         for j in range(w - 1):
             c = top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3)
             n += (c != 0) & (c != 15)
     return n
 
 
-@njit(_OUT(_RM4, f8, _TABLE, i8), cache=True)
-def _loops(F, level, table, cap):  # pragma: no cover - compiled
-    """The closed iso-loops of ``F`` at ``level``: all their points (P, 2) in (x, y), the
+@njit(_OUT(_RM4, i8, i8, f8, _TABLE, i8), cache=True)
+def _loops(G, x0, w, level, table, cap):  # pragma: no cover - compiled
+    """The closed iso-loops at ``level`` of the window of ``G``'s columns ``x0`` to
+    ``x0 + w`` (x from the window's first): all their points (P, 2) in (x, y), the
     index where each loop starts (with the total at the end), and each loop's shoelace
     area. The cells are visited in rows; an edge's point is shared through the row
     buffers of the cells above and to the left (a cut edge's two cells are both cut, the
     one above or to the left visited first), in one pass, and nothing of the image's size
     is made: room for ``cap`` cut edges (more: the starts are [-1], nothing else)."""
-    h, w = F.shape
+    h = G.shape[0]
+    F = G[:, x0 : x0 + w]  # (read only at the cut cells; each row's scan is _row_up's)
     # (each row's pixels at or above the level once: a cell's four corners are its
     # neighbours'; bit 0 top-left, 1 top-right, 2 bottom-right, 3 bottom-left)
     top = np.empty(w, dtype=np.uint8)
@@ -105,10 +110,10 @@ def _loops(F, level, table, cap):  # pragma: no cover - compiled
     below_row = np.full(w, -1, dtype=np.int64)  # ... of this row of cells
     seg = np.empty(4, dtype=np.int64)
     ks = np.empty(2, dtype=np.int64)
-    _row_up(F, 0, level, bot)
+    _row_up(G, 0, x0, level, bot)
     for i in range(h - 1):
         top, bot = bot, top
-        _row_up(F, i + 1, level, bot)
+        _row_up(G, i + 1, x0, level, bot)
         right = -1  # the right edge's slot of the cell just visited (-1: none)
         right_j = -2
         for j in range(w - 1):
@@ -214,19 +219,27 @@ def _loops(F, level, table, cap):  # pragma: no cover - compiled
     return pts[:n_pts].copy(), starts[: n_loops + 1].copy(), areas[:n_loops].copy()
 
 
-def iso_loops(F: np.ndarray, level: float) -> list[np.ndarray]:
+def iso_loops(
+    F: np.ndarray, level: float, box: tuple[int, int, int, int] | None = None
+) -> list[np.ndarray]:
     """The closed iso-lines of the grey image ``F`` (2-D, any real type, taken as float32)
-    at ``level``, each an (N, 2) array of (x, y) [px], largest enclosed area first; those
-    touching the image's border are left out."""
-    F = np.asarray(F, dtype=np.float32)
-    if F.ndim != 2 or min(F.shape) < 2:
+    at ``level``, or of its window ``box`` (rows y0 to y1, columns x0 to x1), each an
+    (N, 2) array of (x, y) [px] from the window's corner, largest enclosed area first;
+    those touching the window's border are left out. (A window, not a view of ``F``: the
+    rows' scan vectorises over C-ordered rows only.)"""
+    F = np.ascontiguousarray(F, dtype=np.float32)
+    if F.ndim != 2:
         raise ValueError(f"expected a 2-D image of at least 2 x 2, got shape {F.shape}")
+    y0, y1, x0, x1 = box if box is not None else (0, F.shape[0], 0, F.shape[1])
+    rows, w = F[y0:y1], x1 - x0
+    if min(rows.shape[0], w) < 2:
+        raise ValueError(f"expected a 2-D image of at least 2 x 2, got shape {(y1 - y0, w)}")
     # (room for a loop round the view twice over; a view cut more, counted first: a cut
     # cell cuts 4 edges at most)
-    pts, starts, areas = _loops(F, float(level), _SEGMENTS, 8 * sum(F.shape))
+    pts, starts, areas = _loops(rows, x0, w, float(level), _SEGMENTS, 8 * (rows.shape[0] + w))
     if len(starts) and starts[0] < 0:
-        cap = 4 * _cut_cells(F, float(level)) + 4
-        pts, starts, areas = _loops(F, float(level), _SEGMENTS, cap)
+        cap = 4 * _cut_cells(rows, x0, w, float(level)) + 4
+        pts, starts, areas = _loops(rows, x0, w, float(level), _SEGMENTS, cap)
     order = np.argsort(-np.abs(areas), kind="stable")
     return [pts[starts[k] : starts[k + 1]] for k in order]
 

@@ -12,8 +12,8 @@ from numba import uint8 as u8
 
 __all__ = []
 
-_F4 = types.Array(types.float32, 2, "A", readonly=True)
-_U1 = types.Array(u8, 2, "A", readonly=True)
+_F4 = types.Array(types.float32, 2, "C", readonly=True)
+_U1 = types.Array(u8, 2, "C", readonly=True)
 
 
 @njit(types.Array(u8, 2, "C")(_F4), cache=True)
@@ -30,24 +30,28 @@ def _scaled8(flat):  # pragma: no cover - compiled
 
 @njit(
     types.Tuple((types.Array(u8, 2, "C"), types.Array(u8, 2, "C"), types.int64))(
-        _F4, types.float32, types.float32, types.float32, types.float32, types.float32
+        _F4, types.int64, types.int64, *(types.float32,) * 5
     ),
     cache=True,
+    error_model="numpy",  # (a division without the zero test: it vectorises)
 )
-def _edge_pixels(crop, level, low, high, belt, unit):  # pragma: no cover - compiled
-    """For the box ``crop`` about a part's edge, in one pass: ``crop < level`` (uint8
-    0/1); the grey in steps of ``unit`` from ``belt`` (64 at the belt: numpy's
-    ``np.clip((crop - belt) / unit + 64.0, 0, 255).astype(np.uint8)``); and how many
-    pixels lie strictly between ``low`` and ``high``."""
-    h, w = crop.shape
+def _edge_pixels(rows, x0, x1, level, low, high, belt, unit):  # pragma: no cover - compiled
+    """For the box about a part's edge (columns ``x0`` to ``x1`` of the image's ``rows``),
+    in one pass: the box ``< level`` (uint8 0/1); its grey in steps of ``unit`` from
+    ``belt`` (64 at the belt: numpy's ``np.clip((box - belt) / unit + 64.0, 0,
+    255).astype(np.uint8)``); and how many of its pixels lie strictly between ``low`` and
+    ``high``. (The whole rows, C-ordered, and the box's columns, not the box as a view:
+    a strided view's loop is not vectorised, six times slower.)"""
+    h, w = rows.shape[0], x1 - x0
     below = np.empty((h, w), np.uint8)
     grey8 = np.empty((h, w), np.uint8)
     between = 0
     k64, top, zero = np.float32(64.0), np.float32(255.0), np.float32(0.0)
     for i in range(h):
         n = 0
+        row = rows[i]
         for j in range(w):  # (without a branch: the compiler vectorises it)
-            v = crop[i, j]
+            v = row[x0 + j]
             below[i, j] = v < level
             grey8[i, j] = np.uint8(min(max((v - belt) / unit + k64, zero), top))
             n += (v > low) & (v < high)

@@ -17,9 +17,15 @@ __all__ = []
 
 
 def _holes(
-    crop: np.ndarray, outer: np.ndarray, others: list[np.ndarray], level: float, s: ContourSettings
+    flat: np.ndarray,
+    at: tuple[int, int, int, int],
+    outer: np.ndarray,
+    others: list[np.ndarray],
+    level: float,
+    s: ContourSettings,
 ) -> list[tuple[np.ndarray, float, float]]:
-    """The loops of ``others`` (iso-lines of ``crop`` at the whole part's ``level``) that
+    """The loops of ``others`` (iso-lines of the crop of ``flat`` ``at`` its rows y0 to y1
+    and columns x0 to x1, in the crop's pixels, at the whole part's ``level``) that
     are the part's holes: inside ``outer``, round grey below the level (belt seen through
     the part, not a light speck on it), of at least ``min_hole_px`` area; largest first.
     Each is then taken again at its own halfway level, between the belt in it and the
@@ -27,6 +33,8 @@ def _holes(
     percent in its middle, and a level off by 8 % of the contrast moves a blurred edge by
     a third of a pixel): (loop, its belt's level, the part's about it)."""
     ring = outer.astype(np.float32).reshape(-1, 1, 2)
+    cy, _, cx, _ = at
+    crop = flat[at[0] : at[1], at[2] : at[3]]
     h, w = crop.shape
     m = s.edge_margin_px
     out = []
@@ -44,9 +52,11 @@ def _holes(
         if not inside.any() or float(under[inside].mean()) >= level:
             continue
         x0, y0 = max(x - m, 0), max(y - m, 0)
-        box = crop[y0 : min(y + bh + 1 + m, h), x0 : min(x + bw + 1 + m, w)]
-        belt_h, part_h = _two_levels(box)
-        own = iso_loops(box, 0.5 * (belt_h + part_h)) if part_h > belt_h else []
+        y1, x1 = min(y + bh + 1 + m, h), min(x + bw + 1 + m, w)
+        belt_h, part_h = _two_levels(crop[y0:y1, x0:x1])
+        own = []
+        if part_h > belt_h:
+            own = iso_loops(flat, 0.5 * (belt_h + part_h), (cy + y0, cy + y1, cx + x0, cx + x1))
         area = abs(signed_area(loop))
         # (its own level's loop: the one of about its area nearest where it was)
         near = [

@@ -192,7 +192,7 @@ def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no c
 
 
 @njit(
-    types.Array(types.float32, 2, "C")(types.Array(u8, 2, "A", readonly=True), types.int64),
+    types.Array(types.float32, 2, "C")(types.Array(u8, 2, "C", readonly=True), types.int64),
     cache=True,
 )
 def _clear_blocks(mask, k):  # pragma: no cover - compiled
