@@ -61,10 +61,12 @@ _OUT = types.Tuple((f8[:, :], i8[:], f8[:]))
 @njit(types.void(_RM4, i8, i8, f8, types.Array(types.uint8, 1, "C")), cache=True)
 def _row_up(F, i, x0, level, out):  # pragma: no cover - compiled
     """1 where row ``i`` of ``F`` from column ``x0`` on is at or above ``level``, else 0,
-    into ``out`` (its size)."""
-    row = F[i]
+    into ``out`` (its size). (The row sliced first: an index x0 + j might be negative
+    to the compiler, and its wrap-around test keeps the loop from being vectorised,
+    ten times slower.)"""
+    row = F[i, x0 : x0 + out.size]
     for j in range(out.size):
-        out[j] = 1 if row[x0 + j] >= level else 0
+        out[j] = 1 if row[j] >= level else 0
 
 
 @njit(i8(_RM4, i8, i8, f8), cache=True)
@@ -110,73 +112,83 @@ def _loops(G, x0, w, level, table, cap):  # pragma: no cover - compiled
     below_row = np.full(w, -1, dtype=np.int64)  # ... of this row of cells
     seg = np.empty(4, dtype=np.int64)
     ks = np.empty(2, dtype=np.int64)
+    # (which cells of a row are cut, in one vectorised pass, read eight at a time: most
+    # of a row is uncut, and a cell-by-cell test with its branch takes four times as long)
+    n_words = (w + 6) // 8
+    cut = np.zeros(8 * n_words, dtype=np.uint8)
+    cut_words = cut.view(np.uint64)
     _row_up(G, 0, x0, level, bot)
     for i in range(h - 1):
         top, bot = bot, top
         _row_up(G, i + 1, x0, level, bot)
+        for j in range(w - 1):
+            cut[j] = (top[j] ^ top[j + 1]) | (top[j] ^ bot[j]) | (bot[j] ^ bot[j + 1])
         right = -1  # the right edge's slot of the cell just visited (-1: none)
         right_j = -2
-        for j in range(w - 1):
-            case = np.int64(top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3))
-            if case == 0 or case == 15:
+        for k in range(n_words):
+            if cut_words[k] == 0:
                 continue
-            if n_slots + 4 > cap:  # (more cut edges than room: the caller asks again)
-                return np.empty((0, 2)), np.full(1, -1, dtype=np.int64), np.empty(0)
-            for r in range(4):
-                seg[r] = table[case, r]
-            if case == 5 or case == 10:
-                a, b = np.float64(F[i, j]), np.float64(F[i, j + 1])
-                c, d = np.float64(F[i + 1, j + 1]), np.float64(F[i + 1, j])
-                if (a + b + c + d) * 0.25 >= level:  # the above corners joined
-                    if case == 5:
-                        seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
-                    else:
-                        seg[0], seg[1], seg[2], seg[3] = 0, 3, 2, 1
-            new_right = -1
-            new_below = -1
-            for k in range(0, 4, 2):
-                if seg[k] < 0:
-                    break
-                for m in range(2):
-                    side = seg[k + m]
-                    t = -1
-                    if side == 0 and below_row[j] == i - 1:
-                        t = below[j]
-                    elif side == 3 and right_j == j - 1:
-                        t = right
-                    elif side == 1:
-                        t = new_right
-                    elif side == 2:
-                        t = new_below
-                    if t < 0:  # first cut of this edge: its point
-                        t = n_slots
-                        n_slots += 1
-                        if side == 0 or side == 2:
-                            ii = i if side == 0 else i + 1
-                            v0, v1 = np.float64(F[ii, j]), np.float64(F[ii, j + 1])
-                            ex[t] = j + (level - v0) / (v1 - v0)
-                            ey[t] = ii
-                            border[t] = ii == 0 or ii == h - 1
+            for j in range(8 * k, min(8 * k + 8, w - 1)):
+                if cut[j] == 0:
+                    continue
+                case = np.int64(top[j] | (top[j + 1] << 1) | (bot[j + 1] << 2) | (bot[j] << 3))
+                if n_slots + 4 > cap:  # (more cut edges than room: the caller asks again)
+                    return np.empty((0, 2)), np.full(1, -1, dtype=np.int64), np.empty(0)
+                for r in range(4):
+                    seg[r] = table[case, r]
+                if case == 5 or case == 10:
+                    a, b = np.float64(F[i, j]), np.float64(F[i, j + 1])
+                    c, d = np.float64(F[i + 1, j + 1]), np.float64(F[i + 1, j])
+                    if (a + b + c + d) * 0.25 >= level:  # the above corners joined
+                        if case == 5:
+                            seg[0], seg[1], seg[2], seg[3] = 3, 2, 1, 0
                         else:
-                            jj = j + 1 if side == 1 else j
-                            v0, v1 = np.float64(F[i, jj]), np.float64(F[i + 1, jj])
-                            ex[t] = jj
-                            ey[t] = i + (level - v0) / (v1 - v0)
-                            border[t] = jj == 0 or jj == w - 1
-                        if side == 1:
-                            new_right = t
+                            seg[0], seg[1], seg[2], seg[3] = 0, 3, 2, 1
+                new_right = -1
+                new_below = -1
+                for k in range(0, 4, 2):
+                    if seg[k] < 0:
+                        break
+                    for m in range(2):
+                        side = seg[k + m]
+                        t = -1
+                        if side == 0 and below_row[j] == i - 1:
+                            t = below[j]
+                        elif side == 3 and right_j == j - 1:
+                            t = right
+                        elif side == 1:
+                            t = new_right
                         elif side == 2:
-                            new_below = t
-                    ks[m] = t
-                for m in range(2):
-                    t, other = ks[m], ks[1 - m]
-                    if link[t, 0] < 0:
-                        link[t, 0] = other
-                    else:
-                        link[t, 1] = other
-            right, right_j = new_right, j
-            if new_below >= 0:
-                below[j], below_row[j] = new_below, i
+                            t = new_below
+                        if t < 0:  # first cut of this edge: its point
+                            t = n_slots
+                            n_slots += 1
+                            if side == 0 or side == 2:
+                                ii = i if side == 0 else i + 1
+                                v0, v1 = np.float64(F[ii, j]), np.float64(F[ii, j + 1])
+                                ex[t] = j + (level - v0) / (v1 - v0)
+                                ey[t] = ii
+                                border[t] = ii == 0 or ii == h - 1
+                            else:
+                                jj = j + 1 if side == 1 else j
+                                v0, v1 = np.float64(F[i, jj]), np.float64(F[i + 1, jj])
+                                ex[t] = jj
+                                ey[t] = i + (level - v0) / (v1 - v0)
+                                border[t] = jj == 0 or jj == w - 1
+                            if side == 1:
+                                new_right = t
+                            elif side == 2:
+                                new_below = t
+                        ks[m] = t
+                    for m in range(2):
+                        t, other = ks[m], ks[1 - m]
+                        if link[t, 0] < 0:
+                            link[t, 0] = other
+                        else:
+                            link[t, 1] = other
+                right, right_j = new_right, j
+                if new_below >= 0:
+                    below[j], below_row[j] = new_below, i
     used = np.zeros(n_slots, dtype=np.bool_)
     pts = np.empty((n_slots, 2))
     starts = np.empty(n_slots + 1, dtype=np.int64)

@@ -49,9 +49,9 @@ def _edge_pixels(rows, x0, x1, level, low, high, belt, unit):  # pragma: no cove
     k64, top, zero = np.float32(64.0), np.float32(255.0), np.float32(0.0)
     for i in range(h):
         n = 0
-        row = rows[i]
+        row = rows[i, x0:x1]  # (sliced: an index x0 + j would stop the vectorising)
         for j in range(w):  # (without a branch: the compiler vectorises it)
-            v = row[x0 + j]
+            v = row[j]
             below[i, j] = v < level
             grey8[i, j] = np.uint8(min(max((v - belt) / unit + k64, zero), top))
             n += (v > low) & (v < high)

@@ -183,11 +183,12 @@ def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no c
     for r in range(h):
         i0, i1, ty = _tap(y0 + r, hs, h_dst)
         a, b = small[i0], small[i1]
+        g = img[y0 + r, x0 : x0 + w]
         for j in range(w):
             top = _lerp(a[ix0[j]], a[ix1[j]], tx[j], False)
             bottom = _lerp(b[ix0[j]], b[ix1[j]], tx[j], False)
             light = _lerp(top, bottom, ty, False)
-            ratio = np.float32(np.float32(img[y0 + r, x0 + j]) / light) - one
+            ratio = np.float32(np.float32(g[j]) / light) - one
             out[r, j] = 255 if abs(ratio) > off else 0
 
 
