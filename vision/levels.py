@@ -49,4 +49,5 @@ def sorted_median(v: np.ndarray) -> np.floating:
     m = v.size
     if m % 2:
         return v[m // 2]
-    return np.mean(v[m // 2 - 1 : m // 2 + 1])
+    # (np.mean's arithmetic for two: their sum in the array's type, halved, exactly)
+    return (v[m // 2 - 1] + v[m // 2]) / 2

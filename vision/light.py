@@ -19,6 +19,7 @@ for the whole image.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -96,14 +97,20 @@ def _denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:
 
 
 def _white_noise_left(s: ContourSettings) -> float:
+    """:func:`_white_noise_share` of the settings' denoising (worked out once)."""
+    return _white_noise_share(s.denoise_px)
+
+
+@functools.lru_cache(maxsize=8)
+def _white_noise_share(denoise_px: float) -> float:
     """The share of white noise's sigma :func:`_denoised` leaves: the 2-D kernel's root
     sum of squares, the 1-D kernel's sum of squares (0.29 for a sigma of 1 px). (The
     noise measured again after the denoising gave the same within 6 % on the benchmark's
     frames, at twice the cost.)"""
-    if s.denoise_px <= 0:
+    if denoise_px <= 0:
         return 1.0
-    k = 2 * int(math.ceil(2.0 * s.denoise_px)) + 1
-    g = cv2.getGaussianKernel(k, s.denoise_px).ravel()
+    k = 2 * int(math.ceil(2.0 * denoise_px)) + 1
+    g = cv2.getGaussianKernel(k, denoise_px).ravel()
     return float(np.sum(g * g))
 
 

@@ -36,7 +36,26 @@ def _start_at(ring: np.ndarray, point: np.ndarray) -> np.ndarray:
 
 
 def _arc(ring: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
+    """The polyline's arc length at each of its points, from 0 at the first."""
+    return _arc_of(np.ascontiguousarray(ring, dtype=np.float64))
+
+
+@njit(types.float64[:](_F8C), cache=True)
+def _arc_of(p):  # pragma: no cover - compiled
+    """``np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])``,
+    step for step (each step's squares summed in order, the root, the running sum): one
+    call, not eight."""
+    n, d = p.shape
+    out = np.empty(n)
+    out[0] = acc = 0.0
+    for i in range(1, n):
+        sq = 0.0
+        for k in range(d):
+            e = p[i, k] - p[i - 1, k]
+            sq += e * e
+        acc += np.sqrt(sq)
+        out[i] = acc
+    return out
 
 
 def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -36,6 +36,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, types
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
@@ -160,6 +161,61 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
     return ring
 
 
+def _frames(
+    knots: np.ndarray,
+    heading: np.ndarray,
+    z: float,
+    sin_tilt: float,
+    cos_tilt: float,
+    lean: tuple[float, float] | None,
+    along: tuple[float, float] | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The knots' positions at height ``z``, tool axes a and b (see the module), and b's
+    shortest length before it was made a unit vector. ``lean``: a fixed tilt's direction
+    (cos, sin), None: across the ``heading``; ``along``: a fixed b's, None: the
+    heading's."""
+    fixed_lean = lean is not None
+    fixed_b = along is not None
+    return _frames_of(
+        knots, heading, z, sin_tilt, cos_tilt, fixed_lean, *(lean or (0.0, 0.0)), fixed_b,
+        *(along or (0.0, 0.0)),
+    )  # fmt: skip
+
+
+_F8R = types.Array(types.float64, 2, "C", readonly=True)
+_F8M = types.Array(types.float64, 2, "C")
+
+
+@njit(
+    types.Tuple((_F8M, _F8M, _F8M, types.float64))(
+        _F8R, _F8R, *(types.float64,) * 3, types.boolean, *(types.float64,) * 2,
+        types.boolean, *(types.float64,) * 2,
+    ),
+    cache=True,
+)  # fmt: skip
+def _frames_of(knots, heading, z, st, ct, fixed_lean, lc, ls, fixed_b, bc, bs):  # pragma: no cover
+    """:func:`_frames`, knot by knot in one call (numpy's steps: a = (0, 0, -cos) + sin
+    lean, b = d - (a . d) a, its norm's squares summed in order)."""
+    n = knots.shape[0]
+    r = np.empty((n, 3))
+    a = np.empty((n, 3))
+    b = np.empty((n, 3))
+    shortest = np.inf
+    for i in range(n):
+        h0, h1 = heading[i, 0], heading[i, 1]
+        l0, l1 = (lc, ls) if fixed_lean else (h1, -h0)
+        d0, d1 = (bc, bs) if fixed_b else (h0, h1)
+        a0, a1, a2 = 0.0 + st * l0, 0.0 + st * l1, -ct + st * 0.0
+        dot = a0 * d0 + a1 * d1 + a2 * 0.0
+        b0, b1, b2 = d0 - dot * a0, d1 - dot * a1, 0.0 - dot * a2
+        norm = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        shortest = min(shortest, norm)
+        r[i, 0], r[i, 1], r[i, 2] = knots[i, 0], knots[i, 1], z
+        a[i, 0], a[i, 1], a[i, 2] = a0, a1, a2
+        b[i, 0], b[i, 1], b[i, 2] = b0 / norm, b1 / norm, b2 / norm
+    return r, a, b, shortest
+
+
 def contour_path_error(
     contour_m: np.ndarray, segments: list[Waypoints], settings: ToolPathSettings | None = None
 ) -> float:
@@ -212,23 +268,18 @@ def tool_path(
     heading = tangents
     if st.turn_length_m > 0:
         heading = _smoothed_headings(ring, u[:-1], st.turn_length_m)
-    if st.tilt_mode == "across":
-        lean = np.column_stack([heading[:, 1], -heading[:, 0], np.zeros(len(heading))])
-    else:
-        az = math.radians(st.tilt_azimuth_deg)
-        lean = np.tile([math.cos(az), math.sin(az), 0.0], (len(knots), 1))
-    a = np.tile([0.0, 0.0, -math.cos(tilt)], (len(knots), 1)) + math.sin(tilt) * lean
-    if st.b_mode == "tangent":  # the turn's, with a (made perpendicular to a fixed tilt)
-        d = np.column_stack([heading, np.zeros(len(heading))])
-    else:
-        az = math.radians(st.b_azimuth_deg)
-        d = np.tile([math.cos(az), math.sin(az), 0.0], (len(knots), 1))
-    b = d - np.einsum("ij,ij->i", a, d)[:, None] * a
-    norm = np.linalg.norm(b, axis=1)
-    if norm.min() < 1e-6:
+    tilt_az, b_az = math.radians(st.tilt_azimuth_deg), math.radians(st.b_azimuth_deg)
+    r, a, b, shortest = _frames(
+        np.ascontiguousarray(knots),
+        np.ascontiguousarray(heading),
+        z,
+        math.sin(tilt),
+        math.cos(tilt),
+        None if st.tilt_mode == "across" else (math.cos(tilt_az), math.sin(tilt_az)),
+        None if st.b_mode == "tangent" else (math.cos(b_az), math.sin(b_az)),
+    )
+    if shortest < 1e-6:
         raise VisionError("a fixed b along the tool axis: choose another b_azimuth_deg")
-    b /= norm[:, None]
-    r = np.column_stack([knots, np.full(len(knots), z)])
     labels = _labels(len(knots))
     above = r[0] + [0.0, 0.0, st.approach_m]
     if st.pieces is not None:
