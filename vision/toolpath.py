@@ -36,9 +36,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numba import njit, types
-from shapely.geometry import Polygon
-from shapely.geometry.polygon import orient
 
 from control.path import Waypoints
 from vision.contours import VisionError
@@ -139,6 +138,9 @@ def _simplify_m(st: ToolPathSettings) -> float:
     return min(st.simplify_m, 0.2 * st.path_tolerance_m)
 
 
+_POLYGON = 3  # (shapely.get_type_id's)
+
+
 def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
     """The closed ring the tool follows (first point = last), counter-clockwise from
     above: the contour simplified, repaired where it touches itself, offset, and begun
@@ -148,14 +150,20 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
         raise VisionError(f"expected a contour of shape (N, 2) or (N, 3), got {pts.shape}")
     # Simplified first (a pixel contour has a point per pixel), then repaired where it
     # touches itself.
-    poly = Polygon(pts[:, :2]).simplify(_simplify_m(st), preserve_topology=False).buffer(0)
-    if poly.geom_type != "Polygon" or poly.area < 1e-8:
+    # (shapely's functions, not its geometries' methods: the same GEOS calls, with a
+    # third of the Python calls about them)
+    poly = shapely.polygons(pts[:, :2])
+    poly = shapely.buffer(shapely.simplify(poly, _simplify_m(st), preserve_topology=False), 0.0)
+    if shapely.get_type_id(poly) != _POLYGON or shapely.area(poly) < 1e-8:
         raise VisionError("the contour encloses no area; no tool path")
     if st.offset_m:
-        poly = poly.buffer(st.offset_m, join_style="round", quad_segs=8)
-        if poly.is_empty or poly.geom_type != "Polygon":
+        poly = shapely.buffer(poly, st.offset_m, quad_segs=8, join_style="round")
+        if shapely.is_empty(poly) or shapely.get_type_id(poly) != _POLYGON:
             raise VisionError(f"an offset of {st.offset_m * 1000:.1f} mm leaves no single contour")
-    ring = np.asarray(orient(poly, 1.0).exterior.coords)  # counter-clockwise from above
+    # counter-clockwise from above
+    ring = shapely.get_coordinates(
+        shapely.get_exterior_ring(shapely.orient_polygons(poly, exterior_cw=False))
+    )
     if st.start_near_m is not None:
         ring = _start_at(ring, np.asarray(st.start_near_m, dtype=float))
     return ring
