@@ -36,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["BeltLight", "belt_light", "flattened", "otsu"]
 
 _OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
+_OFF = np.float32(_OFF_LIGHT)
 _NEAR_PX = 64  # how far from the parts a pixel off the light is sought [px]
 _LOOK_PX = 16  # how far round them the image is looked at in full [px] (a multiple of 4)
 _Q = 4  # the rough look's and the noise sample's step [px]
@@ -70,7 +71,7 @@ def otsu(img: np.ndarray) -> tuple[np.ndarray, bool, float]:
     (a pixel above it is on the light side)."""
     level, mask = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
-    light_part = bool(np.mean(border > 0) <= 0.5)
+    light_part = 2 * np.count_nonzero(border) <= border.size  # (at most half the border set)
     return (mask if light_part else cv2.bitwise_not(mask)), light_part, float(level)
 
 
@@ -163,10 +164,10 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     rough, _, _ = otsu(_self_flattened(quarter_f, small_grey, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
-    light = BeltLight(_light(small_grey, rough, s, (h, w)), (h, w), rough, (slice(0, 0),) * 2)
+    small = _light(small_grey, rough, s, (h, w))
     bx, by, bw, bh = cv2.boundingRect(rough)  # (of its set pixels: np.nonzero's 12 times)
     if bw == 0 or bh == 0:
-        return dataclasses.replace(light, near=(slice(0, h), slice(0, w)))
+        return BeltLight(small, (h, w), rough, (slice(0, h), slice(0, w)))
     # (sought within _NEAR_PX of the parts: what pulls the light near them is theirs)
     y0 = max(_Q * by - _NEAR_PX, 0)
     x0 = max(_Q * bx - _NEAR_PX, 0)
@@ -180,28 +181,28 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     grow = np.ones((3, 3), np.uint8)  # (a block each way: the edges' blur)
     off = np.zeros_like(rough)
     far = np.empty((qy.stop - qy.start, qx.stop - qx.start), np.uint8)
+    left_out = rough  # (what the light is estimated without: the parts, the blocks off it)
     for _ in range(2):
         # (the light at the quarter image's pixels: the 1/16 light enlarged 4 times)
-        hs, ws = light.small.shape
-        _far_from_light(
-            quarter, light.small, qy.start, qx.start, hs * 4, ws * 4, far, np.float32(_OFF_LIGHT)
-        )
+        hs, ws = small.shape
+        _far_from_light(quarter, small, qy.start, qx.start, hs * 4, ws * 4, far, _OFF)
         blocks = cv2.dilate(far, grow)
         here = off[qy, qx]
         if np.array_equal(blocks, here):  # the light the same as the last pass's
             break
-        left_out = rough | off
         here[...] = blocks
-        if np.array_equal(rough | off, left_out):  # (all left out already: the light stays)
+        grown = rough | off
+        if np.array_equal(grown, left_out):  # (all left out already: the light stays)
             break
-        light = dataclasses.replace(light, small=_light(small_grey, rough | off, s, (h, w)))
+        left_out = grown
+        small = _light(small_grey, left_out, s, (h, w))
     # looked at in full: the parts and what stood off the light, and _LOOK_PX round them
     bx, by, bw, bh = cv2.boundingRect(rough | off)
     look = (
         slice(max(_Q * by - _LOOK_PX, 0), min(_Q * (by + bh) + _LOOK_PX, _Q * hq)),
         slice(max(_Q * bx - _LOOK_PX, 0), min(_Q * (bx + bw) + _LOOK_PX, _Q * wq)),
     )
-    return dataclasses.replace(light, near=look)
+    return BeltLight(small, (h, w), rough, look)
 
 
 def _self_flattened(
