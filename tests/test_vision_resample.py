@@ -8,7 +8,16 @@ import cv2
 import numpy as np
 import pytest
 
-from vision.resample import _bilinear, _clear_blocks, _far_from_light, _over_light, _quarter_mean
+from vision.contour_types import ContourSettings
+from vision.light import _area_down, _self_flattened
+from vision.resample import (
+    _bilinear,
+    _block_means,
+    _clear_blocks,
+    _far_from_light,
+    _over_light,
+    _quarter_mean,
+)
 
 
 def _remap_points(src: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
@@ -95,3 +104,30 @@ def test_a_clear_block_is_one_whose_area_mean_is_zero():
     got = _clear_blocks(mask, 4)
     assert np.array_equal(got, want)
     assert 0 < np.count_nonzero(got) < got.size
+
+
+def test_the_block_means_are_two_area_halvings_of_the_image_as_float():
+    rng = np.random.default_rng(8)
+    quarter = rng.integers(0, 256, (60, 80), dtype=np.uint8)
+    quarter[0:8, 0:8] = 255  # (the largest sums)
+    want = _area_down(quarter.astype(np.float32), (20, 15))
+    assert want.dtype == np.float32 and np.array_equal(_block_means(quarter), want)
+
+
+@pytest.mark.parametrize("shape", [(240, 320), (120, 160), (75, 110)])
+def test_the_self_flattening_is_opencvs_resize_divide_and_rounding(shape):
+    """The rough look's image over its own blur, one pass, against the OpenCV calls it
+    replaced: the blur enlarged by cv2.resize, cv2.divide with its scale of 128, and
+    cv2.convertScaleAbs; for a quarter the light is 4 times, and one it is not."""
+    rng = np.random.default_rng(9)
+    hq, wq = shape
+    ramp = np.linspace(40.0, 200.0, wq)[None, :] + rng.normal(0.0, 30.0, shape)
+    quarter = np.clip(ramp, 0, 255).astype(np.uint8)
+    small_grey = cv2.resize(quarter.astype(np.float32), (max(wq // 4, 2), max(hq // 4, 2)))
+    s = ContourSettings(denoise_px=0.0)  # (the closing blur is OpenCV's own either way)
+    got = _self_flattened(quarter, small_grey, s, (4 * hq, 4 * wq))
+    sigma = max(s.light_blur_frac * 4 * max(hq, wq) / 4.0 / 16, 0.5)
+    small = cv2.GaussianBlur(small_grey, (0, 0), sigma)
+    light = cv2.resize(np.maximum(small, 1.0), (wq, hq), interpolation=cv2.INTER_LINEAR)
+    want = cv2.convertScaleAbs(cv2.divide(quarter.astype(np.float32), light, scale=128.0))
+    assert np.array_equal(got, want), int(np.count_nonzero(got != want))

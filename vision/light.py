@@ -28,7 +28,13 @@ import cv2
 import numpy as np
 
 from vision.levels import sorted_median
-from vision.resample import _clear_blocks, _far_from_light, _over_light, _quarter_mean
+from vision.resample import (
+    _block_means,
+    _clear_blocks,
+    _far_from_light,
+    _over_light,
+    _quarter_mean,
+)
 
 if TYPE_CHECKING:
     from vision.contour_types import ContourSettings
@@ -159,9 +165,8 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     h, w = grey.shape
     hq, wq = h // _Q, w // _Q
     quarter = _quarter_mean(np.ascontiguousarray(grey[: _Q * hq, : _Q * wq]))
-    quarter_f = quarter.astype(np.float32)  # (made once for both its uses, in this order:
-    small_grey = _sixteenth(grey, quarter_f)  # the self-flattening overwrites it)
-    rough, _, _ = otsu(_self_flattened(quarter_f, small_grey, s, (h, w)))
+    small_grey = _sixteenth(grey, quarter)
+    rough, _, _ = otsu(_self_flattened(quarter, small_grey, s, (h, w)))
     # holes filled, grown past the edges' blur (a quarter pixel: 4 px)
     rough = _filled(rough, 1, s.min_area_px / (_Q * _Q))
     small = _light(small_grey, rough, s, (h, w))
@@ -208,19 +213,22 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
 def _self_flattened(
     quarter: np.ndarray, small_grey: np.ndarray, s: ContourSettings, shape: tuple[int, int]
 ) -> np.ndarray:
-    """The quarter-size image (float32, overwritten) over its own heavy blur (uint8, 128
-    where it equals the local light), denoised: a gradient divided out well enough to
-    find where the parts roughly are (a large part dims its own middle: the holes that
-    leaves are filled).
+    """The quarter-size image (uint8) over its own heavy blur (uint8, 128 where it
+    equals the local light), denoised: a gradient divided out well enough to find where
+    the parts roughly are (a large part dims its own middle: the holes that leaves are
+    filled).
     The blur runs at 1/16 of the image (``small_grey``, :func:`_sixteenth`): as good for
     light varying over a quarter of the view; in float32 (OpenCV's exact uint8 blur of
-    that width takes seven times as long)."""
+    that width takes seven times as long). The division is OpenCV's ``cv2.resize`` of
+    the blur to the quarter's size and ``cv2.divide`` by it, in one pass
+    (:func:`vision.resample._over_light`, to the bit, without the enlarged blur)."""
     h, w = shape
     hq, wq = quarter.shape
     sigma = s.light_blur_frac * max(h, w) / 4.0 / _S
     small = cv2.GaussianBlur(small_grey, (0, 0), max(sigma, 0.5))
-    light = cv2.resize(np.maximum(small, 1.0), (wq, hq), interpolation=cv2.INTER_LINEAR)
-    out = cv2.convertScaleAbs(cv2.divide(quarter, light, dst=quarter, scale=128.0))
+    ratio = np.empty((hq, wq), np.float32)
+    _over_light(quarter, np.maximum(small, 1.0), 0, 0, ratio, True)
+    out = cv2.convertScaleAbs(ratio, alpha=128.0)  # (times 128: exact, as the scale was)
     if s.denoise_px > 0:  # (a quarter pixel's mean is already a denoising of 4 px)
         out = cv2.GaussianBlur(out, (3, 3), 0.5)
     return out
@@ -259,11 +267,12 @@ def flattened(grey: np.ndarray, s: ContourSettings) -> tuple[np.ndarray, float]:
 
 def _sixteenth(grey: np.ndarray, quarter: np.ndarray) -> np.ndarray:
     """The image at 1/16 of its size (float32, area means): where the light is judged;
-    from its ``quarter`` (float32) where that holds whole blocks of it."""
+    from its ``quarter`` (uint8, :func:`_quarter_mean`) where that holds whole blocks of
+    it (its 4 x 4 means, as ``_area_down`` of it as float32 would make them)."""
     h, w = grey.shape
     size = (max(w // _S, 2), max(h // _S, 2))
     if (size[1] * _S, size[0] * _S) == (h, w):
-        return _area_down(quarter, size)
+        return _block_means(quarter)
     return _area_down(grey, size).astype(np.float32)
 
 

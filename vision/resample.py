@@ -37,6 +37,26 @@ def _quarter_mean(img):  # pragma: no cover - compiled
     return out
 
 
+@njit(types.Array(types.float32, 2, "C")(types.Array(u8, 2, "C", readonly=True)), cache=True)
+def _block_means(img):  # pragma: no cover - compiled
+    """Each 4 x 4 block's mean of the uint8 ``img`` (C-ordered, its sides multiples of
+    4) in float32: ``cv2.resize``'s INTER_AREA of ``img`` as float32, halved twice, to
+    the bit (each sum of whole numbers and quarters is exact in float32, as is each
+    quarter of it)."""
+    h, w = img.shape[0] // 4, img.shape[1] // 4
+    out = np.empty((h, w), np.float32)
+    rows = np.empty(4 * w, np.uint16)
+    for i in range(h):
+        r0, r1, r2, r3 = img[4 * i], img[4 * i + 1], img[4 * i + 2], img[4 * i + 3]
+        for k in range(4 * w):
+            rows[k] = np.uint16(r0[k]) + np.uint16(r1[k]) + np.uint16(r2[k]) + np.uint16(r3[k])
+        o = out[i]
+        for j in range(w):
+            t = rows[4 * j] + rows[4 * j + 1] + rows[4 * j + 2] + rows[4 * j + 3]
+            o[j] = np.float32(t) * np.float32(0.0625)
+    return out
+
+
 _F4 = types.Array(types.float32, 2, "A", readonly=True)
 
 
