@@ -15,6 +15,7 @@ from vision.resample import (
     _block_means,
     _clear_blocks,
     _far_from_light,
+    _light_of,
     _over_light,
     _quarter_mean,
 )
@@ -131,3 +132,15 @@ def test_the_self_flattening_is_opencvs_resize_divide_and_rounding(shape):
     light = cv2.resize(np.maximum(small, 1.0), (wq, hq), interpolation=cv2.INTER_LINEAR)
     want = cv2.convertScaleAbs(cv2.divide(quarter.astype(np.float32), light, scale=128.0))
     assert np.array_equal(got, want), int(np.count_nonzero(got != want))
+
+
+def test_the_light_of_its_two_blurs_is_numpys():
+    rng = np.random.default_rng(10)
+    num = (rng.random((60, 80)) * 300.0).astype(np.float32)
+    den = rng.random((60, 80)).astype(np.float32)
+    den[5, 7], num[5, 7] = 0.0, 0.0  # (no belt near: the floor of 1e-6, the light 1)
+    den[9, 9] = 2e-7
+    light, weak = _light_of(num, den)
+    assert np.array_equal(light, np.maximum(num / np.maximum(den, 1e-6), 1.0))
+    assert weak  # (places below 1e-3)
+    assert not _light_of(num, np.maximum(den, np.float32(1e-3)))[1]

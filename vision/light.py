@@ -32,6 +32,7 @@ from vision.resample import (
     _block_means,
     _clear_blocks,
     _far_from_light,
+    _light_of,
     _over_light,
     _quarter_mean,
 )
@@ -297,6 +298,9 @@ def _light(
     den = cv2.GaussianBlur(pure, (0, 0), sigma)
     if float(pure.max()) == 0.0:  # no belt at all in view: no correction
         return np.full(small_grey.shape, max(float(small_grey.mean()), 1.0), np.float32)
+    light, any_weak = _light_of(num, den)  # (the light at least 1)
+    if not any_weak:
+        return light
     light = num / np.maximum(den, 1e-6)
     weak = den < 1e-3  # far from any belt: the blur has nothing; widen until it has
     while np.any(weak):

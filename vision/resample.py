@@ -235,3 +235,23 @@ def _clear_blocks(mask, k):  # pragma: no cover - compiled
                 set_ |= rows[j * k + t]
             out[i, j] = 0.0 if set_ else 1.0
     return out
+
+
+_F4C = types.Array(types.float32, 2, "C", readonly=True)
+
+
+@njit(types.Tuple((types.Array(_F32, 2, "C"), types.boolean))(_F4C, _F4C), cache=True)
+def _light_of(num, den):  # pragma: no cover - compiled
+    """``np.maximum(num / np.maximum(den, 1e-6), 1.0)`` of the float32 blurs in float32,
+    step for step, in one pass; and whether any ``den`` is below 1e-3 (a place the blur
+    found no belt near)."""
+    h, w = num.shape
+    out = np.empty((h, w), np.float32)
+    floor, one, weak = np.float32(1e-6), np.float32(1.0), np.float32(1e-3)
+    any_weak = False
+    for i in range(h):
+        for j in range(w):
+            d = den[i, j]
+            out[i, j] = max(num[i, j] / max(d, floor), one)
+            any_weak |= d < weak
+    return out, any_weak
