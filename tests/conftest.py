@@ -21,7 +21,6 @@ from hardware.conveyor_emulator import ConveyorEmulator
 # with both, the real-time tests alone (REALTIME_TESTS: module, test's name).
 REALTIME_MODULES = frozenset(
     {
-        "test_camera_replay",
         "test_check",
         "test_conveyor_board",
         "test_conveyor_motor_rule",
@@ -36,6 +35,7 @@ REALTIME_MODULES = frozenset(
 )
 REALTIME_TESTS = frozenset(
     {
+        ("test_camera_replay", "test_a_replayed_recording_drives_the_lockstep_run"),
         ("test_docs", "test_the_check_of_use_3_runs_as_pasted"),
         ("test_q7_plan", "test_a_lockstep_run_s_planning_process_makes_the_twin_s_plan"),
         ("test_recording", "test_on_a_wall_clock_the_loop_never_waits_for_the_recording"),
