@@ -46,6 +46,8 @@ def _arc_of(p):  # pragma: no cover - compiled
     step for step (each step's squares summed in order, the root, the running sum): one
     call, not eight."""
     n, d = p.shape
+    if n == 0:  # (numpy's: a lone 0)
+        return np.zeros(1)
     out = np.empty(n)
     out[0] = acc = 0.0
     for i in range(1, n):
