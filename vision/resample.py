@@ -15,6 +15,20 @@ from numba import uint8 as u8
 __all__ = []
 
 
+@njit(
+    types.void(
+        types.Array(u8, 2, "C", readonly=True), types.int64, types.Array(types.uint16, 1, "C")
+    ),
+    cache=True,
+)
+def _four_rows(img, i, rows):  # pragma: no cover - compiled
+    """``rows``: the sums down the four image rows of block row ``i`` of the uint8 ``img``,
+    column by column (whole rows: a loop the compiler vectorises)."""
+    r0, r1, r2, r3 = img[4 * i], img[4 * i + 1], img[4 * i + 2], img[4 * i + 3]
+    for k in range(rows.size):
+        rows[k] = np.uint16(r0[k]) + np.uint16(r1[k]) + np.uint16(r2[k]) + np.uint16(r3[k])
+
+
 @njit(types.Array(u8, 2, "C")(types.Array(u8, 2, "C", readonly=True)), cache=True)
 def _quarter_mean(img):  # pragma: no cover - compiled
     """Each 4 x 4 block's mean of the uint8 ``img`` (C-ordered, its sides multiples of 4), rounded
@@ -25,9 +39,7 @@ def _quarter_mean(img):  # pragma: no cover - compiled
     out = np.empty((h, w), np.uint8)
     rows = np.empty(4 * w, np.uint16)
     for i in range(h):
-        r0, r1, r2, r3 = img[4 * i], img[4 * i + 1], img[4 * i + 2], img[4 * i + 3]
-        for k in range(4 * w):
-            rows[k] = np.uint16(r0[k]) + np.uint16(r1[k]) + np.uint16(r2[k]) + np.uint16(r3[k])
+        _four_rows(img, i, rows)
         o = out[i]
         for j in range(w):
             s = rows[4 * j] + rows[4 * j + 1] + rows[4 * j + 2] + rows[4 * j + 3]
@@ -47,9 +59,7 @@ def _block_means(img):  # pragma: no cover - compiled
     out = np.empty((h, w), np.float32)
     rows = np.empty(4 * w, np.uint16)
     for i in range(h):
-        r0, r1, r2, r3 = img[4 * i], img[4 * i + 1], img[4 * i + 2], img[4 * i + 3]
-        for k in range(4 * w):
-            rows[k] = np.uint16(r0[k]) + np.uint16(r1[k]) + np.uint16(r2[k]) + np.uint16(r3[k])
+        _four_rows(img, i, rows)
         o = out[i]
         for j in range(w):
             t = rows[4 * j] + rows[4 * j + 1] + rows[4 * j + 2] + rows[4 * j + 3]
