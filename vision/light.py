@@ -301,7 +301,6 @@ def _light(
     light, any_weak = _light_of(num, den)  # (the light at least 1)
     if not any_weak:
         return light
-    light = num / np.maximum(den, 1e-6)
     weak = den < 1e-3  # far from any belt: the blur has nothing; widen until it has
     while np.any(weak):
         sigma *= 2.0
