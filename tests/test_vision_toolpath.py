@@ -271,3 +271,37 @@ def test_the_periodic_slopes_are_scipys_periodic_splines():
         y[-1] = y[0]
         ref = CubicSpline(x, y, bc_type="periodic")(x[:-1], 1)
         assert np.abs(periodic_slopes(x, y) - ref).max() < 1e-10
+
+
+def test_the_kept_points_are_geos_simplify_own_to_the_bit():
+    # noisy circles of a point a pixel, and stars: the points shapely's simplify keeps,
+    # ring for ring, wherever they make a valid polygon (else GEOS repairs it: asked)
+    import shapely
+
+    from vision.simplify import ring_kept
+    from vision.toolpath import _simplified
+
+    rng = np.random.default_rng(3)
+    rings = []
+    for _ in range(60):
+        n = int(rng.integers(8, 1500))
+        t = np.sort(rng.uniform(0.0, 2.0 * math.pi, n))
+        r = 1.0 + 0.02 * rng.standard_normal(n)
+        rings.append(np.column_stack([r * np.cos(t), r * np.sin(t)]) * rng.uniform(0.01, 0.2))
+    for _ in range(20):
+        t = np.linspace(0.0, 2.0 * math.pi, int(rng.integers(20, 300)), endpoint=False)
+        r = 1.0 + 0.5 * np.sin(7 * t)
+        rings.append(0.05 * np.column_stack([r * np.cos(t), r * np.sin(t)]))
+    compared = dropped_start = 0
+    for ring in rings:
+        for tol in (2e-5, 1e-4, 1e-3, 5e-3):
+            theirs = shapely.simplify(shapely.polygons(ring), tol, preserve_topology=False)
+            ours = _simplified(ring, tol)
+            assert shapely.equals_exact(ours, theirs, tolerance=0.0)
+            kept = ring_kept(ring, tol)
+            if len(kept) >= 4 and shapely.is_valid(shapely.polygons(kept)):
+                coords = shapely.get_coordinates(shapely.get_exterior_ring(theirs))
+                assert np.array_equal(kept, coords)
+                compared += 1
+                dropped_start += not np.array_equal(kept[0], ring[0])
+    assert compared > 250 and dropped_start > 20  # (the ring's own last step exercised)

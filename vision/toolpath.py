@@ -41,6 +41,7 @@ from numba import njit, types
 
 from control.path import Waypoints
 from vision.contours import VisionError
+from vision.simplify import ring_kept
 from vision.splines import (
     _arc,
     _closed_spline,
@@ -152,8 +153,8 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
     # touches itself.
     # (shapely's functions, not its geometries' methods: the same GEOS calls, with a
     # third of the Python calls about them)
-    poly = shapely.polygons(pts[:, :2])
-    poly = shapely.buffer(shapely.simplify(poly, _simplify_m(st), preserve_topology=False), 0.0)
+    poly = _simplified(pts[:, :2], _simplify_m(st))
+    poly = shapely.buffer(poly, 0.0)
     if shapely.get_type_id(poly) != _POLYGON or shapely.area(poly) < 1e-8:
         raise VisionError("the contour encloses no area; no tool path")
     if st.offset_m:
@@ -167,6 +168,19 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
     if st.start_near_m is not None:
         ring = _start_at(ring, np.asarray(st.start_near_m, dtype=float))
     return ring
+
+
+def _simplified(pts: np.ndarray, tol: float) -> shapely.Geometry:
+    """``shapely.simplify(shapely.polygons(pts), tol, preserve_topology=False)``: the
+    points GEOS would keep found without it (:func:`vision.simplify.ring_kept`, a fifth
+    of its time on a pixel contour), its polygon where that is valid (GEOS's own answer
+    then), else GEOS's (which repairs it)."""
+    kept = ring_kept(pts, tol)
+    if len(kept) >= 4:
+        poly = shapely.polygons(kept)
+        if shapely.is_valid(poly):
+            return poly
+    return shapely.simplify(shapely.polygons(pts), tol, preserve_topology=False)
 
 
 def _frames(
