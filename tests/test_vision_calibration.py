@@ -11,6 +11,7 @@ from scenes import movable_text
 from twin.cli import main
 from twin.files.scene import load_scene
 from twin.files.toml import DataFileError
+from vision.camera import CalibrationError
 
 SIZE = (1280, 960)
 K_TRUE = np.array([[1100.0, 0.0, 640.5], [0.0, 1105.0, 478.0], [0.0, 0.0, 1.0]])
@@ -93,14 +94,27 @@ def test_calibration_needs_the_board_in_three_views(tmp_path, capsys):
 
 def test_the_rays_of_a_pinhole_are_undistort_points_own_to_the_bit():
     """A camera without distortion takes its rays without cv2.undistortPoints (a tenth of
-    its time), and they are its figures to the last bit; with distortion, its own."""
-    from vision.camera import CameraModel
+    its time), and they are its figures to the last bit; with distortion, its own. Turned
+    into the cell frame in the same pass: within an ulp of numpy's product; and where
+    they meet a plane, numpy's figures to the bit."""
+    from vision.camera import CameraModel, _rays_of
 
     rng = np.random.default_rng(3)
     pts = rng.uniform(-50.0, 1400.0, (5000, 2))
     pinhole = CameraModel.look_at((0.1, 0.2, 0.6), (0.12, 0.18, 0.0), (0, 1, 0), 38.0, SIZE)
     lens = CameraModel(K_TRUE, DIST_TRUE, SIZE, pinhole.R_cell_cam, pinhole.p_cell_cam_m)
+    fx, fy, cx, cy = pinhole.K[0, 0], pinhole.K[1, 1], pinhole.K[0, 2], pinhole.K[1, 2]
+    unturned = _rays_of(pts, fx, fy, cx, cy, np.eye(3))
+    norm = cv2.undistortPoints(pts.reshape(-1, 1, 2), pinhole.K, pinhole.dist).reshape(-1, 2)
+    assert np.array_equal(unturned[:, :2], norm) and np.all(unturned[:, 2] == 1.0)
     for cam in (pinhole, lens):
         norm = cv2.undistortPoints(pts.reshape(-1, 1, 2), cam.K, cam.dist).reshape(-1, 2)
         want = np.column_stack([norm, np.ones(len(pts))]) @ cam.R_cell_cam.T
-        assert np.array_equal(cam._rays(pts), want)
+        rays = cam._rays(pts)
+        np.testing.assert_allclose(rays, want, rtol=0.0, atol=4.5e-16)  # (2 ulp of 1)
+        t = (0.01 - cam.p_cell_cam_m[2]) / rays[:, 2]
+        assert np.array_equal(cam._on_plane(rays, 0.01), cam.p_cell_cam_m + t[:, None] * rays)
+    with pytest.raises(CalibrationError, match="behind"):
+        pinhole._on_plane(pinhole._rays(pts), 0.7)
+    with pytest.raises(CalibrationError, match="parallel"):
+        pinhole._on_plane(np.array([[1.0, 0.0, 0.5], [1.0, 0.0, 0.0]]), 0.0)

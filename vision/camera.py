@@ -15,6 +15,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from numba import njit, types
 from shapely.geometry import Polygon
 
 from vision.contours import VisionError
@@ -100,24 +101,24 @@ class CameraModel:
 
     def _rays(self, pts_px: np.ndarray) -> np.ndarray:
         """The cell-frame directions (N, 3) of the rays through image points (N, 2)."""
-        pts = np.asarray(pts_px, dtype=np.float64).reshape(-1, 2)
+        pts = np.ascontiguousarray(pts_px, dtype=np.float64).reshape(-1, 2)
         if np.any(self.dist) or self.K[0, 1] != 0.0:
-            norm = cv2.undistortPoints(pts.reshape(-1, 1, 2), self.K, self.dist).reshape(-1, 2)
+            pts = cv2.undistortPoints(pts.reshape(-1, 1, 2), self.K, self.dist).reshape(-1, 2)
+            fx = fy = 1.0
+            cx = cy = 0.0
         else:  # (no distortion: cv2.undistortPoints's own arithmetic, to the bit, at a
             # tenth of its time: (u - cx) times 1 / fx, its iterations adding 0)
             fx, fy, cx, cy = self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]
-            norm = np.column_stack([(pts[:, 0] - cx) * (1.0 / fx), (pts[:, 1] - cy) * (1.0 / fy)])
-        return np.column_stack([norm, np.ones(len(norm))]) @ self.R_cell_cam.T
+        return _rays_of(pts, fx, fy, cx, cy, np.ascontiguousarray(self.R_cell_cam))
 
     def _on_plane(self, rays: np.ndarray, z_m: float) -> np.ndarray:
         """Where ``rays`` from the camera meet the plane z = ``z_m`` (N, 3) [m]."""
-        dz = rays[:, 2]
-        if np.any(np.abs(dz) < 1e-12):
+        points, fault = _meeting(rays, np.ascontiguousarray(self.p_cell_cam_m, float), z_m)
+        if fault == 1:
             raise CalibrationError("a ray runs parallel to the part's plane")
-        t = (z_m - self.p_cell_cam_m[2]) / dz
-        if np.any(t <= 0):
+        if fault == 2:
             raise CalibrationError("the part's plane is behind the camera")
-        return self.p_cell_cam_m + t[:, None] * rays
+        return points
 
     def silhouette_to_part(
         self, pts_px: np.ndarray, z_top_m: float, thickness_m: float
@@ -204,3 +205,42 @@ class CameraModel:
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-6):
             raise CalibrationError(f"{where}: R_cell_cam is not a rotation")
         return cls(K, dist, size, R, p)  # type: ignore[arg-type]
+
+
+_F8C = types.Array(types.float64, 2, "C", readonly=True)
+_F8V = types.Array(types.float64, 1, "C", readonly=True)
+
+
+@njit(types.float64[:, ::1](_F8C, *(types.float64,) * 4, _F8C), cache=True)
+def _rays_of(pts, fx, fy, cx, cy, R):  # pragma: no cover - compiled
+    """The rays (N, 3) through the points ``pts`` (N, 2): ((u - cx) / fx, (v - cy) / fy,
+    1) turned by ``R`` into the cell frame, in one pass (numpy's ``column_stack`` and
+    product of the same, its sums in order: within an ulp of BLAS's)."""
+    n = pts.shape[0]
+    out = np.empty((n, 3))
+    ix, iy = 1.0 / fx, 1.0 / fy
+    for i in range(n):
+        a = (pts[i, 0] - cx) * ix
+        b = (pts[i, 1] - cy) * iy
+        for j in range(3):
+            out[i, j] = a * R[j, 0] + b * R[j, 1] + R[j, 2]
+    return out
+
+
+@njit(types.Tuple((types.float64[:, ::1], types.int64))(_F8C, _F8V, types.float64), cache=True)
+def _meeting(rays, p, z):  # pragma: no cover - compiled
+    """Where the ``rays`` from ``p`` meet the plane at height ``z``, and the fault: 0
+    none, 1 a ray parallel to the plane, 2 the plane behind ``p`` (numpy's ``p + t
+    rays``, t = (z - p_z) / dz)."""
+    n = rays.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):  # (any parallel ray first, as numpy's test of them all)
+        if abs(rays[i, 2]) < 1e-12:
+            return out, 1
+    for i in range(n):
+        t = (z - p[2]) / rays[i, 2]
+        if t <= 0:
+            return out, 2
+        for j in range(3):
+            out[i, j] = p[j] + t * rays[i, j]
+    return out, 0
