@@ -144,3 +144,36 @@ def test_the_light_of_its_two_blurs_is_numpys():
     assert np.array_equal(light, np.maximum(num / np.maximum(den, 1e-6), 1.0))
     assert weak  # (places below 1e-3)
     assert not _light_of(num, np.maximum(den, np.float32(1e-3)))[1]
+
+
+def test_the_far_test_is_opencvs_dilation_and_a_difference_over_a_level():
+    # a blurred disc with a slot and a spur, and random masks: whether any pixel away from
+    # the belt (the part) stands over the level, as the 7 px ellipse's dilation says
+    from vision.contours import _NEAR, _REACH
+    from vision.pixelwise import _any_far_above
+
+    rng = np.random.default_rng(5)
+    disc = np.zeros((160, 190), np.uint8)
+    cv2.circle(disc, (95, 80), 60, 128, -1)
+    cv2.rectangle(disc, (90, 30), (92, 120), 64, -1)
+    cv2.line(disc, (20, 20), (40, 60), 128, 2)
+    images = [cv2.GaussianBlur(disc, (0, 0), 1.5)]
+    images += [
+        rng.integers(0, 256, (int(rng.integers(3, 90)),) * 2, dtype=np.uint8) for _ in range(30)
+    ]
+    square, beside = np.ones((9, 9), np.uint8), np.ones((3, 3), np.uint8)
+    answers = []
+    for grey8 in images:
+        for split in (96, 40, 200):
+            below = (grey8 < split).astype(np.uint8)
+            for side, high, low in (
+                (1, cv2.dilate(grey8, square), grey8),
+                (0, grey8, cv2.erode(grey8, square)),
+            ):
+                ring = cv2.dilate(below, beside) if side else cv2.erode(below, beside)
+                away = cv2.dilate(below if side else 1 - below, _NEAR)
+                for over in (3.0, 16.0, 16.5, 40.0, 200.0, 255.0):
+                    want = bool(np.any((away == 0) & (high.astype(int) - low > over)))
+                    assert _any_far_above(high, low, below, ring, side, over, _REACH) == want
+                    answers.append(want)
+    assert 0.2 < np.mean(answers) < 0.8  # (both answers, many times)

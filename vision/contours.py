@@ -42,7 +42,7 @@ from vision.contour_types import (
 from vision.isoline import iso_loops, path_length, signed_area
 from vision.levels import _two_levels
 from vision.light import belt_light, flat_in, flattened, otsu
-from vision.pixelwise import _any_above, _edge_pixels, _scaled8
+from vision.pixelwise import _any_far_above, _edge_pixels, _scaled8
 from vision.refine import (
     _holes,
     _local_passes,
@@ -169,14 +169,9 @@ def _narrow(
     of ``over``'s unit): (kind, x, y) of each place of at least ``gap_min_px``."""
     # (a dip that reaches halfway is a hole the image shows, and its rim is no gap; a
     # rise that does is another part)
-    # (each dilated in place: no fresh block of memory to fault in; ``below`` is spent)
-    near = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
-    above_near = 1 - below
-    cv2.dilate(above_near, near, dst=above_near)
-    below_near = cv2.dilate(below, near, dst=below)
     gaps = []
     region = None
-    for kind, where in _dips_and_rises(grey8, below_near, above_near, over):
+    for kind, where in _dips_and_rises(grey8, below, over):
         if where is None or not where.any():  # (most images: no band needed)
             continue
         # the bands, by the distance from the loop's inside (outside): 6 px in, 4 to 8 out
@@ -198,24 +193,35 @@ def _narrow(
     return gaps
 
 
-def _dips_and_rises(grey8: np.ndarray, below: np.ndarray, above: np.ndarray, over: float):
+_NEAR = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))  # (within 3 px: near)
+# (its offsets, nearest first: where a pixel near an edge finds the other side at once)
+_REACH = np.argwhere(_NEAR) - 3
+_REACH = np.ascontiguousarray(_REACH[np.argsort(np.hypot(*_REACH.T), kind="stable")])
+
+
+def _dips_and_rises(grey8: np.ndarray, below: np.ndarray, over: float):
     """("gap", the pixels away from the belt whose black top-hat is ``over`` or more) and
     ("tab", the pixels away from the part whose white top-hat is), None for no pixel:
-    each top-hat over the 9 px ball, worked out only where it can be so high (``below``,
-    ``above``: uint8, not 0 near the belt, the part). A closing is at most the 9 x 9
-    square's maximum, an opening at least its minimum (the ball lies inside the square):
-    where no pixel's square stands ``over`` above (below) it, the top-hat cannot, and
-    the answer, no pixel, is known without it (most boxes: a part's face has no dip)."""
+    each top-hat over the 9 px ball, worked out only where it can be so high (away from
+    the belt: no pixel of ``below``, 1 where the box is below the level, within the 7 px
+    ellipse; from the part: no pixel above it). A closing is at most the 9 x 9 square's
+    maximum, an opening at least its minimum (the ball lies inside the square): where no
+    pixel's square stands ``over`` above (below) it, the top-hat cannot, and the answer,
+    no pixel, is known without it or the dilations that say what is away (most boxes: a
+    part's face has no dip, and a pixel's square stands so high only near its edge, where
+    the other side is a pixel or two off)."""
     square = np.ones((9, 9), np.uint8)
     ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-    for kind, away, high, low, op in (
-        ("gap", below, cv2.dilate(grey8, square), grey8, cv2.MORPH_BLACKHAT),
-        ("tab", above, grey8, cv2.erode(grey8, square), cv2.MORPH_TOPHAT),
+    beside = np.ones((3, 3), np.uint8)
+    for kind, side, high, low, ring, op in (
+        ("gap", 1, cv2.dilate(grey8, square), grey8, cv2.dilate(below, beside), cv2.MORPH_BLACKHAT),
+        ("tab", 0, grey8, cv2.erode(grey8, square), cv2.erode(below, beside), cv2.MORPH_TOPHAT),
     ):
-        if not _any_above(high, low, away, over):
+        if not _any_far_above(high, low, below, ring, side, over, _REACH):
             yield kind, None  # (no pixel)
             continue
-        yield kind, (away == 0) & (cv2.morphologyEx(grey8, op, ball) > over)
+        near = cv2.dilate(below if side else 1 - below, _NEAR)
+        yield kind, (near == 0) & (cv2.morphologyEx(grey8, op, ball) > over)
 
 
 def find_part_contours(

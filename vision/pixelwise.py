@@ -59,18 +59,44 @@ def _edge_pixels(rows, x0, x1, level, low, high, belt, unit):  # pragma: no cove
     return below, grey8, between
 
 
-@njit(types.boolean(_U1, _U1, _U1, types.float64), cache=True)
-def _any_above(high, low, away, over):  # pragma: no cover - compiled
-    """Whether any pixel where ``away`` is 0 has ``high - low`` above ``over`` (the uint8
+_I8 = types.Array(types.int64, 2, "C", readonly=True)
+
+
+@njit(types.boolean(_U1, _U1, _U1, _U1, u8, types.float64, _I8), cache=True)
+def _any_far_above(high, low, below, ring, side, over, reach):  # pragma: no cover
+    """Whether any pixel away from ``side`` has ``high - low`` above ``over`` (the uint8
     images' difference, exact: an integer above ``over`` is one at least its floor + 1;
-    each row's test without a branch, so the compiler vectorises it)."""
+    ``high`` at least ``low`` everywhere: a dilation and its image, an image and its
+    erosion). Away: no pixel of ``below == side`` under the structuring element whose
+    offsets (dy, dx) are ``reach`` (where ``cv2.dilate`` of the 0/1 image by it is 0, the
+    border adding nothing; the element holding the pixel's 3 x 3), found without that
+    dilation. ``ring``: ``below`` dilated over the 3 x 3 square for ``side`` 1, eroded
+    for 0 (``ring != side``: no pixel on ``side`` in the 3 x 3). A pixel with ``high -
+    low`` above ``over`` whose 3 x 3 has no pixel on ``side`` looks further, nearest
+    first; the test of each row without a branch, vectorised (near an edge, the pixels
+    so high have the other side beside them, and most rows have none to look for)."""
     h, w = high.shape
-    at_least = np.int16(np.floor(over) + 1.0) if over < 255.0 else np.int16(256)
+    if over >= 255.0:
+        return False
+    at_least = np.uint8(np.floor(over) + 1.0)
+    flags = np.zeros(w, np.uint8)
     for i in range(h):
-        hit = False
+        hi, lo, near = high[i], low[i], ring[i]
+        hit = 0
+        for j in range(w):  # (without a branch: the compiler vectorises it)
+            flags[j] = (near[j] != side) & (np.uint8(hi[j] - lo[j]) >= at_least)
+            hit |= flags[j]
+        if not hit:
+            continue
         for j in range(w):
-            d = np.int16(high[i, j]) - np.int16(low[i, j])
-            hit |= (away[i, j] == 0) & (d >= at_least)
-        if hit:
-            return True
+            if not flags[j]:
+                continue
+            found = False
+            for k in range(reach.shape[0]):
+                y, x = i + reach[k, 0], j + reach[k, 1]
+                if 0 <= y < h and 0 <= x < w and below[y, x] == side:
+                    found = True
+                    break
+            if not found:
+                return True
     return False
