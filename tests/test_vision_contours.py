@@ -161,3 +161,27 @@ def test_a_darker_side_face_beside_a_blurred_edge_leaves_the_edge_where_it_is():
     seen_right = loop[middle & (loop[:, 0] > 100), 0]
     assert abs(float(np.mean(seen_left)) - left) < 0.05, (np.mean(seen_left), left)
     assert abs(float(np.mean(seen_right)) - right) < 0.05, (np.mean(seen_right), right)
+
+
+def test_a_loop_begins_at_its_top_left_turned_as_asked_as_numpys_steps_do():
+    # loops whose rounded y ties at the top (quantised, and off by less than the
+    # rounding, or repeated), either way round, moved: numpy's area, reversal, lexsort's
+    # first
+    from vision.isoline import begun_at_top, signed_area
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        n = int(rng.integers(3, 60))
+        t = np.sort(rng.uniform(0.0, 2.0 * math.pi, n)) * rng.choice([1.0, -1.0])
+        loop = np.column_stack([np.cos(t), np.round(np.sin(t), 1)]) * 40.0 + 100.0
+        loop[:, 1] += rng.choice([0.0, 1e-8], n)  # (ties once rounded to 6 decimals)
+        loop = np.repeat(loop, rng.choice([1, 2], n, p=[0.7, 0.3]), axis=0)  # (and whole)
+        sign, at = float(rng.choice([1.0, -1.0])), tuple(rng.uniform(0.0, 500.0, 2))
+        moved = loop + at
+        if signed_area(moved) * sign < 0:
+            moved = moved[::-1]
+        ry = np.round(moved[:, 1], 6)
+        top = np.flatnonzero(ry == ry.min())
+        first = int(top[np.argmin(moved[top, 0])])
+        want = np.concatenate([moved[first:], moved[:first]])
+        assert np.array_equal(begun_at_top(loop, sign, *at), want)

@@ -39,7 +39,7 @@ from vision.contour_types import (
     PartCutError,
     VisionError,
 )
-from vision.isoline import iso_loops, path_length, signed_area
+from vision.isoline import begun_at_top, iso_loops, path_length
 from vision.levels import _two_levels
 from vision.light import belt_light, flat_in, flattened, otsu
 from vision.pixelwise import _any_far_above, _edge_pixels, _scaled8
@@ -287,8 +287,8 @@ def find_parts(image: np.ndarray, settings: ContourSettings | None = None) -> li
             warnings.warn(NarrowFeatureWarning(kind, gx + ox, gy + oy), stacklevel=2)
         out.append(
             PartContour(
-                _oriented(edge + (ox, oy), hard, s.smooth_px, 1.0),
-                tuple(_oriented(e + (ox, oy), hard, s.smooth_px, -1.0) for e in holes),
+                _oriented(edge, hard, s.smooth_px, 1.0, (ox, oy)),
+                tuple(_oriented(e, hard, s.smooth_px, -1.0, (ox, oy)) for e in holes),
             )
         )
     if not out:
@@ -296,19 +296,15 @@ def find_parts(image: np.ndarray, settings: ContourSettings | None = None) -> li
     return out
 
 
-def _oriented(edge: np.ndarray, hard: bool, smooth_px: float, sign: float) -> np.ndarray:
-    """An edge loop smoothed where the image's edges are hard (a staircase of half-pixel
-    steps), its shoelace area of ``sign``, starting at its topmost point (the leftmost of
-    those), as OpenCV's contours begin."""
+def _oriented(
+    edge: np.ndarray, hard: bool, smooth_px: float, sign: float, at: tuple[float, float]
+) -> np.ndarray:
+    """An edge loop moved by ``at`` (x, y), smoothed where the image's edges are hard (a
+    staircase of half-pixel steps), its shoelace area of ``sign``, starting at its
+    topmost point (the leftmost of those), as OpenCV's contours begin."""
     if hard:
-        edge = _smoothed(edge, smooth_px)
-    if signed_area(edge) * sign < 0:
-        edge = edge[::-1]
-    # (lexsort's first: the lowest rounded y, of those the lowest x, of those the first)
-    ry = np.round(edge[:, 1], 6)
-    top = np.flatnonzero(ry == ry.min())
-    first = int(top[np.argmin(edge[top, 0])])
-    return np.concatenate([edge[first:], edge[:first]])
+        edge, at = _smoothed(edge + at, smooth_px), (0.0, 0.0)
+    return begun_at_top(np.ascontiguousarray(edge, dtype=np.float64), sign, *at)
 
 
 def _smoothed(loop: np.ndarray, sigma_px: float) -> np.ndarray:

@@ -284,3 +284,31 @@ def _length(p):  # pragma: no cover - compiled
     for i in range(p.shape[0] - 1):
         acc += np.hypot(p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1])
     return acc
+
+
+@njit(types.float64[:, ::1](_RM, f8, f8, f8), cache=True)
+def begun_at_top(p, sign, ox, oy):  # pragma: no cover - compiled
+    """The closed loop ``p`` (N, 2) moved by (``ox``, ``oy``), turned so that its
+    shoelace area has the ``sign`` given, and begun at its topmost point (its y rounded
+    to 6 decimals, as ``np.round``; of those the leftmost, of those the first), as
+    OpenCV's contours begin: numpy's steps in one pass (the area of the moved loop, its
+    rounding ``rint(y * 1e6) / 1e6``)."""
+    n = p.shape[0]
+    q = np.empty((n, 2))
+    for i in range(n):
+        q[i, 0] = p[i, 0] + ox
+        q[i, 1] = p[i, 1] + oy
+    out = np.empty((n, 2))
+    if n == 0:
+        return out
+    if _shoelace(q) * sign < 0:
+        q = q[::-1]
+    first, top_y, top_x = 0, np.inf, np.inf
+    for i in range(n):
+        y = np.rint(q[i, 1] * 1e6) / 1e6
+        if y < top_y or (y == top_y and q[i, 0] < top_x):
+            first, top_y, top_x = i, y, q[i, 0]
+    for i in range(n):
+        k = i + first if i + first < n else i + first - n
+        out[i, 0], out[i, 1] = q[k, 0], q[k, 1]
+    return out
