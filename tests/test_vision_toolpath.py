@@ -305,3 +305,31 @@ def test_the_kept_points_are_geos_simplify_own_to_the_bit():
                 compared += 1
                 dropped_start += not np.array_equal(kept[0], ring[0])
     assert compared > 250 and dropped_start > 20  # (the ring's own last step exercised)
+
+
+def test_the_knots_and_tangents_are_numpys_interp_linspace_and_norm_to_the_bit():
+    # rings with uneven and repeated points: the compiled knots and tangents against
+    # numpy's steps they replace, at even arc lengths and at uneven ones
+    from vision.splines import _arc, _closed_spline, _even_spline, periodic_slopes
+
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        n = int(rng.integers(8, 200))
+        t = np.sort(rng.uniform(0.0, 2.0 * math.pi, n))
+        ring = np.column_stack([np.cos(t), 0.6 * np.sin(t)]) * rng.uniform(0.02, 0.3)
+        ring = np.repeat(ring, rng.choice([1, 2], n, p=[0.9, 0.1]), axis=0)
+        ring = np.vstack([ring, ring[:1]])
+        s = _arc(ring)
+        pieces = int(rng.integers(5, 60))
+        inner = np.concatenate([rng.uniform(0.0, s[-1], pieces - 4), rng.choice(s[1:-1], 3)])
+        uneven = np.unique(np.concatenate([[0.0], inner, [s[-1]]]))  # (some at the points)
+        for u, (knots, tangents) in (
+            (np.linspace(0.0, s[-1], pieces + 1), _even_spline(ring, pieces)[1]),
+            (uneven, _closed_spline(ring, uneven)),
+        ):
+            want = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
+            want[-1] = want[0]
+            d = periodic_slopes(u, want)
+            assert np.array_equal(knots, want[:-1])
+            assert np.array_equal(tangents, d / np.linalg.norm(d, axis=1, keepdims=True))
+        assert np.array_equal(_even_spline(ring, pieces)[0], np.linspace(0.0, s[-1], pieces + 1))

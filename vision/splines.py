@@ -40,7 +40,7 @@ def _arc(ring: np.ndarray) -> np.ndarray:
     return _arc_of(np.ascontiguousarray(ring, dtype=np.float64))
 
 
-@njit(types.float64[:](_F8C), cache=True)
+@njit(types.float64[::1](_F8C), cache=True)
 def _arc_of(p):  # pragma: no cover - compiled
     """``np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])``,
     step for step (each step's squares summed in order, the root, the running sum): one
@@ -63,11 +63,22 @@ def _arc_of(p):  # pragma: no cover - compiled
 def _closed_spline(ring: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Knots at the ring's arc lengths ``u`` (from 0 to its length: the last closes it),
     and the unit tangents there of the periodic cubic spline through them."""
-    s = _arc(ring)
-    knots = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
-    knots[-1] = knots[0]
-    d = periodic_slopes(u, knots)  # (the spline in the ring's arc length)
-    return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
+    ring = np.ascontiguousarray(ring, dtype=np.float64)
+    u = np.ascontiguousarray(u, dtype=np.float64)
+    if len(u) < 4:  # (two pieces or fewer: numpy's steps, the slopes solved densely)
+        s = _arc(ring)
+        knots = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
+        knots[-1] = knots[0]
+        d = periodic_slopes(u, knots)
+        return knots[:-1], d / np.linalg.norm(d, axis=1, keepdims=True)
+    return _spline_at(ring, _arc_of(ring), u)
+
+
+def _even_spline(ring: np.ndarray, pieces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``pieces`` arc lengths evenly along the ring (``np.linspace`` from 0 to its length,
+    ``pieces`` + 1 of them), and :func:`_closed_spline`'s knots and tangents there, in
+    one compiled call (``pieces`` of at least 3)."""
+    return _even_spline_of(np.ascontiguousarray(ring, dtype=np.float64), pieces)
 
 
 def periodic_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -287,3 +298,48 @@ def _fitted_arcs(ring: np.ndarray, tol: float, max_knots: int = 2000) -> np.ndar
                 f"no path within {tol * 1000:.3f} mm of the contour with {max_knots} knots"
             )
     return u
+
+
+_SPLINE = types.Tuple((types.float64[:, ::1], types.float64[:, ::1]))
+
+
+@njit(_SPLINE(_F8C, _F8V, _F8V), cache=True)
+def _spline_at(ring, s, u):  # pragma: no cover - compiled
+    """:func:`_closed_spline` of the ring with arc lengths ``s`` (at its points) at the
+    ``u`` (four or more): numpy's steps (``np.interp``'s segment and arithmetic, the
+    knots' slopes of :func:`_periodic_slopes`, ``np.linalg.norm``'s squares summed in
+    order)."""
+    n, m = u.size, s.size
+    knots = np.empty((n, 2))
+    j = 0
+    for i in range(n):
+        x = u[i]
+        while j + 1 < m and s[j + 1] <= x:  # (the last point at or before x)
+            j += 1
+        for k in range(2):
+            if j == m - 1 or s[j] == x:
+                knots[i, k] = ring[j, k]
+            else:
+                slope = (ring[j + 1, k] - ring[j, k]) / (s[j + 1] - s[j])
+                knots[i, k] = slope * (x - s[j]) + ring[j, k]
+    knots[n - 1, 0], knots[n - 1, 1] = knots[0, 0], knots[0, 1]
+    d = _periodic_slopes(u, knots)
+    tangents = np.empty((n - 1, 2))
+    for i in range(n - 1):
+        norm = np.sqrt(d[i, 0] * d[i, 0] + d[i, 1] * d[i, 1])
+        tangents[i, 0], tangents[i, 1] = d[i, 0] / norm, d[i, 1] / norm
+    return np.ascontiguousarray(knots[: n - 1]), tangents
+
+
+@njit(types.Tuple((types.float64[::1], _SPLINE))(_F8C, types.int64), cache=True)
+def _even_spline_of(ring, pieces):  # pragma: no cover - compiled
+    """:func:`_even_spline`: ``np.linspace``'s steps (the length over ``pieces``, each
+    index times it, the last the length itself)."""
+    s = _arc_of(ring)
+    total = s[s.size - 1]
+    step = total / pieces
+    u = np.empty(pieces + 1)
+    for i in range(pieces + 1):
+        u[i] = i * step + 0.0
+    u[pieces] = total
+    return u, _spline_at(ring, s, u)

@@ -43,8 +43,8 @@ from control.path import Waypoints
 from vision.contours import VisionError
 from vision.simplify import ring_kept
 from vision.splines import (
-    _arc,
     _closed_spline,
+    _even_spline,
     _fitted_arcs,
     _smoothed_headings,
     _start_at,
@@ -281,10 +281,10 @@ def tool_path(
         raise VisionError(f"expected a positive path tolerance, got {st.path_tolerance_m}")
     ring = _ring(contour_m, st)
     if st.pieces is not None:
-        u = np.linspace(0.0, _arc(ring)[-1], st.pieces + 1)
+        u, (knots, tangents) = _even_spline(ring, st.pieces)
     else:
         u = _fitted_arcs(ring, st.path_tolerance_m - _simplify_m(st))
-    knots, tangents = _closed_spline(ring, u)
+        knots, tangents = _closed_spline(ring, u)
     z = z_m + st.height_m
     tilt = math.radians(st.tilt_deg)
     heading = tangents
