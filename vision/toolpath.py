@@ -192,8 +192,9 @@ def _frames(
     lean: tuple[float, float] | None,
     along: tuple[float, float] | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """The knots' positions at height ``z``, tool axes a and b (see the module), and b's
-    shortest length before it was made a unit vector. ``lean``: a fixed tilt's direction
+    """The knots' positions at height ``z``, tool axes a and b (see the module), each with
+    the first knot's again at the end (the closed contour's rows), and b's shortest
+    length before it was made a unit vector. ``lean``: a fixed tilt's direction
     (cos, sin), None: across the ``heading``; ``along``: a fixed b's, None: the
     heading's."""
     fixed_lean = lean is not None
@@ -219,9 +220,9 @@ def _frames_of(knots, heading, z, st, ct, fixed_lean, lc, ls, fixed_b, bc, bs): 
     """:func:`_frames`, knot by knot in one call (numpy's steps: a = (0, 0, -cos) + sin
     lean, b = d - (a . d) a, its norm's squares summed in order)."""
     n = knots.shape[0]
-    r = np.empty((n, 3))
-    a = np.empty((n, 3))
-    b = np.empty((n, 3))
+    r = np.empty((n + 1, 3))
+    a = np.empty((n + 1, 3))
+    b = np.empty((n + 1, 3))
     shortest = np.inf
     for i in range(n):
         h0, h1 = heading[i, 0], heading[i, 1]
@@ -235,6 +236,9 @@ def _frames_of(knots, heading, z, st, ct, fixed_lean, lc, ls, fixed_b, bc, bs): 
         r[i, 0], r[i, 1], r[i, 2] = knots[i, 0], knots[i, 1], z
         a[i, 0], a[i, 1], a[i, 2] = a0, a1, a2
         b[i, 0], b[i, 1], b[i, 2] = b0 / norm, b1 / norm, b2 / norm
+    for v in (r, a, b):  # (the contour closed: its first row again)
+        if n > 0:
+            v[n] = v[0]
     return r, a, b, shortest
 
 
@@ -320,8 +324,6 @@ def tool_path(
             ("approach", "landing", "start"),
             end_tangent=np.array([tangents[0, 0], tangents[0, 1], 0.0]),
         )
-    contour = Waypoints(
-        np.vstack([r, r[:1]]), np.vstack([a, a[:1]]), np.vstack([b, b[:1]]), labels + ("end",)
-    )
+    contour = Waypoints(r, a, b, labels + ("end",))  # (closed: the first knot's rows again)
     ret = Waypoints(np.array([r[0], above]), a[[0, 0]], b[[0, 0]], ("", "return"))
     return [approach, contour, ret]
