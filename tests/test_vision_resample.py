@@ -177,3 +177,22 @@ def test_the_far_test_is_opencvs_dilation_and_a_difference_over_a_level():
                     assert _any_far_above(high, low, below, ring, side, over, _REACH) == want
                     answers.append(want)
     assert 0.2 < np.mean(answers) < 0.8  # (both answers, many times)
+
+
+def test_the_belts_steps_are_numpys_differences_of_its_samples_in_its_order():
+    # the every-4th samples' neighbour differences where both are belt, thinned past a
+    # limit: numpy's boolean indexing and slicing, value for value and in order
+    from vision.pixelwise import _belt_steps
+
+    rng = np.random.default_rng(9)
+    for _ in range(40):
+        h, w = (int(v) for v in rng.integers(5, 300, 2))
+        img = rng.normal(1.0, 0.05, (h, w)).astype(np.float32)
+        sub = img[::4, ::4]
+        belt = rng.random((sub.shape[0] + 2, sub.shape[1] + 3)) < rng.uniform(0.05, 1.0)
+        n, m = sub.shape
+        for most in (8000, 50, 7):
+            want = (sub[:, 1:] - sub[:, :-1])[belt[:n, 1:m] & belt[:n, : m - 1]]
+            if want.size > most:
+                want = want[:: want.size // most]
+            assert np.array_equal(_belt_steps(img, belt[:n, :m], 4, most), want)

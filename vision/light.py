@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from vision.levels import sorted_median
+from vision.pixelwise import _belt_steps
 from vision.resample import (
     _block_means,
     _clear_blocks,
@@ -246,12 +247,9 @@ def flat_in(grey: np.ndarray, light: BeltLight, s: ContourSettings) -> tuple[np.
     y0, y1, x0, x1 = _bounds(*near, light.shape)
     belt = light.rough[y0 // _Q : (y1 + _Q - 1) // _Q, x0 // _Q : (x1 + _Q - 1) // _Q] == 0
 
-    def noise_of(img: np.ndarray) -> float:
-        sub = img[::_Q, ::_Q]
-        n, m = min(sub.shape[0], belt.shape[0]), min(sub.shape[1], belt.shape[1])
-        return _noise(sub[:n, :m], belt[:n, :m])
-
-    noise = noise_of(flat)
+    n = min((flat.shape[0] + _Q - 1) // _Q, belt.shape[0])
+    m = min((flat.shape[1] + _Q - 1) // _Q, belt.shape[1])
+    noise = _noise(_belt_steps(flat, belt[:n, :m], _Q, _NOISE_SAMPLES))
     if noise > s.denoise_above:
         flat = _denoised(flat, s)
         noise *= _white_noise_left(s)
@@ -314,14 +312,12 @@ def _light(
     return np.maximum(light, 1.0).astype(np.float32)
 
 
-def _noise(sub: np.ndarray, belt: np.ndarray) -> float:
-    """The belt's noise in ``sub`` (the image over its light, every 4th pixel; ``belt``
-    where it is belt): a robust sigma of the difference of neighbouring samples."""
-    d = (sub[:, 1:] - sub[:, :-1])[belt[:, 1:] & belt[:, :-1]]
+def _noise(d: np.ndarray) -> float:
+    """The belt's noise from ``d``, differences of neighbouring belt samples of the image
+    over its light (every 4th pixel, at most ``_NOISE_SAMPLES`` of them: as good a sigma,
+    and the medians cheaper; :func:`vision.pixelwise._belt_steps`): a robust sigma."""
     if d.size < 16:
         return 0.0
-    if d.size > _NOISE_SAMPLES:  # (as good a sigma, and the medians 4 times cheaper)
-        d = d[:: d.size // _NOISE_SAMPLES]
     # (np.median's figures, from one sort each: a fifth of its time on float32)
     spread = sorted_median(np.sort(np.abs(d - sorted_median(np.sort(d)))))
     return float(1.4826 * spread / math.sqrt(2.0))

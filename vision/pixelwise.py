@@ -100,3 +100,32 @@ def _any_far_above(high, low, below, ring, side, over, reach):  # pragma: no cov
             if not found:
                 return True
     return False
+
+
+@njit(
+    types.Array(types.float32, 1, "C")(
+        _F4, types.Array(types.boolean, 2, "A", readonly=True), types.int64, types.int64
+    ),
+    cache=True,
+)
+def _belt_steps(img, belt, step, most):  # pragma: no cover - compiled
+    """The differences of neighbouring samples (every ``step``-th pixel of ``img``, each
+    row's next minus this) where both are belt (``belt``, one per sample, row by row), as
+    numpy's ``(sub[:, 1:] - sub[:, :-1])[belt[:, 1:] & belt[:, :-1]]`` orders them; more
+    than ``most`` of them thinned to every (count // ``most``)-th, as ``d[::k]``."""
+    n, m = belt.shape
+    count = 0
+    for i in range(n):
+        for j in range(m - 1):
+            count += belt[i, j] & belt[i, j + 1]
+    every = count // most if count > most else 1
+    out = np.empty((count + every - 1) // every, np.float32)
+    k = 0
+    for i in range(n):
+        row = img[step * i]
+        for j in range(m - 1):
+            if belt[i, j] and belt[i, j + 1]:
+                if k % every == 0:
+                    out[k // every] = row[step * (j + 1)] - row[step * j]
+                k += 1
+    return out
