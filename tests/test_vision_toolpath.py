@@ -326,6 +326,7 @@ def test_the_knots_and_tangents_are_numpys_interp_linspace_and_norm_to_the_bit()
         for u, (knots, tangents) in (
             (np.linspace(0.0, s[-1], pieces + 1), _even_spline(ring, pieces)[1]),
             (uneven, _closed_spline(ring, uneven)),
+            (uneven - 0.01 * s[-1], _closed_spline(ring, uneven - 0.01 * s[-1])),  # (before 0)
         ):
             want = np.column_stack([np.interp(u, s, ring[:, k]) for k in range(2)])
             want[-1] = want[0]

@@ -21,8 +21,8 @@ _F8C = types.Array(types.float64, 2, "C", readonly=True)
 def ring_kept(pts: np.ndarray, tol: float) -> np.ndarray:
     """The closed ring (first point = last) that GEOS's Douglas-Peucker simplification
     keeps of the ring through ``pts`` (N, 2: closed by its first point unless it is
-    already), within ``tol``. A ring of fewer than four points (GEOS makes it a line,
-    and the polygon empty) comes back as it is: the caller asks GEOS."""
+    already), within ``tol``. A ring left with fewer than four points is GEOS's line (its
+    polygon empty): the caller asks GEOS about it."""
     p = np.ascontiguousarray(pts, dtype=np.float64)
     if len(p) and not (p[0, 0] == p[-1, 0] and p[0, 1] == p[-1, 1]):
         p = np.vstack([p, p[:1]])

@@ -317,7 +317,7 @@ def _spline_at(ring, s, u):  # pragma: no cover - compiled
         while j + 1 < m and s[j + 1] <= x:  # (the last point at or before x)
             j += 1
         for k in range(2):
-            if j == m - 1 or s[j] == x:
+            if j == m - 1 or s[j] == x or x < s[0]:  # (past either end: its point)
                 knots[i, k] = ring[j, k]
             else:
                 slope = (ring[j + 1, k] - ring[j, k]) / (s[j + 1] - s[j])

@@ -172,8 +172,8 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
 
 def _simplified(pts: np.ndarray, tol: float) -> shapely.Geometry:
     """``shapely.simplify(shapely.polygons(pts), tol, preserve_topology=False)``: the
-    points GEOS would keep found without it (:func:`vision.simplify.ring_kept`, a fifth
-    of its time on a pixel contour), its polygon where that is valid (GEOS's own answer
+    points GEOS would keep found without it (:func:`vision.simplify.ring_kept`, about
+    half its time on a pixel contour), its polygon where that is valid (GEOS's own answer
     then), else GEOS's (which repairs it)."""
     kept = ring_kept(pts, tol)
     if len(kept) >= 4:
