@@ -102,6 +102,9 @@ def test_a_degenerate_contour_is_refused():
         tool_path(np.array([[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]]), 0.0)
     with pytest.raises(VisionError, match="leaves no single contour"):
         tool_path(SQUARE, 0.0, ToolPathSettings(offset_m=-0.06))
+    for bad in (-1e-4, math.nan, math.inf):  # (GEOS refused a negative one; NaN it took)
+        with pytest.raises(ValueError, match="simplify_m must be 0 or more"):
+            ToolPathSettings(simplify_m=bad)
 
 
 def _scene_file(tmp_path):

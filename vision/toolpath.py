@@ -110,6 +110,8 @@ class ToolPathSettings:
             raise ValueError(f"tilt_mode must be one of {TILT_MODES}, got {self.tilt_mode!r}")
         if self.turn_m is not None and not self.turn_m >= 0:
             raise ValueError(f"turn_m must be 0 or more, got {self.turn_m}")
+        if not 0 <= self.simplify_m < math.inf:
+            raise ValueError(f"simplify_m must be 0 or more [m], got {self.simplify_m}")
 
     @property
     def turn_length_m(self) -> float:
