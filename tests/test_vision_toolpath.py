@@ -310,6 +310,52 @@ def test_the_kept_points_are_geos_simplify_own_to_the_bit():
     assert compared > 250 and dropped_start > 20  # (the ring's own last step exercised)
 
 
+def test_the_offset_ring_is_geos_repair_offset_and_orientation_to_the_bit():
+    # noisy lobed rings, either way round, offset out and in (and not at all): the ring
+    # the tool follows against the GEOS calls it skips (the repair by a buffer of 0,
+    # shapely's orientation), point for point; the same error where one is raised
+    import shapely
+
+    from vision.toolpath import _ring, _simplified
+
+    def theirs(pts, st):
+        poly = shapely.buffer(_simplified(pts, st.simplify_m), 0.0)
+        if shapely.get_type_id(poly) != 3 or shapely.area(poly) < 1e-8:
+            raise VisionError("no area")
+        if st.offset_m:
+            poly = shapely.buffer(poly, st.offset_m, quad_segs=8, join_style="round")
+            if shapely.is_empty(poly) or shapely.get_type_id(poly) != 3:
+                raise VisionError("no single contour")
+        poly = shapely.orient_polygons(poly, exterior_cw=False)
+        return shapely.get_coordinates(shapely.get_exterior_ring(poly))
+
+    rng = np.random.default_rng(5)
+    compared = refused = 0
+    for _ in range(300):
+        n = int(rng.integers(20, 1200))
+        t = np.sort(rng.uniform(0.0, 2.0 * math.pi, n))
+        lobes = 1.0 + rng.uniform(0.0, 0.9) * np.cos(int(rng.integers(2, 9)) * t)
+        r = 0.05 * lobes + rng.choice([1e-6, 1e-4, 1e-3]) * rng.standard_normal(n)
+        pts = np.column_stack([r * np.cos(t), r * np.sin(t)]) + rng.uniform(-1.0, 1.0, 2)
+        if rng.random() < 0.3:
+            pts = pts[::-1].copy()
+        st = ToolPathSettings(
+            offset_m=float(rng.choice([0.003, -0.003, 0.01, -0.01, -0.05, 0.0])),
+            simplify_m=float(rng.choice([5e-5, 1e-4, 3e-4])),
+        )
+        try:
+            want = theirs(pts, st)
+        except VisionError:
+            with pytest.raises(VisionError):
+                _ring(pts, st)
+            refused += 1
+            continue
+        got = _ring(pts, st)
+        assert got.shape == want.shape and np.array_equal(got, want)
+        compared += 1
+    assert compared > 200 and refused > 10
+
+
 def test_the_knots_and_tangents_are_numpys_interp_linspace_and_norm_to_the_bit():
     # rings with uneven and repeated points: the compiled knots and tangents against
     # numpy's steps they replace, at even arc lengths and at uneven ones

@@ -41,6 +41,7 @@ from numba import njit, types
 
 from control.path import Waypoints
 from vision.contours import VisionError
+from vision.isoline import signed_area
 from vision.simplify import ring_kept
 from vision.splines import (
     _closed_spline,
@@ -155,21 +156,41 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
     # touches itself.
     # (shapely's functions, not its geometries' methods: the same GEOS calls, with a
     # third of the Python calls about them)
-    poly = _simplified(pts[:, :2], _simplify_m(st))
-    poly = shapely.buffer(poly, 0.0)
-    if shapely.get_type_id(poly) != _POLYGON or shapely.area(poly) < 1e-8:
-        raise VisionError("the contour encloses no area; no tool path")
+    tol = _simplify_m(st)
+    poly = _simple(pts[:, :2], tol) if st.offset_m else None
+    if poly is None:
+        poly = shapely.buffer(_simplified(pts[:, :2], tol), 0.0)
+        if shapely.get_type_id(poly) != _POLYGON or shapely.area(poly) < 1e-8:
+            raise VisionError("the contour encloses no area; no tool path")
     if st.offset_m:
         poly = shapely.buffer(poly, st.offset_m, quad_segs=8, join_style="round")
-        if shapely.is_empty(poly) or shapely.get_type_id(poly) != _POLYGON:
+        if shapely.get_type_id(poly) != _POLYGON:
             raise VisionError(f"an offset of {st.offset_m * 1000:.1f} mm leaves no single contour")
-    # counter-clockwise from above
-    ring = shapely.get_coordinates(
-        shapely.get_exterior_ring(shapely.orient_polygons(poly, exterior_cw=False))
-    )
+    ring = shapely.get_coordinates(shapely.get_exterior_ring(poly))
+    if len(ring) < 4:  # (an empty polygon: all offset away)
+        raise VisionError(f"an offset of {st.offset_m * 1000:.1f} mm leaves no single contour")
+    # counter-clockwise from above (as shapely.orient_polygons turns it: the ring reversed)
+    if signed_area(ring) < 0:
+        ring = np.ascontiguousarray(ring[::-1])
     if st.start_near_m is not None:
         ring = _start_at(ring, np.asarray(st.start_near_m, dtype=float))
     return ring
+
+
+def _simple(pts: np.ndarray, tol: float) -> shapely.Geometry | None:
+    """The polygon of the points GEOS's simplification keeps of ``pts``
+    (:func:`vision.simplify.ring_kept`), clockwise, where it is valid and encloses an
+    area; else None. Valid, it is what ``shapely.buffer(polygon, 0)`` of it would be for
+    an offset (which turns it clockwise and starts it at another of its points; GEOS's
+    offset of either is the same to the bit, tests/test_vision_toolpath.py)."""
+    kept = ring_kept(pts, tol)
+    if len(kept) < 4:
+        return None
+    area = signed_area(kept)
+    if abs(area) < 1e-8:
+        return None
+    poly = shapely.polygons(kept[::-1] if area > 0 else kept)
+    return poly if shapely.is_valid(poly) else None
 
 
 def _simplified(pts: np.ndarray, tol: float) -> shapely.Geometry:
