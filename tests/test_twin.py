@@ -313,12 +313,23 @@ def test_every_compiled_kernel_has_its_one_signature():
     from control import core, fk_core, ik_core, kinematics, period, stream_core
     from twin.runfolder import cells
     from twin.sim import dynamics
-    from vision import camera, isoline, light, pixelwise, refine, resample, simplify, splines
+    from vision import (
+        camera,
+        gauss,
+        isoline,
+        light,
+        pixelwise,
+        refine,
+        resample,
+        simplify,
+        splines,
+    )
 
     kernels = [
         (mod.__name__, name, obj)
         for mod in (core, ik_core, drive_core, kinematics, fk_core, isoline, cells, stream_core)
-        + (period, dynamics, camera, light, pixelwise, refine, resample, simplify, splines)
+        + (period, dynamics, camera, gauss, light, pixelwise, refine, resample, simplify)
+        + (splines,)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]

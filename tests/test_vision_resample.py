@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from vision.contour_types import ContourSettings
+from vision.gauss import blurred
 from vision.light import _area_down, _self_flattened
 from vision.resample import (
     _bilinear,
@@ -118,8 +119,9 @@ def test_the_block_means_are_two_area_halvings_of_the_image_as_float():
 @pytest.mark.parametrize("shape", [(240, 320), (120, 160), (75, 110)])
 def test_the_self_flattening_is_opencvs_resize_divide_and_rounding(shape):
     """The rough look's image over its own blur, one pass, against the OpenCV calls it
-    replaced: the blur enlarged by cv2.resize, cv2.divide with its scale of 128, and
-    cv2.convertScaleAbs; for a quarter the light is 4 times, and one it is not."""
+    replaced: the blur (vision.gauss's, itself against OpenCV's in test_vision_gauss.py)
+    enlarged by cv2.resize, cv2.divide with its scale of 128, and cv2.convertScaleAbs;
+    for a quarter the light is 4 times, and one it is not."""
     rng = np.random.default_rng(9)
     hq, wq = shape
     ramp = np.linspace(40.0, 200.0, wq)[None, :] + rng.normal(0.0, 30.0, shape)
@@ -128,7 +130,7 @@ def test_the_self_flattening_is_opencvs_resize_divide_and_rounding(shape):
     s = ContourSettings(denoise_px=0.0)  # (the closing blur is OpenCV's own either way)
     got = _self_flattened(quarter, small_grey, s, (4 * hq, 4 * wq))
     sigma = max(s.light_blur_frac * 4 * max(hq, wq) / 4.0 / 16, 0.5)
-    small = cv2.GaussianBlur(small_grey, (0, 0), sigma)
+    small = blurred(small_grey, sigma)
     light = cv2.resize(np.maximum(small, 1.0), (wq, hq), interpolation=cv2.INTER_LINEAR)
     want = cv2.convertScaleAbs(cv2.divide(quarter.astype(np.float32), light, scale=128.0))
     assert np.array_equal(got, want), int(np.count_nonzero(got != want))

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from vision.gauss import _belt_light, _over_own_blur, blurred, gaussian_kernel
 from vision.levels import sorted_median
 from vision.pixelwise import _belt_steps
 from vision.resample import (
@@ -221,16 +222,14 @@ def _self_flattened(
     filled).
     The blur runs at 1/16 of the image (``small_grey``, :func:`_sixteenth`): as good for
     light varying over a quarter of the view; in float32 (OpenCV's exact uint8 blur of
-    that width takes seven times as long). The division is OpenCV's ``cv2.resize`` of
-    the blur to the quarter's size and ``cv2.divide`` by it, in one pass
-    (:func:`vision.resample._over_light`, to the bit, without the enlarged blur)."""
+    that width takes seven times as long), compiled (:mod:`vision.gauss`). The division
+    is OpenCV's ``cv2.resize`` of the blur to the quarter's size, ``cv2.divide`` by it
+    and ``cv2.convertScaleAbs``'s rounding, in the same call
+    (:func:`vision.gauss._over_own_blur`, to the bit, without the enlarged blur)."""
     h, w = shape
-    hq, wq = quarter.shape
     sigma = s.light_blur_frac * max(h, w) / 4.0 / _S
-    small = cv2.GaussianBlur(small_grey, (0, 0), max(sigma, 0.5))
-    ratio = np.empty((hq, wq), np.float32)
-    _over_light(quarter, np.maximum(small, 1.0), 0, 0, ratio, True)
-    out = cv2.convertScaleAbs(ratio, alpha=128.0)  # (times 128: exact, as the scale was)
+    kernel = gaussian_kernel(max(sigma, 0.5))
+    out = _over_own_blur(quarter, np.ascontiguousarray(small_grey, dtype=np.float32), kernel)
     if s.denoise_px > 0:  # (a quarter pixel's mean is already a denoising of 4 px)
         out = cv2.GaussianBlur(out, (3, 3), 0.5)
     return out
@@ -284,26 +283,31 @@ def _light(
     white, at the image's size or smaller; ``small_grey``: :func:`_sixteenth` of it."""
     h, w = shape
     size = (small_grey.shape[1], small_grey.shape[0])
+    sigma = max(s.light_blur_frac * max(h, w) / 4.0 / _S, 0.5)
     # a 1/16 pixel is belt where none of the mask's under it is set (an area mean of 0)
     k = mask.shape[1] // size[0]
     if mask.shape == (k * size[1], k * size[0]) and k & (k - 1) == 0:
+        light, any_weak, any_belt = _belt_light(
+            np.ascontiguousarray(small_grey, dtype=np.float32), mask, k, gaussian_kernel(sigma)
+        )
+        if any_belt and not any_weak:
+            return light
         pure = _clear_blocks(mask, k)
     else:
         pure = (_area_down(mask, size, mask=True) == 0).astype(np.float32)
     small = small_grey * pure
-    sigma = max(s.light_blur_frac * max(h, w) / 4.0 / _S, 0.5)
-    num = cv2.GaussianBlur(small, (0, 0), sigma)
-    den = cv2.GaussianBlur(pure, (0, 0), sigma)
     if float(pure.max()) == 0.0:  # no belt at all in view: no correction
         return np.full(small_grey.shape, max(float(small_grey.mean()), 1.0), np.float32)
+    num = blurred(small, sigma)
+    den = blurred(pure, sigma)
     light, any_weak = _light_of(num, den)  # (the light at least 1)
     if not any_weak:
         return light
     weak = den < 1e-3  # far from any belt: the blur has nothing; widen until it has
     while np.any(weak):
         sigma *= 2.0
-        num2 = cv2.GaussianBlur(small, (0, 0), sigma)
-        den2 = cv2.GaussianBlur(pure, (0, 0), sigma)
+        num2 = blurred(small, sigma)
+        den2 = blurred(pure, sigma)
         light[weak] = num2[weak] / np.maximum(den2[weak], 1e-12)
         weak &= den2 < 1e-3
         if sigma > 4 * max(size):
