@@ -16,6 +16,7 @@ from vision.resample import (
     _block_means,
     _clear_blocks,
     _far_from_light,
+    _left_out_more,
     _light_of,
     _over_light,
     _quarter_mean,
@@ -114,6 +115,41 @@ def test_the_block_means_are_two_area_halvings_of_the_image_as_float():
     quarter[0:8, 0:8] = 255  # (the largest sums)
     want = _area_down(quarter.astype(np.float32), (20, 15))
     assert want.dtype == np.float32 and np.array_equal(_block_means(quarter), want)
+
+
+def test_a_re_estimates_look_is_the_far_test_opencvs_dilation_and_an_or():
+    # random quarters and rough masks, places of one block to the whole: the blocks off
+    # the light grown by cv2.dilate's 3 x 3 square, or'ed with the rough mask, and
+    # whether that changed what the light is estimated without
+    rng = np.random.default_rng(12)
+    small = (rng.random((6, 8)) * 100.0 + 50.0).astype(np.float32)
+    grew_seen = set()
+    for y0, x0, h, w in [(3, 5, 17, 22), (0, 0, 24, 32), (10, 30, 1, 2), (7, 2, 5, 1)]:
+        for _ in range(6):
+            quarter = rng.integers(40, 200, (24, 32), dtype=np.uint8)
+            rough = np.where(rng.random((24, 32)) > 0.8, 255, 0).astype(np.uint8)
+            off = np.where(rng.random((h, w)) > 0.7, 255, 0).astype(np.uint8)
+            if rng.random() < 0.3:  # (the place's blocks as the last pass left them)
+                far = np.empty((h, w), np.uint8)
+                _far_from_light(quarter, small, y0, x0, 24, 32, far, np.float32(0.2))
+                off = cv2.dilate(far, np.ones((3, 3), np.uint8))
+            left_out = rough.copy()
+            left_out[y0 : y0 + h, x0 : x0 + w] |= off
+            before = left_out.copy()
+            far = np.empty((h, w), np.uint8)
+            grew = _left_out_more(
+                quarter, small, y0, x0, 24, 32, far, off, rough, left_out, np.float32(0.2)
+            )
+            want_far = np.empty((h, w), np.uint8)
+            _far_from_light(quarter, small, y0, x0, 24, 32, want_far, np.float32(0.2))
+            assert np.array_equal(far, want_far)
+            assert np.array_equal(off, cv2.dilate(want_far, np.ones((3, 3), np.uint8)))
+            whole = np.zeros_like(rough)
+            whole[y0 : y0 + h, x0 : x0 + w] = off
+            assert np.array_equal(left_out, rough | whole)
+            assert grew == (not np.array_equal(left_out, before))
+            grew_seen.add(grew)
+    assert grew_seen == {True, False}
 
 
 @pytest.mark.parametrize("shape", [(240, 320), (120, 160), (75, 110)])

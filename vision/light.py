@@ -33,7 +33,7 @@ from vision.pixelwise import _belt_steps
 from vision.resample import (
     _block_means,
     _clear_blocks,
-    _far_from_light,
+    _left_out_more,
     _light_of,
     _over_light,
     _quarter_mean,
@@ -186,26 +186,21 @@ def belt_light(grey: np.ndarray, s: ContourSettings) -> BeltLight:
     # belt between teeth both stand out from a light the teeth pulled their way, where
     # their mean would not
     qy, qx = slice(y0 // _Q, y1 // _Q), slice(x0 // _Q, x1 // _Q)
-    grow = np.ones((3, 3), np.uint8)  # (a block each way: the edges' blur)
-    off = np.zeros_like(rough)
-    far = np.empty((qy.stop - qy.start, qx.stop - qx.start), np.uint8)
-    left_out = rough  # (what the light is estimated without: the parts, the blocks off it)
+    # (what stood off the light there, grown a block each way for the edges' blur; and
+    # what the light is estimated without: the parts, the blocks off it)
+    off = np.zeros((qy.stop - qy.start, qx.stop - qx.start), np.uint8)
+    far = np.empty_like(off)
+    left_out = rough.copy()
     for _ in range(2):
         # (the light at the quarter image's pixels: the 1/16 light enlarged 4 times)
         hs, ws = small.shape
-        _far_from_light(quarter, small, qy.start, qx.start, hs * 4, ws * 4, far, _OFF)
-        blocks = cv2.dilate(far, grow)
-        here = off[qy, qx]
-        if np.array_equal(blocks, here):  # the light the same as the last pass's
-            break
-        here[...] = blocks
-        grown = rough | off
-        if np.array_equal(grown, left_out):  # (all left out already: the light stays)
-            break
-        left_out = grown
+        if not _left_out_more(
+            quarter, small, qy.start, qx.start, hs * 4, ws * 4, far, off, rough, left_out, _OFF
+        ):
+            break  # (the light the same as the last pass's, or all left out already)
         small = _light(small_grey, left_out, s, (h, w))
     # looked at in full: the parts and what stood off the light, and _LOOK_PX round them
-    bx, by, bw, bh = cv2.boundingRect(rough | off)
+    bx, by, bw, bh = cv2.boundingRect(left_out)
     look = (
         slice(max(_Q * by - _LOOK_PX, 0), min(_Q * (by + bh) + _LOOK_PX, _Q * hq)),
         slice(max(_Q * bx - _LOOK_PX, 0), min(_Q * (bx + bw) + _LOOK_PX, _Q * wq)),

@@ -222,6 +222,53 @@ def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no c
             out[r, j] = 255 if abs(ratio) > off else 0
 
 
+_U1 = types.Array(u8, 2, "C")
+_U1R = types.Array(u8, 2, "C", readonly=True)
+
+
+@njit(
+    types.boolean(
+        _U1R, _F4, types.int64, types.int64, types.int64, types.int64, _U1, _U1, _U1R, _U1,
+        types.float32,
+    ),
+    cache=True,
+    error_model="numpy",
+)  # fmt: skip
+def _left_out_more(img, small, y0, x0, hd, wd, far, off, rough, out, off_by):  # pragma: no cover
+    """One re-estimate's look at what stands off the light, its steps in one call
+    (:func:`vision.light.belt_light`'s loop): ``far`` (:func:`_far_from_light` of ``img``
+    from block row ``y0``, column ``x0``), grown a block each way (``cv2.dilate`` by a
+    3 x 3 square, its border no pixel) into ``off`` (the place's blocks off the light);
+    ``out`` (what the light is estimated without: ``rough`` or'ed with ``off`` there)
+    made ``rough | off`` again. Whether ``out`` changed, so the light must be estimated
+    again (where ``off`` stays, ``out`` does too)."""
+    _far_from_light(img, small, y0, x0, hd, wd, far, off_by)
+    h, w = far.shape
+    across = np.empty((h, w), np.uint8)  # (the 3 x 3 square's max: along each row first)
+    for i in range(h):
+        f, o = far[i], across[i]
+        if w == 1:
+            o[0] = f[0]
+            continue
+        o[0] = f[0] | f[1]
+        for j in range(1, w - 1):
+            o[j] = f[j - 1] | f[j] | f[j + 1]
+        o[w - 1] = f[w - 2] | f[w - 1]
+    grew = False
+    for i in range(h):
+        a, c = across[max(i - 1, 0)], across[min(i + 1, h - 1)]
+        b, o = across[i], off[i]
+        part = rough[y0 + i, x0 : x0 + w]
+        lo = out[y0 + i, x0 : x0 + w]
+        for j in range(w):
+            v = a[j] | b[j] | c[j]
+            o[j] = v
+            g = part[j] | v
+            grew |= g != lo[j]
+            lo[j] = g
+    return grew
+
+
 @njit(
     types.Array(types.float32, 2, "C")(types.Array(u8, 2, "C", readonly=True), types.int64),
     cache=True,
