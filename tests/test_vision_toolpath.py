@@ -310,6 +310,50 @@ def test_the_kept_points_are_geos_simplify_own_to_the_bit():
     assert compared > 250 and dropped_start > 20  # (the ring's own last step exercised)
 
 
+def test_a_ring_proven_simple_is_one_geos_finds_valid():
+    # random rings (most cross themselves), star shapes, rings touching themselves at a
+    # point or nearly (1e-16 to 1e-6 apart), a point repeated, a straight turn, scaled
+    # and moved far; and simplified noisy contours: proven simple only where GEOS finds
+    # the polygon valid, and the simplified contours all proven (they are short)
+    import shapely
+
+    from vision.simplify import proven_simple, ring_kept
+
+    rng = np.random.default_rng(8)
+    rings = [rng.uniform(-1.0, 1.0, (int(rng.integers(3, 30)), 2)) for _ in range(1500)]
+    for _ in range(500):
+        t = np.sort(rng.uniform(0.0, 2.0 * math.pi, int(rng.integers(3, 60))))
+        r = rng.uniform(0.2, 1.0, t.size)
+        rings.append(np.column_stack([r * np.cos(t), r * np.sin(t)]))
+    t = np.linspace(0.0, 2.0 * math.pi, 12, endpoint=False)
+    circle = np.column_stack([np.cos(t), np.sin(t)])
+    for _ in range(300):
+        k = int(rng.integers(2, 10))
+        gap = float(rng.choice([0.0, 1e-16, 1e-14, 1e-12, 1e-9, 1e-6]))
+        rings.append(np.vstack([circle[:k], rng.uniform(-gap, gap, (1, 2)), circle[k:], [[0, 0]]]))
+        repeated, straight = circle.copy(), circle.copy()
+        repeated[k] = repeated[k - 1]
+        straight[k] = 0.5 * (circle[k - 1] + circle[k + 1])
+        rings += [repeated, straight, circle * 10 ** rng.uniform(-3, 3) + rng.uniform(-99, 99, 2)]
+    simplified = []
+    for _ in range(200):
+        t = np.sort(rng.uniform(0.0, 2.0 * math.pi, int(rng.integers(50, 1500))))
+        lobes = 1.0 + rng.uniform(0.0, 0.9) * np.cos(int(rng.integers(2, 9)) * t)
+        r = 0.05 * lobes + 1e-5 * rng.standard_normal(t.size)
+        kept = ring_kept(np.column_stack([r * np.cos(t), r * np.sin(t)]), 1e-4)
+        simplified.append(kept)
+    proven = valid = 0
+    for ring in rings + simplified:
+        closed = np.vstack([ring, ring[:1]]) if not np.array_equal(ring[0], ring[-1]) else ring
+        ok = bool(shapely.is_valid(shapely.polygons(closed)))
+        if proven_simple(closed):
+            assert ok, closed.tolist()
+            proven += 1
+        valid += ok
+    assert all(proven_simple(k) for k in simplified)
+    assert proven > 0.6 * valid and valid < len(rings)  # (both answers, most valid proven)
+
+
 def test_the_offset_ring_is_geos_repair_offset_and_orientation_to_the_bit():
     # noisy lobed rings, either way round, offset out and in (and not at all): the ring
     # the tool follows against the GEOS calls it skips (the repair by a buffer of 0,

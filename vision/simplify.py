@@ -5,7 +5,9 @@ pixel spends most of its time building the polygon of every point and walking it
 GEOS; the same walk compiled over the bare coordinates keeps the same points (GEOS
 3.14's ``DouglasPeuckerLineSimplifier``, its point-to-segment distance step for step,
 and its last step on a ring: the start point dropped too where it lies within the
-tolerance of the line past it), so only the few points kept become a polygon.
+tolerance of the line past it), so only the few points kept become a polygon. Whether
+that polygon is valid is proven here too where it can be (a short ring whose sides
+certainly neither cross nor touch), so GEOS's validity test runs only where it cannot.
 """
 
 from __future__ import annotations
@@ -81,3 +83,63 @@ def _kept(p, tol):  # pragma: no cover - compiled
             out[m - 2] = kept[1]
             return out
     return kept
+
+
+_MOST_TESTED = 400  # (a ring of more points is left to GEOS: the test below is quadratic)
+_ORIENT_ERR = 1e-15  # (Shewchuk's bound on the orientation's rounding, 3.3e-16, and more)
+
+
+def proven_simple(ring: np.ndarray) -> bool:
+    """Whether the closed ring (first point = last, (N, 2)) is certainly a simple polygon's:
+    no turn straight or back (nor a point repeated), no two sides that are not neighbours
+    crossing or touching, every orientation on the way decided beyond its rounding.
+    True only where ``shapely.is_valid`` of its polygon is True; False where that is not
+    known (a near touch, a ring of more than 400 points): ask GEOS then."""
+    return bool(_proven_simple(np.ascontiguousarray(ring, dtype=np.float64)))
+
+
+@njit(types.int64(*(types.float64,) * 6), cache=True)
+def _turn(ax, ay, bx, by, cx, cy):  # pragma: no cover - compiled
+    """The orientation of a, b, c: 1 counter-clockwise, -1 clockwise, 0 where the rounding
+    could decide it (or a NaN)."""
+    left = (ax - cx) * (by - cy)
+    right = (ay - cy) * (bx - cx)
+    det = left - right
+    err = _ORIENT_ERR * (abs(left) + abs(right))
+    if det > err:
+        return 1
+    if -det > err:
+        return -1
+    return 0
+
+
+@njit(types.boolean(_F8C), cache=True)
+def _proven_simple(p):  # pragma: no cover - compiled
+    """:func:`proven_simple`."""
+    n = p.shape[0] - 1
+    if n < 3 or n > _MOST_TESTED:
+        return False
+    for i in range(n):  # (neighbouring sides meet only at their corner)
+        h = i - 1 if i > 0 else n - 1
+        if _turn(p[h, 0], p[h, 1], p[i, 0], p[i, 1], p[i + 1, 0], p[i + 1, 1]) == 0:
+            return False
+    for i in range(n):
+        ax, ay, bx, by = p[i, 0], p[i, 1], p[i + 1, 0], p[i + 1, 1]
+        for j in range(i + 2, n):
+            if i == 0 and j == n - 1:
+                continue  # (neighbours through the first point)
+            cx, cy, dx, dy = p[j, 0], p[j, 1], p[j + 1, 0], p[j + 1, 1]
+            if (
+                max(ax, bx) < min(cx, dx)
+                or max(cx, dx) < min(ax, bx)
+                or max(ay, by) < min(cy, dy)
+                or max(cy, dy) < min(ay, by)
+            ):
+                continue  # (their boxes apart: exact)
+            t1, t2 = _turn(cx, cy, dx, dy, ax, ay), _turn(cx, cy, dx, dy, bx, by)
+            t3, t4 = _turn(ax, ay, bx, by, cx, cy), _turn(ax, ay, bx, by, dx, dy)
+            if t1 == 0 or t2 == 0 or t3 == 0 or t4 == 0:
+                return False  # (a touch, or too near to tell)
+            if t1 != t2 and t3 != t4:
+                return False  # (crossing)
+    return True

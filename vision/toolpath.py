@@ -42,7 +42,7 @@ from numba import njit, types
 from control.path import Waypoints
 from vision.contours import VisionError
 from vision.isoline import signed_area
-from vision.simplify import ring_kept
+from vision.simplify import proven_simple, ring_kept
 from vision.splines import (
     _closed_spline,
     _even_spline,
@@ -179,7 +179,8 @@ def _ring(contour_m: np.ndarray, st: ToolPathSettings) -> np.ndarray:
 
 def _simple(pts: np.ndarray, tol: float) -> shapely.Geometry | None:
     """The polygon of the points GEOS's simplification keeps of ``pts``
-    (:func:`vision.simplify.ring_kept`), clockwise, where it is valid and encloses an
+    (:func:`vision.simplify.ring_kept`), clockwise, where it is valid (proven simple
+    without GEOS, :func:`vision.simplify.proven_simple`, or else by GEOS) and encloses an
     area; else None. Valid, it is what ``shapely.buffer(polygon, 0)`` of it would be for
     an offset (which turns it clockwise and starts it at another of its points; GEOS's
     offset of either is the same to the bit, tests/test_vision_toolpath.py)."""
@@ -189,8 +190,9 @@ def _simple(pts: np.ndarray, tol: float) -> shapely.Geometry | None:
     area = signed_area(kept)
     if abs(area) < 1e-8:
         return None
-    poly = shapely.polygons(kept[::-1] if area > 0 else kept)
-    return poly if shapely.is_valid(poly) else None
+    ring = kept[::-1] if area > 0 else kept
+    poly = shapely.polygons(ring)
+    return poly if proven_simple(ring) or shapely.is_valid(poly) else None
 
 
 def _simplified(pts: np.ndarray, tol: float) -> shapely.Geometry:
