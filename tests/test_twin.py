@@ -317,6 +317,7 @@ def test_every_compiled_kernel_has_its_one_signature():
         camera,
         gauss,
         isoline,
+        levels,
         light,
         pixelwise,
         refine,
@@ -329,7 +330,7 @@ def test_every_compiled_kernel_has_its_one_signature():
         (mod.__name__, name, obj)
         for mod in (core, ik_core, drive_core, kinematics, fk_core, isoline, cells, stream_core)
         + (period, dynamics, camera, gauss, light, pixelwise, refine, resample, simplify)
-        + (splines,)
+        + (levels, splines)
         for name, obj in vars(mod).items()
         if isinstance(obj, CPUDispatcher)
     ]

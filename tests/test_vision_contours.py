@@ -185,3 +185,22 @@ def test_a_loop_begins_at_its_top_left_turned_as_asked_as_numpys_steps_do():
         first = int(top[np.argmin(moved[top, 0])])
         want = np.concatenate([moved[first:], moved[:first]])
         assert np.array_equal(begun_at_top(loop, sign, *at), want)
+
+
+def test_the_belts_noise_is_numpys_median_of_distances_from_the_median():
+    # the robust sigma from one sort (the distances' middle merged, not sorted again),
+    # against np.median's, to the bit: odd and even counts, ties, all one value
+    from vision.light import _noise
+
+    rng = np.random.default_rng(13)
+    for n in (16, 17, 101, 1000, 8000, 7999):
+        for d in (
+            rng.normal(0.0, 0.02, n),
+            rng.integers(-3, 4, n) / 64.0,
+            np.full(n, 0.25),
+            np.concatenate([rng.normal(0.0, 0.01, n - 5), [5.0] * 5]),  # (a few far off)
+        ):
+            d = d.astype(np.float32)
+            spread = np.median(np.abs(d - np.median(d)))
+            assert _noise(d) == float(1.4826 * spread / math.sqrt(2.0)), n
+    assert _noise(np.zeros(15, np.float32)) == 0.0  # (too few samples)

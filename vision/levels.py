@@ -4,6 +4,7 @@ their percentiles."""
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, types
 
 __all__ = ["sorted_median"]
 
@@ -51,3 +52,31 @@ def sorted_median(v: np.ndarray) -> np.floating:
         return v[m // 2]
     # (np.mean's arithmetic for two: their sum in the array's type, halved, exactly)
     return (v[m // 2 - 1] + v[m // 2]) / 2
+
+
+@njit(types.float32(types.Array(types.float32, 1, "C", readonly=True), types.float32), cache=True)
+def _median_distance(v, centre):  # pragma: no cover - compiled
+    """``sorted_median(np.sort(np.abs(v - centre)))`` of the sorted, non-empty float32 ``v``
+    without the second sort: the distances below ``centre`` and above it are each sorted
+    already (walking away from it), so the middle ones are found by merging the two
+    walks (each distance numpy's float32 ``abs(v - centre)``, the two middles' mean its
+    float32 sum halved)."""
+    m = v.size
+    right = 0
+    while right < m and v[right] < centre:
+        right += 1
+    left = right - 1  # (v[left] < centre <= v[right])
+    want = m // 2  # (the middle, and for an even count the one before it)
+    prev = np.float32(0.0)
+    here = np.float32(0.0)
+    for _ in range(want + 1):
+        prev = here
+        if left >= 0 and (right >= m or abs(v[left] - centre) <= abs(v[right] - centre)):
+            here = abs(v[left] - centre)
+            left -= 1
+        else:
+            here = abs(v[right] - centre)
+            right += 1
+    if m % 2:
+        return here
+    return (prev + here) / np.float32(2.0)

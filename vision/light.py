@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from vision.gauss import _belt_light, _over_own_blur, blurred, gaussian_kernel
-from vision.levels import sorted_median
+from vision.levels import _median_distance, sorted_median
 from vision.pixelwise import _belt_steps
 from vision.resample import (
     _block_means,
@@ -317,6 +317,8 @@ def _noise(d: np.ndarray) -> float:
     and the medians cheaper; :func:`vision.pixelwise._belt_steps`): a robust sigma."""
     if d.size < 16:
         return 0.0
-    # (np.median's figures, from one sort each: a fifth of its time on float32)
-    spread = sorted_median(np.sort(np.abs(d - sorted_median(np.sort(d)))))
+    # (np.median's figures, from one sort: a fifth of its time on float32; the
+    # distances' middle merged from the sorted values, not sorted again)
+    v = np.sort(d)
+    spread = np.float32(_median_distance(v, np.float32(sorted_median(v))))  # (numpy's type)
     return float(1.4826 * spread / math.sqrt(2.0))
