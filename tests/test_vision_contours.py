@@ -204,3 +204,23 @@ def test_the_belts_noise_is_numpys_median_of_distances_from_the_median():
             spread = np.median(np.abs(d - np.median(d)))
             assert _noise(d) == float(1.4826 * spread / math.sqrt(2.0)), n
     assert _noise(np.zeros(15, np.float32)) == 0.0  # (too few samples)
+
+
+def test_the_polarity_is_the_border_count_numpy_made():
+    # at most half the view's border set (its first and last rows and columns, corners
+    # twice): the part is the light side; against numpy's count, one-row and one-column
+    # masks among them, and a border exactly half set
+    from vision.pixelwise import _border_half_clear
+
+    rng = np.random.default_rng(14)
+    for shape in [(1, 1), (1, 7), (7, 1), (2, 2), (5, 9), (240, 320)]:
+        for share in (0.0, 0.3, 0.5, 0.7, 1.0):
+            mask = np.where(rng.random(shape) < share, 255, 0).astype(np.uint8)
+            border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
+            want = 2 * np.count_nonzero(border) <= border.size
+            assert _border_half_clear(mask) == want, (shape, share)
+    half = np.zeros((4, 4), np.uint8)
+    half[:, :2] = 255  # (8 of the 16 border places set: still the light part)
+    more = half.copy()
+    more[0, 2] = 255  # (9 of 16: the dark part)
+    assert _border_half_clear(half) and not _border_half_clear(more)

@@ -41,7 +41,7 @@ from vision.contour_types import (
 )
 from vision.isoline import begun_at_top, iso_loops, path_length
 from vision.levels import _two_levels
-from vision.light import belt_light, flat_in, flattened, otsu
+from vision.light import belt_light, ellipse, flat_in, flattened, otsu
 from vision.pixelwise import _any_far_above, _edge_pixels, _scaled8
 from vision.refine import (
     _holes,
@@ -193,7 +193,9 @@ def _narrow(
     return gaps
 
 
-_NEAR = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))  # (within 3 px: near)
+_NEAR = ellipse(7)  # (within 3 px: near)
+_SQUARE = np.ones((9, 9), np.uint8)
+_BESIDE = np.ones((3, 3), np.uint8)
 # (its offsets, nearest first: where a pixel near an edge finds the other side at once)
 _REACH = np.argwhere(_NEAR) - 3
 _REACH = np.ascontiguousarray(_REACH[np.argsort(np.hypot(*_REACH.T), kind="stable")])
@@ -210,9 +212,7 @@ def _dips_and_rises(grey8: np.ndarray, below: np.ndarray, over: float):
     no pixel, is known without it or the dilations that say what is away (most boxes: a
     part's face has no dip, and a pixel's square stands so high only near its edge, where
     the other side is a pixel or two off)."""
-    square = np.ones((9, 9), np.uint8)
-    ball = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))
-    beside = np.ones((3, 3), np.uint8)
+    square, ball, beside = _SQUARE, ellipse(9), _BESIDE
     for kind, side, high, low, ring, op in (
         ("gap", 1, cv2.dilate(grey8, square), grey8, cv2.dilate(below, beside), cv2.MORPH_BLACKHAT),
         ("tab", 0, grey8, cv2.erode(grey8, square), cv2.erode(below, beside), cv2.MORPH_TOPHAT),
@@ -257,7 +257,7 @@ def find_parts(image: np.ndarray, settings: ContourSettings | None = None) -> li
     oy, ox = light.near[0].start, light.near[1].start
     h, w = grey.shape
     if s.morph_px > 1:  # specks, pinholes and ragged edges: for finding the parts only
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (s.morph_px, s.morph_px))
+        k = ellipse(s.morph_px)
         mask = cv2.morphologyEx(cv2.morphologyEx(mask, cv2.MORPH_OPEN, k), cv2.MORPH_CLOSE, k)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     parts = []

@@ -29,7 +29,7 @@ import numpy as np
 
 from vision.gauss import _belt_light, _over_own_blur, blurred, gaussian_kernel
 from vision.levels import _median_distance, sorted_median
-from vision.pixelwise import _belt_steps
+from vision.pixelwise import _belt_steps, _border_half_clear
 from vision.resample import (
     _block_means,
     _clear_blocks,
@@ -42,7 +42,7 @@ from vision.resample import (
 if TYPE_CHECKING:
     from vision.contour_types import ContourSettings
 
-__all__ = ["BeltLight", "belt_light", "flattened", "otsu"]
+__all__ = ["BeltLight", "belt_light", "ellipse", "flattened", "otsu"]
 
 _OFF_LIGHT = 0.2  # a pixel this far off the belt's light (relative) is not belt
 _OFF = np.float32(_OFF_LIGHT)
@@ -79,8 +79,7 @@ def otsu(img: np.ndarray) -> tuple[np.ndarray, bool, float]:
     border of the view is belt), whether the part is the light side, and the threshold
     (a pixel above it is on the light side)."""
     level, mask = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    border = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
-    light_part = 2 * np.count_nonzero(border) <= border.size  # (at most half the border set)
+    light_part = _border_half_clear(mask)  # (at most half the border set)
     return (mask if light_part else cv2.bitwise_not(mask)), light_part, float(level)
 
 
@@ -92,9 +91,16 @@ def _filled(mask: np.ndarray, grow_px: int, min_area_px: float) -> np.ndarray:
     out = np.zeros_like(mask)
     cv2.drawContours(out, found, -1, 255, thickness=cv2.FILLED)
     if grow_px > 0:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow_px + 1, 2 * grow_px + 1))
-        out = cv2.dilate(out, k)
+        out = cv2.dilate(out, ellipse(2 * grow_px + 1))
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def ellipse(size: int) -> np.ndarray:
+    """OpenCV's elliptic structuring element of ``size`` x ``size`` (made once)."""
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    k.flags.writeable = False
+    return k
 
 
 def _denoised(img: np.ndarray, s: ContourSettings) -> np.ndarray:

@@ -59,6 +59,19 @@ def _edge_pixels(rows, x0, x1, level, low, high, belt, unit):  # pragma: no cove
     return below, grey8, between
 
 
+@njit(types.boolean(_U1), cache=True)
+def _border_half_clear(mask):  # pragma: no cover - compiled
+    """Whether at most half the border of ``mask`` is set: numpy's count of its first and
+    last rows and columns (the corners counted twice), against their length."""
+    h, w = mask.shape
+    count = 0
+    for j in range(w):
+        count += (mask[0, j] != 0) + (mask[h - 1, j] != 0)
+    for i in range(h):
+        count += (mask[i, 0] != 0) + (mask[i, w - 1] != 0)
+    return 2 * count <= 2 * (h + w)
+
+
 _I8 = types.Array(types.int64, 2, "C", readonly=True)
 
 
