@@ -205,21 +205,29 @@ def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no c
     ``off`` (relative) off ``small`` enlarged bilinearly to ``h_dst`` by ``w_dst`` (the
     numpy taps' arithmetic, :func:`_lerp` unfused), else 0: numpy's
     ``abs(img / light - 1) > off`` in float32, step for step, the light enlarged on the
-    way."""
+    way (each source row interpolated along the row once, as the rows it serves would
+    each have done it: the same numbers, and the loop over a row vectorised)."""
     h, w = out.shape
     hs, ws = small.shape
     ix0, ix1, tx = _taps(x0, w, ws, w_dst)
+    first, _, _ = _tap(y0, hs, h_dst)
+    _, last, _ = _tap(y0 + h - 1, hs, h_dst)
+    across = np.empty((last - first + 1, w), np.float32)
+    for i in range(first, last + 1):
+        src = small[i]
+        row = across[i - first]
+        for j in range(w):
+            row[j] = _lerp(src[ix0[j]], src[ix1[j]], tx[j], False)
     one = np.float32(1.0)
     for r in range(h):
         i0, i1, ty = _tap(y0 + r, hs, h_dst)
-        a, b = small[i0], small[i1]
+        a, b = across[i0 - first], across[i1 - first]
         g = img[y0 + r, x0 : x0 + w]
-        for j in range(w):
-            top = _lerp(a[ix0[j]], a[ix1[j]], tx[j], False)
-            bottom = _lerp(b[ix0[j]], b[ix1[j]], tx[j], False)
-            light = _lerp(top, bottom, ty, False)
+        o = out[r]
+        for j in range(w):  # (without a branch: the compiler vectorises it)
+            light = a[j] * (one - ty) + b[j] * ty  # (_lerp unfused)
             ratio = np.float32(np.float32(g[j]) / light) - one
-            out[r, j] = 255 if abs(ratio) > off else 0
+            o[j] = np.uint8(255) * np.uint8(abs(ratio) > off)
 
 
 _U1 = types.Array(u8, 2, "C")
