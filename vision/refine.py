@@ -39,7 +39,8 @@ def _holes(
     m = s.edge_margin_px
     out = []
     for loop in others:
-        if abs(signed_area(loop)) < s.min_hole_px:
+        area = abs(signed_area(loop))
+        if area < s.min_hole_px:
             break  # (largest first: the rest are smaller)
         if cv2.pointPolygonTest(ring, (float(loop[0, 0]), float(loop[0, 1])), False) <= 0:
             continue
@@ -57,18 +58,18 @@ def _holes(
         own = []
         if part_h > belt_h:
             own = iso_loops(flat, 0.5 * (belt_h + part_h), (cy + y0, cy + y1, cx + x0, cx + x1))
-        area = abs(signed_area(loop))
-        # (its own level's loop: the one of about its area nearest where it was)
-        near = [
-            q
-            for q in own
-            if 0.5 * area < abs(signed_area(q)) < 2.0 * area
-            and np.hypot(*(q.mean(axis=0) + (x0, y0) - loop.mean(axis=0))) < 2.0
-        ]
-        if near:
-            out.append((near[0] + (x0, y0), belt_h, part_h))
-        else:
-            out.append((loop, belt_h, part_h))
+        # (its own level's loop: the first, largest, of about its area near where it was)
+        centre = loop.mean(axis=0)
+        near = next(
+            (
+                q
+                for q in own
+                if 0.5 * area < abs(signed_area(q)) < 2.0 * area
+                and np.hypot(*(q.mean(axis=0) + (x0, y0) - centre)) < 2.0
+            ),
+            None,
+        )
+        out.append((loop if near is None else near + (x0, y0), belt_h, part_h))
     return out
 
 
