@@ -107,6 +107,9 @@ def test_a_clear_block_is_one_whose_area_mean_is_zero():
     got = _clear_blocks(mask, 4)
     assert np.array_equal(got, want)
     assert 0 < np.count_nonzero(got) < got.size
+    for k in (2, 8):  # (the blocks of other sizes: each column's bytes, not one word)
+        want = cv2.resize(mask, (64 // k, 48 // k), interpolation=cv2.INTER_AREA) == 0
+        assert np.array_equal(_clear_blocks(mask, k), want.astype(np.float32)), k
 
 
 def test_the_block_means_are_two_area_halvings_of_the_image_as_float():

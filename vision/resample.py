@@ -294,11 +294,17 @@ def _clear_blocks(mask, k):  # pragma: no cover - compiled
             src = mask[i * k + r]
             for x in range(w * k):
                 rows[x] |= src[x]
+        o = out[i]
+        if k == 4:  # (a block's four columns one word: without a branch, vectorised)
+            words = rows.view(np.uint32)
+            for j in range(w):
+                o[j] = np.float32(words[j] == 0)
+            continue
         for j in range(w):
             set_ = np.uint8(0)
             for t in range(k):
                 set_ |= rows[j * k + t]
-            out[i, j] = 0.0 if set_ else 1.0
+            o[j] = 0.0 if set_ else 1.0
     return out
 
 
