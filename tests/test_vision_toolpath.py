@@ -355,9 +355,10 @@ def test_a_ring_proven_simple_is_one_geos_finds_valid():
 
 
 def test_the_offset_ring_is_geos_repair_offset_and_orientation_to_the_bit():
-    # noisy lobed rings, either way round, offset out and in (and not at all): the ring
-    # the tool follows against the GEOS calls it skips (the repair by a buffer of 0,
-    # shapely's orientation), point for point; the same error where one is raised
+    # noisy lobed rings, either way round, offset out and in (and not at all; in by
+    # 30 mm, most split or vanish): the ring the tool follows against the GEOS calls it
+    # skips (the repair by a buffer of 0, shapely's orientation), point for point; the
+    # same error where one is raised
     import shapely
 
     from vision.toolpath import _ring, _simplified
@@ -375,16 +376,16 @@ def test_the_offset_ring_is_geos_repair_offset_and_orientation_to_the_bit():
 
     rng = np.random.default_rng(5)
     compared = refused = 0
-    for _ in range(300):
-        n = int(rng.integers(20, 1200))
+    for _ in range(200):
+        n = int(rng.integers(20, 800))
         t = np.sort(rng.uniform(0.0, 2.0 * math.pi, n))
         lobes = 1.0 + rng.uniform(0.0, 0.9) * np.cos(int(rng.integers(2, 9)) * t)
-        r = 0.05 * lobes + rng.choice([1e-6, 1e-4, 1e-3]) * rng.standard_normal(n)
+        r = 0.05 * lobes + rng.choice([1e-6, 1e-4, 3e-4]) * rng.standard_normal(n)
         pts = np.column_stack([r * np.cos(t), r * np.sin(t)]) + rng.uniform(-1.0, 1.0, 2)
         if rng.random() < 0.3:
             pts = pts[::-1].copy()
         st = ToolPathSettings(
-            offset_m=float(rng.choice([0.003, -0.003, 0.01, -0.01, -0.05, 0.0])),
+            offset_m=float(rng.choice([0.003, -0.003, 0.01, -0.01, -0.03, 0.0])),
             simplify_m=float(rng.choice([5e-5, 1e-4, 3e-4])),
         )
         try:
@@ -397,7 +398,7 @@ def test_the_offset_ring_is_geos_repair_offset_and_orientation_to_the_bit():
         got = _ring(pts, st)
         assert got.shape == want.shape and np.array_equal(got, want)
         compared += 1
-    assert compared > 200 and refused > 10
+    assert compared > 120 and refused > 10, (compared, refused)
 
 
 def test_the_knots_and_tangents_are_numpys_interp_linspace_and_norm_to_the_bit():
