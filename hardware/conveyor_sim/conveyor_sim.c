@@ -21,7 +21,8 @@
  * packet mode and the flush that every pyserial open() does shows up on the master side
  * (--no-dtr-reset: a board whose auto-reset is cut, which keeps its state between runs).
  * SIGUSR1 resets the MCU too (a board that resets mid-run); SIGUSR2 makes a burst of
- * encoder errors (illegal quadrature transitions). SIGTERM or SIGINT ends. The MCU's
+ * encoder errors (illegal quadrature transitions). SIGTERM or SIGINT ends, and so does
+ * stdin's end (the process that started it is gone, killed say). The MCU's
  * watchdog (simavr's) resets it as the chip's would.
  *
  * stdin, one command a line (the faults a wired board can have):
@@ -388,6 +389,11 @@ static void run_command(const char *line) {
 static void stdin_poll(void) {
 	char buf[128];
 	ssize_t n = read(STDIN_FILENO, buf, sizeof buf);
+	if (n == 0) { /* the host's end closed: it is gone (killed, say), and nobody will stop us */
+		fprintf(stderr, "conveyor_sim: stdin closed: its host is gone; ending\n");
+		quit_flag = 1;
+		return;
+	}
 	for (ssize_t k = 0; k < n; k++) {
 		if (buf[k] == '\n') {
 			cmd_buf[cmd_len] = '\0';

@@ -31,6 +31,7 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import signal
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -42,6 +43,7 @@ from control.period import ControlPeriod
 from control.q7_foresight import Foreseen, foreseen_events
 from control.q7_plan import AxisLimits, PlanGrid, Q7Plan, plan_grid, plan_q7, stations
 from control.q7_programme import PlanWork
+from twin.lineage import end_with_parent
 from twin.signals import blocked
 
 __all__ = ["CasePlanner", "Predicted"]
@@ -179,9 +181,11 @@ def _plan(model: _Model, ask: _Ask) -> tuple[Q7Plan, list[Foreseen]]:
     return new, met
 
 
-def _process_start() -> None:
+def _process_start(parent: int) -> None:
     """The planning process: below everything else of the cell (the loop, the devices,
-    their emulators, the camera's worker): it plans ahead, on what time is left."""
+    their emulators, the camera's worker): it plans ahead, on what time is left; killed
+    when the case's process ``parent`` ends (twin.lineage: nothing of its own to keep)."""
+    end_with_parent(parent, signal.SIGKILL)
     with contextlib.suppress(OSError):
         os.nice(19)
 
@@ -233,6 +237,7 @@ class CasePlanner:
                 max_workers=1,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_process_start,
+                initargs=(os.getpid(),),
             )
             # started, its kernels loaded, before the loop starts (the run's signals held
             # back here while it starts; the child ignores them itself: twin/cli/launch.py)

@@ -14,6 +14,7 @@ from multiprocessing.managers import SyncManager
 from pathlib import Path
 
 from twin.files.scene import Scene
+from twin.lineage import end_with_parent, parent_gone
 from twin.runs.options import load_run_scene
 from twin.runs.sinks import CaseSinks, case_summary, run_case_into
 from twin.signals import FLAG, SIGNALS, SignalStopError
@@ -40,15 +41,16 @@ def run_side_by_side(
     log.info(f"  running {', '.join(cases)} side by side ({len(cases)} processes)")
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     manager = SyncManager(ctx=ctx)
-    manager.start(_ignore_signals)  # (it must outlive the cases' records)
+    here = os.getpid()
+    manager.start(_manager_start, (here,))  # (it must outlive the cases' records)
     try:
         with concurrent.futures.ProcessPoolExecutor(
-            len(cases), mp_context=ctx, initializer=_signals_to_own_flag
+            len(cases), mp_context=ctx, initializer=_signals_to_own_flag, initargs=(here,)
         ) as pool:
             shares = manager.dict({case: 0.0 for case in cases})
             futures = {
                 case: pool.submit(
-                    run_twin_case,
+                    _case_in_worker,
                     scene,
                     case,
                     config,
@@ -65,20 +67,50 @@ def run_side_by_side(
         manager.shutdown()
 
 
-def _ignore_signals() -> None:
+def _manager_start(parent: int) -> None:
     """The manager's: the run's signals ignored (Ctrl-C at a terminal reaches the whole
-    process group; the shared dict must outlive the cases)."""
+    process group; the shared dict must outlive the cases); killed when the main process
+    ``parent`` ends (the cases then stop on their own: :class:`_Progress`)."""
     for sig in SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
+    end_with_parent(parent, signal.SIGKILL)
 
 
-def _signals_to_own_flag() -> None:
+_WORKER = {"parent": 0, "busy": False}
+"""A worker's: the main process's pid, and whether a case is running here."""
+
+
+def _signals_to_own_flag(parent: int) -> None:
     """A worker's: the run's signals recorded in its own flag (a fresh one: the fork's
     copy may hold the parent's), which its case loop ends on, as the main process's
-    (``shares[STOP_KEY]``) does."""
+    (``shares[STOP_KEY]``) does; SIGTERM when the main process ``parent`` ends (killed:
+    the case ends with its record, then the worker; twin.lineage)."""
     FLAG.clear()
+    _WORKER.update(parent=parent, busy=False)
     for sig in SIGNALS:
-        signal.signal(sig, FLAG.record)
+        signal.signal(sig, _on_signal)
+    end_with_parent(parent, signal.SIGTERM)
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    """A worker's handler: the flag (:mod:`twin.signals`); an idle worker whose main
+    process is gone ends now (nothing to keep, nobody to serve)."""
+    FLAG.record(signum, frame)
+    if not _WORKER["busy"] and parent_gone(_WORKER["parent"]):
+        os._exit(128 + signum)
+
+
+def _case_in_worker(*args) -> dict:
+    """:func:`run_twin_case` in a side-by-side worker; the worker ends after it where the
+    main process is gone (its result would go nowhere, and it would wait for work for
+    ever: the pool's queue is held open by the worker itself)."""
+    _WORKER["busy"] = True
+    try:
+        return run_twin_case(*args)
+    finally:
+        _WORKER["busy"] = False
+        if parent_gone(_WORKER["parent"]):
+            os._exit(128 + (FLAG.signum or signal.SIGTERM))
 
 
 def _await_cases(futures: dict, shares, cases: tuple[str, ...], on_progress) -> None:
@@ -107,8 +139,13 @@ class _Progress:
         self.shares, self.case = shares, case
 
     def __call__(self, fraction: float) -> None:
-        self.shares[self.case] = fraction
-        stop = self.shares.get(STOP_KEY)
+        try:
+            self.shares[self.case] = fraction
+            stop = self.shares.get(STOP_KEY)
+        except (OSError, EOFError) as e:  # (the manager killed with the main process)
+            raise StopRequestedError(
+                "the run's main process ended (its shared progress is gone)", "terminated"
+            ) from e
         if stop is not None:
             raise StopRequestedError(*stop)
 

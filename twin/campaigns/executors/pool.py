@@ -24,6 +24,7 @@ import socket
 from collections.abc import Callable, Hashable, Sequence
 
 from control.errors import TwincellError
+from twin.lineage import end_with_parent
 
 __all__ = [
     "RETRIES",
@@ -67,7 +68,9 @@ def local_executor(workers: int) -> MakeExecutor:
         saved = {k: os.environ.get(k) for k in _ONE_THREAD}
         os.environ.update(_ONE_THREAD)
         try:
-            pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx)
+            pool = concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=ctx, initializer=end_with_parent, initargs=(os.getpid(),)
+            )  # (each killed when this process ends: twin.lineage)
             pool.submit(int, 0).result()  # (its processes started now, with these)
         finally:
             for k, v in saved.items():

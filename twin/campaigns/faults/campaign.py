@@ -35,6 +35,7 @@ from twin import initial_config, run_case
 from twin.campaigns.faults.catalogue import SHORT, Fault, _set, _stranger_datagrams
 from twin.campaigns.faults.one_run import ATTEMPTS, FaultRun, _attempts
 from twin.files.scene import Scene
+from twin.lineage import end_with_parent
 from twin.runfolder.layout import CaseLog, write_json
 
 __all__ = [
@@ -161,7 +162,9 @@ def fault_task(task: dict) -> dict:
         import multiprocessing
 
         ctx = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as one:
+        with concurrent.futures.ProcessPoolExecutor(
+            1, mp_context=ctx, initializer=end_with_parent, initargs=(os.getpid(),)
+        ) as one:  # (killed when this process ends: twin.lineage)
             return one.submit(fault_task, task).result()
     from twin.campaigns.executors import worker_id
     from twin.files.scene import load_scene
