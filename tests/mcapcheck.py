@@ -5,7 +5,6 @@ the joints it logged (ours, and PyBullet's of the twin's URDF)."""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import tempfile
@@ -20,6 +19,7 @@ from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
 from control.kinematics import fk
+from twin.runfolder.layout import case_rows
 from twin.sim.cell import HIDDEN_Z_M
 from twin.sim.urdf import ARM_LINKS, arm_urdf
 
@@ -95,9 +95,9 @@ def read_truncated(path: Path) -> tuple[dict[str, list[tuple[int, object]]], str
 
 
 def csv_rows(path: Path) -> tuple[list[str], np.ndarray]:
-    """A case's CSV: its columns and its cells (empty: NaN)."""
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+    """A case's CSV: its columns and its cells (empty: NaN); every row whole but a last
+    one a kill cut short (left out: twin.runfolder.layout.case_rows)."""
+    rows = case_rows(path)
     head = rows[0]
     cells = np.array([[float(v) if v else math.nan for v in r] for r in rows[1:]])
     return head, cells

@@ -303,6 +303,39 @@ def test_a_row_of_the_wrong_kind_leaves_the_log_as_it_was(tmp_path):
     assert lines[1:] == [",".join(["1"] * len(CSV_COLUMNS)), "," * (len(CSV_COLUMNS) - 1)]
 
 
+def test_a_last_row_cut_short_by_a_kill_is_left_out_and_the_rest_read(tmp_path):
+    """A run killed in the middle of a write leaves its CSV cut anywhere (Linux ends the
+    write at a page's edge): every whole row is read as written, the cut one left out,
+    by the run folder's reader and the report's."""
+    from twin.report.data import read_csv
+    from twin.runfolder.layout import CSV_COLUMNS, CaseLog, case_rows
+
+    path = tmp_path / "system.csv"
+    with CaseLog(path) as log:
+        for k in range(50):
+            log.row(t_s=k * 0.0071, s_m=k / 3, r=[k, -k / 7, 1e-9 * k])
+    whole = path.read_bytes()
+    ends = [i for i, b in enumerate(whole) if b == ord("\n")]
+    for cut in (ends[-1] + 1, ends[-1] - 3, ends[20] + 5, ends[0] + 1, ends[0] - 2):
+        path.write_bytes(whole[:cut])
+        rows = case_rows(path)
+        lines = sum(1 for i in ends if i < cut)  # (the whole lines before the cut)
+        assert rows == case_rows_of(whole)[:lines]
+        assert all(len(r) == len(CSV_COLUMNS) for r in rows[1:])
+        kept = max(lines - 1, 0)
+        cols = read_csv(path)
+        assert len(cols.get("t_s", [])) == kept
+        if kept:
+            assert cols["s_m"][-1] == float(f"{(kept - 1) / 3:.9g}")
+
+
+def case_rows_of(data: bytes) -> list[list[str]]:
+    import csv
+    import io
+
+    return list(csv.reader(io.StringIO(data.decode(), newline="")))
+
+
 def test_every_compiled_kernel_has_its_one_signature():
     """A numba kernel without a signature compiles anew for each new argument type, the
     first time in a run's period (tens of milliseconds: the controller misses its

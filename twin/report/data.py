@@ -3,13 +3,12 @@ the run's scene (when its file is still there), and the figure helpers they shar
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 
 import matplotlib
 
-from twin.runfolder.layout import CASES
+from twin.runfolder.layout import CASES, case_rows
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -56,8 +55,9 @@ def save_figure(fig: plt.Figure, path: Path) -> Path:
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
-    with path.open(newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
+    """A case's CSV by column (a cell missing or not a number: NaN; a last row cut short
+    by a killed run left out)."""
+    rows = case_rows(path)
     if len(rows) < 2:
         return {}
     header, data = rows[0], rows[1:]

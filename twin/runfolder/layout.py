@@ -4,7 +4,8 @@ Layout (a documented format users script against; keys and columns are only adde
 
 - ``held.csv``, ``system.csv`` (and ``planned.csv``, the planned q7's case): one row
   per control period (see :data:`CSV_COLUMNS`), flushed every ``FLUSH_ROWS`` rows, so an
-  interrupted run leaves what it had;
+  interrupted run leaves what it had (a run killed outright in the middle of a write
+  may leave its last line cut short: :func:`case_rows` leaves it out);
 - ``events.jsonl``: one JSON object per event, ``case`` added, written as it happens;
 - ``summary.json``: ``run_cases`` (the cases the run holds, ``lead_case`` the one that
   leads), ``cases.held``, ``cases.system`` (``cases.planned``), each with
@@ -29,7 +30,15 @@ import numpy as np
 
 from twin.runfolder.cells import EMPTY, format_rows
 
-__all__ = ["CASES", "CSV_COLUMNS", "CSV_GROUPS", "CaseLog", "new_run_folder", "write_json"]
+__all__ = [
+    "CASES",
+    "CSV_COLUMNS",
+    "CSV_GROUPS",
+    "CaseLog",
+    "case_rows",
+    "new_run_folder",
+    "write_json",
+]
 
 CASES = ("held", "system", "planned")
 """A run's cases, each a CSV of its own: q7 held, moved by the relay, planned ahead."""
@@ -182,6 +191,17 @@ class CaseLog:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def case_rows(path: Path) -> list[list[str]]:
+    """A case's CSV as rows of cells, the header first; a last line without its line end
+    left out (a run killed outright in the middle of a write: Linux ends a write at a
+    page's edge when a fatal signal comes, so the last row can stop anywhere, in the
+    middle of a number too)."""
+    data = Path(path).read_bytes()
+    if data and not data.endswith(b"\n"):
+        data = data[: data.rfind(b"\n") + 1]
+    return list(csv.reader(io.StringIO(data.decode("utf-8"), newline="")))
 
 
 def write_json(path: Path, data: Any) -> None:
