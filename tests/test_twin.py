@@ -3,6 +3,7 @@ DIRECT mode without a PyBullet warning, and deterministic runs."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -306,8 +307,8 @@ def test_a_row_of_the_wrong_kind_leaves_the_log_as_it_was(tmp_path):
 def test_a_last_row_cut_short_by_a_kill_is_left_out_and_the_rest_read(tmp_path):
     """A run killed in the middle of a write leaves its CSV cut anywhere (Linux ends the
     write at a page's edge): every whole row is read as written, the cut one left out,
-    by the run folder's reader and the report's."""
-    from twin.report.data import read_csv
+    by the run folder's reader and the report's; so is a cut event's line."""
+    from twin.report.data import read_csv, read_events
     from twin.runfolder.layout import CSV_COLUMNS, CaseLog, case_rows
 
     path = tmp_path / "system.csv"
@@ -327,6 +328,10 @@ def test_a_last_row_cut_short_by_a_kill_is_left_out_and_the_rest_read(tmp_path):
         assert len(cols.get("t_s", [])) == kept
         if kept:
             assert cols["s_m"][-1] == float(f"{(kept - 1) / 3:.9g}")
+    events = [{"case": "system", "kind": "jump", "time_s": k * 0.5} for k in range(3)]
+    text = "".join(json.dumps(e) + "\n" for e in events)
+    (tmp_path / "events.jsonl").write_text(text[:-7])  # (the third cut short)
+    assert read_events(tmp_path) == {"system": events[:2]}
 
 
 def case_rows_of(data: bytes) -> list[list[str]]:

@@ -77,7 +77,9 @@ def read_events(folder: Path) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = {}
     path = folder / "events.jsonl"
     if path.is_file():
-        for line in path.read_text(encoding="utf-8").splitlines():
+        text = path.read_text(encoding="utf-8")
+        whole = text[: text.rfind("\n") + 1]  # (a last line a kill cut short: left out)
+        for line in whole.splitlines():
             if line.strip():
                 e = json.loads(line)
                 out.setdefault(e["case"], []).append(e)
