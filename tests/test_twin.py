@@ -321,7 +321,7 @@ def test_a_last_row_cut_short_by_a_kill_is_left_out_and_the_rest_read(tmp_path):
         path.write_bytes(whole[:cut])
         rows = case_rows(path)
         lines = sum(1 for i in ends if i < cut)  # (the whole lines before the cut)
-        assert rows == case_rows_of(whole)[:lines]
+        assert rows == _rows_of(whole)[:lines]
         assert all(len(r) == len(CSV_COLUMNS) for r in rows[1:])
         kept = max(lines - 1, 0)
         cols = read_csv(path)
@@ -334,7 +334,7 @@ def test_a_last_row_cut_short_by_a_kill_is_left_out_and_the_rest_read(tmp_path):
     assert read_events(tmp_path) == {"system": events[:2]}
 
 
-def case_rows_of(data: bytes) -> list[list[str]]:
+def _rows_of(data: bytes) -> list[list[str]]:
     import csv
     import io
 
