@@ -77,6 +77,20 @@ def _pass(src, stride, k, n, out):  # pragma: no cover - compiled
             out[i] += kj * (a[i] + b[i])
 
 
+@njit(_F4M(_F4, types.int64), cache=True)
+def _turned(src, r):  # pragma: no cover - compiled
+    """``src`` turned, its columns reflected ``r`` past each side: row i of the answer is
+    column i - r of ``src`` (reflected), so a pass down the rows of the answer is one
+    along the rows of ``src``."""
+    h, w = src.shape
+    out = np.empty((w + 2 * r, h), np.float32)
+    for i in range(w + 2 * r):
+        c = _reflected(i - r, w)
+        for y in range(h):
+            out[i, y] = src[y, c]
+    return out
+
+
 @njit(_F4M(_F4, _F4V), cache=True)
 def _blurred(img, k):  # pragma: no cover - compiled
     """:func:`blurred` with the kernel ``k``: along the rows (the image turned, its
@@ -84,20 +98,10 @@ def _blurred(img, k):  # pragma: no cover - compiled
     reflected past the top and bottom), each pass over the whole image at once."""
     h, w = img.shape
     r = k.size // 2
-    turned = np.empty((w + 2 * r, h), np.float32)  # (row i: column i - r, reflected)
-    for i in range(w + 2 * r):
-        c = _reflected(i - r, w)
-        for y in range(h):
-            turned[i, y] = img[y, c]
     along = np.empty((w, h), np.float32)
-    _pass(turned.ravel(), h, k, w * h, along.ravel())
-    padded = np.empty((h + 2 * r, w), np.float32)  # (row i: row i - r, reflected)
-    for i in range(h + 2 * r):
-        c = _reflected(i - r, h)
-        for x in range(w):
-            padded[i, x] = along[x, c]
+    _pass(_turned(img, r).ravel(), h, k, w * h, along.ravel())
     out = np.empty((h, w), np.float32)
-    _pass(padded.ravel(), w, k, w * h, out.ravel())
+    _pass(_turned(along, r).ravel(), w, k, w * h, out.ravel())
     return out
 
 

@@ -127,6 +127,37 @@ def _taps(first, n, n_src, n_dst):  # pragma: no cover - compiled
 
 
 @njit(
+    types.Tuple((types.Array(types.float32, 2, "C"), types.int64))(
+        _F4,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.boolean,
+    ),
+    cache=True,
+)
+def _across(small, y0, x0, h, w, h_dst, w_dst, fused):  # pragma: no cover - compiled
+    """The source rows of ``small`` that the place of ``h`` by ``w`` pixels from row ``y0``,
+    column ``x0`` of its enlargement to ``h_dst`` by ``w_dst`` needs, each interpolated
+    along the row once (:func:`_lerp`), and the first one's index: the rows the place's
+    rows then mix two at a time."""
+    hs, ws = small.shape
+    ix0, ix1, tx = _taps(x0, w, ws, w_dst)
+    first, _, _ = _tap(y0, hs, h_dst)
+    _, last, _ = _tap(y0 + h - 1, hs, h_dst)
+    across = np.empty((last - first + 1, w), np.float32)
+    for i in range(first, last + 1):
+        src = small[i]
+        row = across[i - first]
+        for j in range(w):
+            row[j] = _lerp(src[ix0[j]], src[ix1[j]], tx[j], fused)
+    return across, first
+
+
+@njit(
     types.void(
         types.Array(u8, 2, "C", readonly=True),
         _F4,
@@ -144,17 +175,8 @@ def _over_light(grey, small, y0, x0, out, fused):  # pragma: no cover - compiled
     (:func:`_lerp`), in one pass and without the enlarged light."""
     h_img, w_img = grey.shape
     h, w = out.shape
-    hs, ws = small.shape
-    ix0, ix1, tx = _taps(x0, w, ws, w_img)
-    # the source rows the place needs, each interpolated along the row once
-    first, _, _ = _tap(y0, hs, h_img)
-    _, last, _ = _tap(y0 + h - 1, hs, h_img)
-    across = np.empty((last - first + 1, w), np.float32)
-    for i in range(first, last + 1):
-        src = small[i]
-        row = across[i - first]
-        for j in range(w):
-            row[j] = _lerp(src[ix0[j]], src[ix1[j]], tx[j], fused)
+    hs = small.shape[0]
+    across, first = _across(small, y0, x0, h, w, h_img, w_img, fused)
     light = np.empty(w, np.float32)
     for r in range(h):
         i0, i1, ty = _tap(y0 + r, hs, h_img)
@@ -208,16 +230,8 @@ def _far_from_light(img, small, y0, x0, h_dst, w_dst, out, off):  # pragma: no c
     way (each source row interpolated along the row once, as the rows it serves would
     each have done it: the same numbers, and the loop over a row vectorised)."""
     h, w = out.shape
-    hs, ws = small.shape
-    ix0, ix1, tx = _taps(x0, w, ws, w_dst)
-    first, _, _ = _tap(y0, hs, h_dst)
-    _, last, _ = _tap(y0 + h - 1, hs, h_dst)
-    across = np.empty((last - first + 1, w), np.float32)
-    for i in range(first, last + 1):
-        src = small[i]
-        row = across[i - first]
-        for j in range(w):
-            row[j] = _lerp(src[ix0[j]], src[ix1[j]], tx[j], False)
+    hs = small.shape[0]
+    across, first = _across(small, y0, x0, h, w, h_dst, w_dst, False)
     one = np.float32(1.0)
     for r in range(h):
         i0, i1, ty = _tap(y0 + r, hs, h_dst)
