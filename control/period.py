@@ -26,7 +26,7 @@ from control.events import Event, EventDetector
 from control.program_device import ProgramDevice
 from control.q7_plan import PLAN_EMPTY, AxisLimits, Q7Plan, plan_margin, plan_step
 
-__all__ = ["GUARD", "ControlPeriod"]
+__all__ = ["GUARD", "UPKEEP_WAIT_MAX", "ControlPeriod"]
 
 A, M = f8[:], f8[:, :]
 R, RM = types.Array(f8, 1, "A", readonly=True), types.Array(f8, 2, "A", readonly=True)
@@ -46,6 +46,9 @@ GUARD = 1 << 40
 """A plan's guard took over this period: a margin crossed its threshold under the plan
 (by more than the plan's guard margin beyond what the plan itself foresaw there); the
 relay drives q7 until the next plan (:meth:`ControlPeriod.plan`)."""
+UPKEEP_WAIT_MAX = 8
+"""The most periods in a row a period's upkeep waits (:meth:`ControlPeriod.step`): 57 ms at
+7.1 ms, in which the tool goes 1.4 mm at 25 mm/s, against a cap's window of 20 mm."""
 _PLAN_SUSPENDED = 1  # the plan table's head: [0, 1] 1.0 while the guard drives
 
 
@@ -135,6 +138,8 @@ class ControlPeriod:
         self._plan = PLAN_EMPTY.copy()
         self.planned: Q7Plan | None = None
         """The plan q7 follows (None: the relay's case)."""
+        self.waited = 0
+        """Periods in a row the upkeep has waited (see :meth:`step`)."""
 
     def plan(
         self,
@@ -160,15 +165,36 @@ class ControlPeriod:
         until the next plan)."""
         return bool(self._plan[0, _PLAN_SUSPENDED] > 0.5)
 
-    def step(self, t_s: float, q7_measured_m: float, q7_ref_m: float) -> int:
+    def upkeep_due(self, q7_measured_m: float) -> str | None:
+        """What :meth:`step` at this q7 would work out before its period's computing:
+        ``"path"``, the path grew (its new samples' speed envelope, and the arm's cap
+        ahead); ``"arm"``, the arm's cap ahead alone (q7 or the tool has moved on); None,
+        nothing (the period costs its computing alone)."""
+        if self.pd.path.revision != self._revision or not self._head:
+            return "path"
+        return "arm" if self.pd.follow_due(q7_measured_m) else None
+
+    def step(self, t_s: float, q7_measured_m: float, q7_ref_m: float, upkeep: bool = True) -> int:
         """One period at time ``t_s`` with q7 measured and its present reference; returns
         the result bits (``sc.DRY``, ``sc.DONE``, :data:`STOP`, :data:`GUARD`, the
-        events'), the cells in :attr:`per`."""
-        self.pd.follow(q7_measured_m)  # (the arm's cap ahead, at the q7 now)
-        if self.pd.path.revision != self._revision:
-            samples, end_m, finished, env = self.pd.prepare(q7_measured_m)
-            self._head = (*self._pd, samples, len(samples), end_m, finished, env, *self._cycle)
-            self._revision = self.pd.path.revision
+        events'), the cells in :attr:`per`.
+
+        ``upkeep`` False (a real-time loop short of time this period): what
+        :meth:`upkeep_due` names waits, and the period runs on the path and the arm's
+        cap as they were, for at most :data:`UPKEEP_WAIT_MAX` periods in a row (the
+        path's old end is a stop, and the cap's window reaches far past the stopping
+        distance: a few periods late, both are still safe)."""
+        due = self.upkeep_due(q7_measured_m)
+        if due is not None and not upkeep and self._head and self.waited < UPKEEP_WAIT_MAX:
+            self.waited += 1
+        else:
+            self.waited = 0
+            self.pd.follow(q7_measured_m)  # (the arm's cap ahead, at the q7 now)
+            if due == "path":
+                samples, end_m, finished, env = self.pd.prepare(q7_measured_m)
+                self._head = (*self._pd, samples, len(samples), end_m, finished, env)
+                self._head += self._cycle
+                self._revision = self.pd.path.revision
         q7_arm = self.cycle.q7_for_arm(q7_measured_m)
         bits = control_period(*self._head, self._plan, q7_arm, q7_ref_m, *self._tail, t_s, self.per)
         self.per[P_Q7] = q7_measured_m  # (the row's q7 is the measured one)

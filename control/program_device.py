@@ -204,13 +204,21 @@ class ProgramDevice:
         q7 [m], once q7 has moved or the tool has gone on since it was last taken (the
         joints' needs depend on where the axis has put the path); a period's call costs
         nothing otherwise."""
-        if self.joints is None or not len(self._env):
+        if not self.follow_due(q7_m):
             return
         hint = min(int(self._st[sc.PD_HINT]), len(self._env) - 1)
-        if abs(q7_m - self._arm_q7) < ARM_Q7_M and hint < self._arm_from + _ARM_STRIDE:
-            return
         i1 = self._arm_window(q7_m, hint)
         self._reach(hint, i1)
+
+    def follow_due(self, q7_m: float) -> bool:
+        """Whether :meth:`follow` at ``q7_m`` would take the arm's cap anew (q7 has moved
+        ``ARM_Q7_M`` or the tool a quarter of the window on since it was last taken); a
+        call that may wait can be put off a few periods: the window reaches far past the
+        stopping distance."""
+        if self.joints is None or not len(self._env):
+            return False
+        hint = min(int(self._st[sc.PD_HINT]), len(self._env) - 1)
+        return abs(q7_m - self._arm_q7) >= ARM_Q7_M or hint >= self._arm_from + _ARM_STRIDE
 
     def _arm_window(self, q7_m: float, i0: int) -> int:
         """The arm's cap and acceleration at samples [i0, i1) (the window ahead of the

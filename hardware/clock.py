@@ -21,9 +21,10 @@ import math
 import time
 from dataclasses import dataclass, field
 
-__all__ = ["WORK_BIN_S", "PeriodClock"]
+__all__ = ["SPIN_S", "WORK_BIN_S", "PeriodClock"]
 
-_SPIN_S = 0.0008  # the last stretch before a deadline is spun, not slept
+SPIN_S = 0.0008
+"""The last stretch before a deadline, spun, not slept [s]."""
 WORK_BIN_S = 1e-5
 """Width of the bins of the work's CPU time [s]."""
 _WORK_BINS = 5000  # to 50 ms
@@ -110,15 +111,15 @@ class PeriodClock:
             left = self._deadline - time.monotonic()
             if left <= 0:
                 break
-            if left > _SPIN_S:
-                time.sleep(left - _SPIN_S)
+            if left > SPIN_S:
+                time.sleep(left - SPIN_S)
         now = time.monotonic()
         self.starts.append(now)
         lateness = now - self._deadline
         self._cpu_mark = time.thread_time()
         if lateness > 1e-4:
             self.late.append((self.cycle, lateness))
-            if work_cpu > self.period_s - _SPIN_S:
+            if work_cpu > self.period_s - SPIN_S:
                 self.overruns.append((self.cycle, work_cpu))
             if lateness >= self.period_s:
                 self.missed += 1

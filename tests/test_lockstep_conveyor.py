@@ -15,11 +15,12 @@ from twin.files.scene import load_scene
 from twin.plants.devices import open_scene_conveyor, open_scene_robot
 from twin.plants.kinematic import KinematicPlant
 from twin.plants.lockstep import LockstepPlant
-from twin.runfolder.layout import FLUSH_ROWS
 
 from . import contents
 from .lockstepruns import assert_nothing_of_ours, run_system
 from .machine import real_time
+
+_ROWS_BEFORE_FAULT = 280  # the case's rows on disk when a fault comes: 2 s of 7.1 ms periods
 
 
 def _robot_and_conveyor_run(tmp_path):
@@ -77,9 +78,9 @@ def test_a_board_lost_mid_run_stops_the_motion_safely(short_scene, tmp_path, fau
 def _board_lost_run(scene, tmp_path, fault):
     conveyor = open_scene_conveyor(scene, "emulator")
     plant = LockstepPlant(scene, None, conveyor)
-    # the fault once the case is on its path: its log has its first rows on disk (they
-    # go in every FLUSH_ROWS periods), not at a time from the start, which the start's
-    # own length (sampling, the move to the start, the settling) would make vary
+    # the fault once the case is 2 s on its path (its log's rows on disk), not at a time
+    # from the start, which the start's own length (sampling, the move to the start, the
+    # settling) would make vary
     seen: list[int] = []
     done = threading.Event()
 
@@ -90,7 +91,7 @@ def _board_lost_run(scene, tmp_path, fault):
                 continue
             with log.open("rb") as f:
                 rows = sum(1 for _ in f) - 1
-            if rows >= FLUSH_ROWS:
+            if rows >= _ROWS_BEFORE_FAULT:
                 seen.append(rows)
                 getattr(conveyor.emulator, fault)()
                 return

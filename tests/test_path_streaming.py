@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -390,3 +391,64 @@ def test_the_compiled_period_follows_the_path_as_it_grows_and_ends():
     else:
         raise AssertionError("the path never ended")
     assert k > finish_at and pds[0].s_m > paths[0].length_m - 1e-9
+
+
+def test_a_real_time_periods_upkeep_waits_for_the_time_and_never_longer_than_its_bound():
+    """A real-time period short of time puts the path's upkeep off (control.period's
+    ``upkeep`` False; twin.case.upkeep.UpkeepBudget decides it from the plant's spare
+    time): the path's growth is taken UPKEEP_WAIT_MAX periods late at the latest, the
+    references before it are the old path's, and the tool still reaches the end; with
+    the time to spare nothing waits and the references are the program device's own."""
+    from control.events import EventDetector
+    from control.period import P_S, UPKEEP_WAIT_MAX, ControlPeriod
+    from control.stream_core import DONE, N_SAMPLE
+    from scenes import SCENES_DIR
+    from twin.case.loop import build_cycle, initial_config
+    from twin.case.upkeep import UpkeepBudget
+    from twin.files.scene import load_scene
+
+    scene = load_scene(SCENES_DIR / "paper_sim.toml")
+    c, config = scene.control, initial_config(scene)
+    first, second = scene.segments[0].waypoints, scene.segments[1].waypoints
+    detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
+    paths = SplinePath(), SplinePath(), SplinePath()
+    periods = [
+        ControlPeriod(
+            ProgramDevice(p, c.tool_speed_m_s, c.dt_s, config, c.speed_ramp_s),
+            build_cycle(scene, config, hold_q7=False),
+            detector,
+        )
+        for p in paths
+    ]
+    budgets = [UpkeepBudget(lambda: math.inf), UpkeepBudget(lambda: 0.0)]
+    for p in paths:
+        p.append(first)
+    first_periods = round(paths[0].length_m / (c.tool_speed_m_s * c.dt_s))
+    grow_at = first_periods // 2
+    q7 = scene.q7_start_m
+    took_at = None
+    ends = [None, None, None]
+    for k in range(10 * first_periods):
+        if k == grow_at:
+            for p in paths:
+                p.append(second)
+                p.finish()
+        t = k * c.dt_s
+        bits = [periods[0].step(t, q7, q7, upkeep=(k < grow_at or k > grow_at + 50))]
+        bits += [b.step(pd, t, q7, q7) for b, pd in zip(budgets, periods[1:], strict=True)]
+        cells = [pd.per[P_S : P_S + N_SAMPLE].tolist() for pd in periods]
+        assert cells[1] == cells[0] or grow_at <= k <= grow_at + 50, k  # (no time: never)
+        assert periods[0].waited <= UPKEEP_WAIT_MAX and periods[2].waited <= UPKEEP_WAIT_MAX
+        if k >= grow_at and took_at is None and periods[0].waited == 0:
+            took_at = k
+        for i, b in enumerate(bits):
+            if b & DONE and ends[i] is None:
+                ends[i] = k
+        if all(e is not None for e in ends):
+            break
+    assert took_at == grow_at + UPKEEP_WAIT_MAX, took_at
+    assert all(e is not None for e in ends), ends  # the path's growth was taken: it ended
+    assert budgets[0].waits == 0 and budgets[0].forced == 0
+    assert budgets[1].waits > 0 and budgets[1].forced > 0
+    # the one put off as long as it may be is as far behind as the wait, no further
+    assert ends[0] - ends[1] <= UPKEEP_WAIT_MAX and ends[2] - ends[1] <= UPKEEP_WAIT_MAX

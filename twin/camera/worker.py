@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -43,6 +44,7 @@ _CHUNK_CONTOUR = 400  # contour points (x, y, z) per message: the same
 _READY_TIMEOUT_S = 120.0
 _ANSWER_TIMEOUT_S = 300.0  # a picture planned in simulated time: seconds, not minutes
 _DRAIN = 8  # the most messages one read without waiting takes in (tens of us each)
+_MESSAGE_S = 0.001  # the spare time a further message is read in (a slow machine's worst)
 _CLOSED = object()  # the requests' sender is told to end
 
 
@@ -265,16 +267,24 @@ class CameraWorker:
                 self._send_failed = str(e) or type(e).__name__
                 return
 
-    def read(self, wait: bool, look: int | None = None) -> ShotDone | None:
+    def read(
+        self, wait: bool, look: int | None = None, spare: Callable[[], float] | None = None
+    ) -> ShotDone | None:
         """The next finished job: with ``wait``, read until one is complete (or, with
         ``look``, until that look is answered: None if no job completed first); without,
-        at most one message (None unless it completed a job)."""
+        what has come, up to :data:`_DRAIN` messages, and after the first only while
+        ``spare()`` (the plant's :meth:`spare_s`) leaves :data:`_MESSAGE_S` for the next
+        (None unless it completed a job)."""
         deadline = time.monotonic() + _ANSWER_TIMEOUT_S
         taken = 0
         while True:
             if look is not None and self.looked >= look:
                 return None
-            if not wait and (taken >= _DRAIN or not self._conn.poll(0)):
+            if not wait and (
+                taken >= _DRAIN
+                or (taken and spare is not None and spare() < _MESSAGE_S)
+                or not self._conn.poll(0)
+            ):
                 return None
             if wait and not self._conn.poll(0.1):
                 FLAG.check()  # (a signal while waiting for the worker: the case ends now)

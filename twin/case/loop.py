@@ -36,6 +36,7 @@ from twin.case.setup import (
     scene_path,
     scene_relay,
 )
+from twin.case.upkeep import UpkeepBudget
 from twin.files.scene import Scene
 from twin.plants.base import Plant
 from twin.plants.kinematic import KinematicPlant
@@ -151,6 +152,8 @@ class _CaseLoop(_Periods, _Admitting):
             self.t_max = max(self.t_max, self.parts.last_capture_s + 10.0)
         self.ev_out = None
         self.segments = SegmentPreparer() if plant.wall_clock else None
+        # in real time, the path's upkeep when the period has the time for it
+        self.upkeep = UpkeepBudget(plant.spare_s) if plant.wall_clock else None
         self.recording = recording
         self.recorder = PeriodRecorder(
             self.result, plant, log, scene.axis, recording, self._part_in_cell
@@ -200,6 +203,8 @@ class _CaseLoop(_Periods, _Admitting):
             r.end_reason = reason
             r.max_step_ratio = self.detector.max_step_ratio
             r.take_shaping(self.plant.shaper)
+            if self.upkeep is not None:
+                r.upkeep = self.upkeep.summary()
             if self.pd.accel_m_s2 is not None:
                 r.tool_speed_min_m_s = self.pd.slowest_m_s
                 r.tool_speed_min_at_m = self.pd.slowest_at_m

@@ -163,7 +163,7 @@ class PartsInTheLoop:
             if self.wait:
                 yield self._finished(self.worker.read(wait=True))
         if not self.wait and self.in_flight:
-            done = self.worker.read(wait=False)
+            done = self.worker.read(wait=False, spare=self.plant.spare_s)
             if done is not None:
                 yield self._finished(done)
 
@@ -180,7 +180,7 @@ class PartsInTheLoop:
                     yield self._finished(done)
                 return
         if not self.wait:
-            done = worker.read(wait=False)
+            done = worker.read(wait=False, spare=self.plant.spare_s)
             if done is not None:
                 yield self._finished(done)
 

@@ -55,6 +55,7 @@ class _Periods:
             self.planner.begin(period)
             self._foreseen()
         record = self.recorder.record
+        upkeep = self.upkeep
         path_grew = self.recording.path_grew if self.recording is not None else None
         k = 0
         flag = FLAG
@@ -69,7 +70,10 @@ class _Periods:
             self.take_pictures(t, q_act, q7_meas)
             if path_grew is not None:
                 path_grew(t, self.path.r_list)
-            bits = period.step(t, q7_meas, q7_ref)
+            if upkeep is None:
+                bits = period.step(t, q7_meas, q7_ref)
+            else:  # (in real time: the path's upkeep when the period has the time)
+                bits = upkeep.step(period, t, q7_meas, q7_ref)
             cells = period.per.tolist()
             if bits & STOP:
                 period.stopped(q7_ref)  # (raises for a singular first pose)

@@ -149,6 +149,8 @@ class CaseResult:
     q7: Q7Figures | None = None  # how q7's reference moved (set by the case loop)
     guard_periods: int = 0  # the planned case: the periods its guard (the relay) drove
     plan_times_s: list[float] = field(default_factory=list)  # each plan's making [s]
+    # in real time: the periods whose upkeep waited for the time (twin.case.upkeep)
+    upkeep: dict | None = None
 
     def q7_figures(self) -> dict[str, object]:
         """The q7 figures of summary.json: its reference's travel, reversals, peak speed
@@ -313,6 +315,8 @@ class CaseResult:
             # the periods the shaping cut the cycle's joint references in, in every mode:
             # what the robot is sent, the twin alone is sent too
             "shaping": self.shaping,
+            # real time only: the periods whose path upkeep waited (null in simulated time)
+            "upkeep": self.upkeep,
             "indicators_max": self.indicator_figures(),
             "events": [e.as_dict() for e in self.events],
             "events_by_kind": by_kind,

@@ -88,6 +88,12 @@ class Plant(Protocol):
         """Drive towards the references for one control period (``q_ref`` None: hold
         where the references last were, an emergency stop)."""
 
+    def spare_s(self) -> float:
+        """Seconds this period still has for work that may wait a period (the path's
+        upkeep, the camera's messages) with the rest of its own work done in time;
+        ``math.inf`` in simulated time (nothing waits there: a run is the same on any
+        machine)."""
+
     def tcp_base(self) -> Sequence[float]:
         """The actual TCP in the base frame [m], as last measured (x, y, z)."""
 

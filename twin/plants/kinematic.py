@@ -5,6 +5,8 @@ the period before (what the path design is checked with)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from control.kinematics import fk
@@ -53,6 +55,9 @@ class KinematicPlant:
 
     def tcp_base(self) -> np.ndarray:
         return fk(self.scene.robot.geometry, self._q).r
+
+    def spare_s(self) -> float:
+        return math.inf  # (simulated time: nothing waits)
 
     def voltages(self) -> list[float]:
         return []

@@ -33,7 +33,7 @@ import numpy as np
 
 from control.errors import TwincellError
 from control.kinematics import fk
-from hardware.clock import PeriodClock
+from hardware.clock import SPIN_S, PeriodClock
 from hardware.conveyor import ConveyorError, ConveyorLink
 from hardware.devices import Device
 from hardware.melfa import LinkLostError, MelfaLink
@@ -59,6 +59,7 @@ __all__ = ["DivergenceSettings", "LockstepPlant", "StartError"]
 _HOLD_PERIODS = 3  # at rest after the stop, before the end packet
 _REPLY_RESERVE_S = 0.0025  # kept of a period for the twin's step and the next computing
 _REPLY_MIN_WAIT_S = 0.001
+_AFTER_UPKEEP_S = 0.0015  # a period's work after its upkeep: the record, the shaping
 _STOP_MAX_S = 5.0  # a stop longer than this would be a bug: it ends anyway
 
 
@@ -287,6 +288,11 @@ class LockstepPlant(_LockstepReport):
         if self._robot_q is None:
             return None
         return fk(self.scene.robot.geometry, self._robot_q).r
+
+    def spare_s(self) -> float:
+        """To the next tick, less the spin before it and the period's work after the
+        upkeep (its record, the shaping): what may wait uses only that."""
+        return self.clock.until_next() - SPIN_S - _AFTER_UPKEEP_S
 
     def tcp_base(self) -> tuple[float, float, float]:
         return self.twin.tcp_base()

@@ -5,6 +5,8 @@ acceleration), so the twin alone is sent what the robot would be."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from control.belt_rule import B_CMD, BeltRule
@@ -155,6 +157,9 @@ class TwinPlant:
         kinematics of the measured joints (the point PyBullet's link state gives of the
         same rigid links, :meth:`Cell.tcp_base`, to its rounding; a fifth of the cost)."""
         return tool_point(self._G, self._readings, self._q_start)
+
+    def spare_s(self) -> float:
+        return math.inf  # (simulated time: nothing waits)
 
     def voltages(self) -> list[float]:
         return self._volts.tolist()

@@ -103,7 +103,10 @@ whose part's outline is known, else empty); ``q7_reversals`` the reversals of q7
 velocity reference so far (a tenth of v7 one way to a tenth the other:
 :class:`twin.case.result.Q7Figures`)."""
 
-FLUSH_ROWS = 200
+FLUSH_ROWS = 10
+"""Rows kept before they are written: formatting a row costs 40-60 us on a slow machine,
+so a real-time loop writes a few at a time (0.4 ms every 10 periods), not a second's
+worth in one period (200 rows took 8-12 ms, more than a period)."""
 _INTEGER_COLUMNS = frozenset(
     {"switch", "dry", "contour_part", "robot_ccount", "robot_tcount", "q7_reversals"}
 )
