@@ -12,14 +12,14 @@ run ends with).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
+import numpy as np
+
+from control import shaping_core as sc
 from control.errors import InputError
 
 __all__ = ["JointShaper"]
-
-_TWO_PI = 2.0 * math.pi
 
 
 class JointShaper:
@@ -59,75 +59,65 @@ class JointShaper:
             b - a <= 2 * margin_rad for a, b in zip(lower, upper, strict=True)
         ):
             raise InputError("margin_rad", "expected a margin smaller than half of every range")
-        self.lo = [v + margin_rad for v in lower]
-        self.hi = [v - margin_rad for v in upper]
-        self.v_max = list(qd_max)
-        self.a_max = [v / accel_time_s for v in qd_max]
         self.dt = dt_s
-        self.q = [0.5 * (a + b) for a, b in zip(self.lo, self.hi, strict=True)]
-        self.v = [0.0] * n
-        self._target = list(self.q)
-        self.peak_accel_ratio = 0.0
-        self.peak_speed_ratio = 0.0
+        S = np.zeros((sc.S_ROWS, n))
+        S[sc.S_LO] = [v + margin_rad for v in lower]
+        S[sc.S_HI] = [v - margin_rad for v in upper]
+        S[sc.S_VMAX] = qd_max
+        S[sc.S_AMAX] = [v / accel_time_s for v in qd_max]
+        S[sc.S_Q] = 0.5 * (S[sc.S_LO] + S[sc.S_HI])
+        S[sc.S_TARGET] = S[sc.S_Q]
+        self._S = S  # (control.shaping_core's rows: the limits, the command, its speed)
+        self._P = np.zeros(2)  # the peaks, accel and speed, over their limits
         self.limited = 0
+
+    lo = property(lambda self: self._S[sc.S_LO].tolist())
+    hi = property(lambda self: self._S[sc.S_HI].tolist())
+    v_max = property(lambda self: self._S[sc.S_VMAX].tolist())
+    a_max = property(lambda self: self._S[sc.S_AMAX].tolist())
+    q = property(lambda self: self._S[sc.S_Q].tolist())
+    v = property(lambda self: self._S[sc.S_V].tolist())
+
+    @property
+    def peak_accel_ratio(self) -> float:
+        return float(self._P[sc.P_ACCEL])
+
+    @peak_accel_ratio.setter
+    def peak_accel_ratio(self, value: float) -> None:
+        self._P[sc.P_ACCEL] = value
+
+    @property
+    def peak_speed_ratio(self) -> float:
+        return float(self._P[sc.P_SPEED])
+
+    @peak_speed_ratio.setter
+    def peak_speed_ratio(self, value: float) -> None:
+        self._P[sc.P_SPEED] = value
 
     def reset(self, q: Sequence[float]) -> None:
         """At rest at q [rad] (clamped into the limits)."""
-        self.q = [min(max(v, a), b) for v, a, b in zip(q, self.lo, self.hi, strict=True)]
-        self.v = [0.0] * len(self.q)
-        self._target = list(self.q)
+        S = self._S
+        S[sc.S_Q] = [min(max(v, a), b) for v, a, b in zip(q, self.lo, self.hi, strict=True)]
+        S[sc.S_V] = 0.0
+        S[sc.S_TARGET] = S[sc.S_Q]
 
     @property
     def at_rest(self) -> bool:
-        return all(v == 0.0 for v in self.v)
-
-    def _stoppable(self, j: int, d: float) -> float:
-        """The largest speed from which joint j can stop within distance d [rad],
-        slowing by at most its limit each period. In units of a dt per period and
-        a dt^2: from x (n = floor x) it travels (n + 1) x - n (n + 1) / 2 to rest."""
-        a_dt = self.a_max[j] * self.dt
-        D = max(d, 0.0) / (a_dt * self.dt)
-        n = math.floor((math.sqrt(1.0 + 8.0 * D) - 1.0) / 2.0)
-        return a_dt * min(n + 1.0, (D + 0.5 * n * (n + 1)) / (n + 1))
-
-    def _move(self, j: int, v: float) -> None:
-        """Joint j towards speed v for one period: within its speed, slowed in time for
-        its limits, and within its acceleration (checked last: never exceeded)."""
-        dt, a = self.dt, self.a_max[j]
-        v = min(max(v, -self.v_max[j]), self.v_max[j])
-        v = min(v, self._stoppable(j, self.hi[j] - self.q[j]))
-        v = max(v, -self._stoppable(j, self.q[j] - self.lo[j]))
-        v = min(max(v, self.v[j] - a * dt), self.v[j] + a * dt)
-        q = min(max(self.q[j] + v * dt, self.lo[j]), self.hi[j])
-        v = (q - self.q[j]) / dt  # as moved
-        self.peak_accel_ratio = max(self.peak_accel_ratio, abs(v - self.v[j]) / (a * dt))
-        self.peak_speed_ratio = max(self.peak_speed_ratio, abs(v) / self.v_max[j])
-        self.v[j], self.q[j] = v, q
+        return not self._S[sc.S_V].any()
 
     def step(self, q_ref: Sequence[float]) -> list[float]:
-        """One period's command for the references q_ref [rad]."""
-        dt = self.dt
-        changed = False
-        for j, ref in enumerate(q_ref):
-            # the reference the short way round from where the command is, held at a limit
-            target = self.q[j] + math.remainder(ref - self.q[j], _TWO_PI)
-            target = min(max(target, self.lo[j]), self.hi[j])
-            v_ref = (target - self._target[j]) / dt
-            lag = self._target[j] - self.q[j]  # how far behind the last target it was
-            catch_up = math.copysign(min(self._stoppable(j, abs(lag)), abs(lag) / dt), lag)
-            v = min(max(v_ref + catch_up, -self.v_max[j]), self.v_max[j])
-            self._target[j] = target
-            self._move(j, v)
-            changed = changed or abs(math.remainder(ref - self.q[j], _TWO_PI)) > 1e-9
-        self.limited += changed
-        return list(self.q)
+        """One period's command for the references q_ref [rad]: each the short way round
+        from where the command is, held at a limit, caught up with as fast as it can
+        stop, within the speed, slowed in time for the limits, and within the
+        acceleration (checked last: never exceeded); :mod:`control.shaping_core`."""
+        ref = np.asarray(q_ref, dtype=np.float64)
+        if ref.shape != (self._S.shape[1],):
+            raise InputError("q_ref", f"expected {self._S.shape[1]} joint references")
+        self.limited += sc.shape_step(self._S, self._P, ref, self.dt)
+        return self._S[sc.S_Q].tolist()
 
     def stop_step(self) -> list[float]:
         """One period of the decelerating stop: every joint slows at a common rate, so
         that all come to rest together (on the line they were moving along)."""
-        dt = self.dt
-        t_stop = max(abs(v) / a for v, a in zip(self.v, self.a_max, strict=True))
-        for j, v in enumerate(self.v):
-            self._move(j, 0.0 if t_stop <= dt else v * (1.0 - dt / t_stop))
-        self._target = list(self.q)
-        return list(self.q)
+        sc.stop_step(self._S, self._P, self.dt)
+        return self._S[sc.S_Q].tolist()

@@ -115,3 +115,48 @@ def test_the_stop_decelerates_all_joints_together_within_the_limit():
     # it takes the time the hardest-pressed joint needs, no more
     t_need = max(abs(vel) / (np.array(V) / T_ACC))
     assert len(cmds) - 1 <= math.ceil(t_need / DT) + 1
+
+
+def test_the_compiled_shaper_is_the_python_one_to_the_bit():
+    """control.shaping_core's period against the Python it replaced (tests/shaping_reference):
+    the same commands, speeds, peaks and count of limited periods to the bit, over random
+    limits and references that wander, jump, wrap past +-pi and run past the limits, with
+    decelerating stops between; and its remainder is math.remainder's, halfway cases
+    included."""
+    from control.shaping_core import remainder
+
+    from .shaping_reference import PythonShaper
+
+    rng = np.random.default_rng(7)
+    for x, y in [(3.0, 2.0), (1.0, 2.0), (5.0, 2.0), (-3.0, 2.0), (-0.0, 2.0), (7.0, 2.0)]:
+        assert math.copysign(1.0, remainder(x, y)) * remainder(x, y) == math.copysign(
+            1.0, math.remainder(x, y)
+        ) * math.remainder(x, y)
+        assert remainder(x, y) == math.remainder(x, y)
+    for x in rng.normal(0.0, 20.0, 20000):
+        assert remainder(x, 2 * math.pi) == math.remainder(x, 2 * math.pi), x
+    for trial in range(12):
+        n = 6
+        lo = rng.uniform(-3.3, -0.2, n)
+        hi = lo + rng.uniform(0.5, 6.0, n)
+        v = rng.uniform(1.0, 12.0, n)
+        args = (lo.tolist(), hi.tolist(), v.tolist(), rng.uniform(0.05, 0.5), DT)
+        margin = float(rng.uniform(0.0, 0.01))
+        a, b = JointShaper(*args, margin_rad=margin), PythonShaper(*args, margin_rad=margin)
+        q0 = rng.uniform(lo, hi)
+        a.reset(q0.tolist()), b.reset(q0.tolist())
+        ref = q0.copy()
+        for k in range(1500):
+            ref = ref + rng.normal(0.0, 0.02, n)
+            if rng.random() < 0.01:
+                ref = ref + rng.choice([-2 * math.pi, 2 * math.pi, 3.0], n)
+            if rng.random() < 0.01:
+                ref = rng.uniform(lo - 1.0, hi + 1.0)
+            if k % 500 > 470:  # a stop now and then
+                got, want = a.stop_step(), b.stop_step()
+            else:
+                got, want = a.step(ref.tolist()), b.step(ref.tolist())
+            assert got == want and a.v == b.v, (trial, k)
+            assert a.peak_accel_ratio == b.peak_accel_ratio, (trial, k)
+            assert a.peak_speed_ratio == b.peak_speed_ratio, (trial, k)
+            assert a.limited == b.limited and a.at_rest == b.at_rest, (trial, k)

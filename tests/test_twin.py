@@ -348,7 +348,7 @@ def test_every_compiled_kernel_has_its_one_signature():
     is declared is converted, not compiled for."""
     from numba.core.registry import CPUDispatcher
 
-    from control import core, fk_core, ik_core, kinematics, period, stream_core
+    from control import core, fk_core, ik_core, kinematics, period, shaping_core, stream_core
     from twin.runfolder import cells
     from twin.sim import dynamics
     from vision import (
@@ -367,6 +367,7 @@ def test_every_compiled_kernel_has_its_one_signature():
     kernels = [
         (mod.__name__, name, obj)
         for mod in (core, ik_core, drive_core, kinematics, fk_core, isoline, cells, stream_core)
+        + (shaping_core,)
         + (period, dynamics, camera, gauss, light, pixelwise, refine, resample, simplify)
         + (levels, splines)
         for name, obj in vars(mod).items()
