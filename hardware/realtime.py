@@ -6,17 +6,20 @@ the loop goes on at normal priority.
 
 On Linux the policy belongs to a thread: :func:`enter_realtime` sets the calling
 thread's, :func:`leave_realtime` puts back what it found; :func:`make_process_realtime`
-sets another process's (an emulator's). :func:`stolen_s` reads how much time a hypervisor
+sets another process's (an emulator's); :func:`raise_helpers` the loop's process's other
+threads' while it runs. :func:`stolen_s` reads how much time a hypervisor
 has taken from this machine's virtual CPUs (the stalls no scheduling inside prevents).
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import logging
 import os
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -24,11 +27,14 @@ from dataclasses import dataclass, field
 __all__ = [
     "DEFAULT_PRIORITY",
     "EMULATOR_PRIORITY",
+    "HELPER_PRIORITY",
     "RealtimeState",
     "SWITCH_INTERVAL_S",
     "enter_realtime",
     "leave_realtime",
+    "lower_helpers",
     "make_process_realtime",
+    "raise_helpers",
     "realtime_refused",
     "realtime_section",
     "stolen_s",
@@ -47,6 +53,15 @@ them, as it could not slow real devices) but below the loop that talks to them: 
 emulated board catching up on its lag, at 2.7 times real time, must not preempt the loop
 for milliseconds (a real board has a core of its own). The loop waits for their replies
 with the CPU free, so they answer at once all the same."""
+
+HELPER_PRIORITY = 60
+"""The SCHED_FIFO priority the loop's process's other Python threads get while a real-time
+loop runs (:func:`raise_helpers`: the segments' sampler, the camera's requests, the parts
+log), below the emulated devices and the loop. They share the interpreter's lock with
+the loop: at normal priority, one that an ordinary process preempts while it holds the
+lock keeps the loop waiting for it until the scheduler gives it a CPU again,
+milliseconds on a busy machine (a command that goes out late); at this priority nothing
+ordinary preempts it, and the loop has the lock back within the switch interval."""
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 _PROC_STAT = "/proc/stat"
@@ -182,6 +197,38 @@ def realtime_refused(priority: int = DEFAULT_PRIORITY) -> str | None:
         return f"SCHED_FIFO: {e.strerror} (needs root or CAP_SYS_NICE)"
     os.sched_setscheduler(0, previous[0], os.sched_param(previous[1]))
     return None
+
+
+def raise_helpers(priority: int = HELPER_PRIORITY) -> list[tuple[int, int, int]]:
+    """Every other Python thread of this process that runs at normal priority put under
+    SCHED_FIFO at ``priority`` (see :data:`HELPER_PRIORITY`), where permitted; threads
+    already under a real-time policy (the emulators') are left as they are. Returns what
+    :func:`lower_helpers` puts back: (thread id, policy, priority) of each one raised."""
+    if not hasattr(os, "sched_setscheduler"):
+        return []
+    raised = []
+    me = threading.get_native_id()
+    for t in threading.enumerate():
+        tid = t.native_id
+        if tid is None or tid == me:
+            continue
+        try:
+            policy = os.sched_getscheduler(tid)
+            if policy not in (os.SCHED_OTHER, os.SCHED_BATCH):
+                continue
+            prio = os.sched_getparam(tid).sched_priority
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError:  # (it ended meanwhile, or the OS refuses)
+            continue
+        raised.append((tid, policy, prio))
+    return raised
+
+
+def lower_helpers(raised: list[tuple[int, int, int]]) -> None:
+    """Put back the threads :func:`raise_helpers` raised (those still running)."""
+    for tid, policy, prio in raised:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(tid, policy, os.sched_param(prio))
 
 
 def make_process_realtime(pid: int, priority: int = EMULATOR_PRIORITY) -> bool:

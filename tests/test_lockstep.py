@@ -371,3 +371,47 @@ def scene_limit_time(scene) -> float:
     """When q6 reaches its limit with the joints following their references exactly."""
     res = run_case(scene, "system", initial_config(scene))
     return next(e.time_s for e in res.events if e.kind == "joint_limit" and e.joint == 6)
+
+
+def test_the_loops_process_other_threads_run_above_ordinary_ones_while_it_runs(scene, tmp_path):
+    """A Python thread of the loop's process that holds the interpreter's lock must not
+    wait behind ordinary processes while the loop waits for it: while the loop runs, the
+    process's threads at normal priority run under SCHED_FIFO at HELPER_PRIORITY (below the
+    emulated controller's thread, which keeps its own), and after it they are put back."""
+    import os
+    import threading
+
+    from hardware.realtime import HELPER_PRIORITY, realtime_refused
+
+    if (why := realtime_refused()) is not None:
+        pytest.skip(f"no real-time scheduling here: {why}")
+    release = threading.Event()
+    helper = threading.Thread(target=release.wait, name="a-helper", daemon=True)
+    helper.start()
+    seen: list[tuple[int, int, int, int]] = []
+
+    class _Watched(LockstepPlant):
+        def actuate(self, q_ref, q7_ref_m, q7_vel_m_s):
+            if not seen:
+                emu = next(t for t in threading.enumerate() if t.name == "melfa-emulator")
+                seen.append(
+                    (
+                        os.sched_getscheduler(helper.native_id),
+                        os.sched_getparam(helper.native_id).sched_priority,
+                        os.sched_getscheduler(emu.native_id),
+                        os.sched_getparam(emu.native_id).sched_priority,
+                    )
+                )
+            super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
+
+    try:
+        plant = _Watched(scene, open_scene_robot(scene, "emulator"))
+        run_system(scene, tmp_path, plant)
+        assert seen, "the loop never ran a period"
+        policy, prio, emu_policy, emu_prio = seen[0]
+        assert (policy, prio) == (os.SCHED_FIFO, HELPER_PRIORITY), seen
+        assert emu_policy == os.SCHED_FIFO and emu_prio > HELPER_PRIORITY, seen
+        assert os.sched_getscheduler(helper.native_id) == os.SCHED_OTHER  # put back
+    finally:
+        release.set()
+        helper.join(5)

@@ -2,11 +2,12 @@
 
 Sampling a segment (its splines, :func:`control.path.prepare_segment`) takes several
 milliseconds, most of a 7.1 ms period; a loop on real devices must not do it between two
-ticks. :class:`SegmentPreparer` does it in a thread of normal priority, from the path's
-end as it is when asked; the loop attaches the result when it is ready and still starts
-where the path ends (else it asks again from the new end), a few periods later than
-the segment's arrival. Runs in simulated time sample in the loop, as before: they wait
-for nothing, and the same scene gives the same run.
+ticks. :class:`SegmentPreparer` does it in a thread of its own (normal priority; under
+SCHED_FIFO below the loop while a lockstep loop runs, :func:`hardware.realtime.raise_helpers`),
+from the path's end as it is when asked; the loop attaches the result when it is ready
+and still starts where the path ends (else it asks again from the new end), a few
+periods later than the segment's arrival. Runs in simulated time sample in the loop, as
+before: they wait for nothing, and the same scene gives the same run.
 """
 
 from __future__ import annotations

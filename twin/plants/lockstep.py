@@ -42,6 +42,8 @@ from hardware.realtime import (
     RealtimeState,
     enter_realtime,
     leave_realtime,
+    lower_helpers,
+    raise_helpers,
     stolen_s,
 )
 from twin.files.scene import Scene
@@ -107,6 +109,7 @@ class LockstepPlant(_LockstepReport):
         self.stop_reason: str | None = None
         self.realtime = RealtimeState(requested=realtime)
         self._want_realtime = (realtime, priority)
+        self._helpers: list[tuple[int, int, int]] = []  # the threads raised with the loop
         self.ends_on = frozenset({"joint_limit"})
         self.wall_clock = True
         # the reply read in a period's actuate reports the arm at that command's tick,
@@ -173,6 +176,8 @@ class LockstepPlant(_LockstepReport):
         process gets the interpreter within 0.2 ms, not the default 5."""
         wanted, priority = self._want_realtime
         self.realtime = enter_realtime(priority, requested=wanted)
+        if self.realtime.fifo:  # (the interpreter's lock's other holders: see HELPER_PRIORITY)
+            self._helpers = raise_helpers()
         self._stolen_at_start = stolen_s()
         # the run's signals as a flag (twin.signals), which the case loop ends on at a
         # period's start: never an exception raised wherever the loop happens to be
@@ -376,6 +381,8 @@ class LockstepPlant(_LockstepReport):
 
     def close(self) -> None:
         gc.enable()
+        lower_helpers(self._helpers)
+        self._helpers = []
         leave_realtime(self.realtime)
         if self._signals is not None:
             self._signals.__exit__(None, None, None)
