@@ -57,3 +57,18 @@ def test_a_start_the_controller_stopped_is_the_machine_s_timing():
     with pytest.warns(RealTimeRetry, match="timing failure"):
         real_time(check)
     assert len(tries) == 2
+
+
+def test_a_retry_in_the_suite_is_shown_and_the_test_goes_on(request):
+    """Under the suite's own warning filters (every warning an error, pyproject.toml),
+    a retry is a warning that is shown, not an error that fails the test it saves."""
+    tries = []
+
+    def check():
+        tries.append(1)
+        timing(len(tries) > 1, "a period missed")
+        return "passed"
+
+    assert real_time(check) == "passed" and len(tries) == 2
+    said = [v for k, v in request.node.user_properties if k == "real_time_retry"]
+    assert len(said) == 1 and "a period missed" in said[0]
