@@ -8,11 +8,22 @@ period is a missed period and is counted as such, and the ticks it went past are
 skipped (the next cycle begins on the next tick of the same grid: a device that fitted
 its own cycle to the loop's phase keeps it).
 
-A late cycle has one of two causes, and the clock tells them apart: the loop's own
+A late cycle has one of three causes, and the clock tells them apart: the loop's own
 computing (the previous cycle's work, in the thread's CPU time, filled the period:
-:attr:`PeriodClock.overruns`), or the machine (the work was done in time, and the thread
-was not running when it should have been: preempted, or its virtual CPU descheduled by a
-hypervisor, which no scheduling inside the machine prevents).
+:attr:`PeriodClock.overruns`); the machine running slow (the work filled the period in
+CPU time, but the processor did less in each CPU second than it does: a virtual CPU
+slowed by its host, which shows as no steal: :attr:`PeriodClock.slow`); or the machine
+not running the thread (the work was done in time, and the thread was not running when
+it should have been: preempted, or its virtual CPU descheduled by a hypervisor, which no
+scheduling inside the machine prevents).
+
+The processor's speed is the clock's own yardstick, taken in the same run: the spin
+before each deadline is a fixed loop, and how many of its turns a CPU second holds
+(the thread's CPU time, so neither a preemption nor a wait for the interpreter's lock
+counts) against the median of the run's last few hundred spins is the machine's speed
+then. A cycle whose work, scaled to the speed the spins beside it measured (the slower
+of the one before the work and the one after), would have fitted the period was slowed
+by the machine; any other is the loop's own.
 """
 
 from __future__ import annotations
@@ -21,13 +32,28 @@ import math
 import time
 from dataclasses import dataclass, field
 
-__all__ = ["SPIN_S", "WORK_BIN_S", "PeriodClock"]
+__all__ = ["SPIN_S", "SPEED_SLOW", "WORK_BIN_S", "PeriodClock", "judge_overrun"]
 
 SPIN_S = 0.0008
 """The last stretch before a deadline, spun, not slept [s]."""
 WORK_BIN_S = 1e-5
 """Width of the bins of the work's CPU time [s]."""
 _WORK_BINS = 5000  # to 50 ms
+SPEED_SLOW = 0.5
+"""A spin at less than this share of the run's median speed is a slow machine's (counted
+in :attr:`PeriodClock.slow_spins`)."""
+_SPEED_RING = 256  # the spins the median speed is taken over
+_SPEED_EVERY = 32  # new spins between two medians
+_SPIN_MIN_CPU_S = 2e-4  # a shorter spin (the sleep overshot) measures nothing
+
+
+def judge_overrun(work_cpu_s: float, speed: float | None, budget_s: float) -> str:
+    """Whose a cycle's work over ``budget_s`` of CPU time is: ``"slow"`` (the machine's)
+    where the work, at the processor's usual speed (``speed``, its measured share of it;
+    None: not measured), would have fitted; ``"overrun"`` (the loop's own) otherwise."""
+    if speed is not None and work_cpu_s * min(speed, 1.0) <= budget_s:
+        return "slow"
+    return "overrun"
 
 
 @dataclass
@@ -39,7 +65,14 @@ class PeriodClock:
         late: (cycle, how late [s]) of every cycle that began after its deadline.
         missed: Cycles that began a whole period or more late.
         overruns: (cycle, the work's CPU time [s]) of the late cycles whose previous
-            cycle's work took more CPU time than the period leaves (the loop's own fault).
+            cycle's work took more CPU time than the period leaves, and would have at the
+            machine's usual speed (the loop's own fault).
+        slow: (cycle, the work's CPU time [s], the machine's speed) of the late cycles
+            whose work took more CPU time than the period leaves only because the
+            processor ran slow (the machine's; see the module).
+        slow_spins: Spins that measured the machine below :data:`SPEED_SLOW` of its speed.
+        speed_min: The slowest the spins measured the machine, as a share of its median
+            speed (None before a median).
         work_cpu_hist: How many cycles' work took each CPU time (from a cycle's start
             to the next wait), in bins of :data:`WORK_BIN_S` (the last: that or more): a
             run of hours keeps a few kilobytes.
@@ -51,12 +84,20 @@ class PeriodClock:
     missed: int = 0
     cycle: int = 0
     overruns: list[tuple[int, float]] = field(default_factory=list)
+    slow: list[tuple[int, float, float]] = field(default_factory=list)
+    slow_spins: int = 0
+    speed_min: float | None = None
     work_cpu_hist: list[int] = field(default_factory=lambda: [0] * _WORK_BINS)
     work_cpu_max_s: float = 0.0
     _deadline: float | None = None
     _due: float | None = None
     _cpu_mark: float = 0.0
     starts: list[float] = field(default_factory=list)
+    _rates: list[float] = field(default_factory=list)
+    _rate_ref: float | None = None
+    _fresh_rates: int = 0
+    _speed: float | None = None  # the last spin's
+    _pending: tuple[int, float, float | None] | None = None  # an over-budget cycle's
 
     def start(self) -> float:
         """Begin: the first cycle starts now."""
@@ -74,8 +115,56 @@ class PeriodClock:
         return self._due
 
     def overran(self, cycle: int) -> bool:
-        """Whether ``cycle`` began late through the loop's own work."""
-        return any(c == cycle for c, _ in self.overruns[-4:])
+        """Whether ``cycle`` began late through the loop's own work (judged once the
+        next spin has measured the machine: see :meth:`cause`)."""
+        return self.cause(cycle) == "overrun"
+
+    def cause(self, cycle: int) -> str | None:
+        """Why ``cycle`` began late, where its work filled the period: ``"overrun"``
+        (the loop's), ``"slow"`` (the machine's), ``"pending"`` (the spin after it, which
+        judges it, has not come yet: until the next :meth:`wait`, or :meth:`settle`);
+        None where the work fitted."""
+        if self._pending is not None and self._pending[0] == cycle:
+            return "pending"
+        if any(c == cycle for c, _ in self.overruns[-4:]):
+            return "overrun"
+        if any(c == cycle for c, _, _ in self.slow[-4:]):
+            return "slow"
+        return None
+
+    def settle(self) -> None:
+        """Judges a cycle still pending by the spin before it alone (the loop is over)."""
+        if self._pending is not None:
+            cycle, work_cpu, before = self._pending
+            self._pending = None
+            self._judge(cycle, work_cpu, before)
+
+    def _judge(self, cycle: int, work_cpu: float, speed: float | None) -> None:
+        if judge_overrun(work_cpu, speed, self.period_s - SPIN_S) == "slow":
+            assert speed is not None
+            self.slow.append((cycle, work_cpu, speed))
+        else:
+            self.overruns.append((cycle, work_cpu))
+
+    def _spun(self, turns: int, cpu_s: float) -> float | None:
+        """The machine's speed the spin just done measured (None: too short a spin, or
+        no median yet)."""
+        if cpu_s < _SPIN_MIN_CPU_S:
+            return None
+        rate = turns / cpu_s
+        rates = self._rates
+        rates.append(rate)
+        if len(rates) > _SPEED_RING:
+            del rates[0]
+        self._fresh_rates += 1
+        if self._rate_ref is None or self._fresh_rates >= _SPEED_EVERY:
+            self._rate_ref, self._fresh_rates = sorted(rates)[len(rates) // 2], 0
+        if len(rates) < 8:  # too few to call a median the machine's speed
+            return None
+        speed = rate / self._rate_ref
+        self.speed_min = speed if self.speed_min is None else min(self.speed_min, speed)
+        self.slow_spins += speed < SPEED_SLOW
+        return speed
 
     def work_figures_ms(self) -> dict[str, float]:
         """The work's CPU time per cycle: median, 99th percentile and largest [ms]."""
@@ -107,20 +196,31 @@ class PeriodClock:
         self._deadline += self.period_s
         self._due = self._deadline
         self.cycle += 1
+        before, turns, spin_cpu = self._speed, 0, 0.0
         while True:
             left = self._deadline - time.monotonic()
             if left <= 0:
                 break
             if left > SPIN_S:
                 time.sleep(left - SPIN_S)
+            elif turns:
+                turns += 1
+            else:
+                turns, spin_cpu = 1, time.thread_time()
         now = time.monotonic()
         self.starts.append(now)
         lateness = now - self._deadline
         self._cpu_mark = time.thread_time()
+        self._speed = self._spun(turns, self._cpu_mark - spin_cpu) if turns else None
+        if self._pending is not None:  # the cycle before, judged by this spin too
+            cycle, cpu, earlier = self._pending
+            self._pending = None
+            speeds = [v for v in (earlier, self._speed) if v is not None]
+            self._judge(cycle, cpu, min(speeds) if speeds else None)
         if lateness > 1e-4:
             self.late.append((self.cycle, lateness))
             if work_cpu > self.period_s - SPIN_S:
-                self.overruns.append((self.cycle, work_cpu))
+                self._pending = (self.cycle, work_cpu, before)
             if lateness >= self.period_s:
                 self.missed += 1
                 # the ticks gone by are skipped; this cycle is the last one's

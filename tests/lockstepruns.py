@@ -10,11 +10,20 @@ from pathlib import Path
 from twin.case.loop import initial_config, run_case
 from twin.runfolder.layout import CaseLog
 
+from .machine import timing
+
+MACHINE_CAUSES = frozenset({"late", "slow"})
+"""The causes of the controller's missed communications that are the machine's: the
+command went out late with the loop's thread not running, or the work filled the period
+only because the processor ran slow (hardware.clock); ``overrun`` and ``on_time`` are
+ours."""
+
 
 def run_system(scene, folder: Path, plant, camera: str | None = None):
     """Run the system case on ``plant`` (closed afterwards), logged to
     ``folder/system.csv`` (``camera``: a recording to take the pictures from); the
-    result and the CSV's rows."""
+    result and the CSV's rows. A run the machine's timing stopped (see
+    :func:`timing_of_the_stop`) is a :class:`tests.machine.TimingError`."""
     try:
         with CaseLog(folder / "system.csv") as log:
             res = run_case(
@@ -22,9 +31,25 @@ def run_system(scene, folder: Path, plant, camera: str | None = None):
             )
     finally:
         plant.close()
+    timing_of_the_stop(plant.stop_reason, plant.miss_periods)
     with (folder / "system.csv").open() as f:
         rows = list(csv.DictReader(f))
     return res, rows
+
+
+def timing_of_the_stop(stop_reason: str | None, causes: dict[str, int]) -> None:
+    """A run that the controller's missed communications stopped, every one of them the
+    machine's (:data:`MACHINE_CAUSES`), failed on the machine's timing: a
+    :class:`tests.machine.TimingError` (run once more, and said so)."""
+    by_controller = bool(stop_reason) and stop_reason.startswith("the controller missed")
+    if by_controller and causes and set(causes) <= MACHINE_CAUSES:
+        timing(False, f"stopped on the machine's timing: {stop_reason} (by cause {causes})")
+
+
+def assert_ran_to_its_end(plant) -> None:
+    """The lockstep plant was not stopped (a stop on the machine's timing is a
+    :class:`tests.machine.TimingError` already: :func:`run_system`)."""
+    assert plant.stop_reason is None, plant.report()
 
 
 def assert_nothing_of_ours(plant, joint_warnings_under_deg: float | None = None) -> None:
@@ -35,8 +60,9 @@ def assert_nothing_of_ours(plant, joint_warnings_under_deg: float | None = None)
     and /proc/stat counts them as stolen): a command then goes out late and the
     controller counts a cycle without one, as a real controller would. What is ours
     must not show: no divergence warning; every communication the controller missed
-    was one whose command went out late or after a cycle whose work overran (none on its
-    tick: the link and the emulator agree on time); the loop's work fits the period in
+    was one whose command went out late, or after a cycle whose work filled the period
+    only because the processor ran slow (none on its tick: the link and the emulator
+    agree on time; none after our work overran); the loop's work fits the period in
     99 cycles of 100 (its CPU time, which leaves out most stolen time); every reply the
     controller sent arrived; nothing foreign.
 
@@ -54,8 +80,9 @@ def assert_nothing_of_ours(plant, joint_warnings_under_deg: float | None = None)
     assert plant.warnings - joints == sum(causes.values()), rep
     assert "on_time" not in causes, rep
     # a cycle missed because our loop's work overran it is ours (none); one whose command
-    # went out late (the thread not running: the machine's) is let through
-    assert "overrun" not in causes, rep
+    # went out late (the thread not running) or whose work the processor slowed is the
+    # machine's, let through
+    assert set(causes) <= MACHINE_CAUSES, rep
     period_ms = plant.clock.period_s * 1e3
     assert rep["work_cpu_ms"]["p99"] < 0.8 * period_ms, rep
     if plant.link is not None:

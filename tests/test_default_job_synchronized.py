@@ -21,6 +21,7 @@ from scenes import SCENES_DIR, movable_text
 from twin.cli import main
 from twin.files.scene import load_scene
 
+from .lockstepruns import MACHINE_CAUSES, timing_of_the_stop
 from .machine import real_time
 from .mcapcheck import check_case
 
@@ -80,12 +81,15 @@ def runs(request, tmp_path_factory):
 
 def _assert_nothing_of_ours(lockstep: dict) -> None:
     """No divergence warning; no communication the controller missed because our loop's
-    work overran its cycle (ours), nor on its tick; one whose command went out late is
-    the machine's, let through; every reply arrived; nothing foreign."""
+    work overran its cycle (ours), nor on its tick; one whose command went out late, or
+    whose work filled the period only because the processor ran slow, is the machine's,
+    let through (and a stop on those alone a failure of the machine's timing: run once
+    more); every reply arrived; nothing foreign."""
+    misses = lockstep["controller_miss_periods"]
+    timing_of_the_stop(lockstep["stop_reason"], misses)
     kinds = set(lockstep["warnings_by_kind"])
     assert kinds <= {"controller"}, lockstep
-    misses = lockstep["controller_miss_periods"]
-    assert "on_time" not in misses and "overrun" not in misses, lockstep
+    assert set(misses) <= MACHINE_CAUSES, lockstep
     assert lockstep["warning_periods"] == sum(misses.values()), lockstep
     p = lockstep["packets"]
     assert p["foreign"] == 0 and p["garbage"] == 0, lockstep

@@ -17,6 +17,7 @@ from hardware.realtime import stolen_s
 from scenes import SCENES_DIR
 from twin.cli import main
 
+from .lockstepruns import MACHINE_CAUSES
 from .machine import STEAL_SHARE
 
 ROOT = SCENES_DIR.parent
@@ -47,12 +48,13 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
     runs = {r["fault"]: r for r in data["runs"]}
     # a fault never injected because every attempt's run ended first: skipped only where
     # the machine's timing is shown to be the cause (the controller's misses all of
-    # commands sent late, none of our loop overrunning, and the hypervisor's steal a
-    # meaningful share of the campaign's time: tests/machine.py); else it fails
+    # commands sent late or slowed by the processor, none of our loop overrunning, and
+    # the hypervisor's steal a meaningful share of the campaign's time: tests/machine.py);
+    # else it fails
     never = [r for r in data["runs"] if not r["injected"]]
     if never:
         causes = set().union(*(set(r["link"].get("controller_miss_periods") or {}) for r in never))
-        machine = causes == {"late"} and stolen >= STEAL_SHARE * wall
+        machine = bool(causes) and causes <= MACHINE_CAUSES and stolen >= STEAL_SHARE * wall
         said = (
             f"runs ended before injecting {', '.join(r['fault'] for r in never)} (misses by "
             f"{sorted(causes)}; the hypervisor stole {stolen * 1e3:.0f} ms of {wall:.0f} s): "

@@ -21,7 +21,7 @@ from twin.plants.devices import open_scene_robot, robot_emulation
 from twin.plants.lockstep import LockstepPlant, StartError
 from twin.plants.start import SETTLE_S, joint_move
 
-from .lockstepruns import assert_nothing_of_ours, run_system
+from .lockstepruns import assert_nothing_of_ours, assert_ran_to_its_end, run_system
 from .machine import real_time
 
 SHORT_PATH = """[path]
@@ -65,8 +65,8 @@ def _fault_free_run(scene, tmp_path):
     the twin does."""
     robot = open_scene_robot(scene, "emulator")
     res, plant, rows = _run(scene, tmp_path, robot)
+    assert_ran_to_its_end(plant)
     assert res.completed and res.events == []
-    assert plant.stop_reason is None, plant.report()
     assert_nothing_of_ours(plant)
     # the controller's counter is its own: from its arbitrary start, one per reply
     emu = robot.emulator
@@ -126,7 +126,8 @@ def test_a_burst_of_lost_replies_while_moving_fast_is_not_a_divergence(scene, tm
         robot.emulator.faults.after_packets = 148  # the move's fastest stretch (measured)
         robot.emulator.faults.drop_next = 5
         res, plant, rows = _run(scene, folder, robot)
-        assert res.completed and plant.stop_reason is None, plant.report()
+        assert_ran_to_its_end(plant)
+        assert res.completed, plant.report()
         assert robot.emulator.dropped == 5
         _assert_lost_are_dropped(plant)
 
@@ -200,7 +201,8 @@ def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_pat
         robot = open_scene_robot(scene, "emulator")
         robot.emulator.faults.loss_rate = 0.01
         res, plant, rows = _run(scene, folder, robot)
-        assert res.completed and plant.stop_reason is None, plant.report()
+        assert_ran_to_its_end(plant)
+        assert res.completed, plant.report()
         assert robot.emulator.dropped > 0
         _assert_lost_are_dropped(plant)
 
@@ -209,7 +211,8 @@ def test_a_reply_lost_now_and_then_is_counted_and_the_run_goes_on(scene, tmp_pat
 
 def test_the_controllers_missed_communications_stop_the_motion(scene, tmp_path):
     """The controller reports (TCount) a communication it could not make every 20
-    periods: each warns; the tenth stops the motion through the decelerating stop."""
+    periods: each warns; the tenth, within 2 s of the first, stops the motion through the
+    decelerating stop."""
     real_time(lambda folder: _controller_misses_run(scene, folder))
 
 

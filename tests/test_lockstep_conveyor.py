@@ -17,7 +17,11 @@ from twin.plants.kinematic import KinematicPlant
 from twin.plants.lockstep import LockstepPlant
 
 from . import contents
-from .lockstepruns import assert_nothing_of_ours, run_system
+from .lockstepruns import (
+    assert_nothing_of_ours,
+    assert_ran_to_its_end,
+    run_system,
+)
 from .machine import real_time
 
 _ROWS_BEFORE_FAULT = 280  # the case's rows on disk when a fault comes: 2 s of 7.1 ms periods
@@ -31,8 +35,8 @@ def _robot_and_conveyor_run(tmp_path):
         scene, open_scene_robot(scene, "emulator"), open_scene_conveyor(scene, "emulator")
     )
     res, rows = run_system(scene, tmp_path, plant)
+    assert_ran_to_its_end(plant)
     assert res.completed and res.events == []
-    assert plant.stop_reason is None, plant.report()
     assert_nothing_of_ours(plant)
     assert res.q7_min_m < -0.1  # the conveyor really moved
     board_q7 = [float(r["q7_conveyor_m"]) for r in rows]

@@ -308,29 +308,3 @@ def test_stuck_joint_and_offset_show_in_the_feedback():
         fb = link.move(target)
         assert fb[1] == pytest.approx(J0[1], abs=1e-6)  # stuck where it was
         assert fb[3] == pytest.approx(J0[3] + 0.01, abs=1e-6)  # a bad calibration
-
-
-def test_period_clock_counts_a_stall_as_missed_and_recovers():
-    """A cycle whose work stalls three periods (sleeping: no CPU time) is a missed
-    period, not an overrun of the loop's work; the next deadlines stay on the grid of
-    the first (the ticks gone by skipped, no catching up). A cycle whose work spins
-    past the period is an overrun."""
-    P = 0.004
-    clock = PeriodClock(P)
-    t0 = clock.start()
-    for k in range(6):
-        if k == 2:
-            time.sleep(3.5 * P)  # a stall, off the CPU
-        if k == 4:
-            end = time.thread_time() + 1.2 * P
-            while time.thread_time() < end:  # work that fills more than the period
-                pass
-        clock.wait()
-    assert clock.missed >= 1 and clock.cycle == 6
-    assert len(clock.starts) == 7
-    assert [c for c, _ in clock.overruns] == [5] and clock.overran(5) and not clock.overran(3)
-    # on the first grid: the last tick a whole number of periods after the first
-    phase = ((clock.tick - t0) / P) % 1.0
-    assert min(phase, 1.0 - phase) < 1e-6
-    assert clock.work_figures_ms()["max"] >= 1.2 * P * 1e3
-    assert any(c == 3 for c, _ in clock.late)

@@ -157,3 +157,26 @@ def test_the_tool_frame_is_fks(scene):
         assert np.allclose(t[0], f.r, atol=1e-12) and np.allclose(t[1], f.a, atol=1e-12)
         assert np.allclose(t[2], f.b, atol=1e-12)
         assert np.allclose(t[3], np.cross(f.a, f.b), atol=1e-12)
+
+
+def test_a_belt_count_that_is_only_late_is_not_a_frozen_one(scene):
+    """The board's lines stop coming for eight periods (a stalled port, the machine) while
+    the twin's belt goes on at 50 mm/s, 2.8 mm in all, then come again with the count
+    moving: no frozen-belt stop. The same eight periods with the lines coming, fresh,
+    and the count not changing: it stops."""
+    step = 0.05 * scene.control.dt_s
+    for lines_come in (False, True):
+        mon = _monitor(scene)
+        why = None
+        for i in range(40):
+            stalled = 10 <= i < 18
+            board = (min(i, 10) if stalled else i - 1) * step
+            why = mon.compare(
+                None, [0.0] * 6, board, i * step, board_fresh=lines_come or not stalled
+            )
+            if why is not None:
+                break
+        if lines_come:
+            assert why is not None and "has not changed" in why and i < 18
+        else:
+            assert why is None, why

@@ -94,7 +94,13 @@ class DivergenceSettings:
             joint's full speed from rest in no less than this [s]: the acceleration limit
             of the reference shaping and of every stop.
         stop_controller_misses: Communications the controller reports it could not make
-            (the rises of its TCount) after which the motion stops; each one warns.
+            (the rises of its TCount) that stop the motion when they come within
+            ``miss_window_s`` of each other; each one warns.
+        miss_window_s: The time within which ``stop_controller_misses`` missed
+            communications stop the motion [s]; default 2 s (10 in 282 periods: a
+            controller losing one cycle in 28 or more, a sustained fault). A count over the
+            whole run would end any job long enough on a sound PC, and the drivers in the
+            field give up only after about 100 in a row (SPEC section 8).
         feedback_lag_periods: The robot's feedback reports the arm as the twin had it this
             many periods before the twin's state it is compared in the same period (the
             controller's reply gives the arm when the command came, its servo follows a
@@ -120,6 +126,7 @@ class DivergenceSettings:
     stop_q7_m: float = 0.005
     accel_time_s: float = 0.2
     stop_controller_misses: int = 10
+    miss_window_s: float = 2.0
     feedback_lag_periods: int = 1
     wrist_deg: float = 15.0
     stop_stuck_periods: int = 10
@@ -145,6 +152,7 @@ def load_lockstep(top: Table) -> DivergenceSettings | None:
         stop_controller_misses=int(
             t.number("stop_controller_misses", d.stop_controller_misses, positive=True)
         ),
+        miss_window_s=t.number("miss_window_s", d.miss_window_s, positive=True),
         feedback_lag_periods=int(t.number("feedback_lag_periods", d.feedback_lag_periods)),
         wrist_deg=t.number("wrist_deg", d.wrist_deg, positive=True),
         stop_stuck_periods=int(t.number("stop_stuck_periods", d.stop_stuck_periods, positive=True)),

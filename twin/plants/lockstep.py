@@ -28,6 +28,7 @@ from __future__ import annotations
 import gc
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -121,10 +122,14 @@ class LockstepPlant(_LockstepReport):
         self._robot_fresh = False  # this period's reply came
         self._last_J: list[float] | None = None
         self._q7_cmd: float | None = None
+        self._board_state: object = None  # the board's state last compared
         self._commanding = False  # the shaper holds the robot's pose: commands may go
         self._misses_seen = 0
+        self._miss_times: list[float] = []  # when each missed communication was reported
         # periods in which the controller reported a missed communication, by cause
+        # (each judged once the clock has judged its cycle: _judge_misses)
         self.miss_periods: dict[str, int] = {}
+        self._unjudged: list[tuple[int, float]] = []  # (cycle, how late its command went)
         robot = scene.robot
         dt = scene.control.dt_s
         self._step_max = [v * dt for v in robot.qd_max_rad_s]
@@ -273,6 +278,7 @@ class LockstepPlant(_LockstepReport):
         self.shaper.peak_speed_ratio = max(run_peaks[1], self.shaper.peak_speed_ratio)
         if self.link is not None and not self.link.ended:
             self.link.end()
+        self._judge_misses(final=True)
         if self.conveyor is not None:
             self.conveyor.stop()
             # the board's own counters, for the record (the loop is over: it may wait)
@@ -344,16 +350,21 @@ class LockstepPlant(_LockstepReport):
         if counters is not None:
             self.monitor.columns["robot_ccount"] = counters.ccount
             self.monitor.columns["robot_tcount"] = counters.tcount
+        if self._unjudged:
+            self._judge_misses()
         misses = self.link.stats.controller_misses
         if misses > self._misses_seen:
+            now, limit = time.monotonic(), self.settings.stop_controller_misses
+            new = min(misses - self._misses_seen, limit)
+            self._miss_times = [*self._miss_times, *[now] * new][-limit:]
             self._misses_seen = misses
-            cause = self._miss_cause()
-            self.miss_periods[cause] = self.miss_periods.get(cause, 0) + 1
+            self._note_miss()
             self.monitor.warn("controller")
-            limit = self.settings.stop_controller_misses
-            if misses >= limit and not stopping:
+            window, recent = self.settings.miss_window_s, self._miss_times
+            if len(recent) >= limit and now - recent[0] <= window and not stopping:
                 self._stop(
-                    f"the controller missed {misses} communications (its TCount; stop at {limit})"
+                    f"the controller missed {limit} communications within {window:g} s "
+                    f"(its TCount; {misses} in all)"
                 )
 
     def _command_conveyor(self, q7_ref_m: float, stopping: bool = False) -> None:
@@ -374,8 +385,11 @@ class LockstepPlant(_LockstepReport):
 
     def _compare(self, q_twin: list[float], q7_twin: float, warn: bool = True) -> None:
         robot_q = self._robot_q if self.link is not None and self._robot_fresh else None
-        board_q7 = self.conveyor.q7_m() if self.conveyor is not None else None
-        reason = self.monitor.compare(robot_q, q_twin, board_q7, q7_twin, warn)
+        board_q7, fresh = None, False
+        if self.conveyor is not None:
+            board_q7, state = self.conveyor.q7_m(), self.conveyor.state
+            fresh, self._board_state = state is not self._board_state, state
+        reason = self.monitor.compare(robot_q, q_twin, board_q7, q7_twin, warn, fresh)
         if reason is not None:
             self._stop(reason)
 

@@ -14,21 +14,40 @@ from hardware.realtime import (
 class _LockstepReport:
     """LockstepPlant's part: see its module."""
 
-    def _miss_cause(self) -> str:
-        """Why the controller went a cycle without this period's command: ``overrun``,
-        the loop's work took more CPU time than the period; ``late``, the work fit and
+    def _note_miss(self) -> None:
+        """This period's command went out for a cycle the controller had already passed:
+        its cause is judged once the clock has judged the cycle (:meth:`_judge_misses`)."""
+        sent, tick = self.link.last_sent_s, self.clock.tick
+        late = sent - tick if sent is not None and tick is not None else 0.0
+        self._unjudged.append((self.clock.cycle, late))
+        self._judge_misses()
+
+    def _judge_misses(self, final: bool = False) -> None:
+        """Why the controller went a cycle without a period's command: ``overrun``, the
+        loop's work took more CPU time than the period, and would have at the machine's
+        usual speed; ``slow``, it took more only because the processor ran slow then
+        (the clock's own yardstick: :mod:`hardware.clock`); ``late``, the work fit and
         the command still went out more than half a period after its tick (the thread
         was not running: its virtual CPU taken by the hypervisor, or it was preempted or
         blocked); ``on_time``, it went out on its tick (the controller's clock drifting
-        against the PC's, or the network)."""
-        if self.clock.overran(self.clock.cycle):
-            return "overrun"
-        sent, tick = self.link.last_sent_s, self.clock.tick
-        late = sent - tick if sent is not None and tick is not None else 0.0
-        return "late" if late > 0.5 * self.clock.period_s else "on_time"
+        against the PC's, or the network). ``final``: the loop is over, nothing waits for
+        a spin after it."""
+        if final:
+            self.clock.settle()
+        waiting = []
+        for cycle, late in self._unjudged:
+            cause = self.clock.cause(cycle)
+            if cause == "pending":
+                waiting.append((cycle, late))
+                continue
+            if cause is None:
+                cause = "late" if late > 0.5 * self.clock.period_s else "on_time"
+            self.miss_periods[cause] = self.miss_periods.get(cause, 0) + 1
+        self._unjudged = waiting
 
     def report(self) -> dict[str, object]:
         """The lockstep's figures for summary.json."""
+        self._judge_misses(final=True)
         m = self.monitor
         out: dict[str, object] = {
             "stop_reason": self.stop_reason,
@@ -40,6 +59,11 @@ class _LockstepReport:
             ),
             "missed_periods": self.clock.missed,
             "overrun_cycles": len(self.clock.overruns),
+            "slow_cycles": len(self.clock.slow),
+            "machine_speed": {
+                "min": None if self.clock.speed_min is None else round(self.clock.speed_min, 3),
+                "slow_spins": self.clock.slow_spins,
+            },
             "work_cpu_ms": self.clock.work_figures_ms(),
             "controller_miss_periods": dict(self.miss_periods),
             "stolen_ms": None
