@@ -21,9 +21,11 @@ The processor's speed is the clock's own yardstick, taken in the same run: the s
 before each deadline is a fixed loop, and how many of its turns a CPU second holds
 (the thread's CPU time, so neither a preemption nor a wait for the interpreter's lock
 counts) against the median of the run's last few hundred spins is the machine's speed
-then. A cycle whose work, scaled to the speed the spins beside it measured (the slower
-of the one before the work and the one after), would have fitted the period was slowed
-by the machine; any other is the loop's own.
+then; the loop may also take a short probe of the same loop within its work
+(:meth:`PeriodClock.probe`: a slowdown of a few milliseconds can fall between two
+spins). A cycle whose work, scaled to the speed measured in it (the median of its
+probes; without probes, the slower of the spins before and after it), would have fitted
+the period was slowed by the machine; any other is the loop's own.
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ in :attr:`PeriodClock.slow_spins`)."""
 _SPEED_RING = 256  # the spins the median speed is taken over
 _SPEED_EVERY = 32  # new spins between two medians
 _SPIN_MIN_CPU_S = 2e-4  # a shorter spin (the sleep overshot) measures nothing
+PROBE_TURNS = 150
+"""The turns of a probe of the machine's speed within the work (about 20 us)."""
 
 
 def judge_overrun(work_cpu_s: float, speed: float | None, budget_s: float) -> str:
@@ -97,7 +101,11 @@ class PeriodClock:
     _rate_ref: float | None = None
     _fresh_rates: int = 0
     _speed: float | None = None  # the last spin's
-    _pending: tuple[int, float, float | None] | None = None  # an over-budget cycle's
+    _probes: list[float] = field(default_factory=list)  # the probes' rates, as _rates
+    _probe_ref: float | None = None
+    _fresh_probes: int = 0
+    _during: list[float] = field(default_factory=list)  # this cycle's probes' speeds
+    _pending: tuple[int, float, list[float], bool] | None = None  # an over-budget cycle's
 
     def start(self) -> float:
         """Begin: the first cycle starts now."""
@@ -133,35 +141,47 @@ class PeriodClock:
         return None
 
     def settle(self) -> None:
-        """Judges a cycle still pending by the spin before it alone (the loop is over)."""
+        """Judges a cycle still pending by the speeds before and in it alone (the loop
+        is over)."""
         if self._pending is not None:
-            cycle, work_cpu, before = self._pending
+            cycle, work_cpu, speeds, _ = self._pending
             self._pending = None
-            self._judge(cycle, work_cpu, before)
+            self._judge(cycle, work_cpu, speeds)
 
-    def _judge(self, cycle: int, work_cpu: float, speed: float | None) -> None:
+    def _judge(self, cycle: int, work_cpu: float, speeds: list[float]) -> None:
+        speed = sorted(speeds)[(len(speeds) - 1) // 2] if speeds else None  # (the lower)
         if judge_overrun(work_cpu, speed, self.period_s - SPIN_S) == "slow":
             assert speed is not None
             self.slow.append((cycle, work_cpu, speed))
         else:
             self.overruns.append((cycle, work_cpu))
 
+    def probe(self) -> None:
+        """A short probe of the machine's speed within the work (:data:`PROBE_TURNS`
+        turns of the spin's loop): the cycle is judged by these too."""
+        clock, turns = time.monotonic, 0
+        cpu = time.thread_time()
+        while turns < PROBE_TURNS:
+            clock()
+            turns += 1
+        rate = turns / max(time.thread_time() - cpu, 1e-9)
+        ref, self._probe_ref, self._fresh_probes = _median_of(
+            self._probes, rate, self._probe_ref, self._fresh_probes
+        )
+        if ref is not None:
+            self._during.append(rate / ref)
+
     def _spun(self, turns: int, cpu_s: float) -> float | None:
         """The machine's speed the spin just done measured (None: too short a spin, or
         no median yet)."""
         if cpu_s < _SPIN_MIN_CPU_S:
             return None
-        rate = turns / cpu_s
-        rates = self._rates
-        rates.append(rate)
-        if len(rates) > _SPEED_RING:
-            del rates[0]
-        self._fresh_rates += 1
-        if self._rate_ref is None or self._fresh_rates >= _SPEED_EVERY:
-            self._rate_ref, self._fresh_rates = sorted(rates)[len(rates) // 2], 0
-        if len(rates) < 8:  # too few to call a median the machine's speed
+        ref, self._rate_ref, self._fresh_rates = _median_of(
+            self._rates, turns / cpu_s, self._rate_ref, self._fresh_rates
+        )
+        if ref is None:
             return None
-        speed = rate / self._rate_ref
+        speed = turns / cpu_s / ref
         self.speed_min = speed if self.speed_min is None else min(self.speed_min, speed)
         self.slow_spins += speed < SPEED_SLOW
         return speed
@@ -196,7 +216,10 @@ class PeriodClock:
         self._deadline += self.period_s
         self._due = self._deadline
         self.cycle += 1
-        before, turns, spin_cpu = self._speed, 0, 0.0
+        # the work's speed: its probes' (or, without any, the spin before it and after)
+        before = self._during or ([] if self._speed is None else [self._speed])
+        probed, self._during = bool(self._during), []
+        turns, spin_cpu = 0, 0.0
         while True:
             left = self._deadline - time.monotonic()
             if left <= 0:
@@ -213,17 +236,32 @@ class PeriodClock:
         self._cpu_mark = time.thread_time()
         self._speed = self._spun(turns, self._cpu_mark - spin_cpu) if turns else None
         if self._pending is not None:  # the cycle before, judged by this spin too
-            cycle, cpu, earlier = self._pending
+            cycle, cpu, earlier, had_probes = self._pending
             self._pending = None
-            speeds = [v for v in (earlier, self._speed) if v is not None]
-            self._judge(cycle, cpu, min(speeds) if speeds else None)
+            after = [] if had_probes or self._speed is None else [self._speed]
+            self._judge(cycle, cpu, [*earlier, *after])
         if lateness > 1e-4:
             self.late.append((self.cycle, lateness))
             if work_cpu > self.period_s - SPIN_S:
-                self._pending = (self.cycle, work_cpu, before)
+                self._pending = (self.cycle, work_cpu, before, probed)
             if lateness >= self.period_s:
                 self.missed += 1
                 # the ticks gone by are skipped; this cycle is the last one's
                 skipped = math.floor(lateness / self.period_s)
                 self._deadline += skipped * self.period_s
         return max(lateness, 0.0)
+
+
+def _median_of(
+    rates: list[float], rate: float, ref: float | None, fresh: int
+) -> tuple[float | None, float | None, int]:
+    """``rate`` into the ring ``rates`` (the last :data:`_SPEED_RING`); the median again
+    every :data:`_SPEED_EVERY` new ones. Returns the reference to judge ``rate`` by
+    (None: too few yet), the median kept and the new ones since it."""
+    rates.append(rate)
+    if len(rates) > _SPEED_RING:
+        del rates[0]
+    fresh += 1
+    if ref is None or fresh >= _SPEED_EVERY:
+        ref, fresh = sorted(rates)[len(rates) // 2], 0
+    return (ref if len(rates) >= 8 else None), ref, fresh

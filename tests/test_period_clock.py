@@ -66,8 +66,8 @@ def _turns(n: int) -> int:
 def test_a_processor_that_does_less_per_cpu_second_is_the_machines_and_our_own_work_is_ours():
     """The clock's yardstick, its spin's turns per CPU second, against a thief of the
     thread's own CPU time (a timer's signal whose handler burns 0.1 ms of the thread's
-    CPU time and sets the timer again 80 us on: the loop's own work, the spin's too, gets
-    under half of each CPU second, as on a virtual CPU its host slows, which shows as no
+    CPU time and sets the timer again 50 us on: the loop's own work, the spin's too, gets
+    about a third of each CPU second, as on a virtual CPU its host slows, which shows as no
     steal; the thread under SCHED_FIFO, as the loop runs, so that the machine's ordinary
     work does not take the wall time between the thief's turns). The same work that fits the
     period at full speed fills it under the thief: the machine's, ``slow``. Then, the
@@ -77,12 +77,12 @@ def test_a_processor_that_does_less_per_cpu_second_is_the_machines_and_our_own_w
     t0 = time.thread_time()
     _turns(200_000)
     per_turn = (time.thread_time() - t0) / 200_000
-    work_turns = int(0.65 * P / per_turn)  # two thirds of the period at full speed
+    work_turns = int(0.5 * P / per_turn)  # half the period at full speed
 
     def thief(signum, frame):
         _busy_cpu(1e-4)
         if stealing:
-            signal.setitimer(signal.ITIMER_REAL, 8e-5)  # once, from the handler's end
+            signal.setitimer(signal.ITIMER_REAL, 5e-5)  # once, from the handler's end
 
     stealing = False
     clock = PeriodClock(P)
@@ -93,7 +93,7 @@ def test_a_processor_that_does_less_per_cpu_second_is_the_machines_and_our_own_w
             for k in range(120):
                 if k == 60:
                     stealing = True
-                    signal.setitimer(signal.ITIMER_REAL, 8e-5)
+                    signal.setitimer(signal.ITIMER_REAL, 5e-5)
                 if k == 63:
                     _turns(work_turns)
                 if k == 66:
@@ -113,6 +113,48 @@ def test_a_processor_that_does_less_per_cpu_second_is_the_machines_and_our_own_w
     assert [c for c, _ in clock.overruns] == [101], (clock.overruns, clock.slow)
     assert clock.cause(101) == "overrun" and clock.overran(101)
     assert clock.speed_min is not None and clock.speed_min < 0.7 and clock.slow_spins >= 1
+
+
+def test_a_slowdown_within_the_work_alone_is_seen_by_the_probes_in_it():
+    """The thief (0.1 ms of every 0.12: a processor at a sixth of its speed) only while
+    the work runs, the spins on both sides at full speed: the probes the loop takes
+    within its work (three, as the lockstep plant does) see it, and the cycle is the
+    machine's; without them it would be ours."""
+    P = 0.0071
+    t0 = time.thread_time()
+    _turns(200_000)
+    per_turn = (time.thread_time() - t0) / 200_000
+    third = int(0.14 * P / per_turn)  # the work, 0.4 of the period at full speed
+
+    def thief(signum, frame):
+        _busy_cpu(1e-4)
+        if stealing:
+            signal.setitimer(signal.ITIMER_REAL, 2e-5)
+
+    stealing = False
+    clock = PeriodClock(P)
+    old = signal.signal(signal.SIGALRM, thief)
+    try:
+        with realtime_section(_PRIORITY, lock_memory=False):
+            clock.start()
+            for k in range(80):
+                if k == 63:
+                    stealing = True
+                    signal.setitimer(signal.ITIMER_REAL, 2e-5)
+                for _ in range(3):
+                    if k == 63:
+                        _turns(third)
+                    clock.probe()
+                if k == 63:
+                    stealing = False
+                    signal.setitimer(signal.ITIMER_REAL, 0.0)
+                clock.wait()
+    finally:
+        stealing = False
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+    assert clock.cause(64) == "slow", (clock.slow, clock.overruns)
+    assert [c for c, _ in clock.overruns] == [], clock.overruns
 
 
 def test_a_cycle_is_judged_after_the_spin_that_follows_it_or_at_the_end():

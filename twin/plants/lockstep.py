@@ -28,7 +28,6 @@ from __future__ import annotations
 import gc
 import math
 import sys
-import time
 
 import numpy as np
 
@@ -126,8 +125,7 @@ class LockstepPlant(_LockstepReport):
         self._commanding = False  # the shaper holds the robot's pose: commands may go
         self._misses_seen = 0
         self._miss_times: list[float] = []  # when each missed communication was reported
-        # periods in which the controller reported a missed communication, by cause
-        # (each judged once the clock has judged its cycle: _judge_misses)
+        # periods the controller missed a communication in, by cause (_judge_misses)
         self.miss_periods: dict[str, int] = {}
         self._unjudged: list[tuple[int, float]] = []  # (cycle, how late its command went)
         robot = scene.robot
@@ -233,6 +231,7 @@ class LockstepPlant(_LockstepReport):
         q_twin = self.twin.last_q()
         q7_twin = self.twin.last_q7()
         q = tuple(self.shaper.step(q_ref) if q_ref is not None else self.shaper.stop_step())
+        self.clock.probe()  # the machine's speed at three points of the work (its judge)
         # The command goes out on the period's tick, whatever the period's computing took
         # before it: the controller sees one command in each of its cycles.
         self.clock.wait()
@@ -240,8 +239,10 @@ class LockstepPlant(_LockstepReport):
             if self.link is not None:
                 self._send(q)
             self._command_conveyor(q7_ref_m)
+        self.clock.probe()
         self.twin.actuate(q, q7_ref_m, q7_vel_m_s)
         self._compare(q_twin, q7_twin)
+        self.clock.probe()
 
     def finish(self, reason: str | None) -> None:
         """The decelerating stop (within the shaping's acceleration limit), held at rest
@@ -350,22 +351,7 @@ class LockstepPlant(_LockstepReport):
         if counters is not None:
             self.monitor.columns["robot_ccount"] = counters.ccount
             self.monitor.columns["robot_tcount"] = counters.tcount
-        if self._unjudged:
-            self._judge_misses()
-        misses = self.link.stats.controller_misses
-        if misses > self._misses_seen:
-            now, limit = time.monotonic(), self.settings.stop_controller_misses
-            new = min(misses - self._misses_seen, limit)
-            self._miss_times = [*self._miss_times, *[now] * new][-limit:]
-            self._misses_seen = misses
-            self._note_miss()
-            self.monitor.warn("controller")
-            window, recent = self.settings.miss_window_s, self._miss_times
-            if len(recent) >= limit and now - recent[0] <= window and not stopping:
-                self._stop(
-                    f"the controller missed {limit} communications within {window:g} s "
-                    f"(its TCount; {misses} in all)"
-                )
+        self._controller_misses(stopping)
 
     def _command_conveyor(self, q7_ref_m: float, stopping: bool = False) -> None:
         if self.conveyor is None:

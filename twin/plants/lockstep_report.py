@@ -5,6 +5,7 @@ as :class:`twin.plants.lockstep.LockstepPlant`'s part."""
 from __future__ import annotations
 
 import math
+import time
 
 from hardware.realtime import (
     stolen_s,
@@ -13,6 +14,27 @@ from hardware.realtime import (
 
 class _LockstepReport:
     """LockstepPlant's part: see its module."""
+
+    def _controller_misses(self, stopping: bool) -> None:
+        """The rises of the controller's TCount in this period's reply: each warns and is
+        judged; ``stop_controller_misses`` of them within ``miss_window_s`` stop."""
+        if self._unjudged:
+            self._judge_misses()
+        misses = self.link.stats.controller_misses
+        if misses <= self._misses_seen:
+            return
+        now, limit = time.monotonic(), self.settings.stop_controller_misses
+        new = min(misses - self._misses_seen, limit)
+        self._miss_times = [*self._miss_times, *[now] * new][-limit:]
+        self._misses_seen = misses
+        self._note_miss()
+        self.monitor.warn("controller")
+        window, recent = self.settings.miss_window_s, self._miss_times
+        if len(recent) >= limit and now - recent[0] <= window and not stopping:
+            self._stop(
+                f"the controller missed {limit} communications within {window:g} s "
+                f"(its TCount; {misses} in all)"
+            )
 
     def _note_miss(self) -> None:
         """This period's command went out for a cycle the controller had already passed:
