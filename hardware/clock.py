@@ -81,6 +81,9 @@ class PeriodClock:
             to the next wait), in bins of :data:`WORK_BIN_S` (the last: that or more): a
             run of hours keeps a few kilobytes.
         work_cpu_max_s: The most any cycle's work took [s].
+        work_full_hist, work_full_max_s: The same of each cycle's work at the processor's
+            usual speed (its CPU time times the speed its probes measured, where that
+            is under 1: what the loop's own code asks of the period).
     """
 
     period_s: float
@@ -93,6 +96,8 @@ class PeriodClock:
     speed_min: float | None = None
     work_cpu_hist: list[int] = field(default_factory=lambda: [0] * _WORK_BINS)
     work_cpu_max_s: float = 0.0
+    work_full_hist: list[int] = field(default_factory=lambda: [0] * _WORK_BINS)
+    work_full_max_s: float = 0.0
     _deadline: float | None = None
     _due: float | None = None
     _cpu_mark: float = 0.0
@@ -186,19 +191,22 @@ class PeriodClock:
         self.slow_spins += speed < SPEED_SLOW
         return speed
 
-    def work_figures_ms(self) -> dict[str, float]:
-        """The work's CPU time per cycle: median, 99th percentile and largest [ms]."""
-        n = sum(self.work_cpu_hist)
+    def work_figures_ms(self, full_speed: bool = False) -> dict[str, float]:
+        """The work's CPU time per cycle: median, 99th percentile and largest [ms]
+        (``full_speed``: at the processor's usual speed, :attr:`work_full_hist`)."""
+        hist = self.work_full_hist if full_speed else self.work_cpu_hist
+        top = self.work_full_max_s if full_speed else self.work_cpu_max_s
+        n = sum(hist)
 
         def ms(q: float) -> float:  # the upper edge of the bin the quantile falls in
             seen = 0
-            for i, count in enumerate(self.work_cpu_hist):
+            for i, count in enumerate(hist):
                 seen += count
                 if n and seen >= q * n:
-                    return round(min((i + 1) * WORK_BIN_S, self.work_cpu_max_s) * 1e3, 3)
+                    return round(min((i + 1) * WORK_BIN_S, top) * 1e3, 3)
             return 0.0
 
-        return {"median": ms(0.5), "p99": ms(0.99), "max": round(self.work_cpu_max_s * 1e3, 3)}
+        return {"median": ms(0.5), "p99": ms(0.99), "max": round(top * 1e3, 3)}
 
     def until_next(self) -> float:
         """Seconds from now to the next cycle's start (a period from now before start)."""
@@ -213,6 +221,11 @@ class PeriodClock:
         work_cpu = time.thread_time() - self._cpu_mark
         self.work_cpu_hist[min(int(work_cpu / WORK_BIN_S), _WORK_BINS - 1)] += 1
         self.work_cpu_max_s = max(self.work_cpu_max_s, work_cpu)
+        probes = self._during
+        speed = sorted(probes)[(len(probes) - 1) // 2] if probes else 1.0
+        full = work_cpu * min(speed, 1.0)
+        self.work_full_hist[min(int(full / WORK_BIN_S), _WORK_BINS - 1)] += 1
+        self.work_full_max_s = max(self.work_full_max_s, full)
         self._deadline += self.period_s
         self._due = self._deadline
         self.cycle += 1

@@ -63,7 +63,8 @@ def assert_nothing_of_ours(plant, joint_warnings_under_deg: float | None = None)
     was one whose command went out late, or after a cycle whose work filled the period
     only because the processor ran slow (none on its tick: the link and the emulator
     agree on time; none after our work overran); the loop's work fits the period in
-    99 cycles of 100 (its CPU time, which leaves out most stolen time); every reply the
+    99 cycles of 100 (its CPU time, which leaves out most stolen time, at the
+    processor's usual speed: hardware.clock); every reply the
     controller sent arrived; nothing foreign.
 
     ``joint_warnings_under_deg``: joint-space divergence warnings are let through while
@@ -84,7 +85,7 @@ def assert_nothing_of_ours(plant, joint_warnings_under_deg: float | None = None)
     # machine's, let through
     assert set(causes) <= MACHINE_CAUSES, rep
     period_ms = plant.clock.period_s * 1e3
-    assert rep["work_cpu_ms"]["p99"] < 0.8 * period_ms, rep
+    assert rep["work_at_full_speed_ms"]["p99"] < 0.8 * period_ms, rep
     if plant.link is not None:
         st = plant.link.stats
         assert st.replies == plant.robot.emulator.replied, rep

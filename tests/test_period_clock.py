@@ -119,7 +119,7 @@ def test_a_slowdown_within_the_work_alone_is_seen_by_the_probes_in_it():
     """The thief (0.1 ms of every 0.12: a processor at a sixth of its speed) only while
     the work runs, the spins on both sides at full speed: the probes the loop takes
     within its work (three, as the lockstep plant does) see it, and the cycle is the
-    machine's; without them it would be ours."""
+    machine's (without them it would be ours); the work's figures at full speed fit."""
     P = 0.0071
     t0 = time.thread_time()
     _turns(200_000)
@@ -155,6 +155,9 @@ def test_a_slowdown_within_the_work_alone_is_seen_by_the_probes_in_it():
         signal.signal(signal.SIGALRM, old)
     assert clock.cause(64) == "slow", (clock.slow, clock.overruns)
     assert [c for c, _ in clock.overruns] == [], clock.overruns
+    # the work's figures at the processor's usual speed: what the loop's own code took
+    limit_ms = (P - SPIN_S) * 1e3
+    assert clock.work_figures_ms()["max"] > limit_ms > clock.work_figures_ms(True)["max"]
 
 
 def test_a_cycle_is_judged_after_the_spin_that_follows_it_or_at_the_end():

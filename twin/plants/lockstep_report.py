@@ -87,6 +87,7 @@ class _LockstepReport:
                 "slow_spins": self.clock.slow_spins,
             },
             "work_cpu_ms": self.clock.work_figures_ms(),
+            "work_at_full_speed_ms": self.clock.work_figures_ms(full_speed=True),
             "controller_miss_periods": dict(self.miss_periods),
             "stolen_ms": None
             if self._stolen_at_start is None
