@@ -171,12 +171,27 @@ def test_a_belt_count_that_is_only_late_is_not_a_frozen_one(scene):
         for i in range(40):
             stalled = 10 <= i < 18
             board = (min(i, 10) if stalled else i - 1) * step
-            why = mon.compare(
-                None, [0.0] * 6, board, i * step, board_fresh=lines_come or not stalled
-            )
+            share = 1.0 if lines_come or not stalled else 0.0
+            why = mon.compare(None, [0.0] * 6, board, i * step, board_share=share)
             if why is not None:
                 break
         if lines_come:
             assert why is not None and "has not changed" in why and i < 18
         else:
             assert why is None, why
+
+
+def test_a_belt_count_judged_in_the_boards_own_time(scene):
+    """The board's clock running at a third of the PC's (an emulated board on a loaded
+    machine): a count that stands still is frozen only once the twin's belt went the
+    threshold in the board's time, three times as far in the twin's."""
+    step = 0.05 * scene.control.dt_s
+    thr = scene.lockstep.stop_frozen_q7_m
+    for share in (1.0, 1.0 / 3.0):
+        mon = _monitor(scene)
+        for i in range(60):
+            why = mon.compare(None, [0.0] * 6, min(i, 10) * step, i * step, board_share=share)
+            if why is not None:
+                break
+        assert why is not None and "has not changed" in why
+        assert i == 10 + math.floor(thr / (step * share) + 1e-9) + 1, (share, i)

@@ -371,11 +371,11 @@ class LockstepPlant(_LockstepReport):
 
     def _compare(self, q_twin: list[float], q7_twin: float, warn: bool = True) -> None:
         robot_q = self._robot_q if self.link is not None and self._robot_fresh else None
-        board_q7, fresh = None, False
+        board_q7, share = None, 0.0
         if self.conveyor is not None:
             board_q7, state = self.conveyor.q7_m(), self.conveyor.state
-            fresh, self._board_state = state is not self._board_state, state
-        reason = self.monitor.compare(robot_q, q_twin, board_q7, q7_twin, warn, fresh)
+            share = self._board_share(state)
+        reason = self.monitor.compare(robot_q, q_twin, board_q7, q7_twin, warn, share)
         if reason is not None:
             self._stop(reason)
 

@@ -36,6 +36,17 @@ class _LockstepReport:
                 f"(its TCount; {misses} in all)"
             )
 
+    def _board_share(self, state) -> float:
+        """How many periods the board's own clock (its state's uptime) went on since the
+        last state compared: 0 without a new one (see DivergenceMonitor.compare)."""
+        last, self._board_state = self._board_state, state
+        if state is None or state is last:
+            return 0.0
+        if last is None:
+            return 1.0
+        gone_s = ((state.t_ms - last.t_ms) & 0xFFFFFFFF) / 1000.0
+        return min(gone_s / self.clock.period_s, 10.0)
+
     def _note_miss(self) -> None:
         """This period's command went out for a cycle the controller had already passed:
         its cause is judged once the clock has judged the cycle (:meth:`_judge_misses`)."""

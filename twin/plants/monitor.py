@@ -75,7 +75,7 @@ class DivergenceMonitor:
         self._robot_last: list[float] | None = None
         self._board_last: float | None = None  # the board's q7 at its last change
         self._twin7_prev = 0.0  # the twin's q7 the period before
-        self._moved_since_count = 0.0  # the twin's belt since then, in fresh periods [m]
+        self._moved_since_count = 0.0  # the twin's belt since then, in the board's time [m]
         self.reset_figures()
 
     def warn(self, kind: str) -> None:
@@ -102,19 +102,21 @@ class DivergenceMonitor:
         board_q7_m: float | None,
         twin_q7_m: float,
         warn: bool = True,
-        board_fresh: bool = True,
+        board_share: float = 1.0,
     ) -> str | None:
         """One period's comparison (None for a device that is absent or did not report;
         the twin's state is kept each period all the same); returns why the motion must
-        stop, or None. ``warn`` False: stop thresholds only. ``board_fresh`` False: no
-        new state came from the board this period (``board_q7_m`` is the last one's)."""
+        stop, or None. ``warn`` False: stop thresholds only. ``board_share``: how much of
+        a period the board's own clock went on since its last state (1: a new state a
+        period on; 0: none came; less where the board runs slow, an emulated one on a
+        loaded machine; more after periods without one)."""
         reason = None
         self._twin.append((list(twin_q), *self._pose(twin_q)))
         if robot_q is not None:
             reason = self._robot(robot_q, warn)
         if board_q7_m is not None:
             reason = (
-                self._board(board_q7_m, twin_q7_m, warn, board_fresh) if reason is None else reason
+                self._board(board_q7_m, twin_q7_m, warn, board_share) if reason is None else reason
             )
         return reason
 
@@ -220,7 +222,7 @@ class DivergenceMonitor:
             )
         return None
 
-    def _board(self, board_q7_m: float, twin_q7_m: float, warn: bool, fresh: bool) -> str | None:
+    def _board(self, board_q7_m: float, twin_q7_m: float, warn: bool, share: float) -> str | None:
         s, cols = self.settings, self.columns
         d7 = abs(board_q7_m - twin_q7_m)
         self.max_q7_diff_m = max(self.max_q7_diff_m, d7)
@@ -232,13 +234,14 @@ class DivergenceMonitor:
             )
         # the board's count frozen while the twin's belt went stop_frozen_q7_m (a jammed
         # belt, a cut encoder: the board's own stall check takes half a second), the belt
-        # counted in the periods a new state came only: a count that is old because its
-        # line is late (a stalled port, the machine) is not a frozen one
+        # counted in the board's own time: a count that is old because its line is late
+        # (a stalled port, the machine) or because the board's clock ran slow is not a
+        # frozen one
         moved, self._twin7_prev = twin_q7_m - self._twin7_prev, twin_q7_m
         if board_q7_m != self._board_last:
             self._board_last, self._moved_since_count = board_q7_m, 0.0
-        elif fresh:
-            self._moved_since_count += moved
+        elif share > 0.0:
+            self._moved_since_count += moved * share
             if abs(self._moved_since_count) > s.stop_frozen_q7_m:
                 return (
                     f"the conveyor's q7 has not changed while the twin's belt moved "
