@@ -63,6 +63,44 @@ def _turns(n: int) -> int:
     return x
 
 
+def _per_turn() -> float:
+    """The CPU time of one turn of :func:`_turns` here and now [s]."""
+    t0 = time.thread_time()
+    _turns(200_000)
+    return (time.thread_time() - t0) / 200_000
+
+
+class _Thief:
+    """A thief of the thread's own CPU time: while on, a timer's signal whose handler
+    burns ``burn_s`` of the thread's CPU time and sets the timer again ``gap_s`` from
+    the handler's end (as a virtual CPU its host slows, which shows as no steal). Used
+    as a context: the handler installed, and put back with the timer off after."""
+
+    def __init__(self, burn_s: float, gap_s: float) -> None:
+        self.burn_s, self.gap_s, self.on = burn_s, gap_s, False
+
+    def _handler(self, signum, frame) -> None:
+        _busy_cpu(self.burn_s)
+        if self.on:
+            signal.setitimer(signal.ITIMER_REAL, self.gap_s)
+
+    def start(self) -> None:
+        self.on = True
+        signal.setitimer(signal.ITIMER_REAL, self.gap_s)
+
+    def stop(self) -> None:
+        self.on = False
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+
+    def __enter__(self) -> _Thief:
+        self._old = signal.signal(signal.SIGALRM, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+        signal.signal(signal.SIGALRM, self._old)
+
+
 def test_a_processor_that_does_less_per_cpu_second_is_the_machines_and_our_own_work_is_ours():
     """The clock's yardstick, its spin's turns per CPU second, against a thief of the
     thread's own CPU time (a timer's signal whose handler burns 0.1 ms of the thread's
@@ -74,37 +112,20 @@ def test_a_processor_that_does_less_per_cpu_second_is_the_machines_and_our_own_w
     thief gone, work of ten periods' CPU time: the loop's own, ``overrun`` (unless the
     machine ran at a tenth of its speed then, which it does not here)."""
     P = 0.0071
-    t0 = time.thread_time()
-    _turns(200_000)
-    per_turn = (time.thread_time() - t0) / 200_000
-    work_turns = int(0.5 * P / per_turn)  # half the period at full speed
-
-    def thief(signum, frame):
-        _busy_cpu(1e-4)
-        if stealing:
-            signal.setitimer(signal.ITIMER_REAL, 5e-5)  # once, from the handler's end
-
-    stealing = False
+    work_turns = int(0.5 * P / _per_turn())  # half the period at full speed
     clock = PeriodClock(P)
-    old = signal.signal(signal.SIGALRM, thief)
-    try:
-        with realtime_section(_PRIORITY, lock_memory=False):
-            clock.start()
-            for k in range(120):
-                if k == 60:
-                    stealing = True
-                    signal.setitimer(signal.ITIMER_REAL, 5e-5)
-                if k == 63:
-                    _turns(work_turns)
-                if k == 66:
-                    stealing = False
-                if k == 100:
-                    _busy_cpu(10 * P)
-                clock.wait()
-    finally:
-        stealing = False
-        signal.setitimer(signal.ITIMER_REAL, 0.0)
-        signal.signal(signal.SIGALRM, old)
+    with _Thief(1e-4, 5e-5) as thief, realtime_section(_PRIORITY, lock_memory=False):
+        clock.start()
+        for k in range(120):
+            if k == 60:
+                thief.start()
+            if k == 63:
+                _turns(work_turns)
+            if k == 66:
+                thief.stop()
+            if k == 100:
+                _busy_cpu(10 * P)
+            clock.wait()
     slow = [(c, cpu, speed) for c, cpu, speed in clock.slow if c == 64]
     assert slow, (clock.slow, clock.overruns, clock.speed_min)
     _, cpu, speed = slow[0]
@@ -121,38 +142,20 @@ def test_a_slowdown_within_the_work_alone_is_seen_by_the_probes_in_it():
     within its work (three, as the lockstep plant does) see it, and the cycle is the
     machine's (without them it would be ours); the work's figures at full speed fit."""
     P = 0.0071
-    t0 = time.thread_time()
-    _turns(200_000)
-    per_turn = (time.thread_time() - t0) / 200_000
-    third = int(0.14 * P / per_turn)  # the work, 0.4 of the period at full speed
-
-    def thief(signum, frame):
-        _busy_cpu(1e-4)
-        if stealing:
-            signal.setitimer(signal.ITIMER_REAL, 2e-5)
-
-    stealing = False
+    third = int(0.14 * P / _per_turn())  # the work, 0.4 of the period at full speed
     clock = PeriodClock(P)
-    old = signal.signal(signal.SIGALRM, thief)
-    try:
-        with realtime_section(_PRIORITY, lock_memory=False):
-            clock.start()
-            for k in range(80):
+    with _Thief(1e-4, 2e-5) as thief, realtime_section(_PRIORITY, lock_memory=False):
+        clock.start()
+        for k in range(80):
+            if k == 63:
+                thief.start()
+            for _ in range(3):
                 if k == 63:
-                    stealing = True
-                    signal.setitimer(signal.ITIMER_REAL, 2e-5)
-                for _ in range(3):
-                    if k == 63:
-                        _turns(third)
-                    clock.probe()
-                if k == 63:
-                    stealing = False
-                    signal.setitimer(signal.ITIMER_REAL, 0.0)
-                clock.wait()
-    finally:
-        stealing = False
-        signal.setitimer(signal.ITIMER_REAL, 0.0)
-        signal.signal(signal.SIGALRM, old)
+                    _turns(third)
+                clock.probe()
+            if k == 63:
+                thief.stop()
+            clock.wait()
     assert clock.cause(64) == "slow", (clock.slow, clock.overruns)
     assert [c for c, _ in clock.overruns] == [], clock.overruns
     # the work's figures at the processor's usual speed: what the loop's own code took
