@@ -154,7 +154,7 @@ class PeriodClock:
             self._judge(cycle, work_cpu, speeds)
 
     def _judge(self, cycle: int, work_cpu: float, speeds: list[float]) -> None:
-        speed = sorted(speeds)[(len(speeds) - 1) // 2] if speeds else None  # (the lower)
+        speed = _lower_median(speeds) if speeds else None
         if judge_overrun(work_cpu, speed, self.period_s - SPIN_S) == "slow":
             assert speed is not None
             self.slow.append((cycle, work_cpu, speed))
@@ -222,7 +222,7 @@ class PeriodClock:
         self.work_cpu_hist[min(int(work_cpu / WORK_BIN_S), _WORK_BINS - 1)] += 1
         self.work_cpu_max_s = max(self.work_cpu_max_s, work_cpu)
         probes = self._during
-        speed = sorted(probes)[(len(probes) - 1) // 2] if probes else 1.0
+        speed = _lower_median(probes) if probes else 1.0
         full = work_cpu * min(speed, 1.0)
         self.work_full_hist[min(int(full / WORK_BIN_S), _WORK_BINS - 1)] += 1
         self.work_full_max_s = max(self.work_full_max_s, full)
@@ -278,3 +278,9 @@ def _median_of(
     if ref is None or fresh >= _SPEED_EVERY:
         ref, fresh = sorted(rates)[len(rates) // 2], 0
     return (ref if len(rates) >= 8 else None), ref, fresh
+
+
+def _lower_median(values: list[float]) -> float:
+    """The median of ``values`` (the lower of the two middle ones of an even count: of
+    two speeds, the slower)."""
+    return sorted(values)[(len(values) - 1) // 2]
