@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 
@@ -25,8 +26,8 @@ class _Admitting:
         (unless a camera's path is still to come). On a wall clock (and ``threaded``) a
         segment is sampled in :attr:`segments`' thread, from before it arrives, and
         joins when ready."""
-        if not self.pending or t_s < self._admit_from_s:
-            return
+        if not self.pending or t_s < self._admit_from_s or self._held:
+            return  # (a picture held for a period with the time comes first)
         # a picture's path, due before what follows: what follows is sampled from the
         # end that path gives, once it has joined
         waiting = self.parts.waiting_since_s
@@ -96,7 +97,7 @@ class _Admitting:
             return
         self.parts.arrive(t_s, q7_m)
         r, c = self.result, self.scene.control
-        for done in self.parts.due(t_s, q, q7_m, self.path.end):
+        for done in self._joinable(self.parts.due(t_s, q, q7_m, self.path.end)):
             for kind, at_s, detail in self.parts.take_events():
                 self.emit(Event(kind, at_s, None, detail))
             end = self.path.end()
@@ -145,7 +146,21 @@ class _Admitting:
                 self.t_max = max(self.t_max, t_s + 10.0)
             elif not self.pending and not self.path.finished:
                 self.path.finish()  # the source has ended: nothing more comes
-        self.quiet_until_s = self.parts.quiet_until_s(t_s)
+        self.quiet_until_s = -math.inf if self._held else self.parts.quiet_until_s(t_s)
+
+    def _joinable(self, found):
+        """The finished pictures to join to the path now. In simulated time each as it
+        comes (the next is sampled from the end it makes); in real time, in order, each
+        once the period has the time its join costs (:meth:`UpkeepBudget.allows`: at most
+        a few periods' wait; the scene's segments after it wait too, :meth:`admit`)."""
+        if self.upkeep is None:
+            yield from found
+            return
+        self._held.extend(found)
+        while self._held and self.upkeep.allows("join"):
+            t0 = time.thread_time()
+            yield self._held.pop(0)
+            self.upkeep.done("join", time.thread_time() - t0)  # (its cost: the loop's body)
 
     def _mismatch(self, shot) -> bool:
         """A part out of its drawing's tolerance: the event; whether its path is run all

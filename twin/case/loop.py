@@ -120,6 +120,7 @@ class _CaseLoop(_Periods, _Admitting):
         c = scene.control
         self.parts_log = parts_log
         self._unlogged: list[tuple[list, object]] = []  # (contour row, its shot), by s
+        self._held: list = []  # finished pictures waiting for a period with the time
         self._left_part = False  # a part was left since the last segment joined
         self.scene, self.case, self.config, self.log, self.plant = scene, case, config, log, plant
         self.detector = EventDetector(scene.limits, scene.robot.qd_max_rad_s, c.dt_s, scene.events)
