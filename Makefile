@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test docs lint format clean firmware conveyor-sim system-packages
+.PHONY: run test docs lint format clean firmware conveyor-sim stall-witness system-packages
 
 $(STAMP): pyproject.toml
 	@echo "twincell: installing into $(VENV) (first run, or pyproject.toml changed)"
@@ -31,7 +31,12 @@ firmware: system-packages $(STAMP)
 conveyor-sim: system-packages
 	$(MAKE) -s -C hardware/conveyor_sim BUILD=$(CURDIR)/build/firmware
 
-test: $(STAMP) firmware conveyor-sim
+# The stall witness (C, libc only) the real-time loop's misses are judged by
+# (hardware/stalls.py), in build/firmware/.
+stall-witness:
+	$(MAKE) -s -C hardware/stall_witness BUILD=$(CURDIR)/build/firmware
+
+test: $(STAMP) firmware conveyor-sim stall-witness
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest -q -n auto --dist loadgroup
@@ -39,7 +44,7 @@ test: $(STAMP) firmware conveyor-sim
 # docs/scene-keys.md from the file readers (tools/scene_keys.py); the default job run,
 # alone and synchronized with the emulators, and every figure of it in README.md and docs/
 # written from those runs (tools/default_job_docs.py): 4 minutes.
-docs: $(STAMP) firmware conveyor-sim
+docs: $(STAMP) firmware conveyor-sim stall-witness
 	$(BIN)/python tools/scene_keys.py
 	$(BIN)/python tools/default_job_docs.py
 

@@ -12,11 +12,11 @@ from twin.runfolder.layout import CaseLog
 
 from .machine import timing
 
-MACHINE_CAUSES = frozenset({"late", "slow"})
+MACHINE_CAUSES = frozenset({"late", "slow", "stalled"})
 """The causes of the controller's missed communications that are the machine's: the
-command went out late with the loop's thread not running, or the work filled the period
-only because the processor ran slow (hardware.clock); ``overrun`` and ``on_time`` are
-ours."""
+machine stalled then (hardware.stalls' witness), the command went out late with the
+loop's thread not running, or the work filled the period only because the processor ran
+slow (hardware.clock); ``overrun`` and ``on_time`` are ours."""
 
 
 def run_system(scene, folder: Path, plant, camera: str | None = None):
@@ -43,7 +43,9 @@ def timing_of_the_stop(stop_reason: str | None, causes: dict[str, int]) -> None:
     :class:`tests.machine.TimingError` (run once more, and said so)."""
     by_controller = bool(stop_reason) and stop_reason.startswith("the controller missed")
     if by_controller and causes and set(causes) <= MACHINE_CAUSES:
-        timing(False, f"stopped on the machine's timing: {stop_reason} (by cause {causes})")
+        witnessed = causes.get("stalled", 0) * 2 >= sum(causes.values())
+        said = f"stopped on the machine's timing: {stop_reason} (by cause {causes})"
+        timing(False, said, witnessed)
 
 
 def assert_ran_to_its_end(plant) -> None:

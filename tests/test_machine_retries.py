@@ -72,3 +72,17 @@ def test_a_retry_in_the_suite_is_shown_and_the_test_goes_on(request):
     assert real_time(check) == "passed" and len(tries) == 2
     said = [v for k, v in request.node.user_properties if k == "real_time_retry"]
     assert len(said) == 1 and "a period missed" in said[0]
+
+
+def test_a_stop_in_the_machines_stalls_twice_is_skipped_and_says_so():
+    """Both tries stopped on missed periods that were mostly in the stall witness's
+    stalls (tests/lockstepruns.timing_of_the_stop): skipped, shown, with both tries'
+    figures; the same stops unwitnessed on a quiet machine fail (the test above)."""
+
+    def check():
+        raise TimingError("stopped on the machine's timing: 10 misses", witnessed=True)
+
+    with pytest.warns(RealTimeRetry), pytest.raises(pytest.skip.Exception) as e:
+        real_time(check)
+    said = str(e.value)
+    assert "the stops came in its stalls" in said and "stalled (the witness)" in said, said

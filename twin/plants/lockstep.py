@@ -46,6 +46,7 @@ from hardware.realtime import (
     raise_helpers,
     stolen_s,
 )
+from hardware.stalls import StallWitness
 from twin.files.scene import Scene
 from twin.files.tables import DivergenceSettings
 from twin.plants.base import reference_shaper
@@ -125,9 +126,10 @@ class LockstepPlant(_LockstepReport):
         self._commanding = False  # the shaper holds the robot's pose: commands may go
         self._misses_seen = 0
         self._miss_times: list[float] = []  # when each missed communication was reported
-        # periods the controller missed a communication in, by cause (_judge_misses)
-        self.miss_periods: dict[str, int] = {}
-        self._unjudged: list[tuple[int, float]] = []  # (cycle, how late its command went)
+        self.miss_periods: dict[str, int] = {}  # the controller's missed periods by cause
+        self.miss_log: list[dict[str, object]] = []  # and one by one (summary.json)
+        self._unjudged: list[tuple[int, float, float, float]] = []  # (see _note_miss)
+        self.witness = StallWitness()  # the machine's own stalls, a miss's judge
         robot = scene.robot
         dt = scene.control.dt_s
         self._step_max = [v * dt for v in robot.qd_max_rad_s]
@@ -173,10 +175,10 @@ class LockstepPlant(_LockstepReport):
         self._bring(tuple(q_now), q_start, q7_m)
 
     def _enter_loop(self) -> None:
-        """Real-time scheduling, and the interpreter tuned for the loop: the cyclic
-        garbage collector's pauses (tens of ms on a full collection) would miss periods
-        (reference counting frees what the loop makes), and an emulator thread of this
-        process gets the interpreter within 0.2 ms, not the default 5."""
+        """The stall witness; real-time scheduling; the interpreter tuned for the loop:
+        no cyclic garbage collector's pauses (reference counting frees what the loop
+        makes), an emulator thread of this process given the interpreter within 0.2 ms."""
+        self.witness.start()
         wanted, priority = self._want_realtime
         self.realtime = enter_realtime(priority, requested=wanted)
         if self.realtime.fifo:  # (the interpreter's lock's other holders: see HELPER_PRIORITY)
@@ -297,9 +299,7 @@ class LockstepPlant(_LockstepReport):
         self.twin.measure()
 
     def feedback_tcp_base(self) -> np.ndarray | None:
-        if self._robot_q is None:
-            return None
-        return fk(self.scene.robot.geometry, self._robot_q).r
+        return None if self._robot_q is None else fk(self.scene.robot.geometry, self._robot_q).r
 
     def spare_s(self) -> float:
         """To the next tick, less the spin before it and the period's work after the
@@ -381,6 +381,7 @@ class LockstepPlant(_LockstepReport):
 
     def close(self) -> None:
         gc.enable()
+        self.witness.close()
         lower_helpers(self._helpers)
         self._helpers = []
         leave_realtime(self.realtime)

@@ -11,6 +11,9 @@ from hardware.realtime import (
     stolen_s,
 )
 
+MISS_LOG = 200
+"""The controller's missed periods kept one by one for summary.json (the first so many)."""
+
 
 class _LockstepReport:
     """LockstepPlant's part: see its module."""
@@ -52,7 +55,12 @@ class _LockstepReport:
         its cause is judged once the clock has judged the cycle (:meth:`_judge_misses`)."""
         sent, tick = self.link.last_sent_s, self.clock.tick
         late = sent - tick if sent is not None and tick is not None else 0.0
-        self._unjudged.append((self.clock.cycle, late))
+        # the stretch a stall of the machine's would have cost this command: the last
+        # period's work and the wait for this tick, up to the send
+        period = self.clock.period_s
+        since = (tick if tick is not None else time.monotonic()) - period
+        until = sent if sent is not None else time.monotonic()
+        self._unjudged.append((self.clock.cycle, late, since, until))
         self._judge_misses()
 
     def _judge_misses(self, final: bool = False) -> None:
@@ -63,19 +71,38 @@ class _LockstepReport:
         the command still went out more than half a period after its tick (the thread
         was not running: its virtual CPU taken by the hypervisor, or it was preempted or
         blocked); ``on_time``, it went out on its tick (the controller's clock drifting
-        against the PC's, or the network). ``final``: the loop is over, nothing waits for
+        against the PC's, or the network). Before all of these, ``stalled``: the machine
+        did not run even the stall witness's top-priority thread for half a period or
+        more of that stretch (:mod:`hardware.stalls`), so neither the work's CPU time
+        nor the send's time is the loop's. ``final``: the loop is over, nothing waits for
         a spin after it."""
         if final:
             self.clock.settle()
-        waiting = []
-        for cycle, late in self._unjudged:
+        waiting, half = [], 0.5 * self.clock.period_s
+        for cycle, late, since, until in self._unjudged:
             cause = self.clock.cause(cycle)
             if cause == "pending":
-                waiting.append((cycle, late))
+                waiting.append((cycle, late, since, until))
                 continue
-            if cause is None:
-                cause = "late" if late > 0.5 * self.clock.period_s else "on_time"
+            stalled = self.witness.stalled_s(since, until)
+            if stalled >= half:
+                cause = "stalled"
+            elif cause is None:
+                cause = "late" if late > half else "on_time"
             self.miss_periods[cause] = self.miss_periods.get(cause, 0) + 1
+            if len(self.miss_log) < MISS_LOG:
+                work = next(
+                    (w for c, w, *_ in self.clock.overruns + self.clock.slow if c == cycle), 0.0
+                )
+                self.miss_log.append(
+                    {
+                        "cycle": cycle,
+                        "cause": cause,
+                        "late_ms": round(late * 1e3, 3),
+                        "stalled_ms": round(stalled * 1e3, 3),
+                        "work_cpu_ms": round(work * 1e3, 3),
+                    }
+                )
         self._unjudged = waiting
 
     def report(self) -> dict[str, object]:
@@ -100,6 +127,8 @@ class _LockstepReport:
             "work_cpu_ms": self.clock.work_figures_ms(),
             "work_at_full_speed_ms": self.clock.work_figures_ms(full_speed=True),
             "controller_miss_periods": dict(self.miss_periods),
+            "stalls": self.witness.summary(),
+            "misses": list(self.miss_log),
             "stolen_ms": None
             if self._stolen_at_start is None
             else round((stolen_s() - self._stolen_at_start) * 1e3),
