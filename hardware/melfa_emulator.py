@@ -47,6 +47,9 @@ __all__ = ["EmulatorFaults", "MelfaEmulator"]
 _GRID_FIT_COMMANDS = 20  # commands the controller's cycle grid is fitted to
 _SO_TIMESTAMPNS = 35  # Linux's (socket does not name it); its cmsg type is the same
 _TIMESPEC = struct.Struct("@qq")
+_OFFSET_KEEP_S = 1.0  # the two clocks' offset taken anew this often
+_OFFSET_TRIES = 5
+_OFFSET_SPREAD_S = 2e-5  # a pair of reads this close is good enough
 
 
 @dataclass
@@ -128,6 +131,8 @@ class MelfaEmulator:
             raise ValueError(f"cycle_phase: expected a fraction in [0, 1), got {cycle_phase}")
         self.cycle_phase = cycle_phase
         self._grid_s: float | None = None  # when the controller's cycle 0 began
+        self._offset: float | None = None  # the realtime clock less the monotonic
+        self._offset_at = 0.0
         self._last_cycle = 0
         self.J = list(J_start_rad)
         self.J_cmd = list(J_start_rad)
@@ -213,9 +218,28 @@ class MelfaEmulator:
             if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= 16:
                 sec, nsec = _TIMESPEC.unpack_from(data)
                 # the stamp is on the realtime clock: moved onto the monotonic one
-                offset = time.clock_gettime(time.CLOCK_REALTIME) - time.monotonic()
-                return sec + nsec * 1e-9 - offset
+                return sec + nsec * 1e-9 - self._clock_offset()
         return time.monotonic()
+
+    def _clock_offset(self) -> float:
+        """The realtime clock less the monotonic one [s], kept for a second. Read between
+        two monotonic reads, the closest of a few tries: a single pair of reads, this
+        thread preempted or kept from the interpreter's lock between them, would move every
+        arrival it converts by that delay (a command on time counted as a miss)."""
+        now = time.monotonic()
+        if self._offset is not None and now - self._offset_at < _OFFSET_KEEP_S:
+            return self._offset
+        best = None
+        for _ in range(_OFFSET_TRIES):
+            before = time.monotonic()
+            real = time.clock_gettime(time.CLOCK_REALTIME)
+            after = time.monotonic()
+            if best is None or after - before < best[0]:
+                best = (after - before, real - 0.5 * (before + after))
+            if after - before < _OFFSET_SPREAD_S:
+                break
+        self._offset, self._offset_at = best[1], now
+        return self._offset
 
     def _handle(self, p: MxtPacket, arrived: float) -> MxtPacket | None:
         self.commands[p.command] += 1

@@ -27,7 +27,7 @@ from hardware.mxt import (
 )
 from hardware.realtime import realtime_section
 
-from .machine import real_time
+from .machine import real_time, timing
 
 J0 = [0.1, 0.2, 1.0, 0.0, 0.5, 0.0]
 J_MIN = [math.radians(v) for v in (-240, -120, 0, -200, -120, -360)]
@@ -262,15 +262,23 @@ def test_the_emulator_times_commands_by_their_arrival_not_by_its_own_thread():
 
 
 def test_replies_lost_now_and_then_are_counted_and_the_link_goes_on():
-    """One reply in a hundred lost at random: each is a lost period, none ends the link."""
-    with _emulator() as emu, MelfaLink(*emu.address) as link:
-        link.start()
-        emu.faults.loss_rate = 0.01
-        for _ in range(600):
-            link.move(J0)
-        assert 0 < link.stats.lost == emu.dropped
-        assert link.stats.received + link.stats.lost == link.stats.sent
-        assert not link.ended
+    """One reply in a hundred lost at random: each is a lost period, none ends the link
+    (a reply the emulator sent that a stall of the machine's kept past the link's wait is
+    counted lost too: the machine's timing)."""
+
+    def check():
+        with _emulator() as emu, MelfaLink(*emu.address) as link:
+            link.start()
+            emu.faults.loss_rate = 0.01
+            for _ in range(600):
+                link.move(J0)
+            assert emu.dropped > 0 and link.stats.lost >= emu.dropped
+            assert link.stats.received + link.stats.lost == link.stats.sent
+            assert not link.ended
+            extra = link.stats.lost - emu.dropped
+            timing(extra == 0, f"{extra} replies came after the link's wait")
+
+    real_time(check)
 
 
 def test_replies_from_another_address_are_ignored():
@@ -308,3 +316,69 @@ def test_stuck_joint_and_offset_show_in_the_feedback():
         fb = link.move(target)
         assert fb[1] == pytest.approx(J0[1], abs=1e-6)  # stuck where it was
         assert fb[3] == pytest.approx(J0[3] + 0.01, abs=1e-6)  # a bad calibration
+
+
+_SENDER = """
+import sys, time
+sys.path.insert(0, {root!r})
+from hardware.clock import PeriodClock
+from hardware.melfa import MelfaLink
+from hardware.realtime import realtime_section
+with realtime_section(lock_memory=False), MelfaLink({host!r}, {port}) as link:
+    link.start()
+    time.sleep(0.1)
+    clock = PeriodClock(0.0071)
+    clock.start()
+    for _ in range(300):
+        clock.wait()
+        link.move({joints!r}, timeout_s=0.0005)
+    print(max((late for _, late in clock.late), default=0.0), clock.missed, link.stats.sent)
+"""
+
+
+def test_the_emulator_s_own_lock_waits_do_not_make_commands_on_time_late():
+    """Commands on time from another process, while a thread of the emulator's process
+    hogs the interpreter's lock in long C calls (so the emulator's thread waits for it at
+    any point of its work): no miss counted. The arrival's kernel stamp is converted
+    between the two clocks by an offset read between two monotonic reads, so a wait of
+    this thread's between two reads moves no arrival (with a single pair of reads, every
+    wait that fell between them did: a command on time counted as a miss)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    def check():
+        stop = threading.Event()
+
+        def hog() -> None:
+            while not stop.is_set():
+                sum(range(300_000))  # a few ms in C, holding the lock
+
+        interval = sys.getswitchinterval()
+        with _emulator() as emu:
+            thread = threading.Thread(target=hog, daemon=True)
+            sys.setswitchinterval(1e-5)  # (the lock asked back at once, at any point)
+            thread.start()
+            try:
+                root = str(Path(__file__).resolve().parents[1])
+                script = _SENDER.format(root=root, host=emu.address[0], port=emu.address[1],
+                                        joints=J0)  # fmt: skip
+                done = subprocess.run(
+                    [sys.executable, "-c", script], capture_output=True, text=True, timeout=60
+                )
+                assert done.returncode == 0, done.stderr
+                latest, missed, sent = done.stdout.split()
+                latest, missed, sent = float(latest), int(missed), int(sent)
+                for _ in range(1500):  # until it has read them all (the hog still on)
+                    if emu.received >= sent:
+                        break
+                    time.sleep(0.01)
+            finally:
+                stop.set()
+                thread.join(5)
+                sys.setswitchinterval(interval)
+            # (a command later than half a period is the sender's, not the emulator's)
+            timing(latest < 0.5 * 0.0071 and missed == 0, f"the sender was late: {done.stdout}")
+            assert emu.received >= sent and emu.tcount == 0, (emu.tcount, emu.received, sent)
+
+    real_time(check)
