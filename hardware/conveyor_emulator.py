@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 from hardware.conveyor import ConveyorError
 from hardware.conveyor_drive import DEFAULT_DRIVE_FILE, ConveyorDrive, load_conveyor_drive
-from hardware.realtime import EMULATOR_PRIORITY, make_process_realtime
+from hardware.realtime import EMULATOR_PRIORITY, HELPER_PRIORITY, make_process_realtime
 
 __all__ = ["BeltModel", "BeltTruth", "ConveyorEmulator", "ensure_built"]
 
@@ -343,8 +343,9 @@ class ConveyorEmulator:
         assert self._proc is not None and self._proc.stdout is not None
         if self.realtime:
             # This thread shares the interpreter with a lockstep loop: preempted while it
-            # holds the GIL, it would stall the loop and the robot emulator's replies.
-            make_process_realtime(0, EMULATOR_PRIORITY)
+            # holds the GIL, it would stall the loop and the robot emulator's replies (a
+            # helper's priority: above the board's own process, see HELPER_PRIORITY).
+            make_process_realtime(0, HELPER_PRIORITY)
         for line in self._proc.stdout:
             parts = line.split()
             if not parts:

@@ -54,14 +54,17 @@ emulated board catching up on its lag, at 2.7 times real time, must not preempt 
 for milliseconds (a real board has a core of its own). The loop waits for their replies
 with the CPU free, so they answer at once all the same."""
 
-HELPER_PRIORITY = 60
+HELPER_PRIORITY = 72
 """The SCHED_FIFO priority the loop's process's other Python threads get while a real-time
 loop runs (:func:`raise_helpers`: the segments' sampler, the camera's requests, the parts
-log), below the emulated devices and the loop. They share the interpreter's lock with
-the loop: at normal priority, one that an ordinary process preempts while it holds the
-lock keeps the loop waiting for it until the scheduler gives it a CPU again,
-milliseconds on a busy machine (a command that goes out late); at this priority nothing
-ordinary preempts it, and the loop has the lock back within the switch interval."""
+log; the conveyor emulator's reader), below the controller emulator's thread and the
+loop. They share the interpreter's lock with the loop: at normal priority, one that an
+ordinary process preempts while it holds the lock keeps the loop waiting for it until the
+scheduler gives it a CPU again, milliseconds on a busy machine (a command that goes out
+late). The same holds of any process above them: so they run above the emulated board's
+process too (:data:`EMULATOR_PRIORITY`, which shares no lock with the loop and at half a
+core busy would keep such a thread off its CPU), and the loop has the lock back within
+the switch interval."""
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 _PROC_STAT = "/proc/stat"
