@@ -83,10 +83,11 @@ def _call(check: Callable, folder: Path | None):
     return check(folder) if takes_folder else check()
 
 
-class _Try:
-    """One try's window: the hypervisor's steal and the witness's stalls over it."""
+class MachineWindow:
+    """A stretch of a test (a try): the hypervisor's steal and the witness's stalls over
+    it (a context manager)."""
 
-    def __enter__(self) -> _Try:
+    def __enter__(self) -> MachineWindow:
         self.witness = StallWitness().start()
         self.stolen0, self.t0 = stolen_s(), time.monotonic()
         return self
@@ -114,7 +115,7 @@ def real_time(check: Callable[..., T]) -> T:
     argument); once more where its failure is the machine's (see the module)."""
     folder = _fresh("try1")
     try:
-        with (first := _Try()):
+        with (first := MachineWindow()):
             return _call(check, folder)
     except (AssertionError, StartError) as e:
         said = str(e).splitlines()[0][:200] if str(e) else type(e).__name__
@@ -132,7 +133,7 @@ def real_time(check: Callable[..., T]) -> T:
         first_e = e
     folder = _fresh("try2")
     try:
-        with (second := _Try()):
+        with (second := MachineWindow()):
             return _call(check, folder)
     except (AssertionError, StartError) as e:
         timing_failure = isinstance(e, TimingError | StartError)

@@ -9,16 +9,15 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 
 import pytest
 
-from hardware.realtime import stolen_s
 from scenes import SCENES_DIR
+from twin.campaigns.faults.campaign import RUN_CORES, realtime_workers
 from twin.cli import main
 
 from .lockstepruns import MACHINE_CAUSES
-from .machine import STEAL_SHARE
+from .machine import STEAL_SHARE, MachineWindow
 
 ROOT = SCENES_DIR.parent
 
@@ -32,33 +31,31 @@ CAUGHT_BY = {
 }
 
 
-def _campaign(out, *more: str) -> tuple[int, dict, float]:
-    before = stolen_s()
+def _campaign(out, *more: str) -> tuple[int, dict, MachineWindow]:
     scene = str(SCENES_DIR / "rv2fb_demo.toml")
-    code = main(["faults", scene, "--short", "-o", str(out), *more])
-    return code, json.loads((out / "faults.json").read_text()), stolen_s() - before
+    with MachineWindow() as window:
+        code = main(["faults", scene, "--short", "-o", str(out), *more])
+    return code, json.loads((out / "faults.json").read_text()), window
 
 
 def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_path, capsys):
-    # two at once (a core each), where real time is permitted
-    t0 = time.monotonic()
-    code, data, stolen = _campaign(tmp_path / "faults", "--workers", "2")
-    wall = time.monotonic() - t0
+    # two asked for: as many at once as the machine has room for (one a two cores)
+    code, data, window = _campaign(tmp_path / "faults", "--workers", "2")
     text = capsys.readouterr().out
     runs = {r["fault"]: r for r in data["runs"]}
     # a fault never injected because every attempt's run ended first: skipped only where
     # the machine's timing is shown to be the cause (the controller's misses all of
     # commands sent late or slowed by the processor, none of our loop overrunning, and
-    # the hypervisor's steal a meaningful share of the campaign's time: tests/machine.py);
-    # else it fails
+    # the machine away a meaningful share of the campaign's time, the hypervisor's steal
+    # or the stall witness's stalls: tests/machine.py); else it fails
     never = [r for r in data["runs"] if not r["injected"]]
     if never:
         causes = set().union(*(set(r["link"].get("controller_miss_periods") or {}) for r in never))
-        machine = bool(causes) and causes <= MACHINE_CAUSES and stolen >= STEAL_SHARE * wall
+        away = window.away >= STEAL_SHARE * window.wall
+        machine = bool(causes) and causes <= MACHINE_CAUSES and away
         said = (
             f"runs ended before injecting {', '.join(r['fault'] for r in never)} (misses by "
-            f"{sorted(causes)}; the hypervisor stole {stolen * 1e3:.0f} ms of {wall:.0f} s): "
-            + "; ".join(r["detail"][:120] for r in never)
+            f"{sorted(causes)}; {window.said()}): " + "; ".join(r["detail"][:120] for r in never)
         )
         if not machine:
             pytest.fail(said)
@@ -69,7 +66,8 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
         cause = CAUGHT_BY[r["fault"]]
         assert r["caught"] and r["point"] == "contour", (r["fault"], r)
         assert cause is None or r["detail"].startswith(cause), (r["fault"], r["detail"])
-    assert ("2 run(s) at once" in text or "real time is refused" in text) and "speed-up" in text
+    workers, why = realtime_workers(2)
+    assert f"{workers} run(s) at once: {why}" in text and "speed-up" in text
     for name, r in runs.items():
         assert r["rows_on_disk"], (name, r)
     # a burst of ten lost replies is counted; the run goes on, or (the controller having
@@ -91,12 +89,13 @@ def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_
 
 def test_runs_at_once_are_one_a_core_and_one_where_real_time_is_refused():
     from hardware.realtime import realtime_refused
-    from twin.campaigns.faults.campaign import realtime_workers
 
     cores = len(os.sched_getaffinity(0))
     if realtime_refused() is None:
-        assert realtime_workers(cores + 1)[0] == cores
-        assert "one a core" in realtime_workers(cores + 1)[1]
+        most = max(1, cores // RUN_CORES)
+        assert realtime_workers(cores + 1)[0] == most
+        assert "one a 2 cores" in realtime_workers(cores + 1)[1]
+        assert realtime_workers(None)[0] == most
     else:  # (this process itself may not: one at a time, said why)
         assert realtime_workers(cores + 1)[0] == 1
     if shutil.which("setpriv") is None:

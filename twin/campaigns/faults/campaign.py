@@ -12,7 +12,8 @@ The runs are tasks on an executor (:mod:`twin.campaigns.executors`: local proces
 cluster), each in a process of its own (on a Dask worker, whose tasks run in threads, a
 child process: the run's SIGTERM handler and its fault need a main thread). Each run
 is in real time, its loop and the board's emulator beside it, so a campaign runs at most
-one a core (:func:`realtime_workers`); the table does not depend on how many ran at once.
+one a two cores (:func:`realtime_workers`); the table does not depend on how many ran at
+once.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ __all__ = [
     "FaultRun",
     "fault_task",
     "injection_points",
+    "RUN_CORES",
     "realtime_workers",
     "run_campaign",
 ]
@@ -127,29 +129,38 @@ def injection_points(scene: Scene) -> dict[str, int]:
     return points
 
 
+RUN_CORES = 2
+"""The cores a lockstep run with its emulated devices is given: its loop and the board's
+emulator take 0.7-1.0 of a core here (measured in ``ps`` beside the default job: the loop
+0.53, the emulated board 0.48), and the machine needs the rest for the run's helpers, the
+camera's worker and everything else. Two at once on two cores missed periods in every
+run (the short campaign: 9 missed periods, 3 of 4 runs ended before their fault, one on
+a starved board) where one at a time missed none."""
+
+
 def realtime_workers(asked: int | None) -> tuple[int, str]:
-    """How many lockstep runs go at once on this machine, and why: one a core (each run
-    holds its period in real time, with the board's emulator and the robot's beside its
-    loop; two on one core would steal each other's periods, and a late period is a fault
-    the campaign did not inject), and one at a time where SCHED_FIFO is refused (at normal
-    priority the runs share the cores with everything else)."""
+    """How many lockstep runs go at once on this machine, and why: one a
+    :data:`RUN_CORES` cores (each run holds its period in real time, with the board's
+    emulator and the robot's beside its loop; more at once would steal each other's
+    periods, and a late period is a fault the campaign did not inject), at least one; and
+    one at a time where SCHED_FIFO is refused (at normal priority the runs share the cores
+    with everything else)."""
     from hardware.realtime import realtime_refused
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     cores = cores or 1
+    most = max(1, cores // RUN_CORES)
     refused = realtime_refused()
     if refused is not None and (asked is None or asked > 1):
         return 1, (
             f"1{'' if asked is None else f', not {asked}'}: real time is refused here "
             f"({refused}), and runs at normal priority would steal each other's periods"
         )
+    each = f"one a {RUN_CORES} cores, as each run and its emulators hold a period in real time"
     if asked is None:
-        return cores, f"one a core ({cores}): each run holds its period in real time"
-    if asked > cores:
-        return cores, (
-            f"{cores}, not {asked}: one a core, as each run holds its period in real time "
-            "(more would steal each other's periods)"
-        )
+        return most, f"{each} ({cores} cores)"
+    if asked > most:
+        return most, f"{most}, not {asked}: {each} ({cores} cores; more would steal periods)"
     return asked, f"{asked} (asked; this machine has {cores} cores)"
 
 
