@@ -153,9 +153,11 @@ class CaseRecording:
         if n <= self._path_sent:
             return
         step = max(1, (n - self._path_sent) // 2000)  # (a line, not every sample)
-        points = [tuple(map(float, r)) for r in r_list[self._path_sent : n : step]]
+        # (the path's own tuples of floats as they are: a copy of each, 2000 of them,
+        # took 4 ms of the loop's period when a part's path joined)
+        points = r_list[self._path_sent : n : step]
         if (n - 1 - self._path_sent) % step:
-            points.append(tuple(map(float, r_list[n - 1])))
+            points.append(r_list[n - 1])
         self._path_sent = n
         self._later(item_frame(b"s", self._stamp(t_s), points))
 
