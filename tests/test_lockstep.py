@@ -407,9 +407,13 @@ def test_the_loops_process_other_threads_run_above_ordinary_ones_while_it_runs(s
                 )
             super().actuate(q_ref, q7_ref_m, q7_vel_m_s)
 
-    try:
+    def run(folder) -> None:
+        seen.clear()
         plant = _Watched(scene, open_scene_robot(scene, "emulator"))
-        run_system(scene, tmp_path, plant)
+        run_system(scene, folder, plant)
+
+    try:
+        real_time(run)  # (a start the controller's misses ended: the machine's, once more)
         assert seen, "the loop never ran a period"
         policy, prio, emu_policy, emu_prio = seen[0]
         assert (policy, prio) == (os.SCHED_FIFO, HELPER_PRIORITY), seen
