@@ -57,6 +57,10 @@ __all__ = [
     "ConveyorStats",
 ]
 
+# The board's speed is its encoder's steps over 10 ms (52 um each: 5.2 mm/s a step);
+# below this it saw no step in its window: the belt stands.
+_STANDING_M_S = 2.5e-3
+
 
 @dataclass
 class ConveyorStats:
@@ -269,7 +273,15 @@ class ConveyorLink(_BoardReplies):
                 t = time.monotonic() - t0
                 self.command(q7_from + travel * min(1.0, t / ramp_s if ramp_s > 0 else 1.0))
                 q7 = self.q7_m()
-                if t > ramp_s and q7 is not None and abs(q7 - q7_m) < 0.2e-3:
+                st = self.state
+                # arrived when the belt stands within 0.2 mm: switched off while still
+                # at the ramp's speed, it would coast on past (0.1-0.3 mm at 20 mm/s)
+                if (
+                    t > ramp_s
+                    and q7 is not None
+                    and abs(q7 - q7_m) < 0.2e-3
+                    and abs(st.speed_m_s) < _STANDING_M_S
+                ):
                     break
                 if t > ramp_s + timeout_s:
                     raise ConveyorError(
