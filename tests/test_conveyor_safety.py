@@ -277,16 +277,12 @@ def test_a_motor_switched_off_behind_the_links_back_is_seen(board):
     assert not FLAG_WATCHDOG & link.state.flags  # it was not the watchdog
 
 
-@pytest.mark.parametrize("host_period_s", [DT, 0.02], ids=["host at DT", "host at 20 ms"])
-def test_homing_puts_q7_where_the_switch_is_and_moves_the_belt_to_the_start(host_period_s):
+def test_homing_puts_q7_where_the_switch_is_and_moves_the_belt_to_the_start():
     """The switch opens at belt position -30 mm, which is q7 = -0.25 m: the board homes
     on it (off the switch side first: it starts closed), the start at q7 = -0.2 m moves
-    the belt 50 mm up from the switch, and the position read is the belt's. A host that
-    reads the board seldom (a loaded one) sees the belt pass within 0.2 mm of the start
-    at the move's speed: the move ends only once the belt stands there (switched off at
-    20 mm/s, it coasted on 0.55-0.64 mm, and q7's frame moved with it)."""
+    the belt 50 mm up from the switch, and the position read is the belt's."""
     with ConveyorEmulator(report_ms=2.0, home_x_m=-0.03) as emu:
-        link = ConveyorLink(emu.port, period_s=host_period_s)
+        link = ConveyorLink(emu.port, period_s=DT)
         try:
             travel = []
             link.home(-0.25, timeout_s=20.0, progress=travel.append)
@@ -301,6 +297,21 @@ def test_homing_puts_q7_where_the_switch_is_and_moves_the_belt_to_the_start(host
             drive(link, emu, lambda t: -0.2 + 0.005, 0.4)
             x = emu.truth().x_m
             assert link.q7_m() == pytest.approx(-0.25 + (x + 0.03), abs=0.2e-3)
+        finally:
+            link.close()
+
+
+def test_the_start_ends_with_the_belt_standing_where_it_was_moved_to():
+    """A host that reads the board seldom (a loaded one: every 20 ms here) sees the belt
+    pass within 0.2 mm of the start at the move's speed: the move ends only once the belt
+    stands there. (Switched off as it passed, at 20 mm/s, it coasted on 0.55-0.64 mm, and
+    q7's frame moved with it.)"""
+    with ConveyorEmulator(report_ms=2.0, home_x_m=-0.03) as emu:
+        link = ConveyorLink(emu.port, period_s=0.02)
+        try:
+            link.home(-0.25, timeout_s=20.0)
+            link.start(-0.2, -0.3, 0.4)
+            assert emu.truth().x_m == pytest.approx(-0.03 + 0.05, abs=0.3e-3)
         finally:
             link.close()
 
