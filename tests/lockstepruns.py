@@ -18,6 +18,12 @@ machine stalled then (hardware.stalls' witness), the command went out late with 
 loop's thread not running, or the work filled the period only because the processor ran
 slow (hardware.clock); ``overrun`` and ``on_time`` are ours."""
 
+MACHINE_WARNINGS = frozenset({"controller", "q7_board_behind"})
+"""The divergence warnings that are the machine's: the controller's missed communications
+(each then judged by its cause, MACHINE_CAUSES), and a q7 apart by no more than the twin's
+belt travelled while the emulated board's own clock fell behind the PC's (the machine did
+not run it: twin.plants.monitor)."""
+
 
 def run_system(scene, folder: Path, plant, camera: str | None = None):
     """Run the system case on ``plant`` (closed afterwards), logged to
@@ -74,13 +80,14 @@ def assert_nothing_of_ours(plant, joint_warnings_under_deg: float | None = None)
     drives and the emulated servo are known to lag differently)."""
     rep = plant.report()
     causes = plant.miss_periods
-    allowed = {"controller"}
+    allowed = set(MACHINE_WARNINGS)
     if joint_warnings_under_deg is not None:
         allowed.add("joints")
         assert math.degrees(rep["max_joint_diff_rad"]) < joint_warnings_under_deg, rep
-    assert set(plant.monitor.warnings_by_kind) <= allowed, rep
-    joints = plant.monitor.warnings_by_kind.get("joints", 0)
-    assert plant.warnings - joints == sum(causes.values()), rep
+    kinds = plant.monitor.warnings_by_kind
+    assert set(kinds) <= allowed, rep
+    others = kinds.get("joints", 0) + kinds.get("q7_board_behind", 0)
+    assert plant.warnings - others == sum(causes.values()), rep
     assert "on_time" not in causes, rep
     # a cycle missed because our loop's work overran it is ours (none); one whose command
     # went out late (the thread not running) or whose work the processor slowed is the

@@ -21,7 +21,7 @@ from scenes import SCENES_DIR, movable_text
 from twin.cli import main
 from twin.files.scene import load_scene
 
-from .lockstepruns import MACHINE_CAUSES, timing_of_the_stop
+from .lockstepruns import MACHINE_CAUSES, MACHINE_WARNINGS, timing_of_the_stop
 from .machine import real_time
 from .mcapcheck import check_case
 
@@ -84,13 +84,15 @@ def _assert_nothing_of_ours(lockstep: dict) -> None:
     work overran its cycle (ours), nor on its tick; one whose command went out late, or
     whose work filled the period only because the processor ran slow, is the machine's,
     let through (and a stop on those alone a failure of the machine's timing: run once
-    more); every reply arrived; nothing foreign."""
+    more); a q7 apart only by the belt's travel while the emulated board's clock fell
+    behind, the machine's; every reply arrived; nothing foreign."""
     misses = lockstep["controller_miss_periods"]
     timing_of_the_stop(lockstep["stop_reason"], misses)
-    kinds = set(lockstep["warnings_by_kind"])
-    assert kinds <= {"controller"}, lockstep
+    kinds = lockstep["warnings_by_kind"]
+    assert set(kinds) <= MACHINE_WARNINGS, lockstep
     assert set(misses) <= MACHINE_CAUSES, lockstep
-    assert lockstep["warning_periods"] == sum(misses.values()), lockstep
+    board_behind = kinds.get("q7_board_behind", 0)
+    assert lockstep["warning_periods"] - board_behind == sum(misses.values()), lockstep
     p = lockstep["packets"]
     assert p["foreign"] == 0 and p["garbage"] == 0, lockstep
     assert lockstep["stop_reason"] is None, lockstep

@@ -195,3 +195,54 @@ def test_a_belt_count_judged_in_the_boards_own_time(scene):
                 break
         assert why is not None and "has not changed" in why
         assert i == 10 + math.floor(thr / (step * share) + 1e-9) + 1, (share, i)
+
+
+def test_a_q7_warning_the_boards_own_lag_explains_is_counted_as_the_boards(scene):
+    """The twin's belt at 50 mm/s; the board's belt stands for 6 periods while its clock
+    stands too (an emulated board the machine did not run), then goes on that far behind:
+    its q7 warnings are the board's lag (``q7_board_behind``). The same belt lagging
+    while the board's clock goes on (its states fresh each period, its count creeping)
+    is ours (``q7``); and a divergence twice what the lag explains is ours as well."""
+    dt = scene.control.dt_s
+    step = 0.05 * dt
+    warn = scene.lockstep.warn_q7_m
+    assert 6 * step > warn  # (the lag's divergence is past the warning)
+    for clock_stands, extra, kind in (
+        (True, 0.0, "q7_board_behind"),
+        (False, 0.0, "q7"),
+        (True, 6 * step, "q7"),
+    ):
+        mon = _monitor(scene)
+        for i in range(40):
+            paused = 10 <= i < 16
+            behind = 0 if i < 10 else min(i - 10, 6)
+            board = (i - behind) * step - (extra if i >= 16 else 0.0) + (i % 2) * 1e-6
+            share = 0.0 if (paused and clock_stands) else 1.0
+            assert mon.compare(None, [0.0] * 6, board, i * step, board_share=share) is None
+        kinds = set(mon.warnings_by_kind)
+        assert kinds == {kind} if not extra else kind in kinds, (clock_stands, extra, kinds)
+        if clock_stands:
+            assert mon.max_board_behind_periods == pytest.approx(6.0)
+
+
+def test_a_belt_standing_ahead_of_the_twins_is_not_a_frozen_one(scene):
+    """The board's belt stands 0.5 mm ahead of the twin's (where the reference is: a board
+    that caught up after a pause waits for it) while the twin's goes on at 10 mm/s, past
+    the frozen-count distance, to it: no stop; the count then standing behind the twin's
+    belt as long: it stops."""
+    step = 0.01 * scene.control.dt_s
+    thr = scene.lockstep.stop_frozen_q7_m
+    ahead = 0.5e-3
+    assert thr < ahead < scene.lockstep.warn_q7_m
+    mon = _monitor(scene)
+    why = None
+    for i in range(80):
+        twin = i * step
+        board = 10 * step + ahead if twin < 10 * step + ahead else twin
+        if i > 40:
+            board = 41 * step  # (stands behind now: a jam)
+        why = mon.compare(None, [0.0] * 6, board, twin, board_share=1.0)
+        if why is not None:
+            break
+    assert why is not None and "has not changed" in why, why
+    assert i == 41 + math.floor(thr / step + 1e-9) + 1, i

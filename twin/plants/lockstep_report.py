@@ -164,6 +164,10 @@ class _LockstepReport:
             out["conveyor"] = {
                 "board": self.conveyor.version,
                 "max_q7_diff_mm": round(m.max_q7_diff_m * 1000.0, 4),
+                # (the most its clock fell behind the PC's within a second)
+                "max_board_behind_ms": round(
+                    m.max_board_behind_periods * self.clock.period_s * 1e3, 1
+                ),
                 "lines_sent": cs.sent,
                 "states": cs.states,
                 "refused": cs.refused,

@@ -23,6 +23,12 @@ What it judges is what a stop needs, each side's lag known:
   reading, a controller repeating itself) for ``stop_stuck_periods`` periods in a row
   stops the motion. The belt's likewise: the board's q7 unchanged while the twin's belt
   moves the q7 warning's distance (a jammed belt, a lost encoder) stops it.
+- The board's clock is its own: over the last second of comparisons, how much less it
+  went on than the periods did (its states' uptimes) is how far behind the PC's the
+  board ran (an emulated board on a machine that did not run it). A q7 warning the
+  twin's belt travel over that lag explains is counted as ``q7_board_behind``, not
+  ``q7``: the board's belt was where the twin's was that long before. The stop's
+  threshold is the same for both.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ __all__ = ["DivergenceMonitor"]
 _SEARCH = 16  # the lags the feedback is matched against, in periods beyond the nominal
 _LAG_SHOWN_RAD = math.radians(0.03)  # the feedback this far from the nominal lag's twin
 _STILL_RAD = 1e-5  # a twin joint moving more than this in a period: a frozen reading shows
+_BOARD_WINDOW = 150  # the comparisons over which the board's clock is judged (1 s or so)
 
 
 class DivergenceMonitor:
@@ -54,6 +61,8 @@ class DivergenceMonitor:
         max_joint_diff_rad, max_tcp_diff_m, max_q7_diff_m, max_rot_diff_rad: The
             largest differences (the joints': those judged, against the twin as it was
             at the feedback's lag).
+        max_board_behind_periods: The most the board's clock fell behind the periods'
+            within a second of comparisons [periods].
         columns: The last comparison's CSV columns (``q1_robot_rad``.., ``div_rad``,
             ``div_tcp_mm``, ``div_rot_deg``, ``q7_conveyor_m``, ``div_q7_mm``).
     """
@@ -74,12 +83,17 @@ class DivergenceMonitor:
         self._still_in_row = [0] * 6
         self._robot_last: list[float] | None = None
         self._board_last: float | None = None  # the board's q7 at its last change
-        self._twin7_prev = 0.0  # the twin's q7 the period before
         self._moved_since_count = 0.0  # the twin's belt since then, in the board's time [m]
+        # the board's clock over the last comparisons (periods of it each), and the
+        # twin's q7 at each
+        self._shares: deque[float] = deque(maxlen=_BOARD_WINDOW)
+        self._share_sum = 0.0
+        self._twin7: deque[float] = deque(maxlen=_BOARD_WINDOW + 1)
         self.reset_figures()
 
     def warn(self, kind: str) -> None:
-        """Count a warning of ``kind`` (joints, tcp, orientation, q7, controller)."""
+        """Count a warning of ``kind`` (joints, tcp, orientation, q7, q7_board_behind,
+        controller)."""
         self.warnings += 1
         self.warnings_by_kind[kind] = self.warnings_by_kind.get(kind, 0) + 1
 
@@ -89,6 +103,7 @@ class DivergenceMonitor:
         self.max_joint_diff_rad = self.max_tcp_diff_m = self.max_q7_diff_m = 0.0
         self.max_rot_diff_rad = 0.0
         self.max_lag_periods = self.lag
+        self.max_board_behind_periods = 0.0
 
     def _pose(self, q: list[float]) -> tuple[np.ndarray, np.ndarray]:
         """The TCP and the tool's frame (rows a, b, a x b)."""
@@ -224,6 +239,7 @@ class DivergenceMonitor:
 
     def _board(self, board_q7_m: float, twin_q7_m: float, warn: bool, share: float) -> str | None:
         s, cols = self.settings, self.columns
+        behind = self._board_behind(share, twin_q7_m)
         d7 = abs(board_q7_m - twin_q7_m)
         self.max_q7_diff_m = max(self.max_q7_diff_m, d7)
         cols["q7_conveyor_m"], cols["div_q7_mm"] = board_q7_m, d7 * 1000.0
@@ -236,21 +252,49 @@ class DivergenceMonitor:
         # belt, a cut encoder: the board's own stall check takes half a second), the belt
         # counted in the board's own time: a count that is old because its line is late
         # (a stalled port, the machine) or because the board's clock ran slow is not a
-        # frozen one
-        moved, self._twin7_prev = twin_q7_m - self._twin7_prev, twin_q7_m
+        # frozen one; nor is one of a board catching up after its clock fell behind (its
+        # stretch of time is the twin's of that long before); nor one of a belt that
+        # stands ahead of the twin's (it is where the reference is: a board that caught
+        # up after a pause waits for it)
         if board_q7_m != self._board_last:
             self._board_last, self._moved_since_count = board_q7_m, 0.0
         elif share > 0.0:
-            self._moved_since_count += moved * share
-            if abs(self._moved_since_count) > s.stop_frozen_q7_m:
+            self._moved_since_count += self._twin_at(behind) - self._twin_at(behind + share)
+            trailing = (twin_q7_m - board_q7_m) * self._moved_since_count > 0.0
+            if trailing and abs(self._moved_since_count) > s.stop_frozen_q7_m:
                 return (
                     f"the conveyor's q7 has not changed while the twin's belt moved "
                     f"{abs(self._moved_since_count) * 1000:.2f} mm (stop at "
                     f"{s.stop_frozen_q7_m * 1000:.1f} mm): a jammed belt or a lost encoder"
                 )
         if warn and d7 > s.warn_q7_m:
-            self.warn("q7")
+            # (the twin's belt travel over the board's lag: where its belt was then)
+            k = min(math.ceil(behind), len(self._twin7) - 1)
+            lagged = abs(twin_q7_m - self._twin7[-1 - k])
+            self.warn("q7_board_behind" if d7 - lagged <= s.warn_q7_m else "q7")
         return None
+
+    def _twin_at(self, periods: float) -> float:
+        """The twin's q7 ``periods`` comparisons ago (between two, on the line between
+        them; before the oldest kept, the oldest)."""
+        h = self._twin7
+        k = min(int(periods), len(h) - 1)
+        if k + 1 >= len(h):
+            return h[0]
+        f = min(periods - k, 1.0)
+        return h[-1 - k] + f * (h[-2 - k] - h[-1 - k])
+
+    def _board_behind(self, share: float, twin_q7_m: float) -> float:
+        """How many periods less the board's clock went on than the last comparisons
+        (at most ``_BOARD_WINDOW``) did, at least 0; the twin's q7 kept beside."""
+        if len(self._shares) == self._shares.maxlen:
+            self._share_sum -= self._shares[0]
+        self._shares.append(share)
+        self._share_sum += share
+        self._twin7.append(twin_q7_m)
+        behind = max(0.0, len(self._shares) - self._share_sum)
+        self.max_board_behind_periods = max(self.max_board_behind_periods, behind)
+        return behind
 
 
 def _angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
