@@ -275,7 +275,7 @@ class ConveyorLink(_BoardReplies):
                 q7 = self.q7_m()
                 st = self.state
                 # arrived when the belt stands within 0.2 mm: switched off while still
-                # at the ramp's speed, it would coast on past (0.1-0.3 mm at 20 mm/s)
+                # at the ramp's speed, it would coast on past (0.1-0.6 mm at 20 mm/s)
                 if (
                     t > ramp_s
                     and q7 is not None
