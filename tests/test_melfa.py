@@ -377,8 +377,12 @@ def test_the_emulator_s_own_lock_waits_do_not_make_commands_on_time_late():
                 stop.set()
                 thread.join(5)
                 sys.setswitchinterval(interval)
-            # (a command later than half a period is the sender's, not the emulator's)
-            timing(latest < 0.5 * 0.0071 and missed == 0, f"the sender was late: {done.stdout}")
-            assert emu.received >= sent and emu.tcount == 0, (emu.tcount, emu.received, sent)
+            assert emu.received >= sent, (emu.received, sent)
+            # (a miss counted for a command the sender sent later than half a period is
+            # the sender's, the machine's timing; late ones that counted none: passed)
+            if emu.tcount:
+                late = latest >= 0.5 * 0.0071 or missed
+                timing(not late, f"the sender was late: {done.stdout}")
+            assert emu.tcount == 0, (emu.tcount, emu.received, sent)
 
     real_time(check)
