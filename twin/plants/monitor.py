@@ -269,8 +269,7 @@ class DivergenceMonitor:
                 )
         if warn and d7 > s.warn_q7_m:
             # (the twin's belt travel over the board's lag: where its belt was then)
-            k = min(math.ceil(behind), len(self._twin7) - 1)
-            lagged = abs(twin_q7_m - self._twin7[-1 - k])
+            lagged = abs(twin_q7_m - self._twin_at(math.ceil(behind)))
             self.warn("q7_board_behind" if d7 - lagged <= s.warn_q7_m else "q7")
         return None
 
