@@ -39,7 +39,7 @@ def _campaign(out, *more: str) -> tuple[int, dict, MachineWindow]:
 
 
 def test_the_short_campaign_catches_every_fault_and_stops_within_the_limits(tmp_path, capsys):
-    # two asked for: as many at once as the machine has room for (one a two cores)
+    # two asked for: as many at once as the machine has room for (one per two cores)
     code, data, window = _campaign(tmp_path / "faults", "--workers", "2")
     text = capsys.readouterr().out
     runs = {r["fault"]: r for r in data["runs"]}
@@ -94,7 +94,7 @@ def test_runs_at_once_are_one_a_core_and_one_where_real_time_is_refused():
     if realtime_refused() is None:
         most = max(1, cores // RUN_CORES)
         assert realtime_workers(cores + 1)[0] == most
-        assert "one a 2 cores" in realtime_workers(cores + 1)[1]
+        assert "one per 2 cores" in realtime_workers(cores + 1)[1]
         assert realtime_workers(None)[0] == most
     else:  # (this process itself may not: one at a time, said why)
         assert realtime_workers(cores + 1)[0] == 1

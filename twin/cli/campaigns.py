@@ -94,7 +94,7 @@ def add_faults(sub: argparse._SubParsersAction) -> None:
         "--short", action="store_true", help="a short campaign: four classes, on the contour"
     )
     add_executor_arguments(
-        p, "runs at once, at most one a two cores (the default): each is in real time"
+        p, "runs at once, at most one per two cores (the default): each is in real time"
     )
     p.set_defaults(func=_cmd_faults)
 

@@ -12,7 +12,7 @@ The runs are tasks on an executor (:mod:`twin.campaigns.executors`: local proces
 cluster), each in a process of its own (on a Dask worker, whose tasks run in threads, a
 child process: the run's SIGTERM handler and its fault need a main thread). Each run
 is in real time, its loop and the board's emulator beside it, so a campaign runs at most
-one a two cores (:func:`realtime_workers`); the table does not depend on how many ran at
+one per two cores (:func:`realtime_workers`); the table does not depend on how many ran at
 once.
 """
 
@@ -139,7 +139,7 @@ a starved board) where one at a time missed none."""
 
 
 def realtime_workers(asked: int | None) -> tuple[int, str]:
-    """How many lockstep runs go at once on this machine, and why: one a
+    """How many lockstep runs go at once on this machine, and why: one per
     :data:`RUN_CORES` cores (each run holds its period in real time, with the board's
     emulator and the robot's beside its loop; more at once would steal each other's
     periods, and a late period is a fault the campaign did not inject), at least one; and
@@ -156,7 +156,7 @@ def realtime_workers(asked: int | None) -> tuple[int, str]:
             f"1{'' if asked is None else f', not {asked}'}: real time is refused here "
             f"({refused}), and runs at normal priority would steal each other's periods"
         )
-    each = f"one a {RUN_CORES} cores, as each run and its emulators hold a period in real time"
+    each = f"one per {RUN_CORES} cores, as each run and its emulators hold a period in real time"
     if asked is None:
         return most, f"{each} ({cores} cores)"
     if asked > most:
